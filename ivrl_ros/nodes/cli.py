@@ -1,0 +1,100 @@
+"""Shared entry-point plumbing for the nodes: declared parameters, ``--help`` without ROS, spin loop.
+
+Each node lists its parameters once as :class:`Param` (name, default, description); the list is
+used to declare them (with descriptors) and to print ``--help`` before ROS starts.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+ROS_ARGS = "--ros-args"
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    default: Any
+    help: str
+
+
+def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """Split argv into (own CLI args, ROS args starting at ``--ros-args``)."""
+    argv = list(argv)
+    if ROS_ARGS in argv:
+        i = argv.index(ROS_ARGS)
+        return argv[:i], argv[i:]
+    return argv, []
+
+
+def parser_for(prog: str, description: str, params: Sequence[Param]) -> argparse.ArgumentParser:
+    lines = ["ROS parameters (--ros-args -p name:=value, or --params-file config/nodes/<file>.yaml):"]
+    for p in params:
+        lines.append(f"  {p.name:<22} {p.help} (default: {p.default!r})")
+    lines.append("")
+    lines.append(f"example: python -m ivrl_ros.nodes.{prog} --ros-args -r __ns:=/ugv_0 "
+                 "-p name:=value")
+    return argparse.ArgumentParser(prog=prog, description=description,
+                                   epilog="\n".join(lines),
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def declare(node, params: Sequence[Param]) -> dict[str, Any]:
+    """Declare ``params`` on ``node`` (with descriptions) and return their current values."""
+    from rcl_interfaces.msg import ParameterDescriptor
+    out = {}
+    for p in params:
+        node.declare_parameter(p.name, p.default, ParameterDescriptor(description=p.help))
+        out[p.name] = node.get_parameter(p.name).value
+    return out
+
+
+def run_node(make_node: Callable[[], Any], ros_args: list[str], spin: Callable | None = None) -> int:
+    """Init rclpy with ``ros_args``, build the node, spin until Ctrl-C / shutdown, exit cleanly.
+
+    ``spin(node, executor)`` replaces the default loop (``spin_once`` with a timeout: the
+    rclpy 7.1 executors' ``spin()`` variants either busy-wait or are slow).
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init(args=["node"] + ros_args)
+    node = None
+    try:
+        node = make_node()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        if spin is not None:
+            spin(node, executor)
+        else:
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+def main_for(prog: str, description: str, params: Sequence[Param], make_node: Callable[[], Any],
+             argv: Sequence[str] | None = None, extra: Callable | None = None,
+             spin: Callable | None = None) -> int:
+    """A node's ``main``: parse own args (``--help`` exits before ROS starts), then run.
+
+    ``extra(parser)`` adds CLI flags; ``make_node(args)`` receives the parsed namespace.
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    own, ros_args = split_ros_args(argv)
+    parser = parser_for(prog, description, params)
+    if extra is not None:
+        extra(parser)
+    args = parser.parse_args(own)
+    return run_node(lambda: make_node(args), ros_args, spin)

@@ -1,0 +1,314 @@
+"""The ROS 2 topic contract: names, QoS profiles, array layouts and numpy <-> message codecs.
+
+Every node imports its names, QoS and codecs from here, so the contract lives in one place
+(documented for users in ``docs/topics.md``). Standard message types only:
+
+- per-step records are 1-D ``Float32MultiArray`` / ``Int32MultiArray`` whose single layout
+  dimension is labelled with the record's segments, e.g. ``"episode,step,final,obs:31,avail:11"``;
+  integers in float records (episode, step, flags) are exact below 2**24;
+- every per-step record starts with ``(episode, step)`` so the trainer joins records exactly;
+- weight blobs are ``UInt8MultiArray`` (the learning core's blob: magic, format, version, sha256);
+- episode events and training metrics are ``std_msgs/String`` holding one JSON object.
+
+Decoders raise :class:`ContractError` with a specific message; nodes log it and publish nothing.
+Arrays are filled through ``array.array`` (``frombytes``), ~100x faster than from numpy directly.
+"""
+from __future__ import annotations
+
+import array
+import json
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+from std_msgs.msg import (Float32MultiArray, Int32MultiArray, MultiArrayDimension, String,
+                          UInt8MultiArray)
+
+# ---------------------------------------------------------------------------------------------
+# Names. Robot topics are relative (resolved under the node namespace, e.g. /ugv_0/obs).
+# ---------------------------------------------------------------------------------------------
+OBS = "obs"              # arena -> agent, trainer   Float32MultiArray  [episode, step, final, obs, avail]
+ACTION = "action"        # agent -> arena, trainer   Int32MultiArray    [episode, step, action, policy_version]
+NEEDS = "needs"          # agent -> trainer          Float32MultiArray  [episode, step, policy_version, w]
+CMD_VEL = "cmd_vel"      # agent -> (robot base)     geometry_msgs/Twist
+UTILITY = "utility"      # arena -> trainer          Float32MultiArray  [episode, step, u]
+ODOM = "odom"            # arena -> (viz)            nav_msgs/Odometry
+
+ARENA_INFO = "/arena/info"        # String JSON, latched: scenario, env_info, mode, seed
+ARENA_STATE = "/arena/state"      # Float32MultiArray [episode, step, final, state]
+ARENA_STEP = "/arena/step"        # Float32MultiArray step result, see STEP_FIELDS
+ARENA_EPISODE = "/arena/episode"  # String JSON episode events (start / end)
+ARENA_MARKERS = "/arena/markers"  # visualization_msgs/MarkerArray
+CLOCK = "/clock"                  # rosgraph_msgs/Clock (sim time)
+TRAINER_WEIGHTS = "/trainer/weights"  # UInt8MultiArray weight blob, latched
+TRAINER_METRICS = "/trainer/metrics"  # String JSON per update
+
+MODES = ("lockstep", "free")
+
+#: scalar fields of /arena/step after the (episode, step) header, then `actions:n`, `fallback:n`
+STEP_FIELDS = ("reward", "terminated", "battle_won", "episode_limit", "enemies_killed",
+               "allies_dead")
+
+FLOAT_INT_LIMIT = 2 ** 24  # integers stored in float32 records are exact below this
+
+
+def robot_topic(robot: str, name: str) -> str:
+    """Absolute name of a robot's topic, e.g. ``robot_topic('ugv_0', OBS) == '/ugv_0/obs'``."""
+    return f"/{robot}/{name}"
+
+
+# ---------------------------------------------------------------------------------------------
+# QoS
+# ---------------------------------------------------------------------------------------------
+#: weights and arena info: reliable + transient_local depth 1, a late (re)started node gets the latest
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: episode events and metrics: reliable, generous depth (bursty, must not be lost)
+EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+#: odometry, markers, clock: reliable publishers match both reliable (RViz) and best-effort subs
+VIZ_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+#: per-step data in lockstep training: reliable; deep so a busy trainer loses nothing
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+
+
+def step_qos(mode: str) -> QoSProfile:
+    """QoS of per-step data: reliable in lockstep training, sensor-data QoS when free-running."""
+    if mode == "lockstep":
+        return LOCKSTEP_QOS
+    if mode == "free":
+        return qos_profile_sensor_data
+    raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Codecs
+# ---------------------------------------------------------------------------------------------
+class ContractError(ValueError):
+    """A message does not follow the topic contract (wrong length, NaN, bad header, ...)."""
+
+
+def _layout_f32(msg, label: str, size: int) -> None:
+    msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=size)]
+    msg.layout.data_offset = 0
+
+
+def pack_f32(label: str, header: Sequence[float], *parts: np.ndarray) -> Float32MultiArray:
+    """A labelled 1-D Float32MultiArray: ``header`` scalars then each part flattened."""
+    flat = np.concatenate([np.asarray(header, np.float32)]
+                          + [np.asarray(p, np.float32).ravel() for p in parts])
+    data = array.array("f")
+    data.frombytes(flat.tobytes())
+    msg = Float32MultiArray()
+    _layout_f32(msg, label, len(data))
+    msg.data = data
+    return msg
+
+
+def pack_i32(label: str, values: Sequence[int]) -> Int32MultiArray:
+    msg = Int32MultiArray()
+    data = array.array("i", [int(v) for v in values])
+    _layout_f32(msg, label, len(data))
+    msg.data = data
+    return msg
+
+
+def _f32(msg: Float32MultiArray, expected: int, what: str) -> np.ndarray:
+    data = np.frombuffer(msg.data, np.float32) if isinstance(msg.data, array.array) \
+        else np.asarray(msg.data, np.float32)
+    if data.size != expected:
+        raise ContractError(f"{what}: expected {expected} floats, got {data.size}")
+    return data
+
+
+def _header(data: np.ndarray, n: int, what: str) -> tuple[int, ...]:
+    head = data[:n]
+    if not np.all(np.isfinite(head)) or np.any(head < 0) or np.any(head != np.round(head)) \
+            or np.any(head >= FLOAT_INT_LIMIT):
+        raise ContractError(f"{what}: header {head.tolist()} must be non-negative integers")
+    return tuple(int(v) for v in head)
+
+
+def _finite(x: np.ndarray, what: str) -> np.ndarray:
+    if not np.all(np.isfinite(x)):
+        bad = np.flatnonzero(~np.isfinite(x))
+        raise ContractError(f"{what}: non-finite values (NaN/inf) at indices {bad[:8].tolist()}")
+    return x
+
+
+@dataclass(frozen=True)
+class ObsRecord:
+    """A robot's local observation and available-action mask for one (episode, step).
+
+    ``final`` marks the terminal observation (after the last step): the trainer keeps it for
+    bootstrapping, agents do not act on it.
+    """
+    episode: int
+    step: int
+    final: bool
+    obs: np.ndarray    # float32 (obs_dim,)
+    avail: np.ndarray  # int8 (n_actions,)
+
+
+def obs_label(obs_dim: int, n_actions: int) -> str:
+    return f"episode,step,final,obs:{obs_dim},avail:{n_actions}"
+
+
+def encode_obs(episode: int, step: int, final: bool, obs: np.ndarray,
+               avail: np.ndarray) -> Float32MultiArray:
+    return pack_f32(obs_label(obs.size, avail.size), (episode, step, float(final)), obs, avail)
+
+
+def decode_obs(msg: Float32MultiArray, obs_dim: int, n_actions: int) -> ObsRecord:
+    data = _f32(msg, 3 + obs_dim + n_actions, "observation")
+    episode, step, final = _header(data, 3, "observation")
+    if final not in (0, 1):
+        raise ContractError(f"observation: final flag must be 0 or 1, got {final}")
+    obs = _finite(data[3:3 + obs_dim], f"observation (episode {episode}, step {step})")
+    avail_f = data[3 + obs_dim:]
+    if not np.all((avail_f == 0) | (avail_f == 1)):
+        raise ContractError(f"observation (episode {episode}, step {step}): avail mask must be 0/1")
+    avail = avail_f.astype(np.int8)
+    if not final and not avail.any():
+        raise ContractError(f"observation (episode {episode}, step {step}): no available action")
+    return ObsRecord(episode, step, bool(final), obs, avail)
+
+
+@dataclass(frozen=True)
+class ActionRecord:
+    episode: int
+    step: int
+    action: int
+    policy_version: int
+
+
+ACTION_LABEL = "episode,step,action,policy_version"
+
+
+def encode_action(episode: int, step: int, action: int, policy_version: int) -> Int32MultiArray:
+    return pack_i32(ACTION_LABEL, (episode, step, action, policy_version))
+
+
+def decode_action(msg: Int32MultiArray) -> ActionRecord:
+    data = list(msg.data)
+    if len(data) != 4:
+        raise ContractError(f"action: expected 4 ints [episode, step, action, policy_version], "
+                            f"got {len(data)}")
+    if min(data[0], data[1], data[3]) < 0:
+        raise ContractError(f"action: negative episode/step/version in {data}")
+    return ActionRecord(*(int(v) for v in data))
+
+
+@dataclass(frozen=True)
+class VectorRecord:
+    """``[episode, step, (version,) values]``: needs weights, utilities, global state."""
+    episode: int
+    step: int
+    values: np.ndarray
+    extra: int = 0  # needs: policy_version; state: final flag
+
+
+def needs_label(n_needs: int) -> str:
+    return f"episode,step,policy_version,needs_w:{n_needs}"
+
+
+def encode_needs(episode: int, step: int, version: int, w: np.ndarray) -> Float32MultiArray:
+    return pack_f32(needs_label(w.size), (episode, step, version), w)
+
+
+def decode_needs(msg: Float32MultiArray, n_needs: int) -> VectorRecord:
+    data = _f32(msg, 3 + n_needs, "needs")
+    episode, step, version = _header(data, 3, "needs")
+    return VectorRecord(episode, step, _finite(data[3:], "needs"), version)
+
+
+def encode_utility(episode: int, step: int, u: np.ndarray) -> Float32MultiArray:
+    return pack_f32(f"episode,step,utility:{u.size}", (episode, step), u)
+
+
+def decode_utility(msg: Float32MultiArray, n_needs: int) -> VectorRecord:
+    data = _f32(msg, 2 + n_needs, "utility")
+    episode, step = _header(data, 2, "utility")
+    return VectorRecord(episode, step, _finite(data[2:], "utility"))
+
+
+def encode_state(episode: int, step: int, final: bool, state: np.ndarray) -> Float32MultiArray:
+    return pack_f32(f"episode,step,final,state:{state.size}", (episode, step, float(final)), state)
+
+
+def decode_state(msg: Float32MultiArray, state_dim: int) -> VectorRecord:
+    data = _f32(msg, 3 + state_dim, "state")
+    episode, step, final = _header(data, 3, "state")
+    return VectorRecord(episode, step, _finite(data[3:], "state"), final)
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """The arena's result of stepping (episode, step): what was applied and what came of it."""
+    episode: int
+    step: int
+    reward: float
+    terminated: bool
+    battle_won: bool
+    episode_limit: bool
+    enemies_killed: int
+    allies_dead: int
+    actions: np.ndarray   # int64 (n_agents,) the actions the arena applied
+    fallback: np.ndarray  # bool (n_agents,) True where the arena used its fallback action
+
+
+def step_label(n_agents: int) -> str:
+    return "episode,step," + ",".join(STEP_FIELDS) + f",actions:{n_agents},fallback:{n_agents}"
+
+
+def encode_step(r: StepRecord) -> Float32MultiArray:
+    head = (r.episode, r.step, r.reward, float(r.terminated), float(r.battle_won),
+            float(r.episode_limit), r.enemies_killed, r.allies_dead)
+    return pack_f32(step_label(r.actions.size), head, r.actions, r.fallback)
+
+
+def decode_step(msg: Float32MultiArray, n_agents: int) -> StepRecord:
+    nf = len(STEP_FIELDS)
+    data = _f32(msg, 2 + nf + 2 * n_agents, "step result")
+    episode, step = _header(data, 2, "step result")
+    f = _finite(data[2:2 + nf], "step result")
+    acts = data[2 + nf:2 + nf + n_agents]
+    return StepRecord(episode, step, float(f[0]), bool(f[1]), bool(f[2]), bool(f[3]), int(f[4]),
+                      int(f[5]), acts.astype(np.int64), data[2 + nf + n_agents:] != 0)
+
+
+def encode_blob(blob: bytes, policy_version: int) -> UInt8MultiArray:
+    msg = UInt8MultiArray()
+    data = array.array("B")
+    data.frombytes(blob)
+    msg.layout.dim = [MultiArrayDimension(label=f"weights_blob,policy_version:{policy_version}",
+                                          size=len(data), stride=len(data))]
+    msg.data = data
+    return msg
+
+
+def decode_blob(msg: UInt8MultiArray) -> bytes:
+    data = msg.data
+    return data.tobytes() if isinstance(data, array.array) else bytes(data)
+
+
+def encode_json(obj: dict) -> String:
+    return String(data=json.dumps(obj, separators=(",", ":")))
+
+
+def decode_json(msg: String, what: str) -> dict:
+    try:
+        obj = json.loads(msg.data)
+    except json.JSONDecodeError as e:
+        raise ContractError(f"{what}: not JSON ({e})") from None
+    if not isinstance(obj, dict):
+        raise ContractError(f"{what}: expected a JSON object, got {type(obj).__name__}")
+    return obj

@@ -1,0 +1,116 @@
+"""An in-process rclpy node for tests, benchmarks and ``team`` to talk to the node processes.
+
+``Probe`` records what arrives on chosen topics (and /rosout), publishes, and waits on
+conditions with deadlines while spinning (``wait_for``), never sleeping as synchronisation.
+"""
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from typing import Any, Callable
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+
+ROSOUT_ERROR = 40  # rcl_interfaces/msg/Log.ERROR
+ROSOUT_WARN = 30
+
+
+class Probe:
+    """Owns an rclpy context + node; ``close()`` shuts both down."""
+
+    def __init__(self, name: str = "probe", args: list[str] | None = None):
+        self.context = rclpy.Context()
+        rclpy.init(args=args, context=self.context)
+        self.node = Node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received: dict[str, list] = defaultdict(list)
+        self.stamps: dict[str, list[float]] = defaultdict(list)
+        self._pubs: dict[str, Any] = {}
+        self._subs: dict[str, Any] = {}
+        self.rosout: list = []
+
+    # -- subscriptions -----------------------------------------------------------------------
+    def listen(self, topic: str, msg_type, qos: QoSProfile | int = 100,
+               callback: Callable | None = None) -> list:
+        """Record every message on ``topic`` into ``self.received[topic]`` (returned)."""
+        if topic in self._subs:
+            return self.received[topic]
+
+        def on_msg(msg, topic=topic):
+            self.stamps[topic].append(time.perf_counter())
+            self.received[topic].append(msg)
+            if callback is not None:
+                callback(msg)
+        self._subs[topic] = self.node.create_subscription(msg_type, topic, on_msg, qos)
+        return self.received[topic]
+
+    def listen_rosout(self) -> list:
+        from rcl_interfaces.msg import Log
+        from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.rosout = self.listen("/rosout", Log, qos)
+        return self.rosout
+
+    def logs(self, node_name: str | None = None, level: int | None = None,
+             contains: str | None = None) -> list:
+        out = []
+        for m in self.rosout:
+            if node_name is not None and m.name.split(".")[-1] != node_name \
+                    and not m.name.endswith(node_name):
+                continue
+            if level is not None and m.level < level:
+                continue
+            if contains is not None and contains not in m.msg:
+                continue
+            out.append(m)
+        return out
+
+    # -- publishing --------------------------------------------------------------------------
+    def publisher(self, topic: str, msg_type, qos: QoSProfile | int = 100):
+        if topic not in self._pubs:
+            self._pubs[topic] = self.node.create_publisher(msg_type, topic, qos)
+        return self._pubs[topic]
+
+    def publish(self, topic: str, msg) -> None:
+        self._pubs[topic].publish(msg)
+
+    # -- waiting -----------------------------------------------------------------------------
+    def spin(self, seconds: float) -> None:
+        """Spin for ``seconds`` (to collect what arrives, not to synchronise)."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+
+    def wait_for(self, predicate: Callable[[], bool], timeout: float, what: str = "") -> bool:
+        """Spin until ``predicate()`` holds; raise ``TimeoutError`` after ``timeout`` s."""
+        end = time.monotonic() + timeout
+        while not predicate():
+            left = end - time.monotonic()
+            if left <= 0:
+                raise TimeoutError(f"timed out after {timeout:.1f}s waiting for {what or predicate}")
+            self.executor.spin_once(timeout_sec=min(0.05, left))
+        return True
+
+    def wait_subscribed(self, topic: str, n: int = 1, timeout: float = 20.0) -> None:
+        """Wait until ``n`` readers matched the publisher on ``topic``."""
+        pub = self._pubs[topic]
+        self.wait_for(lambda: pub.get_subscription_count() >= n, timeout,
+                      f"{n} subscriber(s) on {topic}")
+
+    def wait_publishers(self, topic: str, n: int = 1, timeout: float = 20.0) -> None:
+        sub = self._subs[topic]
+        self.wait_for(lambda: sub.get_publisher_count() >= n, timeout,
+                      f"{n} publisher(s) on {topic}")
+
+    def close(self) -> None:
+        try:
+            self.executor.shutdown()
+            self.node.destroy_node()
+        finally:
+            if self.context.ok():
+                rclpy.shutdown(context=self.context)

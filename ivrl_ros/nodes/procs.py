@@ -1,0 +1,79 @@
+"""Starting, stopping and isolating node processes (used by ``team``, the tests and the bench).
+
+Each node runs in its own process group (``start_new_session``) so a signal reaches the node and
+anything it spawned; the ROS wheels' bootstrapper re-``exec``s the interpreter once at start-up,
+which keeps the pid, so the group id stays valid.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Mapping, Sequence
+
+
+def unique_domain_id(seed: int | None = None) -> int:
+    """A ROS_DOMAIN_ID in 1..100 derived from the pid, so parallel runs do not cross-talk."""
+    return 1 + ((os.getpid() if seed is None else seed) % 100)
+
+
+def ros_env(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment for node processes: loopback-only discovery, optional domain id."""
+    env = dict(os.environ if base is None else base)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    return env
+
+
+def module_cmd(module: str, *args: str) -> list[str]:
+    """``python -m ivrl_ros.nodes.<module> args...`` with this interpreter."""
+    return [sys.executable, "-m", f"ivrl_ros.nodes.{module}", *args]
+
+
+def spawn(cmd: Sequence[str], env: Mapping[str, str], log: Path | None = None,
+          cwd: str | None = None) -> subprocess.Popen:
+    """Start ``cmd`` in a new process group, output appended to ``log`` (or discarded)."""
+    out = open(log, "ab") if log is not None else subprocess.DEVNULL
+    try:
+        return subprocess.Popen(list(cmd), env=dict(env), stdout=out, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True, cwd=cwd)
+    finally:
+        if log is not None:
+            out.close()
+
+
+def signal_group(proc: subprocess.Popen, sig: int) -> None:
+    try:
+        os.killpg(proc.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def stop(procs: Sequence[subprocess.Popen], timeout: float = 5.0) -> list[int | None]:
+    """SIGINT each process group, wait up to ``timeout`` s, then SIGKILL what is left."""
+    for p in procs:
+        if p.poll() is None:
+            signal_group(p, signal.SIGINT)
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        try:
+            p.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass
+    for p in procs:
+        if p.poll() is None:
+            signal_group(p, signal.SIGKILL)
+            try:
+                p.wait(2.0)
+            except subprocess.TimeoutExpired:
+                pass
+        else:
+            signal_group(p, signal.SIGKILL)  # leftovers of the group, if any
+    return [p.returncode for p in procs]
