@@ -65,7 +65,7 @@ def run_node(make_node: Callable[[], Any], ros_args: list[str], spin: Callable |
     try:
         node = make_node()
         executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        executor.add_node(getattr(node, "node", node))  # a Node or a wrapper holding one
         if spin is not None:
             spin(node, executor)
         else:

@@ -1,0 +1,272 @@
+"""arena_node: a ``sim`` scenario on the ROS graph.
+
+Each step it publishes, per robot, ``obs`` ([episode, step, final, obs, avail]) and, after the
+step, ``utility``; for the team ``/arena/state``, ``/arena/step`` (reward, flags, the actions it
+applied and which were fallbacks), ``/arena/episode`` events, ``/clock`` (sim time), each robot's
+``odom`` and ``/arena/markers``. Actions come from each robot's ``action`` topic.
+
+- ``lockstep`` (training): the step waits for every live robot's action for that (episode, step);
+  after ``step_timeout`` s the missing ones get the fallback action (stop), logged and counted.
+- ``free`` (deployment): the arena steps at ``control_rate`` Hz with each robot's latest action.
+
+Episode ``e`` is ``env.reset(seed=seed * 100000 + e)``, so any episode can be replayed alone.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes.cli import Param, declare, main_for
+from ivrl_ros.nodes.lockstep import BadAction, LateAction, StepGate
+
+PARAMS = (
+    Param("scenario", "heterogeneous_melee", "sim scenario name"),
+    Param("seed", 0, "base seed: episode e is reset with seed*100000+e"),
+    Param("mode", "lockstep", "lockstep (training) or free (fixed control rate)"),
+    Param("step_timeout", 0.5, "lockstep: seconds to wait for every live robot's action"),
+    Param("control_rate", 10.0, "free: arena steps per second"),
+    Param("max_action_age", 2, "free: steps an older action stays usable"),
+    Param("episodes", 0, "stop after this many episodes (0 = run until shut down)"),
+    Param("wait_for_agents", 30.0, "seconds to wait for every robot's agent before starting"),
+    Param("wait_for_trainer", False, "also wait for a subscriber on /arena/step before starting"),
+    Param("step_seconds", 0.1, "sim time per env step, for /clock and odometry"),
+    Param("viz_every", 1, "publish odom + markers every N steps (0 = never)"),
+)
+
+EPISODE_SEED_STRIDE = 100000
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    return seed * EPISODE_SEED_STRIDE + episode
+
+
+class ArenaNode:
+    """Thin ROS wrapper: the env, its publishers, and the step gate. Built lazily by ``main``."""
+
+    def __init__(self, args=None):
+        from rclpy.node import Node
+        import sim
+        from ivrl_ros.nodes import world
+
+        self.node = node = Node("arena")
+        self.p = p = declare(node, PARAMS)
+        if p["mode"] not in tc.MODES:
+            raise SystemExit(f"arena: mode must be one of {tc.MODES}, got {p['mode']!r}")
+        self.log = node.get_logger()
+        self.env = sim.make_env(p["scenario"], seed=int(p["seed"]))
+        info = self.env.get_env_info()
+        self.info = info
+        self.names = list(info["agent_names"])
+        self.n, self.n_actions = int(info["n_agents"]), int(info["n_actions"])
+        self.world = world.WorldView(self.env, frame_prefix="")
+        qos = tc.step_qos(p["mode"])
+        self.free = p["mode"] == "free"
+        self.gate = StepGate(self.n, self.n_actions, float(p["step_timeout"]),
+                             int(p["max_action_age"]))
+
+        from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
+        from nav_msgs.msg import Odometry
+        from visualization_msgs.msg import MarkerArray
+        from rosgraph_msgs.msg import Clock
+        self.pub_obs = [node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.OBS), qos)
+                        for r in self.names]
+        self.pub_util = [node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.UTILITY),
+                                               qos) for r in self.names]
+        self.pub_odom = [node.create_publisher(Odometry, tc.robot_topic(r, tc.ODOM), tc.VIZ_QOS)
+                         for r in self.names]
+        self.pub_state = node.create_publisher(Float32MultiArray, tc.ARENA_STATE, qos)
+        self.pub_step = node.create_publisher(Float32MultiArray, tc.ARENA_STEP, qos)
+        self.pub_episode = node.create_publisher(String, tc.ARENA_EPISODE, tc.EVENTS_QOS)
+        self.pub_info = node.create_publisher(String, tc.ARENA_INFO, tc.LATCHED_QOS)
+        self.pub_markers = node.create_publisher(MarkerArray, tc.ARENA_MARKERS, tc.VIZ_QOS)
+        self.pub_clock = node.create_publisher(Clock, tc.CLOCK, tc.VIZ_QOS)
+        self.subs = [node.create_subscription(
+            Int32MultiArray, tc.robot_topic(r, tc.ACTION),
+            lambda msg, i=i: self.on_action(i, msg), qos) for i, r in enumerate(self.names)]
+
+        self.episode = -1
+        self.step = 0
+        self.sim_time = 0.0
+        self.episodes_done = 0
+        self.fallbacks = 0            # total fallback actions applied
+        self.fallbacks_episode = 0
+        self.bad_actions = 0
+        self.episode_return = 0.0
+        self.missing_logged: set[int] = set()
+        self.steps_total = 0
+        self.pub_info.publish(tc.encode_json({
+            "scenario": p["scenario"], "seed": int(p["seed"]), "mode": p["mode"],
+            "episode_seed_stride": EPISODE_SEED_STRIDE,
+            "env_info": {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                         for k, v in info.items()}}))
+        self.log.info(f"arena: scenario {p['scenario']} ({self.n} robots: {', '.join(self.names)}), "
+                      f"mode {p['mode']}")
+
+    # -- input -------------------------------------------------------------------------------
+    def on_action(self, i: int, msg) -> None:
+        try:
+            rec = tc.decode_action(msg)
+            self.gate.offer(i, rec.episode, rec.step, rec.action, rec.policy_version)
+        except LateAction as e:
+            if not self.free:
+                self.bad_actions += 1
+                self.log.error(f"rejected action from {self.names[i]}: {e}")
+        except (tc.ContractError, BadAction) as e:
+            self.bad_actions += 1
+            self.log.error(f"rejected action from {self.names[i]}: {e}")
+
+    # -- start-up ----------------------------------------------------------------------------
+    def agents_present(self) -> np.ndarray:
+        """Robots whose agent is subscribed to its observations and publishes actions."""
+        return np.array([self.pub_obs[i].get_subscription_count() > 0
+                         and self.subs[i].get_publisher_count() > 0 for i in range(self.n)])
+
+    def wait_ready(self, executor) -> None:
+        limit = float(self.p["wait_for_agents"])
+        end = time.monotonic() + limit
+        while limit > 0 and time.monotonic() < end:
+            trainer_ok = (not self.p["wait_for_trainer"]
+                          or self.pub_step.get_subscription_count() > 0)
+            if self.agents_present().all() and trainer_ok:
+                break
+            executor.spin_once(timeout_sec=0.05)
+        missing = [self.names[i] for i in np.flatnonzero(~self.agents_present())]
+        if limit > 0 and missing:
+            self.log.error(f"missing robots after {limit:.0f}s: {', '.join(missing)} "
+                           "(no agent on their obs/action topics); they get the fallback action")
+        if self.p["wait_for_trainer"] and self.pub_step.get_subscription_count() == 0:
+            self.log.error("no trainer subscribed to /arena/step; starting anyway")
+
+    # -- stepping ----------------------------------------------------------------------------
+    def begin_episode(self) -> None:
+        self.episode += 1
+        self.step = 0
+        self.episode_return = 0.0
+        self.fallbacks_episode = 0
+        seed = episode_seed(int(self.p["seed"]), self.episode)
+        self.env.reset(seed=seed)
+        self.world.reset()
+        self.pub_episode.publish(tc.encode_json({"event": "start", "episode": self.episode,
+                                                 "seed": seed, "time": time.time()}))
+        self.publish_step_inputs(final=False)
+
+    def publish_step_inputs(self, final: bool) -> None:
+        env, e, t = self.env, self.episode, self.step
+        obs = env.get_obs()
+        avail = env.get_avail_actions()
+        self.pub_state.publish(tc.encode_state(e, t, final, env.get_state()))
+        for i in range(self.n):
+            self.pub_obs[i].publish(tc.encode_obs(e, t, final, obs[i], avail[i]))
+        if not final:
+            self.gate.open(e, t, np.asarray(env.alive, bool), avail, time.monotonic())
+
+    def advance(self) -> None:
+        res = self.gate.close(free_running=self.free)
+        if res.fallback.any():
+            k = int(res.fallback.sum())
+            self.fallbacks += k
+            self.fallbacks_episode += k
+            who = [self.names[i] for i in np.flatnonzero(res.fallback)]
+            absent = ~self.agents_present()
+            if self.free:
+                self.log.warn(f"episode {self.episode} step {self.step}: no recent action from "
+                              f"{', '.join(who)}; fallback stop ({self.fallbacks} so far)",
+                              throttle_duration_sec=2.0)
+            elif all(absent[i] for i in np.flatnonzero(res.fallback)):
+                new = [i for i in np.flatnonzero(res.fallback) if i not in self.missing_logged]
+                if new:
+                    self.log.error(f"missing robots {', '.join(self.names[i] for i in new)}: "
+                                   "no agent subscribed; using the fallback action (stop)")
+                    self.missing_logged.update(new)
+            else:
+                self.log.error(f"episode {self.episode} step {self.step}: timed out after "
+                               f"{self.gate.timeout_s:.3f}s waiting for {', '.join(who)}; "
+                               f"fallback action stop ({self.fallbacks} fallbacks so far)")
+        self.missing_logged.intersection_update(np.flatnonzero(~self.agents_present()).tolist())
+        reward, terminated, info = self.env.step(res.actions)
+        self.episode_return += float(reward)
+        util = self.env.get_utilities()
+        e, t = self.episode, self.step
+        for i in range(self.n):
+            self.pub_util[i].publish(tc.encode_utility(e, t, util[i]))
+        self.pub_step.publish(tc.encode_step(tc.StepRecord(
+            e, t, float(reward), bool(terminated), bool(info.get("battle_won", False)),
+            bool(info.get("episode_limit", False)), int(info.get("enemies_killed", 0)),
+            int(info.get("allies_dead", 0)), res.actions, res.fallback)))
+        self.step += 1
+        self.steps_total += 1
+        self.sim_time += float(self.p["step_seconds"])
+        self.publish_viz()
+        if terminated:
+            self.publish_step_inputs(final=True)
+            self.episodes_done += 1
+            self.pub_episode.publish(tc.encode_json({
+                "event": "end", "episode": e, "steps": self.step,
+                "return": self.episode_return, "battle_won": bool(info.get("battle_won", False)),
+                "enemies_killed": int(info.get("enemies_killed", 0)),
+                "n_enemies": int(info.get("n_enemies", 0)),
+                "allies_dead": int(info.get("allies_dead", 0)),
+                "episode_limit": bool(info.get("episode_limit", False)),
+                "fallbacks": self.fallbacks_episode, "fallbacks_total": self.fallbacks,
+                "bad_actions_total": self.bad_actions, "time": time.time()}))
+            if self.p["episodes"] <= 0 or self.episodes_done < self.p["episodes"]:
+                self.begin_episode()
+        else:
+            self.publish_step_inputs(final=False)
+
+    def publish_viz(self) -> None:
+        from rosgraph_msgs.msg import Clock
+        from builtin_interfaces.msg import Time
+        sec = int(self.sim_time)
+        stamp = Time(sec=sec, nanosec=int(round((self.sim_time - sec) * 1e9)) % 1_000_000_000)
+        self.pub_clock.publish(Clock(clock=stamp))
+        every = int(self.p["viz_every"])
+        if every <= 0 or self.step % every:
+            return
+        for i, odom in enumerate(self.world.odometry(stamp, float(self.p["step_seconds"]))):
+            self.pub_odom[i].publish(odom)
+        if self.pub_markers.get_subscription_count() > 0:
+            self.pub_markers.publish(self.world.markers(stamp))
+
+    @property
+    def finished(self) -> bool:
+        return self.p["episodes"] > 0 and self.episodes_done >= self.p["episodes"]
+
+    def destroy_node(self) -> None:
+        self.env.close()
+        self.node.destroy_node()
+
+
+def spin(arena: ArenaNode, executor) -> None:
+    import rclpy
+    arena.wait_ready(executor)
+    arena.begin_episode()
+    period = 1.0 / float(arena.p["control_rate"]) if arena.free else 0.0
+    next_tick = time.monotonic() + period
+    while rclpy.ok() and not arena.finished:
+        now = time.monotonic()
+        if arena.free:
+            if now >= next_tick:
+                arena.advance()
+                next_tick = max(next_tick + period, now)
+                continue
+            executor.spin_once(timeout_sec=min(0.1, next_tick - now))
+        else:
+            if arena.gate.ready(now):
+                arena.advance()
+                continue
+            executor.spin_once(timeout_sec=max(0.0, min(0.1, arena.gate.deadline - now)))
+    # let the last messages drain before exiting
+    end = time.monotonic() + 0.5
+    while rclpy.ok() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+
+
+def main(argv=None) -> int:
+    return main_for("arena_node", __doc__.splitlines()[0], PARAMS, ArenaNode, argv, spin=spin)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,114 @@
+"""Action gathering for one arena step, without ROS (the arena node feeds it from topics).
+
+:class:`StepGate` is opened with the step's (episode, step), live robots and available actions.
+It accepts one valid action per live robot and rejects anything else with a specific
+:class:`BadAction` reason. In lockstep mode the step is ready when every live robot answered or
+the timeout passed; in free-running mode the arena steps on its own clock and takes the latest
+valid action of each robot (answers to older observations within ``max_age`` steps count, if the
+action is still available). Missing answers get the fallback action (stop), and are counted.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+NOOP, STOP = 0, 1  # sim action ids (docs/interfaces.md)
+
+
+class BadAction(ValueError):
+    """An action message that cannot be used for the open step."""
+
+
+class LateAction(BadAction):
+    """An answer to an earlier step (within ``max_age``): kept as the robot's latest action for
+    free-running mode; an error in lockstep mode, where the step already fell back."""
+
+
+@dataclass
+class GateResult:
+    actions: np.ndarray    # int64 (n,) what the arena applies
+    fallback: np.ndarray   # bool (n,) robots that got the fallback action
+    versions: np.ndarray   # int64 (n,) policy version per robot (-1 where fallback / dead)
+
+
+@dataclass
+class StepGate:
+    n_agents: int
+    n_actions: int
+    timeout_s: float = 0.5
+    max_age: int = 2
+    episode: int = -1
+    step: int = -1
+    live: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    avail: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int8))
+    deadline: float = 0.0
+    actions: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    versions: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    answered: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    # latest valid action per robot for free-running mode: (episode, step, action, version)
+    latest: list = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.latest = [None] * self.n_agents
+
+    def open(self, episode: int, step: int, live: np.ndarray, avail: np.ndarray,
+             now: float) -> None:
+        self.episode, self.step = int(episode), int(step)
+        self.live = np.asarray(live, bool).copy()
+        self.avail = np.asarray(avail, np.int8).copy()
+        self.deadline = now + self.timeout_s
+        self.actions = np.where(self.live, STOP, NOOP).astype(np.int64)
+        self.versions = np.full(self.n_agents, -1, np.int64)
+        self.answered = ~self.live  # dead robots need no answer
+
+    def offer(self, agent: int, episode: int, step: int, action: int, version: int) -> None:
+        """Take robot ``agent``'s action for (episode, step) or raise :class:`BadAction`."""
+        if not 0 <= agent < self.n_agents:
+            raise BadAction(f"unknown robot index {agent}")
+        if not 0 <= action < self.n_actions:
+            raise BadAction(f"unknown action id {action} (valid 0..{self.n_actions - 1})")
+        if episode != self.episode or step > self.step:
+            raise BadAction(f"action for episode {episode} step {step}, but the arena is at "
+                            f"episode {self.episode} step {self.step}")
+        if step < self.step:
+            if step < self.step - self.max_age:
+                raise BadAction(f"stale action for episode {episode} step {step} "
+                                f"(arena at step {self.step})")
+            if 0 <= agent < self.n_agents and self.live[agent] and self.avail[agent, action]:
+                self.latest[agent] = (episode, step, action, version)
+            raise LateAction(f"late action for episode {episode} step {step} "
+                            f"(arena at step {self.step})")
+        if not self.live[agent]:
+            raise BadAction(f"action {action} for dead robot {agent}")
+        if not self.avail[agent, action]:
+            raise BadAction(f"action {action} is not available to robot {agent} at step {step}")
+        if self.answered[agent]:
+            raise BadAction(f"duplicate action for episode {episode} step {step}")
+        self.actions[agent] = action
+        self.versions[agent] = version
+        self.answered[agent] = True
+        self.latest[agent] = (episode, step, action, version)
+
+    def ready(self, now: float) -> bool:
+        """Lockstep: every live robot answered, or the timeout passed."""
+        return bool(self.answered.all()) or now >= self.deadline
+
+    def missing(self) -> np.ndarray:
+        return np.flatnonzero(~self.answered)
+
+    def close(self, free_running: bool = False) -> GateResult:
+        """The actions to apply: answers, else (free-running) a recent answer, else stop."""
+        actions, versions = self.actions.copy(), self.versions.copy()
+        fallback = ~self.answered
+        if free_running:
+            for i in np.flatnonzero(fallback):
+                last = self.latest[i]
+                if last is None:
+                    continue
+                ep, st, a, v = last
+                if ep == self.episode and self.step - st <= self.max_age and self.avail[i, a]:
+                    actions[i], versions[i], fallback[i] = a, v, False
+        for i in np.flatnonzero(fallback):
+            actions[i] = STOP if self.avail[i, STOP] else int(np.flatnonzero(self.avail[i])[0])
+        return GateResult(actions, fallback, versions)

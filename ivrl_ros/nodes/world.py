@@ -1,0 +1,101 @@
+"""Odometry and RViz markers of a ``sim`` env (the arena node's visual outputs).
+
+Adapter over the env's world: reads team/enemy positions, alive flags and obstacle boxes through
+the accessors in :func:`_snapshot`; velocities are finite differences between published steps.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+FRAME = "world"
+
+
+def _snapshot(env) -> dict:
+    """Positions (n, 2), alive (n,) of the team; enemies likewise; obstacle boxes (B, 4)."""
+    arena = getattr(env, "arena", None)
+    n = int(env.n_agents)
+    pos = np.asarray(arena.positions(), np.float64) if arena is not None else np.zeros((n, 2))
+    team = pos[:n]
+    enemies = pos[n:]
+    alive = np.asarray(env.alive, bool)
+    enemy_alive = np.asarray(getattr(env, "enemy_alive", np.ones(len(enemies), bool)), bool)
+    boxes = np.asarray(getattr(arena, "boxes", np.zeros((0, 4))), np.float64)
+    size = (float(getattr(arena, "width", 0.0)), float(getattr(arena, "height", 0.0)))
+    radii = np.asarray(getattr(arena, "radii", np.full(len(pos), 0.5)), np.float64)
+    return {"team": team, "alive": alive, "enemies": enemies, "enemy_alive": enemy_alive,
+            "boxes": boxes, "size": size, "radii": radii}
+
+
+class WorldView:
+    def __init__(self, env, frame_prefix: str = ""):
+        self.env = env
+        info = env.get_env_info()
+        self.names = list(info["agent_names"])
+        self.kinds = list(info.get("agent_kinds", ["ugv"] * len(self.names)))
+        self.prev: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self.prev = None
+
+    def odometry(self, stamp, dt: float) -> list:
+        from nav_msgs.msg import Odometry
+        snap = _snapshot(self.env)
+        pos = snap["team"]
+        vel = np.zeros_like(pos) if self.prev is None or dt <= 0 else (pos - self.prev) / dt
+        self.prev = pos.copy()
+        out = []
+        for i, name in enumerate(self.names):
+            m = Odometry()
+            m.header.stamp = stamp
+            m.header.frame_id = FRAME
+            m.child_frame_id = f"{name}/base_link"
+            m.pose.pose.position.x = float(pos[i, 0])
+            m.pose.pose.position.y = float(pos[i, 1])
+            m.pose.pose.position.z = 0.0 if self.kinds[i] == "ugv" else 1.0
+            m.pose.pose.orientation.w = 1.0
+            m.twist.twist.linear.x = float(vel[i, 0])
+            m.twist.twist.linear.y = float(vel[i, 1])
+            out.append(m)
+        return out
+
+    def markers(self, stamp):
+        from visualization_msgs.msg import Marker, MarkerArray
+        snap = _snapshot(self.env)
+        arr = MarkerArray()
+        mid = 0
+
+        def marker(ns, mtype, x, y, sx, sy, sz, rgba, z=0.0):
+            nonlocal mid
+            m = Marker()
+            m.header.stamp = stamp
+            m.header.frame_id = FRAME
+            m.ns, m.id, m.type, m.action = ns, mid, mtype, Marker.ADD
+            mid += 1
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = float(x), float(y), z
+            m.pose.orientation.w = 1.0
+            m.scale.x, m.scale.y, m.scale.z = float(sx), float(sy), float(sz)
+            m.color.r, m.color.g, m.color.b, m.color.a = rgba
+            arr.markers.append(m)
+            return m
+
+        for x0, y0, x1, y1 in snap["boxes"]:
+            marker("obstacles", Marker.CUBE, (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0, 1.0,
+                   (0.4, 0.4, 0.4, 1.0), z=0.5)
+        radii = snap["radii"]
+        for i, (p, a) in enumerate(zip(snap["team"], snap["alive"])):
+            d = 2 * float(radii[i]) if i < len(radii) else 1.0
+            uav = self.kinds[i] == "uav"
+            rgba = ((0.2, 0.6, 1.0, 1.0) if uav else (0.1, 0.8, 0.2, 1.0)) if a \
+                else (0.3, 0.3, 0.3, 0.5)
+            marker("team", Marker.SPHERE if uav else Marker.CYLINDER, p[0], p[1], d, d, 0.5, rgba,
+                   z=1.0 if uav else 0.25)
+            t = marker("labels", Marker.TEXT_VIEW_FACING, p[0], p[1], 0, 0, 0.6,
+                       (1.0, 1.0, 1.0, 1.0), z=1.8)
+            t.text = self.names[i]
+        n = len(snap["team"])
+        for j, (p, a) in enumerate(zip(snap["enemies"], snap["enemy_alive"])):
+            if not a:
+                continue
+            d = 2 * float(radii[n + j]) if n + j < len(radii) else 1.0
+            marker("enemies", Marker.CYLINDER, p[0], p[1], d, d, 0.5, (0.9, 0.1, 0.1, 1.0), z=0.25)
+        return arr
