@@ -1,0 +1,275 @@
+"""The one acting code path: observation -> action + needs weights + new hidden state.
+
+Used batched by the fast trainer (all agents of all parallel arenas in one call) and with n = 1
+by ``ivrl_ros.nodes.agent_node``. The observation preprocessing (agent-id and robot-kind one-hot
+inputs) lives here, so training and deployment cannot drift apart.
+
+    actor = Actor.from_checkpoint(path)      # or Actor(algo_config, env_info)
+    h = actor.initial_hidden(n)
+    actions, needs_w, h = actor.act(obs, avail, agent_ids, h, greedy=False)
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import torch
+import torch.nn as nn
+
+from . import checkpoint as ckpt
+from .config import AlgoConfig, algo_from_dict, to_dict
+from .networks import (build_needs, build_trunks, dirichlet_concentration, masked_logits,
+                       needs_mean)
+
+
+def resolve_needs_preset(scenario: str | None, name: str, need_names: Sequence[str]) -> list[float]:
+    """A character preset (Coward / Neutral / Reckless ...) from config/needs.yaml via sim.needs,
+    ordered like the env's ``need_names``."""
+    import sim.needs  # local: only needed when a preset is used
+
+    presets = sim.needs.load_needs(scenario)
+    chars = presets.characters
+    match = {k.lower(): k for k in chars}
+    if name.lower() not in match:
+        raise ValueError(f"unknown character {name!r}; known: {sorted(chars)}")
+    w = chars[match[name.lower()]]
+    if isinstance(w, Mapping):
+        w = [float(w[c]) for c in need_names]
+    w = [float(x) for x in w]
+    if len(w) != len(need_names):
+        raise ValueError(f"character {name!r} has {len(w)} weights, env has {len(need_names)} needs")
+    s = sum(w)
+    if s <= 0 or min(w) < 0:
+        raise ValueError(f"character {name!r} weights must be non-negative with a positive sum: {w}")
+    return [x / s for x in w]
+
+
+class Actor(nn.Module):
+    """Decentralised acting networks of one team: policy pi(a|o) and needs omega(w|o).
+
+    ``needs_preset``: weights for needs='fixed' (required there) or the initial needs weights
+    for needs='learned' (``needs_init``); resolved by the trainer so agents need no sim config.
+    """
+
+    def __init__(self, config: AlgoConfig | Mapping[str, Any], env_info: Mapping[str, Any],
+                 needs_preset: Sequence[float] | None = None):
+        super().__init__()
+        self.config = config if isinstance(config, AlgoConfig) else algo_from_dict(dict(config))
+        self.env_info = dict(env_info)
+        cfg, m = self.config, self.config.model
+        self.n_agents = int(env_info["n_agents"])
+        self.obs_dim = int(env_info["obs_shape"])
+        self.n_actions = int(env_info["n_actions"])
+        self.n_needs = int(env_info["n_needs"])
+        kinds = list(env_info.get("agent_kinds") or ["agent"] * self.n_agents)
+        self.kind_names = list(env_info.get("kind_names") or sorted(set(kinds)))
+        kind_idx = [self.kind_names.index(k) for k in kinds]
+        self.n_kinds = len(self.kind_names)
+        self.n_groups = self.n_kinds if m.param_sharing == "kind" else 1
+        self.register_buffer("agent_kind", torch.tensor(kind_idx, dtype=torch.long), persistent=False)
+        self.register_buffer("agent_group", torch.tensor(kind_idx if self.n_groups > 1 else [0] * self.n_agents,
+                                                         dtype=torch.long), persistent=False)
+        self.in_dim = (self.obs_dim + (self.n_agents if m.agent_id_onehot else 0)
+                       + (self.n_kinds if m.kind_onehot else 0))
+        self.policy = build_trunks(self.in_dim, self.n_actions, self.n_groups, m)
+        self.needs_preset = None if needs_preset is None else [float(x) for x in needs_preset]
+        if cfg.needs == "learned":
+            self.needs = build_needs(self.in_dim, self.n_needs, self.n_groups, m,
+                                     self.needs_preset, cfg.needs_dist)
+        else:
+            self.needs = None
+        if cfg.needs == "fixed":
+            if self.needs_preset is None:
+                raise ValueError("needs='fixed' requires needs_preset (character weights)")
+            fixed = torch.tensor(self.needs_preset, dtype=torch.float32)
+        else:
+            fixed = torch.full((self.n_needs,), 1.0 / self.n_needs)
+        if fixed.numel() != self.n_needs:
+            raise ValueError(f"needs preset has {fixed.numel()} weights, env has {self.n_needs} needs")
+        self.register_buffer("fixed_needs", fixed / fixed.sum())
+        self.version = 0
+        self._gen: torch.Generator | None = None
+
+    # ------------------------------------------------------------------ construction helpers
+    @classmethod
+    def from_checkpoint(cls, path: str | Path) -> "Actor":
+        data = ckpt.load_checkpoint(path)
+        actor = cls(data["algo"], data["env_info"], data.get("needs_preset"))
+        actor.load_state_dict(data["actor"])
+        actor.version = int(data.get("policy_version", 0))
+        return actor
+
+    def seed(self, seed: int) -> None:
+        """Own RNG for sampling actions / needs (reproducible acting)."""
+        self._gen = torch.Generator().manual_seed(int(seed))
+
+    @property
+    def recurrent(self) -> bool:
+        return self.config.model.arch == "gru"
+
+    @property
+    def hidden_dim(self) -> int:
+        return self.config.model.hidden if self.recurrent else 0
+
+    def initial_hidden(self, n: int) -> torch.Tensor:
+        """Zero hidden state for n agents: (n, hidden) (hidden = 0 for the MLP policy)."""
+        return torch.zeros(n, self.hidden_dim)
+
+    # ------------------------------------------------------------------ preprocessing
+    def preprocess(self, obs: torch.Tensor, agent_ids: torch.Tensor) -> torch.Tensor:
+        """obs (..., obs_dim), agent_ids (...) long -> network input (..., in_dim)."""
+        parts = [obs]
+        m = self.config.model
+        if m.agent_id_onehot:
+            parts.append(torch.nn.functional.one_hot(agent_ids, self.n_agents).to(obs.dtype))
+        if m.kind_onehot:
+            parts.append(torch.nn.functional.one_hot(self.agent_kind[agent_ids], self.n_kinds).to(obs.dtype))
+        return torch.cat(parts, -1)
+
+    # ------------------------------------------------------------------ acting
+    def act(self, obs, avail, agent_ids, h=None, greedy: bool = False):
+        """obs float32 (n, obs_dim); avail (n, n_actions) 1 = available; agent_ids int (n,);
+        h hidden from :meth:`initial_hidden` / the last call (None = zeros).
+
+        -> actions int64 (n,), needs_w float32 (n, n_needs) on the simplex, new hidden (n, H).
+        Raises ValueError on a wrong shape, a non-finite observation, an unknown agent id or a
+        row without any available action.
+        """
+        obs_t = torch.as_tensor(np.asarray(obs, dtype=np.float32))
+        avail_t = torch.as_tensor(np.asarray(avail)).to(torch.float32)
+        ids_t = torch.as_tensor(np.asarray(agent_ids, dtype=np.int64))
+        if obs_t.dim() == 1:
+            obs_t, avail_t, ids_t = obs_t[None], avail_t.reshape(1, -1), ids_t.reshape(1)
+        n = obs_t.shape[0]
+        if obs_t.shape != (n, self.obs_dim):
+            raise ValueError(f"obs shape {tuple(obs_t.shape)}, expected (n, {self.obs_dim})")
+        if avail_t.shape != (n, self.n_actions):
+            raise ValueError(f"avail shape {tuple(avail_t.shape)}, expected ({n}, {self.n_actions})")
+        if ids_t.shape != (n,):
+            raise ValueError(f"agent_ids shape {tuple(ids_t.shape)}, expected ({n},)")
+        if not torch.isfinite(obs_t).all():
+            raise ValueError("obs contains NaN or inf")
+        if ((ids_t < 0) | (ids_t >= self.n_agents)).any():
+            raise ValueError(f"agent id out of range 0..{self.n_agents - 1}: {ids_t.tolist()}")
+        if (avail_t.sum(-1) <= 0).any():
+            raise ValueError("a row of avail has no available action")
+        if h is None:
+            h = self.initial_hidden(n)
+        elif self.recurrent and tuple(h.shape) != (n, self.hidden_dim):
+            raise ValueError(f"hidden shape {tuple(h.shape)}, expected ({n}, {self.hidden_dim})")
+        a, w, h2 = self.act_torch(obs_t, avail_t, ids_t, h, greedy)
+        return a.numpy(), w.numpy().astype(np.float32, copy=False), h2
+
+    @torch.no_grad()
+    def act_torch(self, obs: torch.Tensor, avail: torch.Tensor, agent_ids: torch.Tensor,
+                  h: torch.Tensor, greedy: bool = False):
+        """Unchecked batched acting on tensors (the trainer's hot path); same maths as act()."""
+        x = self.preprocess(obs, agent_ids).unsqueeze(1)                  # [n, 1, in]
+        group = self.agent_group[agent_ids]
+        logits, h2 = self.policy.rows(x, group, h if self.recurrent else None)
+        logits = masked_logits(logits.squeeze(1), avail)                   # [n, A]
+        if greedy:
+            actions = logits.argmax(-1)
+        else:
+            probs = torch.softmax(logits, -1)
+            actions = torch.multinomial(probs, 1, generator=self._gen).squeeze(-1)
+        w = self.needs_weights(x.squeeze(1), group, sample=not greedy)
+        if h2 is None:
+            h2 = h
+        return actions, w, h2
+
+    def needs_weights(self, x: torch.Tensor, group: torch.Tensor, sample: bool = False) -> torch.Tensor:
+        """Network input (n, in_dim) -> needs weights (n, K) on the simplex."""
+        if self.needs is None:
+            return self.fixed_needs.expand(x.shape[0], -1).clone()
+        z, _ = self.needs.rows(x, group)
+        if sample and self.config.needs_dist == "dirichlet":
+            alpha = dirichlet_concentration(z)
+            # torch's Dirichlet has no generator argument: sample via Gammas with our RNG
+            g = torch._standard_gamma(alpha) if self._gen is None else _gamma(alpha, self._gen)
+            g = g.clamp_min(1e-12)
+            return g / g.sum(-1, keepdim=True)
+        return needs_mean(z, self.config.needs_dist)
+
+    # ------------------------------------------------------------------ sequences (learner)
+    def sequence_outputs(self, obs: torch.Tensor):
+        """obs (B, T, n, obs_dim) for whole episodes from their first step
+        -> policy logits (B, T, n, A) (unmasked), needs-head outputs (B, T, n, K) | None."""
+        B, T, n, _ = obs.shape
+        ids = torch.arange(n).expand(B, T, n)
+        x = self.preprocess(obs, ids)                                      # [B, T, n, in]
+        xr = x.permute(0, 2, 1, 3).reshape(B * n, T, -1)                   # [B*n, T, in]
+        group = self.agent_group.repeat(B)                                 # row b*n+i -> agent i
+        logits, _ = self.policy.rows(xr, group)
+        logits = logits.reshape(B, n, T, -1).permute(0, 2, 1, 3)
+        z = None
+        if self.needs is not None:
+            z, _ = self.needs.rows(xr, group)
+            z = z.reshape(B, n, T, -1).permute(0, 2, 1, 3)
+        return logits, z
+
+    # ------------------------------------------------------------------ weights
+    def arch_signature(self) -> dict[str, Any]:
+        """What a weight blob must match: layout and every parameter's shape."""
+        return {
+            "obs_dim": self.obs_dim, "n_actions": self.n_actions, "n_agents": self.n_agents,
+            "n_needs": self.n_needs, "kind_names": list(self.kind_names),
+            "needs": self.config.needs, "model": to_dict(self.config.model),
+            "shapes": {k: list(v.shape) for k, v in self.state_dict().items()},
+        }
+
+    def weights_blob(self) -> bytes:
+        """Header (magic, format, policy version, sha256, length) + payload; see checkpoint."""
+        return ckpt.encode_blob({"arch": self.arch_signature(), "state": self.state_dict()}, self.version)
+
+    def load_weights_blob(self, blob: bytes) -> int:
+        """Load weights from a blob; raises checkpoint.WeightBlobError (and changes nothing) on a
+        malformed blob or one whose architecture does not match this actor. Returns the version."""
+        version, payload = ckpt.decode_blob(blob)
+        mine = self.arch_signature()
+        theirs = payload["arch"]
+        if not isinstance(theirs, dict):
+            raise ckpt.WeightBlobError("weight blob 'arch' is not a mapping")
+        for key in ("obs_dim", "n_actions", "n_agents", "n_needs", "needs", "kind_names", "model"):
+            if theirs.get(key) != mine[key]:
+                raise ckpt.WeightBlobError(
+                    f"weight blob does not fit this actor: {key} = {theirs.get(key)!r}, actor has {mine[key]!r}")
+        state = payload["state"]
+        if not isinstance(state, dict) or set(state) != set(mine["shapes"]):
+            missing = sorted(set(mine["shapes"]) - set(state or {}))
+            extra = sorted(set(state or {}) - set(mine["shapes"]))
+            raise ckpt.WeightBlobError(f"weight blob parameters differ: missing {missing}, unexpected {extra}")
+        for k, shape in mine["shapes"].items():
+            v = state[k]
+            if not isinstance(v, torch.Tensor) or list(v.shape) != shape:
+                raise ckpt.WeightBlobError(
+                    f"weight blob parameter {k}: shape {list(getattr(v, 'shape', []))}, actor has {shape}")
+            if v.is_floating_point() and not torch.isfinite(v).all():
+                raise ckpt.WeightBlobError(f"weight blob parameter {k} has NaN/inf")
+        self.load_state_dict(state)
+        self.version = version
+        return version
+
+
+def _gamma(alpha: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
+    """Gamma(alpha, 1) samples with an explicit generator (Marsaglia-Tsang, alpha boosted < 1)."""
+    boost = alpha < 1
+    a = torch.where(boost, alpha + 1.0, alpha)
+    d = a - 1.0 / 3.0
+    c = 1.0 / torch.sqrt(9.0 * d)
+    out = torch.empty_like(a)
+    todo = torch.ones_like(a, dtype=torch.bool)
+    for _ in range(64):
+        x = torch.randn(a.shape, generator=gen)
+        v = (1 + c * x) ** 3
+        u = torch.rand(a.shape, generator=gen)
+        ok = (v > 0) & (torch.log(u.clamp_min(1e-30)) < 0.5 * x * x + d - d * v + d * torch.log(v.clamp_min(1e-30)))
+        take = ok & todo
+        out = torch.where(take, d * v, out)
+        todo = todo & ~ok
+        if not todo.any():
+            break
+    out = torch.where(todo, d, out)
+    u = torch.rand(a.shape, generator=gen)
+    return torch.where(boost, out * u.clamp_min(1e-30) ** (1.0 / alpha), out)

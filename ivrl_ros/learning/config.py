@@ -1,0 +1,201 @@
+"""Typed configuration of the learning core (algorithm, model, training run).
+
+Loaded from YAML with ``sim.config.from_dict`` (unknown keys are errors). An algorithm lives in
+``config/algorithms/<name>.yaml`` (an :class:`AlgoConfig`); a training run in ``config/train.yaml``
+(a :class:`TrainConfig` that names its algorithm and may override single algorithm fields).
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Optional
+
+from sim.config import ConfigError, apply_overrides, from_dict, load_yaml
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+CONFIG_DIR = REPO_ROOT / "config"
+ALGO_DIR = CONFIG_DIR / "algorithms"
+
+
+@dataclass
+class ModelConfig:
+    """Per-agent networks (policy, needs, utility value)."""
+
+    arch: Literal["gru", "mlp"] = "gru"
+    """policy / value trunk: GRU agent (VDAC/PyMARL style) or feed-forward MLP"""
+    hidden: int = 64
+    """hidden width of the policy and value trunks (GRU hidden 64 as in VDAC)"""
+    needs_hidden: int = 64
+    """hidden width of the needs network (always an MLP on the current observation)"""
+    param_sharing: Literal["kind", "all"] = "kind"
+    """share parameters across agents of one robot kind ('kind') or across all agents ('all')"""
+    agent_id_onehot: bool = True
+    """append the agent-id one-hot to the observation (inside Actor)"""
+    kind_onehot: bool = True
+    """append the robot-kind one-hot to the observation (inside Actor)"""
+
+
+@dataclass
+class MixerConfig:
+    """QMIX-style monotonic mixer (Eq. ivdac_mix_loss)."""
+
+    embed: int = 32
+    """mixing-network hidden width"""
+    hypernet_embed: int = 64
+    """hidden width of the 2-layer weight hypernetworks"""
+
+
+@dataclass
+class AlgoConfig:
+    """One algorithm of the IVDAC family (and the VDAC / fixed-character baselines)."""
+
+    name: str = "ivdac_mix"
+    """human-readable algorithm name (used in run names and plots)"""
+    learner: str = "ivdac"
+    """learner registry key (ivrl_ros.learning.learner.LEARNERS)"""
+    mixer: str = "qmix"
+    """mixer registry key (ivrl_ros.learning.mixers.MIXERS): 'sum' or 'qmix'"""
+    needs: Literal["learned", "fixed", "none"] = "learned"
+    """needs weights: learned needs network, a fixed character preset, or none (extrinsic reward)"""
+    needs_dist: Literal["softmax", "dirichlet"] = "softmax"
+    """learned needs: deterministic softmax weights, or Dirichlet-sampled weights"""
+    needs_grad: Literal["advantage", "score"] = "advantage"
+    """needs loss: -(w . A_vec) with per-category advantage (reference IVRL form), or the
+    score-function form -log omega(w|o) A (needs a Dirichlet)"""
+    needs_init: str = "uniform"
+    """initial needs weights: 'uniform' or a character preset name (bias of the needs head)"""
+    character: str = "Neutral"
+    """character preset (config/needs.yaml via sim.needs) for needs='fixed'"""
+    beta_extrinsic: float = 0.0
+    """team reward r_t = sum_i w_i . u_i + beta * extrinsic reward"""
+    reward_scale: float = 1.0
+    """multiply the team reward (and utilities) by this before learning"""
+    gamma: float = 0.99
+    """discount"""
+    target: Literal["nstep", "td_lambda"] = "td_lambda"
+    """critic target y_t (Eq. y_t): n-step return or TD(lambda) return, bootstrapped from V_tot"""
+    n_step: int = 5
+    """n of the n-step return"""
+    td_lambda: float = 0.8
+    """lambda of the TD(lambda) return"""
+    optimizer: Literal["rmsprop", "adam"] = "rmsprop"
+    """optimiser"""
+    lr: float = 5e-4
+    """learning rate"""
+    optim_alpha: float = 0.99
+    """RMSprop smoothing constant"""
+    optim_eps: float = 1e-5
+    """optimiser epsilon"""
+    grad_clip: float = 10.0
+    """global gradient-norm clip"""
+    critic_coef: float = 0.5
+    """weight of the V_tot critic loss (Eq. ivdac_mix_loss / ivdac_sum_loss)"""
+    category_coef: float = 0.5
+    """weight of the per-category utility value regression"""
+    entropy_coef: float = 0.01
+    """policy entropy bonus"""
+    needs_coef: float = 1.0
+    """weight of the needs loss (Eq. needs_grd)"""
+    needs_entropy_coef: float = 0.0
+    """entropy bonus of the needs weights (softmax: categorical entropy of w; Dirichlet: entropy)"""
+    model: ModelConfig = field(default_factory=ModelConfig)
+    mixer_cfg: MixerConfig = field(default_factory=MixerConfig)
+
+
+@dataclass
+class TrainConfig:
+    """One training run on the fast (in-process, vectorised) path."""
+
+    algorithm: str = "ivdac_mix"
+    """algorithm file config/algorithms/<algorithm>.yaml"""
+    algo: AlgoConfig = field(default_factory=AlgoConfig)
+    """the algorithm (filled from the algorithm file; train.yaml 'algo:' keys override it)"""
+    scenario: str = "homogeneous_long_range"
+    """sim scenario"""
+    seed: int = 0
+    """seed of torch, numpy and the arenas"""
+    env_overrides: dict[str, Any] = field(default_factory=dict)
+    """keyword overrides passed to sim.make_env"""
+    batch_episodes: int = 8
+    """episodes per update (one parallel arena per episode)"""
+    vec_mode: Literal["inproc", "subproc"] = "inproc"
+    """arenas stepped in this process, or in worker processes"""
+    n_workers: int = 2
+    """worker processes for vec_mode='subproc'"""
+    total_env_steps: int = 500_000
+    """stop after this many environment (team) steps"""
+    eval_every: int = 25_000
+    """greedy evaluation every this many env steps"""
+    eval_episodes: int = 32
+    """episodes per greedy evaluation"""
+    checkpoint_every: int = 50_000
+    """atomic checkpoint every this many env steps (and at the end)"""
+    log_every: int = 5_000
+    """training-metric CSV row every this many env steps"""
+    runs_dir: str = "runs"
+    """parent folder of run folders"""
+    run_name: Optional[str] = None
+    """run folder name (default: <algo>_<scenario>_s<seed>)"""
+    torch_threads: int = 1
+    """torch intra-op threads (1 on the shared 2-core machine)"""
+    tensorboard: bool = True
+    """also write TensorBoard events (if the tensorboard package is installed)"""
+    progress: bool = True
+    """print a progress line"""
+    stop_win_rate: Optional[float] = None
+    """stop early once a greedy evaluation reaches this win rate (None: run the full budget)"""
+
+
+def algo_from_dict(data: dict[str, Any]) -> AlgoConfig:
+    return from_dict(AlgoConfig, data, "algo")
+
+
+def load_algo(name_or_path: str) -> dict[str, Any]:
+    """Raw dict of an algorithm file: a name in config/algorithms/ or a path."""
+    p = Path(name_or_path)
+    if not p.suffix:
+        p = ALGO_DIR / f"{name_or_path}.yaml"
+    if not p.exists():
+        known = sorted(q.stem for q in ALGO_DIR.glob("*.yaml"))
+        raise ConfigError(f"unknown algorithm {name_or_path!r}; known: {known}")
+    return load_yaml(p)
+
+
+def build_train_config(path: str | Path | None = None, algorithm: str | None = None,
+                       scenario: str | None = None, seed: int | None = None,
+                       overrides: list[str] | None = None) -> TrainConfig:
+    """train.yaml + its algorithm file + CLI flags + ``--set key=value`` overrides -> TrainConfig.
+
+    Precedence (low -> high): dataclass defaults, algorithm file, train.yaml ``algo:`` block,
+    CLI flags, ``--set`` overrides.
+    """
+    data: dict[str, Any] = load_yaml(path) if path is not None else {}
+    data = copy.deepcopy(data)
+    if algorithm is not None:
+        data["algorithm"] = algorithm
+    if scenario is not None:
+        data["scenario"] = scenario
+    if seed is not None:
+        data["seed"] = seed
+    overrides = list(overrides or [])
+    # an --set algorithm=... must pick the file before the algo block is merged
+    for o in overrides:
+        if o.startswith("algorithm="):
+            apply_overrides(data, [o])
+    algo_name = data.get("algorithm", TrainConfig.algorithm)
+    algo = load_algo(algo_name)
+    algo.update(data.get("algo") or {})
+    for k in ("model", "mixer_cfg"):
+        if isinstance((data.get("algo") or {}).get(k), dict):
+            merged = dict(load_algo(algo_name).get(k) or {})
+            merged.update(data["algo"][k])
+            algo[k] = merged
+    data["algo"] = algo
+    apply_overrides(data, [o for o in overrides if not o.startswith("algorithm=")])
+    return from_dict(TrainConfig, data)
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    return dataclasses.asdict(cfg)

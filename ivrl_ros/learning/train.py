@@ -1,0 +1,304 @@
+"""Fast-path trainer CLI: vectorised arenas in-process (or worker processes) -> IVDAC learner.
+
+    python -m ivrl_ros.learning.train --config config/train.yaml [--algo ivdac_mix]
+        [--scenario homogeneous_long_range] [--seed N] [--set key=value ...] [--resume RUN_DIR]
+
+A run folder (``runs/<algo>_<scenario>_s<seed>`` by default) receives ``config.yaml`` (the fully
+resolved config), ``train.csv``, ``eval.csv`` (greedy evaluations: win rate, enemies killed per
+unit, extrinsic return, mean needs weight per category), ``checkpoint.pt`` (atomic; what
+``Actor.from_checkpoint`` and ``--resume`` read), ``learning_curve.png``, ``needs_weights.png``,
+``summary.json`` and TensorBoard events under ``tb/`` when tensorboard is installed.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import random
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+
+import sim
+from sim.config import ConfigError, from_dict
+
+from . import checkpoint as ckpt
+from .acting import Actor, resolve_needs_preset
+from .config import CONFIG_DIR, REPO_ROOT, TrainConfig, build_train_config, to_dict
+from .learner import make_learner
+from .metrics import CSVLog, TBLog, plot_run
+from .runner import EpisodeRunner, InprocArenas, SubprocArenas
+
+
+class _EnvFactory:
+    """Picklable ``seed -> env`` (for worker processes)."""
+
+    def __init__(self, scenario: str, overrides: dict[str, Any]):
+        self.scenario, self.overrides = scenario, dict(overrides)
+
+    def __call__(self, seed: int):
+        return sim.make_env(self.scenario, seed=int(seed), **self.overrides)
+
+
+def env_info_of(scenario: str, overrides: dict[str, Any]) -> dict[str, Any]:
+    env = sim.make_env(scenario, seed=0, **overrides)
+    try:
+        info = dict(env.get_env_info())
+    finally:
+        env.close()
+    info["scenario"] = scenario
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in info.items()}
+
+
+def needs_preset_for(cfg: TrainConfig, env_info: dict[str, Any]) -> list[float] | None:
+    a = cfg.algo
+    if a.needs == "fixed":
+        return resolve_needs_preset(cfg.scenario, a.character, env_info["need_names"])
+    if a.needs == "learned" and a.needs_init != "uniform":
+        return resolve_needs_preset(cfg.scenario, a.needs_init, env_info["need_names"])
+    return None
+
+
+class Trainer:
+    def __init__(self, cfg: TrainConfig, run_dir: str | Path | None = None, resume: bool = False):
+        self.cfg = cfg
+        torch.set_num_threads(max(1, cfg.torch_threads))
+        if cfg.scenario not in sim.SCENARIOS:
+            raise ConfigError(f"scenario {cfg.scenario!r} is not one of {list(sim.SCENARIOS)}")
+        name = cfg.run_name or f"{cfg.algo.name}_{cfg.scenario}_s{cfg.seed}"
+        self.run_dir = Path(run_dir) if run_dir else (REPO_ROOT / cfg.runs_dir / name
+                                                      if not Path(cfg.runs_dir).is_absolute()
+                                                      else Path(cfg.runs_dir) / name)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        random.seed(cfg.seed)
+        np.random.seed(cfg.seed)
+        torch.manual_seed(cfg.seed)
+
+        self.env_info = env_info_of(cfg.scenario, cfg.env_overrides)
+        self.need_names = list(self.env_info.get("need_names") or [f"need{k}" for k in range(self.env_info["n_needs"])])
+        self.needs_preset = needs_preset_for(cfg, self.env_info)
+        self.actor = Actor(cfg.algo, self.env_info, self.needs_preset)
+        self.actor.seed(cfg.seed)
+        self.learner = make_learner(self.actor, self.env_info, cfg.algo)
+        self.env_steps = 0
+        self.episodes = 0
+        self.last_eval: dict[str, float] = {}
+        self.best_win = 0.0
+        self.wall_offset = 0.0
+        if resume:
+            self._restore()
+        self.factory = _EnvFactory(cfg.scenario, cfg.env_overrides)
+        base = cfg.seed * 100_003 + 7919 * self.actor.version  # fresh episodes after a resume
+        self.arenas = self._arenas(cfg.batch_episodes, base)
+        self.eval_n = min(cfg.eval_episodes, 32)
+        self.eval_arenas = self._arenas(self.eval_n, cfg.seed * 100_003 + 50_000, force_inproc=False)
+        self.runner = EpisodeRunner(self.arenas, self.actor, self.env_info)
+        self.eval_runner = EpisodeRunner(self.eval_arenas, self.actor, self.env_info)
+        self.train_log = CSVLog(self.run_dir / "train.csv")
+        self.eval_log = CSVLog(self.run_dir / "eval.csv")
+        if resume:
+            self.train_log.truncate_after(self.env_steps)
+            self.eval_log.truncate_after(self.env_steps)
+        self.tb = TBLog(self.run_dir / "tb", cfg.tensorboard)
+        with open(self.run_dir / "config.yaml", "w") as f:
+            yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
+
+    def _arenas(self, n: int, seed: int, force_inproc: bool = False):
+        if self.cfg.vec_mode == "subproc" and not force_inproc:
+            return SubprocArenas(_EnvFactory(self.cfg.scenario, self.cfg.env_overrides), n, seed,
+                                 self.cfg.n_workers)
+        return InprocArenas(_EnvFactory(self.cfg.scenario, self.cfg.env_overrides), n, seed)
+
+    # ------------------------------------------------------------------ checkpoints
+    def checkpoint_data(self) -> dict[str, Any]:
+        return {
+            "policy_version": self.actor.version,
+            "algo": to_dict(self.cfg.algo),
+            "env_info": self.env_info,
+            "needs_preset": self.needs_preset,
+            "actor": self.actor.state_dict(),
+            "learner": self.learner.state_dict(),
+            "optimizer": self.learner.optimizer.state_dict(),
+            "train_state": {
+                "env_steps": self.env_steps, "episodes": self.episodes, "best_win": self.best_win,
+                "wall_s": self.wall_s(), "train_config": to_dict(self.cfg),
+                "torch_rng": torch.get_rng_state(),
+                "numpy_rng": json.dumps(_np_state()),
+                "last_eval": dict(self.last_eval),
+            },
+        }
+
+    def save(self) -> Path:
+        return ckpt.save_checkpoint(self.run_dir / "checkpoint.pt", self.checkpoint_data())
+
+    def _restore(self) -> None:
+        data = ckpt.load_checkpoint(self.run_dir / "checkpoint.pt")
+        self.actor.load_state_dict(data["actor"])
+        self.actor.version = int(data["policy_version"])
+        self.learner.load_state_dict(data["learner"])
+        self.learner.optimizer.load_state_dict(data["optimizer"])
+        ts = data["train_state"]
+        self.env_steps, self.episodes = int(ts["env_steps"]), int(ts["episodes"])
+        self.best_win = float(ts.get("best_win", 0.0))
+        self.wall_offset = float(ts.get("wall_s", 0.0))
+        self.last_eval = dict(ts.get("last_eval") or {})
+        torch.set_rng_state(ts["torch_rng"])
+        _np_set_state(json.loads(ts["numpy_rng"]))
+        self.actor.seed(self.cfg.seed + 1_000_003 * self.actor.version)
+
+    # ------------------------------------------------------------------ loop
+    def wall_s(self) -> float:
+        return self.wall_offset + (time.time() - self.t0 if hasattr(self, "t0") else 0.0)
+
+    def evaluate(self) -> dict[str, float]:
+        rounds = math.ceil(self.cfg.eval_episodes / self.eval_n)
+        stats = [self.eval_runner.run(greedy=True)[1] for _ in range(rounds)]
+        cat = {f: np.concatenate([getattr(s, f) for s in stats]) for f in
+               ("won", "enemies_killed", "n_enemies", "ext_return", "innate_return", "length")}
+        needs = np.mean([s.needs_mean for s in stats], 0)
+        from .runner import EpisodeStats
+        return EpisodeStats(**cat, needs_mean=needs).summary(self.actor.n_agents, self.need_names)
+
+    def _eval_and_log(self) -> dict[str, float]:
+        t = time.time()
+        ev = self.evaluate()
+        row = {"env_steps": self.env_steps, "episodes": self.episodes, "updates": self.actor.version,
+               "wall_s": round(self.wall_s(), 1), **{k: round(v, 5) for k, v in ev.items()},
+               "eval_s": round(time.time() - t, 2)}
+        self.eval_log.write(row)
+        self.tb.scalars(row, self.env_steps, "eval")
+        self.last_eval = ev
+        self.best_win = max(self.best_win, ev["win_rate"])
+        return ev
+
+    def train(self) -> dict[str, Any]:
+        cfg = self.cfg
+        self.t0 = time.time()
+        next_eval = (self.env_steps // cfg.eval_every + 1) * cfg.eval_every if self.env_steps else 0
+        next_ckpt = (self.env_steps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+        next_log = self.env_steps + cfg.log_every
+        t_print, steps_window, t_window = 0.0, 0, time.time()
+        acc: dict[str, list[float]] = {}
+        stopped = "budget"
+        while True:
+            if self.env_steps >= next_eval:
+                ev = self._eval_and_log()
+                next_eval += cfg.eval_every
+                if cfg.stop_win_rate is not None and ev["win_rate"] >= cfg.stop_win_rate:
+                    stopped = "stop_win_rate"
+                    break
+            if self.env_steps >= cfg.total_env_steps:
+                break
+            t_c = time.time()
+            batch, stats = self.runner.run(greedy=False)
+            t_u = time.time()
+            m = self.learner.update(batch)
+            t_done = time.time()
+            n_steps = batch.env_steps
+            self.env_steps += n_steps
+            self.episodes += len(stats.won)
+            steps_window += n_steps
+            m.update(stats.summary(self.actor.n_agents, self.need_names, prefix="train_"))
+            m["collect_s"], m["update_s"] = t_u - t_c, t_done - t_u
+            for k, v in m.items():
+                acc.setdefault(k, []).append(v)
+            if self.env_steps >= next_log:
+                sps = steps_window / max(time.time() - t_window, 1e-9)
+                row = {"env_steps": self.env_steps, "episodes": self.episodes, "updates": self.actor.version,
+                       "wall_s": round(self.wall_s(), 1), "sps": round(sps, 1),
+                       **{k: round(float(np.mean(v)), 5) for k, v in acc.items()}}
+                self.train_log.write(row)
+                self.tb.scalars(row, self.env_steps, "train")
+                acc.clear()
+                steps_window, t_window = 0, time.time()
+                next_log += cfg.log_every
+                if cfg.progress and time.time() - t_print > 10:
+                    t_print = time.time()
+                    self._progress(row)
+            if self.env_steps >= next_ckpt:
+                self.save()
+                next_ckpt += cfg.checkpoint_every
+        self.save()
+        plots = plot_run(self.run_dir, f"{cfg.algo.name} on {cfg.scenario}, seed {cfg.seed}")
+        summary = {"algo": cfg.algo.name, "scenario": cfg.scenario, "seed": cfg.seed,
+                   "env_steps": self.env_steps, "episodes": self.episodes, "updates": self.actor.version,
+                   "wall_s": round(self.wall_s(), 1), "stopped": stopped,
+                   "final_eval": self.last_eval, "best_win_rate": self.best_win,
+                   "run_dir": str(self.run_dir), "plots": [str(p) for p in plots]}
+        with open(self.run_dir / "summary.json", "w") as f:
+            json.dump(summary, f, indent=2)
+        self.close()
+        if cfg.progress:
+            print(f"[{cfg.algo.name} {cfg.scenario} s{cfg.seed}] done: {self.env_steps} env steps, "
+                  f"{summary['wall_s']} s, final greedy win rate {self.last_eval.get('win_rate', float('nan')):.3f}",
+                  flush=True)
+        return summary
+
+    def _progress(self, row: dict[str, Any]) -> None:
+        c = self.cfg
+        frac = self.env_steps / max(c.total_env_steps, 1)
+        bar = "#" * int(20 * frac) + "." * (20 - int(20 * frac))
+        ev = self.last_eval
+        print(f"[{c.algo.name} s{c.seed}] [{bar}] {self.env_steps / 1e3:.0f}k/{c.total_env_steps / 1e3:.0f}k "
+              f"{row['sps']:.0f} sps | train win {row.get('train_win_rate', 0):.2f} "
+              f"ret {row.get('train_ext_return', 0):.1f} | eval win {ev.get('win_rate', float('nan')):.2f} "
+              f"| ent {row.get('entropy', 0):.2f} critic {row.get('critic', 0):.3f}", flush=True)
+
+    def close(self) -> None:
+        self.tb.close()
+        self.arenas.close()
+        self.eval_arenas.close()
+
+
+def _np_state():
+    s = np.random.get_state()
+    return [s[0], s[1].tolist(), s[2], s[3], s[4]]
+
+
+def _np_set_state(s):
+    np.random.set_state((s[0], np.array(s[1], dtype=np.uint32), s[2], s[3], s[4]))
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="ivrl_train", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", default=str(CONFIG_DIR / "train.yaml"), help="training YAML (TrainConfig)")
+    p.add_argument("--algo", default=None, help="algorithm file name in config/algorithms/ (e.g. ivdac_mix)")
+    p.add_argument("--scenario", default=None, help=f"one of {list(sim.SCENARIOS)}")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field, e.g. --set algo.lr=1e-3 --set total_env_steps=200000")
+    p.add_argument("--resume", default=None, metavar="RUN_DIR",
+                   help="continue the run in RUN_DIR from its checkpoint (its config.yaml; --set may "
+                        "raise total_env_steps)")
+    p.add_argument("--run-dir", default=None, help="explicit run folder")
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        if args.resume:
+            run_dir = Path(args.resume)
+            data = yaml.safe_load(open(run_dir / "config.yaml"))
+            from sim.config import apply_overrides
+            apply_overrides(data, args.overrides)
+            cfg = from_dict(TrainConfig, data)
+            trainer = Trainer(cfg, run_dir=run_dir, resume=True)
+        else:
+            cfg = build_train_config(args.config, args.algo, args.scenario, args.seed, args.overrides)
+            trainer = Trainer(cfg, run_dir=args.run_dir)
+    except (ConfigError, ckpt.CheckpointError, FileNotFoundError) as e:
+        print(f"ivrl_train: error: {e}", file=sys.stderr)
+        return 2
+    trainer.train()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
