@@ -44,6 +44,7 @@ ARENA_MARKERS = "/arena/markers"  # visualization_msgs/MarkerArray
 CLOCK = "/clock"                  # rosgraph_msgs/Clock (sim time)
 TRAINER_WEIGHTS = "/trainer/weights"  # UInt8MultiArray weight blob, latched
 TRAINER_METRICS = "/trainer/metrics"  # String JSON per update
+TRAINER_ACTOR_SPEC = "/trainer/actor_spec"  # String JSON, latched: algo, env_info, needs_preset
 
 MODES = ("lockstep", "free")
 

@@ -18,10 +18,14 @@ def _snapshot(env) -> dict:
     team = pos[:n]
     enemies = pos[n:]
     alive = np.asarray(env.alive, bool)
-    enemy_alive = np.asarray(getattr(env, "enemy_alive", np.ones(len(enemies), bool)), bool)
+    all_alive = getattr(env, "_alive", None)  # every body: team first, then opponents
+    enemy_alive = (np.asarray(all_alive[n:], bool) if all_alive is not None
+                   else np.ones(len(enemies), bool))
     boxes = np.asarray(getattr(arena, "boxes", np.zeros((0, 4))), np.float64)
     size = (float(getattr(arena, "width", 0.0)), float(getattr(arena, "height", 0.0)))
-    radii = np.asarray(getattr(arena, "radii", np.full(len(pos), 0.5)), np.float64)
+    units = getattr(env, "units", None)
+    radii = np.asarray(getattr(units, "radius", getattr(arena, "radii", np.full(len(pos), 0.5))),
+                       np.float64)
     return {"team": team, "alive": alive, "enemies": enemies, "enemy_alive": enemy_alive,
             "boxes": boxes, "size": size, "radii": radii}
 

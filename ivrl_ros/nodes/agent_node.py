@@ -1,0 +1,187 @@
+"""agent_node: one robot's decentralised policy on ROS (run one process per robot, namespaced).
+
+    python -m ivrl_ros.nodes.agent_node --ros-args -r __ns:=/ugv_0 -p checkpoint:=runs/x/checkpoint.pt
+
+Subscribes to its ``obs`` ([episode, step, final, obs, avail]); for each new (episode, step) it runs
+``ivrl_ros.learning.acting.Actor.act`` with n = 1 (the fast trainer's code; the GRU hidden state is
+reset at a new episode) and publishes ``action`` [episode, step, action, policy_version], ``needs``
+[episode, step, policy_version, w] and ``cmd_vel`` (Twist of the move action, zero otherwise).
+
+Weights: from ``checkpoint`` if given, and hot-swapped from the trainer's latched
+``/trainer/weights`` blob (version + sha256 checked by the learning checkpoint code). Without a
+checkpoint the actor is built from the latched ``/trainer/actor_spec``; the node subscribes to its
+observations only once it has a policy, so the arena sees it as present only then.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes.cli import Param, declare, main_for
+
+PARAMS = (
+    Param("agent_index", -1, "index in the env's agent list (-1: from the namespace, e.g. /ugv_0)"),
+    Param("checkpoint", "", "checkpoint file to act from (empty: wait for the trainer's weights)"),
+    Param("greedy", False, "argmax actions and mean needs weights instead of sampling"),
+    Param("mode", "lockstep", "lockstep (reliable per-step QoS) or free (sensor-data QoS)"),
+    Param("max_speed", 1.0, "cmd_vel speed (m/s) of a move action"),
+    Param("seed", -1, "seed of the action sampler (-1: unseeded)"),
+    Param("accept_older_weights", False, "also load weight blobs older than the current version"),
+)
+
+
+class AgentNode:
+    def __init__(self, args=None):
+        from rclpy.node import Node
+        from geometry_msgs.msg import Twist
+        from std_msgs.msg import Float32MultiArray, Int32MultiArray, String, UInt8MultiArray
+
+        self.node = node = Node("agent")
+        self.p = p = declare(node, PARAMS)
+        if p["mode"] not in tc.MODES:
+            raise SystemExit(f"agent: mode must be one of {tc.MODES}, got {p['mode']!r}")
+        self.log = node.get_logger()
+        self.robot = node.get_namespace().strip("/") or "agent"
+        self.qos = tc.step_qos(p["mode"])
+        self.pub_action = node.create_publisher(Int32MultiArray, tc.ACTION, self.qos)
+        self.pub_needs = node.create_publisher(Float32MultiArray, tc.NEEDS, self.qos)
+        self.pub_cmd = node.create_publisher(Twist, tc.CMD_VEL, tc.VIZ_QOS)
+        self.Twist = Twist
+        self.Float32MultiArray = Float32MultiArray
+        self.actor = None
+        self.agent_id = -1
+        self.pending_blob: bytes | None = None
+        self.h = None
+        self.last = (-1, -1)  # (episode, step) of the last observation acted on
+        self.sub_obs = None
+        self.acted = 0
+        self.rejected = 0
+        if p["checkpoint"]:
+            from ivrl_ros.learning.acting import Actor
+            self.set_actor(Actor.from_checkpoint(p["checkpoint"]), f"checkpoint {p['checkpoint']}")
+        self.sub_spec = node.create_subscription(String, tc.TRAINER_ACTOR_SPEC, self.on_spec,
+                                                 tc.LATCHED_QOS)
+        self.sub_weights = node.create_subscription(UInt8MultiArray, tc.TRAINER_WEIGHTS,
+                                                    self.on_weights, tc.LATCHED_QOS)
+        if self.actor is None:
+            self.log.info(f"{self.robot}: no checkpoint; waiting for {tc.TRAINER_ACTOR_SPEC} and "
+                          f"{tc.TRAINER_WEIGHTS}")
+
+    # -- policy ------------------------------------------------------------------------------
+    def set_actor(self, actor, source: str) -> None:
+        names = list(actor.env_info.get("agent_names") or [])
+        idx = int(self.p["agent_index"])
+        if idx < 0:
+            if self.robot not in names:
+                raise SystemExit(f"agent: namespace /{self.robot} is not one of the env's agents "
+                                 f"{names}; set agent_index or the namespace")
+            idx = names.index(self.robot)
+        if not 0 <= idx < actor.n_agents:
+            raise SystemExit(f"agent: agent_index {idx} out of range 0..{actor.n_agents - 1}")
+        if int(self.p["seed"]) >= 0:
+            actor.seed(int(self.p["seed"]))
+        self.actor, self.agent_id = actor, idx
+        self.h = actor.initial_hidden(1)
+        self.last = (-1, -1)
+        self.log.info(f"{self.robot}: policy version {actor.version} from {source} "
+                      f"(agent index {idx})")
+        if self.sub_obs is None:
+            self.sub_obs = self.node.create_subscription(self.Float32MultiArray, tc.OBS,
+                                                         self.on_obs, self.qos)
+
+    def on_spec(self, msg) -> None:
+        if self.actor is not None:
+            return
+        from ivrl_ros.learning.acting import Actor
+        try:
+            spec = tc.decode_json(msg, "actor spec")
+            actor = Actor(spec["algo"], spec["env_info"], spec.get("needs_preset"))
+        except (tc.ContractError, KeyError, TypeError, ValueError) as e:
+            self.log.error(f"{self.robot}: bad actor spec on {tc.TRAINER_ACTOR_SPEC}: {e}")
+            return
+        if self.pending_blob is None:
+            self.spec_actor = actor
+            return
+        blob, self.pending_blob = self.pending_blob, None
+        self.load_blob(actor, blob, fresh=True)
+
+    def on_weights(self, msg) -> None:
+        blob = tc.decode_blob(msg)
+        if self.actor is None:
+            actor = getattr(self, "spec_actor", None)
+            if actor is None:
+                self.pending_blob = blob
+                return
+            self.load_blob(actor, blob, fresh=True)
+            return
+        self.load_blob(self.actor, blob, fresh=False)
+
+    def load_blob(self, actor, blob: bytes, fresh: bool) -> None:
+        from ivrl_ros.learning import checkpoint as ckpt
+        try:
+            version = ckpt.blob_version(blob)
+            if not fresh and version < actor.version and not self.p["accept_older_weights"]:
+                self.log.warn(f"{self.robot}: ignoring weights version {version}, older than the "
+                              f"current {actor.version}")
+                return
+            actor.load_weights_blob(blob)
+        except ckpt.WeightBlobError as e:
+            self.log.error(f"{self.robot}: rejected weight blob ({len(blob)} bytes): {e}")
+            return
+        if fresh:
+            self.set_actor(actor, tc.TRAINER_WEIGHTS)
+        else:
+            self.log.info(f"{self.robot}: hot-swapped to policy version {actor.version}")
+
+    # -- acting ------------------------------------------------------------------------------
+    def on_obs(self, msg) -> None:
+        actor = self.actor
+        try:
+            rec = tc.decode_obs(msg, actor.obs_dim, actor.n_actions)
+        except tc.ContractError as e:
+            self.rejected += 1
+            self.log.error(f"{self.robot}: rejected {e}")
+            return
+        if rec.final:
+            return
+        key = (rec.episode, rec.step)
+        if key <= self.last:
+            self.rejected += 1
+            self.log.error(f"{self.robot}: rejected observation for episode {rec.episode} step "
+                           f"{rec.step}: not newer than episode {self.last[0]} step {self.last[1]}")
+            return
+        if rec.episode != self.last[0]:
+            self.h = actor.initial_hidden(1)  # a new episode: reset the GRU state
+        try:
+            a, w, h = actor.act(rec.obs[None], rec.avail[None], [self.agent_id], self.h,
+                                greedy=bool(self.p["greedy"]))
+        except ValueError as e:
+            self.rejected += 1
+            self.log.error(f"{self.robot}: cannot act on episode {rec.episode} step {rec.step}: {e}")
+            return
+        self.h, self.last = h, key
+        action = int(a[0])
+        self.pub_action.publish(tc.encode_action(rec.episode, rec.step, action, actor.version))
+        self.pub_needs.publish(tc.encode_needs(rec.episode, rec.step, actor.version, w[0]))
+        self.pub_cmd.publish(self.twist(action))
+        self.acted += 1
+
+    def twist(self, action: int):
+        import sim
+        t = self.Twist()
+        d = sim.move_direction(action)
+        if d is not None:
+            speed = float(self.p["max_speed"])
+            t.linear.x, t.linear.y = float(d[0]) * speed, float(d[1]) * speed
+        return t
+
+    def destroy_node(self) -> None:
+        self.node.destroy_node()
+
+
+def main(argv=None) -> int:
+    return main_for("agent_node", __doc__.splitlines()[0], PARAMS, AgentNode, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

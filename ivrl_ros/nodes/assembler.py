@@ -1,0 +1,259 @@
+"""Joins per-robot and arena records from topics into exact multi-agent episodes (no ROS here).
+
+Records arrive on separate topics in any order; each carries (episode, step). An episode is
+emitted once every field of every step is present: for t < T each robot's obs, avail, action,
+needs weights and utility, the global state and the arena's step result; for t = T (after the
+terminal step) the final observations and state. Emitted episodes have exactly the learner's
+:class:`~ivrl_ros.learning.learner.Batch` layout (one episode, unpadded).
+
+Nothing is dropped silently: an episode is rejected, with a reason counted in ``dropped`` and
+returned to the caller for logging, when
+- ``incomplete``: records are still missing ``grace_s`` seconds after its end (lost messages, or
+  the trainer joined mid-episode);
+- ``fallback``: the arena applied its fallback action for a robot (not what the policy chose);
+- ``mismatch``: a robot's published action differs from what the arena applied;
+- ``stale``: an action came from a policy older than ``min_version`` (on-policy learning).
+A dead robot (only the no-op available) whose agent message is missing gets the no-op the arena
+applied and zero needs weights.
+"""
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ivrl_ros.nodes import contract as tc
+
+NOOP = 0
+
+
+@dataclass
+class Episode:
+    """One assembled episode, T steps (learner layout, float32 unless noted)."""
+    episode: int
+    obs: np.ndarray         # [T+1, n, obs_dim]
+    state: np.ndarray       # [T+1, S]
+    avail: np.ndarray       # [T+1, n, A]
+    actions: np.ndarray     # [T, n] int64
+    needs_w: np.ndarray     # [T, n, K]
+    utilities: np.ndarray   # [T, n, K]
+    extrinsic: np.ndarray   # [T]
+    terminated: np.ndarray  # [T] 1 = terminal outcome (not a time-limit cut)
+    versions: np.ndarray    # [T, n] int64 policy version of each action (-1: substituted no-op)
+    battle_won: bool
+    enemies_killed: int
+    allies_dead: int
+    episode_limit: bool
+
+    @property
+    def length(self) -> int:
+        return int(self.actions.shape[0])
+
+
+@dataclass
+class _Partial:
+    n: int
+    obs: dict = field(default_factory=dict)       # (t, i) -> ObsRecord
+    state: dict = field(default_factory=dict)     # t -> VectorRecord
+    action: dict = field(default_factory=dict)    # (t, i) -> ActionRecord
+    needs: dict = field(default_factory=dict)     # (t, i) -> VectorRecord
+    utility: dict = field(default_factory=dict)   # (t, i) -> VectorRecord
+    step: dict = field(default_factory=dict)      # t -> StepRecord
+    length: int | None = None                     # T, known from the terminal step result
+    ended_at: float | None = None                 # time the terminal step result arrived
+    last_seen: float = 0.0
+
+
+class EpisodeAssembler:
+    def __init__(self, n_agents: int, obs_dim: int, n_actions: int, state_dim: int, n_needs: int,
+                 grace_s: float = 2.0, max_open: int = 8):
+        self.n, self.d, self.A, self.S, self.K = n_agents, obs_dim, n_actions, state_dim, n_needs
+        self.grace_s, self.max_open = grace_s, max_open
+        self.open: dict[int, _Partial] = {}
+        self.closed: set[int] = set()   # episodes already emitted or dropped
+        self.dropped: Counter = Counter()
+        self.min_version = 0
+
+    # -- input -------------------------------------------------------------------------------
+    def _get(self, episode: int, now: float) -> _Partial | None:
+        if episode in self.closed:
+            return None
+        p = self.open.get(episode)
+        if p is None:
+            p = self.open[episode] = _Partial(self.n)
+        p.last_seen = now
+        return p
+
+    def _check_step(self, p: _Partial, step: int, final_ok: bool, what: str) -> None:
+        if p.length is not None and (step > p.length or (step == p.length and not final_ok)):
+            raise tc.ContractError(f"{what} for step {step} after the episode ended at step "
+                                   f"{p.length}")
+
+    def add_obs(self, i: int, rec: tc.ObsRecord, now: float) -> None:
+        p = self._get(rec.episode, now)
+        if p is not None:
+            self._check_step(p, rec.step, True, "observation")
+            p.obs[(rec.step, i)] = rec
+
+    def add_state(self, rec: tc.VectorRecord, now: float) -> None:
+        p = self._get(rec.episode, now)
+        if p is not None:
+            self._check_step(p, rec.step, True, "state")
+            p.state[rec.step] = rec
+
+    def add_action(self, i: int, rec: tc.ActionRecord, now: float) -> None:
+        p = self._get(rec.episode, now)
+        if p is not None:
+            self._check_step(p, rec.step, False, "action")
+            if not 0 <= rec.action < self.A:
+                raise tc.ContractError(f"unknown action id {rec.action} (valid 0..{self.A - 1})")
+            p.action[(rec.step, i)] = rec
+
+    def add_needs(self, i: int, rec: tc.VectorRecord, now: float) -> None:
+        p = self._get(rec.episode, now)
+        if p is not None:
+            self._check_step(p, rec.step, False, "needs weights")
+            p.needs[(rec.step, i)] = rec
+
+    def add_utility(self, i: int, rec: tc.VectorRecord, now: float) -> None:
+        p = self._get(rec.episode, now)
+        if p is not None:
+            self._check_step(p, rec.step, False, "utility")
+            p.utility[(rec.step, i)] = rec
+
+    def add_step(self, rec: tc.StepRecord, now: float) -> None:
+        p = self._get(rec.episode, now)
+        if p is None:
+            return
+        self._check_step(p, rec.step, False, "step result")
+        p.step[rec.step] = rec
+        if rec.terminated:
+            p.length = rec.step + 1
+            p.ended_at = now
+
+    # -- output ------------------------------------------------------------------------------
+    def missing(self, p: _Partial) -> list[str]:
+        """Human-readable list of missing records (first few) of an ended episode."""
+        T, n, out = p.length, self.n, []
+        for t in range(T + 1):
+            if t not in p.state:
+                out.append(f"state[{t}]")
+            for i in range(n):
+                if (t, i) not in p.obs:
+                    out.append(f"obs[{t},{i}]")
+            if t == T:
+                break
+            if t not in p.step:
+                out.append(f"step[{t}]")
+            for i in range(n):
+                dead = (t, i) in p.obs and not p.obs[(t, i)].avail[1:].any()
+                if (t, i) not in p.action and not dead:
+                    out.append(f"action[{t},{i}]")
+                if (t, i) not in p.needs and not dead:
+                    out.append(f"needs[{t},{i}]")
+                if (t, i) not in p.utility:
+                    out.append(f"utility[{t},{i}]")
+            if len(out) > 12:
+                break
+        return out
+
+    def poll(self, now: float) -> tuple[list[Episode], list[tuple[int, str]]]:
+        """Emit complete episodes; drop hopeless ones. -> (episodes, [(episode, reason text)])."""
+        done, drops = [], []
+        for e in sorted(self.open):
+            p = self.open[e]
+            if p.length is None:
+                # never ended: keep a bounded number of open episodes
+                if len(self.open) > self.max_open and e == min(self.open):
+                    drops.append(self._drop(e, "incomplete", "no terminal step result received"))
+                continue
+            miss = self.missing(p)
+            if miss:
+                if now - p.ended_at > self.grace_s:
+                    drops.append(self._drop(e, "incomplete", "missing " + ", ".join(miss[:12])))
+                continue
+            ep, why = self._build(e, p)
+            if ep is None:
+                drops.append(self._drop(e, why[0], why[1]))
+            else:
+                del self.open[e]
+                self.closed.add(e)
+                done.append(ep)
+        return done, drops
+
+    def _drop(self, e: int, reason: str, text: str) -> tuple[int, str]:
+        self.open.pop(e, None)
+        self.closed.add(e)
+        self.dropped[reason] += 1
+        return e, f"{reason}: {text}"
+
+    def _build(self, e: int, p: _Partial):
+        T, n = p.length, self.n
+        obs = np.zeros((T + 1, n, self.d), np.float32)
+        avail = np.zeros((T + 1, n, self.A), np.float32)
+        state = np.zeros((T + 1, self.S), np.float32)
+        actions = np.zeros((T, n), np.int64)
+        versions = np.full((T, n), -1, np.int64)
+        needs = np.zeros((T, n, self.K), np.float32)
+        util = np.zeros((T, n, self.K), np.float32)
+        ext = np.zeros(T, np.float32)
+        term = np.zeros(T, np.float32)
+        for t in range(T + 1):
+            state[t] = p.state[t].values
+            for i in range(n):
+                o = p.obs[(t, i)]
+                obs[t, i], avail[t, i] = o.obs, o.avail
+        for t in range(T):
+            s = p.step[t]
+            ext[t] = s.reward
+            for i in range(n):
+                util[t, i] = p.utility[(t, i)].values
+                a = p.action.get((t, i))
+                if s.fallback[i]:
+                    return None, ("fallback", f"step {t}: robot {i} got the arena's fallback action")
+                if a is None:  # dead robot without a message: the arena applied the no-op
+                    actions[t, i] = int(s.actions[i])
+                    continue
+                if a.action != int(s.actions[i]):
+                    return None, ("mismatch", f"step {t}: robot {i} sent action {a.action}, the "
+                                              f"arena applied {int(s.actions[i])}")
+                if a.policy_version < self.min_version:
+                    return None, ("stale", f"step {t}: robot {i} acted with policy version "
+                                           f"{a.policy_version} < {self.min_version}")
+                actions[t, i], versions[t, i] = a.action, a.policy_version
+                nw = p.needs.get((t, i))
+                if nw is not None:
+                    needs[t, i] = nw.values
+        last = p.step[T - 1]
+        term[T - 1] = 0.0 if last.episode_limit else 1.0
+        return Episode(e, obs, state, avail, actions, needs, util, ext, term, versions,
+                       last.battle_won, last.enemies_killed, last.allies_dead,
+                       last.episode_limit), None
+
+
+def to_batch(episodes: list[Episode]):
+    """Pad a list of episodes into the learner's ``Batch`` (torch tensors)."""
+    import torch
+    from ivrl_ros.learning.learner import Batch
+    B, T = len(episodes), max(ep.length for ep in episodes)
+    e0 = episodes[0]
+    n, d = e0.obs.shape[1], e0.obs.shape[2]
+    A, S, K = e0.avail.shape[2], e0.state.shape[1], e0.needs_w.shape[2]
+    obs = np.zeros((B, T + 1, n, d), np.float32)
+    state = np.zeros((B, T + 1, S), np.float32)
+    avail = np.zeros((B, T + 1, n, A), np.float32)
+    actions = np.zeros((B, T, n), np.int64)
+    needs = np.zeros((B, T, n, K), np.float32)
+    util = np.zeros((B, T, n, K), np.float32)
+    ext = np.zeros((B, T), np.float32)
+    term = np.zeros((B, T), np.float32)
+    mask = np.zeros((B, T), np.float32)
+    for b, ep in enumerate(episodes):
+        L = ep.length
+        obs[b, :L + 1], state[b, :L + 1], avail[b, :L + 1] = ep.obs, ep.state, ep.avail
+        actions[b, :L], needs[b, :L], util[b, :L] = ep.actions, ep.needs_w, ep.utilities
+        ext[b, :L], term[b, :L], mask[b, :L] = ep.extrinsic, ep.terminated, 1.0
+    t = torch.from_numpy
+    return Batch(obs=t(obs), state=t(state), avail=t(avail), actions=t(actions), needs_w=t(needs),
+                 utilities=t(util), extrinsic=t(ext), terminated=t(term), mask=t(mask))
