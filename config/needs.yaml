@@ -1,0 +1,32 @@
+# Need categories, unit amounts and character presets (sim.needs.load_needs).
+# Utility u_i,t[k] = raw_k / units[k]; raw quantities per agent per step:
+#   team     : the team's extrinsic reward this step / n_agents (reward units, episode max 20)
+#   safety   : own health change as a fraction of own max health (<= 0), minus death_penalty on
+#              the step the robot dies (mission: dies = battery depleted)
+#   damage   : damage this agent dealt, as a fraction of the victims' max health
+#   kills    : enemies this agent killed (shared fractionally between co-attackers)
+#   energy   : battery change, fraction of capacity (charging > 0, draining < 0)
+#   progress : this agent's task credit: 1 per target it discovered + 1 per target it rescued,
+#              divided by the number of targets
+profiles:
+  combat:
+    categories: [team, safety, damage, kills]
+    units: {team: 0.2, safety: 0.1, damage: 0.1, kills: 1.0}
+    death_penalty: 1.0
+    characters:
+      coward:   {team: 0.2, safety: 0.6, damage: 0.1, kills: 0.1}
+      neutral:  {team: 0.25, safety: 0.25, damage: 0.25, kills: 0.25}
+      reckless: {team: 0.2, safety: 0.0, damage: 0.4, kills: 0.4}
+  mission:
+    categories: [team, safety, energy, progress]
+    units: {team: 0.2, safety: 0.1, energy: 0.05, progress: 0.25}
+    death_penalty: 1.0
+    characters:
+      coward:   {team: 0.2, safety: 0.4, energy: 0.3, progress: 0.1}
+      neutral:  {team: 0.25, safety: 0.25, energy: 0.25, progress: 0.25}
+      reckless: {team: 0.3, safety: 0.0, energy: 0.0, progress: 0.7}
+scenarios:
+  homogeneous_long_range: combat
+  heterogeneous_melee: combat
+  close_quarters_swarm: combat
+  cooperative_mission: mission

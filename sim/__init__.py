@@ -1,0 +1,50 @@
+"""pymunk multi-robot arena with a SMAC-style API (numpy + pymunk + yaml only: no ROS, no torch).
+
+See docs/interfaces.md ("sim") for the contract.
+"""
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from sim.actions import (ACTION_EAST, ACTION_ENGAGE_0, ACTION_NOOP, ACTION_NORTH, ACTION_SOUTH,
+                         ACTION_STOP, ACTION_WEST, N_BASIC_ACTIONS, move_direction)
+from sim.config import ConfigError
+from sim.errors import ActionError
+from sim.scenarios import REGISTRY, ArenaEnv
+
+SCENARIOS: tuple[str, ...] = ("homogeneous_long_range", "heterogeneous_melee",
+                              "close_quarters_swarm", "cooperative_mission")
+DEFAULT_SCENARIO = "heterogeneous_melee"
+
+
+def _scenario_class(name: str) -> type[ArenaEnv]:
+    if name not in REGISTRY:
+        raise ConfigError(f"unknown scenario {name!r}; known: {list(SCENARIOS)}")
+    return REGISTRY[name]
+
+
+def make_env(name: str = DEFAULT_SCENARIO, seed: int = 0, **overrides: Any) -> ArenaEnv:
+    """SMAC-style env of scenario ``name``; ``overrides`` deep-merge into its YAML config
+    (e.g. ``episode_limit=30``, ``world={'obstacles': []}``); unknown keys raise ConfigError."""
+    return _scenario_class(name)(seed=seed, **overrides)
+
+
+def heuristic_policy(name: str) -> Callable[[ArenaEnv], np.ndarray]:
+    """Scripted team policy of scenario ``name``: ``policy(env) -> actions (n_agents,)``."""
+    from sim.heuristics import HEURISTICS
+    _scenario_class(name)
+    return HEURISTICS[name]
+
+
+def parallel_env(name: str = DEFAULT_SCENARIO, seed: int = 0, **overrides: Any):
+    """PettingZoo ParallelEnv over the same arena (``action_mask`` in infos)."""
+    from sim.pettingzoo_env import ArenaParallelEnv
+    return ArenaParallelEnv(make_env(name, seed, **overrides))
+
+
+__all__ = ["SCENARIOS", "DEFAULT_SCENARIO", "make_env", "heuristic_policy", "parallel_env",
+           "move_direction", "ActionError", "ConfigError", "ACTION_NOOP", "ACTION_STOP",
+           "ACTION_NORTH", "ACTION_SOUTH", "ACTION_EAST", "ACTION_WEST", "ACTION_ENGAGE_0",
+           "N_BASIC_ACTIONS"]

@@ -1,0 +1,159 @@
+"""The physical world: a walled 2-D pymunk space with box obstacles and circular robots.
+
+Robots are dynamic circles with infinite moment (no spin). Each env step the controller writes
+all velocities at once and reads all positions back with ``pymunk.batch`` (one C call each way),
+then the space is stepped ``substeps`` times. Line of sight is pure numpy (slab test of every
+segment against every obstacle box), so sensing for all pairs costs a handful of array ops.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import pymunk
+import pymunk.batch as pb
+
+from sim import robots
+
+_WALL_RADIUS = 1.0
+
+
+class Arena:
+    """Physics for ``n`` robots in a ``width`` x ``height`` world.
+
+    ``obstacles``: sequence of boxes ``(x, y, w, h)`` (lower-left corner, size), in metres.
+    """
+
+    def __init__(self, width: float, height: float, obstacles: Sequence[Sequence[float]],
+                 kinds: np.ndarray, radii: np.ndarray, substeps: int = 2) -> None:
+        self.width, self.height = float(width), float(height)
+        self.substeps = int(substeps)
+        self.boxes = np.array([(x, y, x + w, y + h) for x, y, w, h in obstacles],
+                              dtype=np.float64).reshape(-1, 4)  # (B, 4): xmin, ymin, xmax, ymax
+        self.kinds = np.asarray(kinds, dtype=np.int64)
+        self.radii = np.asarray(radii, dtype=np.float64)
+        self.n = len(self.kinds)
+
+        space = pymunk.Space()
+        space.iterations = 4
+        static = space.static_body
+        r = _WALL_RADIUS
+        w, h = self.width, self.height
+        for a, b in (((-r, -r), (w + r, -r)), ((w + r, -r), (w + r, h + r)),
+                     ((w + r, h + r), (-r, h + r)), ((-r, h + r), (-r, -r))):
+            seg = pymunk.Segment(static, a, b, r)
+            seg.filter = robots.STATIC_WALL_FILTER
+            seg.friction = 0.0
+            space.add(seg)
+        for x0, y0, x1, y1 in self.boxes:
+            poly = pymunk.Poly(static, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+            poly.filter = robots.STATIC_OBSTACLE_FILTER
+            poly.friction = 0.0
+            space.add(poly)
+        self.bodies: list[pymunk.Body] = []
+        self.shapes: list[pymunk.Circle] = []
+        for kind, rad in zip(self.kinds, self.radii):
+            body = pymunk.Body(1.0, float("inf"))
+            shape = pymunk.Circle(body, float(rad))
+            shape.friction = 0.0
+            shape.elasticity = 0.0
+            shape.filter = robots.KIND_FILTERS[kind]
+            space.add(body, shape)
+            self.bodies.append(body)
+            self.shapes.append(shape)
+        self.space = space
+
+        # pymunk.batch reads/writes every body of the space (the static body included) in native
+        # iteration order: map that order to our robot indices once.
+        buf = pb.Buffer()
+        pb.get_space_bodies(space, pb.BodyFields.BODY_ID, buf)
+        native_ids = np.frombuffer(buf.int_buf(), dtype=np.int64)
+        index_of = {b.id: i for i, b in enumerate(self.bodies)}
+        rec = np.array([index_of.get(int(x), -1) for x in native_ids], dtype=np.int64)
+        self._rec_robot = np.nonzero(rec >= 0)[0]           # record slots that hold robots
+        self._rec_index = rec[self._rec_robot]              # ... and which robot each holds
+        self._n_rec = len(rec)
+        self._identity = bool(self._n_rec == self.n and np.all(rec == np.arange(self.n)))
+        self._prefix = bool(np.all(self._rec_robot == np.arange(self.n))
+                            and np.all(self._rec_index == np.arange(self.n)))
+        self._vel_buf = pb.Buffer()
+        self._pos_buf = pb.Buffer()
+        self._vel_native = np.zeros((self._n_rec, 2), dtype=np.float64)
+        self._enabled = np.ones(self.n, dtype=bool)
+
+    # ------------------------------------------------------------------ bodies
+    def set_positions(self, pos: np.ndarray) -> None:
+        """Teleport every robot (n, 2) and zero its velocity."""
+        for body, (x, y) in zip(self.bodies, pos):
+            body.position = (float(x), float(y))
+            body.velocity = (0.0, 0.0)
+
+    def set_enabled(self, i: int, enabled: bool) -> None:
+        """A disabled (dead) robot keeps its body but collides with nothing and stays put."""
+        if self._enabled[i] != enabled:
+            self._enabled[i] = enabled
+            self.shapes[i].filter = robots.KIND_FILTERS[self.kinds[i]] if enabled else robots.DEAD_FILTER
+
+    def step(self, vel: np.ndarray, dt: float) -> np.ndarray:
+        """Command velocities (n, 2) m/s for ``dt`` seconds; return the new positions (n, 2)."""
+        if self._prefix:
+            self._vel_native[: self.n] = vel
+        else:
+            self._vel_native[self._rec_robot] = vel[self._rec_index]
+        self._vel_buf.set_float_buf(self._vel_native)
+        pb.set_space_bodies(self.space, pb.BodyFields.VELOCITY, self._vel_buf)
+        sub = dt / self.substeps
+        for _ in range(self.substeps):
+            self.space.step(sub)
+        return self.positions()
+
+    def positions(self) -> np.ndarray:
+        """Robot positions (n, 2), one batch read."""
+        buf = self._pos_buf
+        buf.clear()
+        pb.get_space_bodies(self.space, pb.BodyFields.POSITION, buf)
+        p = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(self._n_rec, 2)
+        if self._prefix:
+            return p[: self.n].copy()
+        out = np.empty((self.n, 2))
+        out[self._rec_index] = p[self._rec_robot]
+        return out
+
+    # ------------------------------------------------------------------ geometry
+    def segments_clear(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """True where segment p->q (broadcastable (..., 2) arrays) crosses no obstacle box."""
+        if len(self.boxes) == 0:
+            return np.ones(np.broadcast_shapes(p.shape, q.shape)[:-1], dtype=bool)
+        d = q - p
+        d = np.where(np.abs(d) < 1e-9, 1e-9, d)
+        inv = 1.0 / d
+        px = p[..., 0:1]
+        py = p[..., 1:2]
+        b = self.boxes
+        tx1 = (b[:, 0] - px) * inv[..., 0:1]
+        tx2 = (b[:, 2] - px) * inv[..., 0:1]
+        ty1 = (b[:, 1] - py) * inv[..., 1:2]
+        ty2 = (b[:, 3] - py) * inv[..., 1:2]
+        tmin = np.maximum(np.minimum(tx1, tx2), np.minimum(ty1, ty2))
+        tmax = np.minimum(np.maximum(tx1, tx2), np.maximum(ty1, ty2))
+        hit = (tmax >= np.maximum(tmin, 0.0)) & (tmin <= 1.0)
+        return ~hit.any(axis=-1)
+
+    def points_free(self, pts: np.ndarray, margin: np.ndarray | float) -> np.ndarray:
+        """True where points (..., 2) are inside the walls and outside every obstacle (inflated by
+        ``margin``, broadcastable to pts[..., 0])."""
+        x, y = pts[..., 0], pts[..., 1]
+        inside = (x >= margin) & (x <= self.width - margin) & (y >= margin) & (y <= self.height - margin)
+        if len(self.boxes) == 0:
+            return inside
+        m = np.asarray(margin)[..., None] if np.ndim(margin) else margin
+        b = self.boxes
+        inb = ((x[..., None] > b[:, 0] - m) & (x[..., None] < b[:, 2] + m)
+               & (y[..., None] > b[:, 1] - m) & (y[..., None] < b[:, 3] + m))
+        return inside & ~inb.any(axis=-1)
+
+    def raw_step(self, dt: float) -> None:
+        """Space stepping only (the benchmark floor)."""
+        sub = dt / self.substeps
+        for _ in range(self.substeps):
+            self.space.step(sub)

@@ -1,0 +1,177 @@
+"""Scripted team policies, one per scenario: proof that each scenario is solvable.
+
+They read the env's ground truth (a scripted controller, not a learner) and return valid actions
+(always a subset of ``get_avail_actions()``).
+
+- homogeneous_long_range / heterogeneous_melee: hold the line until the enemy closes in, then
+  focus fire (everyone engages the enemy with the least health in its reach); units with nothing
+  in reach advance on the team's focus target; ranged UAVs kite away from melee UGVs.
+- close_quarters_swarm: spread into a wide line (no two UGVs within a drone's splash), hold it, and
+  strike the nearest drone in reach before it detonates.
+- cooperative_mission: UAVs sweep the search region in two lanes then return to the station; UGVs
+  top up their batteries, go to the nearest known unclaimed target, and return to recharge when
+  the battery would not bring them back.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from sim import robots
+from sim.actions import ACTION_NOOP, ACTION_STOP, MOVE_DIRS, N_BASIC_ACTIONS
+
+
+def _move_towards(avail: np.ndarray, pos: np.ndarray, goal: np.ndarray, tol: float = 0.3) -> int:
+    """Best available compass move toward ``goal`` (stop when there or when nothing helps)."""
+    d = goal - pos
+    n = float(np.hypot(*d))
+    if n < tol:
+        return ACTION_STOP
+    score = MOVE_DIRS @ (d / n)
+    score = np.where(avail[2:6] > 0, score, -np.inf)
+    k = int(np.argmax(score))
+    return 2 + k if score[k] > 0.0 else ACTION_STOP
+
+
+def _move_away(avail: np.ndarray, pos: np.ndarray, threat: np.ndarray) -> int:
+    d = pos - threat
+    score = np.where(avail[2:6] > 0, MOVE_DIRS @ d, -np.inf)
+    k = int(np.argmax(score))
+    return 2 + k if np.isfinite(score[k]) else ACTION_STOP
+
+
+def focus_fire(env) -> np.ndarray:
+    """Combat (fixed enemy slots): hold, then focus fire on the weakest enemy in reach."""
+    A = env.n_agents
+    avail = env.get_avail_actions()
+    acts = np.full(A, ACTION_STOP, dtype=np.int64)
+    enemy_hp = env.hp[A:]
+    alive_e = env._alive[A:]
+    if not alive_e.any():
+        return np.where(env._alive[:A], ACTION_STOP, ACTION_NOOP)
+    # the team's focus: the weakest live enemy (lowest health fraction), ties -> lowest index
+    frac = np.where(alive_e, enemy_hp / env.units.health[A:], np.inf)
+    focus = int(np.argmin(frac))
+    # engage only once the enemy is close: let it walk into our concentrated fire
+    gap = np.min(np.where(alive_e[None, :], env._dist[:A, A:], np.inf), axis=1)
+    hold = gap > env.units.sight[:A] + 1.0
+    for i in range(A):
+        if not env._alive[i]:
+            acts[i] = ACTION_NOOP
+            continue
+        eng = avail[i, N_BASIC_ACTIONS:] > 0
+        ranged = env.units.weapon[i] == robots.RANGED
+        if ranged and env.units.kind[i] == robots.UAV:
+            # kite: step away from live melee enemies about to hit us
+            melee = alive_e & (env.units.weapon[A:] == robots.MELEE)
+            edge = env._dist[i, A:] - env.units.radius[i] - env.units.radius[A:]
+            close = melee & (edge < 1.5)
+            if close.any():
+                j = int(np.argmin(np.where(close, edge, np.inf)))
+                acts[i] = _move_away(avail[i], env.pos[i], env.pos[A + j])
+                continue
+        if eng.any():
+            hp = np.where(eng, frac, np.inf)
+            acts[i] = N_BASIC_ACTIONS + int(np.argmin(hp))
+        elif hold[i] and env.t < 12:
+            acts[i] = ACTION_STOP
+        else:
+            acts[i] = _move_towards(avail[i], env.pos[i], env.pos[A + focus])
+    return acts
+
+
+def swarm_spread(env) -> np.ndarray:
+    """close_quarters_swarm: spread into a line across the drones' path, hold, strike."""
+    A = env.n_agents
+    avail = env.get_avail_actions()
+    acts = np.full(A, ACTION_STOP, dtype=np.int64)
+    cx = env.config.spawn.team[0]
+    span = min(env.arena.height - 4.0, 3.5 * (A - 1))
+    slots_y = env.arena.height / 2.0 + np.linspace(-span / 2.0, span / 2.0, A)
+    order = np.argsort(env.pos[:A, 1], kind="stable")       # keep the vertical order: no crossing
+    goal = np.empty((A, 2))
+    goal[order, 0] = cx
+    goal[order, 1] = slots_y
+    for i in range(A):
+        if not env._alive[i]:
+            acts[i] = ACTION_NOOP
+            continue
+        eng = avail[i, N_BASIC_ACTIONS:] > 0
+        if eng.any():
+            acts[i] = N_BASIC_ACTIONS + int(np.argmax(eng))   # slots are nearest-first
+        else:
+            acts[i] = _move_towards(avail[i], env.pos[i], goal[i], tol=0.6)
+    return acts
+
+
+def mission_scout_rescue(env) -> np.ndarray:
+    """cooperative_mission: UAVs sweep then return, UGVs rescue and recharge."""
+    A = env.n_agents
+    m = env.mission
+    avail = env.get_avail_actions()
+    acts = np.full(A, ACTION_STOP, dtype=np.int64)
+    station = np.asarray(m.station)
+    x0, y0, x1, y1 = m.target_region
+    uavs = [i for i in range(A) if env.units.kind[i] == robots.UAV]
+    lanes = np.linspace(y0, y1, 2 * max(len(uavs), 1) + 1)[1::2]
+    st = env.__dict__.setdefault("_heur", {})
+    if env.t == 0 or st.get("episode") != id(env.targets):
+        st.clear()
+        st["episode"] = id(env.targets)
+        st["wp"] = {i: 0 for i in range(A)}
+        st["charging"] = {i: True for i in range(A)}
+    pending = env.known & ~env.rescued
+    claimed: set[int] = set()
+    for i in range(A):
+        if not env._alive[i]:
+            acts[i] = ACTION_NOOP
+            continue
+        pos = env.pos[i]
+        step_len = env.units.speed[i] * env.dt
+        home = float(np.hypot(*(pos - station)))
+        need = (home / step_len + 4.0) * env.units.drain[i] + 0.05
+        at_station = home <= m.station_radius - 0.3
+        if env.battery[i] < need:
+            st["charging"][i] = True
+        if st["charging"][i]:
+            if at_station and env.battery[i] >= 0.97:
+                st["charging"][i] = False
+            else:
+                acts[i] = ACTION_STOP if at_station else _go_home(env, i, avail[i], station)
+                continue
+        if env.units.kind[i] == robots.UAV:
+            lane = lanes[uavs.index(i)]
+            wps = [np.array([x0 + 1.0, lane]), np.array([x1 - 1.0, lane]), station]
+            k = st["wp"][i]
+            if k < len(wps) and np.hypot(*(pos - wps[k])) < 1.0:
+                st["wp"][i] = k = k + 1
+            acts[i] = _move_towards(avail[i], pos, wps[min(k, len(wps) - 1)],
+                                    tol=m.station_radius - 0.5 if k >= 2 else 0.3)
+            continue
+        cand = [j for j in np.nonzero(pending)[0] if j not in claimed]
+        if cand:
+            j = min(cand, key=lambda j: env._tdist[i, j])
+            claimed.add(j)
+            acts[i] = N_BASIC_ACTIONS + int(j)
+        else:
+            acts[i] = _move_towards(avail[i], pos, np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0]), tol=2.0)
+    return acts
+
+
+def _go_home(env, i: int, avail: np.ndarray, station: np.ndarray) -> int:
+    pos = env.pos[i]
+    if env.units.kind[i] == robots.UGV and not env.arena.segments_clear(pos, station)[()]:
+        # go round: aim at the gap in front of the station first
+        gap = np.array([station[0] + 11.0, station[1]])
+        if pos[0] > gap[0] - 0.5:
+            return _move_towards(avail, pos, gap)
+    return _move_towards(avail, pos, station)
+
+
+HEURISTICS: dict[str, Callable] = {
+    "homogeneous_long_range": focus_fire,
+    "heterogeneous_melee": focus_fire,
+    "close_quarters_swarm": swarm_spread,
+    "cooperative_mission": mission_scout_rescue,
+}

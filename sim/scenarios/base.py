@@ -1,0 +1,240 @@
+"""The SMAC-style env contract shared by every scenario (docs/interfaces.md).
+
+A scenario subclass sets ``name`` (its YAML file) and implements the dynamics hooks:
+``_spawn``, ``_advance``, ``_compute_avail``, ``_compute_obs``, ``_compute_state``.
+The base class owns config loading, seeding, validation (bad actions raise before any state
+changes), per-step caching of obs / state / avail and the info dict.
+"""
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from sim import robots
+from sim.actions import ACTION_NOOP, N_BASIC_ACTIONS, action_name
+from sim.arena import Arena
+from sim.errors import ActionError
+from sim.needs import Needs, load_needs
+from sim.scenarios.schema import ScenarioConfig, Squad, load_scenario_config
+
+
+class UnitTable:
+    """Per-unit constant stats as arrays (index = body index: agents first, then opponents)."""
+
+    def __init__(self, cfg: ScenarioConfig, squads: Sequence[Squad]) -> None:
+        types = [cfg.unit_types[sq.type] for sq in squads for _ in range(sq.count)]
+        self.type_names = [sq.type for sq in squads for _ in range(sq.count)]
+        self.n = len(types)
+        self.kind = np.array([t.kind_id for t in types], dtype=np.int64)
+        self.weapon = np.array([t.weapon_id for t in types], dtype=np.int64)
+        self.health = np.array([t.health for t in types], dtype=np.float64)
+        self.speed = np.array([t.speed for t in types], dtype=np.float64)
+        self.sight = np.array([t.sight for t in types], dtype=np.float64)
+        self.reach = np.array([t.weapon_range for t in types], dtype=np.float64)
+        self.damage = np.array([t.damage for t in types], dtype=np.float64)
+        self.splash = np.array([t.splash_radius for t in types], dtype=np.float64)
+        self.radius = np.array([t.radius for t in types], dtype=np.float64)
+        self.drain = np.array([t.battery_drain for t in types], dtype=np.float64)
+
+    @staticmethod
+    def concat(a: "UnitTable", b: "UnitTable") -> "UnitTable":
+        out = UnitTable.__new__(UnitTable)
+        out.type_names = a.type_names + b.type_names
+        out.n = a.n + b.n
+        for k in ("kind", "weapon", "health", "speed", "sight", "reach", "damage", "splash",
+                  "radius", "drain"):
+            setattr(out, k, np.concatenate([getattr(a, k), getattr(b, k)]))
+        return out
+
+
+class ArenaEnv:
+    """Base SMAC-style multi-robot env. Subclasses: one per scenario."""
+
+    name: str = ""
+
+    def __init__(self, seed: int = 0, **overrides: Any) -> None:
+        self.config: ScenarioConfig = load_scenario_config(self.name, overrides)
+        self.needs: Needs = load_needs(self.name)
+        cfg = self.config
+        team = UnitTable(cfg, cfg.team)
+        opp = UnitTable(cfg, cfg.opponents) if cfg.opponents else UnitTable(cfg, [])
+        self.units = UnitTable.concat(team, opp)
+        self.n_agents = team.n
+        self.n_opponents = opp.n
+        self.n_bodies = self.units.n
+        self.episode_limit = cfg.episode_limit
+        self.n_needs = self.needs.n_needs
+        self.dt = cfg.step_seconds
+        self.agent_kinds = [robots.KIND_NAMES[k] for k in team.kind]
+        self.agent_names = [f"{k}_{i}" for i, k in enumerate(self.agent_kinds)]
+        self.arena = Arena(cfg.world.width, cfg.world.height, cfg.world.obstacles,
+                           self.units.kind, self.units.radius, cfg.physics_substeps)
+        self._kind_onehot = np.eye(len(robots.KIND_NAMES), dtype=np.float32)[self.units.kind]
+        self._seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.n_actions = N_BASIC_ACTIONS + self._n_engage_slots()
+        self._arange_a = np.arange(self.n_agents)
+        self.reset()
+
+    # ------------------------------------------------------------------ hooks
+    def _n_engage_slots(self) -> int:
+        raise NotImplementedError
+
+    def _spawn(self) -> None:
+        """Set every per-episode array and body position (called by reset)."""
+        raise NotImplementedError
+
+    def _advance(self, actions: np.ndarray) -> tuple[float, bool, bool, np.ndarray]:
+        """Apply valid actions; return (reward, terminal_outcome, won, raw_utilities (A, K))."""
+        raise NotImplementedError
+
+    def _compute_avail(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _compute_obs(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _compute_state(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _counters(self) -> tuple[int, int, int]:
+        """(enemies_killed, n_enemies, allies_dead)."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ API
+    def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        if seed is not None:
+            self._seed = seed
+            self.rng = np.random.default_rng(seed)
+        self.t = 0
+        self.terminated = False
+        self.won = False
+        self._utilities = np.zeros((self.n_agents, self.n_needs), dtype=np.float32)
+        self._spawn()
+        self._invalidate()
+        return self.get_obs(), self.get_state()
+
+    def step(self, actions: Sequence[int] | np.ndarray) -> tuple[float, bool, dict[str, Any]]:
+        if self.terminated:
+            raise ActionError("episode is over: call reset() before step()")
+        a = self._validate(actions)
+        reward, outcome, won, raw_u = self._advance(a)
+        self.t += 1
+        timeout = (not outcome) and self.t >= self.episode_limit
+        self.terminated = bool(outcome or timeout)
+        self.won = bool(won)
+        self._utilities = (raw_u / self.needs.units).astype(np.float32)
+        self._invalidate()
+        killed, n_enemies, dead = self._counters()
+        info = {
+            "battle_won": self.won,
+            "utilities": self._utilities,
+            "extrinsic_reward": float(reward),
+            "enemies_killed": killed,
+            "n_enemies": n_enemies,
+            "allies_dead": dead,
+            "episode_limit": bool(timeout),
+        }
+        return float(reward), self.terminated, info
+
+    def get_obs(self) -> np.ndarray:
+        if self._obs is None:
+            self._obs = self._compute_obs()
+        return self._obs
+
+    def get_obs_agent(self, i: int) -> np.ndarray:
+        return self.get_obs()[self._agent_index(i)]
+
+    def get_state(self) -> np.ndarray:
+        if self._state is None:
+            self._state = self._compute_state()
+        return self._state
+
+    def get_avail_actions(self) -> np.ndarray:
+        if self._avail is None:
+            self._avail = self._compute_avail()
+        return self._avail
+
+    def get_avail_agent_actions(self, i: int) -> np.ndarray:
+        return self.get_avail_actions()[self._agent_index(i)]
+
+    def get_utilities(self) -> np.ndarray:
+        return self._utilities
+
+    @property
+    def alive(self) -> np.ndarray:
+        return self._alive[: self.n_agents].copy()
+
+    def get_env_info(self) -> dict[str, Any]:
+        return {
+            "state_shape": int(self.get_state().shape[0]),
+            "obs_shape": int(self.get_obs().shape[1]),
+            "n_actions": int(self.n_actions),
+            "n_agents": int(self.n_agents),
+            "episode_limit": int(self.episode_limit),
+            "n_needs": int(self.n_needs),
+            "need_names": list(self.needs.categories),
+            "agent_names": list(self.agent_names),
+            "agent_kinds": list(self.agent_kinds),
+            "kind_names": list(robots.KIND_NAMES),
+        }
+
+    def render_frame(self, size: int = 384) -> np.ndarray:
+        from sim.render import render_env
+        return render_env(self, size)
+
+    def close(self) -> None:
+        pass
+
+    # ------------------------------------------------------------------ helpers
+    def _invalidate(self) -> None:
+        self._obs = None
+        self._state = None
+        self._avail = None
+
+    def _agent_index(self, i: int) -> int:
+        if not (0 <= int(i) < self.n_agents):
+            raise IndexError(f"agent index {i} out of range 0..{self.n_agents - 1}")
+        return int(i)
+
+    def _validate(self, actions: Sequence[int] | np.ndarray) -> np.ndarray:
+        a = np.asarray(actions)
+        if a.ndim != 1 or a.shape[0] != self.n_agents:
+            raise ActionError(f"expected {self.n_agents} actions (one per agent), got shape {a.shape}")
+        if a.dtype.kind not in "iu":
+            if a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
+                a = a.astype(np.int64)
+            else:
+                raise ActionError(f"actions must be integers, got dtype {a.dtype} ({a.tolist()})")
+        a = a.astype(np.int64, copy=False)
+        bad = (a < 0) | (a >= self.n_actions)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ActionError(f"agent {i} ({self.agent_names[i]}): unknown action id {int(a[i])} "
+                              f"(valid 0..{self.n_actions - 1})")
+        ok = self.get_avail_actions()[self._arange_a, a]
+        if not ok.all():
+            i = int(np.argmin(ok))
+            if not self._alive[i]:
+                why = "the robot is dead: only no-op (0) is available"
+            elif a[i] == ACTION_NOOP:
+                why = "no-op is only for dead robots"
+            else:
+                why = "it is masked out by get_avail_actions()"
+            raise ActionError(f"agent {i} ({self.agent_names[i]}): action {int(a[i])} "
+                              f"({action_name(a[i])}) is not available: {why}")
+        return a
+
+    def _formation(self, centre: Sequence[float], n: int, cols: int, spacing: float) -> np.ndarray:
+        """Start positions: ``cols`` columns centred on ``centre`` plus seeded jitter."""
+        sp = self.config.spawn
+        cols = max(1, cols)
+        rows = int(np.ceil(n / cols))
+        k = np.arange(n)
+        r, c = k % rows, k // rows
+        x = centre[0] + (c - (cols - 1) / 2.0) * spacing
+        y = centre[1] + (r - (rows - 1) / 2.0) * spacing
+        p = np.stack([x, y], axis=1)
+        p += self.rng.uniform(-sp.jitter, sp.jitter, size=p.shape)
+        return p

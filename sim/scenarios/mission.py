@@ -1,0 +1,252 @@
+"""Cooperative mission (non-combat): UAVs scout, UGVs rescue, everyone watches its battery.
+
+- ``n_targets`` targets are hidden at seeded random free spots. A target becomes *known* to the
+  whole team (relayed) once a UAV has it within its sight, or a UGV within
+  ``ugv_discover_range`` with line of sight (obstacles block ground sensing).
+- A UGV whose edge comes within ``rescue_radius`` of a known target rescues it. UAVs cannot
+  rescue. ``enemies_killed`` = targets rescued, ``battle_won`` = all rescued before the limit.
+- Action ``6 + j`` = go to target j (available once j is known and not yet rescued): the robot
+  heads straight for it (ground robots steer round obstacles).
+- Battery (fraction of capacity): moving costs ``battery_drain`` per step, idling costs half of it
+  for a UAV (hovering) and nothing for a UGV; within ``station_radius`` of the charging station
+  a robot regains ``charge_rate`` per step. An empty battery disables the robot for good (dead).
+- Reward (scaled so the episode max is ``max_reward``): ``discover_bonus`` per target found,
+  ``kill_bonus`` per target rescued, ``win_bonus`` when all are rescued.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from sim import robots
+from sim.actions import MOVE_DIRS, N_BASIC_ACTIONS
+from sim.config import ConfigError
+from sim.scenarios.base import ArenaEnv
+from sim.scenarios.combat import _STEER_COS, _STEER_SIN
+from sim.scenarios.schema import MissionConfig
+
+
+class CooperativeMission(ArenaEnv):
+    """UGV/UAV search and rescue with batteries and a charging station."""
+
+    name = "cooperative_mission"
+
+    def __init__(self, seed: int = 0, **overrides) -> None:
+        self._precomputed = False
+        super().__init__(seed, **overrides)
+
+    @property
+    def mission(self) -> MissionConfig:
+        m = self.config.mission
+        if m is None:
+            raise ConfigError("cooperative_mission needs a 'mission' section")
+        return m
+
+    def _n_engage_slots(self) -> int:
+        return self.mission.n_targets
+
+    def _precompute(self) -> None:
+        A, u = self.n_agents, self.units
+        if self.n_opponents:
+            raise ConfigError("cooperative_mission has no opponents")
+        self._is_ugv = u.kind[:A] == robots.UGV
+        self._step_len = u.speed * self.dt
+        self._others = np.array([[j for j in range(A) if j != i] for i in range(A)],
+                                dtype=np.int64).reshape(A, max(A - 1, 0))
+        self._inv_size = np.array([1.0 / self.arena.width, 1.0 / self.arena.height])
+        self._inv_diag = 1.0 / float(np.hypot(self.arena.width, self.arena.height))
+        self._station = np.array(self.mission.station, dtype=np.float64)
+        rw = self.config.reward
+        T = self.mission.n_targets
+        self._reward_scale = rw.max_reward / (T * (rw.discover_bonus + rw.kill_bonus) + rw.win_bonus)
+        self._discover_range = np.where(self._is_ugv, self.mission.ugv_discover_range, u.sight[:A])
+        self._precomputed = True
+
+    # ------------------------------------------------------------------ episode
+    def _spawn(self) -> None:
+        if not self._precomputed:
+            self._precompute()
+        m, sp, A = self.mission, self.config.spawn, self.n_agents
+        pos = self._formation(sp.team, A, sp.team_columns, sp.spacing)
+        r = self.units.radius[:, None]
+        pos = np.clip(pos, r, np.array([self.arena.width, self.arena.height]) - r)
+        self.targets = self._sample_targets(m)
+        self.known = np.zeros(m.n_targets, dtype=bool)
+        self.rescued = np.zeros(m.n_targets, dtype=bool)
+        self.hp = self.units.health.copy()
+        self._alive = np.ones(A, dtype=bool)
+        self.battery = self.rng.uniform(m.start_battery[0], m.start_battery[1], size=A)
+        for i in range(A):
+            self.arena.set_enabled(i, True)
+        self.arena.set_positions(pos)
+        self.pos = pos
+        self.last_actions = np.zeros(A, dtype=np.int64)
+        self._refresh()
+        self._discover()
+
+    def _sample_targets(self, m: MissionConfig) -> np.ndarray:
+        x0, y0, x1, y1 = m.target_region
+        out: list[np.ndarray] = []
+        for _ in range(10000):
+            p = self.rng.uniform((x0, y0), (x1, y1))
+            if not self.arena.points_free(p[None], 1.2)[0]:
+                continue
+            if any(np.hypot(*(p - q)) < 3.0 for q in out):
+                continue
+            out.append(p)
+            if len(out) == m.n_targets:
+                return np.array(out)
+        raise ConfigError("cooperative_mission: cannot place the targets (region too small?)")
+
+    # ------------------------------------------------------------------ geometry
+    def _refresh(self) -> None:
+        p = self.pos
+        self._d = p[None, :, :] - p[:, None, :]
+        self._dist = np.sqrt(self._d[..., 0] ** 2 + self._d[..., 1] ** 2)
+        self._td = self.targets[None, :, :] - p[:, None, :]                # (A, T, 2)
+        self._tdist = np.sqrt(self._td[..., 0] ** 2 + self._td[..., 1] ** 2)
+        los = np.ones_like(self._tdist, dtype=bool)
+        g = self._is_ugv
+        if g.any() and len(self.arena.boxes):
+            los[g] = self.arena.segments_clear(p[g][:, None, :], self.targets[None, :, :])
+        self._tlos = los
+        self._reach = ((self._tdist - self.units.radius[:, None]) <= self.mission.rescue_radius) \
+            & g[:, None] & self._alive[:, None]
+
+    def _discover(self) -> np.ndarray:
+        """Mark targets seen this step as known; return (A, T) bool of who saw a new one."""
+        seen = (self._tdist <= self._discover_range[:, None]) & self._tlos & self._alive[:, None]
+        new = seen & ~self.known[None, :]
+        self.known |= seen.any(axis=0)
+        return new
+
+    # ------------------------------------------------------------------ dynamics
+    def _advance(self, a: np.ndarray) -> tuple[float, bool, bool, np.ndarray]:
+        A, u, m = self.n_agents, self.units, self.mission
+        alive0 = self._alive.copy()
+        bat0 = self.battery.copy()
+        dirs = np.zeros((A, 2))
+        mv = (a >= 2) & (a <= 5)
+        dirs[mv] = MOVE_DIRS[a[mv] - 2]
+        go = np.nonzero(a >= N_BASIC_ACTIONS)[0]
+        if len(go):
+            j = a[go] - N_BASIC_ACTIONS
+            dv = self._td[go, j]
+            dd = np.maximum(self._tdist[go, j], 1e-9)
+            dirs[go] = dv / dd[:, None]
+            slow = dd < self._step_len[go]          # do not overshoot the target
+            dirs[go[slow]] *= (dd[slow] / self._step_len[go[slow]])[:, None]
+            ground = go[self._is_ugv[go]]
+            if len(ground):
+                dirs[ground] = self._steer(ground, dirs[ground])
+        moving = np.abs(dirs).sum(axis=1) > 0
+        drain = u.drain[:A] * np.where(moving, 1.0, np.where(self._is_ugv, 0.0, 0.5))
+        bat = self.battery - drain * alive0
+        at_station = np.hypot(*(self.pos - self._station).T) <= m.station_radius
+        bat = np.where(at_station & alive0, np.minimum(bat + m.charge_rate, 1.0), bat)
+        self.battery = np.maximum(bat, 0.0)
+        alive1 = alive0 & (self.battery > 0.0)
+        for i in np.nonzero(alive0 & ~alive1)[0]:
+            self.arena.set_enabled(int(i), False)
+        self._alive = alive1
+        vel = dirs * u.speed[:A, None] * alive1[:, None]
+        self.pos = self.arena.step(vel, self.dt)
+        self.last_actions = a.copy()
+        self._refresh()
+
+        new_seen = self._discover()
+        reach = self._reach & self.known[None, :] & ~self.rescued[None, :]
+        new_rescue = reach.any(axis=0)
+        self.rescued |= new_rescue
+        n_disc = float(new_seen.any(axis=0).sum())
+        n_resc = float(new_rescue.sum())
+        won = bool(self.rescued.all())
+        outcome = won or not self._alive.any()
+        rw = self.config.reward
+        reward = (rw.discover_bonus * n_disc + rw.kill_bonus * n_resc
+                  + (rw.win_bonus if won else 0.0)) * self._reward_scale
+
+        T = m.n_targets
+        disc_credit = (new_seen / np.maximum(new_seen.sum(axis=0), 1)).sum(axis=1)
+        resc_credit = (reach / np.maximum(reach.sum(axis=0), 1)).sum(axis=1)
+        util = np.zeros((A, self.n_needs))
+        util[:, 0] = reward / A
+        util[:, 1] = -self.needs.death_penalty * (alive0 & ~alive1)
+        util[:, 2] = self.battery - bat0
+        util[:, 3] = (disc_credit + resc_credit) / T
+        util[~alive0] = 0.0
+        return reward, outcome, won, util
+
+    def _steer(self, idx: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        if len(self.arena.boxes) == 0:
+            return dirs
+        norm = np.maximum(np.hypot(dirs[:, 0], dirs[:, 1]), 1e-9)[:, None]
+        un = dirs / norm
+        cx = un[:, 0:1] * _STEER_COS - un[:, 1:2] * _STEER_SIN
+        cy = un[:, 0:1] * _STEER_SIN + un[:, 1:2] * _STEER_COS
+        cand = np.stack([cx, cy], axis=-1)
+        rad = self.units.radius[idx][:, None]
+        look = (self._step_len[idx][:, None] + rad)[..., None]
+        free = self.arena.points_free(self.pos[idx][:, None, :] + cand * look, rad + 0.05)
+        first = np.argmax(free, axis=1)
+        first[~free.any(axis=1)] = 0
+        return cand[np.arange(len(idx)), first] * norm
+
+    def _counters(self) -> tuple[int, int, int]:
+        return int(self.rescued.sum()), int(self.mission.n_targets), int((~self._alive).sum())
+
+    # ------------------------------------------------------------------ views
+    def _compute_avail(self) -> np.ndarray:
+        A = self.n_agents
+        av = np.zeros((A, self.n_actions), dtype=np.int8)
+        alive = self._alive
+        av[:, 0] = ~alive
+        av[:, 1] = alive
+        nxt = self.pos[:, None, :] + MOVE_DIRS[None] * self._step_len[:A, None, None]
+        rad = self.units.radius[:A, None]
+        inside = ((nxt[..., 0] >= rad) & (nxt[..., 0] <= self.arena.width - rad)
+                  & (nxt[..., 1] >= rad) & (nxt[..., 1] <= self.arena.height - rad))
+        if len(self.arena.boxes) and self._is_ugv.any():
+            inside = np.where(self._is_ugv[:, None], self.arena.points_free(nxt, rad), inside)
+        av[:, 2:6] = inside & alive[:, None]
+        av[:, N_BASIC_ACTIONS:] = (self.known & ~self.rescued)[None, :] & alive[:, None]
+        return av
+
+    def _compute_obs(self) -> np.ndarray:
+        A = self.n_agents
+        T = self.mission.n_targets
+        pend = (self.known & ~self.rescued)[None, :]
+        tf = np.zeros((A, T, 6), dtype=np.float32)
+        tf[..., 0] = self.known[None, :]
+        tf[..., 1] = self.rescued[None, :]
+        tf[..., 2] = self._reach & pend
+        tf[..., 3] = self._tdist * self._inv_diag * pend
+        tf[..., 4:6] = self._td * self._inv_size * pend[..., None]
+        af = np.empty((A, A, 7), dtype=np.float32)
+        af[..., 0] = self._alive[None, :]
+        af[..., 1] = self._dist * self._inv_diag
+        af[..., 2:4] = self._d * self._inv_size
+        af[..., 4] = self.battery[None, :]
+        af[..., 5:7] = self._kind_onehot[None, :A]
+        af *= self._alive[None, :, None]
+        ally = af[self._arange_a[:, None], self._others]
+        own = np.empty((A, 9), dtype=np.float32)
+        own[:, 0] = self._alive
+        own[:, 1:3] = self.pos * self._inv_size
+        own[:, 3] = self.battery
+        own[:, 4:6] = self._kind_onehot[:A]
+        sd = self._station - self.pos
+        own[:, 6] = np.hypot(sd[:, 0], sd[:, 1]) * self._inv_diag
+        own[:, 7:9] = sd * self._inv_size
+        obs = np.concatenate([self.get_avail_actions()[:, 2:6].astype(np.float32),
+                              tf.reshape(A, -1), ally.reshape(A, -1), own], axis=1)
+        obs[~self._alive] = 0.0
+        return obs
+
+    def _compute_state(self) -> np.ndarray:
+        A = self.n_agents
+        al = np.concatenate([self._alive[:, None], self.pos * self._inv_size, self.battery[:, None],
+                             self._kind_onehot[:A]], axis=1) * self._alive[:, None]
+        tg = np.concatenate([self.known[:, None], self.rescued[:, None],
+                             self.targets * self._inv_size * self.known[:, None]], axis=1)
+        return np.concatenate([al.ravel(), tg.ravel(),
+                               [self.t / self.episode_limit]]).astype(np.float32)
