@@ -51,7 +51,8 @@ def nstep_returns(rewards: torch.Tensor, values: torch.Tensor, terminated: torch
     final state's value when the episode was truncated before t + n. Returns (B, T, *).
     """
     B, T = rewards.shape[:2]
-    term, m = _expand(terminated, rewards), _expand(mask, rewards)
+    term = _expand(terminated, rewards).expand_as(rewards)
+    m = _expand(mask, rewards).expand_as(rewards)
     pad_shape = (B, n) + rewards.shape[2:]
     zeros = rewards.new_zeros(pad_shape)
     r_p = torch.cat([rewards, zeros], 1)

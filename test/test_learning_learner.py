@@ -1,0 +1,146 @@
+"""IVDAC learner: each loss reaches exactly its own parameters; the needs network learns."""
+import numpy as np
+import pytest
+import torch
+
+from ivrl_ros.learning.acting import Actor
+from ivrl_ros.learning.config import AlgoConfig, ModelConfig
+from ivrl_ros.learning.learner import LEARNERS, make_learner
+from ivrl_ros.learning.runner import EpisodeRunner, InprocArenas
+from ivrl_ros.learning.toy import ToyNeedsEnv
+
+
+def setup(n_envs=4, **cfg_kw):
+    torch.manual_seed(0)
+    model = cfg_kw.pop("model", ModelConfig())
+    cfg = AlgoConfig(model=model, **cfg_kw)
+    mk = lambda s: ToyNeedsEnv(seed=s, pay=(0, 1), good=(2, 3))
+    info = mk(0).get_env_info()
+    preset = [0.7, 0.3] if cfg.needs == "fixed" else None
+    actor = Actor(cfg, info, preset)
+    actor.seed(0)
+    learner = make_learner(actor, info, cfg)
+    runner = EpisodeRunner(InprocArenas(mk, n_envs, 0), actor, info)
+    return actor, learner, runner
+
+
+def touched(loss, modules):
+    """names of module groups that got a non-zero gradient from ``loss``."""
+    params = {name: list(m.parameters()) for name, m in modules.items()}
+    allp = [p for ps in params.values() for p in ps]
+    grads = torch.autograd.grad(loss, allp, allow_unused=True, retain_graph=True)
+    out, i = set(), 0
+    for name, ps in params.items():
+        g = grads[i:i + len(ps)]
+        i += len(ps)
+        if any(x is not None and x.abs().sum() > 0 for x in g):
+            out.add(name)
+    return out
+
+
+@pytest.mark.parametrize("mixer", ["qmix", "sum"])
+@pytest.mark.parametrize("arch", ["gru", "mlp"])
+def test_each_loss_touches_only_its_parameters(mixer, arch):
+    actor, learner, runner = setup(mixer=mixer, model=ModelConfig(arch=arch))
+    batch, _ = runner.run()
+    L = learner.losses(batch)
+    mods = {"policy": actor.policy, "needs": actor.needs, "value": learner.critic["value"],
+            "mixer": learner.critic["mixer"]}
+    critic_side = {"value", "mixer"} if mixer == "qmix" else {"value"}
+    assert touched(L["policy"], mods) == {"policy"}          # actor loss: not critic / mixer / needs
+    assert touched(L["entropy"], mods) == {"policy"}
+    assert touched(L["critic"], mods) == critic_side         # critic loss: not policy / needs
+    assert touched(L["category"], mods) == {"value"}
+    assert touched(L["needs"], mods) == {"needs"}             # needs loss: only the needs network
+    assert touched(L["needs_entropy"], mods) == {"needs"}
+
+
+def test_dirichlet_score_needs_loss_touches_only_needs():
+    actor, learner, runner = setup(needs_dist="dirichlet", needs_grad="score")
+    batch, _ = runner.run()
+    L = learner.losses(batch)
+    mods = {"policy": actor.policy, "needs": actor.needs, "value": learner.critic["value"],
+            "mixer": learner.critic["mixer"]}
+    assert touched(L["needs"], mods) == {"needs"}
+    assert touched(L["policy"], mods) == {"policy"}
+
+
+@pytest.mark.parametrize("needs", ["none", "fixed"])
+def test_baselines_have_no_needs_network(needs):
+    actor, learner, runner = setup(needs=needs)
+    assert actor.needs is None
+    batch, _ = runner.run()
+    L = learner.losses(batch)
+    assert L["needs"].item() == 0.0
+    r = learner.team_reward(batch)
+    if needs == "none":   # VDAC: extrinsic reward
+        torch.testing.assert_close(r, batch.extrinsic)
+    else:                 # Eq. (reward) with the fixed character weights
+        torch.testing.assert_close(r, (batch.utilities @ torch.tensor([0.7, 0.3])).sum(-1))
+    assert learner.n_value == (1 if needs == "none" else 2)
+
+
+def test_team_reward_is_expected_utility_plus_beta():
+    actor, learner, runner = setup(beta_extrinsic=0.5)
+    batch, _ = runner.run()
+    expect = (batch.needs_w * batch.utilities).sum((-1, -2)) + 0.5 * batch.extrinsic
+    torch.testing.assert_close(learner.team_reward(batch), expect)
+
+
+def test_value_decomposition_matches_sum():
+    # IVDAC-sum: V_tot = sum_i w_i . V_i^vec (Eq. state_value_net, tot_state_value_net)
+    actor, learner, runner = setup(mixer="sum")
+    batch, _ = runner.run()
+    logits, z = actor.sequence_outputs(batch.obs)
+    v_vec = learner.utility_values(batch.obs)
+    w = torch.softmax(z, -1)
+    v_tot = learner.critic["mixer"]((w * v_vec).sum(-1), batch.state)
+    torch.testing.assert_close(v_tot, (w * v_vec).sum((-1, -2)))
+
+
+def test_update_bumps_version_and_changes_weights():
+    actor, learner, runner = setup()
+    before = [p.clone() for p in actor.parameters()]
+    batch, _ = runner.run()
+    m = learner.update(batch)
+    assert actor.version == 1 and np.isfinite(m["loss"])
+    assert any(not torch.equal(a, b) for a, b in zip(before, actor.parameters()))
+
+
+def test_sequence_outputs_match_step_acting():
+    # learner recomputes the policy over whole episodes: same logits as step-wise acting
+    actor, learner, runner = setup(n_envs=2)
+    batch, _ = runner.run()
+    logits, _ = actor.sequence_outputs(batch.obs)
+    h = actor.initial_hidden(2 * 2)
+    ids = torch.arange(2).repeat(2)
+    for t in range(3):
+        x = actor.preprocess(batch.obs[:, t].reshape(4, -1), ids).unsqueeze(1)
+        lg, h = actor.policy.rows(x, actor.agent_group[ids], h)
+        torch.testing.assert_close(lg.squeeze(1), logits[:, t].reshape(4, -1), atol=1e-5, rtol=1e-4)
+
+
+def _needs_weights(actor):
+    with torch.no_grad():
+        o = torch.tensor([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]])
+        x = actor.preprocess(o, torch.zeros(2, dtype=torch.long))
+        return actor.needs_weights(x, torch.zeros(2, dtype=torch.long)).numpy()
+
+
+@pytest.mark.parametrize("dist, grad, iters, thresh", [("softmax", "advantage", 60, 0.85),
+                                                        ("dirichlet", "score", 120, 0.6)])
+def test_needs_network_learns_paying_category(dist, grad, iters, thresh):
+    # toy two-state task: in state 0 only category 0 pays, in state 1 only category 1
+    actor, learner, runner = setup(n_envs=8, gamma=0.0, needs_dist=dist, needs_grad=grad)
+    w0 = _needs_weights(actor)
+    assert np.allclose(w0, 0.5, atol=0.05)
+    for _ in range(iters):
+        learner.update(runner.run()[0])
+    w = _needs_weights(actor)
+    assert w[0, 0] > thresh and w[1, 1] > thresh, w
+
+
+def test_registry():
+    assert "ivdac" in LEARNERS
+    with pytest.raises(ValueError, match="unknown learner"):
+        make_learner(None, {}, AlgoConfig(learner="coma"))
