@@ -22,16 +22,18 @@ from sim import robots
 from sim.actions import ACTION_NOOP, ACTION_STOP, MOVE_DIRS, N_BASIC_ACTIONS
 
 
-def _move_towards(avail: np.ndarray, pos: np.ndarray, goal: np.ndarray, tol: float = 0.3) -> int:
-    """Best available compass move toward ``goal`` (stop when there or when nothing helps)."""
+def _move_towards(avail: np.ndarray, pos: np.ndarray, goal: np.ndarray, tol: float = 0.3,
+                  step: float = 1.0) -> int:
+    """Available compass move that brings ``pos`` closest to ``goal`` (a move of ``step`` m);
+    stop when within ``tol`` or when no move gets closer."""
     d = goal - pos
     n = float(np.hypot(*d))
     if n < tol:
         return ACTION_STOP
-    score = MOVE_DIRS @ (d / n)
-    score = np.where(avail[2:6] > 0, score, -np.inf)
-    k = int(np.argmax(score))
-    return 2 + k if score[k] > 0.0 else ACTION_STOP
+    after = np.hypot(*(d[None, :] - MOVE_DIRS * step).T)
+    after = np.where(avail[2:6] > 0, after, np.inf)
+    k = int(np.argmin(after))
+    return 2 + k if after[k] < n - 1e-6 else ACTION_STOP
 
 
 def _move_away(avail: np.ndarray, pos: np.ndarray, threat: np.ndarray) -> int:
@@ -39,6 +41,12 @@ def _move_away(avail: np.ndarray, pos: np.ndarray, threat: np.ndarray) -> int:
     score = np.where(avail[2:6] > 0, MOVE_DIRS @ d, -np.inf)
     k = int(np.argmax(score))
     return 2 + k if np.isfinite(score[k]) else ACTION_STOP
+
+
+HOLD_STEPS = 0
+LINE_SPACING = 3.0
+RETREAT = False
+RETREAT_BELOW = 0.5
 
 
 def focus_fire(env) -> np.ndarray:
@@ -54,8 +62,8 @@ def focus_fire(env) -> np.ndarray:
     frac = np.where(alive_e, enemy_hp / env.units.health[A:], np.inf)
     focus = int(np.argmin(frac))
     # engage only once the enemy is close: let it walk into our concentrated fire
-    gap = np.min(np.where(alive_e[None, :], env._dist[:A, A:], np.inf), axis=1)
-    hold = gap > env.units.sight[:A] + 1.0
+    hold = np.full(A, env.t < HOLD_STEPS)
+    line = _line_slots(env, LINE_SPACING)
     for i in range(A):
         if not env._alive[i]:
             acts[i] = ACTION_NOOP
@@ -71,14 +79,36 @@ def focus_fire(env) -> np.ndarray:
                 j = int(np.argmin(np.where(close, edge, np.inf)))
                 acts[i] = _move_away(avail[i], env.pos[i], env.pos[A + j])
                 continue
+        threats = env._att[A:, i] & alive_e
+        own = env.hp[i] / env.units.health[i]
+        if RETREAT and threats.any() and own < RETREAT_BELOW and env._alive[:A].sum() > 1:
+            # pull a hurt unit back out of reach: the enemy AI re-targets a healthy one
+            centre = env.pos[A:][threats].mean(axis=0)
+            acts[i] = _move_away(avail[i], env.pos[i], centre)
+            continue
         if eng.any():
             hp = np.where(eng, frac, np.inf)
             acts[i] = N_BASIC_ACTIONS + int(np.argmin(hp))
-        elif hold[i] and env.t < 12:
-            acts[i] = ACTION_STOP
+        elif hold[i]:
+            acts[i] = _move_towards(avail[i], env.pos[i], line[i], tol=0.6)
         else:
             acts[i] = _move_towards(avail[i], env.pos[i], env.pos[A + focus])
     return acts
+
+
+def _line_slots(env, spacing: float) -> np.ndarray:
+    """Goal positions (A, 2): a line across the world's height at the team's start x, in the
+    agents' current vertical order (so nobody crosses)."""
+    A = env.n_agents
+    cx = env.config.spawn.team[0]
+    span = min(env.arena.height - 4.0, spacing * (A - 1))
+    cy = env.config.spawn.team[1]
+    slots_y = np.clip(cy + np.linspace(-span / 2.0, span / 2.0, A), 2.0, env.arena.height - 2.0)
+    order = np.argsort(env.pos[:A, 1], kind="stable")
+    goal = np.empty((A, 2))
+    goal[order, 0] = cx
+    goal[order, 1] = slots_y
+    return goal
 
 
 def swarm_spread(env) -> np.ndarray:
@@ -114,7 +144,8 @@ def mission_scout_rescue(env) -> np.ndarray:
     station = np.asarray(m.station)
     x0, y0, x1, y1 = m.target_region
     uavs = [i for i in range(A) if env.units.kind[i] == robots.UAV]
-    lanes = np.linspace(y0, y1, 2 * max(len(uavs), 1) + 1)[1::2]
+    band = np.linspace(y0, y1, 4 * max(len(uavs), 1) + 1)[1::2]
+    lanes = band.reshape(-1, 2)                            # two sweep lanes per UAV
     st = env.__dict__.setdefault("_heur", {})
     if env.t == 0 or st.get("episode") != id(env.targets):
         st.clear()
@@ -138,16 +169,17 @@ def mission_scout_rescue(env) -> np.ndarray:
             if at_station and env.battery[i] >= 0.97:
                 st["charging"][i] = False
             else:
-                acts[i] = ACTION_STOP if at_station else _go_home(env, i, avail[i], station)
+                acts[i] = ACTION_STOP if at_station else _go_home(env, i, avail[i], station, step_len)
                 continue
         if env.units.kind[i] == robots.UAV:
-            lane = lanes[uavs.index(i)]
-            wps = [np.array([x0 + 1.0, lane]), np.array([x1 - 1.0, lane]), station]
+            # boustrophedon over this UAV's band of the search region, then home
+            l1, l2 = lanes[uavs.index(i)]
+            wps = [np.array([x0 + 1.0, l1]), np.array([x1 - 1.0, l1]),
+                   np.array([x1 - 1.0, l2]), np.array([x0 + 1.0, l2]), station]
             k = st["wp"][i]
-            if k < len(wps) and np.hypot(*(pos - wps[k])) < 1.0:
+            if k < len(wps) - 1 and np.hypot(*(pos - wps[k])) < step_len:
                 st["wp"][i] = k = k + 1
-            acts[i] = _move_towards(avail[i], pos, wps[min(k, len(wps) - 1)],
-                                    tol=m.station_radius - 0.5 if k >= 2 else 0.3)
+            acts[i] = _move_towards(avail[i], pos, wps[k], tol=0.5, step=step_len)
             continue
         cand = [j for j in np.nonzero(pending)[0] if j not in claimed]
         if cand:
@@ -155,18 +187,19 @@ def mission_scout_rescue(env) -> np.ndarray:
             claimed.add(j)
             acts[i] = N_BASIC_ACTIONS + int(j)
         else:
-            acts[i] = _move_towards(avail[i], pos, np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0]), tol=2.0)
+            acts[i] = _move_towards(avail[i], pos, np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0]),
+                                    tol=2.0, step=step_len)
     return acts
 
 
-def _go_home(env, i: int, avail: np.ndarray, station: np.ndarray) -> int:
+def _go_home(env, i: int, avail: np.ndarray, station: np.ndarray, step: float) -> int:
     pos = env.pos[i]
     if env.units.kind[i] == robots.UGV and not env.arena.segments_clear(pos, station)[()]:
         # go round: aim at the gap in front of the station first
         gap = np.array([station[0] + 11.0, station[1]])
         if pos[0] > gap[0] - 0.5:
-            return _move_towards(avail, pos, gap)
-    return _move_towards(avail, pos, station)
+            return _move_towards(avail, pos, gap, step=step)
+    return _move_towards(avail, pos, station, step=step)
 
 
 HEURISTICS: dict[str, Callable] = {

@@ -84,6 +84,7 @@ class CombatEnv(ArenaEnv):
         self.arena.set_positions(pos)
         self.pos = pos
         self.last_actions = np.zeros(A, dtype=np.int64)
+        self._opp_target = np.full(self.n_opponents, -1, dtype=np.int64)
         self._refresh()
 
     # ------------------------------------------------------------------ geometry
@@ -139,20 +140,31 @@ class CombatEnv(ArenaEnv):
             return ea[:0], ea[:0], vel
         att = self._att[ea, :A]
         dist = self._dist[ea, :A]
+        # SC2-style acquisition: keep shooting the acquired target while it stays in reach;
+        # once it dies or leaves reach, spend a step re-acquiring the nearest one in reach
+        cur = self._opp_target[ea - A]
+        keep = (cur >= 0) & att[np.arange(len(ea)), np.maximum(cur, 0)]
+        lost = (cur >= 0) & ~keep
         key = np.where(att, dist, np.inf)
         has = att.any(axis=1)
-        src = ea[has]
-        tgt = np.argmin(key[has], axis=1) if has.any() else ea[:0]
+        nearest = np.argmin(key, axis=1)
+        new_t = np.where(keep, cur, np.where(has & ~lost, nearest, -1))
+        self._opp_target[ea - A] = new_t
+        fire = keep | (has & ~lost)
+        src = ea[fire]
+        tgt = new_t[fire]
         movers = ea[~has]
         if len(movers):
-            near = np.argmin(np.where(self._alive[None, :A], self._dist[movers, :A], np.inf), axis=1)
+            # attack-move as a group toward the centre of the live agents (like an SC2
+            # attack-move order given to the whole squad): the squad keeps its spread
+            live = np.nonzero(self._alive[:A])[0]
+            dv = self.pos[live].mean(axis=0)[None, :] - self.pos[movers]
             kz = self.units.weapon[movers] == robots.KAMIKAZE
             if kz.any():
                 # the swarm spreads its charge: the k-th live drone rushes live agent k mod n
-                live = np.nonzero(self._alive[:A])[0]
-                near[kz] = live[np.arange(int(kz.sum())) % len(live)]
-            dv = self._d[movers, near]
-            dirs = dv / np.maximum(self._dist[movers, near], 1e-9)[:, None]
+                near = live[np.arange(int(kz.sum())) % len(live)]
+                dv[kz] = self.pos[near] - self.pos[movers[kz]]
+            dirs = dv / np.maximum(np.hypot(dv[:, 0], dv[:, 1]), 1e-9)[:, None]
             ground = self._is_ugv[movers]
             if ground.any():
                 dirs[ground] = self._steer(movers[ground], dirs[ground])
