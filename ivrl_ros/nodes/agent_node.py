@@ -36,6 +36,8 @@ class AgentNode:
         from geometry_msgs.msg import Twist
         from std_msgs.msg import Float32MultiArray, Int32MultiArray, String, UInt8MultiArray
 
+        import torch
+        torch.set_num_threads(1)  # one robot, one core: no intra-op thread pool fighting
         self.node = node = Node("agent")
         self.p = p = declare(node, PARAMS)
         if p["mode"] not in tc.MODES:
@@ -54,6 +56,7 @@ class AgentNode:
         self.h = None
         self.last = (-1, -1)  # (episode, step) of the last observation acted on
         self.sub_obs = None
+        self.join_timer = None
         self.acted = 0
         self.rejected = 0
         if p["checkpoint"]:
@@ -85,9 +88,27 @@ class AgentNode:
         self.last = (-1, -1)
         self.log.info(f"{self.robot}: policy version {actor.version} from {source} "
                       f"(agent index {idx})")
-        if self.sub_obs is None:
-            self.sub_obs = self.node.create_subscription(self.Float32MultiArray, tc.OBS,
-                                                         self.on_obs, self.qos)
+        self.maybe_join()
+
+    def maybe_join(self) -> None:
+        """Subscribe to observations once there is a policy and a reader of our actions.
+
+        Matching is per direction: waiting until our action writer has matched the arena's
+        reader means the first answer is not lost; the arena in turn waits for our obs reader.
+        """
+        if self.sub_obs is not None or self.actor is None:
+            return
+        if self.pub_action.get_subscription_count() == 0:
+            if self.join_timer is None:
+                self.join_timer = self.node.create_timer(0.05, self.maybe_join)
+            return
+        if self.join_timer is not None:
+            self.join_timer.cancel()
+            self.node.destroy_timer(self.join_timer)
+            self.join_timer = None
+        self.sub_obs = self.node.create_subscription(self.Float32MultiArray, tc.OBS,
+                                                     self.on_obs, self.qos)
+        self.log.info(f"{self.robot}: acting on {self.node.resolve_topic_name(tc.OBS)}")
 
     def on_spec(self, msg) -> None:
         if self.actor is not None:

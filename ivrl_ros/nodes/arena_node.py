@@ -31,7 +31,8 @@ PARAMS = (
     Param("episodes", 0, "stop after this many episodes (0 = run until shut down)"),
     Param("wait_for_agents", 30.0, "seconds to wait for every robot's agent before starting"),
     Param("wait_for_trainer", False, "also wait for a subscriber on /arena/step before starting"),
-    Param("step_seconds", 0.1, "sim time per env step, for /clock and odometry"),
+    Param("step_seconds", 0.0, "sim time per env step for /clock and odometry (0: the env's dt)"),
+    Param("first_episode", 0, "number of the first episode (a restarted arena continues)"),
     Param("viz_every", 1, "publish odom + markers every N steps (0 = never)"),
 )
 
@@ -86,7 +87,9 @@ class ArenaNode:
             Int32MultiArray, tc.robot_topic(r, tc.ACTION),
             lambda msg, i=i: self.on_action(i, msg), qos) for i, r in enumerate(self.names)]
 
-        self.episode = -1
+        self.episode = int(p["first_episode"]) - 1
+        if float(p["step_seconds"]) <= 0:
+            p["step_seconds"] = float(getattr(self.env, "dt", 0.1))
         self.step = 0
         self.sim_time = 0.0
         self.episodes_done = 0
@@ -211,7 +214,7 @@ class ArenaNode:
                 "episode_limit": bool(info.get("episode_limit", False)),
                 "fallbacks": self.fallbacks_episode, "fallbacks_total": self.fallbacks,
                 "bad_actions_total": self.bad_actions, "time": time.time()}))
-            if self.p["episodes"] <= 0 or self.episodes_done < self.p["episodes"]:
+            if not self.finished:
                 self.begin_episode()
         else:
             self.publish_step_inputs(final=False)

@@ -51,6 +51,18 @@ def declare(node, params: Sequence[Param]) -> dict[str, Any]:
     return out
 
 
+def make_executor(context=None):
+    """The executor every node spins: rclpy's C++ EventsExecutor (far less per-callback overhead
+    than the Python SingleThreadedExecutor), driven by ``spin_once(timeout)`` loops because its
+    ``spin()`` busy-waits in rclpy 7.1. ``IVRL_EXECUTOR=single`` selects the Python one."""
+    import os
+    if os.environ.get("IVRL_EXECUTOR", "events") == "single":
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor(context=context)
+
+
 def run_node(make_node: Callable[[], Any], ros_args: list[str], spin: Callable | None = None) -> int:
     """Init rclpy with ``ros_args``, build the node, spin until Ctrl-C / shutdown, exit cleanly.
 
@@ -58,13 +70,13 @@ def run_node(make_node: Callable[[], Any], ros_args: list[str], spin: Callable |
     rclpy 7.1 executors' ``spin()`` variants either busy-wait or are slow).
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
 
     rclpy.init(args=["node"] + ros_args)
     node = None
     try:
         node = make_node()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(getattr(node, "node", node))  # a Node or a wrapper holding one
         if spin is not None:
             spin(node, executor)

@@ -71,16 +71,18 @@ class StepGate:
         if episode != self.episode or step > self.step:
             raise BadAction(f"action for episode {episode} step {step}, but the arena is at "
                             f"episode {self.episode} step {self.step}")
+        if not self.live[agent]:
+            if action == NOOP:
+                return  # the dead robot's only action: expected, nothing to wait for
+            raise BadAction(f"action {action} for dead robot {agent} (only no-op {NOOP} allowed)")
         if step < self.step:
             if step < self.step - self.max_age:
                 raise BadAction(f"stale action for episode {episode} step {step} "
                                 f"(arena at step {self.step})")
-            if 0 <= agent < self.n_agents and self.live[agent] and self.avail[agent, action]:
+            if self.avail[agent, action]:
                 self.latest[agent] = (episode, step, action, version)
             raise LateAction(f"late action for episode {episode} step {step} "
-                            f"(arena at step {self.step})")
-        if not self.live[agent]:
-            raise BadAction(f"action {action} for dead robot {agent}")
+                             f"(arena at step {self.step})")
         if not self.avail[agent, action]:
             raise BadAction(f"action {action} is not available to robot {agent} at step {step}")
         if self.answered[agent]:

@@ -1,0 +1,11 @@
+# agent_node parameters (python -m ivrl_ros.nodes.agent_node --ros-args -r __ns:=/ugv_0
+#   --params-file config/nodes/agent.yaml). "/**" applies to every robot namespace.
+/**:
+  ros__parameters:
+    agent_index: -1            # -1: from the namespace (/ugv_0 -> index of 'ugv_0' in the env)
+    checkpoint: ""             # empty: build from /trainer/actor_spec, act once weights arrive
+    greedy: false              # argmax actions / mean needs weights
+    mode: lockstep             # lockstep | free (must match the arena)
+    max_speed: 1.0             # cmd_vel speed of a move action (m/s)
+    seed: -1                   # action sampler seed (-1: unseeded)
+    accept_older_weights: false

@@ -1,0 +1,15 @@
+# arena_node parameters (python -m ivrl_ros.nodes.arena_node --ros-args --params-file config/nodes/arena.yaml)
+/**:
+  ros__parameters:
+    scenario: heterogeneous_melee
+    seed: 0                    # episode e is reset with seed*100000+e
+    mode: lockstep             # lockstep (training) | free (fixed control rate)
+    step_timeout: 0.5          # lockstep: seconds to wait for every live robot's action
+    control_rate: 10.0         # free: steps per second
+    max_action_age: 2          # free: steps an older action stays usable
+    episodes: 0                # 0: run until shut down
+    wait_for_agents: 30.0      # seconds to wait for every robot's agent before the first episode
+    wait_for_trainer: false    # also wait for a trainer on /arena/step
+    step_seconds: 0.0          # sim seconds per step for /clock (0: the env's dt)
+    viz_every: 1               # odom + markers every N steps (0: never)
+    first_episode: 0

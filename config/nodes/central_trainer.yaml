@@ -1,0 +1,18 @@
+# central_trainer parameters (python -m ivrl_ros.nodes.central_trainer --ros-args
+#   --params-file config/nodes/central_trainer.yaml)
+/**:
+  ros__parameters:
+    scenario: heterogeneous_melee
+    algorithm: ivdac_mix       # ivdac_mix | ivdac_sum | vdac_mix | vdac_sum | ivrl_neutral ... (config/algorithms)
+    batch_episodes: 8
+    max_policy_lag: 0          # on-policy: only episodes acted by the current policy
+    checkpoint_path: runs/ros/checkpoint.pt
+    checkpoint_every: 1
+    resume: false
+    init_checkpoint: ""        # warm start from a fast-trainer checkpoint
+    seed: 0
+    mode: lockstep
+    grace_seconds: 3.0
+    max_updates: 0
+    episode_dump_dir: ""
+    torch_threads: 1
