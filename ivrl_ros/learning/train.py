@@ -173,6 +173,7 @@ class Trainer:
         self.eval_log.write(row)
         self.tb.scalars(row, self.env_steps, "eval")
         self.last_eval = ev
+        self.last_eval_step = self.env_steps
         self.best_win = max(self.best_win, ev["win_rate"])
         return ev
 
@@ -223,6 +224,8 @@ class Trainer:
             if self.env_steps >= next_ckpt:
                 self.save()
                 next_ckpt += cfg.checkpoint_every
+        if getattr(self, "last_eval_step", None) != self.env_steps:
+            self._eval_and_log()  # the final policy is always evaluated
         self.save()
         plots = plot_run(self.run_dir, f"{cfg.algo.name} on {cfg.scenario}, seed {cfg.seed}")
         summary = {"algo": cfg.algo.name, "scenario": cfg.scenario, "seed": cfg.seed,
