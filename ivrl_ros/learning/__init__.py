@@ -1,0 +1,18 @@
+"""The learning core (torch, no ROS): IVDAC-mix / IVDAC-sum and the VDAC / fixed-character baselines.
+
+Module map (data flows top to bottom):
+
+* ``config``     typed dataclasses: ModelConfig, MixerConfig, AlgoConfig, TrainConfig; YAML loading
+* ``networks``   per-agent trunks (GRU 64 / MLP), needs MLP, per-kind parameter groups
+* ``acting``     Actor: the one obs -> (action, needs weights, hidden) path (trainer + agent_node)
+* ``mixers``     sum (Eq. tot_state_value_net) and monotonic QMIX-style mixer (Eq. ivdac_mix_loss)
+* ``targets``    n-step / TD(lambda) returns with exact terminal/padding masks (Eq. y_t)
+* ``learner``    IVDAC update: reward (Eq. reward), V_i (Eq. state_value_net), critic, actor
+                 (Eq. action_grd, adv) and needs (Eq. needs_grd) losses; LEARNERS registry
+* ``runner``     in-process / worker-process arenas, batched episode collection -> Batch
+* ``checkpoint`` atomic checkpoints, weight blobs (magic, format, version, sha256) + errors
+* ``metrics``    CSV / TensorBoard logs, learning-curve and needs-weight plots
+* ``train``      the trainer CLI (``python -m ivrl_ros.learning.train``, console ``ivrl_train``)
+* ``report``     results tables and combined plots over many runs
+* ``toy``        a tiny SMAC-API env for tests
+"""

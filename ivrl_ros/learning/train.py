@@ -107,6 +107,8 @@ class Trainer:
         self.tb = TBLog(self.run_dir / "tb", cfg.tensorboard)
         with open(self.run_dir / "config.yaml", "w") as f:
             yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
+        with open(self.run_dir / ("provenance_resume.json" if resume else "provenance.json"), "w") as f:
+            json.dump(provenance(), f, indent=2)
 
     def _arenas(self, n: int, seed: int, force_inproc: bool = False):
         if self.cfg.vec_mode == "subproc" and not force_inproc:
@@ -256,6 +258,23 @@ class Trainer:
         self.tb.close()
         self.arenas.close()
         self.eval_arenas.close()
+
+
+def provenance() -> dict[str, Any]:
+    """Which code produced a run: git commit, and whether sim/ or config/ had local changes."""
+    import platform
+    import subprocess
+
+    def git(*a):
+        try:
+            return subprocess.run(["git", *a], cwd=REPO_ROOT, capture_output=True, text=True,
+                                  timeout=10).stdout.strip()
+        except Exception:  # no git / not a checkout
+            return ""
+    return {"commit": git("rev-parse", "HEAD"), "dirty": git("status", "--porcelain", "sim", "config",
+                                                              "ivrl_ros/learning").splitlines(),
+            "argv": sys.argv, "python": platform.python_version(), "torch": torch.__version__,
+            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
 
 
 def _np_state():
