@@ -36,6 +36,10 @@ class Arena:
 
         space = pymunk.Space()
         space.iterations = 4
+        # commanded velocities are re-imposed every step: resolve overlaps almost fully per
+        # (long) sub-step so robots do not sink into walls and obstacles
+        space.collision_bias = 1e-6
+        space.collision_slop = 0.01
         static = space.static_body
         r = _WALL_RADIUS
         w, h = self.width, self.height

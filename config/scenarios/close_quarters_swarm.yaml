@@ -12,7 +12,7 @@ world:
     - [14.0, 26.0, 3.0, 4.0]
 unit_types:
   melee_ugv: {kind: ugv, health: 120.0, speed: 2.0, sight: 8.0, weapon: melee, weapon_range: 1.0, damage: 12.0, radius: 0.5}
-  kamikaze_uav: {kind: uav, health: 10.0, speed: 2.5, sight: 12.0, weapon: kamikaze, weapon_range: 0.1, damage: 40.0, splash_radius: 1.8, radius: 0.35}
+  kamikaze_uav: {kind: uav, health: 10.0, speed: 2.5, sight: 12.0, weapon: kamikaze, weapon_range: 0.1, damage: 40.0, splash_radius: 2.2, radius: 0.35}
 team:
   - {type: melee_ugv, count: 7}
 opponents:

@@ -187,6 +187,17 @@ class ArenaEnv:
     def close(self) -> None:
         pass
 
+    def teleport(self, positions: np.ndarray) -> None:
+        """Put every body (agents then opponents, (n_bodies, 2) m) at the given positions, zero
+        velocities, and recompute sensing (for tests, tools and scripted set-ups)."""
+        p = np.asarray(positions, dtype=np.float64)
+        if p.shape != (self.n_bodies, 2):
+            raise ValueError(f"teleport: expected shape {(self.n_bodies, 2)}, got {p.shape}")
+        self.arena.set_positions(p)
+        self.pos = self.arena.positions()
+        self._refresh()
+        self._invalidate()
+
     # ------------------------------------------------------------------ helpers
     def _invalidate(self) -> None:
         self._obs = None

@@ -1,0 +1,46 @@
+"""Every scenario is solvable by its scripted heuristic and not by random valid actions.
+
+Run with ``-s`` to see the measured rates.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import sim
+
+pytestmark = pytest.mark.timeout(120)
+
+EPISODES = 20
+SEED = 2024
+
+
+def win_rate(name, policy, episodes=EPISODES, seed=SEED):
+    env = sim.make_env(name, seed=seed)
+    rng = np.random.default_rng(seed)
+    wins = 0
+    kills = 0
+    for _ in range(episodes):
+        env.reset()
+        term = False
+        while not term:
+            if policy is None:
+                av = env.get_avail_actions()
+                a = np.array([rng.choice(np.flatnonzero(row)) for row in av])
+            else:
+                a = policy(env)
+                assert env.get_avail_actions()[np.arange(env.n_agents), a].all()
+            _, term, info = env.step(a)
+        wins += info["battle_won"]
+        kills += info["enemies_killed"]
+    return wins / episodes, kills / episodes
+
+
+@pytest.mark.parametrize("name", sim.SCENARIOS)
+def test_heuristic_wins_random_loses(name):
+    h, hk = win_rate(name, sim.heuristic_policy(name))
+    r, rk = win_rate(name, None)
+    print(f"\n{name}: heuristic win {h:.0%} (kills {hk:.1f}), random win {r:.0%} (kills {rk:.1f}) "
+          f"over {EPISODES} episodes, seed {SEED}")
+    assert h >= 0.6
+    assert r <= 0.2
