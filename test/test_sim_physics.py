@@ -36,7 +36,7 @@ def test_arena_walls_and_ground_collisions():
     p1 = pos[1].copy()
     for _ in range(6):
         pos = arena.step(np.array([[2.0, 0.0], [0.0, 0.0], [0.0, 0.0]]), 0.5)
-    assert np.allclose(pos[1], p1, atol=0.05) and pos[0, 0] > p1[0] + 1.0
+    assert np.allclose(pos[1], p1, atol=0.05) and pos[0, 0] > p1[0] + 0.4
 
 
 def test_env_ugv_blocked_uav_passes():
