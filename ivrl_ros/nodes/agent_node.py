@@ -57,6 +57,7 @@ class AgentNode:
         self.last = (-1, -1)  # (episode, step) of the last observation acted on
         self.sub_obs = None
         self.join_timer = None
+        self.dead = False
         self.acted = 0
         self.rejected = 0
         if p["checkpoint"]:
@@ -81,11 +82,15 @@ class AgentNode:
             idx = names.index(self.robot)
         if not 0 <= idx < actor.n_agents:
             raise SystemExit(f"agent: agent_index {idx} out of range 0..{actor.n_agents - 1}")
-        if int(self.p["seed"]) >= 0:
-            actor.seed(int(self.p["seed"]))
         self.actor, self.agent_id = actor, idx
         self.h = actor.initial_hidden(1)
         self.last = (-1, -1)
+        # warm up torch (first calls allocate and dispatch slowly) before joining the team
+        for _ in range(3):
+            actor.act(np.zeros((1, actor.obs_dim), np.float32), np.ones((1, actor.n_actions)),
+                      [idx], self.h)
+        if int(self.p["seed"]) >= 0:
+            actor.seed(int(self.p["seed"]))
         self.log.info(f"{self.robot}: policy version {actor.version} from {source} "
                       f"(agent index {idx})")
         self.maybe_join()
@@ -173,6 +178,13 @@ class AgentNode:
             return
         if rec.episode != self.last[0]:
             self.h = actor.initial_hidden(1)  # a new episode: reset the GRU state
+        if not rec.avail[1:].any():
+            # dead: the no-op is the only action and nobody waits for it; stop the base once
+            if self.last[0] != rec.episode or not self.dead:
+                self.pub_cmd.publish(self.Twist())
+            self.dead, self.last = True, key
+            return
+        self.dead = False
         try:
             a, w, h = actor.act(rec.obs[None], rec.avail[None], [self.agent_id], self.h,
                                 greedy=bool(self.p["greedy"]))

@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from ivrl_ros.nodes import contract as tc
-from ivrl_ros.nodes.cli import Param, declare, main_for
+from ivrl_ros.nodes.cli import Param, declare, main_for, running
 from ivrl_ros.nodes.lockstep import BadAction, LateAction, StepGate
 
 PARAMS = (
@@ -26,6 +26,7 @@ PARAMS = (
     Param("seed", 0, "base seed: episode e is reset with seed*100000+e"),
     Param("mode", "lockstep", "lockstep (training) or free (fixed control rate)"),
     Param("step_timeout", 0.5, "lockstep: seconds to wait for every live robot's action"),
+    Param("first_step_timeout", 5.0, "lockstep: timeout of the very first step (agents warming up)"),
     Param("control_rate", 10.0, "free: arena steps per second"),
     Param("max_action_age", 2, "free: steps an older action stays usable"),
     Param("episodes", 0, "stop after this many episodes (0 = run until shut down)"),
@@ -129,7 +130,7 @@ class ArenaNode:
     def wait_ready(self, executor) -> None:
         limit = float(self.p["wait_for_agents"])
         end = time.monotonic() + limit
-        while limit > 0 and time.monotonic() < end:
+        while limit > 0 and time.monotonic() < end and running():
             trainer_ok = (not self.p["wait_for_trainer"]
                           or self.pub_step.get_subscription_count() > 0)
             if self.agents_present().all() and trainer_ok:
@@ -164,6 +165,9 @@ class ArenaNode:
             self.pub_obs[i].publish(tc.encode_obs(e, t, final, obs[i], avail[i]))
         if not final:
             self.gate.open(e, t, np.asarray(env.alive, bool), avail, time.monotonic())
+            if self.steps_total == 0:
+                self.gate.deadline += max(0.0, float(self.p["first_step_timeout"])
+                                          - self.gate.timeout_s)
 
     def advance(self) -> None:
         res = self.gate.close(free_running=self.free)
@@ -233,6 +237,11 @@ class ArenaNode:
         if self.pub_markers.get_subscription_count() > 0:
             self.pub_markers.publish(self.world.markers(stamp))
 
+    @staticmethod
+    def stop_now() -> bool:
+        from ivrl_ros.nodes.cli import STOP
+        return STOP.is_set()
+
     @property
     def finished(self) -> bool:
         return self.p["episodes"] > 0 and self.episodes_done >= self.p["episodes"]
@@ -248,7 +257,7 @@ def spin(arena: ArenaNode, executor) -> None:
     arena.begin_episode()
     period = 1.0 / float(arena.p["control_rate"]) if arena.free else 0.0
     next_tick = time.monotonic() + period
-    while rclpy.ok() and not arena.finished:
+    while running() and not arena.finished:
         now = time.monotonic()
         if arena.free:
             if now >= next_tick:
@@ -263,7 +272,7 @@ def spin(arena: ArenaNode, executor) -> None:
             executor.spin_once(timeout_sec=max(0.0, min(0.1, arena.gate.deadline - now)))
     # let the last messages drain before exiting
     end = time.monotonic() + 0.5
-    while rclpy.ok() and time.monotonic() < end:
+    while rclpy.ok() and time.monotonic() < end and not arena.stop_now():
         executor.spin_once(timeout_sec=0.05)
 
 

@@ -148,9 +148,11 @@ class EpisodeAssembler:
                 out.append(f"step[{t}]")
             for i in range(n):
                 dead = (t, i) in p.obs and not p.obs[(t, i)].avail[1:].any()
-                if (t, i) not in p.action and not dead:
+                # a fallback needs no agent record: _build rejects the episode as 'fallback'
+                exempt = dead or (t in p.step and bool(p.step[t].fallback[i]))
+                if (t, i) not in p.action and not exempt:
                     out.append(f"action[{t},{i}]")
-                if (t, i) not in p.needs and not dead:
+                if (t, i) not in p.needs and not exempt:
                     out.append(f"needs[{t},{i}]")
                 if (t, i) not in p.utility:
                     out.append(f"utility[{t},{i}]")
@@ -205,13 +207,15 @@ class EpisodeAssembler:
                 o = p.obs[(t, i)]
                 obs[t, i], avail[t, i] = o.obs, o.avail
         for t in range(T):
+            if p.step[t].fallback.any():
+                i = int(np.flatnonzero(p.step[t].fallback)[0])
+                return None, ("fallback", f"step {t}: robot {i} got the arena's fallback action")
+        for t in range(T):
             s = p.step[t]
             ext[t] = s.reward
             for i in range(n):
                 util[t, i] = p.utility[(t, i)].values
                 a = p.action.get((t, i))
-                if s.fallback[i]:
-                    return None, ("fallback", f"step {t}: robot {i} got the arena's fallback action")
                 if a is None:  # dead robot without a message: the arena applied the no-op
                     actions[t, i] = int(s.actions[i])
                     continue

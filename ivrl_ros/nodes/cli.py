@@ -6,11 +6,27 @@ used to declare them (with descriptors) and to print ``--help`` before ROS start
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 ROS_ARGS = "--ros-args"
+
+#: set by SIGINT / SIGTERM; every spin loop checks it, so a signal never interrupts a callback
+STOP = threading.Event()
+
+
+def _on_signal(signum, frame) -> None:
+    if STOP.is_set():  # a second Ctrl-C: leave now
+        raise KeyboardInterrupt
+    STOP.set()
+
+
+def running() -> bool:
+    import rclpy
+    return rclpy.ok() and not STOP.is_set()
 
 
 @dataclass(frozen=True)
@@ -72,7 +88,10 @@ def run_node(make_node: Callable[[], Any], ros_args: list[str], spin: Callable |
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init(args=["node"] + ros_args)
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=["node"] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
     node = None
     try:
         node = make_node()
@@ -81,7 +100,7 @@ def run_node(make_node: Callable[[], Any], ros_args: list[str], spin: Callable |
         if spin is not None:
             spin(node, executor)
         else:
-            while rclpy.ok():
+            while running():
                 executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

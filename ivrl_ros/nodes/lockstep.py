@@ -68,6 +68,8 @@ class StepGate:
             raise BadAction(f"unknown robot index {agent}")
         if not 0 <= action < self.n_actions:
             raise BadAction(f"unknown action id {action} (valid 0..{self.n_actions - 1})")
+        if action == NOOP and (episode, step) < (self.episode, self.step):
+            return  # a dead robot's late no-op: nothing waits for it
         if episode != self.episode or step > self.step:
             raise BadAction(f"action for episode {episode} step {step}, but the arena is at "
                             f"episode {self.episode} step {self.step}")

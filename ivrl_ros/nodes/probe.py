@@ -21,9 +21,10 @@ ROSOUT_WARN = 30
 class Probe:
     """Owns an rclpy context + node; ``close()`` shuts both down."""
 
-    def __init__(self, name: str = "probe", args: list[str] | None = None):
+    def __init__(self, name: str = "probe", args: list[str] | None = None,
+                 domain_id: int | None = None):
         self.context = rclpy.Context()
-        rclpy.init(args=args, context=self.context)
+        rclpy.init(args=args, context=self.context, domain_id=domain_id)
         self.node = Node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)

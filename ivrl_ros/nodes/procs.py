@@ -77,3 +77,34 @@ def stop(procs: Sequence[subprocess.Popen], timeout: float = 5.0) -> list[int | 
         else:
             signal_group(p, signal.SIGKILL)  # leftovers of the group, if any
     return [p.returncode for p in procs]
+
+
+class NodeGroup:
+    """Named node processes sharing one environment, each logging to ``<log_dir>/<name>.log``."""
+
+    def __init__(self, env: Mapping[str, str], log_dir: Path, cwd: str | None = None):
+        self.env, self.log_dir, self.cwd = dict(env), Path(log_dir), cwd
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def start(self, name: str, module: str, *args: str) -> subprocess.Popen:
+        p = spawn(module_cmd(module, *args), self.env, self.log_dir / f"{name}.log", self.cwd)
+        self.procs[name] = p
+        return p
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        p = self.procs.pop(name)
+        signal_group(p, sig)
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            signal_group(p, signal.SIGKILL)
+            p.wait(5)
+
+    def log(self, name: str) -> str:
+        f = self.log_dir / f"{name}.log"
+        return f.read_text(errors="replace") if f.exists() else ""
+
+    def stop_all(self, timeout: float = 5.0) -> None:
+        stop(list(self.procs.values()), timeout)
+        self.procs.clear()
