@@ -53,16 +53,9 @@ def echo_main() -> int:
 
 
 def make_checkpoint(path: Path, scenario: str) -> None:
-    import sim
     from ivrl_ros.learning import checkpoint as ckpt
-    from ivrl_ros.learning.acting import Actor
-    from ivrl_ros.learning.config import algo_from_dict, load_algo, to_dict
-    env = sim.make_env(scenario)
-    info = dict(env.get_env_info(), scenario=scenario)
-    cfg = algo_from_dict(load_algo("ivdac_mix"))
-    actor = Actor(cfg, info)
-    ckpt.save_checkpoint(path, {"policy_version": 0, "algo": to_dict(cfg), "env_info": info,
-                                "needs_preset": None, "actor": actor.state_dict()})
+    from ivrl_ros.nodes.central_trainer import checkpoint_data, fresh_actor
+    ckpt.save_checkpoint(path, checkpoint_data(fresh_actor(scenario)))
 
 
 def percentiles(x) -> str:

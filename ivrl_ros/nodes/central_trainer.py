@@ -49,6 +49,41 @@ def needs_preset_for(cfg, scenario: str, need_names) -> list[float] | None:
     return None
 
 
+def fresh_actor(scenario: str, algorithm: str = "ivdac_mix", seed: int = 0, version: int = 0):
+    """A new Actor for ``scenario`` with ``algorithm``'s config (and its env_info + preset)."""
+    import torch
+    import sim
+    from ivrl_ros.learning.acting import Actor
+    from ivrl_ros.learning.config import algo_from_dict, load_algo
+    cfg = algo_from_dict(load_algo(algorithm))
+    env = sim.make_env(scenario, seed=0)
+    env_info = dict(env.get_env_info(), scenario=scenario)
+    env.close()
+    preset = needs_preset_for(cfg, scenario, env_info["need_names"])
+    torch.manual_seed(seed)
+    actor = Actor(cfg, env_info, preset)
+    actor.version = version
+    return actor
+
+
+def checkpoint_data(actor, learner=None, counters: dict | None = None) -> dict:
+    """The checkpoint dict (learning.checkpoint layout) of an actor (+ learner for training)."""
+    from ivrl_ros.learning.config import to_dict
+    return {"policy_version": actor.version, "algo": to_dict(actor.config),
+            "env_info": _jsonable(actor.env_info), "needs_preset": actor.needs_preset,
+            "actor": actor.state_dict(),
+            "learner": None if learner is None else learner.state_dict(),
+            "optimizer": None if learner is None else learner.optimizer.state_dict(),
+            "train_state": dict(counters or {}, source="central_trainer")}
+
+
+def actor_spec(actor) -> dict:
+    """What an agent needs to build an Actor skeleton before loading a weight blob."""
+    from ivrl_ros.learning.config import to_dict
+    return {"algo": to_dict(actor.config), "env_info": _jsonable(actor.env_info),
+            "needs_preset": actor.needs_preset, "policy_version": actor.version}
+
+
 class CentralTrainer:
     def __init__(self, args=None):
         import torch
@@ -243,17 +278,11 @@ class CentralTrainer:
         self.recent.clear()
 
     def save(self) -> None:
-        self.ckpt.save_checkpoint(self.ckpt_path, {
-            "policy_version": self.actor.version, "algo": self.to_dict(self.cfg),
-            "env_info": self.env_info, "needs_preset": self.preset,
-            "actor": self.actor.state_dict(), "learner": self.learner.state_dict(),
-            "optimizer": self.learner.optimizer.state_dict(),
-            "train_state": dict(self.counters, source="central_trainer")})
+        self.ckpt.save_checkpoint(self.ckpt_path,
+                                  checkpoint_data(self.actor, self.learner, self.counters))
 
     def publish_weights(self) -> None:
-        self.pub_spec.publish(tc.encode_json({
-            "algo": self.to_dict(self.cfg), "env_info": _jsonable(self.env_info),
-            "needs_preset": self.preset, "policy_version": self.actor.version}))
+        self.pub_spec.publish(tc.encode_json(actor_spec(self.actor)))
         self.pub_weights.publish(tc.encode_blob(self.actor.weights_blob(), self.actor.version))
 
     def destroy_node(self) -> None:

@@ -1,0 +1,197 @@
+"""agent_node as a real process over DDS: acting, bad input, weights hot-swap and latching."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+from geometry_msgs.msg import Twist
+from rcl_interfaces.msg import Log
+from std_msgs.msg import Float32MultiArray, Int32MultiArray, String, UInt8MultiArray
+
+import sim
+from ivrl_ros.learning import checkpoint as ckpt
+from ivrl_ros.nodes import contract as tc, procs
+from ivrl_ros.nodes.central_trainer import actor_spec, checkpoint_data, fresh_actor
+from ivrl_ros.nodes.probe import Probe
+
+pytestmark = pytest.mark.timeout(240)
+SCENARIO = "heterogeneous_melee"
+ROBOT = "ugv_0"
+REPO = Path(__file__).resolve().parents[1]
+
+
+class Rig:
+    def __init__(self, tmp: Path):
+        self.domain = procs.unique_domain_id(os.getpid() + 11)
+        env = procs.ros_env(self.domain)
+        env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self.nodes = procs.NodeGroup(env, tmp / "logs", cwd=str(REPO))
+        self.probe = Probe("agent_test", domain_id=self.domain)
+        self.probe.listen_rosout()
+        self.env = sim.make_env(SCENARIO, seed=0)
+        self.env.reset(seed=1)
+        info = self.env.get_env_info()
+        self.d, self.A, self.K = info["obs_shape"], info["n_actions"], info["n_needs"]
+        self.episode, self.step = 0, 0
+        self.weights_pub = self.probe.publisher(tc.TRAINER_WEIGHTS, UInt8MultiArray,
+                                                tc.LATCHED_QOS)
+        self.spec_pub = self.probe.publisher(tc.TRAINER_ACTOR_SPEC, String, tc.LATCHED_QOS)
+        self.robots = {}
+
+    def add_robot(self, robot: str, *params: str) -> None:
+        p = self.probe
+        p.publisher(tc.robot_topic(robot, tc.OBS), Float32MultiArray, tc.LOCKSTEP_QOS)
+        p.listen(tc.robot_topic(robot, tc.ACTION), Int32MultiArray, tc.LOCKSTEP_QOS)
+        p.listen(tc.robot_topic(robot, tc.NEEDS), Float32MultiArray, tc.LOCKSTEP_QOS)
+        p.listen(tc.robot_topic(robot, tc.CMD_VEL), Twist, 100)
+        args = ["--ros-args", "-r", f"__ns:=/{robot}"]
+        for q in params:
+            args += ["-p", q]
+        self.nodes.start(robot, "agent_node", *args)
+        p.wait_subscribed(tc.robot_topic(robot, tc.OBS), 1, 90)
+
+    def actions(self, robot=ROBOT):
+        return self.probe.received[tc.robot_topic(robot, tc.ACTION)]
+
+    def next_key(self, new_episode=False):
+        if new_episode:
+            self.episode, self.step = self.episode + 1, 0
+        else:
+            self.step += 1
+        return self.episode, self.step
+
+    def send(self, msg, robot=ROBOT):
+        self.probe.publish(tc.robot_topic(robot, tc.OBS), msg)
+
+    def act(self, robot=ROBOT, new_episode=False, timeout=20.0):
+        """Send a valid observation; return (action record, needs record, twist)."""
+        e, t = self.next_key(new_episode)
+        obs, avail = self.env.get_obs()[0], self.env.get_avail_actions()[0]
+        n0 = len(self.actions(robot))
+        self.send(tc.encode_obs(e, t, False, obs, avail), robot)
+        topic = lambda name: self.probe.received[tc.robot_topic(robot, name)]  # noqa: E731
+        self.probe.wait_for(lambda: len(topic(tc.ACTION)) > n0 and len(topic(tc.NEEDS)) > n0
+                            and len(topic(tc.CMD_VEL)) > n0, timeout, f"{robot} answer {e},{t}")
+        a = tc.decode_action(topic(tc.ACTION)[n0])
+        w = tc.decode_needs(topic(tc.NEEDS)[n0], self.K)
+        assert (a.episode, a.step) == (e, t) and (w.episode, w.step) == (e, t)
+        return a, w, topic(tc.CMD_VEL)[n0], avail
+
+    def expect_error(self, contains: str, node: str, timeout=10.0) -> Log:
+        self.probe.wait_for(lambda: self.probe.logs(node, Log.ERROR, contains), timeout,
+                            f"error '{contains}' from {node}")
+        return self.probe.logs(node, Log.ERROR, contains)[-1]
+
+    def publish_weights(self, actor) -> None:
+        self.spec_pub.publish(tc.encode_json(actor_spec(actor)))
+        self.weights_pub.publish(tc.encode_blob(actor.weights_blob(), actor.version))
+
+    def close(self):
+        self.nodes.stop_all()
+        self.probe.close()
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("agent")
+    r = Rig(tmp)
+    ck = tmp / "policy.pt"
+    ckpt.save_checkpoint(ck, checkpoint_data(fresh_actor(SCENARIO, version=2)))
+    try:
+        r.add_robot(ROBOT, f"checkpoint:={ck}", "seed:=0")
+        yield r
+    finally:
+        r.close()
+
+
+def test_obs_gives_action_in_mask_needs_on_simplex_and_matching_twist(rig):
+    for k in range(6):
+        a, w, twist, avail = rig.act(new_episode=(k == 3))
+        assert avail[a.action] == 1, f"action {a.action} not in mask {avail}"
+        assert a.policy_version == 2 and w.extra == 2
+        assert w.values.shape == (rig.K,) and np.all(w.values >= 0)
+        assert abs(float(w.values.sum()) - 1.0) < 1e-5
+        d = sim.move_direction(a.action)
+        expect = (0.0, 0.0) if d is None else (float(d[0]), float(d[1]))
+        assert (twist.linear.x, twist.linear.y) == pytest.approx(expect)
+        assert twist.angular.z == 0.0
+
+
+def _bad_obs(rig, kind):
+    e, t = rig.episode, rig.step + 1
+    obs, avail = rig.env.get_obs()[0].copy(), rig.env.get_avail_actions()[0].copy()
+    if kind == "short":
+        msg = tc.encode_obs(e, t, False, obs[:-1], avail)
+        return msg, f"expected {3 + rig.d + rig.A} floats, got {2 + rig.d + rig.A}"
+    if kind == "nan":
+        obs[3] = np.nan
+        return tc.encode_obs(e, t, False, obs, avail), "non-finite values (NaN/inf) at indices [3]"
+    if kind == "old":
+        return tc.encode_obs(e, max(0, rig.step - 1), False, obs, avail), "not newer than"
+    if kind == "no_action":
+        return tc.encode_obs(e, t, False, obs, np.zeros_like(avail)), "no available action"
+    raise AssertionError(kind)
+
+
+@pytest.mark.parametrize("kind", ["short", "nan", "old", "no_action"])
+def test_bad_observation_is_logged_not_answered_and_node_keeps_acting(rig, kind):
+    rig.act()
+    msg, error = _bad_obs(rig, kind)
+    n0 = len(rig.actions())
+    rig.send(msg)
+    rig.expect_error(error, "agent")
+    rig.probe.spin(0.2)  # anything the bad message caused would have arrived by now
+    assert len(rig.actions()) == n0
+    rig.act()
+
+
+@settings(max_examples=12, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(data=st.lists(st.floats(width=32, allow_nan=True, allow_infinity=True), max_size=100))
+def test_fuzzed_observations_never_break_the_node(rig, data):
+    n0 = len(rig.actions())
+    rig.send(Float32MultiArray(data=data))
+    rig.probe.spin(0.05)
+    # a random array is only answered if it happens to be a valid, newer observation
+    for m in rig.actions()[n0:]:
+        rec = tc.decode_action(m)
+        rig.episode, rig.step = max((rig.episode, rig.step), (rec.episode, rec.step))
+    rig.act()
+
+
+def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
+    new = fresh_actor(SCENARIO, seed=1, version=5)
+    rig.publish_weights(new)
+    rig.probe.wait_for(lambda: rig.probe.logs("agent", None, "hot-swapped to policy version 5"),
+                       20, "hot swap")
+    a, w, _, _ = rig.act()
+    assert a.policy_version == 5 and w.extra == 5
+
+    good = new.weights_blob()
+    bad = {
+        "checksum mismatch": good[:-1] + bytes([good[-1] ^ 1]),
+        "truncated": good[:20],
+        "wrong magic": b"NOTABLOB" + good[8:],
+        "does not fit this actor": fresh_actor("homogeneous_long_range", version=9).weights_blob(),
+    }
+    for error, blob in bad.items():
+        rig.weights_pub.publish(tc.encode_blob(blob, 9))
+        log = rig.expect_error(error, "agent")
+        assert "rejected weight blob" in log.msg
+        a, _, _, _ = rig.act()
+        assert a.policy_version == 5  # still the last good weights
+    rig.publish_weights(new)  # leave a good latched blob behind
+
+
+def test_late_agent_receives_latched_weights(rig):
+    latest = fresh_actor(SCENARIO, seed=3, version=7)
+    rig.publish_weights(latest)
+    rig.add_robot("uav_3")  # no checkpoint: builds from the latched spec + blob
+    log = rig.probe.logs("agent", None, "uav_3: policy version 7 from /trainer/weights")
+    assert log, [m.msg for m in rig.probe.rosout if "uav_3" in m.msg]
+    a, _, _, _ = rig.act(robot="uav_3")
+    assert a.policy_version == 7
