@@ -6,8 +6,8 @@
 
 Each run is ``python -m ivrl_ros.learning.train`` in its own (niced, 1-thread) process, at most
 ``--parallel`` at a time, logging to ``runs/<tag>/logs/``. Finished runs are skipped (their
-``summary.json`` exists), so the script can be re-run after an interruption; an unfinished run is
-resumed from its checkpoint. Results: ``docs/results/<scenario>.{md,csv}`` and
+``summary.json`` reaches ``--steps``), so the script can be re-run after an interruption, and an
+unfinished run (or one finished with a smaller budget) is resumed from its checkpoint. Results: ``docs/results/<scenario>.{md,csv}`` and
 ``docs/img/<scenario>_win_rate.png`` (median over seeds, band min..max).
 """
 from __future__ import annotations
@@ -46,7 +46,9 @@ def main(argv=None) -> int:
             name = f"{algo}_{a.scenario}_s{seed}"
             run = runs_dir / name
             if (run / "summary.json").exists():
-                continue
+                import json
+                if json.loads((run / "summary.json").read_text()).get("env_steps", 0) >= a.steps:
+                    continue  # finished with this budget; a larger --steps resumes it
             cmd = [sys.executable, "-m", "ivrl_ros.learning.train", "--algo", algo, "--scenario", a.scenario,
                    "--seed", str(seed), "--set", f"total_env_steps={a.steps}",
                    "--set", f"runs_dir={runs_dir}", "--set", f"run_name={name}"]
