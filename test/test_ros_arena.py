@@ -1,0 +1,200 @@
+"""arena_node as a real process: lockstep stepping, timeouts + fallback, bad actions, missing
+robots, free-running mode, /clock, odometry and markers. The test node plays every robot."""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Log
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
+from visualization_msgs.msg import MarkerArray
+
+import sim
+from ivrl_ros.nodes import contract as tc, procs
+from ivrl_ros.nodes.probe import Probe
+
+pytestmark = pytest.mark.timeout(240)
+SCENARIO = "heterogeneous_melee"
+REPO = Path(__file__).resolve().parents[1]
+INFO = sim.make_env(SCENARIO).get_env_info()
+NAMES = INFO["agent_names"]
+D, A, N = INFO["obs_shape"], INFO["n_actions"], INFO["n_agents"]
+
+
+class FakeTeam:
+    """Answers every robot's observation with a random available action (unless silent)."""
+
+    def __init__(self, probe: Probe, mode: str = "lockstep"):
+        self.probe, self.qos = probe, tc.step_qos(mode)
+        self.silent: set[str] = set()
+        self.rng = np.random.default_rng(0)
+        self.last_obs: dict[str, tc.ObsRecord] = {}
+
+    def join(self, robot: str) -> None:
+        act_topic = tc.robot_topic(robot, tc.ACTION)
+        self.probe.publisher(act_topic, Int32MultiArray, self.qos)
+
+        def on_obs(msg, robot=robot, act_topic=act_topic):
+            rec = tc.decode_obs(msg, D, A)
+            self.last_obs[robot] = rec
+            if rec.final or robot in self.silent or not rec.avail[1:].any():
+                return
+            a = int(self.rng.choice(np.flatnonzero(rec.avail)))
+            self.probe.publish(act_topic, tc.encode_action(rec.episode, rec.step, a, 0))
+        self.probe.listen(tc.robot_topic(robot, tc.OBS), Float32MultiArray, self.qos, on_obs)
+
+
+def make_rig(tmp: Path, offset: int):
+    domain = procs.unique_domain_id(os.getpid() + offset)
+    env = procs.ros_env(domain)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    nodes = procs.NodeGroup(env, tmp / "logs", cwd=str(REPO))
+    probe = Probe("arena_test", domain_id=domain)
+    probe.listen_rosout()
+    return nodes, probe
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory):
+    nodes, probe = make_rig(tmp_path_factory.mktemp("arena"), 23)
+    team = FakeTeam(probe)
+    for r in NAMES[:-1]:  # the last robot joins late: "missing robot" first
+        team.join(r)
+    steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, tc.LOCKSTEP_QOS)
+    probe.listen(tc.ARENA_EPISODE, String, tc.EVENTS_QOS)
+    probe.listen(tc.ARENA_INFO, String, tc.LATCHED_QOS)
+    probe.listen(tc.CLOCK, Clock, tc.VIZ_QOS)
+    probe.listen(tc.ARENA_MARKERS, MarkerArray, tc.VIZ_QOS)
+    for r in NAMES:
+        probe.listen(tc.robot_topic(r, tc.ODOM), Odometry, tc.VIZ_QOS)
+        probe.listen(tc.robot_topic(r, tc.UTILITY), Float32MultiArray, tc.LOCKSTEP_QOS)
+    nodes.start("arena", "arena_node", "--ros-args", "-p", f"scenario:={SCENARIO}",
+                "-p", "mode:=lockstep", "-p", "step_timeout:=0.3", "-p", "wait_for_agents:=4.0",
+                "-p", "seed:=3")
+    try:
+        probe.wait_for(lambda: len(steps) > 0, 60, "the first step")
+        yield nodes, probe, team, steps
+    finally:
+        nodes.stop_all()
+        probe.close()
+
+
+def _steps(steps, since=0):
+    return [tc.decode_step(m, N) for m in steps[since:]]
+
+
+def test_missing_robot_is_logged_then_joins(rig):
+    nodes, probe, team, steps = rig
+    late = NAMES[-1]
+    log = probe.logs("arena", Log.ERROR, "missing robots after 4s")
+    assert log and late in log[-1].msg
+    recs = _steps(steps)
+    assert recs[0].fallback[-1] and not recs[0].fallback[:-1].any()
+    team.join(late)
+    n0 = len(steps)
+    probe.wait_for(lambda: any(not r.fallback.any() for r in _steps(steps, n0)), 30,
+                   f"{late} answering")
+
+
+def test_lockstep_steps_advance_with_every_agent(rig):
+    nodes, probe, team, steps = rig
+    n0 = len(steps)
+    probe.wait_for(lambda: len(steps) >= n0 + 40, 60, "40 lockstep steps")
+    recs = _steps(steps, n0)
+    clean = [r for r in recs if not r.fallback.any()]
+    assert len(clean) >= len(recs) - 1  # the first may still wait for the late joiner
+    keys = [(r.episode, r.step) for r in recs]
+    assert keys == sorted(keys) and len(set(keys)) == len(keys)
+    info = tc.decode_json(probe.received[tc.ARENA_INFO][-1], "info")
+    assert info["scenario"] == SCENARIO and info["env_info"]["agent_names"] == NAMES
+    clocks = [m.clock.sec + m.clock.nanosec * 1e-9 for m in probe.received[tc.CLOCK]]
+    assert len(clocks) >= 40 and np.all(np.diff(clocks) > 0)
+    for r in NAMES:
+        odom = probe.received[tc.robot_topic(r, tc.ODOM)]
+        assert odom and odom[-1].header.frame_id == "world"
+        assert odom[-1].child_frame_id == f"{r}/base_link"
+        u = tc.decode_utility(probe.received[tc.robot_topic(r, tc.UTILITY)][-1], INFO["n_needs"])
+        assert np.all(np.isfinite(u.values))
+    probe.wait_for(lambda: probe.received[tc.ARENA_MARKERS], 10, "markers")
+    ns = {m.ns for m in probe.received[tc.ARENA_MARKERS][-1].markers}
+    assert {"team", "enemies"} <= ns
+
+
+def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(rig):
+    nodes, probe, team, steps = rig
+    team.silent.add("ugv_1")
+    n0 = len(steps)
+    try:
+        probe.wait_for(lambda: sum(r.fallback[1] for r in _steps(steps, n0)) >= 3, 30,
+                       "three fallbacks for ugv_1")
+    finally:
+        team.silent.clear()
+    logs = probe.logs("arena", Log.ERROR, "timed out after 0.300s waiting for ugv_1")
+    assert len(logs) >= 3 and "fallback action stop" in logs[-1].msg
+    counts = [int(m.msg.split("(")[-1].split()[0]) for m in logs]
+    assert counts == sorted(counts) and counts[-1] > counts[0]
+    for r in _steps(steps, n0):
+        if r.fallback[1]:
+            assert r.actions[1] == sim.ACTION_STOP and not r.fallback[[0, 2, 3, 4]].any()
+    n1 = len(steps)
+    probe.wait_for(lambda: len(steps) >= n1 + 10, 30, "steps after the silence")
+    assert not any(r.fallback[1] for r in _steps(steps, n1 + 2))
+
+
+@pytest.mark.parametrize("bad, error", [
+    (lambda e, t: [e, t, 99, 0], "unknown action id 99"),
+    (lambda e, t: [e, t, 0, 0], "is not available to robot 0"),
+    (lambda e, t: [e + 5, t, 1, 0], "but the arena is at episode"),
+    (lambda e, t: [e, t + 3, 1, 0], "but the arena is at episode"),
+    (lambda e, t: [e, t], "expected 4 ints"),
+])
+def test_bad_action_is_rejected_with_specific_error(rig, bad, error):
+    nodes, probe, team, steps = rig
+    team.silent.add("ugv_0")  # hold the step open: the arena waits for ugv_0
+    try:
+        t_key = team.last_obs["ugv_0"]
+        probe.wait_for(lambda: team.last_obs["ugv_0"] is not t_key, 10, "a fresh step")
+        rec = team.last_obs["ugv_0"]
+        n_err = len(probe.logs("arena", Log.ERROR, error))
+        msg = Int32MultiArray()
+        msg.data = [int(v) for v in bad(rec.episode, rec.step)]
+        probe.publish(tc.robot_topic("ugv_0", tc.ACTION), msg)
+        probe.wait_for(lambda: len(probe.logs("arena", Log.ERROR, error)) > n_err, 10, error)
+    finally:
+        team.silent.clear()
+    n0 = len(steps)
+    probe.wait_for(lambda: len(steps) >= n0 + 5, 30, "arena keeps stepping")
+
+
+def test_free_running_mode_steps_at_its_control_rate(rig, tmp_path):
+    nodes, probe, team, steps = rig
+    nodes.stop_all()  # the lockstep arena leaves the graph
+    nodes2, probe2 = make_rig(tmp_path, 57)
+    try:
+        team2 = FakeTeam(probe2, mode="free")
+        for r in NAMES:
+            team2.join(r)
+        team2.silent.add("uav_4")
+        st2 = probe2.listen(tc.ARENA_STEP, Float32MultiArray, tc.step_qos("free"))
+        nodes2.start("arena", "arena_node", "--ros-args", "-p", "mode:=free",
+                     "-p", "control_rate:=40.0", "-p", "wait_for_agents:=10.0")
+        probe2.wait_for(lambda: len(st2) > 0, 60, "free-running steps")
+        n0, t0 = len(st2), time.monotonic()
+        probe2.wait_for(lambda: len(st2) >= n0 + 60, 30, "60 free-running steps")
+        rate = (len(st2) - n0) / (time.monotonic() - t0)
+        assert 20 < rate < 60, rate
+        recs = _steps(st2, n0)
+        used = np.mean([not r.fallback[:4].any() for r in recs])
+        assert used > 0.8, used  # the answering robots' actions are applied
+        assert all(r.fallback[4] or r.actions[4] == 0 for r in recs)  # silent: stop (or dead)
+        probe2.wait_for(lambda: probe2.logs("arena", Log.WARN, "no recent action from uav_4"),
+                        10, "free-running fallback warning")
+    finally:
+        nodes2.stop_all()
+        probe2.close()
