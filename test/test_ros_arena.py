@@ -16,7 +16,7 @@ from visualization_msgs.msg import MarkerArray
 
 import sim
 from ivrl_ros.nodes import contract as tc, procs
-from ivrl_ros.nodes.probe import Probe
+from ivrl_ros.nodes.probe import Probe, ScriptedTeam
 
 pytestmark = pytest.mark.timeout(240)
 SCENARIO = "heterogeneous_melee"
@@ -26,27 +26,9 @@ NAMES = INFO["agent_names"]
 D, A, N = INFO["obs_shape"], INFO["n_actions"], INFO["n_agents"]
 
 
-class FakeTeam:
-    """Answers every robot's observation with a random available action (unless silent)."""
-
-    def __init__(self, probe: Probe, mode: str = "lockstep"):
-        self.probe, self.qos = probe, tc.step_qos(mode)
-        self.silent: set[str] = set()
-        self.rng = np.random.default_rng(0)
-        self.last_obs: dict[str, tc.ObsRecord] = {}
-
-    def join(self, robot: str) -> None:
-        act_topic = tc.robot_topic(robot, tc.ACTION)
-        self.probe.publisher(act_topic, Int32MultiArray, self.qos)
-
-        def on_obs(msg, robot=robot, act_topic=act_topic):
-            rec = tc.decode_obs(msg, D, A)
-            self.last_obs[robot] = rec
-            if rec.final or robot in self.silent or not rec.avail[1:].any():
-                return
-            a = int(self.rng.choice(np.flatnonzero(rec.avail)))
-            self.probe.publish(act_topic, tc.encode_action(rec.episode, rec.step, a, 0))
-        self.probe.listen(tc.robot_topic(robot, tc.OBS), Float32MultiArray, self.qos, on_obs)
+def FakeTeam(probe: Probe, mode: str = "lockstep") -> ScriptedTeam:
+    """The test node answers for every robot (random available actions)."""
+    return ScriptedTeam(probe, D, A, INFO["n_needs"], mode=mode, needs=False)
 
 
 def make_rig(tmp: Path, offset: int):

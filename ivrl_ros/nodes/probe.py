@@ -115,3 +115,42 @@ class Probe:
         finally:
             if self.context.ok():
                 rclpy.shutdown(context=self.context)
+
+
+class ScriptedTeam:
+    """Plays every robot from the test node: answers each observation with a random available
+    action (and uniform needs weights) tagged ``version``, unless the robot is ``silent``."""
+
+    def __init__(self, probe: Probe, obs_dim: int, n_actions: int, n_needs: int,
+                 mode: str = "lockstep", seed: int = 0, needs: bool = True):
+        import numpy as np
+        from ivrl_ros.nodes import contract as tc
+        self.probe, self.tc, self.np = probe, tc, np
+        self.d, self.A, self.K = obs_dim, n_actions, n_needs
+        self.qos = tc.step_qos(mode)
+        self.silent: set[str] = set()
+        self.rng = np.random.default_rng(seed)
+        self.last_obs: dict = {}
+        self.version = 0
+        self.needs = needs
+
+    def join(self, robot: str) -> None:
+        from std_msgs.msg import Float32MultiArray, Int32MultiArray
+        tc, np = self.tc, self.np
+        act_topic = tc.robot_topic(robot, tc.ACTION)
+        needs_topic = tc.robot_topic(robot, tc.NEEDS)
+        self.probe.publisher(act_topic, Int32MultiArray, self.qos)
+        self.probe.publisher(needs_topic, Float32MultiArray, self.qos)
+        w = np.full(self.K, 1.0 / self.K, np.float32)
+
+        def on_obs(msg, robot=robot):
+            rec = tc.decode_obs(msg, self.d, self.A)
+            self.last_obs[robot] = rec
+            if rec.final or robot in self.silent or not rec.avail[1:].any():
+                return
+            a = int(self.rng.choice(np.flatnonzero(rec.avail)))
+            self.probe.publish(act_topic, tc.encode_action(rec.episode, rec.step, a, self.version))
+            if self.needs:
+                self.probe.publish(needs_topic, tc.encode_needs(rec.episode, rec.step,
+                                                                self.version, w))
+        self.probe.listen(tc.robot_topic(robot, tc.OBS), Float32MultiArray, self.qos, on_obs)

@@ -1,0 +1,151 @@
+"""central_trainer as a real process: episodes assembled from topics alone equal a direct sim
+replay, updates publish higher versions, bad input is rejected, a killed trainer resumes, and a
+fast-trainer checkpoint warm-starts it. The test node plays the robots; arena_node is real."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Log
+from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
+
+import sim
+from ivrl_ros.learning import checkpoint as ckpt
+from ivrl_ros.nodes import contract as tc, procs
+from ivrl_ros.nodes.arena_node import episode_seed
+from ivrl_ros.nodes.central_trainer import checkpoint_data, fresh_actor
+from ivrl_ros.nodes.probe import Probe, ScriptedTeam
+
+pytestmark = pytest.mark.timeout(300)
+SCENARIO = "heterogeneous_melee"
+SEED = 4
+REPO = Path(__file__).resolve().parents[1]
+INFO = sim.make_env(SCENARIO).get_env_info()
+
+
+class Rig:
+    def __init__(self, tmp: Path):
+        self.tmp = tmp
+        domain = procs.unique_domain_id(os.getpid() + 37)
+        env = procs.ros_env(domain)
+        env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self.nodes = procs.NodeGroup(env, tmp / "logs", cwd=str(REPO))
+        self.probe = p = Probe("trainer_test", domain_id=domain)
+        p.listen_rosout()
+        self.team = ScriptedTeam(p, INFO["obs_shape"], INFO["n_actions"], INFO["n_needs"])
+        for r in INFO["agent_names"]:
+            self.team.join(r)
+        self.weights = p.listen(tc.TRAINER_WEIGHTS, UInt8MultiArray, tc.LATCHED_QOS,
+                                self.on_weights)
+        self.metrics = p.listen(tc.TRAINER_METRICS, String, tc.EVENTS_QOS)
+        self.ck = tmp / "trainer.pt"
+        self.dump = tmp / "episodes"
+
+    def on_weights(self, msg):
+        self.team.version = ckpt.blob_version(tc.decode_blob(msg))  # the robots hot-swap
+
+    @property
+    def version(self) -> int:
+        return ckpt.blob_version(tc.decode_blob(self.weights[-1])) if self.weights else -1
+
+    def start_trainer(self, name="trainer", *extra: str):
+        self.nodes.start(name, "central_trainer", *extra, "--ros-args",
+                         "-p", f"scenario:={SCENARIO}", "-p", "batch_episodes:=2",
+                         "-p", f"checkpoint_path:={self.ck}", "-p", f"episode_dump_dir:={self.dump}",
+                         "-p", "grace_seconds:=1.0")
+
+    def close(self):
+        self.nodes.stop_all()
+        self.probe.close()
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory):
+    r = Rig(tmp_path_factory.mktemp("trainer"))
+    try:
+        r.start_trainer()
+        r.probe.wait_for(lambda: r.weights, 90, "the trainer's initial weights")
+        assert r.version == 0
+        r.nodes.start("arena", "arena_node", "--ros-args", "-p", f"scenario:={SCENARIO}",
+                      "-p", f"seed:={SEED}", "-p", "wait_for_trainer:=true",
+                      "-p", "step_timeout:=1.0")
+        yield r
+    finally:
+        r.close()
+
+
+def test_episode_assembled_from_topics_equals_direct_sim_replay(rig):
+    rig.probe.wait_for(lambda: any(rig.dump.glob("episode_*.npz")), 120, "an assembled episode")
+    path = sorted(rig.dump.glob("episode_*.npz"))[0]
+    e = int(path.stem.split("_")[1])
+    ep = np.load(path)
+    env = sim.make_env(SCENARIO, seed=0)
+    obs, state = env.reset(seed=episode_seed(SEED, e))
+    T = len(ep["actions"])
+    assert T >= 1 and ep["obs"].shape == (T + 1, INFO["n_agents"], INFO["obs_shape"])
+    for t in range(T):
+        np.testing.assert_array_equal(ep["obs"][t], env.get_obs(), err_msg=f"obs step {t}")
+        np.testing.assert_array_equal(ep["state"][t], env.get_state(), err_msg=f"state {t}")
+        np.testing.assert_array_equal(ep["avail"][t], env.get_avail_actions(), err_msg=f"avail {t}")
+        r, done, info = env.step(ep["actions"][t])
+        np.testing.assert_array_equal(ep["utilities"][t], env.get_utilities())
+        assert ep["extrinsic"][t] == np.float32(r)
+        assert done == (t == T - 1)
+        assert ep["terminated"][t] == (1.0 if done and not info["episode_limit"] else 0.0)
+    np.testing.assert_array_equal(ep["obs"][T], env.get_obs())
+    np.testing.assert_array_equal(ep["state"][T], env.get_state())
+    # needs weights and versions are the robots' own records
+    alive = ep["avail"][:T, :, 1:].any(-1)
+    np.testing.assert_allclose(ep["needs_w"][alive], 1.0 / INFO["n_needs"])
+    assert np.all(ep["versions"][alive] >= 0)
+
+
+def test_update_publishes_higher_version_metrics_and_checkpoint(rig):
+    rig.probe.wait_for(lambda: rig.version >= 2, 120, "two updates")
+    m = tc.decode_json(rig.metrics[-1], "metrics")
+    assert m["policy_version"] >= 1 and m["updates"] >= 1 and m["episodes_used"] >= 2
+    assert set(m["needs_w"]) == set(INFO["need_names"])
+    assert np.isfinite(m["loss_loss"])
+    data = ckpt.load_checkpoint(rig.ck)
+    assert data["policy_version"] >= 1 and data["optimizer"] is not None
+
+
+def test_bad_input_is_rejected_and_training_continues(rig):
+    p = rig.probe
+    p.publisher(tc.ARENA_STEP, Float32MultiArray, tc.LOCKSTEP_QOS)
+    p.publisher(tc.robot_topic("ugv_0", tc.UTILITY), Float32MultiArray, tc.LOCKSTEP_QOS)
+    p.wait_subscribed(tc.ARENA_STEP, 1)
+    p.wait_subscribed(tc.robot_topic("ugv_0", tc.UTILITY), 1)
+    p.publish(tc.ARENA_STEP, Float32MultiArray(data=[1.0, 2.0, 3.0]))
+    bad_u = tc.encode_utility(0, 0, np.array([0.0, np.nan, 0.0, 0.0], np.float32))
+    p.publish(tc.robot_topic("ugv_0", tc.UTILITY), bad_u)
+    for error in ("rejected message on /arena/step: step result: expected",
+                  "rejected message on /ugv_0/utility: utility: non-finite"):
+        p.wait_for(lambda: p.logs("central_trainer", Log.ERROR, error), 20, error)
+    v = rig.version
+    p.wait_for(lambda: rig.version > v, 120, "another update after bad input")
+
+
+def test_killed_trainer_resumes_from_its_checkpoint(rig):
+    p = rig.probe
+    p.wait_for(lambda: rig.ck.exists(), 60, "a checkpoint")
+    rig.nodes.kill("trainer")  # SIGKILL: no chance to clean up
+    saved = ckpt.load_checkpoint(rig.ck)["policy_version"]
+    n_logs = len(p.logs("central_trainer", None, "resumed"))
+    rig.start_trainer("trainer2", "--resume")
+    p.wait_for(lambda: len(p.logs("central_trainer", None, "resumed")) > n_logs, 90, "resume")
+    assert f"policy version {saved}" in p.logs("central_trainer", None, "resumed")[-1].msg
+    p.wait_for(lambda: rig.version > saved, 150, "an update after resuming")
+
+
+def test_warm_start_from_a_fast_trainer_checkpoint(rig):
+    rig.nodes.kill("trainer2")
+    warm = rig.tmp / "fast.pt"
+    ckpt.save_checkpoint(warm, checkpoint_data(fresh_actor(SCENARIO, seed=9, version=40)))
+    rig.start_trainer("trainer3", "--ros-args", "-p", f"init_checkpoint:={warm}")
+    rig.probe.wait_for(lambda: rig.version >= 40, 90, "warm-started weights")
+    rig.probe.wait_for(lambda: rig.probe.logs("central_trainer", None, f"warm start {warm}"),
+                       20, "the warm-start log line")
