@@ -111,6 +111,9 @@ class Team:
     def start(self, name: str, resume: bool = False) -> None:
         self.procs[name] = procs.spawn(self.cmd(name, resume), self.env,
                                        self.run / "logs" / f"{name}.log")
+        tmp = self.run / ".pids.json.tmp"
+        tmp.write_text(json.dumps({k: p.pid for k, p in self.procs.items()}))
+        os.replace(tmp, self.run / "pids.json")  # process ids (= group ids) of the nodes
 
     def start_all(self) -> None:
         if not self.a.no_trainer:

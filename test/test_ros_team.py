@@ -1,0 +1,128 @@
+"""team bring-up end to end: arena + 5 agent processes + trainer learn over DDS; a killed agent is
+restarted and rejoins with the latched weights; Ctrl-C stops every process group cleanly."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Log
+from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
+
+import sim
+from ivrl_ros.learning import checkpoint as ckpt
+from ivrl_ros.nodes import contract as tc, procs
+from ivrl_ros.nodes.central_trainer import checkpoint_data, fresh_actor
+from ivrl_ros.nodes.probe import Probe
+
+pytestmark = pytest.mark.timeout(300)
+SCENARIO = "heterogeneous_melee"
+REPO = Path(__file__).resolve().parents[1]
+INFO = sim.make_env(SCENARIO).get_env_info()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.killpg(pid, 0)
+        return True
+    except ProcessLookupError:
+        return False
+
+
+def _start_team(run: Path, domain: int, *args: str):
+    env = procs.ros_env(domain)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    out = open(run.parent / f"{run.name}.out", "wb")
+    p = subprocess.Popen([sys.executable, "-m", "ivrl_ros.nodes.team", "--scenario", SCENARIO,
+                          "--run-dir", str(run), "--domain-id", str(domain),
+                          "--progress-every", "2", *args],
+                         env=env, cwd=str(REPO), stdout=out, stderr=subprocess.STDOUT,
+                         start_new_session=True)
+    return p, run.parent / f"{run.name}.out"
+
+
+@pytest.fixture
+def probe_for():
+    made = []
+
+    def make(domain):
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        p = Probe("team_test", domain_id=domain)
+        p.listen_rosout()
+        made.append(p)
+        return p
+    yield make
+    for p in made:
+        p.close()
+
+
+def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
+    domain = procs.unique_domain_id(os.getpid() + 61)
+    probe = probe_for(domain)
+    ends = []
+    probe.listen(tc.ARENA_EPISODE, String, tc.EVENTS_QOS,
+                 lambda m: ends.append(json.loads(m.data)) if '"end"' in m.data else None)
+    weights = probe.listen(tc.TRAINER_WEIGHTS, UInt8MultiArray, tc.LATCHED_QOS)
+    steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, tc.LOCKSTEP_QOS)
+    version = lambda: ckpt.blob_version(tc.decode_blob(weights[-1])) if weights else -1  # noqa
+    run = tmp_path / "run"
+    team, out = _start_team(run, domain, "--episodes", "14", "--duration", "200",
+                            "--batch-episodes", "2")
+    try:
+        probe.wait_for(lambda: len(ends) >= 4 and version() >= 1, 150, "episodes and an update")
+        errors = [f"{m.name}: {m.msg}" for m in probe.logs(level=Log.ERROR)]
+        assert errors == [], errors
+
+        # kill one robot's agent: the team restarts it, it rejoins with the latched weights
+        pids = json.loads((run / "pids.json").read_text())
+        os.killpg(pids["ugv_1"], signal.SIGKILL)
+        probe.wait_for(lambda: b"ugv_1 exited" in out.read_bytes(), 30, "the team noticing")
+        probe.wait_for(lambda: len(probe.logs("agent", None, "ugv_1: policy version")) >= 2, 90,
+                       "the restarted agent loading the latched weights")
+        joined = probe.logs("agent", None, "ugv_1: policy version")[-1].msg
+        assert "from /trainer/weights" in joined and int(joined.split()[3]) >= 1
+        n0 = len(steps)
+        probe.wait_for(lambda: any(not tc.decode_step(m, 5).fallback.any() for m in steps[n0:])
+                       and len(steps) > n0 + 5, 60, "steps with ugv_1 acting again")
+        assert team.wait(200) == 0, out.read_text()
+    finally:
+        procs.stop([team])
+    text = out.read_text()
+    assert "restarting" in text and "policy_version=" in text and "steps/s=" in text
+    rows = (run / "episodes.csv").read_text().splitlines()
+    assert len(rows) - 1 >= 14
+    metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert metrics and metrics[-1]["policy_version"] > metrics[0]["policy_version"] >= 1
+    assert (run / "learning_curve.png").stat().st_size > 1000
+    assert (run / "episode.gif").stat().st_size > 1000, text
+    for pid in json.loads((run / "pids.json").read_text()).values():
+        assert not _alive(pid), f"process group {pid} still alive"
+
+
+def test_team_ctrl_c_stops_every_process_group(tmp_path, probe_for):
+    domain = procs.unique_domain_id(os.getpid() + 73)
+    probe = probe_for(domain)
+    steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, tc.LOCKSTEP_QOS)
+    ck = tmp_path / "policy.pt"
+    ckpt.save_checkpoint(ck, checkpoint_data(fresh_actor(SCENARIO, version=3)))
+    run = tmp_path / "run"
+    team, out = _start_team(run, domain, "--no-trainer", "--checkpoint", str(ck),
+                            "--duration", "300", "--no-gif")
+    try:
+        probe.wait_for(lambda: len(steps) > 20, 120, "the team stepping")
+        recs = [tc.decode_step(m, INFO["n_agents"]) for m in steps[5:]]
+        assert np.mean([not r.fallback.any() for r in recs]) > 0.9
+        pids = json.loads((run / "pids.json").read_text())
+        os.kill(team.pid, signal.SIGINT)  # what Ctrl-C in the terminal delivers to team
+        assert team.wait(40) == 0, out.read_text()
+    finally:
+        procs.stop([team])
+    for name, pid in pids.items():
+        assert not _alive(pid), f"{name} (group {pid}) still alive"
+    assert "stopping (SIGINT to every process group)" in out.read_text()
+    assert (run / "learning_curve.png").exists()
