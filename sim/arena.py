@@ -33,6 +33,8 @@ class Arena:
         self.kinds = np.asarray(kinds, dtype=np.int64)
         self.radii = np.asarray(radii, dtype=np.float64)
         self.n = len(self.kinds)
+        self._cmax = np.array([int(np.ceil((self.width + 2 * self.PAD) / self.CELL)) - 1,
+                               int(np.ceil((self.height + 2 * self.PAD) / self.CELL)) - 1])
 
         space = pymunk.Space()
         space.iterations = 4
@@ -155,6 +157,31 @@ class Arena:
         inb = ((x[..., None] > b[:, 0] - m) & (x[..., None] < b[:, 2] + m)
                & (y[..., None] > b[:, 1] - m) & (y[..., None] < b[:, 3] + m))
         return inside & ~inb.any(axis=-1)
+
+    # ------------------------------------------------------------------ occupancy grids
+    # Point queries in the env's hot loop go through precomputed boolean grids (one fancy-index
+    # lookup for any number of points) instead of testing every box each time.
+    CELL = 0.1
+    PAD = 4.0
+
+    def occupancy_grid(self, margin: float, obstacles: bool = True) -> np.ndarray:
+        """bool (nx, ny): True where a circle of radius ``margin`` centred on the cell centre is
+        inside the walls and (if ``obstacles``) clear of every box inflated by ``margin``."""
+        c, pad = self.CELL, self.PAD
+        xs = (np.arange(int(np.ceil((self.width + 2 * pad) / c))) + 0.5) * c - pad
+        ys = (np.arange(int(np.ceil((self.height + 2 * pad) / c))) + 0.5) * c - pad
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        free = (X >= margin) & (X <= self.width - margin) & (Y >= margin) & (Y <= self.height - margin)
+        if obstacles:
+            for x0, y0, x1, y1 in self.boxes:
+                free &= ~((X > x0 - margin) & (X < x1 + margin) & (Y > y0 - margin) & (Y < y1 + margin))
+        return free
+
+    def cells(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Grid indices (ix, iy) of points (..., 2); points must lie within PAD of the world
+        (robots stay inside the walls and only probe a step ahead)."""
+        k = ((pts + self.PAD) * (1.0 / self.CELL)).astype(np.intp)
+        return k[..., 0], k[..., 1]
 
     def raw_step(self, dt: float) -> None:
         """Space stepping only (the benchmark floor)."""

@@ -65,6 +65,7 @@ class ArenaEnv:
         self.n_bodies = self.units.n
         self.episode_limit = cfg.episode_limit
         self.n_needs = self.needs.n_needs
+        self._inv_units = 1.0 / self.needs.units.astype(np.float64)
         self.dt = cfg.step_seconds
         self.agent_kinds = [robots.KIND_NAMES[k] for k in team.kind]
         self.agent_names = [f"{k}_{i}" for i, k in enumerate(self.agent_kinds)]
@@ -124,7 +125,7 @@ class ArenaEnv:
         timeout = (not outcome) and self.t >= self.episode_limit
         self.terminated = bool(outcome or timeout)
         self.won = bool(won)
-        self._utilities = (raw_u / self.needs.units).astype(np.float32)
+        self._utilities = np.multiply(raw_u, self._inv_units, dtype=np.float32)
         self._invalidate()
         killed, n_enemies, dead = self._counters()
         info = {

@@ -45,20 +45,51 @@ class CombatEnv(ArenaEnv):
 
     def _precompute(self) -> None:
         u, A, N = self.units, self.n_agents, self.n_bodies
-        self._team = np.r_[np.zeros(A, bool), np.ones(N - A, bool)]
-        self._hostile = self._team[:, None] != self._team[None, :]
-        self._eye = np.eye(N, dtype=bool)
-        self._rsum = u.radius[:, None] + u.radius[None, :]
-        self._ground = np.nonzero(u.kind == robots.UGV)[0]
+        E = N - A
+        self._team = np.r_[np.zeros(A, bool), np.ones(E, bool)]
+        self._noeye = ~np.eye(N, dtype=bool)
+        rsum = u.radius[:, None] + u.radius[None, :]
         self._is_ugv = u.kind == robots.UGV
-        self._can_attack = (u.weapon == robots.RANGED) | (u.weapon == robots.MELEE)
+        can = (u.weapon == robots.RANGED) | (u.weapon == robots.MELEE)
+        # attack needs: hostile pair, attacker armed, edge distance <= reach (and the target seen)
+        self._hostile_armed = (self._team[:, None] != self._team[None, :]) & can[:, None]
+        self._reach_c = u.reach[:, None] + rsum           # centre-distance reach (N, N)
+        self._sight_c = u.sight[:, None]
         self._kamikaze = np.nonzero(u.weapon[A:] == robots.KAMIKAZE)[0] + A
         self._step_len = u.speed * self.dt
         self._others = np.array([[j for j in range(A) if j != i] for i in range(A)],
                                 dtype=np.int64).reshape(A, max(A - 1, 0))
-        self._sight_a = u.sight[:A, None]
+        self._sight_a = u.sight[:A, None].astype(np.float32)
         self._inv_size = np.array([1.0 / self.arena.width, 1.0 / self.arena.height])
-        E = N - A
+        self._inv_health = 1.0 / u.health
+        self._ar_e = np.arange(E)
+        # velocity of every (agent, action): move actions only
+        self._act_vel = np.zeros((A, self.n_actions, 2))
+        self._act_vel[:, 2:6] = MOVE_DIRS[None] * u.speed[:A, None, None]
+        self._move_off = MOVE_DIRS[None] * self._step_len[:A, None, None]      # (A, 4, 2)
+        # occupancy grids: ground robots avoid walls + inflated obstacles, aerial ones walls only
+        keys = sorted({(bool(g), float(r)) for g, r in zip(self._is_ugv, u.radius)})
+        self._grids = np.stack([self.arena.occupancy_grid(r, obstacles=g) for g, r in keys])
+        self._gid = np.array([keys.index((bool(g), float(r))) for g, r in zip(self._is_ugv, u.radius)])
+        self._gid_a = self._gid[:A, None]
+        g = np.nonzero(self._is_ugv)[0]
+        self._ground = g
+        self._los_needed = len(g) > 1 and len(self.arena.boxes) > 0
+        if self._los_needed:
+            iu, ju = np.triu_indices(len(g), k=1)
+            self._los_i, self._los_j = g[iu], g[ju]
+            self._los_ij = (np.r_[g[iu], g[ju]], np.r_[g[ju], g[iu]])
+            b = self.arena.boxes
+            self._box_lohi = np.stack([b[:, 0:2], b[:, 2:4]])[None]      # (1, 2, B, 2)
+        self._fixed_slots = self.config.enemy_slots <= 0
+        k = self.n_actions - N_BASIC_ACTIONS
+        self._slot = np.broadcast_to(np.arange(k), (A, k))
+        self._ones_nn = np.ones((N, N), dtype=bool)
+        self._ufeat = None
+        self._build_gathers()
+        self._ugv_e = self._is_ugv[A:]
+        self._steer_opponents = bool(self._ugv_e.any() and len(self.arena.boxes))
+        self._death_penalty = self.needs.death_penalty
         enemy_raw = u.health[A:].sum() + self.config.reward.kill_bonus * E + self.config.reward.win_bonus
         self._reward_scale = self.config.reward.max_reward / enemy_raw
         self._precomputed = True
@@ -88,140 +119,150 @@ class CombatEnv(ArenaEnv):
         self._refresh()
 
     # ------------------------------------------------------------------ geometry
+    def _line_of_sight(self, p: np.ndarray) -> np.ndarray:
+        """(N, N) bool: obstacles block lines between two ground robots only (slab test of each
+        ground pair against every box)."""
+        pi = p[self._los_i][:, None, None, :]
+        d = p[self._los_j][:, None, None, :] - pi + 1e-12             # (P, 1, 1, 2) pairs i < j
+        t = (self._box_lohi - pi) / d                                 # (P, 2, B, 2) slab crossings
+        tmin = np.maximum(t.min(axis=1).max(axis=2), 0.0)             # entry into box (P, B)
+        tmax = np.minimum(t.max(axis=1).min(axis=2), 1.0)             # exit
+        clear = ~(tmax >= tmin).any(axis=1)
+        los = self._ones_nn.copy()
+        los[self._los_ij] = np.concatenate((clear, clear))
+        return los
+
     def _refresh(self) -> None:
         """Pairwise geometry, visibility, attack reach and enemy slots for the current positions."""
         p = self.pos
         d = p[None, :, :] - p[:, None, :]              # (N, N, 2): d[i, j] = p_j - p_i
-        dist = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
-        los = np.ones_like(dist, dtype=bool)
-        g = self._ground
-        if len(g) > 1 and len(self.arena.boxes):
-            pg = p[g]
-            los[np.ix_(g, g)] = self.arena.segments_clear(pg[:, None, :], pg[None, :, :])
-        al = self._alive[:, None] & self._alive[None, :] & ~self._eye
-        u = self.units
-        self._d, self._dist, self._los = d, dist, los
-        self._vis = al & (dist <= u.sight[:, None]) & los
-        self._att = (al & self._hostile & los & self._can_attack[:, None]
-                     & ((dist - self._rsum) <= u.reach[:, None]))
+        dist = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
+        alive = self._alive
+        vis = self._noeye & alive & alive[:, None] & (dist <= self._sight_c)
+        if self._los_needed:
+            vis &= self._line_of_sight(p)
+        self._d, self._dist, self._vis = d, dist, vis
+        self._att = vis & self._hostile_armed & (dist <= self._reach_c)
         A = self.n_agents
-        k = self.n_actions - N_BASIC_ACTIONS
-        if self.config.enemy_slots > 0:
-            key = np.where(self._vis[:A, A:], dist[:A, A:], np.inf)
+        if self._fixed_slots:
+            self._slot_valid = vis[:A, A:]
+        else:
+            k = self.n_actions - N_BASIC_ACTIONS
+            key = np.where(vis[:A, A:], dist[:A, A:], np.inf)
             order = np.argsort(key, axis=1, kind="stable")[:, :k]
             self._slot = order
-            self._slot_valid = np.take_along_axis(self._vis[:A, A:], order, axis=1)
-        else:
-            self._slot = np.broadcast_to(np.arange(k), (A, k))
-            self._slot_valid = self._vis[:A, A:]
+            self._slot_valid = np.take_along_axis(vis[:A, A:], order, axis=1)
+
+    def _free(self, idx: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        """(M, C) bool: candidate points (M, C, 2) of robots ``idx`` (M,) are free for them."""
+        ix, iy = self.arena.cells(pts)
+        return self._grids[self._gid[idx][:, None], ix, iy]
 
     def _steer(self, idx: np.ndarray, dirs: np.ndarray) -> np.ndarray:
         """Ground robots: turn a desired unit direction (M, 2) by up to +-90 deg around obstacles."""
         if len(self.arena.boxes) == 0 or len(idx) == 0:
             return dirs
-        p = self.pos[idx][:, None, :]                                   # (M, 1, 2)
-        cx = dirs[:, 0:1] * _STEER_COS - dirs[:, 1:2] * _STEER_SIN     # (M, 5)
-        cy = dirs[:, 0:1] * _STEER_SIN + dirs[:, 1:2] * _STEER_COS
-        cand = np.stack([cx, cy], axis=-1)                              # (M, 5, 2)
-        rad = self.units.radius[idx][:, None]
-        look = (self._step_len[idx][:, None] + rad)[..., None]
-        free = self.arena.points_free(p + cand * look, rad + 0.05)
-        first = np.argmax(free, axis=1)
-        first[~free.any(axis=1)] = 0
-        return cand[np.arange(len(idx)), first]
+        look = self._step_len[idx] + self.units.radius[idx]
+        p = self.pos[idx]
+        ix, iy = self.arena.cells(p + dirs * look[:, None])
+        blocked = ~self._grids[self._gid[idx], ix, iy]
+        if not blocked.any():
+            return dirs
+        b = np.flatnonzero(blocked)
+        dx, dy = dirs[b, 0:1], dirs[b, 1:2]
+        cand = np.stack([dx * _STEER_COS - dy * _STEER_SIN, dx * _STEER_SIN + dy * _STEER_COS], axis=-1)
+        free = self._free(idx[b], p[b][:, None, :] + cand * look[b][:, None, None])
+        out = dirs.copy()
+        out[b] = cand[np.arange(len(b)), np.argmax(free, axis=1)]    # all blocked -> straight on
+        return out
 
     # ------------------------------------------------------------------ scripted opponents
     def _opponent_ai(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Attack-move: (attacker body idx, target body idx, velocities (E, 2))."""
         A = self.n_agents
-        vel = np.zeros((self.n_opponents, 2))
-        ea = np.nonzero(self._alive[A:])[0] + A
-        if len(ea) == 0 or not self._alive[:A].any():
-            return ea[:0], ea[:0], vel
-        att = self._att[ea, :A]
-        dist = self._dist[ea, :A]
+        alive_a = self._alive[:A]
+        alive_e = self._alive[A:]
+        if not alive_a.any():
+            return self._ar_e[:0], self._ar_e[:0], np.zeros((self.n_opponents, 2))
+        att = self._att[A:, :A]                                   # (E, A), live pairs only
+        has = att.any(axis=1)
         # SC2-style acquisition: keep shooting the acquired target while it stays in reach;
         # once it dies or leaves reach, spend a step re-acquiring the nearest one in reach
-        cur = self._opp_target[ea - A]
-        keep = (cur >= 0) & att[np.arange(len(ea)), np.maximum(cur, 0)]
-        lost = (cur >= 0) & ~keep
-        key = np.where(att, dist, np.inf)
-        has = att.any(axis=1)
-        nearest = np.argmin(key, axis=1)
-        new_t = np.where(keep, cur, np.where(has & ~lost, nearest, -1))
-        self._opp_target[ea - A] = new_t
-        fire = keep | (has & ~lost)
-        src = ea[fire]
-        tgt = new_t[fire]
-        movers = ea[~has]
-        if len(movers):
-            # attack-move as a group toward the centre of the live agents (like an SC2
-            # attack-move order given to the whole squad): the squad keeps its spread
-            live = np.nonzero(self._alive[:A])[0]
-            dv = self.pos[live].mean(axis=0)[None, :] - self.pos[movers]
-            kz = self.units.weapon[movers] == robots.KAMIKAZE
-            if kz.any():
-                # the swarm spreads its charge: the k-th live drone rushes live agent k mod n
-                near = live[np.arange(int(kz.sum())) % len(live)]
-                dv[kz] = self.pos[near] - self.pos[movers[kz]]
-            dirs = dv / np.maximum(np.hypot(dv[:, 0], dv[:, 1]), 1e-9)[:, None]
-            ground = self._is_ugv[movers]
-            if ground.any():
-                dirs[ground] = self._steer(movers[ground], dirs[ground])
-            vel[movers - A] = dirs * self.units.speed[movers, None]
-        return src, tgt, vel
+        cur = self._opp_target
+        keep = (cur >= 0) & att[self._ar_e, cur]
+        nearest = np.argmin(np.where(att, self._dist[A:, :A], np.inf), axis=1)
+        new_t = np.where(keep, cur, np.where(has & (cur < 0), nearest, -1))
+        self._opp_target = new_t
+        fire = (new_t >= 0).nonzero()[0]
+        # attack-move as a group toward the centre of the live agents (like an SC2 attack-move
+        # order given to the whole squad): the squad keeps its spread
+        live = alive_a.nonzero()[0]
+        dv = self.pos[live].sum(axis=0) / len(live) - self.pos[A:]
+        if len(self._kamikaze):
+            # the swarm spreads its charge: the k-th live drone rushes live agent k mod n
+            kz = self._kamikaze[self._alive[self._kamikaze]]
+            dv[kz - A] = self.pos[live[np.arange(len(kz)) % len(live)]] - self.pos[kz]
+        movers = alive_e & ~has
+        dirs = dv * (movers / np.maximum(np.sqrt(np.einsum("ij,ij->i", dv, dv)), 1e-9))[:, None]
+        if self._steer_opponents:
+            ground = (movers & self._ugv_e).nonzero()[0]
+            if len(ground):
+                dirs[ground] = self._steer(ground + A, dirs[ground])
+        return fire + A, new_t[fire], dirs * self.units.speed[A:, None]
 
     # ------------------------------------------------------------------ dynamics
     def _advance(self, a: np.ndarray) -> tuple[float, bool, bool, np.ndarray]:
         A, N, u = self.n_agents, self.n_bodies, self.units
-        alive0 = self._alive.copy()
-        hp0 = self.hp.copy()
-        vel = np.zeros((N, 2))
-        mv = (a >= 2) & (a <= 5)
-        if mv.any():
-            vel[:A][mv] = MOVE_DIRS[a[mv] - 2] * u.speed[:A][mv, None]
-        asrc = np.nonzero(a >= N_BASIC_ACTIONS)[0]
-        atgt = A + self._slot[asrc, a[asrc] - N_BASIC_ACTIONS]
+        alive0 = self._alive
+        hp0 = self.hp
+        asrc = (a >= N_BASIC_ACTIONS).nonzero()[0]
+        atgt = A + (a[asrc] - N_BASIC_ACTIONS if self._fixed_slots
+                    else self._slot[asrc, a[asrc] - N_BASIC_ACTIONS])
         esrc, etgt, evel = self._opponent_ai()
-        vel[A:] = evel
+        vel = np.concatenate([self._act_vel[self._arange_a, a], evel])
         src = np.concatenate([asrc, esrc])
         tgt = np.concatenate([atgt, etgt])
         dmg = u.damage[src]
         taken = np.bincount(tgt, weights=dmg, minlength=N)
         hp1 = np.maximum(hp0 - taken, 0.0)
         actual = hp0 - hp1
-        killed = alive0 & (hp1 <= 0.0)
-        # per-agent credit, shared in proportion to damage among co-attackers of a target
-        share = u.damage[asrc] / np.maximum(taken[atgt], 1e-9)
-        dealt = np.bincount(asrc, weights=share * actual[atgt] / u.health[atgt], minlength=A)
-        kills = np.bincount(asrc, weights=share * killed[atgt], minlength=A)
-        self.hp = hp1
         alive1 = hp1 > 0.0
-        for i in np.nonzero(alive0 & ~alive1)[0]:
-            self.arena.set_enabled(int(i), False)
-        vel[~alive1] = 0.0
+        killed = alive0 & ~alive1
+        # per-agent credit, shared in proportion to damage among co-attackers of a target
+        if len(asrc):
+            share = u.damage[asrc] / taken[atgt]
+            dealt = np.bincount(asrc, weights=share * actual[atgt] * self._inv_health[atgt], minlength=A)
+            kills = np.bincount(asrc, weights=share * killed[atgt], minlength=A)
+        else:
+            dealt = kills = np.zeros(A)
+        self.hp = hp1
+        if killed.any():
+            for i in killed.nonzero()[0]:
+                self.arena.set_enabled(int(i), False)
+            vel[killed] = 0.0
         self.pos = self.arena.step(vel, self.dt)
         self._alive = alive1
         if len(self._kamikaze):
             self._detonate()
-        self.last_actions = a.copy()
+        self.last_actions = a
         self._refresh()
 
         alive = self._alive
-        enemy_kills = float(killed[A:].sum())
-        won = bool(not alive[A:].any() and alive[:A].any())
-        outcome = bool(not alive[A:].any() or not alive[:A].any())
-        raw = actual[A:].sum() + self.config.reward.kill_bonus * enemy_kills
-        reward = (raw + (self.config.reward.win_bonus if won else 0.0)) * self._reward_scale
+        any_e = alive[A:].any()
+        any_a = alive[:A].any()
+        won = bool(not any_e and any_a)
+        rw = self.config.reward
+        raw = actual[A:].sum() + rw.kill_bonus * killed[A:].sum() + (rw.win_bonus if won else 0.0)
+        reward = float(raw * self._reward_scale)
 
-        died = alive0[:A] & ~alive[:A]
-        util = np.zeros((A, self.n_needs))
+        util = np.empty((A, 4))
         util[:, 0] = reward / A
-        util[:, 1] = (self.hp[:A] - hp0[:A]) / u.health[:A] - self.needs.death_penalty * died
+        util[:, 1] = (self.hp[:A] - hp0[:A]) * self._inv_health[:A] \
+            - self._death_penalty * (alive0[:A] & ~alive[:A])
         util[:, 2] = dealt
         util[:, 3] = kills
-        util[~alive0[:A]] = 0.0
-        return reward, outcome, won, util
+        util *= alive0[:A, None]
+        return reward, bool(not any_e or not any_a), won, util
 
     def _detonate(self) -> None:
         A, u = self.n_agents, self.units
@@ -229,7 +270,7 @@ class CombatEnv(ArenaEnv):
         if len(kz) == 0 or not self._alive[:A].any():
             return
         d = self.pos[None, :A, :] - self.pos[kz][:, None, :]        # (K, A, 2)
-        dist = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
+        dist = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
         live = self._alive[None, :A]
         edge = dist - u.radius[kz][:, None] - u.radius[None, :A]
         trig = ((edge <= u.reach[kz][:, None]) & live).any(axis=1)
@@ -238,70 +279,109 @@ class CombatEnv(ArenaEnv):
         boom = kz[trig]
         hit = (dist[trig] <= u.splash[boom][:, None]) & live
         splash = (hit * u.damage[boom][:, None]).sum(axis=0)
+        self.hp = self.hp.copy()
         self.hp[:A] = np.maximum(self.hp[:A] - splash, 0.0)
         self.hp[boom] = 0.0
-        newly_dead = np.nonzero(self._alive & (self.hp <= 0.0))[0]
+        newly_dead = np.flatnonzero(self._alive & (self.hp <= 0.0))
+        self._alive = self._alive.copy()
         self._alive[newly_dead] = False
         for i in newly_dead:
             self.arena.set_enabled(int(i), False)
 
     def _counters(self) -> tuple[int, int, int]:
         A = self.n_agents
-        return (int((~self._alive[A:]).sum()), int(self.n_opponents), int((~self._alive[:A]).sum()))
+        return (int(self.n_opponents - self._alive[A:].sum()), int(self.n_opponents),
+                int(A - self._alive[:A].sum()))
 
     # ------------------------------------------------------------------ views
     def _compute_avail(self) -> np.ndarray:
         A = self.n_agents
-        av = np.zeros((A, self.n_actions), dtype=np.int8)
+        av = np.empty((A, self.n_actions), dtype=np.int8)
         alive = self._alive[:A]
         av[:, 0] = ~alive
         av[:, 1] = alive
-        nxt = self.pos[:A, None, :] + MOVE_DIRS[None] * self._step_len[:A, None, None]
-        rad = self.units.radius[:A, None]
-        inside = ((nxt[..., 0] >= rad) & (nxt[..., 0] <= self.arena.width - rad)
-                  & (nxt[..., 1] >= rad) & (nxt[..., 1] <= self.arena.height - rad))
-        if len(self.arena.boxes) and self._is_ugv[:A].any():
-            free = self.arena.points_free(nxt, rad)
-            inside = np.where(self._is_ugv[:A, None], free, inside)
-        av[:, 2:6] = inside & alive[:, None]
+        ix, iy = self.arena.cells(self.pos[:A, None, :] + self._move_off)
+        av[:, 2:6] = self._grids[self._gid_a, ix, iy] & alive[:, None]
         att = self._att[:A, A:]
-        av[:, N_BASIC_ACTIONS:] = np.take_along_axis(att, self._slot, axis=1) & self._slot_valid
+        if self._fixed_slots:
+            av[:, N_BASIC_ACTIONS:] = att
+        else:
+            av[:, N_BASIC_ACTIONS:] = np.take_along_axis(att, self._slot, axis=1) & self._slot_valid
         return av
+
+    # Observation layout per agent (obs_dim = 4 + 8 * slots + 7 * (A - 1) + 6):
+    #   move feats (4): north/south/east/west available
+    #   enemy slot j (8): visible, attackable, dist/sight, dx/sight, dy/sight, health, ugv, uav
+    #   ally k (7):       visible, dist/sight, dx/sight, dy/sight, health, ugv, uav
+    #   own (6):          health, x/W, y/H, battery, ugv, uav
+    # Unseen units and dead observers are zeros. Built as one gather from a flat buffer
+    # [moves (4) | per-unit pair features (N * 8) | own (6)] per agent.
+    def _build_gathers(self) -> None:
+        A, N = self.n_agents, self.n_bodies
+        k = self.n_actions - N_BASIC_ACTIONS
+        self._obs_dim = 4 + 8 * k + 7 * (A - 1) + 6
+        g = np.empty((A, self._obs_dim), dtype=np.intp)
+        g[:, :4] = np.arange(4)
+        self._enemy_cols = slice(4, 4 + 8 * k)
+        g[:, self._enemy_cols] = (4 + (A + np.arange(k))[:, None] * 8 + np.arange(8)).ravel()
+        o = 4 + 8 * k
+        ally = 4 + self._others[:, :, None] * 8 + np.array(_ALLY_FEATS)[None, None, :]
+        g[:, o:o + 7 * (A - 1)] = ally.reshape(A, -1)
+        g[:, o + 7 * (A - 1):] = 4 + 8 * N + np.arange(6)
+        self._obs_gather = g
+        self._enemy_base = 4 + A * 8 + np.arange(8)                    # + slot * 8
+        self._state_gather = np.r_[np.arange(6 * A),
+                                   (6 * np.arange(A, N)[:, None] + np.array([0, 1, 2, 4, 5])).ravel()]
+        self._state_dim = len(self._state_gather) + 1
+        u0 = np.zeros((N, 6), dtype=np.float32)
+        u0[:, 3] = 1.0
+        u0[:, 4:6] = self._kind_onehot
+        self._unit_template = u0
+        self._inv_sight_a = (1.0 / self.units.sight[:A])[:, None].astype(np.float32)
+
+    def _unit_feats(self) -> np.ndarray:
+        """(N, 6) float32: health, x/W, y/H, battery, ugv, uav; zeros for the dead."""
+        if self._ufeat is None:
+            U = self._unit_template.copy()
+            U[:, 0] = self.hp * self._inv_health
+            U[:, 1:3] = self.pos * self._inv_size
+            U[: self.n_agents, 3] = self.battery
+            U *= self._alive[:, None]
+            self._ufeat = U
+        return self._ufeat
+
+    def _invalidate(self) -> None:
+        super()._invalidate()
+        self._ufeat = None
 
     def _compute_obs(self) -> np.ndarray:
         A, N = self.n_agents, self.n_bodies
-        s = self._sight_a
         vis = self._vis[:A]
+        U = self._unit_feats()
         F = np.empty((A, N, 8), dtype=np.float32)                     # per (observer, unit)
         F[..., 0] = vis
         F[..., 1] = self._att[:A]
-        F[..., 2] = self._dist[:A] / s
-        F[..., 3:5] = self._d[:A] / s[..., None]
-        F[..., 5] = self.hp / self.units.health
-        F[..., 6:8] = self._kind_onehot
+        F[..., 2] = self._dist[:A] * self._inv_sight_a
+        F[..., 3:5] = self._d[:A] * self._inv_sight_a[..., None]
+        F[..., 5:8] = U[:, _UNIT_OBS]
         F *= vis[..., None]
-        ar = self._arange_a[:, None]
-        enemy = F[:, A:][ar, self._slot]                               # (A, slots, 8)
-        ally = F[ar, self._others][..., [0, 2, 3, 4, 5, 6, 7]]         # (A, A-1, 7)
-        own = np.empty((A, 6), dtype=np.float32)
-        own[:, 0] = self.hp[:A] / self.units.health[:A]
-        own[:, 1:3] = self.pos[:A] * self._inv_size
-        own[:, 3] = self.battery
-        own[:, 4:6] = self._kind_onehot[:A]
-        obs = np.concatenate([self.get_avail_actions()[:, 2:6].astype(np.float32),
-                              enemy.reshape(A, -1), ally.reshape(A, -1), own], axis=1)
-        obs[~self._alive[:A]] = 0.0
-        return obs
+        buf = np.concatenate([self.get_avail_actions()[:, 2:6], F.reshape(A, -1), U[:A]], axis=1)
+        if self._fixed_slots:
+            g = self._obs_gather
+        else:
+            g = self._obs_gather.copy()
+            g[:, self._enemy_cols] = (self._slot[:, :, None] * 8 + self._enemy_base).reshape(A, -1)
+        return buf[self._arange_a[:, None], g]
 
     def _compute_state(self) -> np.ndarray:
-        A = self.n_agents
-        hpf = (self.hp / self.units.health).astype(np.float32)
-        xy = (self.pos * self._inv_size).astype(np.float32)
-        al = np.concatenate([hpf[:A, None], xy[:A], self.battery[:, None].astype(np.float32),
-                             self._kind_onehot[:A]], axis=1) * self._alive[:A, None]
-        en = np.concatenate([hpf[A:, None], xy[A:], self._kind_onehot[A:]], axis=1) * self._alive[A:, None]
-        return np.concatenate([al.ravel(), en.ravel(),
-                               np.array([self.t / self.episode_limit], dtype=np.float32)]).astype(np.float32)
+        st = np.empty(self._state_dim, dtype=np.float32)
+        st[:-1] = self._unit_feats().ravel()[self._state_gather]
+        st[-1] = self.t / self.episode_limit
+        return st
+
+
+_UNIT_OBS = [0, 4, 5]
+_ALLY_FEATS = [0, 2, 3, 4, 5, 6, 7]
 
 
 class HomogeneousLongRange(CombatEnv):
