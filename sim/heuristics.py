@@ -3,9 +3,9 @@
 They read the env's ground truth (a scripted controller, not a learner) and return valid actions
 (always a subset of ``get_avail_actions()``).
 
-- homogeneous_long_range / heterogeneous_melee: hold the line until the enemy closes in, then
-  focus fire (everyone engages the enemy with the least health in its reach); units with nothing
-  in reach advance on the team's focus target; ranged UAVs kite away from melee UGVs.
+- homogeneous_long_range / heterogeneous_melee: focus fire (everyone engages the enemy with the
+  least health in its reach); units with nothing in reach advance on the team's focus target
+  (the weakest enemy); ranged UAVs kite away from melee UGVs closing in.
 - close_quarters_swarm: spread into a wide line (no two UGVs within a drone's splash), hold it, and
   strike the nearest drone in reach before it detonates.
 - cooperative_mission: UAVs sweep the search region in two lanes then return to the station; UGVs
@@ -43,66 +43,45 @@ def _move_away(avail: np.ndarray, pos: np.ndarray, threat: np.ndarray) -> int:
     return 2 + k if np.isfinite(score[k]) else ACTION_STOP
 
 
-HOLD_STEPS = 0
-LINE_SPACING = 3.0
-RETREAT = False
-RETREAT_BELOW = 0.5
-
-
 def focus_fire(env) -> np.ndarray:
-    """Combat (fixed enemy slots): hold, then focus fire on the weakest enemy in reach."""
+    """Combat (fixed enemy slots): focus fire on the weakest enemy in reach, advance on the
+    team's focus target otherwise; ranged UAVs kite away from melee UGVs closing in."""
     A = env.n_agents
     avail = env.get_avail_actions()
     acts = np.full(A, ACTION_STOP, dtype=np.int64)
-    enemy_hp = env.hp[A:]
     alive_e = env._alive[A:]
     if not alive_e.any():
         return np.where(env._alive[:A], ACTION_STOP, ACTION_NOOP)
     # the team's focus: the weakest live enemy (lowest health fraction), ties -> lowest index
-    frac = np.where(alive_e, enemy_hp / env.units.health[A:], np.inf)
+    frac = np.where(alive_e, env.hp[A:] / env.units.health[A:], np.inf)
     focus = int(np.argmin(frac))
-    # engage only once the enemy is close: let it walk into our concentrated fire
-    hold = np.full(A, env.t < HOLD_STEPS)
-    line = _line_slots(env, LINE_SPACING)
+    melee_e = alive_e & (env.units.weapon[A:] == robots.MELEE)
     for i in range(A):
         if not env._alive[i]:
             acts[i] = ACTION_NOOP
             continue
-        eng = avail[i, N_BASIC_ACTIONS:] > 0
-        ranged = env.units.weapon[i] == robots.RANGED
-        if ranged and env.units.kind[i] == robots.UAV:
-            # kite: step away from live melee enemies about to hit us
-            melee = alive_e & (env.units.weapon[A:] == robots.MELEE)
+        if env.units.weapon[i] == robots.RANGED and env.units.kind[i] == robots.UAV and melee_e.any():
             edge = env._dist[i, A:] - env.units.radius[i] - env.units.radius[A:]
-            close = melee & (edge < 1.5)
+            close = melee_e & (edge < 1.5)
             if close.any():
                 j = int(np.argmin(np.where(close, edge, np.inf)))
                 acts[i] = _move_away(avail[i], env.pos[i], env.pos[A + j])
                 continue
-        threats = env._att[A:, i] & alive_e
-        own = env.hp[i] / env.units.health[i]
-        if RETREAT and threats.any() and own < RETREAT_BELOW and env._alive[:A].sum() > 1:
-            # pull a hurt unit back out of reach: the enemy AI re-targets a healthy one
-            centre = env.pos[A:][threats].mean(axis=0)
-            acts[i] = _move_away(avail[i], env.pos[i], centre)
-            continue
+        eng = avail[i, N_BASIC_ACTIONS:] > 0
         if eng.any():
-            hp = np.where(eng, frac, np.inf)
-            acts[i] = N_BASIC_ACTIONS + int(np.argmin(hp))
-        elif hold[i]:
-            acts[i] = _move_towards(avail[i], env.pos[i], line[i], tol=0.6)
+            acts[i] = N_BASIC_ACTIONS + int(np.argmin(np.where(eng, frac, np.inf)))
         else:
-            acts[i] = _move_towards(avail[i], env.pos[i], env.pos[A + focus])
+            step = env.units.speed[i] * env.dt
+            acts[i] = _move_towards(avail[i], env.pos[i], env.pos[A + focus], step=step)
     return acts
 
 
 def _line_slots(env, spacing: float) -> np.ndarray:
-    """Goal positions (A, 2): a line across the world's height at the team's start x, in the
-    agents' current vertical order (so nobody crosses)."""
+    """Goal positions (A, 2): a vertical line at the team's start x centred on its start y, in
+    the agents' current vertical order (so nobody crosses)."""
     A = env.n_agents
-    cx = env.config.spawn.team[0]
+    cx, cy = env.config.spawn.team
     span = min(env.arena.height - 4.0, spacing * (A - 1))
-    cy = env.config.spawn.team[1]
     slots_y = np.clip(cy + np.linspace(-span / 2.0, span / 2.0, A), 2.0, env.arena.height - 2.0)
     order = np.argsort(env.pos[:A, 1], kind="stable")
     goal = np.empty((A, 2))
@@ -116,13 +95,7 @@ def swarm_spread(env) -> np.ndarray:
     A = env.n_agents
     avail = env.get_avail_actions()
     acts = np.full(A, ACTION_STOP, dtype=np.int64)
-    cx = env.config.spawn.team[0]
-    span = min(env.arena.height - 4.0, 3.5 * (A - 1))
-    slots_y = env.arena.height / 2.0 + np.linspace(-span / 2.0, span / 2.0, A)
-    order = np.argsort(env.pos[:A, 1], kind="stable")       # keep the vertical order: no crossing
-    goal = np.empty((A, 2))
-    goal[order, 0] = cx
-    goal[order, 1] = slots_y
+    goal = _line_slots(env, 3.5)
     for i in range(A):
         if not env._alive[i]:
             acts[i] = ACTION_NOOP

@@ -291,3 +291,12 @@ def test_move_actions_move_that_way():
     env.step([1, 1, 1])
     A = env.n_agents
     assert np.allclose(env.pos[:A], (p0 + d)[:A], atol=1e-6), "stop holds position"
+
+
+def test_sim_imports_no_ros_no_torch():
+    import subprocess
+    import sys
+    code = ("import sys, sim, sim.pettingzoo_env, sim.render, sim.heuristics; "
+            "bad = [m for m in ('rclpy', 'torch') if m in sys.modules]; print(bad); sys.exit(bool(bad))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
