@@ -58,6 +58,7 @@ class AgentNode:
         self.sub_obs = None
         self.join_timer = None
         self.dead = False
+        self.answer = None  # the last (action, needs) messages, re-sent for a repeated obs
         self.acted = 0
         self.rejected = 0
         if p["checkpoint"]:
@@ -171,6 +172,11 @@ class AgentNode:
         if rec.final:
             return
         key = (rec.episode, rec.step)
+        if key == self.last:
+            # the arena re-sent this step (it did not get our answer): answer again, same action
+            for pub, m in zip((self.pub_action, self.pub_needs), self.answer or ()):
+                pub.publish(m)
+            return
         if key <= self.last:
             self.rejected += 1
             self.log.error(f"{self.robot}: rejected observation for episode {rec.episode} step "
@@ -182,7 +188,7 @@ class AgentNode:
             # dead: the no-op is the only action and nobody waits for it; stop the base once
             if self.last[0] != rec.episode or not self.dead:
                 self.pub_cmd.publish(self.Twist())
-            self.dead, self.last = True, key
+            self.dead, self.last, self.answer = True, key, None
             return
         self.dead = False
         try:
@@ -194,8 +200,10 @@ class AgentNode:
             return
         self.h, self.last = h, key
         action = int(a[0])
-        self.pub_action.publish(tc.encode_action(rec.episode, rec.step, action, actor.version))
-        self.pub_needs.publish(tc.encode_needs(rec.episode, rec.step, actor.version, w[0]))
+        self.answer = (tc.encode_action(rec.episode, rec.step, action, actor.version),
+                       tc.encode_needs(rec.episode, rec.step, actor.version, w[0]))
+        self.pub_action.publish(self.answer[0])
+        self.pub_needs.publish(self.answer[1])
         self.pub_cmd.publish(self.twist(action))
         self.acted += 1
 

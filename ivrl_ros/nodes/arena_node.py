@@ -27,6 +27,8 @@ PARAMS = (
     Param("mode", "lockstep", "lockstep (training) or free (fixed control rate)"),
     Param("step_timeout", 0.5, "lockstep: seconds to wait for every live robot's action"),
     Param("first_step_timeout", 5.0, "lockstep: timeout of the very first step (agents warming up)"),
+    Param("resend_after", 0.1, "lockstep: re-send a step's observation to robots that have not "
+                               "answered after this many seconds (lost message repair; 0 = never)"),
     Param("control_rate", 10.0, "free: arena steps per second"),
     Param("max_action_age", 2, "free: steps an older action stays usable"),
     Param("episodes", 0, "stop after this many episodes (0 = run until shut down)"),
@@ -97,6 +99,9 @@ class ArenaNode:
         self.fallbacks = 0            # total fallback actions applied
         self.fallbacks_episode = 0
         self.bad_actions = 0
+        self.resends = 0
+        self.obs_msgs: list = []
+        self.resend_at = float("inf")
         self.episode_return = 0.0
         self.missing_logged: set[int] = set()
         self.steps_total = 0
@@ -161,13 +166,24 @@ class ArenaNode:
         obs = env.get_obs()
         avail = env.get_avail_actions()
         self.pub_state.publish(tc.encode_state(e, t, final, env.get_state()))
+        self.obs_msgs = [tc.encode_obs(e, t, final, obs[i], avail[i]) for i in range(self.n)]
         for i in range(self.n):
-            self.pub_obs[i].publish(tc.encode_obs(e, t, final, obs[i], avail[i]))
+            self.pub_obs[i].publish(self.obs_msgs[i])
+        self.resend_at = time.monotonic() + float(self.p["resend_after"])
         if not final:
             self.gate.open(e, t, np.asarray(env.alive, bool), avail, time.monotonic())
             if self.steps_total == 0:
                 self.gate.deadline += max(0.0, float(self.p["first_step_timeout"])
                                           - self.gate.timeout_s)
+
+    def resend(self, now: float) -> None:
+        """Lockstep repair: re-send this step's observation to live robots yet to answer (a
+        reader that matched the arena only just now may miss the first copy). Agents answer a
+        repeated observation with the same action."""
+        for i in self.gate.missing():
+            self.pub_obs[i].publish(self.obs_msgs[i])
+        self.resends += len(self.gate.missing())
+        self.resend_at = now + float(self.p["resend_after"])
 
     def advance(self) -> None:
         res = self.gate.close(free_running=self.free)
@@ -217,7 +233,8 @@ class ArenaNode:
                 "allies_dead": int(info.get("allies_dead", 0)),
                 "episode_limit": bool(info.get("episode_limit", False)),
                 "fallbacks": self.fallbacks_episode, "fallbacks_total": self.fallbacks,
-                "bad_actions_total": self.bad_actions, "time": time.time()}))
+                "bad_actions_total": self.bad_actions, "resends_total": self.resends,
+                "time": time.time()}))
             if not self.finished:
                 self.begin_episode()
         else:
@@ -269,7 +286,13 @@ def spin(arena: ArenaNode, executor) -> None:
             if arena.gate.ready(now):
                 arena.advance()
                 continue
-            executor.spin_once(timeout_sec=max(0.0, min(0.1, arena.gate.deadline - now)))
+            if float(arena.p["resend_after"]) > 0:
+                if now >= arena.resend_at:
+                    arena.resend(now)
+                wake = min(arena.gate.deadline, arena.resend_at)
+            else:
+                wake = arena.gate.deadline
+            executor.spin_once(timeout_sec=max(0.0, min(0.1, wake - now)))
     # let the last messages drain before exiting
     end = time.monotonic() + 0.5
     while rclpy.ok() and time.monotonic() < end and not arena.stop_now():

@@ -88,7 +88,10 @@ class StepGate:
         if not self.avail[agent, action]:
             raise BadAction(f"action {action} is not available to robot {agent} at step {step}")
         if self.answered[agent]:
-            raise BadAction(f"duplicate action for episode {episode} step {step}")
+            if self.actions[agent] == action:
+                return  # a repeated answer (to a re-sent observation): idempotent
+            raise BadAction(f"conflicting duplicate action {action} for episode {episode} step "
+                            f"{step} (already got {int(self.actions[agent])})")
         self.actions[agent] = action
         self.versions[agent] = version
         self.answered[agent] = True
