@@ -122,3 +122,23 @@ def test_kamikaze_splash_hits_clumped_not_spread():
     assert not env._alive[7], "the drone died detonating"
     hurt, _ = damage_taken(3.5)
     assert (hurt > 0).sum() == 1
+
+
+@pytest.mark.parametrize("name", ["homogeneous_long_range", "heterogeneous_melee"])
+def test_small_opponent_ai_matches_vectorised(name):
+    env = sim.make_env(name, seed=4)
+    assert env._small_ai
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        saved = env._opp_target.copy()
+        fast = env._opponent_ai_small()
+        env._opp_target, t_fast = saved.copy(), env._opp_target.copy()
+        ref = env._opponent_ai()
+        assert np.array_equal(env._opp_target, t_fast)
+        for x, y in zip(fast, ref):
+            assert np.array_equal(x, y)
+        env._opp_target = saved
+        av = env.get_avail_actions()
+        _, term, _ = env.step(np.argmax(rng.random(av.shape) * av, axis=1))
+        if term:
+            env.reset()

@@ -20,6 +20,8 @@ observation is enemy j). With ``enemy_slots: k`` (the swarm) slot j is the j-th 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sim import robots
@@ -29,6 +31,7 @@ from sim.scenarios.base import ArenaEnv
 _STEER_ANGLES = np.deg2rad([0.0, 45.0, -45.0, 90.0, -90.0])
 _STEER_COS = np.cos(_STEER_ANGLES)
 _STEER_SIN = np.sin(_STEER_ANGLES)
+_STEER_CS = list(zip(_STEER_COS.tolist(), _STEER_SIN.tolist()))
 
 
 class CombatEnv(ArenaEnv):
@@ -76,9 +79,13 @@ class CombatEnv(ArenaEnv):
         self._ground = g
         self._los_needed = len(g) > 1 and len(self.arena.boxes) > 0
         if self._los_needed:
+            # ground pairs i < j with at least one agent (opponent-opponent sight is unused)
             iu, ju = np.triu_indices(len(g), k=1)
-            self._los_i, self._los_j = g[iu], g[ju]
-            self._los_ij = (np.r_[g[iu], g[ju]], np.r_[g[ju], g[iu]])
+            keep = g[iu] < A
+            li, lj = g[iu][keep], g[ju][keep]
+            self._los_i, self._los_j = li, lj
+            self._los_ij = (np.concatenate((li, lj)), np.concatenate((lj, li)))
+            self._los_needed = len(li) > 0
             b = self.arena.boxes
             self._box_lohi = np.stack([b[:, 0:2], b[:, 2:4]])[None]      # (1, 2, B, 2)
         self._fixed_slots = self.config.enemy_slots <= 0
@@ -90,6 +97,11 @@ class CombatEnv(ArenaEnv):
         self._ugv_e = self._is_ugv[A:]
         self._steer_opponents = bool(self._ugv_e.any() and len(self.arena.boxes))
         self._death_penalty = self.needs.death_penalty
+        self._small_ai = E <= 8 and len(self._kamikaze) == 0
+        self._speed_list = u.speed.tolist()
+        self._ugv_list = self._ugv_e.tolist()
+        self._look_list = (self._step_len + u.radius).tolist()
+        self._gid_list = self._gid.tolist()
         enemy_raw = u.health[A:].sum() + self.config.reward.kill_bonus * E + self.config.reward.win_bonus
         self._reward_scale = self.config.reward.max_reward / enemy_raw
         self._precomputed = True
@@ -116,37 +128,37 @@ class CombatEnv(ArenaEnv):
         self.pos = pos
         self.last_actions = np.zeros(A, dtype=np.int64)
         self._opp_target = np.full(self.n_opponents, -1, dtype=np.int64)
+        self._pair_alive = None
+        self._n_alive = (A, self.n_opponents)
         self._refresh()
 
     # ------------------------------------------------------------------ geometry
-    def _line_of_sight(self, p: np.ndarray) -> np.ndarray:
-        """(N, N) bool: obstacles block lines between two ground robots only (slab test of each
-        ground pair against every box)."""
+    def _mask_line_of_sight(self, vis: np.ndarray, p: np.ndarray) -> None:
+        """Clear ``vis`` (N, N) in place where an obstacle blocks the line between two ground
+        robots (slab test of every ground pair against every box; lines to or from a UAV pass
+        above the obstacles)."""
         pi = p[self._los_i][:, None, None, :]
         d = p[self._los_j][:, None, None, :] - pi + 1e-12             # (P, 1, 1, 2) pairs i < j
         t = (self._box_lohi - pi) / d                                 # (P, 2, B, 2) slab crossings
-        tmin = np.maximum(t.min(axis=1).max(axis=2), 0.0)             # entry into box (P, B)
-        tmax = np.minimum(t.max(axis=1).min(axis=2), 1.0)             # exit
-        clear = ~(tmax >= tmin).any(axis=1)
-        los = self._ones_nn.copy()
-        los[self._los_ij] = np.concatenate((clear, clear))
-        return los
+        t_in = np.maximum(t.min(axis=1).max(axis=2), 0.0)             # entry into box (P, B)
+        t_out = np.minimum(t.max(axis=1).min(axis=2), 1.0)            # exit
+        clear = (t_out < t_in).all(axis=1)
+        vis[self._los_ij] &= np.concatenate((clear, clear))
 
     def _refresh(self) -> None:
         """Pairwise geometry, visibility, attack reach and enemy slots for the current positions."""
         p = self.pos
         d = p[None, :, :] - p[:, None, :]              # (N, N, 2): d[i, j] = p_j - p_i
         dist = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
-        alive = self._alive
-        vis = self._noeye & alive & alive[:, None] & (dist <= self._sight_c)
+        if self._pair_alive is None:                   # recomputed only when someone dies
+            self._pair_alive = self._noeye & self._alive & self._alive[:, None]
+        vis = self._pair_alive & (dist <= self._sight_c)
         if self._los_needed:
-            vis &= self._line_of_sight(p)
+            self._mask_line_of_sight(vis, p)
         self._d, self._dist, self._vis = d, dist, vis
         self._att = vis & self._hostile_armed & (dist <= self._reach_c)
-        A = self.n_agents
-        if self._fixed_slots:
-            self._slot_valid = vis[:A, A:]
-        else:
+        if not self._fixed_slots:
+            A = self.n_agents
             k = self.n_actions - N_BASIC_ACTIONS
             key = np.where(vis[:A, A:], dist[:A, A:], np.inf)
             order = np.argsort(key, axis=1, kind="stable")[:, :k]
@@ -182,7 +194,7 @@ class CombatEnv(ArenaEnv):
         A = self.n_agents
         alive_a = self._alive[:A]
         alive_e = self._alive[A:]
-        if not alive_a.any():
+        if np.count_nonzero(alive_a) == 0:
             return self._ar_e[:0], self._ar_e[:0], np.zeros((self.n_opponents, 2))
         att = self._att[A:, :A]                                   # (E, A), live pairs only
         has = att.any(axis=1)
@@ -210,6 +222,68 @@ class CombatEnv(ArenaEnv):
                 dirs[ground] = self._steer(ground + A, dirs[ground])
         return fire + A, new_t[fire], dirs * self.units.speed[A:, None]
 
+    def _opponent_ai_small(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Same rules as ``_opponent_ai`` as a plain-Python loop: for a handful of opponents
+        this beats ~30 numpy calls on tiny arrays (profiled). Used when the squad is small and
+        has no kamikaze units; test_sim_physics checks both give identical results."""
+        A, E = self.n_agents, self.n_opponents
+        alive = self._alive.tolist()
+        live = [j for j in range(A) if alive[j]]
+        vel = np.zeros((E, 2))
+        if not live:
+            return self._ar_e[:0], self._ar_e[:0], vel
+        att = self._att[A:, :A].tolist()
+        dist = self._dist[A:, :A].tolist()
+        pos = self.pos.tolist()
+        cx = sum(pos[j][0] for j in live) / len(live)
+        cy = sum(pos[j][1] for j in live) / len(live)
+        cur = self._opp_target
+        speed = self._speed_list
+        src: list[int] = []
+        tgt: list[int] = []
+        for e in range(E):
+            c = int(cur[e])
+            if not alive[A + e]:
+                cur[e] = -1
+                continue
+            row = att[e]
+            if c >= 0 and row[c]:
+                src.append(A + e)
+                tgt.append(c)
+                continue
+            if True in row:
+                if c >= 0:                       # target lost: spend this step re-acquiring
+                    cur[e] = -1
+                    continue
+                de = dist[e]
+                j = min((j for j in range(A) if row[j]), key=de.__getitem__)
+                cur[e] = j
+                src.append(A + e)
+                tgt.append(j)
+                continue
+            cur[e] = -1
+            px, py = pos[A + e]
+            dx, dy = cx - px, cy - py
+            k = 1.0 / max(math.sqrt(dx * dx + dy * dy), 1e-9)     # same rounding as numpy path
+            dx, dy = dx * k, dy * k
+            if self._steer_opponents and self._ugv_list[e]:
+                dx, dy = self._steer_one(A + e, px, py, dx, dy)
+            sp = speed[A + e]
+            vel[e, 0] = dx * sp
+            vel[e, 1] = dy * sp
+        return np.array(src, dtype=np.int64), np.array(tgt, dtype=np.int64), vel
+
+    def _steer_one(self, i: int, px: float, py: float, dx: float, dy: float) -> tuple[float, float]:
+        """``_steer`` for one robot, in plain Python (first free of 0, +-45, +-90 degrees)."""
+        look = self._look_list[i]
+        grid = self._grids[self._gid_list[i]]
+        inv, pad = 1.0 / self.arena.CELL, self.arena.PAD
+        for c, s in _STEER_CS:
+            ux, uy = dx * c - dy * s, dx * s + dy * c
+            if grid[int((px + ux * look + pad) * inv), int((py + uy * look + pad) * inv)]:
+                return ux, uy
+        return dx, dy
+
     # ------------------------------------------------------------------ dynamics
     def _advance(self, a: np.ndarray) -> tuple[float, bool, bool, np.ndarray]:
         A, N, u = self.n_agents, self.n_bodies, self.units
@@ -218,7 +292,7 @@ class CombatEnv(ArenaEnv):
         asrc = (a >= N_BASIC_ACTIONS).nonzero()[0]
         atgt = A + (a[asrc] - N_BASIC_ACTIONS if self._fixed_slots
                     else self._slot[asrc, a[asrc] - N_BASIC_ACTIONS])
-        esrc, etgt, evel = self._opponent_ai()
+        esrc, etgt, evel = self._opponent_ai_small() if self._small_ai else self._opponent_ai()
         vel = np.concatenate([self._act_vel[self._arange_a, a], evel])
         src = np.concatenate([asrc, esrc])
         tgt = np.concatenate([atgt, etgt])
@@ -228,18 +302,20 @@ class CombatEnv(ArenaEnv):
         actual = hp0 - hp1
         alive1 = hp1 > 0.0
         killed = alive0 & ~alive1
+        any_killed = np.count_nonzero(killed) > 0
         # per-agent credit, shared in proportion to damage among co-attackers of a target
         if len(asrc):
             share = u.damage[asrc] / taken[atgt]
             dealt = np.bincount(asrc, weights=share * actual[atgt] * self._inv_health[atgt], minlength=A)
-            kills = np.bincount(asrc, weights=share * killed[atgt], minlength=A)
+            kills = np.bincount(asrc, weights=share * killed[atgt], minlength=A) if any_killed else 0.0
         else:
-            dealt = kills = np.zeros(A)
+            dealt = kills = 0.0
         self.hp = hp1
-        if killed.any():
+        if any_killed:
             for i in killed.nonzero()[0]:
                 self.arena.set_enabled(int(i), False)
             vel[killed] = 0.0
+            self._pair_alive = None
         self.pos = self.arena.step(vel, self.dt)
         self._alive = alive1
         if len(self._kamikaze):
@@ -248,17 +324,24 @@ class CombatEnv(ArenaEnv):
         self._refresh()
 
         alive = self._alive
-        any_e = alive[A:].any()
-        any_a = alive[:A].any()
+        n_e = np.count_nonzero(alive[A:])
+        n_a = np.count_nonzero(alive[:A])
+        self._n_alive = (n_a, n_e)
+        any_e, any_a = n_e > 0, n_a > 0
         won = bool(not any_e and any_a)
         rw = self.config.reward
-        raw = actual[A:].sum() + rw.kill_bonus * killed[A:].sum() + (rw.win_bonus if won else 0.0)
-        reward = float(raw * self._reward_scale)
+        raw = float(actual[A:].sum())
+        if any_killed:
+            raw += rw.kill_bonus * np.count_nonzero(killed[A:])
+        if won:
+            raw += rw.win_bonus
+        reward = raw * self._reward_scale
 
         util = np.empty((A, 4))
         util[:, 0] = reward / A
-        util[:, 1] = (self.hp[:A] - hp0[:A]) * self._inv_health[:A] \
-            - self._death_penalty * (alive0[:A] & ~alive[:A])
+        util[:, 1] = (self.hp[:A] - hp0[:A]) * self._inv_health[:A]
+        if any_killed or not any_a or len(self._kamikaze):
+            util[:, 1] -= self._death_penalty * (alive0[:A] & ~alive[:A])
         util[:, 2] = dealt
         util[:, 3] = kills
         util *= alive0[:A, None]
@@ -283,6 +366,7 @@ class CombatEnv(ArenaEnv):
         self.hp[:A] = np.maximum(self.hp[:A] - splash, 0.0)
         self.hp[boom] = 0.0
         newly_dead = np.flatnonzero(self._alive & (self.hp <= 0.0))
+        self._pair_alive = None
         self._alive = self._alive.copy()
         self._alive[newly_dead] = False
         for i in newly_dead:
@@ -290,8 +374,8 @@ class CombatEnv(ArenaEnv):
 
     def _counters(self) -> tuple[int, int, int]:
         A = self.n_agents
-        return (int(self.n_opponents - self._alive[A:].sum()), int(self.n_opponents),
-                int(A - self._alive[:A].sum()))
+        n_a, n_e = self._n_alive
+        return int(self.n_opponents - n_e), int(self.n_opponents), int(A - n_a)
 
     # ------------------------------------------------------------------ views
     def _compute_avail(self) -> np.ndarray:
@@ -304,7 +388,7 @@ class CombatEnv(ArenaEnv):
         av[:, 2:6] = self._grids[self._gid_a, ix, iy] & alive[:, None]
         att = self._att[:A, A:]
         if self._fixed_slots:
-            av[:, N_BASIC_ACTIONS:] = att
+            av[:, N_BASIC_ACTIONS:] = att                                # attack implies seen
         else:
             av[:, N_BASIC_ACTIONS:] = np.take_along_axis(att, self._slot, axis=1) & self._slot_valid
         return av
