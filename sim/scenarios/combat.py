@@ -87,7 +87,8 @@ class CombatEnv(ArenaEnv):
             self._los_ij = (np.concatenate((li, lj)), np.concatenate((lj, li)))
             self._los_needed = len(li) > 0
             b = self.arena.boxes
-            self._box_lohi = np.stack([b[:, 0:2], b[:, 2:4]])[None]      # (1, 2, B, 2)
+            self._box_lo = b[None, :, 0:2]                              # (1, B, 2)
+            self._box_hi = b[None, :, 2:4]
         self._fixed_slots = self.config.enemy_slots <= 0
         k = self.n_actions - N_BASIC_ACTIONS
         self._slot = np.broadcast_to(np.arange(k), (A, k))
@@ -137,11 +138,14 @@ class CombatEnv(ArenaEnv):
         """Clear ``vis`` (N, N) in place where an obstacle blocks the line between two ground
         robots (slab test of every ground pair against every box; lines to or from a UAV pass
         above the obstacles)."""
-        pi = p[self._los_i][:, None, None, :]
-        d = p[self._los_j][:, None, None, :] - pi + 1e-12             # (P, 1, 1, 2) pairs i < j
-        t = (self._box_lohi - pi) / d                                 # (P, 2, B, 2) slab crossings
-        t_in = np.maximum(t.min(axis=1).max(axis=2), 0.0)             # entry into box (P, B)
-        t_out = np.minimum(t.max(axis=1).min(axis=2), 1.0)            # exit
+        pi = p[self._los_i][:, None, :]
+        inv = 1.0 / (p[self._los_j][:, None, :] - pi + 1e-12)         # (P, 1, 2) pairs i < j
+        t1 = (self._box_lo - pi) * inv                                # (P, B, 2) slab crossings
+        t2 = (self._box_hi - pi) * inv
+        near = np.minimum(t1, t2)
+        far = np.maximum(t1, t2)
+        t_in = np.maximum(np.maximum(near[..., 0], near[..., 1]), 0.0)   # entry into box (P, B)
+        t_out = np.minimum(np.minimum(far[..., 0], far[..., 1]), 1.0)    # exit
         clear = (t_out < t_in).all(axis=1)
         vis[self._los_ij] &= np.concatenate((clear, clear))
 
@@ -149,7 +153,7 @@ class CombatEnv(ArenaEnv):
         """Pairwise geometry, visibility, attack reach and enemy slots for the current positions."""
         p = self.pos
         d = p[None, :, :] - p[:, None, :]              # (N, N, 2): d[i, j] = p_j - p_i
-        dist = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
+        dist = np.hypot(d[..., 0], d[..., 1])
         if self._pair_alive is None:                   # recomputed only when someone dies
             self._pair_alive = self._noeye & self._alive & self._alive[:, None]
         vis = self._pair_alive & (dist <= self._sight_c)
@@ -411,25 +415,28 @@ class CombatEnv(ArenaEnv):
         o = 4 + 8 * k
         ally = 4 + self._others[:, :, None] * 8 + np.array(_ALLY_FEATS)[None, None, :]
         g[:, o:o + 7 * (A - 1)] = ally.reshape(A, -1)
-        g[:, o + 7 * (A - 1):] = 4 + 8 * N + np.arange(6)
+        # unit feature columns U: health, ugv, uav, x/W, y/H, battery (obs pair features take
+        # the first three as one slice); own / state order: health, x, y, battery, ugv, uav
+        own = np.array([0, 3, 4, 5, 1, 2])
+        g[:, o + 7 * (A - 1):] = 4 + 8 * N + own
         self._obs_gather = g
         self._enemy_base = 4 + A * 8 + np.arange(8)                    # + slot * 8
-        self._state_gather = np.r_[np.arange(6 * A),
-                                   (6 * np.arange(A, N)[:, None] + np.array([0, 1, 2, 4, 5])).ravel()]
+        self._state_gather = np.concatenate([(6 * np.arange(A)[:, None] + own).ravel(),
+                                             (6 * np.arange(A, N)[:, None] + np.array([0, 3, 4, 1, 2])).ravel()])
         self._state_dim = len(self._state_gather) + 1
         u0 = np.zeros((N, 6), dtype=np.float32)
-        u0[:, 3] = 1.0
-        u0[:, 4:6] = self._kind_onehot
+        u0[:, 1:3] = self._kind_onehot
+        u0[:, 5] = 1.0
         self._unit_template = u0
         self._inv_sight_a = (1.0 / self.units.sight[:A])[:, None].astype(np.float32)
 
     def _unit_feats(self) -> np.ndarray:
-        """(N, 6) float32: health, x/W, y/H, battery, ugv, uav; zeros for the dead."""
+        """(N, 6) float32: health, ugv, uav, x/W, y/H, battery; zeros for the dead."""
         if self._ufeat is None:
             U = self._unit_template.copy()
             U[:, 0] = self.hp * self._inv_health
-            U[:, 1:3] = self.pos * self._inv_size
-            U[: self.n_agents, 3] = self.battery
+            U[:, 3:5] = self.pos * self._inv_size
+            U[: self.n_agents, 5] = self.battery
             U *= self._alive[:, None]
             self._ufeat = U
         return self._ufeat
@@ -447,7 +454,7 @@ class CombatEnv(ArenaEnv):
         F[..., 1] = self._att[:A]
         F[..., 2] = self._dist[:A] * self._inv_sight_a
         F[..., 3:5] = self._d[:A] * self._inv_sight_a[..., None]
-        F[..., 5:8] = U[:, _UNIT_OBS]
+        F[..., 5:8] = U[:, 0:3]
         F *= vis[..., None]
         buf = np.concatenate([self.get_avail_actions()[:, 2:6], F.reshape(A, -1), U[:A]], axis=1)
         if self._fixed_slots:
@@ -464,7 +471,6 @@ class CombatEnv(ArenaEnv):
         return st
 
 
-_UNIT_OBS = [0, 4, 5]
 _ALLY_FEATS = [0, 2, 3, 4, 5, 6, 7]
 
 
