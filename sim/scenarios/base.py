@@ -220,22 +220,21 @@ class ArenaEnv:
             else:
                 raise ActionError(f"actions must be integers, got dtype {a.dtype} ({a.tolist()})")
         a = a.astype(np.int64, copy=False)
-        bad = (a < 0) | (a >= self.n_actions)
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise ActionError(f"agent {i} ({self.agent_names[i]}): unknown action id {int(a[i])} "
-                              f"(valid 0..{self.n_actions - 1})")
-        ok = self.get_avail_actions()[self._arange_a, a]
-        if not ok.all():
-            i = int(np.argmin(ok))
-            if not self._alive[i]:
-                why = "the robot is dead: only no-op (0) is available"
-            elif a[i] == ACTION_NOOP:
-                why = "no-op is only for dead robots"
-            else:
-                why = "it is masked out by get_avail_actions()"
-            raise ActionError(f"agent {i} ({self.agent_names[i]}): action {int(a[i])} "
-                              f"({action_name(a[i])}) is not available: {why}")
+        n = self.n_actions
+        rows = self.get_avail_actions().tolist()     # plain Python: faster than numpy for few agents
+        for i, x in enumerate(a.tolist()):
+            if x < 0 or x >= n:
+                raise ActionError(f"agent {i} ({self.agent_names[i]}): unknown action id {x} "
+                                  f"(valid 0..{n - 1})")
+            if not rows[i][x]:
+                if not self._alive[i]:
+                    why = "the robot is dead: only no-op (0) is available"
+                elif x == ACTION_NOOP:
+                    why = "no-op is only for dead robots"
+                else:
+                    why = "it is masked out by get_avail_actions()"
+                raise ActionError(f"agent {i} ({self.agent_names[i]}): action {x} "
+                                  f"({action_name(x)}) is not available: {why}")
         return a
 
     def _formation(self, centre: Sequence[float], n: int, cols: int, spacing: float) -> np.ndarray:

@@ -59,6 +59,11 @@ class CooperativeMission(ArenaEnv):
         T = self.mission.n_targets
         self._reward_scale = rw.max_reward / (T * (rw.discover_bonus + rw.kill_bonus) + rw.win_bonus)
         self._discover_range = np.where(self._is_ugv, self.mission.ugv_discover_range, u.sight[:A])
+        # occupancy grids for move masks and steering: ground robots avoid obstacles too
+        keys = sorted({(bool(g), float(r)) for g, r in zip(self._is_ugv, u.radius)})
+        self._grids = np.stack([self.arena.occupancy_grid(r, obstacles=g) for g, r in keys])
+        self._gid = np.array([keys.index((bool(g), float(r))) for g, r in zip(self._is_ugv, u.radius)])
+        self._move_off = MOVE_DIRS[None] * self._step_len[:A, None, None]
         self._precomputed = True
 
     # ------------------------------------------------------------------ episode
@@ -184,9 +189,9 @@ class CooperativeMission(ArenaEnv):
         cx = un[:, 0:1] * _STEER_COS - un[:, 1:2] * _STEER_SIN
         cy = un[:, 0:1] * _STEER_SIN + un[:, 1:2] * _STEER_COS
         cand = np.stack([cx, cy], axis=-1)
-        rad = self.units.radius[idx][:, None]
-        look = (self._step_len[idx][:, None] + rad)[..., None]
-        free = self.arena.points_free(self.pos[idx][:, None, :] + cand * look, rad + 0.05)
+        look = (self._step_len[idx] + self.units.radius[idx])[:, None, None]
+        ix, iy = self.arena.cells(self.pos[idx][:, None, :] + cand * look)
+        free = self._grids[self._gid[idx][:, None], ix, iy]
         first = np.argmax(free, axis=1)
         first[~free.any(axis=1)] = 0
         return cand[np.arange(len(idx)), first] * norm
@@ -201,13 +206,8 @@ class CooperativeMission(ArenaEnv):
         alive = self._alive
         av[:, 0] = ~alive
         av[:, 1] = alive
-        nxt = self.pos[:, None, :] + MOVE_DIRS[None] * self._step_len[:A, None, None]
-        rad = self.units.radius[:A, None]
-        inside = ((nxt[..., 0] >= rad) & (nxt[..., 0] <= self.arena.width - rad)
-                  & (nxt[..., 1] >= rad) & (nxt[..., 1] <= self.arena.height - rad))
-        if len(self.arena.boxes) and self._is_ugv.any():
-            inside = np.where(self._is_ugv[:, None], self.arena.points_free(nxt, rad), inside)
-        av[:, 2:6] = inside & alive[:, None]
+        ix, iy = self.arena.cells(self.pos[:, None, :] + self._move_off)
+        av[:, 2:6] = self._grids[self._gid[:, None], ix, iy] & alive[:, None]
         av[:, N_BASIC_ACTIONS:] = (self.known & ~self.rescued)[None, :] & alive[:, None]
         return av
 
