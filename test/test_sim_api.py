@@ -142,23 +142,25 @@ _PROP_ENV = sim.make_env("heterogeneous_melee", seed=0)
 
 
 def test_dead_robot_only_noop():
-    env = sim.make_env("homogeneous_long_range", seed=0)
+    env = sim.make_env("homogeneous_long_range", seed=0, world={"obstacles": []})
+    # agent 0 one hit from death, right next to an enemy; the others far away and healthy
+    p = np.array([[10.0, 16.0], [2.0, 2.0], [2.0, 30.0], [14.0, 16.0], [30.0, 30.0], [30.0, 2.0]])
+    env.teleport(p)
     env.hp[0] = 1.0
-    rng = np.random.default_rng(0)
-    pol = sim.heuristic_policy("homogeneous_long_range")
-    while env.alive[0]:
-        _, term, _ = env.step(pol(env))
-        assert not term or not env.alive[0]
-    if env.terminated:
-        env.reset()
-        pytest.skip("episode ended with the robot's death")
-    a = np.where(env.alive, 1, 0)
-    a[0] = 1
+    env._opp_target[0] = 0                       # enemy 0 has acquired agent 0
+    _, term, info = env.step([1, 1, 1])
+    assert not env.alive[0] and not term and info["allies_dead"] == 1
+    n = env.needs
+    k = n.categories.index("safety")
+    expect = (-1.0 / env.units.health[0] - n.death_penalty) / n.units[k]
+    assert info["utilities"][0, k] == pytest.approx(expect, rel=1e-5), "death penalty"
+    assert env.get_avail_agent_actions(0).tolist() == [1] + [0] * (env.n_actions - 1)
+    assert np.all(env.get_obs_agent(0) == 0.0)
     with pytest.raises(sim.ActionError, match="dead"):
-        env.step(a)
-    a[0] = 0
-    env.step(a)
-    del rng
+        env.step([1, 1, 1])
+    env.step([0, 1, 1])
+    u = env.get_utilities()
+    assert np.all(u[0] == 0.0)
 
 
 def test_unknown_scenario_and_config_keys():
