@@ -131,22 +131,24 @@ def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(
 
 @pytest.mark.parametrize("bad, error", [
     (lambda e, t: [e, t, 99, 0], "unknown action id 99"),
-    (lambda e, t: [e, t, 0, 0], "is not available to robot 0"),
+    (lambda e, t: [e, t, 0, 0], "is not available to robot"),
     (lambda e, t: [e + 5, t, 1, 0], "but the arena is at episode"),
     (lambda e, t: [e, t + 3, 1, 0], "but the arena is at episode"),
     (lambda e, t: [e, t], "expected 4 ints"),
 ])
 def test_bad_action_is_rejected_with_specific_error(rig, bad, error):
     nodes, probe, team, steps = rig
-    team.silent.add("ugv_0")  # hold the step open: the arena waits for ugv_0
+    robot = next(r for r in NAMES if team.last_obs[r].avail[1:].any())  # a live robot
+    team.silent.add(robot)  # hold the step open: the arena waits for this robot
     try:
-        t_key = team.last_obs["ugv_0"]
-        probe.wait_for(lambda: team.last_obs["ugv_0"] is not t_key, 10, "a fresh step")
-        rec = team.last_obs["ugv_0"]
+        t_key = team.last_obs[robot]
+        probe.wait_for(lambda: team.last_obs[robot] is not t_key
+                       and team.last_obs[robot].avail[1:].any(), 30, "a fresh step, alive")
+        rec = team.last_obs[robot]
         n_err = len(probe.logs("arena", Log.ERROR, error))
         msg = Int32MultiArray()
         msg.data = [int(v) for v in bad(rec.episode, rec.step)]
-        probe.publish(tc.robot_topic("ugv_0", tc.ACTION), msg)
+        probe.publish(tc.robot_topic(robot, tc.ACTION), msg)
         probe.wait_for(lambda: len(probe.logs("arena", Log.ERROR, error)) > n_err, 10, error)
     finally:
         team.silent.clear()

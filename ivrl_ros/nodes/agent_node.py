@@ -203,8 +203,8 @@ class AgentNode:
         self.answer = (tc.encode_action(rec.episode, rec.step, action, actor.version),
                        tc.encode_needs(rec.episode, rec.step, actor.version, w[0]))
         self.pub_action.publish(self.answer[0])
-        self.pub_needs.publish(self.answer[1])
-        self.pub_cmd.publish(self.twist(action))
+        tc.publish_if_read(self.pub_needs, lambda: self.answer[1])
+        tc.publish_if_read(self.pub_cmd, lambda: self.twist(action))
         self.acted += 1
 
     def twist(self, action: int):

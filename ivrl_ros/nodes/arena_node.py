@@ -100,6 +100,7 @@ class ArenaNode:
         self.fallbacks_episode = 0
         self.bad_actions = 0
         self.resends = 0
+        self.odom_step = 0
         self.obs_msgs: list = []
         self.resend_at = float("inf")
         self.episode_return = 0.0
@@ -165,7 +166,7 @@ class ArenaNode:
         env, e, t = self.env, self.episode, self.step
         obs = env.get_obs()
         avail = env.get_avail_actions()
-        self.pub_state.publish(tc.encode_state(e, t, final, env.get_state()))
+        tc.publish_if_read(self.pub_state, lambda: tc.encode_state(e, t, final, env.get_state()))
         self.obs_msgs = [tc.encode_obs(e, t, final, obs[i], avail[i]) for i in range(self.n)]
         for i in range(self.n):
             self.pub_obs[i].publish(self.obs_msgs[i])
@@ -210,17 +211,20 @@ class ArenaNode:
         self.missing_logged.intersection_update(np.flatnonzero(~self.agents_present()).tolist())
         reward, terminated, info = self.env.step(res.actions)
         self.episode_return += float(reward)
-        util = self.env.get_utilities()
         e, t = self.episode, self.step
-        for i in range(self.n):
-            self.pub_util[i].publish(tc.encode_utility(e, t, util[i]))
-        self.pub_step.publish(tc.encode_step(tc.StepRecord(
-            e, t, float(reward), bool(terminated), bool(info.get("battle_won", False)),
-            bool(info.get("episode_limit", False)), int(info.get("enemies_killed", 0)),
-            int(info.get("allies_dead", 0)), res.actions, res.fallback)))
         self.step += 1
         self.steps_total += 1
         self.sim_time += float(self.p["step_seconds"])
+        if not terminated:
+            # the next observations first: the agents compute while we publish the rest
+            self.publish_step_inputs(final=False)
+        util = self.env.get_utilities()
+        for i in range(self.n):
+            tc.publish_if_read(self.pub_util[i], lambda i=i: tc.encode_utility(e, t, util[i]))
+        tc.publish_if_read(self.pub_step, lambda: tc.encode_step(tc.StepRecord(
+            e, t, float(reward), bool(terminated), bool(info.get("battle_won", False)),
+            bool(info.get("episode_limit", False)), int(info.get("enemies_killed", 0)),
+            int(info.get("allies_dead", 0)), res.actions, res.fallback)))
         self.publish_viz()
         if terminated:
             self.publish_step_inputs(final=True)
@@ -237,20 +241,22 @@ class ArenaNode:
                 "time": time.time()}))
             if not self.finished:
                 self.begin_episode()
-        else:
-            self.publish_step_inputs(final=False)
 
     def publish_viz(self) -> None:
         from rosgraph_msgs.msg import Clock
         from builtin_interfaces.msg import Time
         sec = int(self.sim_time)
         stamp = Time(sec=sec, nanosec=int(round((self.sim_time - sec) * 1e9)) % 1_000_000_000)
-        self.pub_clock.publish(Clock(clock=stamp))
+        tc.publish_if_read(self.pub_clock, lambda: Clock(clock=stamp))
         every = int(self.p["viz_every"])
         if every <= 0 or self.step % every:
             return
-        for i, odom in enumerate(self.world.odometry(stamp, float(self.p["step_seconds"]))):
-            self.pub_odom[i].publish(odom)
+        if any(p.get_subscription_count() for p in self.pub_odom):
+            # velocity over the steps since the last published odometry
+            dt = float(self.p["step_seconds"]) * max(1, self.steps_total - self.odom_step)
+            self.odom_step = self.steps_total
+            for i, odom in enumerate(self.world.odometry(stamp, dt)):
+                self.pub_odom[i].publish(odom)
         if self.pub_markers.get_subscription_count() > 0:
             self.pub_markers.publish(self.world.markers(stamp))
 

@@ -90,6 +90,15 @@ def step_qos(mode: str) -> QoSProfile:
     raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
 
 
+def publish_if_read(pub, make_msg) -> bool:
+    """Publish ``make_msg()`` only if some reader matched ``pub`` (building and publishing a
+    message costs ~0.1 ms in rclpy even when nobody listens). Returns whether it published."""
+    if pub.get_subscription_count() == 0:
+        return False
+    pub.publish(make_msg())
+    return True
+
+
 # ---------------------------------------------------------------------------------------------
 # Codecs
 # ---------------------------------------------------------------------------------------------
