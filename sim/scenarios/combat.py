@@ -103,6 +103,8 @@ class CombatEnv(ArenaEnv):
         self._ugv_list = self._ugv_e.tolist()
         self._look_list = (self._step_len + u.radius).tolist()
         self._gid_list = self._gid.tolist()
+        self._grid_lists = [g.tolist() for g in self._grids] if self._small_ai else []
+        self._cell_inv = 1.0 / self.arena.CELL
         enemy_raw = u.health[A:].sum() + self.config.reward.kill_bonus * E + self.config.reward.win_bonus
         self._reward_scale = self.config.reward.max_reward / enemy_raw
         self._precomputed = True
@@ -273,18 +275,17 @@ class CombatEnv(ArenaEnv):
             if self._steer_opponents and self._ugv_list[e]:
                 dx, dy = self._steer_one(A + e, px, py, dx, dy)
             sp = speed[A + e]
-            vel[e, 0] = dx * sp
-            vel[e, 1] = dy * sp
+            vel[e] = (dx * sp, dy * sp)
         return np.array(src, dtype=np.int64), np.array(tgt, dtype=np.int64), vel
 
     def _steer_one(self, i: int, px: float, py: float, dx: float, dy: float) -> tuple[float, float]:
         """``_steer`` for one robot, in plain Python (first free of 0, +-45, +-90 degrees)."""
         look = self._look_list[i]
-        grid = self._grids[self._gid_list[i]]
-        inv, pad = 1.0 / self.arena.CELL, self.arena.PAD
+        grid = self._grid_lists[self._gid_list[i]]
+        inv, pad = self._cell_inv, self.arena.PAD
         for c, s in _STEER_CS:
             ux, uy = dx * c - dy * s, dx * s + dy * c
-            if grid[int((px + ux * look + pad) * inv), int((py + uy * look + pad) * inv)]:
+            if grid[int((px + ux * look + pad) * inv)][int((py + uy * look + pad) * inv)]:
                 return ux, uy
         return dx, dy
 
