@@ -119,10 +119,10 @@ def mission_scout_rescue(env) -> np.ndarray:
     uavs = [i for i in range(A) if env.units.kind[i] == robots.UAV]
     band = np.linspace(y0, y1, 4 * max(len(uavs), 1) + 1)[1::2]
     lanes = band.reshape(-1, 2)                            # two sweep lanes per UAV
-    st = env.__dict__.setdefault("_heur", {})
-    if env.t == 0 or st.get("episode") != id(env.targets):
+    st = env.__dict__.setdefault("_heuristic_memory", {})    # per-env, per-episode memory
+    if st.get("episode") != env.episode:
         st.clear()
-        st["episode"] = id(env.targets)
+        st["episode"] = env.episode
         st["wp"] = {i: 0 for i in range(A)}
         st["charging"] = {i: True for i in range(A)}
     pending = env.known & ~env.rescued

@@ -108,6 +108,7 @@ class ArenaEnv:
         if seed is not None:
             self._seed = seed
             self.rng = np.random.default_rng(seed)
+        self.episode = getattr(self, "episode", -1) + 1     # episodes started since make_env
         self.t = 0
         self.terminated = False
         self.won = False
