@@ -140,6 +140,12 @@ class CombatEnv(ArenaEnv):
         """Clear ``vis`` (N, N) in place where an obstacle blocks the line between two ground
         robots (slab test of every ground pair against every box; lines to or from a UAV pass
         above the obstacles)."""
+        # broad phase: no box meets the ground robots' bounding box -> no line can be blocked
+        pg = p[self._ground]
+        lo, hi = pg.min(axis=0), pg.max(axis=0)
+        b = self.arena.boxes
+        if not ((b[:, 0] <= hi[0]) & (b[:, 2] >= lo[0]) & (b[:, 1] <= hi[1]) & (b[:, 3] >= lo[1])).any():
+            return
         pi = p[self._los_i][:, None, :]
         inv = 1.0 / (p[self._los_j][:, None, :] - pi + 1e-12)         # (P, 1, 2) pairs i < j
         t1 = (self._box_lo - pi) * inv                                # (P, B, 2) slab crossings
