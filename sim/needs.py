@@ -13,8 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from sim.config import ConfigError, from_dict, load_yaml
+from sim.paths import CONFIG_DIR
 
-NEEDS_PATH = Path(__file__).resolve().parents[1] / "config" / "needs.yaml"
+NEEDS_PATH = CONFIG_DIR / "needs.yaml"
 
 
 @dataclass

@@ -14,8 +14,9 @@ from typing import Any, Literal, Optional
 
 from sim.config import ConfigError, apply_overrides, from_dict, load_yaml
 
+from sim.paths import CONFIG_DIR
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
-CONFIG_DIR = REPO_ROOT / "config"
 ALGO_DIR = CONFIG_DIR / "algorithms"
 
 

@@ -71,9 +71,8 @@ class Trainer:
         if cfg.scenario not in sim.SCENARIOS:
             raise ConfigError(f"scenario {cfg.scenario!r} is not one of {list(sim.SCENARIOS)}")
         name = cfg.run_name or f"{cfg.algo.name}_{cfg.scenario}_s{cfg.seed}"
-        self.run_dir = Path(run_dir) if run_dir else (REPO_ROOT / cfg.runs_dir / name
-                                                      if not Path(cfg.runs_dir).is_absolute()
-                                                      else Path(cfg.runs_dir) / name)
+        # runs_dir is relative to the working directory (the repo root in the README's commands)
+        self.run_dir = Path(run_dir) if run_dir else Path(cfg.runs_dir) / name
         self.run_dir.mkdir(parents=True, exist_ok=True)
         random.seed(cfg.seed)
         np.random.seed(cfg.seed)

@@ -9,7 +9,7 @@ from typing import Any, Mapping
 from sim.config import ConfigError, from_dict, load_yaml
 from sim.robots import UnitType
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+from sim.paths import CONFIG_DIR
 
 
 @dataclass
