@@ -87,6 +87,7 @@ class CombatEnv(ArenaEnv):
             self._los_ij = (np.concatenate((li, lj)), np.concatenate((lj, li)))
             self._los_needed = len(li) > 0
             b = self.arena.boxes
+            self._box_list = [tuple(r) for r in b.tolist()]
             self._box_lo = b[None, :, 0:2]                              # (1, B, 2)
             self._box_hi = b[None, :, 2:4]
         self._fixed_slots = self.config.enemy_slots <= 0
@@ -142,9 +143,12 @@ class CombatEnv(ArenaEnv):
         above the obstacles)."""
         # broad phase: no box meets the ground robots' bounding box -> no line can be blocked
         pg = p[self._ground]
-        lo, hi = pg.min(axis=0), pg.max(axis=0)
-        b = self.arena.boxes
-        if not ((b[:, 0] <= hi[0]) & (b[:, 2] >= lo[0]) & (b[:, 1] <= hi[1]) & (b[:, 3] >= lo[1])).any():
+        lox, loy = pg.min(axis=0).tolist()
+        hix, hiy = pg.max(axis=0).tolist()
+        for x0, y0, x1, y1 in self._box_list:
+            if x0 <= hix and x1 >= lox and y0 <= hiy and y1 >= loy:
+                break
+        else:
             return
         pi = p[self._los_i][:, None, :]
         inv = 1.0 / (p[self._los_j][:, None, :] - pi + 1e-12)         # (P, 1, 2) pairs i < j
@@ -249,12 +253,12 @@ class CombatEnv(ArenaEnv):
         pos = self.pos.tolist()
         cx = sum(pos[j][0] for j in live) / len(live)
         cy = sum(pos[j][1] for j in live) / len(live)
-        cur = self._opp_target
+        cur = self._opp_target.tolist()
         speed = self._speed_list
         src: list[int] = []
         tgt: list[int] = []
         for e in range(E):
-            c = int(cur[e])
+            c = cur[e]
             if not alive[A + e]:
                 cur[e] = -1
                 continue
@@ -282,6 +286,7 @@ class CombatEnv(ArenaEnv):
                 dx, dy = self._steer_one(A + e, px, py, dx, dy)
             sp = speed[A + e]
             vel[e] = (dx * sp, dy * sp)
+        self._opp_target = np.array(cur, dtype=np.int64)
         return np.array(src, dtype=np.int64), np.array(tgt, dtype=np.int64), vel
 
     def _steer_one(self, i: int, px: float, py: float, dx: float, dy: float) -> tuple[float, float]:
