@@ -8,7 +8,9 @@ same size (an echo node in another process: Float32MultiArray in, Int32MultiArra
 2. agent latency: probe publishes an observation to ``/ugv_0/obs`` of an agent_node acting from a
    checkpoint and waits for its ``action`` (includes decoding, Actor.act with n = 1, 3 publishes);
 3. lockstep team: arena_node + one agent_node per robot (5 for heterogeneous_melee), no trainer,
-   steps/s counted on ``/arena/step`` over ``--seconds`` after a warm-up.
+   steps/s counted on ``/arena/step`` over ``--seconds`` after a warm-up;
+4. the same team learning: + central_trainer (agents take its latched weights; updates every 8
+   episodes, during which it keeps collecting).
 """
 from __future__ import annotations
 
@@ -83,6 +85,8 @@ def main() -> int:
     ap.add_argument("--n", type=int, default=500, help="round trips per latency measurement")
     ap.add_argument("--seconds", type=float, default=15.0, help="lockstep measurement window")
     ap.add_argument("--scenario", default="heterogeneous_melee")
+    ap.add_argument("--no-trainer", dest="with_trainer", action="store_false",
+                    help="skip the lockstep measurement with central_trainer learning")
     ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.echo:
@@ -153,6 +157,30 @@ def main() -> int:
         rate = (len(steps) - n0) / (time.perf_counter() - t0)
         fallbacks = int(sum(np.frombuffer(m.data, np.float32)[-len(info['agent_names']):].sum()
                             for m in steps))
+        procs.stop(running)
+        running.clear()
+
+        # 4. the same team learning: + central_trainer (subscribes to every topic, updates)
+        learn_rate = None
+        if a.with_trainer:
+            running.append(procs.spawn(procs.module_cmd(
+                "central_trainer", "--ros-args", "-p", f"scenario:={a.scenario}",
+                "-p", f"checkpoint_path:={tmp / 'trainer.pt'}"), env_vars, tmp / "trainer.log",
+                cwd=str(REPO)))
+            for r in info["agent_names"]:
+                running.append(procs.spawn(procs.module_cmd(
+                    "agent_node", "--ros-args", "-r", f"__ns:=/{r}"), env_vars,
+                    tmp / f"{r}_learn.log", cwd=str(REPO)))
+            running.append(procs.spawn(procs.module_cmd(
+                "arena_node", "--ros-args", "-p", f"scenario:={a.scenario}",
+                "-p", "wait_for_agents:=120.0", "-p", "wait_for_trainer:=true",
+                "-p", "seed:=1"), env_vars, tmp / "arena_learn.log", cwd=str(REPO)))
+            steps.clear()
+            probe.wait_for(lambda: len(steps) > 0, 120, "the first learning step")
+            probe.spin(2.0)
+            n0, t0 = len(steps), time.perf_counter()
+            probe.spin(a.seconds)
+            learn_rate = (len(steps) - n0) / (time.perf_counter() - t0)
     finally:
         procs.stop(running)
         probe.close()
@@ -163,6 +191,8 @@ def main() -> int:
     print(f"  agent_node obs -> action              {percentiles(agent)}")
     print(f"  lockstep team, {len(info['agent_names'])} agent processes     {rate:8.1f} steps/s "
           f"(fallback actions: {fallbacks}; floor 1/raw p50 = {1 / np.percentile(raw, 50):.0f}/s)")
+    if learn_rate is not None:
+        print(f"  ... + central_trainer (learning)       {learn_rate:8.1f} steps/s")
     return 0
 
 

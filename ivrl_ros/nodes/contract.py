@@ -140,15 +140,17 @@ def _f32(msg: Float32MultiArray, expected: int, what: str) -> np.ndarray:
 
 
 def _header(data: np.ndarray, n: int, what: str) -> tuple[int, ...]:
-    head = data[:n]
-    if not np.all(np.isfinite(head)) or np.any(head < 0) or np.any(head != np.round(head)) \
-            or np.any(head >= FLOAT_INT_LIMIT):
-        raise ContractError(f"{what}: header {head.tolist()} must be non-negative integers")
+    head = data[:n].tolist()  # plain floats: a few scalar checks, no numpy overhead
+    for v in head:
+        if not 0 <= v < FLOAT_INT_LIMIT or v != int(v):  # also false for NaN / inf
+            raise ContractError(f"{what}: header {head} must be non-negative integers")
     return tuple(int(v) for v in head)
 
 
 def _finite(x: np.ndarray, what: str) -> np.ndarray:
-    if not np.all(np.isfinite(x)):
+    # a finite sum proves every element finite (one reduction); otherwise check exactly
+    total = float(x.sum(dtype=np.float64)) if x.size else 0.0
+    if total - total != 0.0 and not np.isfinite(x).all():
         bad = np.flatnonzero(~np.isfinite(x))
         raise ContractError(f"{what}: non-finite values (NaN/inf) at indices {bad[:8].tolist()}")
     return x
@@ -184,9 +186,9 @@ def decode_obs(msg: Float32MultiArray, obs_dim: int, n_actions: int) -> ObsRecor
         raise ContractError(f"observation: final flag must be 0 or 1, got {final}")
     obs = _finite(data[3:3 + obs_dim], f"observation (episode {episode}, step {step})")
     avail_f = data[3 + obs_dim:]
-    if not np.all((avail_f == 0) | (avail_f == 1)):
+    avail = avail_f.astype(np.int8) if np.isfinite(avail_f.sum()) else np.full(n_actions, 2, np.int8)
+    if avail.min() < 0 or avail.max() > 1 or not np.array_equal(avail, avail_f):
         raise ContractError(f"observation (episode {episode}, step {step}): avail mask must be 0/1")
-    avail = avail_f.astype(np.int8)
     if not final and not avail.any():
         raise ContractError(f"observation (episode {episode}, step {step}): no available action")
     return ObsRecord(episode, step, bool(final), obs, avail)

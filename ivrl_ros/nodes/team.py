@@ -23,7 +23,19 @@ from pathlib import Path
 
 from ivrl_ros.nodes import procs
 
-CONFIG_NODES = Path(__file__).resolve().parents[2] / "config" / "nodes"
+def _config_nodes() -> Path:
+    """config/nodes of the source tree, else of the installed package's share directory."""
+    src = Path(__file__).resolve().parents[2] / "config" / "nodes"
+    if src.is_dir():
+        return src
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory("ivrl_ros")) / "config" / "nodes"
+    except Exception:  # not installed through ament: the nodes use their built-in defaults
+        return src
+
+
+CONFIG_NODES = _config_nodes()
 
 
 def build_parser() -> argparse.ArgumentParser:
