@@ -104,6 +104,8 @@ class CombatEnv(ArenaEnv):
         self._ugv_list = self._ugv_e.tolist()
         self._look_list = (self._step_len + u.radius).tolist()
         self._gid_list = self._gid.tolist()
+        self._damage_list = u.damage.tolist()
+        self._inv_health_list = self._inv_health.tolist()
         self._grid_lists = [g.tolist() for g in self._grids] if self._small_ai else []
         self._cell_inv = 1.0 / self.arena.CELL
         enemy_raw = u.health[A:].sum() + self.config.reward.kill_bonus * E + self.config.reward.win_bonus
@@ -302,38 +304,45 @@ class CombatEnv(ArenaEnv):
 
     # ------------------------------------------------------------------ dynamics
     def _advance(self, a: np.ndarray) -> tuple[float, bool, bool, np.ndarray]:
-        A, N, u = self.n_agents, self.n_bodies, self.units
+        A, N = self.n_agents, self.n_bodies
         alive0 = self._alive
-        hp0 = self.hp
-        asrc = (a >= N_BASIC_ACTIONS).nonzero()[0]
-        atgt = A + (a[asrc] - N_BASIC_ACTIONS if self._fixed_slots
-                    else self._slot[asrc, a[asrc] - N_BASIC_ACTIONS])
         esrc, etgt, evel = self._opponent_ai_small() if self._small_ai else self._opponent_ai()
         vel = np.concatenate([self._act_vel[self._arange_a, a], evel])
-        src = np.concatenate([asrc, esrc])
-        tgt = np.concatenate([atgt, etgt])
-        dmg = u.damage[src]
-        taken = np.bincount(tgt, weights=dmg, minlength=N)
-        hp1 = np.maximum(hp0 - taken, 0.0)
-        actual = hp0 - hp1
-        alive1 = hp1 > 0.0
-        killed = alive0 & ~alive1
-        any_killed = np.count_nonzero(killed) > 0
+        # attack resolution, simultaneous, on pre-move positions. Plain Python: a step has only
+        # a handful of attacks, where numpy would pay its per-call cost ~30 times (profiled).
+        dmg = self._damage_list
+        taken = [0.0] * N
+        attacks = []
+        slot = None if self._fixed_slots else self._slot.tolist()
+        for i, x in enumerate(a.tolist()):
+            if x >= N_BASIC_ACTIONS:
+                t = A + (x - N_BASIC_ACTIONS if slot is None else slot[i][x - N_BASIC_ACTIONS])
+                attacks.append((i, t))
+                taken[t] += dmg[i]
+        for e, t in zip(esrc.tolist(), etgt.tolist()):
+            taken[t] += dmg[e]
+        hp0 = self.hp.tolist()
+        hp1 = [max(h - d, 0.0) for h, d in zip(hp0, taken)]
+        alive0l = alive0.tolist()
+        killed = [k for k in range(N) if alive0l[k] and hp1[k] <= 0.0]
         # per-agent credit, shared in proportion to damage among co-attackers of a target
-        if len(asrc):
-            share = u.damage[asrc] / taken[atgt]
-            dealt = np.bincount(asrc, weights=share * actual[atgt] * self._inv_health[atgt], minlength=A)
-            kills = np.bincount(asrc, weights=share * killed[atgt], minlength=A) if any_killed else 0.0
-        else:
-            dealt = kills = 0.0
-        self.hp = hp1
-        if any_killed:
-            for i in killed.nonzero()[0]:
-                self.arena.set_enabled(int(i), False)
+        inv_h = self._inv_health_list
+        dealt = [0.0] * A
+        kills = [0.0] * A
+        dead_now = set(killed)
+        for i, t in attacks:
+            share = dmg[i] / taken[t]
+            dealt[i] = share * (hp0[t] - hp1[t]) * inv_h[t]
+            if t in dead_now:
+                kills[i] = share
+        self.hp = np.array(hp1)
+        if killed:
+            for i in killed:
+                self.arena.set_enabled(i, False)
             vel[killed] = 0.0
             self._pair_alive = None
         self.pos = self.arena.step(vel, self.dt)
-        self._alive = alive1
+        self._alive = self.hp > 0.0
         if len(self._kamikaze):
             self._detonate()
         self.last_actions = a
@@ -343,25 +352,25 @@ class CombatEnv(ArenaEnv):
         n_e = np.count_nonzero(alive[A:])
         n_a = np.count_nonzero(alive[:A])
         self._n_alive = (n_a, n_e)
-        any_e, any_a = n_e > 0, n_a > 0
-        won = bool(not any_e and any_a)
+        won = n_e == 0 and n_a > 0
         rw = self.config.reward
-        raw = float(actual[A:].sum())
-        if any_killed:
-            raw += rw.kill_bonus * np.count_nonzero(killed[A:])
+        raw = sum(hp0[k] - hp1[k] for k in range(A, N))
+        enemy_kills = sum(1 for k in killed if k >= A)
+        if enemy_kills:
+            raw += rw.kill_bonus * enemy_kills
         if won:
             raw += rw.win_bonus
         reward = raw * self._reward_scale
 
-        util = np.empty((A, 4))
-        util[:, 0] = reward / A
-        util[:, 1] = (self.hp[:A] - hp0[:A]) * self._inv_health[:A]
-        if any_killed or not any_a or len(self._kamikaze):
-            util[:, 1] -= self._death_penalty * (alive0[:A] & ~alive[:A])
-        util[:, 2] = dealt
-        util[:, 3] = kills
-        util *= alive0[:A, None]
-        return reward, bool(not any_e or not any_a), won, util
+        hp_after = self.hp.tolist()
+        alive_after = alive.tolist()
+        share_r = reward / A
+        dp = self._death_penalty
+        util = np.array([
+            (share_r, (hp_after[i] - hp0[i]) * inv_h[i] - (dp if not alive_after[i] else 0.0),
+             dealt[i], kills[i]) if alive0l[i] else (0.0, 0.0, 0.0, 0.0)
+            for i in range(A)])
+        return reward, bool(n_e == 0 or n_a == 0), bool(won), util
 
     def _detonate(self) -> None:
         A, u = self.n_agents, self.units
