@@ -85,6 +85,7 @@ class Arena:
         self._vel_buf = pb.Buffer()
         self._pos_buf = pb.Buffer()
         self._vel_native = np.zeros((self._n_rec, 2), dtype=np.float64)
+        self._vel_buf.set_float_buf(self._vel_native)       # bound once; written in place
         self._enabled = np.ones(self.n, dtype=bool)
 
     # ------------------------------------------------------------------ bodies
@@ -106,7 +107,6 @@ class Arena:
             self._vel_native[: self.n] = vel
         else:
             self._vel_native[self._rec_robot] = vel[self._rec_index]
-        self._vel_buf.set_float_buf(self._vel_native)
         pb.set_space_bodies(self.space, pb.BodyFields.VELOCITY, self._vel_buf)
         sub = dt / self.substeps
         for _ in range(self.substeps):
