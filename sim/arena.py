@@ -33,8 +33,6 @@ class Arena:
         self.kinds = np.asarray(kinds, dtype=np.int64)
         self.radii = np.asarray(radii, dtype=np.float64)
         self.n = len(self.kinds)
-        self._cmax = np.array([int(np.ceil((self.width + 2 * self.PAD) / self.CELL)) - 1,
-                               int(np.ceil((self.height + 2 * self.PAD) / self.CELL)) - 1])
 
         space = pymunk.Space()
         space.iterations = 4
@@ -79,7 +77,6 @@ class Arena:
         self._rec_robot = np.nonzero(rec >= 0)[0]           # record slots that hold robots
         self._rec_index = rec[self._rec_robot]              # ... and which robot each holds
         self._n_rec = len(rec)
-        self._identity = bool(self._n_rec == self.n and np.all(rec == np.arange(self.n)))
         self._prefix = bool(np.all(self._rec_robot == np.arange(self.n))
                             and np.all(self._rec_index == np.arange(self.n)))
         self._vel_buf = pb.Buffer()

@@ -62,7 +62,6 @@ class CombatEnv(ArenaEnv):
         self._step_len = u.speed * self.dt
         self._others = np.array([[j for j in range(A) if j != i] for i in range(A)],
                                 dtype=np.int64).reshape(A, max(A - 1, 0))
-        self._sight_a = u.sight[:A, None].astype(np.float32)
         self._inv_size = np.array([1.0 / self.arena.width, 1.0 / self.arena.height])
         self._inv_health = 1.0 / u.health
         self._ar_e = np.arange(E)
@@ -93,7 +92,6 @@ class CombatEnv(ArenaEnv):
         self._fixed_slots = self.config.enemy_slots <= 0
         k = self.n_actions - N_BASIC_ACTIONS
         self._slot = np.broadcast_to(np.arange(k), (A, k))
-        self._ones_nn = np.ones((N, N), dtype=bool)
         self._ufeat = None
         self._build_gathers()
         self._ugv_e = self._is_ugv[A:]
