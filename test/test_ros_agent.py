@@ -42,13 +42,15 @@ class Rig:
         self.spec_pub = self.probe.publisher(tc.TRAINER_ACTOR_SPEC, String, tc.LATCHED_QOS)
         self.robots = {}
 
-    def add_robot(self, robot: str, *params: str) -> None:
+    def add_robot(self, robot: str, *params: str, params_file: Path | None = None) -> None:
         p = self.probe
         p.publisher(tc.robot_topic(robot, tc.OBS), Float32MultiArray, tc.LOCKSTEP_QOS)
         p.listen(tc.robot_topic(robot, tc.ACTION), Int32MultiArray, tc.LOCKSTEP_QOS)
         p.listen(tc.robot_topic(robot, tc.NEEDS), Float32MultiArray, tc.LOCKSTEP_QOS)
         p.listen(tc.robot_topic(robot, tc.CMD_VEL), Twist, 100)
         args = ["--ros-args", "-r", f"__ns:=/{robot}"]
+        if params_file is not None:
+            args += ["--params-file", str(params_file)]
         for q in params:
             args += ["-p", q]
         self.nodes.start(robot, "agent_node", *args)
@@ -195,3 +197,22 @@ def test_late_agent_receives_latched_weights(rig):
     assert log, [m.msg for m in rig.probe.rosout if "uav_3" in m.msg]
     a, _, _, _ = rig.act(robot="uav_3")
     assert a.policy_version == 7
+
+
+def test_parameters_from_a_params_file(rig, tmp_path):
+    ck = tmp_path / "greedy.pt"
+    ckpt.save_checkpoint(ck, checkpoint_data(fresh_actor(SCENARIO, seed=4, version=11)))
+    text = (REPO / "config" / "nodes" / "agent.yaml").read_text()
+    text = text.replace('checkpoint: ""', f'checkpoint: "{ck}"').replace("greedy: false",
+                                                                         "greedy: true")
+    assert str(ck) in text and "greedy: true" in text
+    f = tmp_path / "agent.yaml"
+    f.write_text(text)
+    rig.add_robot("ugv_2", params_file=f)
+    rig.probe.wait_for(lambda: rig.probe.logs("agent", None, f"ugv_2: policy version 11 from "
+                                                             f"checkpoint {ck}"), 20, "ckpt log")
+    first = [rig.act(robot="ugv_2")[0].action for _ in range(3)]
+    rig.env.reset(seed=1)
+    # greedy: the same observation sequence from a new episode gives the same actions
+    again = [rig.act(robot="ugv_2", new_episode=(k == 0))[0].action for k in range(3)]
+    assert first == again

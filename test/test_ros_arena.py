@@ -156,6 +156,29 @@ def test_bad_action_is_rejected_with_specific_error(rig, bad, error):
     probe.wait_for(lambda: len(steps) >= n0 + 5, 30, "arena keeps stepping")
 
 
+def test_action_for_a_dead_robot_is_rejected(rig):
+    nodes, probe, team, steps = rig
+    dead = lambda: [r for r in NAMES if r in team.last_obs and not team.last_obs[r].final  # noqa
+                    and not team.last_obs[r].avail[1:].any()]
+    probe.wait_for(lambda: dead() and len(dead()) < N, 120, "a dead robot in a live team")
+    robot = dead()[0]
+    team.silent.update(NAMES)  # hold the step open: the arena waits for the live robots
+    try:
+        t_key = team.last_obs[robot]
+        probe.wait_for(lambda: team.last_obs[robot] is not t_key, 10, "a fresh step")
+        rec = team.last_obs[robot]
+        if rec.avail[1:].any() or rec.final:
+            pytest.skip("the episode ended meanwhile")  # very rare: the next test run covers it
+        probe.publish(tc.robot_topic(robot, tc.ACTION),
+                      tc.encode_action(rec.episode, rec.step, sim.ACTION_STOP, 0))
+        probe.wait_for(lambda: probe.logs("arena", Log.ERROR, "for dead robot"), 10,
+                       "dead-robot error")
+    finally:
+        team.silent.clear()
+    msg = probe.logs("arena", Log.ERROR, "for dead robot")[-1].msg
+    assert f"rejected action from {robot}: action 1 for dead robot {NAMES.index(robot)}" in msg
+
+
 def test_free_running_mode_steps_at_its_control_rate(rig, tmp_path):
     nodes, probe, team, steps = rig
     nodes.stop_all()  # the lockstep arena leaves the graph
