@@ -7,8 +7,11 @@ One env step (``step_seconds`` of simulated time):
   3. kamikaze opponents within trigger reach of a live agent detonate: ``damage`` to every agent
      within ``splash_radius`` of them, and they die.
 
-Scripted opponents follow SMAC's built-in AI idea: attack-move toward the nearest live agent and
-fire at the nearest agent in reach (kamikaze units simply rush the nearest agent).
+Scripted opponents follow SMAC's built-in AI idea (SC2 attack-move): the squad moves toward the
+centre of the live agents (ground units steer round obstacles); a unit with an agent in reach
+stops and fires at the nearest one, and keeps that target while it stays in reach; when its target
+dies or leaves reach it spends one step re-acquiring. Kamikaze drones spread their charge (the
+k-th live drone rushes live agent k mod n) and detonate on contact.
 
 Sensing: a unit sees another within its ``sight``; obstacles block the line between two *ground*
 units only (a UAV is above the obstacles, so lines to or from it are clear). Attacks need the
