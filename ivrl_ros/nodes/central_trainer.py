@@ -12,6 +12,7 @@ JSON line on ``/trainer/metrics``. ``--resume`` (or ``resume:=true``) continues 
 """
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -233,16 +234,23 @@ class CentralTrainer:
             self.log.warn(f"dropped episode {e} ({why}); dropped so far: {dict(self.asm.dropped)}")
         for ep in episodes:
             if self.dump_dir is not None:
-                np.savez(self.dump_dir / f"episode_{ep.episode:06d}.npz", obs=ep.obs,
-                         state=ep.state, avail=ep.avail, actions=ep.actions, needs_w=ep.needs_w,
-                         utilities=ep.utilities, extrinsic=ep.extrinsic,
-                         terminated=ep.terminated, versions=ep.versions)
+                self.dump(ep)
             self.batch.append(ep)
         limit = int(self.p["max_updates"])
         if len(self.batch) >= int(self.p["batch_episodes"]) and \
                 (limit <= 0 or self.counters["updates"] < limit):
             self.update(self.batch[: int(self.p["batch_episodes"])])
             self.batch = self.batch[int(self.p["batch_episodes"]):]
+
+    def dump(self, ep) -> None:
+        """Write an assembled episode as .npz (atomically: readers never see a partial file)."""
+        path = self.dump_dir / f"episode_{ep.episode:06d}.npz"
+        tmp = path.with_name(f".{path.name}.tmp")
+        with open(tmp, "wb") as f:
+            np.savez(f, obs=ep.obs, state=ep.state, avail=ep.avail, actions=ep.actions,
+                     needs_w=ep.needs_w, utilities=ep.utilities, extrinsic=ep.extrinsic,
+                     terminated=ep.terminated, versions=ep.versions)
+        os.replace(tmp, path)
 
     def update(self, episodes) -> None:
         t0 = time.perf_counter()
