@@ -259,3 +259,20 @@ def test_assembler_drops_incomplete_fallback_and_stale_with_reasons():
     # late records of a closed episode are ignored
     _feed(asm, recs[:5])
     assert asm.poll(10.0) == ([], [])
+
+
+@pytest.mark.parametrize("algorithm", ["ivdac_mix", "ivdac_sum", "vdac_mix", "ivrl_neutral"])
+def test_assembled_episodes_feed_every_learner(algorithm):
+    """The batch the trainer builds from topics is exactly the learner's Batch format."""
+    from ivrl_ros.learning.learner import make_learner
+    from ivrl_ros.nodes.central_trainer import fresh_actor
+    eps = []
+    for seed in (5, 6):
+        info, recs, _ = _play(seed=seed)
+        asm = _asm(info)
+        _feed(asm, recs)
+        eps += asm.poll(0.0)[0]
+    actor = fresh_actor("heterogeneous_melee", algorithm)
+    learner = make_learner(actor, actor.env_info, actor.config)
+    stats = learner.update(to_batch(eps))
+    assert actor.version == 1 and np.isfinite(stats["loss"])

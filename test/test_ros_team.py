@@ -126,3 +126,26 @@ def test_team_ctrl_c_stops_every_process_group(tmp_path, probe_for):
         assert not _alive(pid), f"{name} (group {pid}) still alive"
     assert "stopping (SIGINT to every process group)" in out.read_text()
     assert (run / "learning_curve.png").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_free_running_team_trains_over_best_effort_topics(tmp_path, probe_for):
+    """Deployment-style stepping (fixed control rate, sensor-data QoS) still trains: lost or
+    late answers only cost dropped episodes, counted in the metrics."""
+    domain = procs.unique_domain_id(os.getpid() + 83)
+    probe_for(domain)
+    run = tmp_path / "run"
+    team, out = _start_team(run, domain, "--mode", "free", "--control-rate", "25",
+                            "--batch-episodes", "2", "--episodes", "16", "--duration", "400",
+                            "--no-gif")
+    try:
+        assert team.wait(450) == 0, out.read_text()
+    finally:
+        procs.stop([team])
+    metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert metrics and metrics[-1]["policy_version"] >= 2
+    rows = (run / "episodes.csv").read_text().splitlines()[1:]
+    steps = sum(int(r.split(",")[1]) for r in rows)
+    t = float(rows[-1].split(",")[-1]) - float(rows[0].split(",")[-1])
+    assert 10 < steps / max(t, 1e-9) < 40  # about the control rate
