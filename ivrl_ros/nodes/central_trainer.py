@@ -276,6 +276,9 @@ class CentralTrainer:
             "win_rate": float(np.mean(won)), "ext_return": float(b.extrinsic.sum(1).mean()),
             "ep_len": float(b.mask.sum(1).mean()),
             "needs_w": dict(zip(self.env_info["need_names"], wmean)),
+            "arena_episodes": len(self.recent),  # every episode the arena ended since the last update
+            "arena_win_rate": (float(np.mean([bool(e.get("battle_won")) for e in self.recent]))
+                               if self.recent else None),
             "dropped": dict(self.asm.dropped), "bad_input": self.bad_input,
             "update_seconds": dt, "time": time.time(),
             **{f"loss_{k}": v for k, v in stats.items()}}
