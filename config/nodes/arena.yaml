@@ -5,6 +5,8 @@
     seed: 0                    # episode e is reset with seed*100000+e
     mode: lockstep             # lockstep (training) | free (fixed control rate)
     step_timeout: 0.5          # lockstep: seconds to wait for every live robot's action
+    first_step_timeout: 5.0    # lockstep: timeout of the very first step (agents warming up)
+    resend_after: 0.1          # lockstep: re-send an unanswered observation after this many s (0: never)
     control_rate: 10.0         # free: steps per second
     max_action_age: 2          # free: steps an older action stays usable
     episodes: 0                # 0: run until shut down

@@ -173,6 +173,9 @@ class ArenaNode:
         self.resend_at = time.monotonic() + float(self.p["resend_after"])
         if not final:
             self.gate.open(e, t, np.asarray(env.alive, bool), avail, time.monotonic())
+            if not self.free:
+                for i in np.flatnonzero(~self.agents_present()):
+                    self.gate.excuse(i)  # nobody to wait for: fallback now, reported once
             if self.steps_total == 0:
                 self.gate.deadline += max(0.0, float(self.p["first_step_timeout"])
                                           - self.gate.timeout_s)

@@ -64,6 +64,13 @@ def declare(node, params: Sequence[Param]) -> dict[str, Any]:
     for p in params:
         node.declare_parameter(p.name, p.default, ParameterDescriptor(description=p.help))
         out[p.name] = node.get_parameter(p.name).value
+    # rclpy silently ignores overrides of undeclared parameters: a typo must fail loudly
+    unknown = sorted(set(getattr(node, "_parameter_overrides", {})) - set(node._parameters))
+    if unknown:
+        known = ", ".join(p.name for p in params)
+        msg = f"unknown parameter(s) {', '.join(unknown)} for {node.get_name()} (known: {known})"
+        node.get_logger().error(msg)
+        raise SystemExit(f"{node.get_name()}: {msg}")
     return out
 
 

@@ -48,6 +48,7 @@ class StepGate:
     answered: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     # latest valid action per robot for free-running mode: (episode, step, action, version)
     latest: list = field(default_factory=list)
+    excused: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
     def __post_init__(self) -> None:
         self.latest = [None] * self.n_agents
@@ -61,6 +62,7 @@ class StepGate:
         self.actions = np.where(self.live, STOP, NOOP).astype(np.int64)
         self.versions = np.full(self.n_agents, -1, np.int64)
         self.answered = ~self.live  # dead robots need no answer
+        self.excused = np.zeros(self.n_agents, bool)
 
     def offer(self, agent: int, episode: int, step: int, action: int, version: int) -> None:
         """Take robot ``agent``'s action for (episode, step) or raise :class:`BadAction`."""
@@ -97,6 +99,11 @@ class StepGate:
         self.answered[agent] = True
         self.latest[agent] = (episode, step, action, version)
 
+    def excuse(self, agent: int) -> None:
+        """Do not wait for ``agent`` (no agent present): it gets the fallback action."""
+        if self.live[agent] and not self.answered[agent]:
+            self.answered[agent] = self.excused[agent] = True
+
     def ready(self, now: float) -> bool:
         """Lockstep: every live robot answered, or the timeout passed."""
         return bool(self.answered.all()) or now >= self.deadline
@@ -107,7 +114,7 @@ class StepGate:
     def close(self, free_running: bool = False) -> GateResult:
         """The actions to apply: answers, else (free-running) a recent answer, else stop."""
         actions, versions = self.actions.copy(), self.versions.copy()
-        fallback = ~self.answered
+        fallback = ~self.answered | self.excused
         if free_running:
             for i in np.flatnonzero(fallback):
                 last = self.latest[i]
