@@ -38,6 +38,7 @@ class AgentNode:
 
         import torch
         torch.set_num_threads(1)  # one robot, one core: no intra-op thread pool fighting
+        self.torch = torch
         self.node = node = Node("agent")
         self.p = p = declare(node, PARAMS)
         if p["mode"] not in tc.MODES:
@@ -84,6 +85,7 @@ class AgentNode:
         if not 0 <= idx < actor.n_agents:
             raise SystemExit(f"agent: agent_index {idx} out of range 0..{actor.n_agents - 1}")
         self.actor, self.agent_id = actor, idx
+        self.ids = self.torch.tensor([idx], dtype=self.torch.long)
         self.h = actor.initial_hidden(1)
         self.last = (-1, -1)
         # warm up torch (first calls allocate and dispatch slowly) before joining the team
@@ -191,15 +193,15 @@ class AgentNode:
             self.dead, self.last, self.answer = True, key, None
             return
         self.dead = False
-        try:
-            a, w, h = actor.act(rec.obs[None], rec.avail[None], [self.agent_id], self.h,
-                                greedy=bool(self.p["greedy"]))
-        except ValueError as e:
-            self.rejected += 1
-            self.log.error(f"{self.robot}: cannot act on episode {rec.episode} step {rec.step}: {e}")
-            return
+        # Actor.act_torch is the fast trainer's batched hot path (Actor.act minus its input
+        # checks, which decode_obs already made): the same networks and preprocessing, n = 1
+        with self.torch.inference_mode():
+            a, w, h = actor.act_torch(self.torch.from_numpy(rec.obs[None].copy()),
+                                      self.torch.from_numpy(rec.avail[None].astype(np.float32)),
+                                      self.ids, self.h, bool(self.p["greedy"]))
         self.h, self.last = h, key
         action = int(a[0])
+        w = w.numpy()
         self.answer = (tc.encode_action(rec.episode, rec.step, action, actor.version),
                        tc.encode_needs(rec.episode, rec.step, actor.version, w[0]))
         self.pub_action.publish(self.answer[0])
