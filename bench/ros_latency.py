@@ -60,6 +60,23 @@ def make_checkpoint(path: Path, scenario: str) -> None:
     ckpt.save_checkpoint(path, checkpoint_data(fresh_actor(scenario)))
 
 
+def cpu_seconds(procs_) -> float:
+    """user + system CPU seconds used so far by these processes (all their threads)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0
+    for p in procs_:
+        try:
+            fields = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            total += int(fields[11]) + int(fields[12])  # utime, stime
+        except (FileNotFoundError, IndexError):
+            pass
+    return total / tick
+
+
+def load_avg() -> str:
+    return " ".join(f"{x:.1f}" for x in os.getloadavg())
+
+
 def percentiles(x) -> str:
     x = np.asarray(x) * 1e3
     return f"p50 {np.percentile(x, 50):6.3f} ms  p99 {np.percentile(x, 99):6.3f} ms  (n={len(x)})"
@@ -152,9 +169,10 @@ def main() -> int:
         steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, tc.LOCKSTEP_QOS)
         probe.wait_for(lambda: len(steps) > 0, 120, "the first lockstep step")
         probe.spin(2.0)  # warm-up
-        n0, t0 = len(steps), time.perf_counter()
+        n0, t0, c0 = len(steps), time.perf_counter(), cpu_seconds(running)
         probe.spin(a.seconds)
         rate = (len(steps) - n0) / (time.perf_counter() - t0)
+        cpu_ms = 1e3 * (cpu_seconds(running) - c0) / max(1, len(steps) - n0)
         fallbacks = int(sum(np.frombuffer(m.data, np.float32)[-len(info['agent_names']):].sum()
                             for m in steps))
         procs.stop(running)
@@ -178,21 +196,25 @@ def main() -> int:
             steps.clear()
             probe.wait_for(lambda: len(steps) > 0, 120, "the first learning step")
             probe.spin(2.0)
-            n0, t0 = len(steps), time.perf_counter()
+            n0, t0, c0 = len(steps), time.perf_counter(), cpu_seconds(running)
             probe.spin(a.seconds)
             learn_rate = (len(steps) - n0) / (time.perf_counter() - t0)
+            learn_cpu_ms = 1e3 * (cpu_seconds(running) - c0) / max(1, len(steps) - n0)
     finally:
         procs.stop(running)
         probe.close()
 
-    print(f"ROS latency benchmark ({a.scenario}, {os.cpu_count()} CPUs, {len(obs[0]) + A + 3} "
-          f"float32 observation message)")
+    print(f"ROS latency benchmark ({a.scenario}, {os.cpu_count()} CPUs, load average "
+          f"{load_avg()}, {len(obs[0]) + A + 3} float32 observation message)")
     print(f"  raw rclpy round trip (echo process)   {percentiles(raw)}")
     print(f"  agent_node obs -> action              {percentiles(agent)}")
     print(f"  lockstep team, {len(info['agent_names'])} agent processes     {rate:8.1f} steps/s "
           f"(fallback actions: {fallbacks}; floor 1/raw p50 = {1 / np.percentile(raw, 50):.0f}/s)")
+    print(f"      node CPU per lockstep step          {cpu_ms:8.2f} ms (arena + agents, all threads;"
+          f" {os.cpu_count()} idle cores would allow ~{os.cpu_count() * 1e3 / cpu_ms:.0f} steps/s)")
     if learn_rate is not None:
-        print(f"  ... + central_trainer (learning)       {learn_rate:8.1f} steps/s")
+        print(f"  ... + central_trainer (learning)       {learn_rate:8.1f} steps/s "
+              f"({learn_cpu_ms:.2f} ms node CPU per step)")
     return 0
 
 
