@@ -28,6 +28,9 @@ def test_precedence_flags_and_overrides():
     ("algo.model.hiden=3", "hiden"),
     ("algo.target=montecarlo", "target"),
     ("algo.lr=fast", "lr"),
+    ("algo.needs_grad=score", "dirichlet"),
+    ("algo.td_lambda=1.5", "td_lambda"),
+    ("algo.n_step=0", "n_step"),
 ])
 def test_bad_keys_and_values_rejected(override, match):
     with pytest.raises(ConfigError, match=match):

@@ -104,6 +104,18 @@ class AlgoConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     mixer_cfg: MixerConfig = field(default_factory=MixerConfig)
 
+    def __post_init__(self):
+        if self.needs_grad == "score" and self.needs_dist != "dirichlet":
+            raise ConfigError("algo.needs_grad: 'score' needs sampled weights (needs_dist: dirichlet)")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ConfigError(f"algo.gamma: must be in [0, 1], got {self.gamma}")
+        if not 0.0 <= self.td_lambda <= 1.0:
+            raise ConfigError(f"algo.td_lambda: must be in [0, 1], got {self.td_lambda}")
+        if self.n_step < 1:
+            raise ConfigError(f"algo.n_step: must be >= 1, got {self.n_step}")
+        if self.lr <= 0 or self.grad_clip <= 0 or self.reward_scale <= 0:
+            raise ConfigError("algo.lr, algo.grad_clip and algo.reward_scale must be > 0")
+
 
 @dataclass
 class TrainConfig:
