@@ -53,7 +53,8 @@ class AgentNode:
         self.Float32MultiArray = Float32MultiArray
         self.actor = None
         self.agent_id = -1
-        self.pending_blob: bytes | None = None
+        self.pending_blob: bytes | None = None  # weights that came before the actor spec
+        self.spec_actor = None  # actor built from the spec, waiting for its first blob
         self.h = None
         self.last = (-1, -1)  # (episode, step) of the last observation acted on
         self.sub_obs = None
@@ -63,8 +64,14 @@ class AgentNode:
         self.acted = 0
         self.rejected = 0
         if p["checkpoint"]:
+            from ivrl_ros.learning import checkpoint as ckpt
             from ivrl_ros.learning.acting import Actor
-            self.set_actor(Actor.from_checkpoint(p["checkpoint"]), f"checkpoint {p['checkpoint']}")
+            try:
+                actor = Actor.from_checkpoint(p["checkpoint"])
+            except ckpt.CheckpointError as e:
+                self.log.error(f"{self.robot}: cannot act from checkpoint: {e}")
+                raise SystemExit(f"agent: {e}") from None
+            self.set_actor(actor, f"checkpoint {p['checkpoint']}")
         self.sub_spec = node.create_subscription(String, tc.TRAINER_ACTOR_SPEC, self.on_spec,
                                                  tc.LATCHED_QOS)
         self.sub_weights = node.create_subscription(UInt8MultiArray, tc.TRAINER_WEIGHTS,
@@ -137,7 +144,7 @@ class AgentNode:
     def on_weights(self, msg) -> None:
         blob = tc.decode_blob(msg)
         if self.actor is None:
-            actor = getattr(self, "spec_actor", None)
+            actor = self.spec_actor
             if actor is None:
                 self.pending_blob = blob
                 return

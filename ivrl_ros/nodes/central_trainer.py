@@ -111,15 +111,19 @@ class CentralTrainer:
 
         source = "fresh weights"
         data = None
-        if p["resume"]:
-            if self.ckpt_path.exists():
-                data = ckpt.load_checkpoint(self.ckpt_path)
-                source = f"resumed {self.ckpt_path}"
-            else:
-                self.log.warn(f"resume: no checkpoint at {self.ckpt_path}; starting fresh")
-        if data is None and p["init_checkpoint"]:
-            data = ckpt.load_checkpoint(p["init_checkpoint"])
-            source = f"warm start {p['init_checkpoint']}"
+        try:
+            if p["resume"]:
+                if self.ckpt_path.exists():
+                    data = ckpt.load_checkpoint(self.ckpt_path)
+                    source = f"resumed {self.ckpt_path}"
+                else:
+                    self.log.warn(f"resume: no checkpoint at {self.ckpt_path}; starting fresh")
+            if data is None and p["init_checkpoint"]:
+                data = ckpt.load_checkpoint(p["init_checkpoint"])
+                source = f"warm start {p['init_checkpoint']}"
+        except ckpt.CheckpointError as e:
+            self.log.error(f"central_trainer: {e}")
+            raise SystemExit(f"central_trainer: {e}") from None
         if data is not None:
             cfg = algo_from_dict(dict(data["algo"]))
             env_info = dict(data["env_info"])

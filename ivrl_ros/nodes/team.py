@@ -62,6 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--greedy", action="store_true", help="agents act greedily")
     ap.add_argument("--config-dir", default=str(CONFIG_NODES),
                     help="folder of the nodes' --params-file YAMLs (agent, arena, central_trainer)")
+    ap.add_argument("--max-restarts", type=int, default=5,
+                    help="give up (stop the team, exit 1) when one node needs more restarts")
     ap.add_argument("--progress-every", type=float, default=5.0, help="seconds between progress lines")
     ap.add_argument("--no-gif", action="store_true", help="skip the rendered episode GIF")
     ap.add_argument("--no-plot", action="store_true", help="skip the learning curve PNG")
@@ -90,6 +92,7 @@ class Team:
         self.episodes: list[dict] = []
         self.metrics: list[dict] = []
         self.stop_requested = False
+        self.failed = False
 
     # -- processes ---------------------------------------------------------------------------
     def _params_file(self, name: str) -> list[str]:
@@ -142,6 +145,13 @@ class Team:
             if name == "arena" and self.a.episodes and len(self.episodes) >= self.a.episodes:
                 continue
             self.restarts[name] = self.restarts.get(name, 0) + 1
+            if self.restarts[name] > self.a.max_restarts:
+                print(f"[team] {name} exited with code {rc} again; {self.a.max_restarts} restarts "
+                      f"used up, stopping the team (log {self.run / 'logs' / (name + '.log')})",
+                      flush=True)
+                self.failed = True
+                self.stop_requested = True
+                return
             print(f"[team] {name} exited with code {rc}; restarting "
                   f"(restart {self.restarts[name]}, log {self.run / 'logs' / (name + '.log')})",
                   flush=True)
@@ -229,7 +239,7 @@ class Team:
                 if rc not in (0, -signal.SIGINT, 130):
                     print(f"[team] {name} exited with code {rc}", flush=True)
         self.write_outputs()
-        return 0
+        return 1 if self.failed else 0
 
     def write_outputs(self) -> None:
         with open(self.run / "episodes.csv", "w", newline="") as f:
