@@ -15,6 +15,11 @@ import pymunk.batch as pb
 
 from sim import robots
 
+try:                                    # the cffi handles pymunk.batch itself calls through
+    from pymunk._chipmunk_cffi import ffi as _ffi, lib as _lib
+except ImportError:                     # pragma: no cover - other pymunk layouts: public API only
+    _ffi = _lib = None
+
 _WALL_RADIUS = 1.0
 
 
@@ -84,6 +89,39 @@ class Arena:
         self._vel_native = np.zeros((self._n_rec, 2), dtype=np.float64)
         self._vel_buf.set_float_buf(self._vel_native)       # bound once; written in place
         self._enabled = np.ones(self.n, dtype=bool)
+        self._fast = False
+        self._init_fast_path()
+
+    def _init_fast_path(self) -> None:
+        """The env step calls the same C functions as ``pb.set_space_bodies``,
+        ``pb.get_space_bodies`` and ``Space.step``, minus their per-call Python wrapping (a new
+        cffi struct per batch call, the deferred add/remove bookkeeping of ``Space.step``, which
+        this arena never uses since bodies are only added in ``__init__``): ~10 us of a ~15 us
+        physics step for 10 bodies. Falls back to the public calls if pymunk's internals differ."""
+        try:
+            space = self.space
+            cp_space = space._space
+            if space.threaded or not hasattr(space, "_bodies_to_check"):
+                return
+            set_data = _ffi.new("pmBatchedData *")
+            set_data.fields = pb.BodyFields.VELOCITY.value
+            set_data.floatArray = self._vel_buf._float_arr
+            set_data.intArray = self._vel_buf._int_arr
+            get_data = _ffi.new("pmBatchedData *")
+            get_data.fields = pb.BodyFields.POSITION.value
+            get_data.floatArray = self._pos_buf._float_arr
+            get_data.intArray = self._pos_buf._int_arr
+            set_it = _ffi.addressof(_lib, "pmSpaceBodySetIteratorFuncBatched")
+            get_it = _ffi.addressof(_lib, "pmSpaceBodyGetIteratorFuncBatched")
+            step_fn, each_fn = _lib.cpSpaceStep, _lib.cpSpaceEachBody
+        except Exception:               # pragma: no cover
+            return
+        self._cp_space, self._cp_step, self._cp_each = cp_space, step_fn, each_fn
+        self._set_data, self._get_data, self._set_it, self._get_it = set_data, get_data, set_it, get_it
+        self._pos_farr = self._pos_buf._float_arr
+        self._pos_ptr = None
+        self._pos_view = None
+        self._fast = True
 
     # ------------------------------------------------------------------ bodies
     def set_positions(self, pos: np.ndarray) -> None:
@@ -104,18 +142,34 @@ class Arena:
             self._vel_native[: self.n] = vel
         else:
             self._vel_native[self._rec_robot] = vel[self._rec_index]
-        pb.set_space_bodies(self.space, pb.BodyFields.VELOCITY, self._vel_buf)
         sub = dt / self.substeps
+        if not self._fast or self.space._bodies_to_check:
+            pb.set_space_bodies(self.space, pb.BodyFields.VELOCITY, self._vel_buf)
+            for _ in range(self.substeps):
+                self.space.step(sub)
+            return self.positions()
+        self._vel_buf._float_arr.num = 0        # what set_space_bodies does around its C call
+        self._cp_each(self._cp_space, self._set_it, self._set_data)
+        step, cp_space = self._cp_step, self._cp_space
         for _ in range(self.substeps):
-            self.space.step(sub)
+            step(cp_space, sub)
         return self.positions()
 
     def positions(self) -> np.ndarray:
         """Robot positions (n, 2), one batch read."""
         buf = self._pos_buf
-        buf.clear()
-        pb.get_space_bodies(self.space, pb.BodyFields.POSITION, buf)
-        p = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(self._n_rec, 2)
+        if self._fast:
+            fa = self._pos_farr
+            fa.num = 0                              # Buffer.clear() + get_space_bodies
+            self._cp_each(self._cp_space, self._get_it, self._get_data)
+            if fa.arr != self._pos_ptr:             # (re)allocated by the C side: new view
+                self._pos_ptr = fa.arr
+                self._pos_view = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(self._n_rec, 2)
+            p = self._pos_view
+        else:
+            buf.clear()
+            pb.get_space_bodies(self.space, pb.BodyFields.POSITION, buf)
+            p = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(self._n_rec, 2)
         if self._prefix:
             return p[: self.n].copy()
         out = np.empty((self.n, 2))
