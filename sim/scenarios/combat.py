@@ -79,6 +79,8 @@ class CombatEnv(ArenaEnv):
         self._gid_a = self._gid[:A, None]
         g = np.nonzero(self._is_ugv)[0]
         self._ground = g
+        self._ground_list = g.tolist()
+        self._sight_full = np.ascontiguousarray(np.broadcast_to(self._sight_c, (N, N)))
         self._los_needed = len(g) > 1 and len(self.arena.boxes) > 0
         if self._los_needed:
             # ground pairs i < j with at least one agent (opponent-opponent sight is unused)
@@ -140,14 +142,14 @@ class CombatEnv(ArenaEnv):
         self._refresh()
 
     # ------------------------------------------------------------------ geometry
-    def _mask_line_of_sight(self, vis: np.ndarray, p: np.ndarray) -> None:
+    def _mask_line_of_sight(self, vis: np.ndarray, p: np.ndarray, pl: list) -> None:
         """Clear ``vis`` (N, N) in place where an obstacle blocks the line between two ground
         robots (slab test of every ground pair against every box; lines to or from a UAV pass
         above the obstacles)."""
         # broad phase: no box meets the ground robots' bounding box -> no line can be blocked
-        pg = p[self._ground]
-        lox, loy = pg.min(axis=0).tolist()
-        hix, hiy = pg.max(axis=0).tolist()
+        xs = [pl[i][0] for i in self._ground_list]
+        ys = [pl[i][1] for i in self._ground_list]
+        lox, hix, loy, hiy = min(xs), max(xs), min(ys), max(ys)
         for x0, y0, x1, y1 in self._box_list:
             if x0 <= hix and x1 >= lox and y0 <= hiy and y1 >= loy:
                 break
@@ -165,17 +167,27 @@ class CombatEnv(ArenaEnv):
         vis[self._los_ij] &= np.concatenate((clear, clear))
 
     def _refresh(self) -> None:
-        """Pairwise geometry, visibility, attack reach and enemy slots for the current positions."""
+        """Pairwise geometry, visibility, attack reach and enemy slots for the current positions.
+        Every (N, N) array is contiguous and every constant it meets is a full (N, N) array, so
+        each op takes numpy's fast same-shape path (broadcast or strided ops cost ~4x as much)."""
         p = self.pos
-        d = p[None, :, :] - p[:, None, :]              # (N, N, 2): d[i, j] = p_j - p_i
-        dist = np.hypot(d[..., 0], d[..., 1])
+        self._pos_list = pl = p.tolist()               # for the plain-Python parts of the step
+        x = p[:, 0]
+        y = p[:, 1]
+        dx = x[None, :] - x[:, None]                   # dx[i, j] = x_j - x_i
+        dy = y[None, :] - y[:, None]
+        dist = np.hypot(dx, dy)
         if self._pair_alive is None:                   # recomputed only when someone dies
             self._pair_alive = self._noeye & self._alive & self._alive[:, None]
-        vis = self._pair_alive & (dist <= self._sight_c)
+            self._alive_changed()
+        vis = dist <= self._sight_full
+        vis &= self._pair_alive
         if self._los_needed:
-            self._mask_line_of_sight(vis, p)
-        self._d, self._dist, self._vis = d, dist, vis
-        self._att = vis & self._hostile_armed & (dist <= self._reach_c)
+            self._mask_line_of_sight(vis, p, pl)
+        att = dist <= self._reach_c
+        att &= vis
+        att &= self._hostile_armed
+        self._dx, self._dy, self._dist, self._vis, self._att = dx, dy, dist, vis, att
         if not self._fixed_slots:
             A = self.n_agents
             k = self.n_actions - N_BASIC_ACTIONS
@@ -253,7 +265,7 @@ class CombatEnv(ArenaEnv):
             return self._ar_e[:0], self._ar_e[:0], vel
         att = self._att[A:, :A].tolist()
         dist = self._dist[A:, :A].tolist()
-        pos = self.pos.tolist()
+        pos = self._pos_list
         cx = sum(pos[j][0] for j in live) / len(live)
         cy = sum(pos[j][1] for j in live) / len(live)
         cur = self._opp_target.tolist()
@@ -407,11 +419,12 @@ class CombatEnv(ArenaEnv):
     def _compute_avail(self) -> np.ndarray:
         A = self.n_agents
         av = np.empty((A, self.n_actions), dtype=np.int8)
-        alive = self._alive[:A]
-        av[:, 0] = ~alive
-        av[:, 1] = alive
+        av[:, 0:2] = self._av_base                                       # no-op iff dead, stop iff alive
         ix, iy = self.arena.cells(self.pos[:A, None, :] + self._move_off)
-        av[:, 2:6] = self._grids[self._gid_a, ix, iy] & alive[:, None]
+        mv = self._grids[self._gid_a, ix, iy]
+        mv &= self._alive_a4
+        self._moves = mv
+        av[:, 2:6] = mv
         att = self._att[:A, A:]
         if self._fixed_slots:
             av[:, N_BASIC_ACTIONS:] = att                                # attack implies seen
@@ -424,42 +437,99 @@ class CombatEnv(ArenaEnv):
     #   enemy slot j (8): visible, attackable, dist/sight, dx/sight, dy/sight, health, ugv, uav
     #   ally k (7):       visible, dist/sight, dx/sight, dy/sight, health, ugv, uav
     #   own (6):          health, x/W, y/H, battery, ugv, uav
-    # Unseen units and dead observers are zeros. Built as one gather from a flat buffer
-    # [moves (4) | per-unit pair features (N * 8) | own (6)] per agent.
+    # Unseen units and dead observers are zeros. obs and state are one gather each from a flat
+    # float32 scratch vector of contiguous planes (reused every step; only the gathered copies are
+    # handed out):
+    #   moves (A, 4) | visible, attackable, dist, dx, dy, health: six (A, N) planes, already
+    #   masked by visibility | unit rows (6, N): health, ugv, uav, x/W, y/H, battery (zeros for
+    #   the dead) | one 0.0
+    # ugv / uav of a seen unit = its visible flag (or the 0.0 cell), so they need no plane.
     def _build_gathers(self) -> None:
         A, N = self.n_agents, self.n_bodies
         k = self.n_actions - N_BASIC_ACTIONS
         self._obs_dim = 4 + 8 * k + 7 * (A - 1) + 6
-        g = np.empty((A, self._obs_dim), dtype=np.intp)
-        g[:, :4] = np.arange(4)
-        self._enemy_cols = slice(4, 4 + 8 * k)
-        g[:, self._enemy_cols] = (4 + (A + np.arange(k))[:, None] * 8 + np.arange(8)).ravel()
-        o = 4 + 8 * k
-        ally = 4 + self._others[:, :, None] * 8 + np.array(_ALLY_FEATS)[None, None, :]
-        g[:, o:o + 7 * (A - 1)] = ally.reshape(A, -1)
-        # unit feature columns U: health, ugv, uav, x/W, y/H, battery (obs pair features take
-        # the first three as one slice); own / state order: health, x, y, battery, ugv, uav
-        own = np.array([0, 3, 4, 5, 1, 2])
-        g[:, o + 7 * (A - 1):] = 4 + 8 * N + own
-        self._obs_gather = g
-        self._enemy_base = 4 + A * 8 + np.arange(8)                    # + slot * 8
-        self._state_gather = np.concatenate([(6 * np.arange(A)[:, None] + own).ravel(),
-                                             (6 * np.arange(A, N)[:, None] + np.array([0, 3, 4, 1, 2])).ravel()])
-        self._state_dim = len(self._state_gather) + 1
-        u0 = np.zeros((N, 6), dtype=np.float32)
-        u0[:, 1:3] = self._kind_onehot
-        u0[:, 5] = 1.0
-        self._unit_template = u0
-        self._inv_sight_a = (1.0 / self.units.sight[:A])[:, None].astype(np.float32)
+        AN = A * N
+        o_mv, o_vis, o_att, o_dist, o_dx, o_dy, o_hp = 0, 4 * A, 4 * A + AN, 4 * A + 2 * AN, \
+            4 * A + 3 * AN, 4 * A + 4 * AN, 4 * A + 5 * AN
+        o_u = 4 * A + 6 * AN
+        o_zero = o_u + 6 * N
+        S = np.zeros(o_zero + 1, dtype=np.float32)
+        self._scratch = S
+        self._s_moves = S[o_mv:o_vis].reshape(A, 4)
+        self._s_vis = S[o_vis:o_att].reshape(A, N)
+        self._s_att = S[o_att:o_dist].reshape(A, N)
+        self._s_dist = S[o_dist:o_dx].reshape(A, N)
+        self._s_dx = S[o_dx:o_dy].reshape(A, N)
+        self._s_dy = S[o_dy:o_hp].reshape(A, N)
+        self._s_geo = S[o_dist:o_hp].reshape(3, A, N)
+        self._s_hp = S[o_hp:o_u].reshape(A, N)
+        self._s_u = S[o_u:o_zero].reshape(6, N)
+        for v in (self._s_moves, self._s_vis, self._s_geo, self._s_u):
+            assert np.shares_memory(v, S) and v.flags.c_contiguous
+        kind = self.units.kind
+        ugv = kind == robots.UGV
+        uav = kind == robots.UAV
+        i_ = np.arange(A)[:, None]
 
-    def _unit_feats(self) -> np.ndarray:
-        """(N, 6) float32: health, ugv, uav, x/W, y/H, battery; zeros for the dead."""
+        def unit_block(units: np.ndarray, feats: tuple) -> np.ndarray:
+            """(A, M, len(feats)) scratch indices of the pair features of units (A, M)."""
+            cell = i_ * N + units
+            cols = []
+            for f in feats:
+                if f == "ugv":
+                    cols.append(np.where(ugv[units], o_vis + cell, o_zero))
+                elif f == "uav":
+                    cols.append(np.where(uav[units], o_vis + cell, o_zero))
+                else:
+                    cols.append(f + cell)
+            return np.stack(cols, axis=-1)
+
+        self._unit_block = unit_block
+        self._enemy_feats = (o_vis, o_att, o_dist, o_dx, o_dy, o_hp, "ugv", "uav")
+        ally_feats = (o_vis, o_dist, o_dx, o_dy, o_hp, "ugv", "uav")
+        g = np.empty((A, self._obs_dim), dtype=np.intp)
+        g[:, :4] = o_mv + i_ * 4 + np.arange(4)
+        self._enemy_cols = slice(4, 4 + 8 * k)
+        enemies = np.broadcast_to(A + np.arange(k), (A, k))
+        g[:, self._enemy_cols] = unit_block(enemies, self._enemy_feats).reshape(A, -1)
+        o = 4 + 8 * k
+        g[:, o:o + 7 * (A - 1)] = unit_block(self._others, ally_feats).reshape(A, -1)
+        # unit rows: health, ugv, uav, x/W, y/H, battery; own / state order: health, x, y,
+        # battery, ugv, uav
+        own = np.array([0, 3, 4, 5, 1, 2])
+        g[:, o + 7 * (A - 1):] = o_u + own * N + i_
+        self._obs_gather = g
+        self._state_gather = np.concatenate([(o_u + own * N + np.arange(A)[:, None]).ravel(),
+                                             (o_u + np.array([0, 3, 4, 1, 2]) * N
+                                              + np.arange(A, N)[:, None]).ravel()]).astype(np.intp)
+        self._state_dim = len(self._state_gather) + 1
+        isa = (1.0 / self.units.sight[:A]).astype(np.float32).astype(np.float64)
+        self._inv_sight_full = np.ascontiguousarray(np.broadcast_to(isa[:, None], (A, N)))
+        u0 = np.zeros((6, N))
+        u0[1:3] = self._kind_onehot.T
+        u0[5] = 1.0
+        self._unit_const = u0                       # ugv, uav, battery rows (before alive mask)
+
+    def _alive_changed(self) -> None:
+        """Per-unit constants that only change when someone dies (or at spawn)."""
+        A = self.n_agents
+        al = self._alive
+        self._inv_health_alive = self._inv_health * al                   # dead -> health 0
+        self._inv_size_alive = self._inv_size[:, None] * al              # (2, N), dead -> x, y 0
+        const = self._unit_const.copy()
+        const[5, :A] = self.battery
+        const *= al
+        self._s_u[1:3] = const[1:3]
+        self._s_u[5] = const[5]
+        self._av_base = np.stack([~al[:A], al[:A]], axis=1).astype(np.int8)
+        self._alive_a4 = np.ascontiguousarray(np.broadcast_to(al[:A, None], (A, 4)))
+
+    def _unit_rows(self) -> np.ndarray:
+        """(6, N) float32 rows of the scratch: health, ugv, uav, x/W, y/H, battery (dead: 0)."""
         if self._ufeat is None:
-            U = self._unit_template.copy()
-            U[:, 0] = self.hp * self._inv_health
-            U[:, 3:5] = self.pos * self._inv_size
-            U[: self.n_agents, 5] = self.battery
-            U *= self._alive[:, None]
+            U = self._s_u
+            np.multiply(self.hp, self._inv_health_alive, out=U[0])
+            np.multiply(self.pos.T, self._inv_size_alive, out=U[3:5])
             self._ufeat = U
         return self._ufeat
 
@@ -468,27 +538,30 @@ class CombatEnv(ArenaEnv):
         self._ufeat = None
 
     def _compute_obs(self) -> np.ndarray:
-        A, N = self.n_agents, self.n_bodies
-        vis = self._vis[:A]
-        U = self._unit_feats()
-        F = np.empty((A, N, 8), dtype=np.float32)                     # per (observer, unit)
-        F[..., 0] = vis
-        F[..., 1] = self._att[:A]
-        F[..., 2] = self._dist[:A] * self._inv_sight_a
-        F[..., 3:5] = self._d[:A] * self._inv_sight_a[..., None]
-        F[..., 5:8] = U[:, 0:3]
-        F *= vis[..., None]
-        buf = np.concatenate([self.get_avail_actions()[:, 2:6], F.reshape(A, -1), U[:A]], axis=1)
+        A = self.n_agents
+        U = self._unit_rows()
+        vis = self._s_vis
+        vis[...] = self._vis[:A]
+        self._s_att[...] = self._att[:A]
+        inv = self._inv_sight_full
+        np.multiply(self._dist[:A], inv, out=self._s_dist)
+        np.multiply(self._dx[:A], inv, out=self._s_dx)
+        np.multiply(self._dy[:A], inv, out=self._s_dy)
+        self._s_geo *= vis
+        np.multiply(vis, U[0], out=self._s_hp)
+        self.get_avail_actions()
+        self._s_moves[...] = self._moves
         if self._fixed_slots:
             g = self._obs_gather
         else:
             g = self._obs_gather.copy()
-            g[:, self._enemy_cols] = (self._slot[:, :, None] * 8 + self._enemy_base).reshape(A, -1)
-        return buf[self._arange_a[:, None], g]
+            g[:, self._enemy_cols] = self._unit_block(self._slot + A, self._enemy_feats).reshape(A, -1)
+        return self._scratch.take(g)
 
     def _compute_state(self) -> np.ndarray:
         st = np.empty(self._state_dim, dtype=np.float32)
-        st[:-1] = self._unit_feats().ravel()[self._state_gather]
+        self._unit_rows()
+        np.take(self._scratch, self._state_gather, out=st[:-1], mode="clip")
         st[-1] = self.t / self.episode_limit
         return st
 
