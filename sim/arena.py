@@ -137,11 +137,12 @@ class Arena:
             self.shapes[i].filter = robots.KIND_FILTERS[self.kinds[i]] if enabled else robots.DEAD_FILTER
 
     def step(self, vel: np.ndarray, dt: float) -> np.ndarray:
-        """Command velocities (n, 2) m/s for ``dt`` seconds; return the new positions (n, 2)."""
+        """Command velocities (n, 2) m/s (an array or n (vx, vy) pairs) for ``dt`` seconds;
+        return the new positions (n, 2)."""
         if self._prefix:
             self._vel_native[: self.n] = vel
         else:
-            self._vel_native[self._rec_robot] = vel[self._rec_index]
+            self._vel_native[self._rec_robot] = np.asarray(vel, dtype=np.float64)[self._rec_index]
         sub = dt / self.substeps
         if not self._fast or self.space._bodies_to_check:
             pb.set_space_bodies(self.space, pb.BodyFields.VELOCITY, self._vel_buf)

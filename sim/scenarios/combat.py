@@ -104,6 +104,8 @@ class CombatEnv(ArenaEnv):
         self._death_penalty = self.needs.death_penalty
         self._small_ai = E <= 8 and len(self._kamikaze) == 0
         self._speed_list = u.speed.tolist()
+        self._act_vel_list = [[tuple(v) for v in row] for row in self._act_vel.tolist()]
+        self._kamikaze_any = len(self._kamikaze) > 0
         self._ugv_list = self._ugv_e.tolist()
         self._look_list = (self._step_len + u.radius).tolist()
         self._gid_list = self._gid.tolist()
@@ -253,39 +255,49 @@ class CombatEnv(ArenaEnv):
                 dirs[ground] = self._steer(ground + A, dirs[ground])
         return fire + A, new_t[fire], dirs * self.units.speed[A:, None]
 
-    def _opponent_ai_small(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _opponent_ai_small(self) -> tuple[list, list, list]:
         """Same rules as ``_opponent_ai`` as a plain-Python loop: for a handful of opponents
         this beats ~30 numpy calls on tiny arrays (profiled). Used when the squad is small and
-        has no kamikaze units; test_sim_physics checks both give identical results."""
+        has no kamikaze units; test_sim_physics checks both give identical results.
+        Returns plain lists: attacker body idx, target body idx, velocities (E pairs)."""
         A, E = self.n_agents, self.n_opponents
-        alive = self._alive.tolist()
-        live = [j for j in range(A) if alive[j]]
-        vel = np.zeros((E, 2))
+        alive = self._alive_list
+        live = self._live_agents
         if not live:
-            return self._ar_e[:0], self._ar_e[:0], vel
+            return [], [], [[0.0, 0.0]] * E
         att = self._att[A:, :A].tolist()
-        dist = self._dist[A:, :A].tolist()
         pos = self._pos_list
-        cx = sum(pos[j][0] for j in live) / len(live)
-        cy = sum(pos[j][1] for j in live) / len(live)
+        n_live = len(live)
+        cx = sum([pos[j][0] for j in live]) / n_live
+        cy = sum([pos[j][1] for j in live]) / n_live
         cur = self._opp_target.tolist()
         speed = self._speed_list
+        steer = self._steer_opponents
+        ugv = self._ugv_list
+        sqrt = math.sqrt
+        dist = None
         src: list[int] = []
         tgt: list[int] = []
+        vel: list = []
         for e in range(E):
             c = cur[e]
             if not alive[A + e]:
                 cur[e] = -1
+                vel.append(_ZERO2)
                 continue
             row = att[e]
             if c >= 0 and row[c]:
                 src.append(A + e)
                 tgt.append(c)
+                vel.append(_ZERO2)
                 continue
             if True in row:
+                vel.append(_ZERO2)
                 if c >= 0:                       # target lost: spend this step re-acquiring
                     cur[e] = -1
                     continue
+                if dist is None:
+                    dist = self._dist[A:, :A].tolist()
                 de = dist[e]
                 j = min((j for j in range(A) if row[j]), key=de.__getitem__)
                 cur[e] = j
@@ -295,14 +307,23 @@ class CombatEnv(ArenaEnv):
             cur[e] = -1
             px, py = pos[A + e]
             dx, dy = cx - px, cy - py
-            k = 1.0 / max(math.sqrt(dx * dx + dy * dy), 1e-9)     # same rounding as numpy path
+            k = 1.0 / max(sqrt(dx * dx + dy * dy), 1e-9)     # same rounding as numpy path
             dx, dy = dx * k, dy * k
-            if self._steer_opponents and self._ugv_list[e]:
-                dx, dy = self._steer_one(A + e, px, py, dx, dy)
+            if steer and ugv[e]:
+                # _steer for one robot: the first free of 0, +-45, +-90 degrees
+                i = A + e
+                look = self._look_list[i]
+                grid = self._grid_lists[self._gid_list[i]]
+                inv, pad = self._cell_inv, self.arena.PAD
+                for cs, sn in _STEER_CS:
+                    ux, uy = dx * cs - dy * sn, dx * sn + dy * cs
+                    if grid[int((px + ux * look + pad) * inv)][int((py + uy * look + pad) * inv)]:
+                        dx, dy = ux, uy
+                        break
             sp = speed[A + e]
-            vel[e] = (dx * sp, dy * sp)
+            vel.append((dx * sp, dy * sp))
         self._opp_target = np.array(cur, dtype=np.int64)
-        return np.array(src, dtype=np.int64), np.array(tgt, dtype=np.int64), vel
+        return src, tgt, vel
 
     def _steer_one(self, i: int, px: float, py: float, dx: float, dy: float) -> tuple[float, float]:
         """``_steer`` for one robot, in plain Python (first free of 0, +-45, +-90 degrees)."""
@@ -318,56 +339,72 @@ class CombatEnv(ArenaEnv):
     # ------------------------------------------------------------------ dynamics
     def _advance(self, a: np.ndarray) -> tuple[float, bool, bool, np.ndarray]:
         A, N = self.n_agents, self.n_bodies
-        alive0 = self._alive
-        esrc, etgt, evel = self._opponent_ai_small() if self._small_ai else self._opponent_ai()
-        vel = np.concatenate([self._act_vel[self._arange_a, a], evel])
+        alive0l = self._alive_list
+        al = a.tolist()
+        if self._small_ai:
+            esrc, etgt, evel = self._opponent_ai_small()
+            act_vel = self._act_vel_list
+            vel = [act_vel[i][x] for i, x in enumerate(al)] + evel
+        else:
+            esrc, etgt, evel = self._opponent_ai()
+            esrc, etgt = esrc.tolist(), etgt.tolist()
+            vel = np.concatenate([self._act_vel[self._arange_a, a], evel])
         # attack resolution, simultaneous, on pre-move positions. Plain Python: a step has only
         # a handful of attacks, where numpy would pay its per-call cost ~30 times (profiled).
         dmg = self._damage_list
-        taken = [0.0] * N
+        taken: dict[int, float] = {}                  # damage per target (summed in the same order)
         attacks = []
         slot = None if self._fixed_slots else self._slot.tolist()
-        for i, x in enumerate(a.tolist()):
+        for i, x in enumerate(al):
             if x >= N_BASIC_ACTIONS:
                 t = A + (x - N_BASIC_ACTIONS if slot is None else slot[i][x - N_BASIC_ACTIONS])
                 attacks.append((i, t))
-                taken[t] += dmg[i]
-        for e, t in zip(esrc.tolist(), etgt.tolist()):
-            taken[t] += dmg[e]
+                taken[t] = taken.get(t, 0.0) + dmg[i]
+        for e, t in zip(esrc, etgt):
+            taken[t] = taken.get(t, 0.0) + dmg[e]
         hp0 = self.hp.tolist()
-        hp1 = [max(h - d, 0.0) for h, d in zip(hp0, taken)]
-        alive0l = alive0.tolist()
-        killed = [k for k in range(N) if alive0l[k] and hp1[k] <= 0.0]
+        hp1 = hp0.copy()
+        killed = []
+        hit = sorted(taken)
+        for t in hit:                                   # only damaged units change (or die)
+            h = max(hp0[t] - taken[t], 0.0)
+            hp1[t] = h
+            if alive0l[t] and h <= 0.0:
+                killed.append(t)
         # per-agent credit, shared in proportion to damage among co-attackers of a target
         inv_h = self._inv_health_list
         dealt = [0.0] * A
         kills = [0.0] * A
-        dead_now = set(killed)
         for i, t in attacks:
             share = dmg[i] / taken[t]
             dealt[i] = share * (hp0[t] - hp1[t]) * inv_h[t]
-            if t in dead_now:
+            if t in killed:
                 kills[i] = share
-        self.hp = np.array(hp1)
+        if hit:
+            self.hp = np.array(hp1)
         if killed:
             for i in killed:
                 self.arena.set_enabled(i, False)
-            vel[killed] = 0.0
+            if self._small_ai:
+                for i in killed:
+                    vel[i] = _ZERO2
+            else:
+                vel[killed] = 0.0
             self._pair_alive = None
+            self._alive = self.hp > 0.0
         self.pos = self.arena.step(vel, self.dt)
-        self._alive = self.hp > 0.0
         if len(self._kamikaze):
             self._detonate()
         self.last_actions = a
-        self._refresh()
+        self._refresh()                                 # (recounts the living after deaths)
 
-        alive = self._alive
-        n_e = np.count_nonzero(alive[A:])
-        n_a = np.count_nonzero(alive[:A])
-        self._n_alive = (n_a, n_e)
+        n_a, n_e = self._n_alive
         won = n_e == 0 and n_a > 0
         rw = self.config.reward
-        raw = sum(hp0[k] - hp1[k] for k in range(A, N))
+        raw = 0
+        for t in hit:                                   # == sum over all enemies: others add +0.0
+            if t >= A:
+                raw += hp0[t] - hp1[t]
         enemy_kills = sum(1 for k in killed if k >= A)
         if enemy_kills:
             raw += rw.kill_bonus * enemy_kills
@@ -375,15 +412,18 @@ class CombatEnv(ArenaEnv):
             raw += rw.win_bonus
         reward = raw * self._reward_scale
 
-        hp_after = self.hp.tolist()
-        alive_after = alive.tolist()
+        hp_after = self.hp.tolist() if self._kamikaze_any else hp1
+        alive_after = self._alive_list
         share_r = reward / A
         dp = self._death_penalty
-        util = np.array([
-            (share_r, (hp_after[i] - hp0[i]) * inv_h[i] - (dp if not alive_after[i] else 0.0),
-             dealt[i], kills[i]) if alive0l[i] else (0.0, 0.0, 0.0, 0.0)
-            for i in range(A)])
-        return reward, bool(n_e == 0 or n_a == 0), bool(won), util
+        util = []
+        for i in range(A):
+            if alive0l[i]:
+                util += (share_r, (hp_after[i] - hp0[i]) * inv_h[i] - (dp if not alive_after[i] else 0.0),
+                         dealt[i], kills[i])
+            else:
+                util += _ZERO4
+        return reward, bool(n_e == 0 or n_a == 0), bool(won), np.array(util).reshape(A, 4)
 
     def _detonate(self) -> None:
         A, u = self.n_agents, self.units
@@ -509,20 +549,24 @@ class CombatEnv(ArenaEnv):
         u0[1:3] = self._kind_onehot.T
         u0[5] = 1.0
         self._unit_const = u0                       # ugv, uav, battery rows (before alive mask)
+        self._noop_stop = np.array([True, False])
 
     def _alive_changed(self) -> None:
         """Per-unit constants that only change when someone dies (or at spawn)."""
         A = self.n_agents
         al = self._alive
+        self._alive_list = alist = al.tolist()
+        self._live_agents = [j for j in range(A) if alist[j]]
+        n_a = len(self._live_agents)
+        self._n_alive = (n_a, sum(alist) - n_a)
         self._inv_health_alive = self._inv_health * al                   # dead -> health 0
         self._inv_size_alive = self._inv_size[:, None] * al              # (2, N), dead -> x, y 0
-        const = self._unit_const.copy()
-        const[5, :A] = self.battery
-        const *= al
-        self._s_u[1:3] = const[1:3]
-        self._s_u[5] = const[5]
-        self._av_base = np.stack([~al[:A], al[:A]], axis=1).astype(np.int8)
-        self._alive_a4 = np.ascontiguousarray(np.broadcast_to(al[:A, None], (A, 4)))
+        np.multiply(self._unit_const[1:3], al, out=self._s_u[1:3])       # ugv, uav
+        battery = self._unit_const[5].copy()
+        battery[:A] = self.battery
+        np.multiply(battery, al, out=self._s_u[5])
+        self._av_base = np.not_equal(al[:A, None], self._noop_stop).view(np.int8)
+        self._alive_a4 = np.repeat(al[:A, None], 4, axis=1)
 
     def _unit_rows(self) -> np.ndarray:
         """(6, N) float32 rows of the scratch: health, ugv, uav, x/W, y/H, battery (dead: 0)."""
@@ -567,6 +611,8 @@ class CombatEnv(ArenaEnv):
 
 
 _ALLY_FEATS = [0, 2, 3, 4, 5, 6, 7]
+_ZERO2 = (0.0, 0.0)
+_ZERO4 = (0.0, 0.0, 0.0, 0.0)
 
 
 class HomogeneousLongRange(CombatEnv):
