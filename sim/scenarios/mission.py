@@ -79,6 +79,7 @@ class CooperativeMission(ArenaEnv):
         self.rescued = np.zeros(m.n_targets, dtype=bool)
         self.hp = self.units.health.copy()
         self._alive = np.ones(A, dtype=bool)
+        self._ugv_alive = (self._is_ugv & self._alive)[:, None]
         self.battery = self.rng.uniform(m.start_battery[0], m.start_battery[1], size=A)
         for i in range(A):
             self.arena.set_enabled(i, True)
@@ -112,7 +113,14 @@ class CooperativeMission(ArenaEnv):
         los = np.ones_like(self._tdist, dtype=bool)
         g = self._is_ugv
         if g.any() and len(self.arena.boxes):
-            los[g] = self.arena.segments_clear(p[g][:, None, :], self.targets[None, :, :])
+            # line of sight only matters where _discover can use it: a live UGV within its
+            # discover range of a target not yet known (elsewhere it is left True, unused).
+            # The slab test is elementwise, so testing just those pairs gives the same values.
+            need = (self._tdist <= self._discover_range[:, None]) & ~self.known[None, :]
+            need &= self._ugv_alive
+            if need.any():
+                ii, jj = np.nonzero(need)
+                los[ii, jj] = self.arena.segments_clear(p[ii], self.targets[jj])
         self._tlos = los
         self._reach = ((self._tdist - self.units.radius[:, None]) <= self.mission.rescue_radius) \
             & g[:, None] & self._alive[:, None]
@@ -153,6 +161,7 @@ class CooperativeMission(ArenaEnv):
         for i in np.nonzero(alive0 & ~alive1)[0]:
             self.arena.set_enabled(int(i), False)
         self._alive = alive1
+        self._ugv_alive = (self._is_ugv & alive1)[:, None]
         vel = dirs * u.speed[:A, None] * alive1[:, None]
         self.pos = self.arena.step(vel, self.dt)
         self.last_actions = a.copy()
