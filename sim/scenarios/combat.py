@@ -81,6 +81,9 @@ class CombatEnv(ArenaEnv):
         self._ground = g
         self._ground_list = g.tolist()
         self._sight_full = np.ascontiguousarray(np.broadcast_to(self._sight_c, (N, N)))
+        self._agent_rows_only = E > 2 * A
+        self._dist_inf = np.full((N, N), np.inf)
+        self._row_base_a = (np.arange(A) * N + A)[:, None]
         self._los_needed = len(g) > 1 and len(self.arena.boxes) > 0
         if self._los_needed:
             # ground pairs i < j with at least one agent (opponent-opponent sight is unused)
@@ -176,9 +179,20 @@ class CombatEnv(ArenaEnv):
         self._pos_list = pl = p.tolist()               # for the plain-Python parts of the step
         x = p[:, 0]
         y = p[:, 1]
-        dx = x[None, :] - x[:, None]                   # dx[i, j] = x_j - x_i
-        dy = y[None, :] - y[:, None]
-        dist = np.hypot(dx, dy)
+        if self._agent_rows_only:
+            # a big opponent squad: only pairs with an agent are ever used (obs rows, attack
+            # reach both ways, the AI's agent columns); opponent-opponent pairs stay +inf.
+            # dist[e, i] = dist[i, e] exactly (hypot(-u, -v) == hypot(u, v))
+            A = self.n_agents
+            dx = x[None, :] - x[:A, None]              # (A, N): dx[i, j] = x_j - x_i
+            dy = y[None, :] - y[:A, None]
+            dist = self._dist_inf.copy()
+            np.hypot(dx, dy, out=dist[:A])
+            dist[A:, :A] = dist[:A, A:].T
+        else:
+            dx = x[None, :] - x[:, None]               # dx[i, j] = x_j - x_i
+            dy = y[None, :] - y[:, None]
+            dist = np.hypot(dx, dy)
         if self._pair_alive is None:                   # recomputed only when someone dies
             self._pair_alive = self._noeye & self._alive & self._alive[:, None]
             self._alive_changed()
@@ -196,7 +210,9 @@ class CombatEnv(ArenaEnv):
             key = np.where(vis[:A, A:], dist[:A, A:], np.inf)
             order = np.argsort(key, axis=1, kind="stable")[:, :k]
             self._slot = order
-            self._slot_valid = np.take_along_axis(vis[:A, A:], order, axis=1)
+            flat = order + self._row_base_a                 # index of (i, A + slot) in an (N, N) ravel
+            self._slot_flat = flat
+            self._slot_valid = vis.ravel().take(flat)
 
     def _free(self, idx: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """(M, C) bool: candidate points (M, C, 2) of robots ``idx`` (M,) are free for them."""
@@ -469,7 +485,7 @@ class CombatEnv(ArenaEnv):
         if self._fixed_slots:
             av[:, N_BASIC_ACTIONS:] = att                                # attack implies seen
         else:
-            av[:, N_BASIC_ACTIONS:] = np.take_along_axis(att, self._slot, axis=1) & self._slot_valid
+            av[:, N_BASIC_ACTIONS:] = self._att.ravel().take(self._slot_flat) & self._slot_valid
         return av
 
     # Observation layout per agent (obs_dim = 4 + 8 * slots + 7 * (A - 1) + 6):
@@ -491,7 +507,8 @@ class CombatEnv(ArenaEnv):
         AN = A * N
         o_mv, o_vis, o_att, o_dist, o_dx, o_dy, o_hp = 0, 4 * A, 4 * A + AN, 4 * A + 2 * AN, \
             4 * A + 3 * AN, 4 * A + 4 * AN, 4 * A + 5 * AN
-        o_u = 4 * A + 6 * AN
+        o_zplane = 4 * A + 6 * AN                   # (A, N) of zeros, never written
+        o_u = o_zplane + AN
         o_zero = o_u + 6 * N
         S = np.zeros(o_zero + 1, dtype=np.float32)
         self._scratch = S
@@ -502,7 +519,7 @@ class CombatEnv(ArenaEnv):
         self._s_dx = S[o_dx:o_dy].reshape(A, N)
         self._s_dy = S[o_dy:o_hp].reshape(A, N)
         self._s_geo = S[o_dist:o_hp].reshape(3, A, N)
-        self._s_hp = S[o_hp:o_u].reshape(A, N)
+        self._s_hp = S[o_hp:o_zplane].reshape(A, N)
         self._s_u = S[o_u:o_zero].reshape(6, N)
         for v in (self._s_moves, self._s_vis, self._s_geo, self._s_u):
             assert np.shares_memory(v, S) and v.flags.c_contiguous
@@ -525,6 +542,13 @@ class CombatEnv(ArenaEnv):
             return np.stack(cols, axis=-1)
 
         self._unit_block = unit_block
+        # per unit u: the plane offsets of its 8 enemy-slot features (+ i * N + u gives the cell);
+        # ugv / uav use the visible plane or the all-zero plane
+        eb = np.empty((N, 8), dtype=np.intp)
+        eb[:, :6] = [o_vis, o_att, o_dist, o_dx, o_dy, o_hp]
+        eb[:, 6] = np.where(ugv, o_vis, o_zplane)
+        eb[:, 7] = np.where(uav, o_vis, o_zplane)
+        self._enemy_base = eb
         self._enemy_feats = (o_vis, o_att, o_dist, o_dx, o_dy, o_hp, "ugv", "uav")
         ally_feats = (o_vis, o_dist, o_dx, o_dy, o_hp, "ugv", "uav")
         g = np.empty((A, self._obs_dim), dtype=np.intp)
@@ -599,7 +623,8 @@ class CombatEnv(ArenaEnv):
             g = self._obs_gather
         else:
             g = self._obs_gather.copy()
-            g[:, self._enemy_cols] = self._unit_block(self._slot + A, self._enemy_feats).reshape(A, -1)
+            cell = self._slot_flat                          # == i * N + unit: plane cell of (i, unit)
+            g[:, self._enemy_cols] = (cell[:, :, None] + self._enemy_base[self._slot + A]).reshape(A, -1)
         return self._scratch.take(g)
 
     def _compute_state(self) -> np.ndarray:
