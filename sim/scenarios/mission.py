@@ -64,6 +64,13 @@ class CooperativeMission(ArenaEnv):
         self._grids = np.stack([self.arena.occupancy_grid(r, obstacles=g) for g, r in keys])
         self._gid = np.array([keys.index((bool(g), float(r))) for g, r in zip(self._is_ugv, u.radius)])
         self._move_off = MOVE_DIRS[None] * self._step_len[:A, None, None]
+        self._step_len_list = self._step_len.tolist()
+        self._move_dirs = [(0.0, 0.0)] * self.n_actions                # action id -> direction
+        for k, d in enumerate(MOVE_DIRS.tolist()):
+            self._move_dirs[2 + k] = tuple(d)
+        self._is_ugv_list = self._is_ugv.tolist()
+        self._drain_list = u.drain[:A].tolist()
+        self._speed_list = u.speed[:A].tolist()
         self._precomputed = True
 
     # ------------------------------------------------------------------ episode
@@ -137,32 +144,57 @@ class CooperativeMission(ArenaEnv):
         A, u, m = self.n_agents, self.units, self.mission
         alive0 = self._alive.copy()
         bat0 = self.battery.copy()
-        dirs = np.zeros((A, 2))
-        mv = (a >= 2) & (a <= 5)
-        dirs[mv] = MOVE_DIRS[a[mv] - 2]
-        go = np.nonzero(a >= N_BASIC_ACTIONS)[0]
-        if len(go):
-            j = a[go] - N_BASIC_ACTIONS
-            dv = self._td[go, j]
-            dd = np.maximum(self._tdist[go, j], 1e-9)
-            dirs[go] = dv / dd[:, None]
-            slow = dd < self._step_len[go]          # do not overshoot the target
-            dirs[go[slow]] *= (dd[slow] / self._step_len[go[slow]])[:, None]
-            ground = go[self._is_ugv[go]]
-            if len(ground):
-                dirs[ground] = self._steer(ground, dirs[ground])
-        moving = np.abs(dirs).sum(axis=1) > 0
-        drain = u.drain[:A] * np.where(moving, 1.0, np.where(self._is_ugv, 0.0, 0.5))
-        bat = self.battery - drain * alive0
-        at_station = np.hypot(*(self.pos - self._station).T) <= m.station_radius
-        bat = np.where(at_station & alive0, np.minimum(bat + m.charge_rate, 1.0), bat)
-        self.battery = np.maximum(bat, 0.0)
-        alive1 = alive0 & (self.battery > 0.0)
-        for i in np.nonzero(alive0 & ~alive1)[0]:
-            self.arena.set_enabled(int(i), False)
+        # commanded directions, battery and deaths in plain Python (a handful of robots: ~20
+        # numpy calls on (A,)-arrays cost more); same float operations in the same order
+        al = a.tolist()
+        alive0l = alive0.tolist()
+        dirs = [self._move_dirs[x] for x in al]
+        go = [i for i, x in enumerate(al) if x >= N_BASIC_ACTIONS]
+        if go:
+            td = self._td.tolist()
+            tdist = self._tdist.tolist()
+            step_len = self._step_len_list
+            for i in go:
+                j = al[i] - N_BASIC_ACTIONS
+                dvx, dvy = td[i][j]
+                dd = max(tdist[i][j], 1e-9)
+                dx, dy = dvx / dd, dvy / dd
+                if dd < step_len[i]:                 # do not overshoot the target
+                    f = dd / step_len[i]
+                    dx, dy = dx * f, dy * f
+                dirs[i] = (dx, dy)
+            ground = [i for i in go if self._is_ugv_list[i]]
+            if ground:
+                idx = np.array(ground)
+                steered = self._steer(idx, np.array([dirs[i] for i in ground])).tolist()
+                for i, d in zip(ground, steered):
+                    dirs[i] = d
+        at_station = (np.hypot(*(self.pos - self._station).T) <= m.station_radius).tolist()
+        bat_l = self.battery.tolist()
+        drain_l, is_ugv, speed = self._drain_list, self._is_ugv_list, self._speed_list
+        charge = m.charge_rate
+        alive1l = []
+        vel = []
+        for i in range(A):
+            dx, dy = dirs[i]
+            moving = (abs(dx) + abs(dy)) > 0
+            drain = drain_l[i] * (1.0 if moving else (0.0 if is_ugv[i] else 0.5))
+            b = bat_l[i] - drain * (1.0 if alive0l[i] else 0.0)
+            if at_station[i] and alive0l[i]:
+                b = min(b + charge, 1.0)
+            b = max(b, 0.0)
+            bat_l[i] = b
+            alive = alive0l[i] and b > 0.0
+            alive1l.append(alive)
+            if alive0l[i] and not alive:
+                self.arena.set_enabled(i, False)
+            k = 1.0 if alive else 0.0
+            sp = speed[i]
+            vel.append((dx * sp * k, dy * sp * k))
+        self.battery = np.array(bat_l)
+        alive1 = np.array(alive1l)
         self._alive = alive1
         self._ugv_alive = (self._is_ugv & alive1)[:, None]
-        vel = dirs * u.speed[:A, None] * alive1[:, None]
         self.pos = self.arena.step(vel, self.dt)
         self.last_actions = a.copy()
         self._refresh()
