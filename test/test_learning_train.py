@@ -18,12 +18,15 @@ TINY = ["--set", "total_env_steps=400", "--set", "eval_every=200", "--set", "eva
 def test_train_resume_and_checkpoint_for_agents(tmp_path, algo):
     run = tmp_path / "run"
     assert main(["--algo", algo, "--run-dir", str(run), *TINY]) == 0
-    for f in ("config.yaml", "train.csv", "eval.csv", "checkpoint.pt", "summary.json", "learning_curve.png"):
+    for f in ("config.yaml", "train.csv", "eval.csv", "checkpoint.pt", "best.pt", "summary.json",
+              "learning_curve.png"):
         assert (run / f).exists(), f
     s1 = json.loads((run / "summary.json").read_text())
     assert s1["env_steps"] >= 400
     ev = read_csv(run / "eval.csv")
     assert {"win_rate", "kills_per_unit", "ext_return", "w_team", "w_safety"} <= set(ev[0])
+    best = ckpt.load_checkpoint(run / "best.pt")
+    assert best["train_state"]["best_eval"]["win_rate"] == s1["best_win_rate"]
     data = ckpt.load_checkpoint(run / "checkpoint.pt")
     assert {"actor", "learner", "optimizer", "algo", "env_info", "policy_version", "train_state"} <= set(data)
     # what an agent node does: load the checkpoint, act for its own agent id

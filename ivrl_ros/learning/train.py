@@ -6,7 +6,8 @@
 A run folder (``runs/<algo>_<scenario>_s<seed>`` by default) receives ``config.yaml`` (the fully
 resolved config), ``train.csv``, ``eval.csv`` (greedy evaluations: win rate, enemies killed per
 unit, extrinsic return, mean needs weight per category), ``checkpoint.pt`` (atomic; what
-``Actor.from_checkpoint`` and ``--resume`` read), ``learning_curve.png``, ``needs_weights.png``,
+``Actor.from_checkpoint`` and ``--resume`` read), ``best.pt`` (the policy of the best greedy
+evaluation so far, same format), ``learning_curve.png``, ``needs_weights.png``,
 ``summary.json`` and TensorBoard events under ``tb/`` when tensorboard is installed.
 """
 from __future__ import annotations
@@ -175,7 +176,12 @@ class Trainer:
         self.tb.scalars(row, self.env_steps, "eval")
         self.last_eval = ev
         self.last_eval_step = self.env_steps
-        self.best_win = max(self.best_win, ev["win_rate"])
+        if ev["win_rate"] > self.best_win or not (self.run_dir / "best.pt").exists():
+            # the best greedy policy so far (deploy it: innate-value runs can drift later)
+            self.best_win = max(self.best_win, ev["win_rate"])
+            data = self.checkpoint_data()
+            data["train_state"]["best_eval"] = dict(ev)
+            ckpt.save_checkpoint(self.run_dir / "best.pt", data)
         return ev
 
     def train(self) -> dict[str, Any]:
