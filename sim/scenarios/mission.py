@@ -65,6 +65,8 @@ class CooperativeMission(ArenaEnv):
         self._gid = np.array([keys.index((bool(g), float(r))) for g, r in zip(self._is_ugv, u.radius)])
         self._move_off = MOVE_DIRS[None] * self._step_len[:A, None, None]
         self._step_len_list = self._step_len.tolist()
+        self._ground_los = bool(self._is_ugv.any() and len(self.arena.boxes))
+        self._radius_col = u.radius[:A, None]
         self._move_dirs = [(0.0, 0.0)] * self.n_actions                # action id -> direction
         for k, d in enumerate(MOVE_DIRS.tolist()):
             self._move_dirs[2 + k] = tuple(d)
@@ -87,6 +89,7 @@ class CooperativeMission(ArenaEnv):
         self.hp = self.units.health.copy()
         self._alive = np.ones(A, dtype=bool)
         self._ugv_alive = (self._is_ugv & self._alive)[:, None]
+        self._count_cache = (0, int(m.n_targets), 0)
         self.battery = self.rng.uniform(m.start_battery[0], m.start_battery[1], size=A)
         for i in range(A):
             self.arena.set_enabled(i, True)
@@ -117,9 +120,8 @@ class CooperativeMission(ArenaEnv):
         self._dist = np.sqrt(self._d[..., 0] ** 2 + self._d[..., 1] ** 2)
         self._td = self.targets[None, :, :] - p[:, None, :]                # (A, T, 2)
         self._tdist = np.sqrt(self._td[..., 0] ** 2 + self._td[..., 1] ** 2)
-        los = np.ones_like(self._tdist, dtype=bool)
-        g = self._is_ugv
-        if g.any() and len(self.arena.boxes):
+        los = np.ones(self._tdist.shape, dtype=bool)
+        if self._ground_los:
             # line of sight only matters where _discover can use it: a live UGV within its
             # discover range of a target not yet known (elsewhere it is left True, unused).
             # The slab test is elementwise, so testing just those pairs gives the same values.
@@ -129,8 +131,9 @@ class CooperativeMission(ArenaEnv):
                 ii, jj = np.nonzero(need)
                 los[ii, jj] = self.arena.segments_clear(p[ii], self.targets[jj])
         self._tlos = los
-        self._reach = ((self._tdist - self.units.radius[:, None]) <= self.mission.rescue_radius) \
-            & g[:, None] & self._alive[:, None]
+        reach = (self._tdist - self._radius_col) <= self.mission.rescue_radius
+        reach &= self._ugv_alive                       # == & is_ugv & alive
+        self._reach = reach
 
     def _discover(self) -> np.ndarray:
         """Mark targets seen this step as known; return (A, T) bool of who saw a new one."""
@@ -200,27 +203,44 @@ class CooperativeMission(ArenaEnv):
         self._refresh()
 
         new_seen = self._discover()
-        reach = self._reach & self.known[None, :] & ~self.rescued[None, :]
-        new_rescue = reach.any(axis=0)
-        self.rescued |= new_rescue
-        n_disc = float(new_seen.any(axis=0).sum())
-        n_resc = float(new_rescue.sum())
+        reach = self._reach & (self.known & ~self.rescued)[None, :]
+        # most steps nobody discovers or rescues anything: then every count and credit is 0.0
+        any_seen = bool(new_seen.any())
+        any_reach = bool(reach.any())
+        T = m.n_targets
+        if any_reach:
+            new_rescue = reach.any(axis=0)
+            self.rescued |= new_rescue
+            n_resc = float(new_rescue.sum())
+        else:
+            n_resc = 0.0
+        n_disc = float(new_seen.any(axis=0).sum()) if any_seen else 0.0
         won = bool(self.rescued.all())
-        outcome = won or not self._alive.any()
+        outcome = won or not any(alive1l)
         rw = self.config.reward
         reward = (rw.discover_bonus * n_disc + rw.kill_bonus * n_resc
                   + (rw.win_bonus if won else 0.0)) * self._reward_scale
 
-        T = m.n_targets
-        disc_credit = (new_seen / np.maximum(new_seen.sum(axis=0), 1)).sum(axis=1)
-        resc_credit = (reach / np.maximum(reach.sum(axis=0), 1)).sum(axis=1)
-        util = np.zeros((A, self.n_needs))
-        util[:, 0] = reward / A
-        util[:, 1] = -self.needs.death_penalty * (alive0 & ~alive1)
-        util[:, 2] = self.battery - bat0
-        util[:, 3] = (disc_credit + resc_credit) / T
-        util[~alive0] = 0.0
-        return reward, outcome, won, util
+        if any_seen or any_reach:
+            disc_credit = (new_seen / np.maximum(new_seen.sum(axis=0), 1)).sum(axis=1)
+            resc_credit = (reach / np.maximum(reach.sum(axis=0), 1)).sum(axis=1)
+            progress = ((disc_credit + resc_credit) / T).tolist()
+        else:
+            progress = [0.0] * A                    # == (0.0 + 0.0) / T
+        share = reward / A
+        dp = -self.needs.death_penalty
+        bat0l = bat0.tolist()
+        pad = [0.0] * (self.n_needs - 4)
+        util = []
+        for i in range(A):
+            if alive0l[i]:
+                util += (share, dp * (0.0 if alive1l[i] else 1.0), bat_l[i] - bat0l[i], progress[i])
+                util += pad
+            else:
+                util += [0.0] * self.n_needs
+        self._count_cache = (int(self.rescued.sum()) if any_reach else self._count_cache[0],
+                             T, A - sum(alive1l))
+        return reward, outcome, won, np.array(util).reshape(A, self.n_needs)
 
     def _steer(self, idx: np.ndarray, dirs: np.ndarray) -> np.ndarray:
         if len(self.arena.boxes) == 0:
@@ -238,7 +258,7 @@ class CooperativeMission(ArenaEnv):
         return cand[np.arange(len(idx)), first] * norm
 
     def _counters(self) -> tuple[int, int, int]:
-        return int(self.rescued.sum()), int(self.mission.n_targets), int((~self._alive).sum())
+        return self._count_cache
 
     # ------------------------------------------------------------------ views
     def _compute_avail(self) -> np.ndarray:
