@@ -276,3 +276,16 @@ def test_assembled_episodes_feed_every_learner(algorithm):
     learner = make_learner(actor, actor.env_info, actor.config)
     stats = learner.update(to_batch(eps))
     assert actor.version == 1 and np.isfinite(stats["loss"])
+
+
+def test_gate_repeated_answer_after_the_step_is_not_an_error():
+    g = _gate()
+    for i, a in enumerate((2, 3, 4)):
+        g.offer(i, 0, 4, a, 1)
+    g.close()
+    avail = np.ones((3, A), np.int8)
+    g.open(0, 5, np.ones(3, bool), avail, now=11.0)
+    g.offer(1, 0, 4, 3, 1)  # the same answer again (to a re-sent observation): ignored
+    with pytest.raises(LateAction):
+        g.offer(1, 0, 4, 2, 1)  # a different late answer is still an error
+    assert not g.answered.any()

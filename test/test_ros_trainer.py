@@ -67,7 +67,10 @@ def rig(tmp_path_factory):
     r = Rig(tmp_path_factory.mktemp("trainer"))
     try:
         r.start_trainer()
-        r.probe.wait_for(lambda: r.weights, 90, "the trainer's initial weights")
+        try:
+            r.probe.wait_for(lambda: r.weights, 90, "the trainer's initial weights")
+        except TimeoutError as e:
+            raise TimeoutError(f"{e}\n--- trainer log ---\n{r.nodes.log('trainer')[-4000:]}")
         assert r.version == 0
         r.nodes.start("arena", "arena_node", "--ros-args", "-p", f"scenario:={SCENARIO}",
                       "-p", f"seed:={SEED}", "-p", "wait_for_trainer:=true",

@@ -49,6 +49,8 @@ class StepGate:
     # latest valid action per robot for free-running mode: (episode, step, action, version)
     latest: list = field(default_factory=list)
     excused: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    # (episode, step) -> (applied actions, fallback) of the last steps, to recognise repeats
+    history: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.latest = [None] * self.n_agents
@@ -80,6 +82,9 @@ class StepGate:
                 return  # the dead robot's only action: expected, nothing to wait for
             raise BadAction(f"action {action} for dead robot {agent} (only no-op {NOOP} allowed)")
         if step < self.step:
+            past = self.history.get((episode, step))
+            if past is not None and not past[1][agent] and past[0][agent] == action:
+                return  # a repeated answer (to a re-sent observation) of a step already taken
             if step < self.step - self.max_age:
                 raise BadAction(f"stale action for episode {episode} step {step} "
                                 f"(arena at step {self.step})")
@@ -125,4 +130,7 @@ class StepGate:
                     actions[i], versions[i], fallback[i] = a, v, False
         for i in np.flatnonzero(fallback):
             actions[i] = STOP if self.avail[i, STOP] else int(np.flatnonzero(self.avail[i])[0])
+        self.history[(self.episode, self.step)] = (actions, fallback)
+        for key in [k for k in self.history if k < (self.episode, self.step - self.max_age)]:
+            del self.history[key]
         return GateResult(actions, fallback, versions)
