@@ -272,36 +272,84 @@ class CooperativeMission(ArenaEnv):
         av[:, N_BASIC_ACTIONS:] = (self.known & ~self.rescued)[None, :] & alive[:, None]
         return av
 
+    # Observation: one gather from a float32 scratch of contiguous rows / planes (reused every
+    # step; only the gathered copy is handed out); a dead agent's row gathers the 0.0 cell.
+    def _build_obs_gather(self) -> None:
+        A, T = self.n_agents, self.mission.n_targets
+        sizes = [("mv", 4 * A), ("known", T), ("resc", T), ("rp", A * T), ("td", A * T),
+                 ("tx", A * T), ("ty", A * T), ("alive", A), ("ad", A * A), ("ax", A * A),
+                 ("ay", A * A), ("bat", A), ("kind", 2 * A), ("xy", 2 * A), ("obat", A),
+                 ("okind", 2 * A), ("st", A), ("sx", A), ("sy", A), ("zero", 1)]
+        off, o = {}, 0
+        for name, n in sizes:
+            off[name] = o
+            o += n
+        S = np.zeros(o, dtype=np.float32)
+        v = {name: S[off[name]:off[name] + n] for name, n in sizes}
+        self._o_mv = v["mv"].reshape(A, 4)
+        self._o_known, self._o_resc = v["known"], v["resc"]
+        self._o_rp = v["rp"].reshape(A, T)
+        self._o_td, self._o_tx, self._o_ty = (v[k].reshape(A, T) for k in ("td", "tx", "ty"))
+        self._o_alive = v["alive"]
+        self._o_ad, self._o_ax, self._o_ay = (v[k].reshape(A, A) for k in ("ad", "ax", "ay"))
+        self._o_pair3 = S[off["ad"]:off["ad"] + 3 * A * A].reshape(3, A, A)
+        self._o_bat, self._o_kind = v["bat"], v["kind"].reshape(2, A)
+        self._o_xy, self._o_obat = v["xy"].reshape(2, A), v["obat"]
+        v["okind"].reshape(2, A)[...] = self._kind_onehot[:A].T        # constant
+        self._o_st, self._o_sx, self._o_sy = v["st"], v["sx"], v["sy"]
+        self._o_scratch = S
+        self._o_zero = off["zero"]
+        i_ = np.arange(A)[:, None]
+        j_ = np.arange(T)[None, :]
+        tcols = np.stack(np.broadcast_arrays(off["known"] + j_, off["resc"] + j_, off["rp"] + i_ * T + j_,
+                                             off["td"] + i_ * T + j_, off["tx"] + i_ * T + j_,
+                                             off["ty"] + i_ * T + j_), axis=-1).reshape(A, -1)
+        k_ = self._others
+        acols = np.stack([off["alive"] + k_, off["ad"] + i_ * A + k_, off["ax"] + i_ * A + k_,
+                          off["ay"] + i_ * A + k_, off["bat"] + k_, off["kind"] + k_,
+                          off["kind"] + A + k_], axis=-1).reshape(A, -1)
+        own = np.concatenate([off["alive"] + i_, off["xy"] + i_, off["xy"] + A + i_, off["obat"] + i_,
+                              off["okind"] + i_, off["okind"] + A + i_, off["st"] + i_,
+                              off["sx"] + i_, off["sy"] + i_], axis=1)
+        g = np.concatenate([off["mv"] + i_ * 4 + np.arange(4), tcols, acols, own], axis=1).astype(np.intp)
+        self._o_gather = g
+        self._kind_onehot_a_t = np.ascontiguousarray(self._kind_onehot[:self.n_agents].T)
+        self._inv_w, self._inv_h = float(self._inv_size[0]), float(self._inv_size[1])
+        self._inv_size_col = self._inv_size[:, None]
+
     def _compute_obs(self) -> np.ndarray:
-        A = self.n_agents
-        T = self.mission.n_targets
-        pend = (self.known & ~self.rescued)[None, :]
-        tf = np.zeros((A, T, 6), dtype=np.float32)
-        tf[..., 0] = self.known[None, :]
-        tf[..., 1] = self.rescued[None, :]
-        tf[..., 2] = self._reach & pend
-        tf[..., 3] = self._tdist * self._inv_diag * pend
-        tf[..., 4:6] = self._td * self._inv_size * pend[..., None]
-        af = np.empty((A, A, 7), dtype=np.float32)
-        af[..., 0] = self._alive[None, :]
-        af[..., 1] = self._dist * self._inv_diag
-        af[..., 2:4] = self._d * self._inv_size
-        af[..., 4] = self.battery[None, :]
-        af[..., 5:7] = self._kind_onehot[None, :A]
-        af *= self._alive[None, :, None]
-        ally = af[self._arange_a[:, None], self._others]
-        own = np.empty((A, 9), dtype=np.float32)
-        own[:, 0] = self._alive
-        own[:, 1:3] = self.pos * self._inv_size
-        own[:, 3] = self.battery
-        own[:, 4:6] = self._kind_onehot[:A]
+        if not hasattr(self, "_o_gather"):
+            self._build_obs_gather()
+        alive = self._alive
+        known, rescued = self.known, self.rescued
+        pend = known & ~rescued                                           # (T,)
+        self._o_known[...] = known
+        self._o_resc[...] = rescued
+        np.logical_and(self._reach, pend, out=self._o_rp, casting="unsafe")
+        np.multiply(self._tdist * self._inv_diag, pend, out=self._o_td)
+        td = self._td
+        np.multiply(td[..., 0] * self._inv_w, pend, out=self._o_tx)
+        np.multiply(td[..., 1] * self._inv_h, pend, out=self._o_ty)
+        al = self._o_alive
+        al[...] = alive
+        np.multiply(self._dist, self._inv_diag, out=self._o_ad)
+        d = self._d
+        np.multiply(d[..., 0], self._inv_w, out=self._o_ax)
+        np.multiply(d[..., 1], self._inv_h, out=self._o_ay)
+        self._o_pair3 *= al
+        np.multiply(self.battery, alive, out=self._o_bat)
+        np.multiply(self._kind_onehot_a_t, alive, out=self._o_kind)
+        np.multiply(self.pos.T, self._inv_size_col, out=self._o_xy)
+        self._o_obat[...] = self.battery
         sd = self._station - self.pos
-        own[:, 6] = np.hypot(sd[:, 0], sd[:, 1]) * self._inv_diag
-        own[:, 7:9] = sd * self._inv_size
-        obs = np.concatenate([self.get_avail_actions()[:, 2:6].astype(np.float32),
-                              tf.reshape(A, -1), ally.reshape(A, -1), own], axis=1)
-        obs[~self._alive] = 0.0
-        return obs
+        np.multiply(np.hypot(sd[:, 0], sd[:, 1]), self._inv_diag, out=self._o_st)
+        np.multiply(sd[:, 0], self._inv_w, out=self._o_sx)
+        np.multiply(sd[:, 1], self._inv_h, out=self._o_sy)
+        self._o_mv[...] = self.get_avail_actions()[:, 2:6]
+        g = self._o_gather
+        if not alive.all():
+            g = np.where(alive[:, None], g, self._o_zero)
+        return self._o_scratch.take(g)
 
     def _compute_state(self) -> np.ndarray:
         A = self.n_agents
