@@ -169,14 +169,14 @@ def test_action_for_a_dead_robot_is_rejected(rig):
         rec = team.last_obs[robot]
         if rec.avail[1:].any() or rec.final:
             pytest.skip("the episode ended meanwhile")  # very rare: the next test run covers it
+        expect = f"rejected action from {robot}: action 1 for dead robot {NAMES.index(robot)}"
+        n0 = len(probe.logs("arena", Log.ERROR, expect))
         probe.publish(tc.robot_topic(robot, tc.ACTION),
                       tc.encode_action(rec.episode, rec.step, sim.ACTION_STOP, 0))
-        probe.wait_for(lambda: probe.logs("arena", Log.ERROR, "for dead robot"), 10,
+        probe.wait_for(lambda: len(probe.logs("arena", Log.ERROR, expect)) > n0, 10,
                        "dead-robot error")
     finally:
         team.silent.clear()
-    msg = probe.logs("arena", Log.ERROR, "for dead robot")[-1].msg
-    assert f"rejected action from {robot}: action 1 for dead robot {NAMES.index(robot)}" in msg
 
 
 def test_free_running_mode_steps_at_its_control_rate(rig, tmp_path):

@@ -71,8 +71,8 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
     steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, tc.LOCKSTEP_QOS)
     version = lambda: ckpt.blob_version(tc.decode_blob(weights[-1])) if weights else -1  # noqa
     run = tmp_path / "run"
-    team, out = _start_team(run, domain, "--episodes", "14", "--duration", "200",
-                            "--batch-episodes", "2")
+    team, out = _start_team(run, domain, "--episodes", "16", "--duration", "200",
+                            "--batch-episodes", "2", "--step-timeout", "0.25")
     try:
         probe.wait_for(lambda: len(ends) >= 4 and version() >= 1, 150, "episodes and an update")
         errors = [f"{m.name}: {m.msg}" for m in probe.logs(level=Log.ERROR)]
@@ -95,9 +95,10 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
     text = out.read_text()
     assert "restarting" in text and "policy_version=" in text and "steps/s=" in text
     rows = (run / "episodes.csv").read_text().splitlines()
-    assert len(rows) - 1 >= 14
+    assert len(rows) - 1 >= 16
     metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
-    assert metrics and metrics[-1]["policy_version"] > metrics[0]["policy_version"] >= 1
+    assert metrics and metrics[-1]["policy_version"] >= 1  # versions only go up (0 at start)
+    assert [m["policy_version"] for m in metrics] == sorted(m["policy_version"] for m in metrics)
     assert (run / "learning_curve.png").stat().st_size > 1000
     assert (run / "episode.gif").stat().st_size > 1000, text
     for pid in json.loads((run / "pids.json").read_text()).values():

@@ -77,10 +77,6 @@ class StepGate:
         if episode != self.episode or step > self.step:
             raise BadAction(f"action for episode {episode} step {step}, but the arena is at "
                             f"episode {self.episode} step {self.step}")
-        if not self.live[agent]:
-            if action == NOOP:
-                return  # the dead robot's only action: expected, nothing to wait for
-            raise BadAction(f"action {action} for dead robot {agent} (only no-op {NOOP} allowed)")
         if step < self.step:
             past = self.history.get((episode, step))
             if past is not None and not past[1][agent] and past[0][agent] == action:
@@ -92,8 +88,14 @@ class StepGate:
                 self.latest[agent] = (episode, step, action, version)
             raise LateAction(f"late action for episode {episode} step {step} "
                              f"(arena at step {self.step})")
+        if not self.live[agent]:
+            if action == NOOP:
+                return  # the dead robot's only action: expected, nothing to wait for
+            raise BadAction(f"action {action} for dead robot {agent} (only no-op {NOOP} allowed)")
         if not self.avail[agent, action]:
             raise BadAction(f"action {action} is not available to robot {agent} at step {step}")
+        if self.excused[agent]:  # it was thought absent, but it answered in time: take it
+            self.excused[agent] = self.answered[agent] = False
         if self.answered[agent]:
             if self.actions[agent] == action:
                 return  # a repeated answer (to a re-sent observation): idempotent

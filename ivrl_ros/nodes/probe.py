@@ -131,6 +131,7 @@ class ScriptedTeam:
         self.silent: set[str] = set()
         self.rng = np.random.default_rng(seed)
         self.last_obs: dict = {}
+        self.answers: dict = {}
         self.version = 0
         self.needs = needs
 
@@ -148,7 +149,11 @@ class ScriptedTeam:
             self.last_obs[robot] = rec
             if rec.final or robot in self.silent or not rec.avail[1:].any():
                 return
-            a = int(self.rng.choice(np.flatnonzero(rec.avail)))
+            key = (robot, rec.episode, rec.step)
+            if key not in self.answers:  # a re-sent observation gets the same answer
+                self.answers = {k: v for k, v in self.answers.items() if k[0] != robot}
+                self.answers[key] = int(self.rng.choice(np.flatnonzero(rec.avail)))
+            a = self.answers[key]
             self.probe.publish(act_topic, tc.encode_action(rec.episode, rec.step, a, self.version))
             if self.needs:
                 self.probe.publish(needs_topic, tc.encode_needs(rec.episode, rec.step,

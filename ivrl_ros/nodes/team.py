@@ -303,7 +303,6 @@ def plot_curve(episodes: list[dict], metrics: list[dict], path: Path, title: str
 def render_gif(checkpoint: str, scenario: str, seed: int, path: Path, max_frames: int = 200) -> Path:
     """One greedy episode with the checkpoint's policy (heuristic team if none), as a GIF."""
     import numpy as np
-    from PIL import Image
     import sim
     env = sim.make_env(scenario, seed=seed)
     env.reset(seed=seed)
@@ -323,8 +322,8 @@ def render_gif(checkpoint: str, scenario: str, seed: int, path: Path, max_frames
             a = policy(env)
         _, done, _ = env.step(a)
         frames.append(env.render_frame())
-    imgs = [Image.fromarray(np.asarray(f, np.uint8)) for f in frames]
-    imgs[0].save(path, save_all=True, append_images=imgs[1:], duration=80, loop=0)
+    from sim.render import save_gif
+    save_gif(frames, path, fps=12)
     return path
 
 
