@@ -37,12 +37,19 @@ class Param:
 
 
 def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
-    """Split argv into (own CLI args, ROS args starting at ``--ros-args``)."""
+    """Split argv into (own CLI args, args for rclpy.init).
+
+    rcl's own parser finds the ROS arguments (``--ros-args ... [--]``, several blocks allowed),
+    so own flags may come before ``--ros-args`` or after its closing ``--``. rclpy.init gets
+    everything: it ignores what is not a ROS argument.
+    """
     argv = list(argv)
-    if ROS_ARGS in argv:
-        i = argv.index(ROS_ARGS)
-        return argv[:i], argv[i:]
-    return argv, []
+    try:
+        from rclpy.utilities import remove_ros_args
+        own = list(remove_ros_args(["prog", *argv]))[1:]
+    except Exception:  # e.g. an unreadable params file: rclpy.init reports it properly
+        own = argv[: argv.index(ROS_ARGS)] if ROS_ARGS in argv else argv
+    return own, argv
 
 
 def parser_for(prog: str, description: str, params: Sequence[Param]) -> argparse.ArgumentParser:
