@@ -178,6 +178,7 @@ def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
         "checksum mismatch": good[:-1] + bytes([good[-1] ^ 1]),
         "truncated": good[:20],
         "wrong magic": b"NOTABLOB" + good[8:],
+        "weight blob format 2": good[:8] + (2).to_bytes(2, "big") + good[10:],
         "does not fit this actor": fresh_actor("homogeneous_long_range", version=9).weights_blob(),
     }
     for error, blob in bad.items():
@@ -186,6 +187,11 @@ def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
         assert "rejected weight blob" in log.msg
         a, _, _, _ = rig.act()
         assert a.policy_version == 5  # still the last good weights
+    older = fresh_actor(SCENARIO, seed=2, version=3)
+    rig.weights_pub.publish(tc.encode_blob(older.weights_blob(), 3))
+    rig.probe.wait_for(lambda: rig.probe.logs("agent", Log.WARN, "ignoring weights version 3, "
+                                              "older than the current 5"), 10, "older blob")
+    assert rig.act()[0].policy_version == 5
     rig.publish_weights(new)  # leave a good latched blob behind
 
 
