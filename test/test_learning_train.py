@@ -6,6 +6,7 @@ import pytest
 
 from ivrl_ros.learning import checkpoint as ckpt
 from ivrl_ros.learning.acting import Actor
+from ivrl_ros.learning.evaluate import evaluate
 from ivrl_ros.learning.metrics import read_csv
 from ivrl_ros.learning.train import main
 
@@ -36,6 +37,8 @@ def test_train_resume_and_checkpoint_for_agents(tmp_path, algo):
     avail = np.ones((1, info["n_actions"]), np.int8)
     a, w, h = actor.act(np.zeros((1, info["obs_shape"]), np.float32), avail, [0], actor.initial_hidden(1))
     assert 0 <= a[0] < info["n_actions"] and abs(float(w.sum()) - 1) < 1e-5
+    ev = evaluate(run, episodes=4, n_envs=2)
+    assert ev["episodes"] == 4 and 0.0 <= ev["win_rate"] <= 1.0 and "w_team" in ev
     if algo == "ivrl_coward":
         assert w[0, 1] == pytest.approx(0.6, abs=1e-5)  # the coward preset weighs safety
     # resume to a larger budget: counters continue, optimiser restored, logs not duplicated
