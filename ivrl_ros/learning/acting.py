@@ -45,6 +45,17 @@ def resolve_needs_preset(scenario: str | None, name: str, need_names: Sequence[s
     return [x / s for x in w]
 
 
+def needs_preset_for(algo: AlgoConfig, scenario: str | None,
+                     need_names: Sequence[str]) -> list[float] | None:
+    """The preset an Actor of ``algo`` needs: the character's weights (needs='fixed') or the
+    initial needs weights (needs='learned' with a ``needs_init`` character); else None."""
+    if algo.needs == "fixed":
+        return resolve_needs_preset(scenario, algo.character, need_names)
+    if algo.needs == "learned" and algo.needs_init not in ("", "uniform"):
+        return resolve_needs_preset(scenario, algo.needs_init, need_names)
+    return None
+
+
 class Actor(nn.Module):
     """Decentralised acting networks of one team: policy pi(a|o) and needs omega(w|o).
 

@@ -29,7 +29,7 @@ import sim
 from sim.config import ConfigError, from_dict
 
 from . import checkpoint as ckpt
-from .acting import Actor, resolve_needs_preset
+from .acting import Actor, needs_preset_for
 from .config import CONFIG_DIR, REPO_ROOT, TrainConfig, build_train_config, to_dict
 from .learner import make_learner
 from .metrics import CSVLog, TBLog, plot_run
@@ -56,15 +56,6 @@ def env_info_of(scenario: str, overrides: dict[str, Any]) -> dict[str, Any]:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in info.items()}
 
 
-def needs_preset_for(cfg: TrainConfig, env_info: dict[str, Any]) -> list[float] | None:
-    a = cfg.algo
-    if a.needs == "fixed":
-        return resolve_needs_preset(cfg.scenario, a.character, env_info["need_names"])
-    if a.needs == "learned" and a.needs_init != "uniform":
-        return resolve_needs_preset(cfg.scenario, a.needs_init, env_info["need_names"])
-    return None
-
-
 class Trainer:
     def __init__(self, cfg: TrainConfig, run_dir: str | Path | None = None, resume: bool = False):
         self.cfg = cfg
@@ -81,7 +72,7 @@ class Trainer:
 
         self.env_info = env_info_of(cfg.scenario, cfg.env_overrides)
         self.need_names = list(self.env_info.get("need_names") or [f"need{k}" for k in range(self.env_info["n_needs"])])
-        self.needs_preset = needs_preset_for(cfg, self.env_info)
+        self.needs_preset = needs_preset_for(cfg.algo, cfg.scenario, self.env_info["need_names"])
         self.actor = Actor(cfg.algo, self.env_info, self.needs_preset)
         self.actor.seed(cfg.seed)
         self.learner = make_learner(self.actor, self.env_info, cfg.algo)

@@ -40,21 +40,11 @@ PARAMS = (
 )
 
 
-def needs_preset_for(cfg, scenario: str, need_names) -> list[float] | None:
-    """The preset the Actor needs: character weights (fixed needs) or a needs_init preset."""
-    from ivrl_ros.learning.acting import resolve_needs_preset
-    if cfg.needs == "fixed":
-        return resolve_needs_preset(scenario, cfg.character, need_names)
-    if cfg.needs == "learned" and cfg.needs_init not in ("", "uniform"):
-        return resolve_needs_preset(scenario, cfg.needs_init, need_names)
-    return None
-
-
 def fresh_actor(scenario: str, algorithm: str = "ivdac_mix", seed: int = 0, version: int = 0):
     """A new Actor for ``scenario`` with ``algorithm``'s config (and its env_info + preset)."""
     import torch
     import sim
-    from ivrl_ros.learning.acting import Actor
+    from ivrl_ros.learning.acting import Actor, needs_preset_for
     from ivrl_ros.learning.config import algo_from_dict, load_algo
     cfg = algo_from_dict(load_algo(algorithm))
     env = sim.make_env(scenario, seed=0)
@@ -92,7 +82,7 @@ class CentralTrainer:
         from std_msgs.msg import Float32MultiArray, Int32MultiArray, String, UInt8MultiArray
         import sim
         from ivrl_ros.learning import checkpoint as ckpt
-        from ivrl_ros.learning.acting import Actor
+        from ivrl_ros.learning.acting import Actor, needs_preset_for
         from ivrl_ros.learning.config import algo_from_dict, load_algo, to_dict
         from ivrl_ros.learning.learner import make_learner
 
