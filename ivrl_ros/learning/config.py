@@ -101,6 +101,10 @@ class AlgoConfig:
     """weight of the needs loss (Eq. needs_grd)"""
     needs_entropy_coef: float = 0.0
     """entropy bonus of the needs weights (softmax: categorical entropy of w; Dirichlet: entropy)"""
+    needs_kl_coef: float = 0.0
+    """weight of KL(w(o) || prior) on the learned needs weights, prior = needs_init preset or uniform (= Neutral); 0: off"""
+    needs_lr_anneal_steps: int = 0
+    """anneal the needs network's learning rate linearly from lr to 0 over this many env steps; 0: off"""
     model: ModelConfig = field(default_factory=ModelConfig)
     mixer_cfg: MixerConfig = field(default_factory=MixerConfig)
 
@@ -115,6 +119,8 @@ class AlgoConfig:
             raise ConfigError(f"algo.n_step: must be >= 1, got {self.n_step}")
         if self.lr <= 0 or self.grad_clip <= 0 or self.reward_scale <= 0:
             raise ConfigError("algo.lr, algo.grad_clip and algo.reward_scale must be > 0")
+        if self.needs_kl_coef < 0 or self.needs_lr_anneal_steps < 0:
+            raise ConfigError("algo.needs_kl_coef and algo.needs_lr_anneal_steps must be >= 0")
 
 
 @dataclass

@@ -12,6 +12,7 @@ w_i the needs weights, u_i the utilities and s the global state:
     L_pi   = -log pi(a_i|o_i) A_t                            # Eq. (action_grd)
     L_w    = -(w_i . A_i^vec),  A_i^vec = y_i^vec - V_i^vec  (detached) # Eq. (needs_grd)
              or, sampled weights, -log omega(w_i|o_i) A_t
+    L_kl   = KL(w_i || p)  (optional, needs_kl_coef): keeps the weights near a character prior p
     L_cat  = (y_i^vec - V_i^vec)^2   per-category regression of per-category utility returns
 
 VDAC baselines (needs='none'): one value per agent (K = 1), extrinsic team reward.
@@ -79,11 +80,29 @@ class IVDACLearner:
             "mixer": make_mixer(cfg.mixer, n, int(env_info["state_shape"]), cfg.mixer_cfg),
         })
         params = list(actor.parameters()) + list(self.critic.parameters())
+        groups = params
+        self.anneal_needs_lr = cfg.needs_lr_anneal_steps > 0 and actor.needs is not None
+        if self.anneal_needs_lr:
+            # the needs network in its own parameter group so that its lr can be annealed alone
+            # (RMSprop / Adam are invariant to the loss scale, so annealing needs_coef would not
+            # slow the needs network down; its learning rate does)
+            needs_ids = {id(p) for p in actor.needs.parameters()}
+            groups = [{"params": [p for p in params if id(p) not in needs_ids]},
+                      {"params": [p for p in params if id(p) in needs_ids]}]
         if cfg.optimizer == "rmsprop":
-            self.optimizer = torch.optim.RMSprop(params, lr=cfg.lr, alpha=cfg.optim_alpha, eps=cfg.optim_eps)
+            self.optimizer = torch.optim.RMSprop(groups, lr=cfg.lr, alpha=cfg.optim_alpha, eps=cfg.optim_eps)
         else:
-            self.optimizer = torch.optim.Adam(params, lr=cfg.lr, eps=cfg.optim_eps)
+            self.optimizer = torch.optim.Adam(groups, lr=cfg.lr, eps=cfg.optim_eps)
         self.params = params
+        # env steps seen by update(): the needs-lr schedule's clock (not checkpointed: a resumed
+        # run restarts the schedule)
+        self.env_steps = 0
+        if cfg.needs_kl_coef > 0 and cfg.needs == "learned":
+            p = (torch.full((actor.n_needs,), 1.0 / actor.n_needs) if actor.needs_preset is None
+                 else torch.as_tensor(actor.needs_preset, dtype=torch.float32).clamp_min(1e-3))
+            self.needs_prior = p / p.sum()
+        else:
+            self.needs_prior = None
 
     # ------------------------------------------------------------------ pieces
     def utility_values(self, obs: torch.Tensor) -> torch.Tensor:
@@ -164,6 +183,8 @@ class IVDACLearner:
             else:
                 w = needs_mean(zt, "softmax")
                 out["needs_entropy"] = masked_mean(-(w * torch.log(w.clamp_min(1e-8))).sum(-1), b.mask)
+            if self.needs_prior is not None:
+                out["needs_kl"] = needs_kl(needs_mean(zt, c.needs_dist), self.needs_prior, b.mask)
         else:
             out["needs"] = v_tot.new_zeros(())
             out["needs_entropy"] = v_tot.new_zeros(())
@@ -176,12 +197,22 @@ class IVDACLearner:
         c = self.cfg
         return (L["policy"] - c.entropy_coef * L["entropy"] + c.critic_coef * L["critic"]
                 + c.category_coef * L["category"] + c.needs_coef * L["needs"]
-                - c.needs_entropy_coef * L["needs_entropy"])
+                - c.needs_entropy_coef * L["needs_entropy"]
+                + (c.needs_kl_coef * L["needs_kl"] if "needs_kl" in L else 0.0))
+
+    def needs_lr(self) -> float:
+        """Current learning rate of the needs network (needs_lr_anneal_steps: linear to 0)."""
+        c = self.cfg
+        if not self.anneal_needs_lr:
+            return c.lr
+        return c.lr * max(0.0, 1.0 - self.env_steps / c.needs_lr_anneal_steps)
 
     def update(self, b: Batch) -> dict[str, float]:
         """One gradient step on the batch; bumps the actor's policy version."""
         L = self.losses(b)
         loss = self.total_loss(L)
+        if self.anneal_needs_lr:
+            self.optimizer.param_groups[1]["lr"] = self.needs_lr()
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         gn = torch.nn.utils.clip_grad_norm_(self.params, self.cfg.grad_clip)
@@ -190,6 +221,9 @@ class IVDACLearner:
         out = {k: float(v.item()) for k, v in L.items()}
         out["loss"] = float(loss.item())
         out["grad_norm"] = float(gn.item())
+        self.env_steps += b.env_steps
+        if self.anneal_needs_lr:
+            out["needs_lr"] = self.optimizer.param_groups[1]["lr"]
         return out
 
     # ------------------------------------------------------------------ state
@@ -198,3 +232,10 @@ class IVDACLearner:
 
     def load_state_dict(self, sd: dict[str, Any]) -> None:
         self.critic.load_state_dict(sd)
+
+
+def needs_kl(w: torch.Tensor, prior: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Masked mean of KL(w || prior) = sum_k w_k (log w_k - log p_k); w (..., K), prior (K,)."""
+    p = prior.to(w)
+    kl = (w * (torch.log(w.clamp_min(1e-8)) - torch.log(p))).sum(-1)
+    return masked_mean(kl, mask)
