@@ -22,20 +22,10 @@ from collections import deque
 from pathlib import Path
 
 from ivrl_ros.nodes import procs
+from sim.paths import CONFIG_DIR
 
-def _config_nodes() -> Path:
-    """config/nodes of the source tree, else of the installed package's share directory."""
-    src = Path(__file__).resolve().parents[2] / "config" / "nodes"
-    if src.is_dir():
-        return src
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        return Path(get_package_share_directory("ivrl_ros")) / "config" / "nodes"
-    except Exception:  # not installed through ament: the nodes use their built-in defaults
-        return src
-
-
-CONFIG_NODES = _config_nodes()
+# config/nodes of the source tree, else of the install (one resolver: sim.paths)
+CONFIG_NODES = CONFIG_DIR / "nodes"
 
 
 def build_parser() -> argparse.ArgumentParser:
