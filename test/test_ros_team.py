@@ -72,7 +72,7 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
     version = lambda: ckpt.blob_version(tc.decode_blob(weights[-1])) if weights else -1  # noqa
     run = tmp_path / "run"
     team, out = _start_team(run, domain, "--episodes", "16", "--duration", "200",
-                            "--batch-episodes", "2", "--step-timeout", "0.25")
+                            "--batch-episodes", "2", "--step-timeout", "0.5")
     try:
         probe.wait_for(lambda: len(ends) >= 4 and version() >= 1, 150, "episodes and an update")
         errors = [f"{m.name}: {m.msg}" for m in probe.logs(level=Log.ERROR)]
@@ -82,9 +82,14 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
         pids = json.loads((run / "pids.json").read_text())
         os.killpg(pids["ugv_1"], signal.SIGKILL)
         probe.wait_for(lambda: b"ugv_1 exited" in out.read_bytes(), 30, "the team noticing")
-        probe.wait_for(lambda: len(probe.logs("agent", None, "ugv_1: policy version")) >= 2, 90,
-                       "the restarted agent loading the latched weights")
-        joined = probe.logs("agent", None, "ugv_1: policy version")[-1].msg
+        # the restarted agent's own log (team writes each node's output to logs/<node>.log): its
+        # second "policy version" line is the restart's. /rosout alone proved racy here: the
+        # probe sometimes missed one of the two lines although the node logged both.
+        agent_log = run / "logs" / "ugv_1.log"
+        loads = lambda: [ln for ln in agent_log.read_text().splitlines()  # noqa: E731
+                         if "ugv_1: policy version" in ln]
+        probe.wait_for(lambda: len(loads()) >= 2, 90, "the restarted agent loading the latched weights")
+        joined = loads()[-1].split("]: ", 1)[1]
         assert "from /trainer/weights" in joined and int(joined.split()[3]) >= 1
         n0 = len(steps)
         probe.wait_for(lambda: any(not tc.decode_step(m, 5).fallback.any() for m in steps[n0:])
