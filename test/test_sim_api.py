@@ -147,7 +147,7 @@ def test_dead_robot_only_noop():
     p = np.array([[10.0, 16.0], [2.0, 2.0], [2.0, 30.0], [14.0, 16.0], [30.0, 30.0], [30.0, 2.0]])
     env.teleport(p)
     env.hp[0] = 1.0
-    env._opp_target[0] = 0                       # enemy 0 has acquired agent 0
+    env.opponents.target[0] = 0                  # enemy 0 has acquired agent 0
     _, term, info = env.step([1, 1, 1])
     assert not env.alive[0] and not term and info["allies_dead"] == 1
     n = env.needs

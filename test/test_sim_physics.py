@@ -127,17 +127,18 @@ def test_kamikaze_splash_hits_clumped_not_spread():
 @pytest.mark.parametrize("name", ["homogeneous_long_range", "heterogeneous_melee"])
 def test_small_opponent_ai_matches_vectorised(name):
     env = sim.make_env(name, seed=4)
-    assert env._small_ai
+    ai = env.opponents
+    assert ai.small
     rng = np.random.default_rng(4)
     for _ in range(300):
-        saved = env._opp_target.copy()
-        fast = env._opponent_ai_small()
-        env._opp_target, t_fast = saved.copy(), env._opp_target.copy()
-        ref = env._opponent_ai()
-        assert np.array_equal(env._opp_target, t_fast)
+        saved = ai.target.copy()
+        fast = ai.act_small(env._alive_list, env._live_agents, env._att, env._dist, env._pos_list)
+        ai.target, t_fast = saved.copy(), ai.target.copy()
+        ref = ai.act(env._alive, env._att, env._dist, env.pos)
+        assert np.array_equal(ai.target, t_fast)
         for x, y in zip(fast, ref):
             assert np.array_equal(x, y)
-        env._opp_target = saved
+        ai.target = saved
         av = env.get_avail_actions()
         _, term, _ = env.step(np.argmax(rng.random(av.shape) * av, axis=1))
         if term:

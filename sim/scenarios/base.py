@@ -1,9 +1,11 @@
 """The SMAC-style env contract shared by every scenario (docs/interfaces.md).
 
 A scenario subclass sets ``name`` (its YAML file) and implements the dynamics hooks:
-``_spawn``, ``_advance``, ``_compute_avail``, ``_compute_obs``, ``_compute_state``.
-The base class owns config loading, seeding, validation (bad actions raise before any state
-changes), per-step caching of obs / state / avail and the info dict.
+``_precompute`` (optional), ``_spawn``, ``_advance``, ``_compute_avail``, ``_compute_obs``,
+``_compute_state``, ``_counters``. The base class owns config loading, seeding, validation (bad
+actions raise before any state changes), per-step caching of obs / state / avail, the info dict,
+the read-only ``snapshot()`` and the spawn steps every scenario shares (``_formation``,
+``_place_bodies``). Shared geometry (occupancy grids, steering) lives in ``geometry.py``.
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from sim.arena import Arena
 from sim.errors import ActionError
 from sim.needs import Needs, load_needs
 from sim.scenarios.schema import ScenarioConfig, Squad, load_scenario_config
+from sim.snapshot import Snapshot, frozen
 
 
 class UnitTable:
@@ -75,12 +78,21 @@ class ArenaEnv:
         self._seed = seed
         self.rng = np.random.default_rng(seed)
         self.n_actions = N_BASIC_ACTIONS + self._n_engage_slots()
-        self._arange_a = np.arange(self.n_agents)
+        A = self.n_agents
+        self._arange_a = np.arange(A)
+        self._step_len = self.units.speed * self.dt                     # m per step (n_bodies,)
+        self._inv_size = np.array([1.0 / self.arena.width, 1.0 / self.arena.height])
+        self._others = np.array([[j for j in range(A) if j != i] for i in range(A)],
+                                dtype=np.int64).reshape(A, max(A - 1, 0))   # (A, A - 1) teammates
+        self._precompute()
         self.reset()
 
     # ------------------------------------------------------------------ hooks
     def _n_engage_slots(self) -> int:
         raise NotImplementedError
+
+    def _precompute(self) -> None:
+        """Per-env constants, once before the first ``_spawn`` (the config is loaded by then)."""
 
     def _spawn(self) -> None:
         """Set every per-episode array and body position (called by reset)."""
@@ -100,8 +112,13 @@ class ArenaEnv:
         raise NotImplementedError
 
     def _counters(self) -> tuple[int, int, int]:
-        """(enemies_killed, n_enemies, allies_dead)."""
+        """(enemies_killed, n_enemies, allies_dead) for the info dict (mission: targets rescued,
+        n_targets, robots dead)."""
         raise NotImplementedError
+
+    def _target_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Mission targets for ``snapshot``: positions (T, 2), known (T,), rescued (T,)."""
+        return np.zeros((0, 2)), np.zeros(0, dtype=bool), np.zeros(0, dtype=bool)
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -166,7 +183,21 @@ class ArenaEnv:
 
     @property
     def alive(self) -> np.ndarray:
+        """bool (n_agents,): which team robots are alive (a copy)."""
         return self._alive[: self.n_agents].copy()
+
+    def snapshot(self) -> Snapshot:
+        """A read-only copy of the world now (positions, kinds, health, alive, battery, targets,
+        obstacles); built on demand, so a step never pays for it."""
+        targets, known, rescued = self._target_arrays()
+        u, ar = self.units, self.arena
+        return Snapshot(t=self.t, episode=self.episode, n_agents=self.n_agents,
+                        pos=frozen(self.pos), kind=frozen(u.kind, copy=False),
+                        radius=frozen(u.radius, copy=False), health=frozen(self.hp),
+                        max_health=frozen(u.health, copy=False), alive=frozen(self._alive),
+                        battery=frozen(self.battery), targets=frozen(targets),
+                        target_known=frozen(known), target_rescued=frozen(rescued),
+                        size=(ar.width, ar.height), boxes=frozen(ar.boxes, copy=False))
 
     def get_env_info(self) -> dict[str, Any]:
         return {
@@ -237,6 +268,19 @@ class ArenaEnv:
                 raise ActionError(f"agent {i} ({self.agent_names[i]}): action {x} "
                                   f"({action_name(x)}) is not available: {why}")
         return a
+
+    def _place_bodies(self, pos: np.ndarray) -> None:
+        """Episode start: every body at ``pos`` (n_bodies, 2) clipped inside the walls, enabled,
+        at full health and alive; no last actions."""
+        r = self.units.radius[:, None]
+        pos = np.clip(pos, r, np.array([self.arena.width, self.arena.height]) - r)
+        self.hp = self.units.health.copy()
+        self._alive = np.ones(self.n_bodies, dtype=bool)
+        for i in range(self.n_bodies):
+            self.arena.set_enabled(i, True)
+        self.arena.set_positions(pos)
+        self.pos = pos
+        self.last_actions = np.zeros(self.n_agents, dtype=np.int64)
 
     def _formation(self, centre: Sequence[float], n: int, cols: int, spacing: float) -> np.ndarray:
         """Start positions: ``cols`` columns centred on ``centre`` plus seeded jitter."""

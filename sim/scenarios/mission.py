@@ -21,7 +21,7 @@ from sim import robots
 from sim.actions import MOVE_DIRS, N_BASIC_ACTIONS
 from sim.config import ConfigError
 from sim.scenarios.base import ArenaEnv
-from sim.scenarios.combat import _STEER_COS, _STEER_SIN
+from sim.scenarios.geometry import Terrain
 from sim.scenarios.schema import MissionConfig
 
 
@@ -29,10 +29,6 @@ class CooperativeMission(ArenaEnv):
     """UGV/UAV search and rescue with batteries and a charging station."""
 
     name = "cooperative_mission"
-
-    def __init__(self, seed: int = 0, **overrides) -> None:
-        self._precomputed = False
-        super().__init__(seed, **overrides)
 
     @property
     def mission(self) -> MissionConfig:
@@ -49,21 +45,13 @@ class CooperativeMission(ArenaEnv):
         if self.n_opponents:
             raise ConfigError("cooperative_mission has no opponents")
         self._is_ugv = u.kind[:A] == robots.UGV
-        self._step_len = u.speed * self.dt
-        self._others = np.array([[j for j in range(A) if j != i] for i in range(A)],
-                                dtype=np.int64).reshape(A, max(A - 1, 0))
-        self._inv_size = np.array([1.0 / self.arena.width, 1.0 / self.arena.height])
         self._inv_diag = 1.0 / float(np.hypot(self.arena.width, self.arena.height))
         self._station = np.array(self.mission.station, dtype=np.float64)
         rw = self.config.reward
         T = self.mission.n_targets
         self._reward_scale = rw.max_reward / (T * (rw.discover_bonus + rw.kill_bonus) + rw.win_bonus)
         self._discover_range = np.where(self._is_ugv, self.mission.ugv_discover_range, u.sight[:A])
-        # occupancy grids for move masks and steering: ground robots avoid obstacles too
-        keys = sorted({(bool(g), float(r)) for g, r in zip(self._is_ugv, u.radius)})
-        self._grids = np.stack([self.arena.occupancy_grid(r, obstacles=g) for g, r in keys])
-        self._gid = np.array([keys.index((bool(g), float(r))) for g, r in zip(self._is_ugv, u.radius)])
-        self._move_off = MOVE_DIRS[None] * self._step_len[:A, None, None]
+        self._terrain = Terrain(self.arena, self._is_ugv, u.radius, self._step_len, A)
         self._step_len_list = self._step_len.tolist()
         self._ground_los = bool(self._is_ugv.any() and len(self.arena.boxes))
         self._radius_col = u.radius[:A, None]
@@ -73,29 +61,20 @@ class CooperativeMission(ArenaEnv):
         self._is_ugv_list = self._is_ugv.tolist()
         self._drain_list = u.drain[:A].tolist()
         self._speed_list = u.speed[:A].tolist()
-        self._precomputed = True
+        self._build_obs_gather()
 
     # ------------------------------------------------------------------ episode
     def _spawn(self) -> None:
-        if not self._precomputed:
-            self._precompute()
         m, sp, A = self.mission, self.config.spawn, self.n_agents
         pos = self._formation(sp.team, A, sp.team_columns, sp.spacing)
-        r = self.units.radius[:, None]
-        pos = np.clip(pos, r, np.array([self.arena.width, self.arena.height]) - r)
         self.targets = self._sample_targets(m)
         self.known = np.zeros(m.n_targets, dtype=bool)
         self.rescued = np.zeros(m.n_targets, dtype=bool)
-        self.hp = self.units.health.copy()
-        self._alive = np.ones(A, dtype=bool)
-        self._ugv_alive = (self._is_ugv & self._alive)[:, None]
-        self._count_cache = (0, int(m.n_targets), 0)
         self.battery = self.rng.uniform(m.start_battery[0], m.start_battery[1], size=A)
-        for i in range(A):
-            self.arena.set_enabled(i, True)
-        self.arena.set_positions(pos)
-        self.pos = pos
-        self.last_actions = np.zeros(A, dtype=np.int64)
+        self._place_bodies(pos)
+        self._ugv_alive = (self._is_ugv & self._alive)[:, None]
+        self._n_rescued = 0
+        self._n_dead = 0
         self._refresh()
         self._discover()
 
@@ -144,121 +123,132 @@ class CooperativeMission(ArenaEnv):
 
     # ------------------------------------------------------------------ dynamics
     def _advance(self, a: np.ndarray) -> tuple[float, bool, bool, np.ndarray]:
-        A, u, m = self.n_agents, self.units, self.mission
-        alive0 = self._alive.copy()
-        bat0 = self.battery.copy()
-        # commanded directions, battery and deaths in plain Python (a handful of robots: ~20
-        # numpy calls on (A,)-arrays cost more); same float operations in the same order
+        # per-robot work in plain Python (a handful of robots: ~20 numpy calls on (A,)-arrays
+        # cost more); same float operations in the same order as the numpy form
         al = a.tolist()
-        alive0l = alive0.tolist()
+        alive0 = self._alive.tolist()
+        bat0 = self.battery.tolist()
+        vel, alive1, bat1 = self._drive(self._headings(al), alive0)
+        self.pos = self.arena.step(vel, self.dt)
+        self.last_actions = a.copy()
+        self._refresh()
+        reward, won, progress = self._score()
+        self._n_dead = self.n_agents - sum(alive1)
+        util = self._team_utilities(reward, alive0, alive1, bat0, bat1, progress)
+        return reward, won or not any(alive1), won, util
+
+    def _headings(self, al: list) -> list:
+        """Commanded direction (dx, dy) per agent: a compass move, or straight for its target
+        (ground robots steer round obstacles; no overshoot: the last step is shortened)."""
         dirs = [self._move_dirs[x] for x in al]
         go = [i for i, x in enumerate(al) if x >= N_BASIC_ACTIONS]
-        if go:
-            td = self._td.tolist()
-            tdist = self._tdist.tolist()
-            step_len = self._step_len_list
-            for i in go:
-                j = al[i] - N_BASIC_ACTIONS
-                dvx, dvy = td[i][j]
-                dd = max(tdist[i][j], 1e-9)
-                dx, dy = dvx / dd, dvy / dd
-                if dd < step_len[i]:                 # do not overshoot the target
-                    f = dd / step_len[i]
-                    dx, dy = dx * f, dy * f
-                dirs[i] = (dx, dy)
-            ground = [i for i in go if self._is_ugv_list[i]]
-            if ground:
-                idx = np.array(ground)
-                steered = self._steer(idx, np.array([dirs[i] for i in ground])).tolist()
-                for i, d in zip(ground, steered):
-                    dirs[i] = d
+        if not go:
+            return dirs
+        td = self._td.tolist()
+        tdist = self._tdist.tolist()
+        step_len = self._step_len_list
+        for i in go:
+            j = al[i] - N_BASIC_ACTIONS
+            dvx, dvy = td[i][j]
+            dd = max(tdist[i][j], 1e-9)
+            dx, dy = dvx / dd, dvy / dd
+            if dd < step_len[i]:                 # do not overshoot the target
+                f = dd / step_len[i]
+                dx, dy = dx * f, dy * f
+            dirs[i] = (dx, dy)
+        ground = [i for i in go if self._is_ugv_list[i]]
+        if ground and self._terrain.has_obstacles:
+            idx = np.array(ground)
+            d = np.array([dirs[i] for i in ground])
+            norm = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]   # steer keeps the length
+            steered = (self._terrain.steer(idx, self.pos[idx], d / norm) * norm).tolist()
+            for i, s in zip(ground, steered):
+                dirs[i] = s
+        return dirs
+
+    def _drive(self, dirs: list, alive0: list) -> tuple[list, list, list]:
+        """Battery drain and charging, deaths by an empty battery, and the velocities of the
+        survivors. Returns velocities, alive after, battery after (lists)."""
+        m = self.mission
         at_station = (np.hypot(*(self.pos - self._station).T) <= m.station_radius).tolist()
-        bat_l = self.battery.tolist()
+        bat = self.battery.tolist()
         drain_l, is_ugv, speed = self._drain_list, self._is_ugv_list, self._speed_list
         charge = m.charge_rate
-        alive1l = []
+        alive1 = []
         vel = []
-        for i in range(A):
+        for i in range(self.n_agents):
             dx, dy = dirs[i]
             moving = (abs(dx) + abs(dy)) > 0
             drain = drain_l[i] * (1.0 if moving else (0.0 if is_ugv[i] else 0.5))
-            b = bat_l[i] - drain * (1.0 if alive0l[i] else 0.0)
-            if at_station[i] and alive0l[i]:
+            b = bat[i] - drain * (1.0 if alive0[i] else 0.0)
+            if at_station[i] and alive0[i]:
                 b = min(b + charge, 1.0)
             b = max(b, 0.0)
-            bat_l[i] = b
-            alive = alive0l[i] and b > 0.0
-            alive1l.append(alive)
-            if alive0l[i] and not alive:
+            bat[i] = b
+            alive = alive0[i] and b > 0.0
+            alive1.append(alive)
+            if alive0[i] and not alive:
                 self.arena.set_enabled(i, False)
             k = 1.0 if alive else 0.0
             sp = speed[i]
             vel.append((dx * sp * k, dy * sp * k))
-        self.battery = np.array(bat_l)
-        alive1 = np.array(alive1l)
-        self._alive = alive1
-        self._ugv_alive = (self._is_ugv & alive1)[:, None]
-        self.pos = self.arena.step(vel, self.dt)
-        self.last_actions = a.copy()
-        self._refresh()
+        self.battery = np.array(bat)
+        alive_a = np.array(alive1)
+        self._alive = alive_a
+        self._ugv_alive = (self._is_ugv & alive_a)[:, None]
+        return vel, alive1, bat
 
+    def _score(self) -> tuple[float, bool, list]:
+        """Discoveries and rescues after the move: the extrinsic reward, whether all targets are
+        rescued, and each agent's progress credit (shared among co-discoverers / co-rescuers)."""
+        A, T = self.n_agents, self.mission.n_targets
         new_seen = self._discover()
         reach = self._reach & (self.known & ~self.rescued)[None, :]
         # most steps nobody discovers or rescues anything: then every count and credit is 0.0
         any_seen = bool(new_seen.any())
         any_reach = bool(reach.any())
-        T = m.n_targets
         if any_reach:
             new_rescue = reach.any(axis=0)
             self.rescued |= new_rescue
             n_resc = float(new_rescue.sum())
+            self._n_rescued = int(self.rescued.sum())
         else:
             n_resc = 0.0
         n_disc = float(new_seen.any(axis=0).sum()) if any_seen else 0.0
         won = bool(self.rescued.all())
-        outcome = won or not any(alive1l)
         rw = self.config.reward
         reward = (rw.discover_bonus * n_disc + rw.kill_bonus * n_resc
                   + (rw.win_bonus if won else 0.0)) * self._reward_scale
-
         if any_seen or any_reach:
             disc_credit = (new_seen / np.maximum(new_seen.sum(axis=0), 1)).sum(axis=1)
             resc_credit = (reach / np.maximum(reach.sum(axis=0), 1)).sum(axis=1)
             progress = ((disc_credit + resc_credit) / T).tolist()
         else:
             progress = [0.0] * A                    # == (0.0 + 0.0) / T
+        return reward, won, progress
+
+    def _team_utilities(self, reward: float, alive0: list, alive1: list, bat0: list, bat1: list,
+                        progress: list) -> np.ndarray:
+        """Raw need utilities (A, n_needs): team share, safety (death penalty when the battery
+        runs flat), energy (battery change), progress; agents dead before the step get zeros."""
+        A, K = self.n_agents, self.n_needs
         share = reward / A
         dp = -self.needs.death_penalty
-        bat0l = bat0.tolist()
-        pad = [0.0] * (self.n_needs - 4)
+        pad = [0.0] * (K - 4)
         util = []
         for i in range(A):
-            if alive0l[i]:
-                util += (share, dp * (0.0 if alive1l[i] else 1.0), bat_l[i] - bat0l[i], progress[i])
+            if alive0[i]:
+                util += (share, dp * (0.0 if alive1[i] else 1.0), bat1[i] - bat0[i], progress[i])
                 util += pad
             else:
-                util += [0.0] * self.n_needs
-        self._count_cache = (int(self.rescued.sum()) if any_reach else self._count_cache[0],
-                             T, A - sum(alive1l))
-        return reward, outcome, won, np.array(util).reshape(A, self.n_needs)
-
-    def _steer(self, idx: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-        if len(self.arena.boxes) == 0:
-            return dirs
-        norm = np.maximum(np.hypot(dirs[:, 0], dirs[:, 1]), 1e-9)[:, None]
-        un = dirs / norm
-        cx = un[:, 0:1] * _STEER_COS - un[:, 1:2] * _STEER_SIN
-        cy = un[:, 0:1] * _STEER_SIN + un[:, 1:2] * _STEER_COS
-        cand = np.stack([cx, cy], axis=-1)
-        look = (self._step_len[idx] + self.units.radius[idx])[:, None, None]
-        ix, iy = self.arena.cells(self.pos[idx][:, None, :] + cand * look)
-        free = self._grids[self._gid[idx][:, None], ix, iy]
-        first = np.argmax(free, axis=1)
-        first[~free.any(axis=1)] = 0
-        return cand[np.arange(len(idx)), first] * norm
+                util += [0.0] * K
+        return np.array(util).reshape(A, K)
 
     def _counters(self) -> tuple[int, int, int]:
-        return self._count_cache
+        return self._n_rescued, self.mission.n_targets, self._n_dead
+
+    def _target_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.targets, self.known, self.rescued
 
     # ------------------------------------------------------------------ views
     def _compute_avail(self) -> np.ndarray:
@@ -267,8 +257,7 @@ class CooperativeMission(ArenaEnv):
         alive = self._alive
         av[:, 0] = ~alive
         av[:, 1] = alive
-        ix, iy = self.arena.cells(self.pos[:, None, :] + self._move_off)
-        av[:, 2:6] = self._grids[self._gid[:, None], ix, iy] & alive[:, None]
+        av[:, 2:6] = self._terrain.free_moves(self.pos) & alive[:, None]
         av[:, N_BASIC_ACTIONS:] = (self.known & ~self.rescued)[None, :] & alive[:, None]
         return av
 
@@ -318,8 +307,6 @@ class CooperativeMission(ArenaEnv):
         self._inv_size_col = self._inv_size[:, None]
 
     def _compute_obs(self) -> np.ndarray:
-        if not hasattr(self, "_o_gather"):
-            self._build_obs_gather()
         alive = self._alive
         known, rescued = self.known, self.rescued
         pend = known & ~rescued                                           # (T,)
