@@ -13,6 +13,7 @@ from sim.actions import (ACTION_EAST, ACTION_ENGAGE_0, ACTION_NOOP, ACTION_NORTH
 from sim.config import ConfigError
 from sim.errors import ActionError
 from sim.scenarios import REGISTRY, ArenaEnv
+from sim.snapshot import Snapshot
 
 SCENARIOS: tuple[str, ...] = ("homogeneous_long_range", "heterogeneous_melee",
                               "close_quarters_swarm", "cooperative_mission")
@@ -32,10 +33,11 @@ def make_env(name: str = DEFAULT_SCENARIO, seed: int = 0, **overrides: Any) -> A
 
 
 def heuristic_policy(name: str) -> Callable[[ArenaEnv], np.ndarray]:
-    """Scripted team policy of scenario ``name``: ``policy(env) -> actions (n_agents,)``."""
+    """A fresh scripted team policy of scenario ``name``: ``policy(env) -> actions (n_agents,)``
+    (a stateful one keeps its own memory, per env and episode)."""
     from sim.heuristics import HEURISTICS
     _scenario_class(name)
-    return HEURISTICS[name]
+    return HEURISTICS[name]()
 
 
 def parallel_env(name: str = DEFAULT_SCENARIO, seed: int = 0, **overrides: Any):
@@ -47,4 +49,4 @@ def parallel_env(name: str = DEFAULT_SCENARIO, seed: int = 0, **overrides: Any):
 __all__ = ["SCENARIOS", "DEFAULT_SCENARIO", "make_env", "heuristic_policy", "parallel_env",
            "move_direction", "ActionError", "ConfigError", "ACTION_NOOP", "ACTION_STOP",
            "ACTION_NORTH", "ACTION_SOUTH", "ACTION_EAST", "ACTION_WEST", "ACTION_ENGAGE_0",
-           "N_BASIC_ACTIONS"]
+           "N_BASIC_ACTIONS", "Snapshot"]

@@ -36,49 +36,51 @@ def _disc(img: np.ndarray, cx: float, cy: float, r: float, colour: np.ndarray, r
 
 
 def render_env(env, size: int = 384) -> np.ndarray:
-    """RGB uint8 (size, size*W/H, 3) picture of the env's current state (y up)."""
-    ar = env.arena
-    scale = size / max(ar.width, ar.height)
-    W, H = int(round(ar.width * scale)), int(round(ar.height * scale))
+    """RGB uint8 (size, size*W/H, 3) picture of the env's current state (y up), drawn from
+    ``env.snapshot()`` (and, in the mission, the station of ``env.mission``)."""
+    s = env.snapshot()
+    width, height = s.size
+    scale = size / max(width, height)
+    W, H = int(round(width * scale)), int(round(height * scale))
     img = np.empty((H + 4, W + 4, 3), np.uint8)
     img[:] = _WALL
     img[2:-2, 2:-2] = _BG
     view = img[2:-2, 2:-2]
 
     def px(x: float, y: float) -> tuple[float, float]:
-        return x * scale, (ar.height - y) * scale
+        return x * scale, (height - y) * scale
 
-    for x0, y0, x1, y1 in ar.boxes:
+    for x0, y0, x1, y1 in s.boxes:
         c0, r0 = px(x0, y1)
         c1, r1 = px(x1, y0)
         view[max(int(r0), 0):int(np.ceil(r1)), max(int(c0), 0):int(np.ceil(c1))] = _OBST
-    mission = getattr(env, "targets", None) is not None
+    mission = getattr(env, "mission", None) is not None
     if mission:
         m = env.mission
         sx, sy = px(*m.station)
         _disc(view, sx, sy, m.station_radius * scale, np.array([0, 170, 190], np.uint8), ring=2.0)
-        for j, (tx, ty) in enumerate(env.targets):
+        for j, (tx, ty) in enumerate(s.targets):
             cx, cy = px(tx, ty)
-            if env.rescued[j]:
+            if s.target_rescued[j]:
                 _disc(view, cx, cy, 0.6 * scale, np.array([40, 170, 60], np.uint8))
-            elif env.known[j]:
+            elif s.target_known[j]:
                 _disc(view, cx, cy, 0.6 * scale, np.array([235, 190, 20], np.uint8))
             else:
                 _disc(view, cx, cy, 0.6 * scale, np.array([235, 190, 20], np.uint8), ring=1.5)
-    A = env.n_agents
-    kinds = env.units.kind
+    A = s.n_agents
+    kinds = s.kind
     order = np.argsort(kinds, kind="stable")          # ground first, aerial drawn on top
     for i in order:
-        cx, cy = px(*env.pos[i])
-        r = env.units.radius[i] * scale
-        if not env._alive[i]:
+        cx, cy = px(*s.pos[i])
+        r = s.radius[i] * scale
+        if not s.alive[i]:
             _disc(view, cx, cy, max(r * 0.4, 1.0), _DEAD)
             continue
         col = (_TEAM if i < A else _OPP)[int(kinds[i])]
         _disc(view, cx, cy, r, col)
         if kinds[i] == robots.UAV:
             _disc(view, cx, cy, r, np.array([20, 20, 20], np.uint8), ring=1.0)
-        hp = env.hp[i] / env.units.health[i] if not mission else env.battery[i]
+        hp = s.health[i] / s.max_health[i] if not mission else s.battery[i]
         # health (mission: battery) bar above the robot
         bw = int(max(2 * r, 4))
         bx, by = int(cx - bw / 2), int(cy - r - 4)

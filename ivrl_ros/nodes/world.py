@@ -1,7 +1,7 @@
 """Odometry and RViz markers of a ``sim`` env (the arena node's visual outputs).
 
-Adapter over the env's world: reads team/enemy positions, alive flags and obstacle boxes through
-the accessors in :func:`_snapshot`; velocities are finite differences between published steps.
+Adapter over the env's public read-only ``env.snapshot()`` (positions, alive flags, radii,
+obstacle boxes); velocities are finite differences between published steps.
 """
 from __future__ import annotations
 
@@ -10,41 +10,26 @@ import numpy as np
 FRAME = "world"
 
 
-def _snapshot(env) -> dict:
-    """Positions (n, 2), alive (n,) of the team; enemies likewise; obstacle boxes (B, 4)."""
-    arena = getattr(env, "arena", None)
-    n = int(env.n_agents)
-    pos = np.asarray(arena.positions(), np.float64) if arena is not None else np.zeros((n, 2))
-    team = pos[:n]
-    enemies = pos[n:]
-    alive = np.asarray(env.alive, bool)
-    all_alive = getattr(env, "_alive", None)  # every body: team first, then opponents
-    enemy_alive = (np.asarray(all_alive[n:], bool) if all_alive is not None
-                   else np.ones(len(enemies), bool))
-    boxes = np.asarray(getattr(arena, "boxes", np.zeros((0, 4))), np.float64)
-    size = (float(getattr(arena, "width", 0.0)), float(getattr(arena, "height", 0.0)))
-    units = getattr(env, "units", None)
-    radii = np.asarray(getattr(units, "radius", getattr(arena, "radii", np.full(len(pos), 0.5))),
-                       np.float64)
-    return {"team": team, "alive": alive, "enemies": enemies, "enemy_alive": enemy_alive,
-            "boxes": boxes, "size": size, "radii": radii}
-
-
 class WorldView:
-    def __init__(self, env, frame_prefix: str = ""):
+    """Builds the team's ``nav_msgs/Odometry`` and a ``MarkerArray`` of the world from an env."""
+
+    def __init__(self, env) -> None:
         self.env = env
         info = env.get_env_info()
         self.names = list(info["agent_names"])
-        self.kinds = list(info.get("agent_kinds", ["ugv"] * len(self.names)))
+        self.kinds = list(info["agent_kinds"])
         self.prev: np.ndarray | None = None
 
     def reset(self) -> None:
+        """New episode: the next odometry reports zero velocity."""
         self.prev = None
 
     def odometry(self, stamp, dt: float) -> list:
+        """One ``nav_msgs/Odometry`` per team robot (``<name>/base_link`` in ``world``); the
+        velocity is the position change since the last call over ``dt`` seconds."""
         from nav_msgs.msg import Odometry
-        snap = _snapshot(self.env)
-        pos = snap["team"]
+        snap = self.env.snapshot()
+        pos = snap.pos[:snap.n_agents]
         vel = np.zeros_like(pos) if self.prev is None or dt <= 0 else (pos - self.prev) / dt
         self.prev = pos.copy()
         out = []
@@ -63,8 +48,11 @@ class WorldView:
         return out
 
     def markers(self, stamp):
+        """``visualization_msgs/MarkerArray``: obstacles, team robots (grey when dead) with name
+        labels, live opponents."""
         from visualization_msgs.msg import Marker, MarkerArray
-        snap = _snapshot(self.env)
+        snap = self.env.snapshot()
+        n = snap.n_agents
         arr = MarkerArray()
         mid = 0
 
@@ -82,12 +70,12 @@ class WorldView:
             arr.markers.append(m)
             return m
 
-        for x0, y0, x1, y1 in snap["boxes"]:
+        for x0, y0, x1, y1 in snap.boxes:
             marker("obstacles", Marker.CUBE, (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0, 1.0,
                    (0.4, 0.4, 0.4, 1.0), z=0.5)
-        radii = snap["radii"]
-        for i, (p, a) in enumerate(zip(snap["team"], snap["alive"])):
-            d = 2 * float(radii[i]) if i < len(radii) else 1.0
+        radii = snap.radius
+        for i, (p, a) in enumerate(zip(snap.pos[:n], snap.alive[:n])):
+            d = 2 * float(radii[i])
             uav = self.kinds[i] == "uav"
             rgba = ((0.2, 0.6, 1.0, 1.0) if uav else (0.1, 0.8, 0.2, 1.0)) if a \
                 else (0.3, 0.3, 0.3, 0.5)
@@ -96,10 +84,9 @@ class WorldView:
             t = marker("labels", Marker.TEXT_VIEW_FACING, p[0], p[1], 0, 0, 0.6,
                        (1.0, 1.0, 1.0, 1.0), z=1.8)
             t.text = self.names[i]
-        n = len(snap["team"])
-        for j, (p, a) in enumerate(zip(snap["enemies"], snap["enemy_alive"])):
+        for j, (p, a) in enumerate(zip(snap.pos[n:], snap.alive[n:])):
             if not a:
                 continue
-            d = 2 * float(radii[n + j]) if n + j < len(radii) else 1.0
+            d = 2 * float(radii[n + j])
             marker("enemies", Marker.CYLINDER, p[0], p[1], d, d, 0.5, (0.9, 0.1, 0.1, 1.0), z=0.25)
         return arr
