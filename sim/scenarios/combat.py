@@ -295,7 +295,7 @@ class CombatEnv(ArenaEnv):
         A = self.n_agents
         av = np.empty((A, self.n_actions), dtype=np.int8)
         av[:, 0:2] = self._av_base                                       # no-op iff dead, stop iff alive
-        mv = self._terrain.free_moves(self.pos[:A])
+        mv = self._terrain.free_moves(self.pos)
         mv &= self._alive_a4
         self._moves = mv
         av[:, 2:6] = mv
@@ -312,9 +312,11 @@ class CombatEnv(ArenaEnv):
 
     def _compute_obs(self) -> np.ndarray:
         self.get_avail_actions()                                         # (sets self._moves)
-        slots = (None, None) if self._fixed_slots else (self._slot, self._slot_flat)
+        if self._fixed_slots:
+            return self._views.obs(self._vis, self._att, self._dist, self._dx, self._dy,
+                                   self._moves, self.hp, self.pos)
         return self._views.obs(self._vis, self._att, self._dist, self._dx, self._dy, self._moves,
-                               self.hp, self.pos, *slots)
+                               self.hp, self.pos, self._slot, self._slot_flat)
 
     def _compute_state(self) -> np.ndarray:
         return self._views.state(self.hp, self.pos, self.t / self.episode_limit)

@@ -43,6 +43,7 @@ class Terrain:
         self.grids = np.stack([arena.occupancy_grid(r, obstacles=g) for g, r in keys])   # (G, nx, ny)
         self.gid = np.array([keys.index((bool(g), float(r))) for g, r in zip(ground, radius)])
         self.look = step_len + radius
+        self._n_agents = n_agents
         self._gid_a = self.gid[:n_agents, None]
         self._move_off = MOVE_DIRS[None] * step_len[:n_agents, None, None]            # (A, 4, 2)
 
@@ -52,8 +53,9 @@ class Terrain:
         return self.grids[self.gid[idx][:, None], ix, iy]
 
     def free_moves(self, pos: np.ndarray) -> np.ndarray:
-        """(A, 4) bool: one step north / south / east / west is free for each agent at ``pos`` (A, 2)."""
-        ix, iy = self.arena.cells(pos[:, None, :] + self._move_off)
+        """(A, 4) bool: one step north / south / east / west is free for each agent, from the
+        positions ``pos`` (n, 2) of every robot."""
+        ix, iy = self.arena.cells(pos[:self._n_agents, None, :] + self._move_off)
         return self.grids[self._gid_a, ix, iy]
 
     def steer(self, idx: np.ndarray, pos: np.ndarray, dirs: np.ndarray) -> np.ndarray:
