@@ -87,6 +87,7 @@ class Arena:
         self._vel_buf = pb.Buffer()
         self._pos_buf = pb.Buffer()
         self._vel_native = np.zeros((self._n_rec, 2), dtype=np.float64)
+        self._vel_flat = self._vel_native.reshape(-1)       # a view
         self._vel_buf.set_float_buf(self._vel_native)       # bound once; written in place
         self._enabled = np.ones(self.n, dtype=bool)
         self._fast = False
@@ -140,7 +141,10 @@ class Arena:
         """Command velocities (n, 2) m/s (an array or n (vx, vy) pairs) for ``dt`` seconds;
         return the new positions (n, 2)."""
         if self._prefix:
-            self._vel_native[: self.n] = vel
+            if type(vel) is list:               # (vx, vy) pairs: numpy parses a flat list ~2x faster
+                self._vel_flat[: 2 * self.n] = [c for v in vel for c in v]
+            else:
+                self._vel_native[: self.n] = vel
         else:
             self._vel_native[self._rec_robot] = np.asarray(vel, dtype=np.float64)[self._rec_index]
         sub = dt / self.substeps

@@ -260,7 +260,7 @@ class CombatEnv(ArenaEnv):
         for t in hit:                                   # == sum over all enemies: others add +0.0
             if t >= A:
                 raw += hp0[t] - hp1[t]
-        enemy_kills = sum(1 for k in killed if k >= A)
+        enemy_kills = sum(1 for k in killed if k >= A) if killed else 0
         if enemy_kills:
             raw += rw.kill_bonus * enemy_kills
         if won:
