@@ -17,12 +17,16 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from sim import robots
 from sim.actions import ACTION_NOOP, ACTION_STOP, MOVE_DIRS, N_BASIC_ACTIONS
+from sim.snapshot import Snapshot
+
+if TYPE_CHECKING:
+    from sim.scenarios.base import ArenaEnv
 
 
 def _move_towards(avail: np.ndarray, pos: np.ndarray, goal: np.ndarray, tol: float = 0.3,
@@ -51,7 +55,7 @@ def _dist_from(pos: np.ndarray, p: np.ndarray) -> np.ndarray:
     return np.hypot(pos[:, 0] - p[0], pos[:, 1] - p[1])
 
 
-def focus_fire(env) -> np.ndarray:
+def focus_fire(env: ArenaEnv) -> np.ndarray:
     """Combat (fixed enemy slots): focus fire on the weakest enemy in reach, advance on the
     team's focus target otherwise; ranged UAVs kite away from melee UGVs closing in."""
     s = env.snapshot()
@@ -86,7 +90,7 @@ def focus_fire(env) -> np.ndarray:
     return acts
 
 
-def _line_slots(env, s, spacing: float) -> np.ndarray:
+def _line_slots(env: ArenaEnv, s: Snapshot, spacing: float) -> np.ndarray:
     """Goal positions (A, 2): a vertical line at the team's start x centred on its start y, in
     the agents' current vertical order (snapshot ``s``) so nobody crosses."""
     A = s.n_agents
@@ -101,7 +105,7 @@ def _line_slots(env, s, spacing: float) -> np.ndarray:
     return goal
 
 
-def swarm_spread(env) -> np.ndarray:
+def swarm_spread(env: ArenaEnv) -> np.ndarray:
     """close_quarters_swarm: spread into a line across the drones' path, hold, strike."""
     s = env.snapshot()
     A = s.n_agents
@@ -140,7 +144,7 @@ class MissionScoutRescue:
     def __init__(self) -> None:
         self._memory: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
-    def _recall(self, env, episode: int, n_agents: int) -> _MissionMemory:
+    def _recall(self, env: ArenaEnv, episode: int, n_agents: int) -> _MissionMemory:
         mem = self._memory.get(env)
         if mem is None or mem.episode != episode:
             mem = _MissionMemory(episode, {i: 0 for i in range(n_agents)},
@@ -148,7 +152,8 @@ class MissionScoutRescue:
             self._memory[env] = mem
         return mem
 
-    def __call__(self, env) -> np.ndarray:
+    def __call__(self, env: ArenaEnv) -> np.ndarray:
+        """Actions (n_agents,) for the env's current step."""
         s = env.snapshot()
         A = s.n_agents
         m = env.mission
@@ -203,7 +208,7 @@ class MissionScoutRescue:
         return acts
 
 
-def _go_home(env, s, i: int, avail: np.ndarray, station: np.ndarray, step: float) -> int:
+def _go_home(env: ArenaEnv, s: Snapshot, i: int, avail: np.ndarray, station: np.ndarray, step: float) -> int:
     """Move of robot ``i`` toward the station (ground robots round the obstacle in front of it)."""
     pos = s.pos[i]
     if s.kind[i] == robots.UGV and not env.arena.segments_clear(pos, station)[()]:
@@ -214,7 +219,7 @@ def _go_home(env, s, i: int, avail: np.ndarray, station: np.ndarray, step: float
     return _move_towards(avail, pos, station, step=step)
 
 
-Policy = Callable[[object], np.ndarray]
+Policy = Callable[["ArenaEnv"], np.ndarray]
 """``policy(env) -> actions (n_agents,)``"""
 
 HEURISTICS: dict[str, Callable[[], Policy]] = {

@@ -7,11 +7,14 @@ filled, rescued: green), the charging station a cyan ring.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
 from sim import robots
+
+if TYPE_CHECKING:
+    from sim.scenarios.base import ArenaEnv
 
 _BG = np.array([245, 245, 240], np.uint8)
 _OBST = np.array([90, 90, 90], np.uint8)
@@ -35,7 +38,7 @@ def _disc(img: np.ndarray, cx: float, cy: float, r: float, colour: np.ndarray, r
     img[y0:y1, x0:x1][mask] = colour
 
 
-def render_env(env, size: int = 384) -> np.ndarray:
+def render_env(env: ArenaEnv, size: int = 384) -> np.ndarray:
     """RGB uint8 (size, size*W/H, 3) picture of the env's current state (y up), drawn from
     ``env.snapshot()`` (and, in the mission, the station of ``env.mission``)."""
     s = env.snapshot()
@@ -93,11 +96,13 @@ def render_env(env, size: int = 384) -> np.ndarray:
 
 
 def save_png(frame: np.ndarray, path: str | Path) -> None:
+    """Write an RGB frame as a PNG."""
     from PIL import Image
     Image.fromarray(np.asarray(frame, np.uint8)).save(str(path))
 
 
 def save_gif(frames: Sequence[np.ndarray], path: str | Path, fps: int = 8) -> None:
+    """Write RGB frames as a looping GIF at ``fps`` frames per second."""
     from PIL import Image
     if not frames:
         raise ValueError("save_gif: no frames")

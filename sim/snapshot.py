@@ -56,4 +56,5 @@ class Snapshot:
 
     @property
     def n_bodies(self) -> int:
+        """agents + opponents"""
         return len(self.pos)

@@ -5,7 +5,16 @@ obstacle boxes); velocities are finite differences between published steps.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from builtin_interfaces.msg import Time
+    from nav_msgs.msg import Odometry
+    from visualization_msgs.msg import MarkerArray
+
+    from sim.scenarios.base import ArenaEnv
 
 FRAME = "world"
 
@@ -13,7 +22,7 @@ FRAME = "world"
 class WorldView:
     """Builds the team's ``nav_msgs/Odometry`` and a ``MarkerArray`` of the world from an env."""
 
-    def __init__(self, env) -> None:
+    def __init__(self, env: ArenaEnv) -> None:
         self.env = env
         info = env.get_env_info()
         self.names = list(info["agent_names"])
@@ -24,7 +33,7 @@ class WorldView:
         """New episode: the next odometry reports zero velocity."""
         self.prev = None
 
-    def odometry(self, stamp, dt: float) -> list:
+    def odometry(self, stamp: Time, dt: float) -> list[Odometry]:
         """One ``nav_msgs/Odometry`` per team robot (``<name>/base_link`` in ``world``); the
         velocity is the position change since the last call over ``dt`` seconds."""
         from nav_msgs.msg import Odometry
@@ -47,7 +56,7 @@ class WorldView:
             out.append(m)
         return out
 
-    def markers(self, stamp):
+    def markers(self, stamp: Time) -> MarkerArray:
         """``visualization_msgs/MarkerArray``: obstacles, team robots (grey when dead) with name
         labels, live opponents."""
         from visualization_msgs.msg import Marker, MarkerArray
