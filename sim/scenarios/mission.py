@@ -32,6 +32,7 @@ class CooperativeMission(ArenaEnv):
 
     @property
     def mission(self) -> MissionConfig:
+        """The scenario config's ``mission`` section (targets, station, batteries)."""
         m = self.config.mission
         if m is None:
             raise ConfigError("cooperative_mission needs a 'mission' section")
