@@ -24,12 +24,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import sim  # noqa: E402
 from ivrl_ros.learning.config import build_train_config  # noqa: E402
-from ivrl_ros.learning.runner import InprocArenas  # noqa: E402
-from ivrl_ros.learning.train import Trainer, _EnvFactory  # noqa: E402
+from ivrl_ros.learning.runner import EnvFactory, InprocArenas  # noqa: E402
+from ivrl_ros.learning.train import Trainer  # noqa: E402
 
 
 def arena_only(scenario: str, n_envs: int, seconds: float) -> float:
-    arenas = InprocArenas(_EnvFactory(scenario, {}), n_envs, 123)
+    arenas = InprocArenas(EnvFactory(scenario, {}), n_envs, 123)
     rng = np.random.default_rng(0)
     steps = 0
     t0 = time.perf_counter()

@@ -15,7 +15,7 @@ import sim
 from ivrl_ros.learning import checkpoint as ckpt
 from ivrl_ros.nodes import contract as tc, procs
 from ivrl_ros.nodes.arena_node import episode_seed
-from ivrl_ros.nodes.central_trainer import checkpoint_data, fresh_actor
+from ivrl_ros.learning.training_state import TrainingState, new_actor
 from ivrl_ros.nodes.probe import Probe, ScriptedTeam
 
 pytestmark = pytest.mark.timeout(300)
@@ -147,7 +147,7 @@ def test_killed_trainer_resumes_from_its_checkpoint(rig):
 def test_warm_start_from_a_fast_trainer_checkpoint(rig):
     rig.nodes.kill("trainer2")
     warm = rig.tmp / "fast.pt"
-    ckpt.save_checkpoint(warm, checkpoint_data(fresh_actor(SCENARIO, seed=9, version=40)))
+    TrainingState(new_actor(SCENARIO, seed=9, version=40)).save(warm)
     rig.start_trainer("trainer3", "--ros-args", "-p", f"init_checkpoint:={warm}")
     rig.probe.wait_for(lambda: rig.version >= 40, 90, "warm-started weights")
     rig.probe.wait_for(lambda: rig.probe.logs("central_trainer", None, f"warm start {warm}"),

@@ -15,8 +15,8 @@ import numpy as np
 import torch
 
 from .acting import Actor
-from .runner import EpisodeRunner, EpisodeStats, InprocArenas
-from .train import _EnvFactory
+from .episodes import EpisodeStats
+from .runner import EnvFactory, EpisodeRunner, InprocArenas
 
 
 def evaluate(path: str | Path, episodes: int = 200, seed: int = 777, n_envs: int = 25,
@@ -24,17 +24,17 @@ def evaluate(path: str | Path, episodes: int = 200, seed: int = 777, n_envs: int
     actor = Actor.from_checkpoint(path)
     info = actor.env_info
     n_envs = min(n_envs, episodes)
-    arenas = InprocArenas(_EnvFactory(info["scenario"], {}), n_envs, seed)
+    arenas = InprocArenas(EnvFactory(info["scenario"]), n_envs, seed)
     runner = EpisodeRunner(arenas, actor, info)
     actor.seed(seed)
     stats = [runner.run(greedy=greedy)[1] for _ in range(math.ceil(episodes / n_envs))]
     arenas.close()
-    cat = {f: np.concatenate([getattr(s, f) for s in stats])[:episodes] for f in
-           ("won", "enemies_killed", "n_enemies", "ext_return", "innate_return", "length")}
+    all_stats = EpisodeStats.concat(stats, limit=episodes)
     names = info.get("need_names") or [f"need{k}" for k in range(actor.n_needs)]
-    out = EpisodeStats(**cat, needs_mean=np.mean([s.needs_mean for s in stats], 0)).summary(actor.n_agents, names)
-    out.update(episodes=int(len(cat["won"])), seed=seed, policy_version=actor.version,
-               win_rate_stderr=float(np.sqrt(out["win_rate"] * (1 - out["win_rate"]) / len(cat["won"]))))
+    out = all_stats.summary(actor.n_agents, names)
+    n = len(all_stats.won)
+    out.update(episodes=n, seed=seed, policy_version=actor.version,
+               win_rate_stderr=float(np.sqrt(out["win_rate"] * (1 - out["win_rate"]) / n)))
     return out
 
 

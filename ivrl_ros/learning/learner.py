@@ -22,7 +22,6 @@ Other learners (IA2C, COMA, VDN/QMIX value learners) register in :data:`LEARNERS
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, Callable
 
 import torch
@@ -30,6 +29,7 @@ import torch.nn as nn
 
 from .acting import Actor
 from .config import AlgoConfig
+from .episodes import Batch
 from .mixers import make_mixer
 from .networks import build_trunks, dirichlet_concentration, masked_logits, needs_mean
 from .targets import compute_targets, masked_mean
@@ -48,25 +48,6 @@ def make_learner(actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
     if cfg.learner not in LEARNERS:
         raise ValueError(f"unknown learner {cfg.learner!r}; known: {sorted(LEARNERS)}")
     return LEARNERS[cfg.learner](actor, env_info, cfg)
-
-
-@dataclass
-class Batch:
-    """A padded batch of B whole episodes, T = longest episode (tensors, float32 unless noted)."""
-
-    obs: torch.Tensor          # [B, T+1, n, obs_dim]  index T_ep: final observation
-    state: torch.Tensor        # [B, T+1, S]
-    avail: torch.Tensor        # [B, T+1, n, A]
-    actions: torch.Tensor      # [B, T, n] long
-    needs_w: torch.Tensor      # [B, T, n, K] weights used when acting (the reward's weights)
-    utilities: torch.Tensor    # [B, T, n, K]
-    extrinsic: torch.Tensor    # [B, T]
-    terminated: torch.Tensor   # [B, T] 1 = terminal outcome at step t (not a time-limit cut)
-    mask: torch.Tensor         # [B, T] 1 = real step
-
-    @property
-    def env_steps(self) -> int:
-        return int(self.mask.sum().item())
 
 
 @register_learner("ivdac")

@@ -32,10 +32,6 @@ class Trunk(nn.Module):
             raise ValueError(f"unknown arch {arch!r}")
         self.head = nn.Linear(hidden, out_dim)
 
-    @property
-    def recurrent(self) -> bool:
-        return self.arch == "gru"
-
     def forward(self, x: torch.Tensor, h: torch.Tensor | None = None):
         """x (N, T, in_dim), h (N, hidden) or None -> out (N, T, out_dim), h (N, hidden)."""
         z = F.relu(self.fc1(x))

@@ -1,19 +1,30 @@
 """Episode collection from parallel arenas: in this process (``InprocArenas``) or in worker
 processes (``SubprocArenas``), both behind one small interface, and the batched ``EpisodeRunner``
 that plays one whole episode per arena with :meth:`Actor.act_torch` and returns a padded
-:class:`~ivrl_ros.learning.learner.Batch` plus per-episode statistics.
+:class:`~ivrl_ros.learning.episodes.Batch` plus per-episode statistics.
 """
 from __future__ import annotations
 
 import multiprocessing as mp
-from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
 import torch
 
+import sim
+
 from .acting import Actor
-from .learner import Batch
+from .episodes import Batch, BatchBuffer, EpisodeStats
+
+class EnvFactory:
+    """Picklable ``seed -> env`` of one scenario with config overrides (for worker processes)."""
+
+    def __init__(self, scenario: str, overrides: dict[str, Any] | None = None):
+        self.scenario, self.overrides = scenario, dict(overrides or {})
+
+    def __call__(self, seed: int):
+        return sim.make_env(self.scenario, seed=int(seed), **self.overrides)
+
 
 StepResult = tuple  # (reward, terminated, truncated, info_lite, utilities, obs, state, avail)
 
@@ -123,32 +134,6 @@ class SubprocArenas:
             p.join(timeout=5)
 
 
-@dataclass
-class EpisodeStats:
-    """Per-episode extrinsic metrics (evaluation always uses these) and needs diagnostics."""
-
-    won: np.ndarray             # [E] bool
-    enemies_killed: np.ndarray  # [E]
-    n_enemies: np.ndarray       # [E]
-    ext_return: np.ndarray      # [E] extrinsic episode return
-    innate_return: np.ndarray   # [E] sum_t sum_i w . u (unscaled)
-    length: np.ndarray          # [E]
-    needs_mean: np.ndarray      # [K] mean needs weight per category over alive agent-steps
-
-    def summary(self, n_agents: int, need_names: Sequence[str], prefix: str = "") -> dict[str, float]:
-        out = {
-            f"{prefix}win_rate": float(self.won.mean()),
-            f"{prefix}kills_per_unit": float(self.enemies_killed.mean() / n_agents),
-            f"{prefix}kill_frac": float((self.enemies_killed / np.maximum(self.n_enemies, 1)).mean()),
-            f"{prefix}ext_return": float(self.ext_return.mean()),
-            f"{prefix}innate_return": float(self.innate_return.mean()),
-            f"{prefix}ep_len": float(self.length.mean()),
-        }
-        for k, name in enumerate(need_names):
-            out[f"{prefix}w_{name}"] = float(self.needs_mean[k])
-        return out
-
-
 class EpisodeRunner:
     """Plays one episode in each arena with the actor batched over all live arenas."""
 
@@ -164,15 +149,8 @@ class EpisodeRunner:
     @torch.no_grad()
     def run(self, greedy: bool = False) -> tuple[Batch, EpisodeStats]:
         E, n, L = self.arenas.n, self.n, self.limit
-        obs = np.zeros((E, L + 1, n, self.obs_dim), np.float32)
-        state = np.zeros((E, L + 1, self.S), np.float32)
-        avail = np.zeros((E, L + 1, n, self.A), np.float32)
-        actions = np.zeros((E, L, n), np.int64)
-        needs_w = np.zeros((E, L, n, self.K), np.float32)
-        util = np.zeros((E, L, n, self.K), np.float32)
-        ext = np.zeros((E, L), np.float32)
-        term = np.zeros((E, L), np.float32)
-        mask = np.zeros((E, L), np.float32)
+        buf = BatchBuffer(E, L, n, self.obs_dim, self.A, self.S, self.K)
+        obs, state, avail = buf.obs, buf.state, buf.avail
         length = np.zeros(E, np.int64)
         won = np.zeros(E, bool)
         kills = np.zeros(E)
@@ -197,28 +175,15 @@ class EpisodeRunner:
             still = []
             for k, e in enumerate(live):
                 r, terminal, truncated, info, u, o2, s2, av2 = results[k]
-                actions[e, t], needs_w[e, t], util[e, t], ext[e, t] = a_np[k], w_np[k], u, r
-                mask[e, t] = 1.0
+                buf.actions[e, t], buf.needs_w[e, t], buf.utilities[e, t] = a_np[k], w_np[k], u
+                buf.extrinsic[e, t], buf.mask[e, t] = r, 1.0
                 obs[e, t + 1], state[e, t + 1], avail[e, t + 1] = o2, s2, av2
                 if terminal or truncated or t + 1 == L:
-                    term[e, t] = 1.0 if terminal else 0.0
+                    buf.terminated[e, t] = 1.0 if terminal else 0.0
                     length[e] = t + 1
                     won[e], kills[e], n_en[e] = info["battle_won"], info["enemies_killed"], info["n_enemies"]
                 else:
                     still.append(e)
             live = still
-        T = int(length.max())
-        batch = Batch(
-            obs=torch.from_numpy(obs[:, :T + 1]), state=torch.from_numpy(state[:, :T + 1]),
-            avail=torch.from_numpy(avail[:, :T + 1]), actions=torch.from_numpy(actions[:, :T]),
-            needs_w=torch.from_numpy(needs_w[:, :T]), utilities=torch.from_numpy(util[:, :T]),
-            extrinsic=torch.from_numpy(ext[:, :T]), terminated=torch.from_numpy(term[:, :T]),
-            mask=torch.from_numpy(mask[:, :T]))
-        # needs weights averaged over alive agent-steps (a dead robot only has the no-op)
-        alive = (avail[:, :T, :, 1:].sum(-1) > 0) * mask[:, :T, None]            # [E, T, n]
-        wsum = (needs_w[:, :T] * alive[..., None]).sum((0, 1, 2))
-        stats = EpisodeStats(
-            won=won, enemies_killed=kills, n_enemies=n_en, ext_return=ext[:, :T].sum(1),
-            innate_return=((needs_w[:, :T] * util[:, :T]).sum((2, 3)) * mask[:, :T]).sum(1),
-            length=length, needs_mean=wsum / max(alive.sum(), 1.0))
-        return batch, stats
+        batch = buf.to_batch(int(length.max()))
+        return batch, EpisodeStats.of_batch(batch, won, kills, n_en)

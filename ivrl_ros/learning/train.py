@@ -29,34 +29,16 @@ import sim
 from sim.config import ConfigError, from_dict
 
 from . import checkpoint as ckpt
-from .acting import Actor, needs_preset_for
 from .config import CONFIG_DIR, REPO_ROOT, TrainConfig, build_train_config, to_dict
-from .learner import make_learner
+from .episodes import EpisodeStats
 from .metrics import CSVLog, TBLog, plot_run
-from .runner import EpisodeRunner, InprocArenas, SubprocArenas
-
-
-class _EnvFactory:
-    """Picklable ``seed -> env`` (for worker processes)."""
-
-    def __init__(self, scenario: str, overrides: dict[str, Any]):
-        self.scenario, self.overrides = scenario, dict(overrides)
-
-    def __call__(self, seed: int):
-        return sim.make_env(self.scenario, seed=int(seed), **self.overrides)
-
-
-def env_info_of(scenario: str, overrides: dict[str, Any]) -> dict[str, Any]:
-    env = sim.make_env(scenario, seed=0, **overrides)
-    try:
-        info = dict(env.get_env_info())
-    finally:
-        env.close()
-    info["scenario"] = scenario
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in info.items()}
+from .runner import EnvFactory, EpisodeRunner, InprocArenas, SubprocArenas
+from .training_state import TrainingState
 
 
 class Trainer:
+    """The fast trainer: a TrainingState fed by batched episodes from in-process arenas."""
+
     def __init__(self, cfg: TrainConfig, run_dir: str | Path | None = None, resume: bool = False):
         self.cfg = cfg
         torch.set_num_threads(max(1, cfg.torch_threads))
@@ -68,22 +50,15 @@ class Trainer:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         random.seed(cfg.seed)
         np.random.seed(cfg.seed)
-        torch.manual_seed(cfg.seed)
-
-        self.env_info = env_info_of(cfg.scenario, cfg.env_overrides)
-        self.need_names = list(self.env_info.get("need_names") or [f"need{k}" for k in range(self.env_info["n_needs"])])
-        self.needs_preset = needs_preset_for(cfg.algo, cfg.scenario, self.env_info["need_names"])
-        self.actor = Actor(cfg.algo, self.env_info, self.needs_preset)
+        self.state = TrainingState.fresh(cfg.scenario, cfg.algo, cfg.seed, cfg.env_overrides)
+        self.actor, self.learner = self.state.actor, self.state.learner
+        self.env_info, self.need_names = self.state.env_info, self.state.need_names
         self.actor.seed(cfg.seed)
-        self.learner = make_learner(self.actor, self.env_info, cfg.algo)
-        self.env_steps = 0
-        self.episodes = 0
-        self.last_eval: dict[str, float] = {}
-        self.best_win = 0.0
-        self.wall_offset = 0.0
         if resume:
-            self._restore()
-        self.factory = _EnvFactory(cfg.scenario, cfg.env_overrides)
+            self.state.restore(ckpt.load_checkpoint(self.run_dir / "checkpoint.pt"), resume=True)
+            self.actor.seed(cfg.seed + 1_000_003 * self.actor.version)
+        self.counters = self.state.counters
+        self.wall_offset = self.counters.wall_s
         base = cfg.seed * 100_003 + 7919 * self.actor.version  # fresh episodes after a resume
         self.arenas = self._arenas(cfg.batch_episodes, base)
         self.eval_n = min(cfg.eval_episodes, 32)
@@ -93,8 +68,8 @@ class Trainer:
         self.train_log = CSVLog(self.run_dir / "train.csv")
         self.eval_log = CSVLog(self.run_dir / "eval.csv")
         if resume:
-            self.train_log.truncate_after(self.env_steps)
-            self.eval_log.truncate_after(self.env_steps)
+            self.train_log.truncate_after(self.counters.env_steps)
+            self.eval_log.truncate_after(self.counters.env_steps)
         self.tb = TBLog(self.run_dir / "tb", cfg.tensorboard)
         with open(self.run_dir / "config.yaml", "w") as f:
             yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
@@ -103,46 +78,24 @@ class Trainer:
 
     def _arenas(self, n: int, seed: int, force_inproc: bool = False):
         if self.cfg.vec_mode == "subproc" and not force_inproc:
-            return SubprocArenas(_EnvFactory(self.cfg.scenario, self.cfg.env_overrides), n, seed,
+            return SubprocArenas(EnvFactory(self.cfg.scenario, self.cfg.env_overrides), n, seed,
                                  self.cfg.n_workers)
-        return InprocArenas(_EnvFactory(self.cfg.scenario, self.cfg.env_overrides), n, seed)
+        return InprocArenas(EnvFactory(self.cfg.scenario, self.cfg.env_overrides), n, seed)
+
+    @property
+    def env_steps(self) -> int:
+        return self.counters.env_steps
+
+    @property
+    def last_eval(self) -> dict[str, float]:
+        return self.counters.last_eval
 
     # ------------------------------------------------------------------ checkpoints
-    def checkpoint_data(self) -> dict[str, Any]:
-        return {
-            "policy_version": self.actor.version,
-            "algo": to_dict(self.cfg.algo),
-            "env_info": self.env_info,
-            "needs_preset": self.needs_preset,
-            "actor": self.actor.state_dict(),
-            "learner": self.learner.state_dict(),
-            "optimizer": self.learner.optimizer.state_dict(),
-            "train_state": {
-                "env_steps": self.env_steps, "episodes": self.episodes, "best_win": self.best_win,
-                "wall_s": self.wall_s(), "train_config": to_dict(self.cfg),
-                "torch_rng": torch.get_rng_state(),
-                "numpy_rng": json.dumps(_np_state()),
-                "last_eval": dict(self.last_eval),
-            },
-        }
-
-    def save(self) -> Path:
-        return ckpt.save_checkpoint(self.run_dir / "checkpoint.pt", self.checkpoint_data())
-
-    def _restore(self) -> None:
-        data = ckpt.load_checkpoint(self.run_dir / "checkpoint.pt")
-        self.actor.load_state_dict(data["actor"])
-        self.actor.version = int(data["policy_version"])
-        self.learner.load_state_dict(data["learner"])
-        self.learner.optimizer.load_state_dict(data["optimizer"])
-        ts = data["train_state"]
-        self.env_steps, self.episodes = int(ts["env_steps"]), int(ts["episodes"])
-        self.best_win = float(ts.get("best_win", 0.0))
-        self.wall_offset = float(ts.get("wall_s", 0.0))
-        self.last_eval = dict(ts.get("last_eval") or {})
-        torch.set_rng_state(ts["torch_rng"])
-        _np_set_state(json.loads(ts["numpy_rng"]))
-        self.actor.seed(self.cfg.seed + 1_000_003 * self.actor.version)
+    def save(self, path: Path | None = None, **meta: Any) -> Path:
+        """Atomic checkpoint (TrainingState schema) with the train config as metadata."""
+        self.counters.wall_s = self.wall_s()
+        return self.state.save(path or self.run_dir / "checkpoint.pt",
+                               train_config=to_dict(self.cfg), **meta)
 
     # ------------------------------------------------------------------ loop
     def wall_s(self) -> float:
@@ -150,29 +103,24 @@ class Trainer:
 
     def evaluate(self) -> dict[str, float]:
         rounds = math.ceil(self.cfg.eval_episodes / self.eval_n)
-        stats = [self.eval_runner.run(greedy=True)[1] for _ in range(rounds)]
-        cat = {f: np.concatenate([getattr(s, f) for s in stats]) for f in
-               ("won", "enemies_killed", "n_enemies", "ext_return", "innate_return", "length")}
-        needs = np.mean([s.needs_mean for s in stats], 0)
-        from .runner import EpisodeStats
-        return EpisodeStats(**cat, needs_mean=needs).summary(self.actor.n_agents, self.need_names)
+        stats = EpisodeStats.concat([self.eval_runner.run(greedy=True)[1] for _ in range(rounds)])
+        return stats.summary(self.actor.n_agents, self.need_names)
 
     def _eval_and_log(self) -> dict[str, float]:
         t = time.time()
         ev = self.evaluate()
-        row = {"env_steps": self.env_steps, "episodes": self.episodes, "updates": self.actor.version,
+        row = {"env_steps": self.env_steps, "episodes": self.counters.episodes,
+               "updates": self.actor.version,
                "wall_s": round(self.wall_s(), 1), **{k: round(v, 5) for k, v in ev.items()},
                "eval_s": round(time.time() - t, 2)}
         self.eval_log.write(row)
         self.tb.scalars(row, self.env_steps, "eval")
-        self.last_eval = ev
+        self.counters.last_eval = ev
         self.last_eval_step = self.env_steps
-        if ev["win_rate"] > self.best_win or not (self.run_dir / "best.pt").exists():
+        if ev["win_rate"] > self.counters.best_win or not (self.run_dir / "best.pt").exists():
             # the best greedy policy so far (deploy it: innate-value runs can drift later)
-            self.best_win = max(self.best_win, ev["win_rate"])
-            data = self.checkpoint_data()
-            data["train_state"]["best_eval"] = dict(ev)
-            ckpt.save_checkpoint(self.run_dir / "best.pt", data)
+            self.counters.best_win = max(self.counters.best_win, ev["win_rate"])
+            self.save(self.run_dir / "best.pt", best_eval=dict(ev))
         return ev
 
     def train(self) -> dict[str, Any]:
@@ -199,8 +147,7 @@ class Trainer:
             m = self.learner.update(batch)
             t_done = time.time()
             n_steps = batch.env_steps
-            self.env_steps += n_steps
-            self.episodes += len(stats.won)
+            self.counters.add_update(n_steps, len(stats.won))
             steps_window += n_steps
             m.update(stats.summary(self.actor.n_agents, self.need_names, prefix="train_"))
             m["collect_s"], m["update_s"] = t_u - t_c, t_done - t_u
@@ -208,7 +155,8 @@ class Trainer:
                 acc.setdefault(k, []).append(v)
             if self.env_steps >= next_log:
                 sps = steps_window / max(time.time() - t_window, 1e-9)
-                row = {"env_steps": self.env_steps, "episodes": self.episodes, "updates": self.actor.version,
+                row = {"env_steps": self.env_steps, "episodes": self.counters.episodes,
+                       "updates": self.actor.version,
                        "wall_s": round(self.wall_s(), 1), "sps": round(sps, 1),
                        **{k: round(float(np.mean(v)), 5) for k, v in acc.items()}}
                 self.train_log.write(row)
@@ -227,9 +175,10 @@ class Trainer:
         self.save()
         plots = plot_run(self.run_dir, f"{cfg.algo.name} on {cfg.scenario}, seed {cfg.seed}")
         summary = {"algo": cfg.algo.name, "scenario": cfg.scenario, "seed": cfg.seed,
-                   "env_steps": self.env_steps, "episodes": self.episodes, "updates": self.actor.version,
-                   "wall_s": round(self.wall_s(), 1), "stopped": stopped,
-                   "final_eval": self.last_eval, "best_win_rate": self.best_win,
+                   "env_steps": self.env_steps, "episodes": self.counters.episodes,
+                   "updates": self.actor.version, "wall_s": round(self.wall_s(), 1),
+                   "stopped": stopped, "final_eval": self.last_eval,
+                   "best_win_rate": self.counters.best_win,
                    "run_dir": str(self.run_dir), "plots": [str(p) for p in plots]}
         with open(self.run_dir / "summary.json", "w") as f:
             json.dump(summary, f, indent=2)
@@ -271,15 +220,6 @@ def provenance() -> dict[str, Any]:
                                                               "ivrl_ros/learning").splitlines(),
             "argv": sys.argv, "python": platform.python_version(), "torch": torch.__version__,
             "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-
-
-def _np_state():
-    s = np.random.get_state()
-    return [s[0], s[1].tolist(), s[2], s[3], s[4]]
-
-
-def _np_set_state(s):
-    np.random.set_state((s[0], np.array(s[1], dtype=np.uint32), s[2], s[3], s[4]))
 
 
 def parse_args(argv=None) -> argparse.Namespace:

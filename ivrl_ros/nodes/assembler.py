@@ -4,7 +4,8 @@ Records arrive on separate topics in any order; each carries (episode, step). An
 emitted once every field of every step is present: for t < T each robot's obs, avail, action,
 needs weights and utility, the global state and the arena's step result; for t = T (after the
 terminal step) the final observations and state. Emitted episodes have exactly the learner's
-:class:`~ivrl_ros.learning.learner.Batch` layout (one episode, unpadded).
+:class:`~ivrl_ros.learning.episodes.EpisodeArrays` layout (one episode, unpadded), which
+``learning.episodes.batch_from_episodes`` pads into the learner's Batch.
 
 Nothing is dropped silently: an episode is rejected, with a reason counted in ``dropped`` and
 returned to the caller for logging, when
@@ -234,30 +235,3 @@ class EpisodeAssembler:
         return Episode(e, obs, state, avail, actions, needs, util, ext, term, versions,
                        last.battle_won, last.enemies_killed, last.allies_dead,
                        last.episode_limit), None
-
-
-def to_batch(episodes: list[Episode]):
-    """Pad a list of episodes into the learner's ``Batch`` (torch tensors)."""
-    import torch
-    from ivrl_ros.learning.learner import Batch
-    B, T = len(episodes), max(ep.length for ep in episodes)
-    e0 = episodes[0]
-    n, d = e0.obs.shape[1], e0.obs.shape[2]
-    A, S, K = e0.avail.shape[2], e0.state.shape[1], e0.needs_w.shape[2]
-    obs = np.zeros((B, T + 1, n, d), np.float32)
-    state = np.zeros((B, T + 1, S), np.float32)
-    avail = np.zeros((B, T + 1, n, A), np.float32)
-    actions = np.zeros((B, T, n), np.int64)
-    needs = np.zeros((B, T, n, K), np.float32)
-    util = np.zeros((B, T, n, K), np.float32)
-    ext = np.zeros((B, T), np.float32)
-    term = np.zeros((B, T), np.float32)
-    mask = np.zeros((B, T), np.float32)
-    for b, ep in enumerate(episodes):
-        L = ep.length
-        obs[b, :L + 1], state[b, :L + 1], avail[b, :L + 1] = ep.obs, ep.state, ep.avail
-        actions[b, :L], needs[b, :L], util[b, :L] = ep.actions, ep.needs_w, ep.utilities
-        ext[b, :L], term[b, :L], mask[b, :L] = ep.extrinsic, ep.terminated, 1.0
-    t = torch.from_numpy
-    return Batch(obs=t(obs), state=t(state), avail=t(avail), actions=t(actions), needs_w=t(needs),
-                 utilities=t(util), extrinsic=t(ext), terminated=t(term), mask=t(mask))
