@@ -152,3 +152,58 @@ def test_warm_start_from_a_fast_trainer_checkpoint(rig):
     rig.probe.wait_for(lambda: rig.version >= 40, 90, "warm-started weights")
     rig.probe.wait_for(lambda: rig.probe.logs("central_trainer", None, f"warm start {warm}"),
                        20, "the warm-start log line")
+
+
+def test_central_trainer_resumes_a_fast_trainer_run(rig, tmp_path):
+    """A fast-trainer checkpoint, resumed by the real node: version, counters and the fast
+    trainer's own metadata carry on in the checkpoints central_trainer writes."""
+    from ivrl_ros.learning.config import build_train_config
+    from ivrl_ros.learning.train import Trainer
+    rig.nodes.kill("trainer3")
+    cfg = build_train_config(None, "ivdac_mix", SCENARIO, 5, [
+        "total_env_steps=200", "eval_every=100000", "eval_episodes=2", "batch_episodes=2",
+        "tensorboard=false", "progress=false"])
+    fast = Trainer(cfg, run_dir=tmp_path / "fast").train()
+    rig.ck.write_bytes((tmp_path / "fast" / "checkpoint.pt").read_bytes())
+    v = fast["updates"]
+    p = rig.probe
+    n_logs = len(p.logs("central_trainer", None, "resumed"))
+    rig.start_trainer("trainer4", "--resume")
+    p.wait_for(lambda: len(p.logs("central_trainer", None, "resumed")) > n_logs, 90, "resume")
+    assert f"policy version {v}" in p.logs("central_trainer", None, "resumed")[-1].msg
+
+    def resumed_checkpoint():
+        try:
+            return ckpt.load_checkpoint(rig.ck)["train_state"].get("source") == "central_trainer"
+        except ckpt.CheckpointError:
+            return False
+    p.wait_for(resumed_checkpoint, 150, "a checkpoint written after resuming")
+    data = ckpt.load_checkpoint(rig.ck)
+    ts = data["train_state"]
+    assert data["policy_version"] > v
+    assert ts["updates"] == fast["updates"] + (data["policy_version"] - v)
+    assert ts["env_steps"] > fast["env_steps"] and ts["episodes"] > fast["episodes"]
+    assert ts["train_config"]["seed"] == 5  # what the fast trainer stored is kept
+
+
+def test_an_arena_of_another_env_stops_the_trainer(tmp_path):
+    domain = procs.unique_domain_id(os.getpid() + 53)
+    env = procs.ros_env(domain)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    nodes = procs.NodeGroup(env, tmp_path / "logs", cwd=str(REPO))
+    probe = Probe("mismatch_test", domain_id=domain)
+    try:
+        proc = nodes.start("trainer", "central_trainer", "--ros-args", "-p", f"scenario:={SCENARIO}",
+                           "-p", f"checkpoint_path:={tmp_path / 'c.pt'}")
+        other = sim.make_env("homogeneous_long_range").get_env_info()
+        probe.publisher(tc.ARENA_INFO, String, tc.LATCHED_QOS)
+        probe.publish(tc.ARENA_INFO, tc.encode_json(
+            {"scenario": "homogeneous_long_range", "env_info": dict(other), "mode": "lockstep"}))
+        probe.wait_for(lambda: proc.poll() is not None, 90, "the trainer to stop")
+        assert proc.returncode != 0
+        log = nodes.log("trainer")
+        assert "arena does not match the trainer's env: scenario: arena 'homogeneous_long_range'" in log
+        assert not (tmp_path / "c.pt").exists()  # no update ran
+    finally:
+        nodes.stop_all()
+        probe.close()
