@@ -13,6 +13,7 @@ from sim.actions import (ACTION_EAST, ACTION_ENGAGE_0, ACTION_NOOP, ACTION_NORTH
 from sim.config import ConfigError
 from sim.errors import ActionError
 from sim.scenarios import REGISTRY, ArenaEnv
+from sim.seeding import episode_seed, eval_episode_seed
 
 SCENARIOS: tuple[str, ...] = ("homogeneous_long_range", "heterogeneous_melee",
                               "close_quarters_swarm", "cooperative_mission")
@@ -45,6 +46,7 @@ def parallel_env(name: str = DEFAULT_SCENARIO, seed: int = 0, **overrides: Any):
 
 
 __all__ = ["SCENARIOS", "DEFAULT_SCENARIO", "make_env", "heuristic_policy", "parallel_env",
+           "episode_seed", "eval_episode_seed",
            "move_direction", "ActionError", "ConfigError", "ACTION_NOOP", "ACTION_STOP",
            "ACTION_NORTH", "ACTION_SOUTH", "ACTION_EAST", "ACTION_WEST", "ACTION_ENGAGE_0",
            "N_BASIC_ACTIONS"]

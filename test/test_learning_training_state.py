@@ -148,3 +148,23 @@ def test_mean_needs_weight_counts_live_robots_only():
     np.testing.assert_allclose(mean_needs_weight(needs_w, avail, mask), [0.25, 0.75])
     live_t = live_agent_steps(torch.from_numpy(avail), torch.from_numpy(mask))
     assert torch.equal(live_t, torch.tensor([[[1.0, 0.0], [1.0, 0.0]]]))
+
+
+def test_fast_trainer_episodes_follow_the_one_episode_seed_scheme(tmp_path):
+    import sim
+    tr = Trainer(tiny_config(seed=2, steps=1), run_dir=tmp_path / "r")
+    try:
+        seeds = [sim.episode_seed(2, e) for e in range(2)]
+        batch, _ = tr.runner.run(seeds=seeds)
+        for e, s in enumerate(seeds):
+            env = sim.make_env(SCENARIO)
+            obs, state = env.reset(seed=s)
+            np.testing.assert_array_equal(batch.obs[e, 0].numpy(), obs)
+            for t in range(int(batch.mask[e].sum())):
+                env.step(batch.actions[e, t].numpy())
+                np.testing.assert_array_equal(batch.obs[e, t + 1].numpy(), env.get_obs())
+    finally:
+        tr.close()
+    assert sim.eval_episode_seed(2, 0) == sim.episode_seed(2, sim.seeding.HELD_OUT_EPISODE)
+    with pytest.raises(ValueError):
+        sim.episode_seed(2, sim.seeding.EPISODE_SEED_STRIDE)

@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+import sim
+
 from .acting import Actor
 from .episodes import EpisodeStats
 from .runner import EnvFactory, EpisodeRunner, InprocArenas
@@ -27,7 +29,10 @@ def evaluate(path: str | Path, episodes: int = 200, seed: int = 777, n_envs: int
     arenas = InprocArenas(EnvFactory(info["scenario"]), n_envs, seed)
     runner = EpisodeRunner(arenas, actor, info)
     actor.seed(seed)
-    stats = [runner.run(greedy=greedy)[1] for _ in range(math.ceil(episodes / n_envs))]
+    # the evaluation is a run of its own with seed ``seed`` (sim.episode_seed)
+    stats = [runner.run(greedy=greedy, seeds=[sim.episode_seed(seed, r * n_envs + e)
+                                              for e in range(n_envs)])[1]
+             for r in range(math.ceil(episodes / n_envs))]
     arenas.close()
     all_stats = EpisodeStats.concat(stats, limit=episodes)
     names = info.get("need_names") or [f"need{k}" for k in range(actor.n_needs)]

@@ -46,6 +46,11 @@ def _step_env(env, actions) -> StepResult:
             env.get_obs(), env.get_state(), env.get_avail_actions())
 
 
+def _reset_env(env, seed: int | None):
+    obs, state = env.reset() if seed is None else env.reset(seed=int(seed))
+    return obs, state, env.get_avail_actions()
+
+
 class InprocArenas:
     """E arenas stepped one after another in this process."""
 
@@ -53,12 +58,10 @@ class InprocArenas:
         self.envs = [make_env(seed + i) for i in range(n_envs)]
         self.n = n_envs
 
-    def reset(self):
-        out = []
-        for env in self.envs:
-            obs, state = env.reset()
-            out.append((obs, state, env.get_avail_actions()))
-        return out
+    def reset(self, seeds: Sequence[int] | None = None):
+        """Start an episode in every arena (arena e reset with ``seeds[e]`` when given)."""
+        return [_reset_env(env, None if seeds is None else seeds[e])
+                for e, env in enumerate(self.envs)]
 
     def step(self, idx: Sequence[int], actions: np.ndarray) -> list[StepResult]:
         return [_step_env(self.envs[e], actions[k]) for k, e in enumerate(idx)]
@@ -75,11 +78,8 @@ def _worker(conn, make_env, seeds):
         while True:
             cmd, arg = conn.recv()
             if cmd == "reset":
-                res = []
-                for env in envs:
-                    obs, state = env.reset()
-                    res.append((obs, state, env.get_avail_actions()))
-                conn.send(res)
+                conn.send([_reset_env(env, None if arg is None else arg[j])
+                           for j, env in enumerate(envs)])
             elif cmd == "step":
                 conn.send([_step_env(envs[j], a) for j, a in arg])
             elif cmd == "close":
@@ -108,9 +108,11 @@ class SubprocArenas:
             self.conns.append(a)
             self.procs.append(p)
 
-    def reset(self):
-        for c in self.conns:
-            c.send(("reset", None))
+    def reset(self, seeds: Sequence[int] | None = None):
+        """Start an episode in every arena (arena e reset with ``seeds[e]`` when given)."""
+        for w, c in enumerate(self.conns):
+            mine = None if seeds is None else [seeds[e] for e in range(self.n) if self.owner[e] == w]
+            c.send(("reset", mine))
         per = [c.recv() for c in self.conns]
         return [per[self.owner[e]][self.local[e]] for e in range(self.n)]
 
@@ -147,7 +149,9 @@ class EpisodeRunner:
         self.limit = int(env_info["episode_limit"])
 
     @torch.no_grad()
-    def run(self, greedy: bool = False) -> tuple[Batch, EpisodeStats]:
+    def run(self, greedy: bool = False,
+            seeds: Sequence[int] | None = None) -> tuple[Batch, EpisodeStats]:
+        """One episode per arena (arena e reset with ``seeds[e]`` when given, see sim.seeding)."""
         E, n, L = self.arenas.n, self.n, self.limit
         buf = BatchBuffer(E, L, n, self.obs_dim, self.A, self.S, self.K)
         obs, state, avail = buf.obs, buf.state, buf.avail
@@ -155,7 +159,7 @@ class EpisodeRunner:
         won = np.zeros(E, bool)
         kills = np.zeros(E)
         n_en = np.zeros(E)
-        for e, (o, s, av) in enumerate(self.arenas.reset()):
+        for e, (o, s, av) in enumerate(self.arenas.reset(seeds)):
             obs[e, 0], state[e, 0], avail[e, 0] = o, s, av
         h = self.actor.initial_hidden(E * n)
         ids = torch.arange(n).repeat(E)                                     # row e*n+i -> agent i

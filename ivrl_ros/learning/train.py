@@ -59,10 +59,11 @@ class Trainer:
             self.actor.seed(cfg.seed + 1_000_003 * self.actor.version)
         self.counters = self.state.counters
         self.wall_offset = self.counters.wall_s
-        base = cfg.seed * 100_003 + 7919 * self.actor.version  # fresh episodes after a resume
-        self.arenas = self._arenas(cfg.batch_episodes, base)
+        # every episode is reset with sim.episode_seed(seed, its index): resumed runs go on with
+        # fresh episodes; evaluations replay the same held-out episodes each time
+        self.arenas = self._arenas(cfg.batch_episodes)
         self.eval_n = min(cfg.eval_episodes, 32)
-        self.eval_arenas = self._arenas(self.eval_n, cfg.seed * 100_003 + 50_000, force_inproc=False)
+        self.eval_arenas = self._arenas(self.eval_n)
         self.runner = EpisodeRunner(self.arenas, self.actor, self.env_info)
         self.eval_runner = EpisodeRunner(self.eval_arenas, self.actor, self.env_info)
         self.train_log = CSVLog(self.run_dir / "train.csv")
@@ -76,11 +77,11 @@ class Trainer:
         with open(self.run_dir / ("provenance_resume.json" if resume else "provenance.json"), "w") as f:
             json.dump(provenance(), f, indent=2)
 
-    def _arenas(self, n: int, seed: int, force_inproc: bool = False):
-        if self.cfg.vec_mode == "subproc" and not force_inproc:
-            return SubprocArenas(EnvFactory(self.cfg.scenario, self.cfg.env_overrides), n, seed,
-                                 self.cfg.n_workers)
-        return InprocArenas(EnvFactory(self.cfg.scenario, self.cfg.env_overrides), n, seed)
+    def _arenas(self, n: int):
+        factory = EnvFactory(self.cfg.scenario, self.cfg.env_overrides)
+        if self.cfg.vec_mode == "subproc":
+            return SubprocArenas(factory, n, self.cfg.seed, self.cfg.n_workers)
+        return InprocArenas(factory, n, self.cfg.seed)
 
     @property
     def env_steps(self) -> int:
@@ -103,7 +104,11 @@ class Trainer:
 
     def evaluate(self) -> dict[str, float]:
         rounds = math.ceil(self.cfg.eval_episodes / self.eval_n)
-        stats = EpisodeStats.concat([self.eval_runner.run(greedy=True)[1] for _ in range(rounds)])
+        n, seed = self.eval_n, self.cfg.seed
+        stats = EpisodeStats.concat([
+            self.eval_runner.run(greedy=True, seeds=[sim.eval_episode_seed(seed, r * n + e)
+                                                     for e in range(n)])[1]
+            for r in range(rounds)])
         return stats.summary(self.actor.n_agents, self.need_names)
 
     def _eval_and_log(self) -> dict[str, float]:
@@ -142,7 +147,9 @@ class Trainer:
             if self.env_steps >= cfg.total_env_steps:
                 break
             t_c = time.time()
-            batch, stats = self.runner.run(greedy=False)
+            first = self.counters.episodes
+            batch, stats = self.runner.run(greedy=False, seeds=[
+                sim.episode_seed(cfg.seed, first + e) for e in range(cfg.batch_episodes)])
             t_u = time.time()
             m = self.learner.update(batch)
             t_done = time.time()
