@@ -9,10 +9,16 @@ Module map (data flows top to bottom):
 * ``targets``    n-step / TD(lambda) returns with exact terminal/padding masks (Eq. y_t)
 * ``learner``    IVDAC update: reward (Eq. reward), V_i (Eq. state_value_net), critic, actor
                  (Eq. action_grd, adv) and needs (Eq. needs_grd) losses; LEARNERS registry
+* ``episodes``   the learner's Batch layout, BatchBuffer (the one padding code), live-robot mask,
+                 EpisodeStats (the metrics both trainers log)
 * ``runner``     in-process / worker-process arenas, batched episode collection -> Batch
-* ``checkpoint`` atomic checkpoints, weight blobs (magic, format, version, sha256) + errors
+* ``training_state`` one run's state for both trainers (fast and central_trainer): fresh actor,
+                 actor spec, checkpoint schema, counters, resume / warm start
+* ``checkpoint`` atomic checkpoint files, weight blobs (magic, format, version, sha256) + errors
 * ``metrics``    CSV / TensorBoard logs, learning-curve and needs-weight plots
-* ``train``      the trainer CLI (``python -m ivrl_ros.learning.train``, console ``ivrl_train``)
+* ``train``      the fast trainer and its CLI (``python -m ivrl_ros.learning.train``,
+                 console ``ivrl_train``)
+* ``evaluate``   greedy re-evaluation of a checkpoint (200 episodes by default)
 * ``report``     results tables and combined plots over many runs
 * ``toy``        a tiny SMAC-API env for tests
 """

@@ -2,18 +2,9 @@
 
 Checkpoint (``*.pt``, a torch-saved dict of plain data and tensors, loadable with
 ``weights_only=True``), written atomically (tmp file in the same folder + fsync + ``os.replace``
-+ fsync of the folder), so a kill never leaves a corrupt file at ``path``::
-
-    format_version  int    CHECKPOINT_FORMAT
-    kind            str    'ivrl_ros.checkpoint'
-    policy_version  int    number of updates that produced these weights
-    algo            dict   AlgoConfig as a dict
-    env_info        dict   sim env_info (+ 'scenario'): observation layout, agents, kinds, needs
-    needs_preset    list | None  fixed / initial needs weights resolved at training time
-    actor           dict   state_dict of the Actor (policy + needs networks)
-    learner         dict   state_dict of the learner (utility value networks + mixer)   [training]
-    optimizer       dict   optimiser state                                                 [training]
-    train_state     dict   counters, RNG states, train config                              [training]
++ fsync of the folder), so a kill never leaves a corrupt file at ``path``. Its fields beyond
+``format_version`` (CHECKPOINT_FORMAT) and ``kind`` ('ivrl_ros.checkpoint') are the training
+state's schema: see :mod:`ivrl_ros.learning.training_state`.
 
 Weight blob (``bytes``, what the central trainer ships to robots)::
 
