@@ -62,9 +62,17 @@ class AlgoConfig:
     """needs weights: learned needs network, a fixed character preset, or none (extrinsic reward)"""
     needs_dist: Literal["softmax", "dirichlet"] = "softmax"
     """learned needs: deterministic softmax weights, or Dirichlet-sampled weights"""
-    needs_grad: Literal["advantage", "score"] = "advantage"
-    """needs loss: -(w . A_vec) with per-category advantage (reference IVRL form), or the
-    score-function form -log omega(w|o) A (needs a Dirichlet)"""
+    needs_grad: Literal["advantage", "score", "mirror"] = "advantage"
+    """needs loss: -(w . A_vec) with per-category advantage (the paper's / reference IVRL form),
+    the score-function form -log omega(w|o) A (needs a Dirichlet), or 'mirror': KL(w* || w) to
+    the mirror-descent target w* ∝ p · exp(Â / needs_temperature), Â the per-category advantages
+    standardised over live agent-steps, p the needs_init prior (bounded, interior optimum)"""
+    needs_temperature: float = 1.0
+    """needs_grad 'mirror': temperature λ of the target tilt exp(Â / λ) (larger: closer to p)"""
+    needs_lr_scale: float = 1.0
+    """the needs network's learning rate is lr * needs_lr_scale (its own optimiser group if != 1)"""
+    needs_warmup_steps: int = 0
+    """needs loss off until the learner has trained on this many env steps (critic warm-up)"""
     needs_init: str = "uniform"
     """initial needs weights: 'uniform' or a character preset name (bias of the needs head)"""
     character: str = "Neutral"
@@ -119,8 +127,11 @@ class AlgoConfig:
             raise ConfigError(f"algo.n_step: must be >= 1, got {self.n_step}")
         if self.lr <= 0 or self.grad_clip <= 0 or self.reward_scale <= 0:
             raise ConfigError("algo.lr, algo.grad_clip and algo.reward_scale must be > 0")
-        if self.needs_kl_coef < 0 or self.needs_lr_anneal_steps < 0:
-            raise ConfigError("algo.needs_kl_coef and algo.needs_lr_anneal_steps must be >= 0")
+        if self.needs_kl_coef < 0 or self.needs_lr_anneal_steps < 0 or self.needs_warmup_steps < 0:
+            raise ConfigError("algo.needs_kl_coef, algo.needs_lr_anneal_steps and "
+                              "algo.needs_warmup_steps must be >= 0")
+        if self.needs_temperature <= 0 or self.needs_lr_scale <= 0:
+            raise ConfigError("algo.needs_temperature and algo.needs_lr_scale must be > 0")
 
 
 @dataclass

@@ -29,7 +29,7 @@ import torch.nn as nn
 
 from .acting import Actor
 from .config import AlgoConfig
-from .episodes import Batch
+from .episodes import Batch, live_agent_steps
 from .mixers import make_mixer
 from .networks import build_trunks, dirichlet_concentration, masked_logits, needs_mean
 from .targets import compute_targets, masked_mean
@@ -62,10 +62,11 @@ class IVDACLearner:
         })
         params = list(actor.parameters()) + list(self.critic.parameters())
         groups = params
-        self.anneal_needs_lr = cfg.needs_lr_anneal_steps > 0 and actor.needs is not None
-        if self.anneal_needs_lr:
-            # the needs network in its own parameter group so that its lr can be annealed alone
-            # (RMSprop / Adam are invariant to the loss scale, so annealing needs_coef would not
+        self.own_needs_lr = actor.needs is not None and (cfg.needs_lr_anneal_steps > 0
+                                                         or cfg.needs_lr_scale != 1.0)
+        if self.own_needs_lr:
+            # the needs network in its own parameter group so that its lr can be set alone
+            # (RMSprop / Adam are invariant to the loss scale, so a smaller needs_coef would not
             # slow the needs network down; its learning rate does)
             needs_ids = {id(p) for p in actor.needs.parameters()}
             groups = [{"params": [p for p in params if id(p) not in needs_ids]},
@@ -75,10 +76,11 @@ class IVDACLearner:
         else:
             self.optimizer = torch.optim.Adam(groups, lr=cfg.lr, eps=cfg.optim_eps)
         self.params = params
-        # env steps seen by update(): the needs-lr schedule's clock (not checkpointed: a resumed
-        # run restarts the schedule)
+        # env steps seen by update(): the clock of the needs-lr schedule and warm-up (restored
+        # from the training state's counters on resume)
         self.env_steps = 0
-        if cfg.needs_kl_coef > 0 and cfg.needs == "learned":
+        if cfg.needs == "learned":
+            # the character prior p: the needs_init preset, or uniform (= Neutral)
             p = (torch.full((actor.n_needs,), 1.0 / actor.n_needs) if actor.needs_preset is None
                  else torch.as_tensor(actor.needs_preset, dtype=torch.float32).clamp_min(1e-3))
             self.needs_prior = p / p.sum()
@@ -122,7 +124,10 @@ class IVDACLearner:
         c = self.cfg
         T = b.actions.shape[1]
         logits, z = self.actor.sequence_outputs(b.obs)                   # [B, T+1, n, A], [B, T+1, n, K]
-        v_vec = self.utility_values(b.obs)                               # [B, T+1, n, Kv]
+        # a dead robot's values are 0 (its utilities are 0 from its death on): it adds nothing
+        # to V_tot or to a bootstrap, so its outputs reach no loss (only the no-op is left to it)
+        alive = (b.avail[..., 1:].sum(-1) > 0).to(b.obs.dtype)            # [B, T+1, n]
+        v_vec = self.utility_values(b.obs) * alive.unsqueeze(-1)         # [B, T+1, n, Kv]
         w_val = self.value_weights(z, v_vec)                             # [B, T+1, n, Kv]
         v_i = (w_val * v_vec).sum(-1)                                    # [B, T+1, n]  Eq. (state_value_net)
         v_tot = self.critic["mixer"](v_i, b.state)                       # [B, T+1]     Eq. (ivdac_mix_loss)
@@ -132,40 +137,28 @@ class IVDACLearner:
         td = y - v_tot[:, :T]
         out: dict[str, torch.Tensor] = {"critic": masked_mean(td ** 2, b.mask)}
         adv = td.detach()                                                # Eq. (adv)
+        # every per-agent term counts live robots on real steps only: a dead robot has only the
+        # no-op, zero utilities and nothing to learn (a third of melee agent-steps)
+        live = live_agent_steps(b.avail, b.mask)                         # [B, T, n]
 
         # actor: -log pi(a_i|o_i) A_t, shared advantage          # Eq. (action_grd)
         lg = masked_logits(logits[:, :T], b.avail[:, :T])
         logp_all = torch.log_softmax(lg, -1)
         logp = logp_all.gather(-1, b.actions.unsqueeze(-1)).squeeze(-1)  # [B, T, n]
-        out["policy"] = -masked_mean(logp * adv.unsqueeze(-1), b.mask)
+        out["policy"] = -masked_mean(logp * adv.unsqueeze(-1), live)
         ent = -(logp_all.exp() * logp_all).sum(-1)                       # [B, T, n]
-        out["entropy"] = masked_mean(ent, b.mask)
+        out["entropy"] = masked_mean(ent, live)
 
         if c.needs != "none":
             u = b.utilities * c.reward_scale
             y_vec = self.targets(u, v_vec.detach(), b)                   # [B, T, n, K]
             err = y_vec - v_vec[:, :T]
-            out["category"] = masked_mean(err ** 2, b.mask)
+            out["category"] = masked_mean(err ** 2, live)
             adv_vec = err.detach()
         else:
             out["category"] = v_tot.new_zeros(())
         if c.needs == "learned":
-            zt = z[:, :T]
-            if c.needs_grad == "advantage":
-                w = needs_mean(zt, c.needs_dist)
-                out["needs"] = -masked_mean((w * adv_vec).sum(-1), b.mask)   # Eq. (needs_grd)
-            else:
-                dist = torch.distributions.Dirichlet(dirichlet_concentration(zt))
-                lw = dist.log_prob(b.needs_w.clamp_min(1e-6) / b.needs_w.clamp_min(1e-6).sum(-1, keepdim=True))
-                out["needs"] = -masked_mean(lw * adv.unsqueeze(-1), b.mask)  # Eq. (needs_grd), sampled w
-            if c.needs_dist == "dirichlet":
-                out["needs_entropy"] = masked_mean(
-                    torch.distributions.Dirichlet(dirichlet_concentration(zt)).entropy(), b.mask)
-            else:
-                w = needs_mean(zt, "softmax")
-                out["needs_entropy"] = masked_mean(-(w * torch.log(w.clamp_min(1e-8))).sum(-1), b.mask)
-            if self.needs_prior is not None:
-                out["needs_kl"] = needs_kl(needs_mean(zt, c.needs_dist), self.needs_prior, b.mask)
+            out.update(self.needs_losses(z[:, :T], adv_vec, adv, b, live))
         else:
             out["needs"] = v_tot.new_zeros(())
             out["needs_entropy"] = v_tot.new_zeros(())
@@ -174,25 +167,52 @@ class IVDACLearner:
         out["adv_abs"] = masked_mean(adv.abs(), b.mask)
         return out
 
+    def needs_losses(self, zt: torch.Tensor, adv_vec: torch.Tensor, adv: torch.Tensor, b: Batch,
+                     live: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The needs network's loss (Eq. needs_grd or a stable form, ``needs_grad``), the needs
+        entropy and KL(w || p) to the character prior; zt [B, T, n, K] needs-head outputs."""
+        c = self.cfg
+        w = needs_mean(zt, c.needs_dist)
+        if c.needs_grad == "advantage":
+            needs = -masked_mean((w * adv_vec).sum(-1), live)               # Eq. (needs_grd)
+        elif c.needs_grad == "mirror":
+            target = mirror_target(adv_vec, live, self.needs_prior, c.needs_temperature)
+            needs = masked_mean(kl_divergence(target, w), live)
+        else:
+            dist = torch.distributions.Dirichlet(dirichlet_concentration(zt))
+            lw = dist.log_prob(b.needs_w.clamp_min(1e-6) / b.needs_w.clamp_min(1e-6).sum(-1, keepdim=True))
+            needs = -masked_mean(lw * adv.unsqueeze(-1), live)              # Eq. (needs_grd), sampled w
+        if c.needs_dist == "dirichlet":
+            ent = torch.distributions.Dirichlet(dirichlet_concentration(zt)).entropy()
+        else:
+            ent = -(w * torch.log(w.clamp_min(1e-8))).sum(-1)
+        out = {"needs": needs, "needs_entropy": masked_mean(ent, live)}
+        if c.needs_kl_coef > 0:
+            out["needs_kl"] = needs_kl(w, self.needs_prior, live)
+        return out
+
     def total_loss(self, L: dict[str, torch.Tensor]) -> torch.Tensor:
         c = self.cfg
+        needs_on = float(self.env_steps >= c.needs_warmup_steps)  # critic warm-up
         return (L["policy"] - c.entropy_coef * L["entropy"] + c.critic_coef * L["critic"]
-                + c.category_coef * L["category"] + c.needs_coef * L["needs"]
-                - c.needs_entropy_coef * L["needs_entropy"]
-                + (c.needs_kl_coef * L["needs_kl"] if "needs_kl" in L else 0.0))
+                + c.category_coef * L["category"]
+                + needs_on * (c.needs_coef * L["needs"] - c.needs_entropy_coef * L["needs_entropy"]
+                              + (c.needs_kl_coef * L["needs_kl"] if "needs_kl" in L else 0.0)))
 
     def needs_lr(self) -> float:
-        """Current learning rate of the needs network (needs_lr_anneal_steps: linear to 0)."""
+        """Current learning rate of the needs network: lr * needs_lr_scale, annealed linearly
+        to 0 over needs_lr_anneal_steps when that is set."""
         c = self.cfg
-        if not self.anneal_needs_lr:
-            return c.lr
-        return c.lr * max(0.0, 1.0 - self.env_steps / c.needs_lr_anneal_steps)
+        lr = c.lr * (c.needs_lr_scale if self.own_needs_lr else 1.0)
+        if c.needs_lr_anneal_steps > 0:
+            lr *= max(0.0, 1.0 - self.env_steps / c.needs_lr_anneal_steps)
+        return lr
 
     def update(self, b: Batch) -> dict[str, float]:
         """One gradient step on the batch; bumps the actor's policy version."""
         L = self.losses(b)
         loss = self.total_loss(L)
-        if self.anneal_needs_lr:
+        if self.own_needs_lr:
             self.optimizer.param_groups[1]["lr"] = self.needs_lr()
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -203,7 +223,7 @@ class IVDACLearner:
         out["loss"] = float(loss.item())
         out["grad_norm"] = float(gn.item())
         self.env_steps += b.env_steps
-        if self.anneal_needs_lr:
+        if self.own_needs_lr:
             out["needs_lr"] = self.optimizer.param_groups[1]["lr"]
         return out
 
@@ -215,8 +235,27 @@ class IVDACLearner:
         self.critic.load_state_dict(sd)
 
 
+def kl_divergence(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    """KL(p || q) = sum_k p_k (log p_k - log q_k) over the last dim (q broadcasts, e.g. (K,))."""
+    q = q.to(p)
+    return (p * (torch.log(p.clamp_min(1e-8)) - torch.log(q.clamp_min(1e-8)))).sum(-1)
+
+
 def needs_kl(w: torch.Tensor, prior: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Masked mean of KL(w || prior) = sum_k w_k (log w_k - log p_k); w (..., K), prior (K,)."""
-    p = prior.to(w)
-    kl = (w * (torch.log(w.clamp_min(1e-8)) - torch.log(p))).sum(-1)
-    return masked_mean(kl, mask)
+    """Masked mean of KL(w || prior); w (..., K), prior (K,)."""
+    return masked_mean(kl_divergence(w, prior), mask)
+
+
+def mirror_target(adv_vec: torch.Tensor, live: torch.Tensor, prior: torch.Tensor,
+                  temperature: float) -> torch.Tensor:
+    """Mirror-descent needs target w* ∝ p · exp(Â / λ) (the maximiser of w . Â - λ KL(w || p)).
+
+    adv_vec [B, T, n, K] per-category advantages (detached), standardised per category over live
+    agent-steps (``live`` [B, T, n]) so that no category wins by its scale alone and the batch
+    mean tilt is zero: on average w* is the prior, the needs network cannot drift to a corner."""
+    m = live.unsqueeze(-1)
+    count = m.sum().clamp_min(1.0)
+    mean = (adv_vec * m).sum((0, 1, 2)) / count
+    std = ((((adv_vec - mean) ** 2) * m).sum((0, 1, 2)) / count).sqrt()
+    a_hat = (adv_vec - mean) / (std + 1e-6)
+    return torch.softmax(torch.log(prior.to(adv_vec)) + a_hat / temperature, -1)
