@@ -3,6 +3,7 @@ that does not depend on a category's scale."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from ivrl_ros.learning.episodes import live_agent_steps
@@ -27,7 +28,7 @@ def _melee_batch_with_deaths(algo: str):
 
 
 def test_changing_a_dead_robots_outputs_changes_no_loss():
-    for algo in ("ivdac_mix", "vdac_mix", "ivdac_mix_mirror"):
+    for algo in ("ivdac_mix", "vdac_mix", "ivdac_mix_mirror", "ivdac_mix_meta"):
         actor, learner, batch = _melee_batch_with_deaths(algo)
         base = {k: v.item() for k, v in learner.losses(batch).items()}
         dead = batch.avail[..., 1:].sum(-1) == 0                      # [B, T+1, n] incl. padding
@@ -77,3 +78,35 @@ def test_mirror_needs_tilt_towards_the_paying_category_but_stay_interior():
     w_paper, w_mirror = _needs_weights(paper[0]), _needs_weights(mirror[0])
     assert w_paper[0, 0] > 0.85 and w_paper[1, 1] > 0.85, w_paper
     assert 0.5 < w_mirror[0, 0] < 0.85 and 0.5 < w_mirror[1, 1] < 0.85, w_mirror
+
+
+def test_directional_logp_is_the_gradient_dot_direction():
+    from ivrl_ros.learning.learner import directional_logp
+    actor, learner, runner = setup(n_envs=2)
+    b = runner.run()[0]
+    params = list(actor.policy.parameters())
+    g = torch.Generator().manual_seed(3)
+    direction = [torch.randn(p.shape, generator=g) for p in params]
+    got = directional_logp(actor, b, direction)
+    T = b.actions.shape[1]
+    from ivrl_ros.learning.networks import masked_logits
+    lg = masked_logits(actor.sequence_logits(b.obs)[:, :T], b.avail[:, :T])
+    logp = torch.log_softmax(lg, -1).gather(-1, b.actions.unsqueeze(-1)).squeeze(-1)
+    for idx in [(0, 0, 0), (1, 2, 1), (0, T - 1, 1)]:
+        grads = torch.autograd.grad(logp[idx], params, retain_graph=True)
+        want = sum((gr * d).sum() for gr, d in zip(grads, direction))
+        assert float(got[idx]) == pytest.approx(float(want), rel=2e-2, abs=1e-4), idx
+
+
+def test_meta_needs_loss_reaches_only_the_needs_network_and_ext_critic_only_its_own():
+    from test_learning_learner import touched
+    actor, learner, runner = setup(needs_grad="meta")
+    L = learner.losses(runner.run()[0])
+    mods = {"policy": actor.policy, "needs": actor.needs, "value": learner.critic["value"],
+            "mixer": learner.critic["mixer"], "ext": learner.critic["ext_value"],
+            "ext_mixer": learner.critic["ext_mixer"]}
+    assert touched(L["needs"], mods) == {"needs"}
+    assert touched(L["ext_critic"], mods) == {"ext", "ext_mixer"}
+    assert touched(L["policy"], mods) == {"policy"}
+    m = learner.update(runner.run()[0])
+    assert np.isfinite(m["needs"]) and np.isfinite(m["ext_critic"])

@@ -207,18 +207,30 @@ class Actor(nn.Module):
     def sequence_outputs(self, obs: torch.Tensor):
         """obs (B, T, n, obs_dim) for whole episodes from their first step
         -> policy logits (B, T, n, A) (unmasked), needs-head outputs (B, T, n, K) | None."""
-        B, T, n, _ = obs.shape
-        ids = torch.arange(n).expand(B, T, n)
-        x = self.preprocess(obs, ids)                                      # [B, T, n, in]
-        xr = x.permute(0, 2, 1, 3).reshape(B * n, T, -1)                   # [B*n, T, in]
-        group = self.agent_group.repeat(B)                                 # row b*n+i -> agent i
-        logits, _ = self.policy.rows(xr, group)
-        logits = logits.reshape(B, n, T, -1).permute(0, 2, 1, 3)
+        xr, group = self._sequence_rows(obs)
+        logits = self.sequence_logits(obs, rows=(xr, group))
         z = None
         if self.needs is not None:
+            B, T, n, _ = obs.shape
             z, _ = self.needs.rows(xr, group)
             z = z.reshape(B, n, T, -1).permute(0, 2, 1, 3)
         return logits, z
+
+    def sequence_logits(self, obs: torch.Tensor, policy: nn.Module | None = None,
+                        rows: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+        """Policy logits (B, T, n, A) of whole episodes; ``policy`` replaces this actor's policy
+        networks (e.g. a perturbed copy, for the meta-gradient of the needs)."""
+        B, T, n, _ = obs.shape
+        xr, group = rows if rows is not None else self._sequence_rows(obs)
+        logits, _ = (policy or self.policy).rows(xr, group)
+        return logits.reshape(B, n, T, -1).permute(0, 2, 1, 3)
+
+    def _sequence_rows(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """obs (B, T, n, d) -> network input rows (B*n, T, in) and their parameter groups."""
+        B, T, n, _ = obs.shape
+        x = self.preprocess(obs, torch.arange(n).expand(B, T, n))         # [B, T, n, in]
+        xr = x.permute(0, 2, 1, 3).reshape(B * n, T, -1)                   # [B*n, T, in]
+        return xr, self.agent_group.repeat(B)                              # row b*n+i -> agent i
 
     # ------------------------------------------------------------------ weights
     def arch_signature(self) -> dict[str, Any]:

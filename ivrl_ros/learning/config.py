@@ -62,11 +62,13 @@ class AlgoConfig:
     """needs weights: learned needs network, a fixed character preset, or none (extrinsic reward)"""
     needs_dist: Literal["softmax", "dirichlet"] = "softmax"
     """learned needs: deterministic softmax weights, or Dirichlet-sampled weights"""
-    needs_grad: Literal["advantage", "score", "mirror"] = "advantage"
+    needs_grad: Literal["advantage", "score", "mirror", "meta"] = "advantage"
     """needs loss: -(w . A_vec) with per-category advantage (the paper's / reference IVRL form),
     the score-function form -log omega(w|o) A (needs a Dirichlet), or 'mirror': KL(w* || w) to
     the mirror-descent target w* ∝ p · exp(Â / needs_temperature), Â the per-category advantages
-    standardised over live agent-steps, p the needs_init prior (bounded, interior optimum)"""
+    standardised over live agent-steps, p the needs_init prior (bounded, interior optimum), or
+    'meta': the extrinsic-anchored meta-gradient (LIIR / LIRPG): the needs weights move the
+    innate advantage where the policy step it causes raises an extrinsic team critic's objective"""
     needs_temperature: float = 1.0
     """needs_grad 'mirror': temperature λ of the target tilt exp(Â / λ) (larger: closer to p)"""
     needs_lr_scale: float = 1.0

@@ -22,7 +22,8 @@ Other learners (IA2C, COMA, VDN/QMIX value learners) register in :data:`LEARNERS
 """
 from __future__ import annotations
 
-from typing import Any, Callable
+import copy
+from typing import Any, Callable, Sequence
 
 import torch
 import torch.nn as nn
@@ -56,10 +57,16 @@ class IVDACLearner:
         self.actor, self.cfg = actor, cfg
         n = int(env_info["n_agents"])
         self.n_value = actor.n_needs if cfg.needs != "none" else 1
+        S = int(env_info["state_shape"])
         self.critic = nn.ModuleDict({
             "value": build_trunks(actor.in_dim, self.n_value, actor.n_groups, cfg.model),
-            "mixer": make_mixer(cfg.mixer, n, int(env_info["state_shape"]), cfg.mixer_cfg),
+            "mixer": make_mixer(cfg.mixer, n, S, cfg.mixer_cfg),
         })
+        self.meta_needs = cfg.needs == "learned" and cfg.needs_grad == "meta"
+        if self.meta_needs:
+            # an extrinsic team critic (VDAC-style) whose advantage anchors the needs network
+            self.critic["ext_value"] = build_trunks(actor.in_dim, 1, actor.n_groups, cfg.model)
+            self.critic["ext_mixer"] = make_mixer(cfg.mixer, n, S, cfg.mixer_cfg)
         params = list(actor.parameters()) + list(self.critic.parameters())
         groups = params
         self.own_needs_lr = actor.needs is not None and (cfg.needs_lr_anneal_steps > 0
@@ -88,13 +95,13 @@ class IVDACLearner:
             self.needs_prior = None
 
     # ------------------------------------------------------------------ pieces
-    def utility_values(self, obs: torch.Tensor) -> torch.Tensor:
-        """obs (B, T, n, d) -> V_i^vec (B, T, n, K)."""
+    def utility_values(self, obs: torch.Tensor, head: str = "value") -> torch.Tensor:
+        """obs (B, T, n, d) -> V_i^vec (B, T, n, K) (``head`` 'ext_value': extrinsic, K = 1)."""
         B, T, n, _ = obs.shape
         a = self.actor
         x = a.preprocess(obs, torch.arange(n).expand(B, T, n))
         xr = x.permute(0, 2, 1, 3).reshape(B * n, T, -1)
-        v, _ = self.critic["value"].rows(xr, a.agent_group.repeat(B))
+        v, _ = self.critic[head].rows(xr, a.agent_group.repeat(B))
         return v.reshape(B, n, T, -1).permute(0, 2, 1, 3)
 
     def value_weights(self, z: torch.Tensor | None, like: torch.Tensor) -> torch.Tensor:
@@ -157,8 +164,15 @@ class IVDACLearner:
             adv_vec = err.detach()
         else:
             out["category"] = v_tot.new_zeros(())
+        meta = None
+        if self.meta_needs:
+            v_ext = self.critic["ext_mixer"](self.utility_values(b.obs, "ext_value")[..., 0] * alive,
+                                             b.state)                    # [B, T+1]
+            td_ext = self.targets(b.extrinsic, v_ext.detach(), b) - v_ext[:, :T]
+            out["ext_critic"] = masked_mean(td_ext ** 2, b.mask)
+            meta = self.meta_needs_loss(b, logp, td_ext.detach(), z[:, :T], v_tot.detach(), live)
         if c.needs == "learned":
-            out.update(self.needs_losses(z[:, :T], adv_vec, adv, b, live))
+            out.update(self.needs_losses(z[:, :T], adv_vec, adv, b, live, meta))
         else:
             out["needs"] = v_tot.new_zeros(())
             out["needs_entropy"] = v_tot.new_zeros(())
@@ -168,9 +182,10 @@ class IVDACLearner:
         return out
 
     def needs_losses(self, zt: torch.Tensor, adv_vec: torch.Tensor, adv: torch.Tensor, b: Batch,
-                     live: torch.Tensor) -> dict[str, torch.Tensor]:
-        """The needs network's loss (Eq. needs_grd or a stable form, ``needs_grad``), the needs
-        entropy and KL(w || p) to the character prior; zt [B, T, n, K] needs-head outputs."""
+                     live: torch.Tensor, meta: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """The needs network's loss (Eq. needs_grd or a stable form, ``needs_grad``; 'meta' is
+        given as ``meta``), the needs entropy and KL(w || p) to the character prior;
+        zt [B, T, n, K] needs-head outputs."""
         c = self.cfg
         w = needs_mean(zt, c.needs_dist)
         if c.needs_grad == "advantage":
@@ -178,6 +193,8 @@ class IVDACLearner:
         elif c.needs_grad == "mirror":
             target = mirror_target(adv_vec, live, self.needs_prior, c.needs_temperature)
             needs = masked_mean(kl_divergence(target, w), live)
+        elif c.needs_grad == "meta":
+            needs = meta
         else:
             dist = torch.distributions.Dirichlet(dirichlet_concentration(zt))
             lw = dist.log_prob(b.needs_w.clamp_min(1e-6) / b.needs_w.clamp_min(1e-6).sum(-1, keepdim=True))
@@ -191,10 +208,33 @@ class IVDACLearner:
             out["needs_kl"] = needs_kl(w, self.needs_prior, live)
         return out
 
+    def meta_needs_loss(self, b: Batch, logp: torch.Tensor, adv_ext: torch.Tensor,
+                        zt: torch.Tensor, v_tot: torch.Tensor, live: torch.Tensor) -> torch.Tensor:
+        """Extrinsic-anchored needs objective (a first-order LIIR / LIRPG meta-gradient).
+
+        The policy step theta' = theta - alpha grad L_pi(theta; w) depends on the needs weights
+        w through the innate advantage A_t(w). To first order the extrinsic policy loss after it
+        is L_ex(theta') = L_ex(theta) + alpha/N sum_{t,i} c_{t,i} A_t(w), where
+        c_{t,i} = grad_theta log pi(a_{t,i}) . grad_theta L_ex (a directional derivative, taken by
+        central differences). So the needs loss is mean_{t,i} c_{t,i} y_t(w): the innate return
+        y_t(w) (targets from r_t = sum_i w_i . u_i, V_tot detached) rises where the step it
+        causes helps the extrinsic team critic, and the needs network cannot inflate it."""
+        c = self.cfg
+        L_ex = -masked_mean(logp * adv_ext.unsqueeze(-1), live)
+        params = list(self.actor.policy.parameters())
+        h = torch.autograd.grad(L_ex, params, retain_graph=True)
+        coef = directional_logp(self.actor, b, h) * live                   # [B, T, n]
+        coef = coef / coef.pow(2).sum().div(live.sum().clamp_min(1.0)).sqrt().clamp_min(1e-12)
+        w = needs_mean(zt, c.needs_dist)
+        r = ((w * b.utilities).sum(-1).sum(-1) + c.beta_extrinsic * b.extrinsic) * c.reward_scale
+        y = self.targets(r, v_tot, b)                                       # [B, T], a function of w
+        return masked_mean(coef * y.unsqueeze(-1), live)
+
     def total_loss(self, L: dict[str, torch.Tensor]) -> torch.Tensor:
         c = self.cfg
         needs_on = float(self.env_steps >= c.needs_warmup_steps)  # critic warm-up
         return (L["policy"] - c.entropy_coef * L["entropy"] + c.critic_coef * L["critic"]
+                + c.critic_coef * L.get("ext_critic", 0.0)
                 + c.category_coef * L["category"]
                 + needs_on * (c.needs_coef * L["needs"] - c.needs_entropy_coef * L["needs_entropy"]
                               + (c.needs_kl_coef * L["needs_kl"] if "needs_kl" in L else 0.0)))
@@ -239,6 +279,26 @@ def kl_divergence(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
     """KL(p || q) = sum_k p_k (log p_k - log q_k) over the last dim (q broadcasts, e.g. (K,))."""
     q = q.to(p)
     return (p * (torch.log(p.clamp_min(1e-8)) - torch.log(q.clamp_min(1e-8)))).sum(-1)
+
+
+@torch.no_grad()
+def directional_logp(actor: Actor, b: Batch, direction: Sequence[torch.Tensor],
+                     step: float = 1e-2) -> torch.Tensor:
+    """d/de log pi_{theta + e d}(a_{t,i}) at e = 0 for every agent-step [B, T, n], by central
+    differences with a parameter change of L2 norm ``step`` (policy networks only)."""
+    T = b.actions.shape[1]
+    norm = torch.sqrt(sum((d.double() ** 2).sum() for d in direction)).item()
+    if norm == 0.0:
+        return b.actions.new_zeros(b.actions.shape, dtype=torch.float32)
+    eps = step / norm
+    logps = []
+    for sign in (1.0, -1.0):
+        policy = copy.deepcopy(actor.policy)
+        for p, d in zip(policy.parameters(), direction):
+            p.add_(d, alpha=sign * eps)
+        lg = masked_logits(actor.sequence_logits(b.obs, policy)[:, :T], b.avail[:, :T])
+        logps.append(torch.log_softmax(lg, -1).gather(-1, b.actions.unsqueeze(-1)).squeeze(-1))
+    return (logps[0] - logps[1]) / (2.0 * eps)
 
 
 def needs_kl(w: torch.Tensor, prior: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
