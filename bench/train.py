@@ -81,7 +81,7 @@ def train_rate(scenario: str, n_envs: int, seconds: float, vec_mode: str, worker
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--scenario", default="heterogeneous_melee")
+    p.add_argument("--scenario", default=sim.DEFAULT_SCENARIO)
     p.add_argument("--envs", type=int, default=8)
     p.add_argument("--seconds", type=float, default=20.0)
     p.add_argument("--subproc", action="store_true", help="also measure worker-process arenas")

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import array
 import random
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -69,7 +71,7 @@ def test_action_step_needs_blob_roundtrip():
     r = tc.StepRecord(2, 5, 1.5, True, True, False, 3, 1, np.array([1, 2, 0]),
                       np.array([False, True, False]))
     r2 = tc.decode_step(tc.encode_step(r), 3)
-    assert (r2.episode, r2.step, r2.reward, r2.terminated, r2.battle_won, r2.enemies_killed) == \
+    assert (r2.episode, r2.step, r2.reward, r2.done, r2.battle_won, r2.enemies_killed) == \
         (2, 5, 1.5, True, True, 3)
     np.testing.assert_array_equal(r2.actions, [1, 2, 0])
     np.testing.assert_array_equal(r2.fallback, [False, True, False])
@@ -83,12 +85,35 @@ def test_action_step_needs_blob_roundtrip():
 
 def test_qos_by_mode():
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
-    assert tc.LATCHED_QOS.durability == DurabilityPolicy.TRANSIENT_LOCAL
-    assert tc.LATCHED_QOS.depth == 1
-    assert tc.step_qos("lockstep").reliability == ReliabilityPolicy.RELIABLE
-    assert tc.step_qos("free").reliability == ReliabilityPolicy.BEST_EFFORT
+    from ivrl_ros.nodes import qos
+    assert qos.LATCHED_QOS.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert qos.LATCHED_QOS.depth == 1
+    assert qos.step_qos("lockstep").reliability == ReliabilityPolicy.RELIABLE
+    assert qos.step_qos("free").reliability == ReliabilityPolicy.BEST_EFFORT
     with pytest.raises(ValueError):
-        tc.step_qos("fast")
+        qos.step_qos("fast")
+
+
+def test_codecs_import_no_ros_client_library():
+    """The layouts and codecs load without rclpy (a fresh interpreter, so nothing is cached);
+    only the QoS profiles need it."""
+    code = ("import sys\n"
+            "import ivrl_ros.nodes.contract, ivrl_ros.nodes.lockstep\n"
+            "bad = sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy')\n"
+            "print(bad); sys.exit(bool(bad))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_step_record_done_covers_time_limit_ends():
+    """``done`` means the episode is over for any reason (``episode_limit`` says which); it is
+    the wire label's name too."""
+    assert "done" in tc.STEP_FIELDS and "terminated" not in tc.step_label(2)
+    r = tc.StepRecord(0, 9, 0.0, True, False, True, 0, 0, np.zeros(2, np.int64),
+                      np.zeros(2, bool))
+    r2 = tc.decode_step(tc.encode_step(r), 2)
+    assert r2.done and r2.episode_limit and not r2.battle_won
 
 
 # ------------------------------------------------------------------------------ step gate
@@ -107,10 +132,10 @@ def _gate(live=(True, True, True)):
 def test_gate_ready_when_all_live_answered():
     g = _gate((True, False, True))
     assert not g.ready(10.1)
-    g.offer(0, 0, 4, 2, 1)
-    g.offer(1, 0, 4, 0, 1)  # the dead robot's no-op: accepted silently
+    g.offer(0, 0, 4, 2)
+    g.offer(1, 0, 4, 0)  # the dead robot's no-op: accepted silently
     assert not g.ready(10.1)
-    g.offer(2, 0, 4, 3, 1)
+    g.offer(2, 0, 4, 3)
     assert g.ready(10.1)
     res = g.close()
     np.testing.assert_array_equal(res.actions, [2, 0, 3])
@@ -119,7 +144,7 @@ def test_gate_ready_when_all_live_answered():
 
 def test_gate_timeout_falls_back_to_stop():
     g = _gate()
-    g.offer(0, 0, 4, 2, 1)
+    g.offer(0, 0, 4, 2)
     assert not g.ready(10.4) and g.ready(10.5)
     res = g.close()
     np.testing.assert_array_equal(res.actions, [2, 1, 1])
@@ -127,12 +152,12 @@ def test_gate_timeout_falls_back_to_stop():
 
 
 @pytest.mark.parametrize("args, error", [
-    ((0, 0, 4, 99, 1), "unknown action id 99"),
-    ((0, 0, 5, 2, 1), "arena is at episode 0 step 4"),
-    ((0, 1, 4, 2, 1), "arena is at episode 0 step 4"),
-    ((1, 0, 4, 2, 1), "for dead robot 1"),
-    ((0, 0, 4, 0, 1), "not available"),
-    ((7, 0, 4, 2, 1), "unknown robot index 7"),
+    ((0, 0, 4, 99), "unknown action id 99"),
+    ((0, 0, 5, 2), "arena is at episode 0 step 4"),
+    ((0, 1, 4, 2), "arena is at episode 0 step 4"),
+    ((1, 0, 4, 2), "for dead robot 1"),
+    ((0, 0, 4, 0), "not available"),
+    ((7, 0, 4, 2), "unknown robot index 7"),
 ])
 def test_gate_rejects_bad_actions(args, error):
     g = _gate((True, False, True))
@@ -144,12 +169,12 @@ def test_gate_rejects_bad_actions(args, error):
 def test_gate_late_and_duplicate_actions():
     g = _gate()
     with pytest.raises(LateAction):
-        g.offer(0, 0, 3, 2, 1)
+        g.offer(0, 0, 3, 2)
     with pytest.raises(BadAction, match="stale"):
-        g.offer(0, 0, 1, 2, 1)
-    g.offer(1, 0, 4, 2, 1)
+        g.offer(0, 0, 1, 2)
+    g.offer(1, 0, 4, 2)
     with pytest.raises(BadAction, match="duplicate"):
-        g.offer(1, 0, 4, 3, 1)
+        g.offer(1, 0, 4, 3)
     # free-running: the late answer to step 3 is used for robot 0; robot 2 falls back
     res = g.close(free_running=True)
     np.testing.assert_array_equal(res.actions, [2, 2, 1])
@@ -281,11 +306,11 @@ def test_assembled_episodes_feed_every_learner(algorithm):
 def test_gate_repeated_answer_after_the_step_is_not_an_error():
     g = _gate()
     for i, a in enumerate((2, 3, 4)):
-        g.offer(i, 0, 4, a, 1)
+        g.offer(i, 0, 4, a)
     g.close()
     avail = np.ones((3, A), np.int8)
     g.open(0, 5, np.ones(3, bool), avail, now=11.0)
-    g.offer(1, 0, 4, 3, 1)  # the same answer again (to a re-sent observation): ignored
+    g.offer(1, 0, 4, 3)  # the same answer again (to a re-sent observation): ignored
     with pytest.raises(LateAction):
-        g.offer(1, 0, 4, 2, 1)  # a different late answer is still an error
+        g.offer(1, 0, 4, 2)  # a different late answer is still an error
     assert not g.answered.any()

@@ -3,20 +3,21 @@
     python -m ivrl_ros.nodes.agent_node --ros-args -r __ns:=/ugv_0 -p checkpoint:=runs/x/checkpoint.pt
 
 Subscribes to its ``obs`` ([episode, step, final, obs, avail]); for each new (episode, step) it runs
-``ivrl_ros.learning.acting.Actor.act`` with n = 1 (the fast trainer's code; the GRU hidden state is
-reset at a new episode) and publishes ``action`` [episode, step, action, policy_version], ``needs``
+``ivrl_ros.learning.acting.Actor.act_torch`` with n = 1 (the fast trainer's batched hot path; the
+GRU hidden state is reset at a new episode) and publishes ``action`` [episode, step, action, policy_version], ``needs``
 [episode, step, policy_version, w] and ``cmd_vel`` (Twist of the move action, zero otherwise).
 
 Weights: from ``checkpoint`` if given, and hot-swapped from the trainer's latched
 ``/trainer/weights`` blob (version + sha256 checked by the learning checkpoint code). Without a
 checkpoint the actor is built from the latched ``/trainer/actor_spec``; the node subscribes to its
-observations only once it has a policy, so the arena sees it as present only then.
+observations only once it has a policy, so the arena sees it as present only then. A bad blob or
+spec is logged and the node keeps the policy it has (or keeps waiting for one).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import contract as tc, qos
 from ivrl_ros.nodes.cli import Param, declare, main_for
 
 PARAMS = (
@@ -30,7 +31,27 @@ PARAMS = (
 )
 
 
+class AgentIndexError(ValueError):
+    """The env's agent list has no slot for this node (namespace or ``agent_index``)."""
+
+
+def agent_index(robot: str, names: list[str], n_agents: int, requested: int) -> int:
+    """This robot's index in the env's agent list: ``requested`` if >= 0, else found by the
+    namespace's robot name. Raises :class:`AgentIndexError` when there is no such slot."""
+    idx = requested
+    if idx < 0:
+        if robot not in names:
+            raise AgentIndexError(f"namespace /{robot} is not one of the env's agents {names}; "
+                                  "set agent_index or the namespace")
+        idx = names.index(robot)
+    if not 0 <= idx < n_agents:
+        raise AgentIndexError(f"agent_index {idx} out of range 0..{n_agents - 1}")
+    return idx
+
+
 class AgentNode:
+    """One robot's policy on ROS: decodes ``obs``, acts with the learning core's Actor, publishes."""
+
     def __init__(self, args=None):
         from rclpy.node import Node
         from geometry_msgs.msg import Twist
@@ -45,53 +66,54 @@ class AgentNode:
             raise SystemExit(f"agent: mode must be one of {tc.MODES}, got {p['mode']!r}")
         self.log = node.get_logger()
         self.robot = node.get_namespace().strip("/") or "agent"
-        self.qos = tc.step_qos(p["mode"])
+        self.qos = qos.step_qos(p["mode"])
         self.pub_action = node.create_publisher(Int32MultiArray, tc.ACTION, self.qos)
         self.pub_needs = node.create_publisher(Float32MultiArray, tc.NEEDS, self.qos)
-        self.pub_cmd = node.create_publisher(Twist, tc.CMD_VEL, tc.VIZ_QOS)
+        self.pub_cmd = node.create_publisher(Twist, tc.CMD_VEL, qos.VIZ_QOS)
         self.Twist = Twist
         self.Float32MultiArray = Float32MultiArray
         self.actor = None
         self.agent_id = -1
-        self.pending_blob: bytes | None = None  # weights that came before the actor spec
-        self.spec_actor = None  # actor built from the spec, waiting for its first blob
+        self.pending_blob: bytes | None = None  # the latest weights, until a policy takes them
+        self.spec_actor = None  # actor built from the spec, waiting for a blob that fits it
         self.h = None
         self.last = (-1, -1)  # (episode, step) of the last observation acted on
         self.sub_obs = None
         self.join_timer = None
         self.dead = False
         self.answer = None  # the last (action, needs) messages, re-sent for a repeated obs
-        self.acted = 0
-        self.rejected = 0
         if p["checkpoint"]:
-            from ivrl_ros.learning import checkpoint as ckpt
-            from ivrl_ros.learning.acting import Actor
-            try:
-                actor = Actor.from_checkpoint(p["checkpoint"])
-            except ckpt.CheckpointError as e:
-                self.log.error(f"{self.robot}: cannot act from checkpoint: {e}")
-                raise SystemExit(f"agent: {e}") from None
-            self.set_actor(actor, f"checkpoint {p['checkpoint']}")
+            self.act_from_checkpoint(p["checkpoint"])
         self.sub_spec = node.create_subscription(String, tc.TRAINER_ACTOR_SPEC, self.on_spec,
-                                                 tc.LATCHED_QOS)
+                                                 qos.LATCHED_QOS)
         self.sub_weights = node.create_subscription(UInt8MultiArray, tc.TRAINER_WEIGHTS,
-                                                    self.on_weights, tc.LATCHED_QOS)
+                                                    self.on_weights, qos.LATCHED_QOS)
         if self.actor is None:
             self.log.info(f"{self.robot}: no checkpoint; waiting for {tc.TRAINER_ACTOR_SPEC} and "
                           f"{tc.TRAINER_WEIGHTS}")
 
     # -- policy ------------------------------------------------------------------------------
-    def set_actor(self, actor, source: str) -> None:
-        names = list(actor.env_info.get("agent_names") or [])
-        idx = int(self.p["agent_index"])
-        if idx < 0:
-            if self.robot not in names:
-                raise SystemExit(f"agent: namespace /{self.robot} is not one of the env's agents "
-                                 f"{names}; set agent_index or the namespace")
-            idx = names.index(self.robot)
-        if not 0 <= idx < actor.n_agents:
-            raise SystemExit(f"agent: agent_index {idx} out of range 0..{actor.n_agents - 1}")
+    def act_from_checkpoint(self, path: str) -> None:
+        """Start-up: a checkpoint this robot cannot act from is a configuration error (exit)."""
+        from ivrl_ros.learning import checkpoint as ckpt
+        from ivrl_ros.learning.acting import Actor
+        try:
+            actor = Actor.from_checkpoint(path)
+            idx = self.index_in(actor)
+        except (ckpt.CheckpointError, AgentIndexError) as e:
+            self.log.error(f"{self.robot}: cannot act from checkpoint: {e}")
+            raise SystemExit(f"agent: {e}") from None
+        self.set_actor(actor, idx, f"checkpoint {path}")
+
+    def index_in(self, actor) -> int:
+        """This robot's index in ``actor``'s env (raises :class:`AgentIndexError`)."""
+        return agent_index(self.robot, list(actor.env_info.get("agent_names") or []),
+                           actor.n_agents, int(self.p["agent_index"]))
+
+    def set_actor(self, actor, idx: int, source: str) -> None:
+        """Act with ``actor`` as agent ``idx`` from now on (warmed up), then join the team."""
         self.actor, self.agent_id = actor, idx
+        self.pending_blob = self.spec_actor = None
         self.ids = self.torch.tensor([idx], dtype=self.torch.long)
         self.h = actor.initial_hidden(1)
         self.last = (-1, -1)
@@ -126,6 +148,7 @@ class AgentNode:
         self.log.info(f"{self.robot}: acting on {self.node.resolve_topic_name(tc.OBS)}")
 
     def on_spec(self, msg) -> None:
+        """The trainer's actor spec: build the policy skeleton a weight blob will fill."""
         if self.actor is not None:
             return
         from ivrl_ros.learning.acting import Actor
@@ -135,28 +158,42 @@ class AgentNode:
         except (tc.ContractError, KeyError, TypeError, ValueError) as e:
             self.log.error(f"{self.robot}: bad actor spec on {tc.TRAINER_ACTOR_SPEC}: {e}")
             return
-        if self.pending_blob is None:
-            self.spec_actor = actor
-            return
-        blob, self.pending_blob = self.pending_blob, None
-        self.load_blob(actor, blob, fresh=True)
+        self.spec_actor = actor
+        if self.pending_blob is not None:  # the weights came first
+            self.adopt(actor, self.pending_blob)
 
     def on_weights(self, msg) -> None:
+        """The trainer's latest weights: hot-swap them in, or adopt them with the spec's actor."""
         blob = tc.decode_blob(msg)
-        if self.actor is None:
-            actor = self.spec_actor
-            if actor is None:
-                self.pending_blob = blob
-                return
-            self.load_blob(actor, blob, fresh=True)
+        if self.actor is not None:
+            self.hot_swap(blob)
             return
-        self.load_blob(self.actor, blob, fresh=False)
+        self.pending_blob = blob  # kept until a spec it fits arrives
+        if self.spec_actor is not None:
+            self.adopt(self.spec_actor, blob)
 
-    def load_blob(self, actor, blob: bytes, fresh: bool) -> None:
+    def adopt(self, actor, blob: bytes) -> None:
+        """First policy from the trainer: ``blob`` into the spec's ``actor``. Anything wrong is
+        logged and the node keeps waiting (a callback never exits the node)."""
         from ivrl_ros.learning import checkpoint as ckpt
         try:
+            actor.load_weights_blob(blob)
+            idx = self.index_in(actor)
+        except ckpt.WeightBlobError as e:
+            self.log.error(f"{self.robot}: rejected weight blob ({len(blob)} bytes): {e}")
+            return
+        except AgentIndexError as e:
+            self.log.error(f"{self.robot}: rejected actor spec on {tc.TRAINER_ACTOR_SPEC}: {e}")
+            return
+        self.set_actor(actor, idx, tc.TRAINER_WEIGHTS)
+
+    def hot_swap(self, blob: bytes) -> None:
+        """New weights for the running policy; a bad or older blob is logged and ignored."""
+        from ivrl_ros.learning import checkpoint as ckpt
+        actor = self.actor
+        try:
             version = ckpt.blob_version(blob)
-            if not fresh and version < actor.version and not self.p["accept_older_weights"]:
+            if version < actor.version and not self.p["accept_older_weights"]:
                 self.log.warn(f"{self.robot}: ignoring weights version {version}, older than the "
                               f"current {actor.version}")
                 return
@@ -164,18 +201,15 @@ class AgentNode:
         except ckpt.WeightBlobError as e:
             self.log.error(f"{self.robot}: rejected weight blob ({len(blob)} bytes): {e}")
             return
-        if fresh:
-            self.set_actor(actor, tc.TRAINER_WEIGHTS)
-        else:
-            self.log.info(f"{self.robot}: hot-swapped to policy version {actor.version}")
+        self.log.info(f"{self.robot}: hot-swapped to policy version {actor.version}")
 
     # -- acting ------------------------------------------------------------------------------
     def on_obs(self, msg) -> None:
+        """Act on a new observation (answer a repeated one again; reject bad or old ones)."""
         actor = self.actor
         try:
             rec = tc.decode_obs(msg, actor.obs_dim, actor.n_actions)
         except tc.ContractError as e:
-            self.rejected += 1
             self.log.error(f"{self.robot}: rejected {e}")
             return
         if rec.final:
@@ -187,7 +221,6 @@ class AgentNode:
                 pub.publish(m)
             return
         if key <= self.last:
-            self.rejected += 1
             self.log.error(f"{self.robot}: rejected observation for episode {rec.episode} step "
                            f"{rec.step}: not newer than episode {self.last[0]} step {self.last[1]}")
             return
@@ -212,11 +245,11 @@ class AgentNode:
         self.answer = (tc.encode_action(rec.episode, rec.step, action, actor.version),
                        tc.encode_needs(rec.episode, rec.step, actor.version, w[0]))
         self.pub_action.publish(self.answer[0])
-        tc.publish_if_read(self.pub_needs, lambda: self.answer[1])
-        tc.publish_if_read(self.pub_cmd, lambda: self.twist(action))
-        self.acted += 1
+        qos.publish_if_read(self.pub_needs, lambda: self.answer[1])
+        qos.publish_if_read(self.pub_cmd, lambda: self.twist(action))
 
     def twist(self, action: int):
+        """``cmd_vel`` of ``action``: ``max_speed`` along its compass direction, else zero."""
         import sim
         t = self.Twist()
         d = sim.move_direction(action)
@@ -230,6 +263,7 @@ class AgentNode:
 
 
 def main(argv=None) -> int:
+    """``agent_node`` executable."""
     return main_for("agent_node", __doc__.splitlines()[0], PARAMS, AgentNode, argv)
 
 

@@ -17,12 +17,13 @@ import time
 
 import numpy as np
 
-from ivrl_ros.nodes import contract as tc
+import sim
+from ivrl_ros.nodes import contract as tc, qos
 from ivrl_ros.nodes.cli import Param, declare, main_for, running
 from ivrl_ros.nodes.lockstep import BadAction, LateAction, StepGate
 
 PARAMS = (
-    Param("scenario", "heterogeneous_melee", "sim scenario name"),
+    Param("scenario", sim.DEFAULT_SCENARIO, "sim scenario name"),
     Param("seed", 0, "base seed: episode e is reset with seed*100000+e"),
     Param("mode", "lockstep", "lockstep (training) or free (fixed control rate)"),
     Param("step_timeout", 0.5, "lockstep: seconds to wait for every live robot's action"),
@@ -43,6 +44,7 @@ EPISODE_SEED_STRIDE = 100000
 
 
 def episode_seed(seed: int, episode: int) -> int:
+    """The reset seed of episode ``episode`` of a run with base seed ``seed``."""
     return seed * EPISODE_SEED_STRIDE + episode
 
 
@@ -51,7 +53,6 @@ class ArenaNode:
 
     def __init__(self, args=None):
         from rclpy.node import Node
-        import sim
         from ivrl_ros.nodes import world
 
         self.node = node = Node("arena")
@@ -64,8 +65,8 @@ class ArenaNode:
         self.info = info
         self.names = list(info["agent_names"])
         self.n, self.n_actions = int(info["n_agents"]), int(info["n_actions"])
-        self.world = world.WorldView(self.env, frame_prefix="")
-        qos = tc.step_qos(p["mode"])
+        self.world = world.WorldView(self.env)
+        step_qos = qos.step_qos(p["mode"])
         self.free = p["mode"] == "free"
         self.gate = StepGate(self.n, self.n_actions, float(p["step_timeout"]),
                              int(p["max_action_age"]))
@@ -74,21 +75,22 @@ class ArenaNode:
         from nav_msgs.msg import Odometry
         from visualization_msgs.msg import MarkerArray
         from rosgraph_msgs.msg import Clock
-        self.pub_obs = [node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.OBS), qos)
+        self.pub_obs = [node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.OBS),
+                                             step_qos)
                         for r in self.names]
         self.pub_util = [node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.UTILITY),
-                                               qos) for r in self.names]
-        self.pub_odom = [node.create_publisher(Odometry, tc.robot_topic(r, tc.ODOM), tc.VIZ_QOS)
+                                               step_qos) for r in self.names]
+        self.pub_odom = [node.create_publisher(Odometry, tc.robot_topic(r, tc.ODOM), qos.VIZ_QOS)
                          for r in self.names]
-        self.pub_state = node.create_publisher(Float32MultiArray, tc.ARENA_STATE, qos)
-        self.pub_step = node.create_publisher(Float32MultiArray, tc.ARENA_STEP, qos)
-        self.pub_episode = node.create_publisher(String, tc.ARENA_EPISODE, tc.EVENTS_QOS)
-        self.pub_info = node.create_publisher(String, tc.ARENA_INFO, tc.LATCHED_QOS)
-        self.pub_markers = node.create_publisher(MarkerArray, tc.ARENA_MARKERS, tc.VIZ_QOS)
-        self.pub_clock = node.create_publisher(Clock, tc.CLOCK, tc.VIZ_QOS)
+        self.pub_state = node.create_publisher(Float32MultiArray, tc.ARENA_STATE, step_qos)
+        self.pub_step = node.create_publisher(Float32MultiArray, tc.ARENA_STEP, step_qos)
+        self.pub_episode = node.create_publisher(String, tc.ARENA_EPISODE, qos.EVENTS_QOS)
+        self.pub_info = node.create_publisher(String, tc.ARENA_INFO, qos.LATCHED_QOS)
+        self.pub_markers = node.create_publisher(MarkerArray, tc.ARENA_MARKERS, qos.VIZ_QOS)
+        self.pub_clock = node.create_publisher(Clock, tc.CLOCK, qos.VIZ_QOS)
         self.subs = [node.create_subscription(
             Int32MultiArray, tc.robot_topic(r, tc.ACTION),
-            lambda msg, i=i: self.on_action(i, msg), qos) for i, r in enumerate(self.names)]
+            lambda msg, i=i: self.on_action(i, msg), step_qos) for i, r in enumerate(self.names)]
 
         self.episode = int(p["first_episode"]) - 1
         if float(p["step_seconds"]) <= 0:
@@ -116,9 +118,10 @@ class ArenaNode:
 
     # -- input -------------------------------------------------------------------------------
     def on_action(self, i: int, msg) -> None:
+        """Robot ``i``'s action: offered to the step gate; anything unusable is logged."""
         try:
             rec = tc.decode_action(msg)
-            self.gate.offer(i, rec.episode, rec.step, rec.action, rec.policy_version)
+            self.gate.offer(i, rec.episode, rec.step, rec.action)
         except LateAction as e:
             if not self.free:
                 self.bad_actions += 1
@@ -134,6 +137,7 @@ class ArenaNode:
                          and self.subs[i].get_publisher_count() > 0 for i in range(self.n)])
 
     def wait_ready(self, executor) -> None:
+        """Before the first episode: wait (spinning) for every agent, and the trainer if asked."""
         limit = float(self.p["wait_for_agents"])
         end = time.monotonic() + limit
         while limit > 0 and time.monotonic() < end and running():
@@ -151,6 +155,7 @@ class ArenaNode:
 
     # -- stepping ----------------------------------------------------------------------------
     def begin_episode(self) -> None:
+        """Reset the env for the next episode number and publish its first observations."""
         self.episode += 1
         self.step = 0
         self.episode_return = 0.0
@@ -163,10 +168,11 @@ class ArenaNode:
         self.publish_step_inputs(final=False)
 
     def publish_step_inputs(self, final: bool) -> None:
+        """Publish the current observations and state; unless ``final``, open the step gate."""
         env, e, t = self.env, self.episode, self.step
         obs = env.get_obs()
         avail = env.get_avail_actions()
-        tc.publish_if_read(self.pub_state, lambda: tc.encode_state(e, t, final, env.get_state()))
+        qos.publish_if_read(self.pub_state, lambda: tc.encode_state(e, t, final, env.get_state()))
         self.obs_msgs = [tc.encode_obs(e, t, final, obs[i], avail[i]) for i in range(self.n)]
         for i in range(self.n):
             self.pub_obs[i].publish(self.obs_msgs[i])
@@ -190,67 +196,77 @@ class ArenaNode:
         self.resend_at = now + float(self.p["resend_after"])
 
     def advance(self) -> None:
+        """Close the step gate, step the env with what it gathered, publish the outcome."""
         res = self.gate.close(free_running=self.free)
         if res.fallback.any():
-            k = int(res.fallback.sum())
-            self.fallbacks += k
-            self.fallbacks_episode += k
-            who = [self.names[i] for i in np.flatnonzero(res.fallback)]
-            absent = ~self.agents_present()
-            if self.free:
-                self.log.warn(f"episode {self.episode} step {self.step}: no recent action from "
-                              f"{', '.join(who)}; fallback stop ({self.fallbacks} so far)",
-                              throttle_duration_sec=2.0)
-            elif all(absent[i] for i in np.flatnonzero(res.fallback)):
-                new = [i for i in np.flatnonzero(res.fallback) if i not in self.missing_logged]
-                if new:
-                    self.log.error(f"missing robots {', '.join(self.names[i] for i in new)}: "
-                                   "no agent subscribed; using the fallback action (stop)")
-                    self.missing_logged.update(new)
-            else:
-                self.log.error(f"episode {self.episode} step {self.step}: timed out after "
-                               f"{self.gate.timeout_s:.3f}s waiting for {', '.join(who)}; "
-                               f"fallback action stop ({self.fallbacks} fallbacks so far)")
+            self.report_fallbacks(res.fallback)
         self.missing_logged.intersection_update(np.flatnonzero(~self.agents_present()).tolist())
-        reward, terminated, info = self.env.step(res.actions)
+        reward, done, info = self.env.step(res.actions)
         self.episode_return += float(reward)
         e, t = self.episode, self.step
         self.step += 1
         self.steps_total += 1
         self.sim_time += float(self.p["step_seconds"])
-        if not terminated:
+        if not done:
             # the next observations first: the agents compute while we publish the rest
             self.publish_step_inputs(final=False)
         util = self.env.get_utilities()
         for i in range(self.n):
-            tc.publish_if_read(self.pub_util[i], lambda i=i: tc.encode_utility(e, t, util[i]))
-        tc.publish_if_read(self.pub_step, lambda: tc.encode_step(tc.StepRecord(
-            e, t, float(reward), bool(terminated), bool(info.get("battle_won", False)),
+            qos.publish_if_read(self.pub_util[i], lambda i=i: tc.encode_utility(e, t, util[i]))
+        qos.publish_if_read(self.pub_step, lambda: tc.encode_step(tc.StepRecord(
+            e, t, float(reward), bool(done), bool(info.get("battle_won", False)),
             bool(info.get("episode_limit", False)), int(info.get("enemies_killed", 0)),
             int(info.get("allies_dead", 0)), res.actions, res.fallback)))
         self.publish_viz()
-        if terminated:
-            self.publish_step_inputs(final=True)
-            self.episodes_done += 1
-            self.pub_episode.publish(tc.encode_json({
-                "event": "end", "episode": e, "steps": self.step,
-                "return": self.episode_return, "battle_won": bool(info.get("battle_won", False)),
-                "enemies_killed": int(info.get("enemies_killed", 0)),
-                "n_enemies": int(info.get("n_enemies", 0)),
-                "allies_dead": int(info.get("allies_dead", 0)),
-                "episode_limit": bool(info.get("episode_limit", False)),
-                "fallbacks": self.fallbacks_episode, "fallbacks_total": self.fallbacks,
-                "bad_actions_total": self.bad_actions, "resends_total": self.resends,
-                "time": time.time()}))
-            if not self.finished:
-                self.begin_episode()
+        if done:
+            self.end_episode(e, info)
+
+    def report_fallbacks(self, fallback: np.ndarray) -> None:
+        """Count the step's fallback actions and say why: absent robots once, timeouts always."""
+        k = int(fallback.sum())
+        self.fallbacks += k
+        self.fallbacks_episode += k
+        who = [self.names[i] for i in np.flatnonzero(fallback)]
+        absent = ~self.agents_present()
+        if self.free:
+            self.log.warn(f"episode {self.episode} step {self.step}: no recent action from "
+                          f"{', '.join(who)}; fallback stop ({self.fallbacks} so far)",
+                          throttle_duration_sec=2.0)
+        elif all(absent[i] for i in np.flatnonzero(fallback)):
+            new = [i for i in np.flatnonzero(fallback) if i not in self.missing_logged]
+            if new:
+                self.log.error(f"missing robots {', '.join(self.names[i] for i in new)}: "
+                               "no agent subscribed; using the fallback action (stop)")
+                self.missing_logged.update(new)
+        else:
+            self.log.error(f"episode {self.episode} step {self.step}: timed out after "
+                           f"{self.gate.timeout_s:.3f}s waiting for {', '.join(who)}; "
+                           f"fallback action stop ({self.fallbacks} fallbacks so far)")
+
+    def end_episode(self, e: int, info: dict) -> None:
+        """Publish the final observations and the episode's end event; start the next one."""
+        self.publish_step_inputs(final=True)
+        self.episodes_done += 1
+        self.pub_episode.publish(tc.encode_json({
+            "event": "end", "episode": e, "steps": self.step,
+            "return": self.episode_return, "battle_won": bool(info.get("battle_won", False)),
+            "enemies_killed": int(info.get("enemies_killed", 0)),
+            "n_enemies": int(info.get("n_enemies", 0)),
+            "allies_dead": int(info.get("allies_dead", 0)),
+            "episode_limit": bool(info.get("episode_limit", False)),
+            "fallbacks": self.fallbacks_episode, "fallbacks_total": self.fallbacks,
+            "bad_actions_total": self.bad_actions, "resends_total": self.resends,
+            "time": time.time()}))
+        if not self.finished:
+            self.begin_episode()
 
     def publish_viz(self) -> None:
+        """``/clock`` every step; odometry and markers every ``viz_every`` steps, if read."""
         from rosgraph_msgs.msg import Clock
         from builtin_interfaces.msg import Time
         sec = int(self.sim_time)
         stamp = Time(sec=sec, nanosec=int(round((self.sim_time - sec) * 1e9)) % 1_000_000_000)
-        tc.publish_if_read(self.pub_clock, lambda: Clock(clock=stamp))
+        qos.publish_if_read(self.pub_clock, lambda: Clock(clock=stamp))
         every = int(self.p["viz_every"])
         if every <= 0 or self.step % every:
             return
@@ -278,6 +294,7 @@ class ArenaNode:
 
 
 def spin(arena: ArenaNode, executor) -> None:
+    """The arena's loop: step when the gate is ready (lockstep) or on the clock (free)."""
     import rclpy
     arena.wait_ready(executor)
     arena.begin_episode()
@@ -309,6 +326,7 @@ def spin(arena: ArenaNode, executor) -> None:
 
 
 def main(argv=None) -> int:
+    """``arena_node`` executable."""
     return main_for("arena_node", __doc__.splitlines()[0], PARAMS, ArenaNode, argv, spin=spin)
 
 

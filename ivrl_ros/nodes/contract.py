@@ -1,7 +1,9 @@
-"""The ROS 2 topic contract: names, QoS profiles, array layouts and numpy <-> message codecs.
+"""The ROS 2 topic contract: names, array layouts and numpy <-> message codecs (no rclpy).
 
-Every node imports its names, QoS and codecs from here, so the contract lives in one place
-(documented for users in ``docs/topics.md``). Standard message types only:
+Every node imports its names and codecs from here and its QoS profiles from
+:mod:`ivrl_ros.nodes.qos`, so the contract lives in one place (documented for users in
+``docs/topics.md``) and code that only packs or unpacks records (the episode assembler) loads no
+ROS client library. Standard message types only:
 
 - per-step records are 1-D ``Float32MultiArray`` / ``Int32MultiArray`` whose single layout
   dimension is labelled with the record's segments, e.g. ``"episode,step,final,obs:31,avail:11"``;
@@ -21,8 +23,6 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
 from std_msgs.msg import (Float32MultiArray, Int32MultiArray, MultiArrayDimension, String,
                           UInt8MultiArray)
 
@@ -48,9 +48,10 @@ TRAINER_ACTOR_SPEC = "/trainer/actor_spec"  # String JSON, latched: algo, env_in
 
 MODES = ("lockstep", "free")
 
-#: scalar fields of /arena/step after the (episode, step) header, then `actions:n`, `fallback:n`
-STEP_FIELDS = ("reward", "terminated", "battle_won", "episode_limit", "enemies_killed",
-               "allies_dead")
+#: scalar fields of /arena/step after the (episode, step) header, then `actions:n`, `fallback:n`.
+#: ``done``: the episode is over, for any reason; ``episode_limit``: it was the time limit (the
+#: learner's ``Batch.terminated`` is ``done and not episode_limit``).
+STEP_FIELDS = ("reward", "done", "battle_won", "episode_limit", "enemies_killed", "allies_dead")
 
 FLOAT_INT_LIMIT = 2 ** 24  # integers stored in float32 records are exact below this
 
@@ -58,45 +59,6 @@ FLOAT_INT_LIMIT = 2 ** 24  # integers stored in float32 records are exact below 
 def robot_topic(robot: str, name: str) -> str:
     """Absolute name of a robot's topic, e.g. ``robot_topic('ugv_0', OBS) == '/ugv_0/obs'``."""
     return f"/{robot}/{name}"
-
-
-# ---------------------------------------------------------------------------------------------
-# QoS
-# ---------------------------------------------------------------------------------------------
-#: weights and arena info: reliable + transient_local depth 1, a late (re)started node gets the latest
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: episode events and metrics: reliable, generous depth (bursty, must not be lost)
-EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
-#: odometry, markers, clock: reliable publishers match both reliable (RViz) and best-effort subs
-VIZ_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                     reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.VOLATILE)
-#: per-step data in lockstep training: reliable; deep so a busy trainer loses nothing
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
-
-
-def step_qos(mode: str) -> QoSProfile:
-    """QoS of per-step data: reliable in lockstep training, sensor-data QoS when free-running."""
-    if mode == "lockstep":
-        return LOCKSTEP_QOS
-    if mode == "free":
-        return qos_profile_sensor_data
-    raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-
-
-def publish_if_read(pub, make_msg) -> bool:
-    """Publish ``make_msg()`` only if some reader matched ``pub`` (building and publishing a
-    message costs ~0.1 ms in rclpy even when nobody listens). Returns whether it published."""
-    if pub.get_subscription_count() == 0:
-        return False
-    pub.publish(make_msg())
-    return True
 
 
 # ---------------------------------------------------------------------------------------------
@@ -124,6 +86,7 @@ def pack_f32(label: str, header: Sequence[float], *parts: np.ndarray) -> Float32
 
 
 def pack_i32(label: str, values: Sequence[int]) -> Int32MultiArray:
+    """A labelled 1-D Int32MultiArray of ``values``."""
     msg = Int32MultiArray()
     data = array.array("i", [int(v) for v in values])
     _layout_f32(msg, label, len(data))
@@ -171,15 +134,18 @@ class ObsRecord:
 
 
 def obs_label(obs_dim: int, n_actions: int) -> str:
+    """Layout label of an observation record."""
     return f"episode,step,final,obs:{obs_dim},avail:{n_actions}"
 
 
 def encode_obs(episode: int, step: int, final: bool, obs: np.ndarray,
                avail: np.ndarray) -> Float32MultiArray:
+    """``<robot>/obs``: ``[episode, step, final, obs, avail]``."""
     return pack_f32(obs_label(obs.size, avail.size), (episode, step, float(final)), obs, avail)
 
 
 def decode_obs(msg: Float32MultiArray, obs_dim: int, n_actions: int) -> ObsRecord:
+    """Check and unpack ``<robot>/obs``; raises :class:`ContractError`."""
     data = _f32(msg, 3 + obs_dim + n_actions, "observation")
     episode, step, final = _header(data, 3, "observation")
     if final not in (0, 1):
@@ -196,6 +162,7 @@ def decode_obs(msg: Float32MultiArray, obs_dim: int, n_actions: int) -> ObsRecor
 
 @dataclass(frozen=True)
 class ActionRecord:
+    """A robot's action for one (episode, step) and the policy version that chose it."""
     episode: int
     step: int
     action: int
@@ -206,10 +173,12 @@ ACTION_LABEL = "episode,step,action,policy_version"
 
 
 def encode_action(episode: int, step: int, action: int, policy_version: int) -> Int32MultiArray:
+    """``<robot>/action``: ``[episode, step, action, policy_version]``."""
     return pack_i32(ACTION_LABEL, (episode, step, action, policy_version))
 
 
 def decode_action(msg: Int32MultiArray) -> ActionRecord:
+    """Check and unpack ``<robot>/action``; raises :class:`ContractError`."""
     data = list(msg.data)
     if len(data) != 4:
         raise ContractError(f"action: expected 4 ints [episode, step, action, policy_version], "
@@ -229,34 +198,41 @@ class VectorRecord:
 
 
 def needs_label(n_needs: int) -> str:
+    """Layout label of a needs-weights record."""
     return f"episode,step,policy_version,needs_w:{n_needs}"
 
 
 def encode_needs(episode: int, step: int, version: int, w: np.ndarray) -> Float32MultiArray:
+    """``<robot>/needs``: ``[episode, step, policy_version, w]``."""
     return pack_f32(needs_label(w.size), (episode, step, version), w)
 
 
 def decode_needs(msg: Float32MultiArray, n_needs: int) -> VectorRecord:
+    """Check and unpack ``<robot>/needs`` (``extra`` = policy version)."""
     data = _f32(msg, 3 + n_needs, "needs")
     episode, step, version = _header(data, 3, "needs")
     return VectorRecord(episode, step, _finite(data[3:], "needs"), version)
 
 
 def encode_utility(episode: int, step: int, u: np.ndarray) -> Float32MultiArray:
+    """``<robot>/utility``: ``[episode, step, u]``."""
     return pack_f32(f"episode,step,utility:{u.size}", (episode, step), u)
 
 
 def decode_utility(msg: Float32MultiArray, n_needs: int) -> VectorRecord:
+    """Check and unpack ``<robot>/utility``."""
     data = _f32(msg, 2 + n_needs, "utility")
     episode, step = _header(data, 2, "utility")
     return VectorRecord(episode, step, _finite(data[2:], "utility"))
 
 
 def encode_state(episode: int, step: int, final: bool, state: np.ndarray) -> Float32MultiArray:
+    """``/arena/state``: ``[episode, step, final, state]``."""
     return pack_f32(f"episode,step,final,state:{state.size}", (episode, step, float(final)), state)
 
 
 def decode_state(msg: Float32MultiArray, state_dim: int) -> VectorRecord:
+    """Check and unpack ``/arena/state`` (``extra`` = final flag)."""
     data = _f32(msg, 3 + state_dim, "state")
     episode, step, final = _header(data, 3, "state")
     return VectorRecord(episode, step, _finite(data[3:], "state"), final)
@@ -264,11 +240,15 @@ def decode_state(msg: Float32MultiArray, state_dim: int) -> VectorRecord:
 
 @dataclass(frozen=True)
 class StepRecord:
-    """The arena's result of stepping (episode, step): what was applied and what came of it."""
+    """The arena's result of stepping (episode, step): what was applied and what came of it.
+
+    ``done`` is true on the last step of an episode whatever ended it; ``episode_limit`` says
+    whether that was the time limit (a truncation, not a terminal outcome).
+    """
     episode: int
     step: int
     reward: float
-    terminated: bool
+    done: bool
     battle_won: bool
     episode_limit: bool
     enemies_killed: int
@@ -278,16 +258,19 @@ class StepRecord:
 
 
 def step_label(n_agents: int) -> str:
+    """Layout label of ``/arena/step`` (segments: header, :data:`STEP_FIELDS`, actions, fallback)."""
     return "episode,step," + ",".join(STEP_FIELDS) + f",actions:{n_agents},fallback:{n_agents}"
 
 
 def encode_step(r: StepRecord) -> Float32MultiArray:
-    head = (r.episode, r.step, r.reward, float(r.terminated), float(r.battle_won),
+    """``/arena/step`` from a :class:`StepRecord`."""
+    head = (r.episode, r.step, r.reward, float(r.done), float(r.battle_won),
             float(r.episode_limit), r.enemies_killed, r.allies_dead)
     return pack_f32(step_label(r.actions.size), head, r.actions, r.fallback)
 
 
 def decode_step(msg: Float32MultiArray, n_agents: int) -> StepRecord:
+    """Check and unpack ``/arena/step``; raises :class:`ContractError`."""
     nf = len(STEP_FIELDS)
     data = _f32(msg, 2 + nf + 2 * n_agents, "step result")
     episode, step = _header(data, 2, "step result")
@@ -298,6 +281,7 @@ def decode_step(msg: Float32MultiArray, n_agents: int) -> StepRecord:
 
 
 def encode_blob(blob: bytes, policy_version: int) -> UInt8MultiArray:
+    """``/trainer/weights``: the learning core's weight blob as bytes, labelled with its version."""
     msg = UInt8MultiArray()
     data = array.array("B")
     data.frombytes(blob)
@@ -308,15 +292,18 @@ def encode_blob(blob: bytes, policy_version: int) -> UInt8MultiArray:
 
 
 def decode_blob(msg: UInt8MultiArray) -> bytes:
+    """The weight blob's bytes (checked by the learning core when loaded)."""
     data = msg.data
     return data.tobytes() if isinstance(data, array.array) else bytes(data)
 
 
 def encode_json(obj: dict) -> String:
+    """A ``std_msgs/String`` holding ``obj`` as compact JSON."""
     return String(data=json.dumps(obj, separators=(",", ":")))
 
 
 def decode_json(msg: String, what: str) -> dict:
+    """The JSON object in ``msg``; raises :class:`ContractError` if it is not one."""
     try:
         obj = json.loads(msg.data)
     except json.JSONDecodeError as e:
@@ -324,3 +311,23 @@ def decode_json(msg: String, what: str) -> dict:
     if not isinstance(obj, dict):
         raise ContractError(f"{what}: expected a JSON object, got {type(obj).__name__}")
     return obj
+
+
+# ---------------------------------------------------------------------------------------------
+# TRANSITIONAL, remove when central_trainer imports its profiles from ivrl_ros.nodes.qos and the
+# assembler reads StepRecord.done: the old spellings keep working meanwhile, and importing this
+# module still loads no rclpy (the profiles are fetched from qos on first use).
+# ---------------------------------------------------------------------------------------------
+_MOVED_TO_QOS = ("LATCHED_QOS", "EVENTS_QOS", "VIZ_QOS", "LOCKSTEP_QOS", "step_qos",
+                 "publish_if_read")
+
+
+def __getattr__(name: str):
+    if name in _MOVED_TO_QOS:
+        from ivrl_ros.nodes import qos
+        return getattr(qos, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+StepRecord.terminated = property(lambda self: self.done,
+                                 doc="TRANSITIONAL alias of ``done`` (remove with the shim above)")

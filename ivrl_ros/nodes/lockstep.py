@@ -27,13 +27,14 @@ class LateAction(BadAction):
 
 @dataclass
 class GateResult:
+    """What the arena applies for the step, and which robots got the fallback action."""
     actions: np.ndarray    # int64 (n,) what the arena applies
     fallback: np.ndarray   # bool (n,) robots that got the fallback action
-    versions: np.ndarray   # int64 (n,) policy version per robot (-1 where fallback / dead)
 
 
 @dataclass
 class StepGate:
+    """Gathers one valid action per live robot for the open (episode, step)."""
     n_agents: int
     n_actions: int
     timeout_s: float = 0.5
@@ -44,9 +45,8 @@ class StepGate:
     avail: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int8))
     deadline: float = 0.0
     actions: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
-    versions: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     answered: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
-    # latest valid action per robot for free-running mode: (episode, step, action, version)
+    # latest valid action per robot for free-running mode: (episode, step, action)
     latest: list = field(default_factory=list)
     excused: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     # (episode, step) -> (applied actions, fallback) of the last steps, to recognise repeats
@@ -57,16 +57,16 @@ class StepGate:
 
     def open(self, episode: int, step: int, live: np.ndarray, avail: np.ndarray,
              now: float) -> None:
+        """Start gathering for (episode, step); the lockstep deadline is ``now + timeout_s``."""
         self.episode, self.step = int(episode), int(step)
         self.live = np.asarray(live, bool).copy()
         self.avail = np.asarray(avail, np.int8).copy()
         self.deadline = now + self.timeout_s
         self.actions = np.where(self.live, STOP, NOOP).astype(np.int64)
-        self.versions = np.full(self.n_agents, -1, np.int64)
         self.answered = ~self.live  # dead robots need no answer
         self.excused = np.zeros(self.n_agents, bool)
 
-    def offer(self, agent: int, episode: int, step: int, action: int, version: int) -> None:
+    def offer(self, agent: int, episode: int, step: int, action: int) -> None:
         """Take robot ``agent``'s action for (episode, step) or raise :class:`BadAction`."""
         if not 0 <= agent < self.n_agents:
             raise BadAction(f"unknown robot index {agent}")
@@ -85,7 +85,7 @@ class StepGate:
                 raise BadAction(f"stale action for episode {episode} step {step} "
                                 f"(arena at step {self.step})")
             if self.avail[agent, action]:
-                self.latest[agent] = (episode, step, action, version)
+                self.latest[agent] = (episode, step, action)
             raise LateAction(f"late action for episode {episode} step {step} "
                              f"(arena at step {self.step})")
         if not self.live[agent]:
@@ -102,9 +102,8 @@ class StepGate:
             raise BadAction(f"conflicting duplicate action {action} for episode {episode} step "
                             f"{step} (already got {int(self.actions[agent])})")
         self.actions[agent] = action
-        self.versions[agent] = version
         self.answered[agent] = True
-        self.latest[agent] = (episode, step, action, version)
+        self.latest[agent] = (episode, step, action)
 
     def excuse(self, agent: int) -> None:
         """Do not wait for ``agent`` (no agent present): it gets the fallback action."""
@@ -116,23 +115,24 @@ class StepGate:
         return bool(self.answered.all()) or now >= self.deadline
 
     def missing(self) -> np.ndarray:
+        """Indices of the robots still to answer."""
         return np.flatnonzero(~self.answered)
 
     def close(self, free_running: bool = False) -> GateResult:
         """The actions to apply: answers, else (free-running) a recent answer, else stop."""
-        actions, versions = self.actions.copy(), self.versions.copy()
+        actions = self.actions.copy()
         fallback = ~self.answered | self.excused
         if free_running:
             for i in np.flatnonzero(fallback):
                 last = self.latest[i]
                 if last is None:
                     continue
-                ep, st, a, v = last
+                ep, st, a = last
                 if ep == self.episode and self.step - st <= self.max_age and self.avail[i, a]:
-                    actions[i], versions[i], fallback[i] = a, v, False
+                    actions[i], fallback[i] = a, False
         for i in np.flatnonzero(fallback):
             actions[i] = STOP if self.avail[i, STOP] else int(np.flatnonzero(self.avail[i])[0])
         self.history[(self.episode, self.step)] = (actions, fallback)
         for key in [k for k in self.history if k < (self.episode, self.step - self.max_age)]:
             del self.history[key]
-        return GateResult(actions, fallback, versions)
+        return GateResult(actions, fallback)
