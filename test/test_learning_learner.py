@@ -7,7 +7,7 @@ from ivrl_ros.learning.acting import Actor
 from ivrl_ros.learning.config import AlgoConfig, ModelConfig
 from ivrl_ros.learning.learner import LEARNERS, make_learner
 from ivrl_ros.learning.runner import EpisodeRunner, InprocArenas
-from ivrl_ros.learning.toy import ToyNeedsEnv
+from toy_env import ToyNeedsEnv
 
 
 def setup(n_envs=4, **cfg_kw):

@@ -5,7 +5,7 @@ import torch
 from ivrl_ros.learning.acting import Actor
 from ivrl_ros.learning.config import AlgoConfig
 from ivrl_ros.learning.runner import EpisodeRunner, InprocArenas, SubprocArenas
-from ivrl_ros.learning.toy import ToyNeedsEnv
+from toy_env import ToyNeedsEnv
 
 
 class VarEnv(ToyNeedsEnv):

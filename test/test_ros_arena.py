@@ -16,7 +16,8 @@ from visualization_msgs.msg import MarkerArray
 
 import sim
 from ivrl_ros.nodes import contract as tc, procs
-from ivrl_ros.nodes.probe import Probe, ScriptedTeam
+from ivrl_ros.nodes.probe import Probe
+from scripted_team import ScriptedTeam
 
 pytestmark = pytest.mark.timeout(240)
 SCENARIO = "heterogeneous_melee"

@@ -16,7 +16,8 @@ from ivrl_ros.learning import checkpoint as ckpt
 from ivrl_ros.nodes import contract as tc, procs
 from ivrl_ros.nodes.arena_node import episode_seed
 from ivrl_ros.nodes.central_trainer import checkpoint_data, fresh_actor
-from ivrl_ros.nodes.probe import Probe, ScriptedTeam
+from ivrl_ros.nodes.probe import Probe
+from scripted_team import ScriptedTeam
 
 pytestmark = pytest.mark.timeout(300)
 SCENARIO = "heterogeneous_melee"

@@ -14,5 +14,5 @@ Module map (data flows top to bottom):
 * ``metrics``    CSV / TensorBoard logs, learning-curve and needs-weight plots
 * ``train``      the trainer CLI (``python -m ivrl_ros.learning.train``, console ``ivrl_train``)
 * ``report``     results tables and combined plots over many runs
-* ``toy``        a tiny SMAC-API env for tests
+* ``team_report`` the ROS team run's episodes CSV, metrics, learning curve and episode GIF
 """

@@ -1,5 +1,8 @@
 """An in-process rclpy node for tests, benchmarks and ``team`` to talk to the node processes.
 
+A public tool: ``team`` listens through it, ``bench/ros_latency.py`` measures with it, and
+scripts may use it to watch or drive a running team.
+
 ``Probe`` records what arrives on chosen topics (and /rosout), publishes, and waits on
 conditions with deadlines while spinning (``wait_for``), never sleeping as synchronisation.
 """
@@ -50,6 +53,7 @@ class Probe:
         return self.received[topic]
 
     def listen_rosout(self) -> list:
+        """Record every log line of every node (``/rosout``, latched back to start-up)."""
         from rcl_interfaces.msg import Log
         from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
@@ -59,6 +63,7 @@ class Probe:
 
     def logs(self, node_name: str | None = None, level: int | None = None,
              contains: str | None = None) -> list:
+        """Recorded ``/rosout`` lines, filtered by node name, minimum level and substring."""
         out = []
         for m in self.rosout:
             if node_name is not None and m.name.split(".")[-1] != node_name \
@@ -73,11 +78,13 @@ class Probe:
 
     # -- publishing --------------------------------------------------------------------------
     def publisher(self, topic: str, msg_type, qos: QoSProfile | int = 100):
+        """The probe's publisher on ``topic`` (created on first use)."""
         if topic not in self._pubs:
             self._pubs[topic] = self.node.create_publisher(msg_type, topic, qos)
         return self._pubs[topic]
 
     def publish(self, topic: str, msg) -> None:
+        """Publish ``msg`` on ``topic`` (its publisher made by :meth:`publisher`)."""
         self._pubs[topic].publish(msg)
 
     # -- waiting -----------------------------------------------------------------------------
@@ -104,58 +111,16 @@ class Probe:
                       f"{n} subscriber(s) on {topic}")
 
     def wait_publishers(self, topic: str, n: int = 1, timeout: float = 20.0) -> None:
+        """Wait until ``n`` writers matched the subscription on ``topic``."""
         sub = self._subs[topic]
         self.wait_for(lambda: sub.get_publisher_count() >= n, timeout,
                       f"{n} publisher(s) on {topic}")
 
     def close(self) -> None:
+        """Shut down the executor, node and context."""
         try:
             self.executor.shutdown()
             self.node.destroy_node()
         finally:
             if self.context.ok():
                 rclpy.shutdown(context=self.context)
-
-
-class ScriptedTeam:
-    """Plays every robot from the test node: answers each observation with a random available
-    action (and uniform needs weights) tagged ``version``, unless the robot is ``silent``."""
-
-    def __init__(self, probe: Probe, obs_dim: int, n_actions: int, n_needs: int,
-                 mode: str = "lockstep", seed: int = 0, needs: bool = True):
-        import numpy as np
-        from ivrl_ros.nodes import contract as tc
-        self.probe, self.tc, self.np = probe, tc, np
-        self.d, self.A, self.K = obs_dim, n_actions, n_needs
-        self.qos = tc.step_qos(mode)
-        self.silent: set[str] = set()
-        self.rng = np.random.default_rng(seed)
-        self.last_obs: dict = {}
-        self.answers: dict = {}
-        self.version = 0
-        self.needs = needs
-
-    def join(self, robot: str) -> None:
-        from std_msgs.msg import Float32MultiArray, Int32MultiArray
-        tc, np = self.tc, self.np
-        act_topic = tc.robot_topic(robot, tc.ACTION)
-        needs_topic = tc.robot_topic(robot, tc.NEEDS)
-        self.probe.publisher(act_topic, Int32MultiArray, self.qos)
-        self.probe.publisher(needs_topic, Float32MultiArray, self.qos)
-        w = np.full(self.K, 1.0 / self.K, np.float32)
-
-        def on_obs(msg, robot=robot):
-            rec = tc.decode_obs(msg, self.d, self.A)
-            self.last_obs[robot] = rec
-            if rec.final or robot in self.silent or not rec.avail[1:].any():
-                return
-            key = (robot, rec.episode, rec.step)
-            if key not in self.answers:  # a re-sent observation gets the same answer
-                self.answers = {k: v for k, v in self.answers.items() if k[0] != robot}
-                self.answers[key] = int(self.rng.choice(np.flatnonzero(rec.avail)))
-            a = self.answers[key]
-            self.probe.publish(act_topic, tc.encode_action(rec.episode, rec.step, a, self.version))
-            if self.needs:
-                self.probe.publish(needs_topic, tc.encode_needs(rec.episode, rec.step,
-                                                                self.version, w))
-        self.probe.listen(tc.robot_topic(robot, tc.OBS), Float32MultiArray, self.qos, on_obs)

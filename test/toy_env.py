@@ -1,5 +1,6 @@
-"""A tiny SMAC-API environment for tests and examples (no pymunk): the learning core can be
-exercised without the arena.
+"""A tiny SMAC-API environment for the learning-core tests (no pymunk): the learner and runner
+can be exercised without the arena. A test helper, imported as ``from toy_env import ...``
+(pytest puts ``test/`` on the path).
 
 ``ToyNeedsEnv``: n agents, a two-state world. Each step every agent sees the state (one-hot plus
 a bias feature) and picks an action; the utilities have two categories, and in state ``s`` only
@@ -12,6 +13,8 @@ import numpy as np
 
 
 class ToyNeedsEnv:
+    """Two states, two need categories; each state pays one category for one action."""
+
     def __init__(self, n_agents: int = 2, episode_limit: int = 8, seed: int = 0,
                  pay=(0, 0), good=(2, 3), terminal_at: int | None = None, n_actions: int = 4):
         self.n_agents, self.episode_limit, self.n_actions = n_agents, episode_limit, n_actions

@@ -1,0 +1,54 @@
+"""A test helper: the test node plays every robot instead of agent_node processes.
+
+``ScriptedTeam`` answers each robot's observation with a random available action (and uniform
+needs weights), so arena_node and central_trainer can be tested without agents. Imported by the
+ROS tests as ``from scripted_team import ScriptedTeam`` (pytest puts ``test/`` on the path).
+"""
+from __future__ import annotations
+
+import numpy as np
+from std_msgs.msg import Float32MultiArray, Int32MultiArray
+
+from ivrl_ros.nodes import contract as tc, qos
+from ivrl_ros.nodes.probe import Probe
+
+
+class ScriptedTeam:
+    """Plays every robot from the test node: answers each observation with a random available
+    action (and uniform needs weights) tagged ``version``, unless the robot is ``silent``."""
+
+    def __init__(self, probe: Probe, obs_dim: int, n_actions: int, n_needs: int,
+                 mode: str = "lockstep", seed: int = 0, needs: bool = True):
+        self.probe = probe
+        self.d, self.A, self.K = obs_dim, n_actions, n_needs
+        self.qos = qos.step_qos(mode)
+        self.silent: set[str] = set()
+        self.rng = np.random.default_rng(seed)
+        self.last_obs: dict = {}
+        self.answers: dict = {}
+        self.version = 0
+        self.needs = needs
+
+    def join(self, robot: str) -> None:
+        """Answer ``robot``'s observations from now on."""
+        act_topic = tc.robot_topic(robot, tc.ACTION)
+        needs_topic = tc.robot_topic(robot, tc.NEEDS)
+        self.probe.publisher(act_topic, Int32MultiArray, self.qos)
+        self.probe.publisher(needs_topic, Float32MultiArray, self.qos)
+        w = np.full(self.K, 1.0 / self.K, np.float32)
+
+        def on_obs(msg, robot=robot):
+            rec = tc.decode_obs(msg, self.d, self.A)
+            self.last_obs[robot] = rec
+            if rec.final or robot in self.silent or not rec.avail[1:].any():
+                return
+            key = (robot, rec.episode, rec.step)
+            if key not in self.answers:  # a re-sent observation gets the same answer
+                self.answers = {k: v for k, v in self.answers.items() if k[0] != robot}
+                self.answers[key] = int(self.rng.choice(np.flatnonzero(rec.avail)))
+            a = self.answers[key]
+            self.probe.publish(act_topic, tc.encode_action(rec.episode, rec.step, a, self.version))
+            if self.needs:
+                self.probe.publish(needs_topic, tc.encode_needs(rec.episode, rec.step,
+                                                                self.version, w))
+        self.probe.listen(tc.robot_topic(robot, tc.OBS), Float32MultiArray, self.qos, on_obs)
