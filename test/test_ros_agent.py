@@ -42,7 +42,8 @@ class Rig:
         self.spec_pub = self.probe.publisher(tc.TRAINER_ACTOR_SPEC, String, tc.LATCHED_QOS)
         self.robots = {}
 
-    def add_robot(self, robot: str, *params: str, params_file: Path | None = None) -> None:
+    def add_robot(self, robot: str, *params: str, params_file: Path | None = None,
+                  wait: bool = True) -> None:
         p = self.probe
         p.publisher(tc.robot_topic(robot, tc.OBS), Float32MultiArray, tc.LOCKSTEP_QOS)
         p.listen(tc.robot_topic(robot, tc.ACTION), Int32MultiArray, tc.LOCKSTEP_QOS)
@@ -54,7 +55,8 @@ class Rig:
         for q in params:
             args += ["-p", q]
         self.nodes.start(robot, "agent_node", *args)
-        p.wait_subscribed(tc.robot_topic(robot, tc.OBS), 1, 90)
+        if wait:  # an agent reads its observations once it has a policy
+            p.wait_subscribed(tc.robot_topic(robot, tc.OBS), 1, 90)
 
     def actions(self, robot=ROBOT):
         return self.probe.received[tc.robot_topic(robot, tc.ACTION)]
@@ -203,6 +205,31 @@ def test_late_agent_receives_latched_weights(rig):
     assert log, [m.msg for m in rig.probe.rosout if "uav_3" in m.msg]
     a, _, _, _ = rig.act(robot="uav_3")
     assert a.policy_version == 7
+
+
+def test_spec_for_an_env_without_this_robot_is_logged_and_policies_are_kept(rig):
+    """Trainer weights for an env this robot is not part of: a waiting agent logs it and keeps
+    running (a callback never exits the node), an acting one keeps answering with its version;
+    the right spec + blob then reach the waiting one."""
+    acting = rig.act()[0].policy_version
+    errors = lambda text: rig.probe.logs("agent", Log.ERROR, text)  # noqa: E731
+    n_misfit = len(errors("does not fit this actor"))
+    rig.publish_weights(fresh_actor("homogeneous_long_range", version=acting + 10))  # ugv_0..2
+    rig.add_robot("uav_4", wait=False)
+    rig.probe.wait_for(lambda: errors("uav_4: rejected actor spec"), 90, "uav_4 rejecting the spec")
+    assert "namespace /uav_4 is not one of the env's agents" in errors("uav_4: rejected")[-1].msg
+    rig.probe.wait_for(lambda: len(errors("does not fit this actor")) > n_misfit, 20,
+                       "the acting agents rejecting the blob")
+    assert rig.act()[0].policy_version == acting  # still the last good weights
+    assert rig.nodes.procs["uav_4"].poll() is None, rig.nodes.log("uav_4")
+
+    good = fresh_actor(SCENARIO, seed=5, version=acting + 20)
+    rig.publish_weights(good)
+    rig.probe.wait_subscribed(tc.robot_topic("uav_4", tc.OBS), 1, 60)
+    assert rig.act(robot="uav_4")[0].policy_version == good.version
+    rig.probe.wait_for(lambda: rig.probe.logs("agent", None, f"hot-swapped to policy version "
+                                                             f"{good.version}"), 20, "hot swap")
+    assert rig.act()[0].policy_version == good.version
 
 
 def test_parameters_from_a_params_file(rig, tmp_path):

@@ -52,3 +52,82 @@ def test_unknown_parameter_is_an_error():
                          timeout=60, cwd=str(REPO))
     assert out.returncode != 0
     assert "unknown parameter(s) secnario for arena" in out.stderr
+
+
+# ------------------------------------------------------------------- one source per parameter
+NODE_MODULES = {"agent_node": "agent", "arena_node": "arena", "central_trainer": "central_trainer"}
+
+
+def _params(module: str):
+    import importlib
+    return importlib.import_module(f"ivrl_ros.nodes.{module}").PARAMS
+
+
+@pytest.mark.parametrize("module, name", sorted(NODE_MODULES.items()))
+def test_params_files_hold_the_declared_defaults(module, name):
+    """The shipped params files are the declared defaults written out (PARAMS is the source)."""
+    import yaml
+    data = yaml.safe_load((REPO / "config" / "nodes" / f"{name}.yaml").read_text())
+    values = data["/**"]["ros__parameters"]
+    for p in _params(module):
+        assert values[p.name] == p.default and type(values[p.name]) is type(p.default), p.name
+
+
+@pytest.mark.parametrize("module", sorted(NODE_MODULES))
+def test_docs_parameter_tables_are_rendered_from_params(module):
+    from ivrl_ros.nodes.cli import param_table
+    docs = (REPO / "docs" / "topics.md").read_text()
+    section = docs.split(f"\n### {module}\n", 1)[1].split("\n### ", 1)[0]
+    assert param_table(_params(module)) in section, (
+        f"docs/topics.md '### {module}' table differs from {module}.PARAMS; paste:\n"
+        + param_table(_params(module)))
+
+
+def test_team_options_mirror_node_params():
+    """Every option team forwards to a node has that parameter's default and help, and every
+    node that receives it declares the same default (else the team would change one silently)."""
+    from ivrl_ros.nodes import team
+    actions = {a.option_strings[0]: a for a in team.build_parser()._actions if a.option_strings}
+    for f in team.FORWARDED:
+        declared = [next(p for p in _params(team.NODES[n].executable) if p.name == f.name)
+                    for n in f.nodes]
+        assert len({repr(p.default) for p in declared}) == 1, (f.name, declared)
+        a = actions[declared[0].flag]
+        assert a.default == declared[0].default and a.help.startswith(declared[0].help)
+    docs = (REPO / "docs" / "topics.md").read_text()
+    assert team.forwarded_table() in docs
+    own = [o for o in actions if o != "-h" and o not in {f.param().flag for f in team.FORWARDED}]
+    section = docs.split("\n### team\n", 1)[1]
+    assert [o for o in own if f"`{o}" not in section] == []  # the team's own options, documented
+
+
+def test_team_help_shows_params_defaults_and_help():
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID="0")
+    out = subprocess.run([sys.executable, "-m", "ivrl_ros.nodes.team", "--help"], env=env,
+                         capture_output=True, text=True, timeout=60, cwd=str(REPO))
+    assert out.returncode == 0, out.stderr
+    text = " ".join(out.stdout.split())  # argparse wraps lines
+    from ivrl_ros.nodes import team
+    for f in team.FORWARDED:
+        p = f.param()
+        assert f"{p.flag} " in text and " ".join(p.help.split()) in text, p.name
+        if not isinstance(p.default, bool):
+            assert f"(default: {p.default})" in text, p.name
+
+
+def test_team_passes_each_option_to_the_nodes_that_declare_it(tmp_path):
+    from ivrl_ros.nodes import team
+    saved = dict(os.environ)  # Team exports its ROS domain into this process
+    try:
+        t = team.Team(team.build_parser().parse_args([
+            "--run-dir", str(tmp_path), "--domain-id", "7", "--seed", "3", "--mode", "free",
+            "--step-timeout", "0.25", "--greedy", "--batch-episodes", "2"]))
+        arena, agent, trainer = t.cmd("arena"), t.cmd("ugv_0"), t.cmd("trainer", resume=True)
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+    assert {"seed:=3", "mode:=free", "step_timeout:=0.25", "first_episode:=0"} <= set(arena)
+    assert {"seed:=3", "mode:=free", "batch_episodes:=2", "resume:=true"} <= set(trainer)
+    assert {"mode:=free", "greedy:=true", "__ns:=/ugv_0"} <= set(agent)
+    assert not any(a.startswith(("seed:=", "checkpoint:=")) for a in agent)  # not its options
+    assert not any(a.startswith("greedy:=") for a in arena + trainer)

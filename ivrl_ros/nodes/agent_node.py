@@ -24,7 +24,8 @@ PARAMS = (
     Param("agent_index", -1, "index in the env's agent list (-1: from the namespace, e.g. /ugv_0)"),
     Param("checkpoint", "", "checkpoint file to act from (empty: wait for the trainer's weights)"),
     Param("greedy", False, "argmax actions and mean needs weights instead of sampling"),
-    Param("mode", "lockstep", "lockstep (reliable per-step QoS) or free (sensor-data QoS)"),
+    Param("mode", "lockstep", "lockstep (reliable per-step QoS) or free (sensor-data QoS)",
+          tc.MODES),
     Param("max_speed", 1.0, "cmd_vel speed (m/s) of a move action"),
     Param("seed", -1, "seed of the action sampler (-1: unseeded)"),
     Param("accept_older_weights", False, "also load weight blobs older than the current version"),
@@ -62,8 +63,6 @@ class AgentNode:
         self.torch = torch
         self.node = node = Node("agent")
         self.p = p = declare(node, PARAMS)
-        if p["mode"] not in tc.MODES:
-            raise SystemExit(f"agent: mode must be one of {tc.MODES}, got {p['mode']!r}")
         self.log = node.get_logger()
         self.robot = node.get_namespace().strip("/") or "agent"
         self.qos = qos.step_qos(p["mode"])

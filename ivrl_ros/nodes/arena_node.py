@@ -25,7 +25,7 @@ from ivrl_ros.nodes.lockstep import BadAction, LateAction, StepGate
 PARAMS = (
     Param("scenario", sim.DEFAULT_SCENARIO, "sim scenario name"),
     Param("seed", 0, "base seed: episode e is reset with seed*100000+e"),
-    Param("mode", "lockstep", "lockstep (training) or free (fixed control rate)"),
+    Param("mode", "lockstep", "lockstep (training) or free (fixed control rate)", tc.MODES),
     Param("step_timeout", 0.5, "lockstep: seconds to wait for every live robot's action"),
     Param("first_step_timeout", 5.0, "lockstep: timeout of the very first step (agents warming up)"),
     Param("resend_after", 0.1, "lockstep: re-send a step's observation to robots that have not "
@@ -57,8 +57,6 @@ class ArenaNode:
 
         self.node = node = Node("arena")
         self.p = p = declare(node, PARAMS)
-        if p["mode"] not in tc.MODES:
-            raise SystemExit(f"arena: mode must be one of {tc.MODES}, got {p['mode']!r}")
         self.log = node.get_logger()
         self.env = sim.make_env(p["scenario"], seed=int(p["seed"]))
         info = self.env.get_env_info()

@@ -1,7 +1,10 @@
 """Shared entry-point plumbing for the nodes: declared parameters, ``--help`` without ROS, spin loop.
 
-Each node lists its parameters once as :class:`Param` (name, default, description); the list is
-used to declare them (with descriptors) and to print ``--help`` before ROS starts.
+Each node lists its parameters once, as the :class:`Param` tuple ``PARAMS`` in its module (name,
+default, description, allowed values). That tuple is the only source: it declares them (with
+descriptors), prints ``--help`` before ROS starts, builds ``team``'s mirroring options
+(:func:`add_param_option`) and renders the tables in docs/topics.md (:func:`param_table`); tests
+hold the params YAML files under config/nodes to it.
 """
 from __future__ import annotations
 
@@ -25,15 +28,44 @@ def _on_signal(signum, frame) -> None:
 
 
 def running() -> bool:
+    """rclpy is up and no SIGINT / SIGTERM arrived: spin loops go on while this holds."""
     import rclpy
     return rclpy.ok() and not STOP.is_set()
 
 
 @dataclass(frozen=True)
 class Param:
+    """One declared node parameter; its type is the default's type."""
     name: str
     default: Any
     help: str
+    choices: tuple | None = None  # allowed values (checked at start-up), None: any
+
+    @property
+    def flag(self) -> str:
+        """The command-line option that mirrors it, e.g. ``--step-timeout``."""
+        return "--" + self.name.replace("_", "-")
+
+
+def param_table(params: Sequence[Param]) -> str:
+    """The markdown table of ``params`` that docs/topics.md shows (a test keeps them equal)."""
+    rows = ["| parameter | default | meaning |", "| --- | --- | --- |"]
+    for p in params:
+        rows.append(f"| `{p.name}` | `{p.default!r}` | {p.help} |")
+    return "\n".join(rows)
+
+
+def add_param_option(parser: argparse.ArgumentParser, param: Param, *, also: str = "") -> None:
+    """Add ``param.flag`` to ``parser`` with the parameter's default, type, choices and help
+    (``also`` is appended to the help, e.g. which nodes receive it). A bool is a switch."""
+    text = param.help + (f" ({also})" if also else "")
+    if isinstance(param.default, bool):
+        if param.default:
+            raise ValueError(f"{param.name}: a switch for a parameter that defaults to true")
+        parser.add_argument(param.flag, action="store_true", help=text)
+        return
+    parser.add_argument(param.flag, type=type(param.default), default=param.default,
+                        choices=param.choices, help=text)
 
 
 def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -53,9 +85,11 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
 
 
 def parser_for(prog: str, description: str, params: Sequence[Param]) -> argparse.ArgumentParser:
+    """A node's ``--help`` parser: its own flags, its ROS parameters in the epilog."""
     lines = ["ROS parameters (--ros-args -p name:=value, or --params-file config/nodes/<file>.yaml):"]
     for p in params:
-        lines.append(f"  {p.name:<22} {p.help} (default: {p.default!r})")
+        choices = f", one of {', '.join(map(str, p.choices))}" if p.choices else ""
+        lines.append(f"  {p.name:<22} {p.help} (default: {p.default!r}{choices})")
     lines.append("")
     lines.append(f"example: python -m ivrl_ros.nodes.{prog} --ros-args -r __ns:=/ugv_0 "
                  "-p name:=value")
@@ -71,6 +105,10 @@ def declare(node, params: Sequence[Param]) -> dict[str, Any]:
     for p in params:
         node.declare_parameter(p.name, p.default, ParameterDescriptor(description=p.help))
         out[p.name] = node.get_parameter(p.name).value
+        if p.choices is not None and out[p.name] not in p.choices:
+            msg = f"parameter {p.name} must be one of {p.choices}, got {out[p.name]!r}"
+            node.get_logger().error(msg)
+            raise SystemExit(f"{node.get_name()}: {msg}")
     # rclpy silently ignores overrides of undeclared parameters: a typo must fail loudly
     unknown = sorted(set(getattr(node, "_parameter_overrides", {})) - set(node._parameters))
     if unknown:

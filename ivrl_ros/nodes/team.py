@@ -7,49 +7,105 @@ them (a crashed agent is restarted and rejoins with the latched weights; a crash
 restarted with ``resume``; a crashed arena continues numbering episodes), prints progress
 (episodes, win rate, policy version, mean needs weights, steps/s), stops after ``--duration``
 seconds or ``--episodes`` episodes or on Ctrl-C (SIGINT forwarded to every process group), then
-writes a learning curve PNG and a GIF of one greedy episode with the final policy.
+writes the run's report (``ivrl_ros.learning.team_report``: episodes CSV, metrics, learning
+curve PNG, GIF of one greedy episode with the final policy).
+
+Options that set a node parameter (``--scenario``, ``--mode``, ``--step-timeout``, ...) are built
+from the nodes' ``PARAMS`` (:data:`FORWARDED`): same name, default and help as the parameter.
 """
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import signal
 import sys
 import time
-from collections import deque
+from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 
-from ivrl_ros.nodes import procs
+from ivrl_ros.learning import team_report
+from ivrl_ros.nodes import agent_node, arena_node, central_trainer, contract as tc, procs, qos
+from ivrl_ros.nodes.cli import Param, add_param_option
 from sim.paths import CONFIG_DIR
 
 # config/nodes of the source tree, else of the install (one resolver: sim.paths)
 CONFIG_NODES = CONFIG_DIR / "nodes"
 
 
+@dataclass(frozen=True)
+class NodeKind:
+    """A kind of node the team starts: its module (``PARAMS``, ``main``) and params file."""
+    module: ModuleType
+    params_file: str  # <config-dir>/<params_file>.yaml
+
+    @property
+    def executable(self) -> str:
+        """The executable's name, = the module's (``python -m ivrl_ros.nodes.<name>``)."""
+        return self.module.__name__.rsplit(".", 1)[1]
+
+
+NODES = {"arena": NodeKind(arena_node, "arena"), "agent": NodeKind(agent_node, "agent"),
+         "trainer": NodeKind(central_trainer, "central_trainer")}
+
+
+@dataclass(frozen=True)
+class Forward:
+    """A team option that sets the same-named parameter of each node kind in ``nodes``."""
+    name: str
+    nodes: tuple[str, ...]
+
+    def param(self) -> Param:
+        """The parameter as the first node declares it (default, help, choices)."""
+        return next(p for p in NODES[self.nodes[0]].module.PARAMS if p.name == self.name)
+
+
+FORWARDED = (
+    Forward("scenario", ("arena", "trainer")),
+    Forward("algorithm", ("trainer",)),
+    Forward("mode", ("arena", "agent", "trainer")),
+    Forward("seed", ("arena", "trainer")),
+    Forward("batch_episodes", ("trainer",)),
+    Forward("step_timeout", ("arena",)),
+    Forward("control_rate", ("arena",)),
+    Forward("resume", ("trainer",)),
+    Forward("init_checkpoint", ("trainer",)),
+    Forward("checkpoint", ("agent",)),
+    Forward("greedy", ("agent",)),
+)
+
+
+def forwarded_table() -> str:
+    """The markdown table of :data:`FORWARDED` that docs/topics.md shows (a test keeps it so)."""
+    rows = ["| option | sets parameter of | default | meaning |", "| --- | --- | --- | --- |"]
+    for f in FORWARDED:
+        p = f.param()
+        rows.append(f"| `{p.flag}` | {', '.join(NODES[n].executable for n in f.nodes)} | "
+                    f"`{p.default!r}` | {p.help} |")
+    return "\n".join(rows)
+
+
+def ros_value(value) -> str:
+    """A value as ``-p name:=value`` text (YAML: booleans lower case)."""
+    return ("true" if value else "false") if isinstance(value, bool) else str(value)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The team's options: :data:`FORWARDED` node parameters, then supervision and reports."""
     ap = argparse.ArgumentParser(prog="team", description=__doc__.splitlines()[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    ap.add_argument("--scenario", default="heterogeneous_melee", help="sim scenario")
-    ap.add_argument("--algorithm", default="ivdac_mix", help="trainer algorithm (config/algorithms)")
-    ap.add_argument("--mode", default="lockstep", choices=("lockstep", "free"),
-                    help="arena stepping mode")
+    nodes = ap.add_argument_group("node parameters (passed as -p name:=value)")
+    for f in FORWARDED:
+        add_param_option(nodes, f.param(),
+                         also="-> " + ", ".join(NODES[n].executable for n in f.nodes))
     ap.add_argument("--duration", type=float, default=60.0, help="stop after this many seconds")
     ap.add_argument("--episodes", type=int, default=0, help="stop after this many episodes (0: no limit)")
-    ap.add_argument("--seed", type=int, default=0, help="arena and trainer seed")
-    ap.add_argument("--batch-episodes", type=int, default=8, help="episodes per trainer update")
-    ap.add_argument("--step-timeout", type=float, default=0.5, help="lockstep action timeout (s)")
-    ap.add_argument("--control-rate", type=float, default=10.0, help="free-running steps per second")
     ap.add_argument("--run-dir", default="runs/team", help="logs, checkpoint, plot and GIF go here")
     ap.add_argument("--domain-id", type=int, default=None,
                     help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else derived from the pid)")
-    ap.add_argument("--resume", action="store_true", help="trainer resumes from the run's checkpoint")
-    ap.add_argument("--init-checkpoint", default="", help="warm-start the trainer from this checkpoint")
-    ap.add_argument("--checkpoint", default="",
-                    help="agents act from this checkpoint; with --no-trainer no learning happens")
-    ap.add_argument("--no-trainer", action="store_true", help="do not start central_trainer")
-    ap.add_argument("--greedy", action="store_true", help="agents act greedily")
+    ap.add_argument("--no-trainer", action="store_true",
+                    help="do not start central_trainer (with --checkpoint: no learning happens)")
     ap.add_argument("--config-dir", default=str(CONFIG_NODES),
                     help="folder of the nodes' --params-file YAMLs (agent, arena, central_trainer)")
     ap.add_argument("--max-restarts", type=int, default=5,
@@ -61,6 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 class Team:
+    """Starts the team's node processes, restarts the ones that exit, follows progress."""
+
     def __init__(self, a: argparse.Namespace):
         import sim
         self.a = a
@@ -86,34 +144,28 @@ class Team:
 
     # -- processes ---------------------------------------------------------------------------
     def _params_file(self, name: str) -> list[str]:
+        """``--params-file <config-dir>/<name>.yaml``, if that file exists."""
         f = Path(self.a.config_dir) / f"{name}.yaml"
         return ["--params-file", str(f)] if f.exists() else []
 
     def cmd(self, name: str, resume: bool = False) -> list[str]:
-        a = self.a
-        if name == "arena":
-            return procs.module_cmd(
-                "arena_node", "--ros-args", *self._params_file("arena"),
-                "-p", f"scenario:={a.scenario}", "-p", f"seed:={a.seed}", "-p", f"mode:={a.mode}",
-                "-p", f"step_timeout:={a.step_timeout}", "-p", f"control_rate:={a.control_rate}",
-                "-p", f"first_episode:={self.last_episode + 1}",
-                "-p", f"wait_for_trainer:={'false' if a.no_trainer else 'true'}")
-        if name == "trainer":
-            return procs.module_cmd(
-                "central_trainer", "--ros-args", *self._params_file("central_trainer"),
-                "-p", f"scenario:={a.scenario}", "-p", f"algorithm:={a.algorithm}",
-                "-p", f"mode:={a.mode}", "-p", f"seed:={a.seed}",
-                "-p", f"batch_episodes:={a.batch_episodes}",
-                "-p", f"checkpoint_path:={self.ckpt}",
-                "-p", f"resume:={'true' if resume else 'false'}",
-                *(["-p", f"init_checkpoint:={a.init_checkpoint}"] if a.init_checkpoint else []))
-        robot = name
-        return procs.module_cmd(
-            "agent_node", "--ros-args", "-r", f"__ns:=/{robot}", *self._params_file("agent"),
-            "-p", f"mode:={a.mode}", "-p", f"greedy:={'true' if a.greedy else 'false'}",
-            *(["-p", f"checkpoint:={a.checkpoint}"] if a.checkpoint else []))
+        """The command line of node ``name`` ("arena", "trainer" or a robot's agent)."""
+        kind = name if name in ("arena", "trainer") else "agent"
+        values = dict(vars(self.a), resume=resume)  # a restarted trainer always resumes
+        params = [f"{f.name}:={ros_value(values[f.name])}" for f in FORWARDED
+                  if kind in f.nodes and values[f.name] != ""]  # "" = leave the YAML's value
+        if kind == "arena":
+            params += [f"first_episode:={self.last_episode + 1}",
+                       f"wait_for_trainer:={ros_value(not self.a.no_trainer)}"]
+        elif kind == "trainer":
+            params += [f"checkpoint_path:={self.ckpt}"]
+        ns = ["-r", f"__ns:=/{name}"] if kind == "agent" else []
+        return procs.module_cmd(NODES[kind].executable, "--ros-args", *ns,
+                                *self._params_file(NODES[kind].params_file),
+                                *[arg for q in params for arg in ("-p", q)])
 
     def start(self, name: str, resume: bool = False) -> None:
+        """Start node ``name`` in its own process group; record every node's pid."""
         self.procs[name] = procs.spawn(self.cmd(name, resume), self.env,
                                        self.run / "logs" / f"{name}.log")
         tmp = self.run / ".pids.json.tmp"
@@ -121,6 +173,7 @@ class Team:
         os.replace(tmp, self.run / "pids.json")  # process ids (= group ids) of the nodes
 
     def start_all(self) -> None:
+        """Trainer first (it latches the weights), then the agents, then the arena."""
         if not self.a.no_trainer:
             self.start("trainer", resume=self.a.resume)
         for r in self.names:
@@ -128,6 +181,7 @@ class Team:
         self.start("arena")
 
     def supervise(self) -> None:
+        """Restart nodes that exited (the trainer with resume), up to ``--max-restarts``."""
         for name, p in list(self.procs.items()):
             rc = p.poll()
             if rc is None or self.stop_requested:
@@ -149,7 +203,7 @@ class Team:
 
     # -- progress ----------------------------------------------------------------------------
     def on_episode(self, msg) -> None:
-        from ivrl_ros.nodes import contract as tc
+        """An arena episode event: keep the ends, follow the episode numbers."""
         ev = tc.decode_json(msg, "episode event")
         if ev.get("event") == "end":
             ev["t"] = time.monotonic() - self.t0
@@ -159,29 +213,19 @@ class Team:
             self.last_episode = max(self.last_episode, int(ev["episode"]) - 1)
 
     def on_metrics(self, msg) -> None:
-        from ivrl_ros.nodes import contract as tc
+        """A trainer metrics line, stamped with the team's clock and episode count."""
         m = tc.decode_json(msg, "metrics")
         m["t"] = time.monotonic() - self.t0
         m["episodes_seen"] = len(self.episodes)
         self.metrics.append(m)
 
     def progress(self) -> str:
-        eps = self.episodes
-        last = eps[-20:]
-        win = sum(e["battle_won"] for e in last) / len(last) if last else float("nan")
-        t = time.monotonic() - self.t0
-        recent = [e for e in eps if e["t"] >= t - 10.0]
-        steps = sum(e["steps"] for e in recent)
-        span = min(10.0, t)
-        m = self.metrics[-1] if self.metrics else {}
-        w = m.get("needs_w", {})
-        wtxt = " ".join(f"{k}={v:.2f}" for k, v in w.items()) or "-"
-        return (f"[team] t={t:5.0f}s episodes={len(eps)} win_rate(last {len(last)})={win:.2f} "
-                f"policy_version={m.get('policy_version', 0)} steps/s={steps / max(span, 1e-9):.0f} "
-                f"needs_w[{wtxt}] dropped={m.get('dropped', {})} "
-                f"restarts={sum(self.restarts.values())}")
+        """The progress line printed every ``--progress-every`` seconds."""
+        return team_report.progress_line(self.episodes, self.metrics, time.monotonic() - self.t0,
+                                         sum(self.restarts.values()))
 
     def done(self) -> bool:
+        """Stop requested, enough episodes, or ``--duration`` passed."""
         a = self.a
         if self.stop_requested:
             return True
@@ -191,8 +235,8 @@ class Team:
 
     # -- main --------------------------------------------------------------------------------
     def main(self) -> int:
+        """Run the team until done, stop every process group, write the report; exit code."""
         from std_msgs.msg import String
-        from ivrl_ros.nodes import contract as tc
         from ivrl_ros.nodes.probe import Probe
 
         def on_sigint(signum, frame):
@@ -208,8 +252,8 @@ class Team:
               f"mode {self.a.mode}, ROS_DOMAIN_ID={self.a.domain_id}, run dir {self.run}",
               flush=True)
         probe = Probe("team")
-        probe.listen(tc.ARENA_EPISODE, String, tc.EVENTS_QOS, self.on_episode)
-        probe.listen(tc.TRAINER_METRICS, String, tc.EVENTS_QOS, self.on_metrics)
+        probe.listen(tc.ARENA_EPISODE, String, qos.EVENTS_QOS, self.on_episode)
+        probe.listen(tc.TRAINER_METRICS, String, qos.EVENTS_QOS, self.on_metrics)
         self.t0 = time.monotonic()
         self.start_all()
         next_print = self.t0 + self.a.progress_every
@@ -232,92 +276,15 @@ class Team:
         return 1 if self.failed else 0
 
     def write_outputs(self) -> None:
-        with open(self.run / "episodes.csv", "w", newline="") as f:
-            keys = ["episode", "steps", "return", "battle_won", "enemies_killed", "n_enemies",
-                    "allies_dead", "fallbacks", "t"]
-            w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
-            w.writeheader()
-            w.writerows(self.episodes)
-        with open(self.run / "metrics.jsonl", "w") as f:
-            for m in self.metrics:
-                f.write(json.dumps(m) + "\n")
-        if not self.a.no_plot:
-            try:
-                path = plot_curve(self.episodes, self.metrics, self.run / "learning_curve.png",
-                                  self.a.scenario)
-                print(f"[team] learning curve: {path}", flush=True)
-            except Exception as e:  # plotting is a report, never a reason to fail the run
-                print(f"[team] no learning curve: {type(e).__name__}: {e}", flush=True)
-        if not self.a.no_gif:
-            src = self.a.checkpoint if self.a.no_trainer else str(self.ckpt)
-            try:
-                path = render_gif(src, self.a.scenario, self.a.seed, self.run / "episode.gif")
-                print(f"[team] episode GIF: {path}", flush=True)
-            except Exception as e:
-                print(f"[team] no episode GIF: {type(e).__name__}: {e}", flush=True)
-
-
-def plot_curve(episodes: list[dict], metrics: list[dict], path: Path, title: str) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    if episodes:
-        won = np.array([float(e["battle_won"]) for e in episodes])
-        k = max(1, min(20, len(won)))
-        roll = np.convolve(won, np.ones(k) / k, mode="valid")
-        ax1.plot(np.arange(k, len(won) + 1), roll, label=f"win rate (rolling {k})")
-        ret = np.array([e["return"] for e in episodes])
-        ax1b = ax1.twinx()
-        ax1b.plot(np.arange(1, len(ret) + 1), ret, color="tab:gray", alpha=0.4, lw=0.8)
-        ax1b.set_ylabel("extrinsic return")
-    ax1.set_ylabel("win rate")
-    ax1.set_ylim(-0.05, 1.05)
-    ax1.legend(loc="upper left")
-    ax1.set_title(f"team on ROS: {title}")
-    if metrics:
-        x = [m["episodes_seen"] for m in metrics]
-        names = list(metrics[-1].get("needs_w", {}))
-        for n in names:
-            ax2.plot(x, [m.get("needs_w", {}).get(n, np.nan) for m in metrics], label=f"w_{n}")
-        ax2.legend(loc="upper left", fontsize=8)
-    ax2.set_xlabel("episodes")
-    ax2.set_ylabel("mean needs weight")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
-
-
-def render_gif(checkpoint: str, scenario: str, seed: int, path: Path, max_frames: int = 200) -> Path:
-    """One greedy episode with the checkpoint's policy (heuristic team if none), as a GIF."""
-    import numpy as np
-    import sim
-    env = sim.make_env(scenario, seed=seed)
-    env.reset(seed=seed)
-    actor = None
-    if checkpoint and Path(checkpoint).exists():
-        from ivrl_ros.learning.acting import Actor
-        actor = Actor.from_checkpoint(checkpoint)
-    policy = None if actor is not None else sim.heuristic_policy(scenario)
-    n = env.n_agents
-    h = actor.initial_hidden(n) if actor is not None else None
-    frames = [env.render_frame()]
-    done = False
-    while not done and len(frames) < max_frames:
-        if actor is not None:
-            a, _, h = actor.act(env.get_obs(), env.get_avail_actions(), np.arange(n), h, greedy=True)
-        else:
-            a = policy(env)
-        _, done, _ = env.step(a)
-        frames.append(env.render_frame())
-    from sim.render import save_gif
-    save_gif(frames, path, fps=12)
-    return path
+        """The run's report; the GIF plays the final policy (the run's checkpoint)."""
+        policy = self.a.checkpoint if self.a.no_trainer else str(self.ckpt)
+        team_report.write_report(self.run, self.episodes, self.metrics, self.a.scenario,
+                                 self.a.seed, policy, plot=not self.a.no_plot,
+                                 gif=not self.a.no_gif, say=lambda line: print(line, flush=True))
 
 
 def main(argv=None) -> int:
+    """``team`` executable."""
     a = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     return Team(a).main()
 
