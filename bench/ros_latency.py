@@ -6,7 +6,7 @@ Printed beside the floor measured in the same run: a raw rclpy round trip of a m
 same size (an echo node in another process: Float32MultiArray in, Int32MultiArray out).
 1. raw round trip: probe -> echo process -> probe, sequential, ``--n`` messages;
 2. agent latency: probe publishes an observation to ``/ugv_0/obs`` of an agent_node acting from a
-   checkpoint and waits for its ``action`` (includes decoding, Actor.act with n = 1, 3 publishes);
+   checkpoint and waits for its ``action`` (includes decoding, Actor.act_torch with n = 1, 3 publishes);
 3. lockstep team: arena_node + one agent_node per robot (5 for heterogeneous_melee), no trainer,
    steps/s counted on ``/arena/step`` over ``--seconds`` after a warm-up;
 4. the same team learning: + central_trainer (agents take its latched weights; updates every 8
@@ -19,9 +19,13 @@ import os
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from ivrl_ros.nodes import contract as tc, procs, qos
+from ivrl_ros.nodes.probe import Probe
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -34,16 +38,15 @@ def echo_main() -> int:
     from ivrl_ros.nodes.cli import make_executor
     from rclpy.node import Node
     from std_msgs.msg import Float32MultiArray, Int32MultiArray
-    from ivrl_ros.nodes import contract as tc
     rclpy.init()
     node = Node("echo")
-    pub = node.create_publisher(Int32MultiArray, "/bench/reply", tc.LOCKSTEP_QOS)
+    pub = node.create_publisher(Int32MultiArray, "/bench/reply", qos.LOCKSTEP_QOS)
 
     def on_msg(msg):
         out = Int32MultiArray()
         out.data = array.array("i", [int(msg.data[0]), int(msg.data[1]), 1, 0])
         pub.publish(out)
-    node.create_subscription(Float32MultiArray, "/bench/request", on_msg, tc.LOCKSTEP_QOS)
+    node.create_subscription(Float32MultiArray, "/bench/request", on_msg, qos.LOCKSTEP_QOS)
     ex = make_executor()  # the same executor the nodes spin
     ex.add_node(node)
     try:
@@ -55,6 +58,7 @@ def echo_main() -> int:
 
 
 def make_checkpoint(path: Path, scenario: str) -> None:
+    """A fresh policy's checkpoint for the agents to act from."""
     from ivrl_ros.learning import checkpoint as ckpt
     from ivrl_ros.nodes.central_trainer import checkpoint_data, fresh_actor
     ckpt.save_checkpoint(path, checkpoint_data(fresh_actor(scenario)))
@@ -74,10 +78,12 @@ def cpu_seconds(procs_) -> float:
 
 
 def load_avg() -> str:
+    """The 1, 5 and 15 minute load averages (other work on the machine skews the figures)."""
     return " ".join(f"{x:.1f}" for x in os.getloadavg())
 
 
 def percentiles(x) -> str:
+    """p50 / p99 of seconds ``x``, in ms."""
     x = np.asarray(x) * 1e3
     return f"p50 {np.percentile(x, 50):6.3f} ms  p99 {np.percentile(x, 99):6.3f} ms  (n={len(x)})"
 
@@ -97,124 +103,168 @@ def round_trips(probe, pub_topic, reply_topic, make_msg, n, key):
     return out
 
 
-def main() -> int:
+@dataclass
+class Bench:
+    """What every measurement shares: the probe, node environment, scenario and checkpoint."""
+    probe: Probe
+    env_vars: dict
+    tmp: Path
+    scenario: str
+    info: dict
+    obs: np.ndarray     # (n_agents, obs_dim) a first observation
+    avail: np.ndarray   # (n_agents, n_actions)
+    ck: Path
+
+    def spawn(self, running: list, log: str, cmd: list[str]) -> None:
+        """Start ``cmd`` (logging to ``<tmp>/<log>.log``); ``running`` is what gets stopped."""
+        running.append(procs.spawn(cmd, self.env_vars, self.tmp / f"{log}.log", cwd=str(REPO)))
+
+    def agent_cmd(self, robot: str, *params: str) -> list[str]:
+        """agent_node for ``robot`` with extra ``-p`` parameters."""
+        return procs.module_cmd("agent_node", "--ros-args", "-r", f"__ns:=/{robot}",
+                                *[a for q in params for a in ("-p", q)])
+
+
+def measure_raw(b: Bench, running: list, n: int) -> list[float]:
+    """1. raw rclpy round trip (echo process), an observation-sized message."""
+    from std_msgs.msg import Float32MultiArray, Int32MultiArray
+    b.spawn(running, "echo", [sys.executable, str(Path(__file__).resolve()), "--echo"])
+    b.probe.publisher("/bench/request", Float32MultiArray, qos.LOCKSTEP_QOS)
+    b.probe.listen("/bench/reply", Int32MultiArray, qos.LOCKSTEP_QOS)
+    b.probe.wait_subscribed("/bench/request", 1, 60)
+    b.probe.wait_publishers("/bench/reply", 1, 60)
+    mk = lambda k: tc.encode_obs(k, k, False, b.obs[0], b.avail[0])  # noqa: E731
+    round_trips(b.probe, "/bench/request", "/bench/reply", mk, 50, lambda m: int(m.data[0]))
+    return round_trips(b.probe, "/bench/request", "/bench/reply", lambda k: mk(k + 1000), n,
+                       lambda m: int(m.data[0]) - 1000)
+
+
+def measure_agent(b: Bench, running: list, n: int) -> list[float]:
+    """2. agent_node observation -> action, acting from the checkpoint."""
+    from std_msgs.msg import Float32MultiArray, Int32MultiArray
+    robot = b.info["agent_names"][0]
+    b.spawn(running, "agent", b.agent_cmd(robot, f"checkpoint:={b.ck}", "seed:=0"))
+    obs_t, act_t = tc.robot_topic(robot, tc.OBS), tc.robot_topic(robot, tc.ACTION)
+    b.probe.publisher(obs_t, Float32MultiArray, qos.LOCKSTEP_QOS)
+    b.probe.listen(act_t, Int32MultiArray, qos.LOCKSTEP_QOS)
+    b.probe.wait_subscribed(obs_t, 1, 60)
+    mk = lambda k: tc.encode_obs(0, k, False, b.obs[0], b.avail[0])  # noqa: E731
+    round_trips(b.probe, obs_t, act_t, mk, 50, lambda m: int(m.data[1]))
+    return round_trips(b.probe, obs_t, act_t, lambda k: mk(k + 50), n,
+                       lambda m: int(m.data[1]) - 50)
+
+
+def steps_per_second(b: Bench, running: list, seconds: float, what: str) -> tuple[float, float, list]:
+    """Count ``/arena/step`` over ``seconds`` after a 2 s warm-up: (steps/s, node CPU ms per
+    step, every step message received)."""
+    from std_msgs.msg import Float32MultiArray
+    steps = b.probe.listen(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
+    steps.clear()
+    b.probe.wait_for(lambda: len(steps) > 0, 120, what)
+    b.probe.spin(2.0)  # warm-up
+    n0, t0, c0 = len(steps), time.perf_counter(), cpu_seconds(running)
+    b.probe.spin(seconds)
+    rate = (len(steps) - n0) / (time.perf_counter() - t0)
+    cpu_ms = 1e3 * (cpu_seconds(running) - c0) / max(1, len(steps) - n0)
+    return rate, cpu_ms, list(steps)
+
+
+def measure_lockstep(b: Bench, running: list, seconds: float) -> tuple[float, float, int]:
+    """3. lockstep team steps/s, agents acting from the checkpoint, no trainer:
+    (steps/s, node CPU ms per step, fallback actions seen)."""
+    for r in b.info["agent_names"]:
+        b.spawn(running, r, b.agent_cmd(r, f"checkpoint:={b.ck}"))
+    b.spawn(running, "arena", procs.module_cmd(
+        "arena_node", "--ros-args", "-p", f"scenario:={b.scenario}", "-p", "mode:=lockstep",
+        "-p", "wait_for_agents:=120.0"))
+    rate, cpu_ms, steps = steps_per_second(b, running, seconds, "the first lockstep step")
+    n = len(b.info["agent_names"])
+    fallbacks = int(sum(np.frombuffer(m.data, np.float32)[-n:].sum() for m in steps))
+    return rate, cpu_ms, fallbacks
+
+
+def measure_learning(b: Bench, running: list, seconds: float) -> tuple[float, float]:
+    """4. the same team learning: + central_trainer (subscribes to every topic, updates every 8
+    episodes while it keeps collecting); the agents take its latched weights."""
+    b.spawn(running, "trainer", procs.module_cmd(
+        "central_trainer", "--ros-args", "-p", f"scenario:={b.scenario}",
+        "-p", f"checkpoint_path:={b.tmp / 'trainer.pt'}"))
+    for r in b.info["agent_names"]:
+        b.spawn(running, f"{r}_learn", b.agent_cmd(r))
+    b.spawn(running, "arena_learn", procs.module_cmd(
+        "arena_node", "--ros-args", "-p", f"scenario:={b.scenario}",
+        "-p", "wait_for_agents:=120.0", "-p", "wait_for_trainer:=true", "-p", "seed:=1"))
+    rate, cpu_ms, _ = steps_per_second(b, running, seconds, "the first learning step")
+    return rate, cpu_ms
+
+
+def stopped(running: list) -> None:
+    """Stop every process of a measurement (the next one starts from a quiet graph)."""
+    procs.stop(running)
+    running.clear()
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    """Command-line options (``--echo`` runs the echo process itself)."""
+    import sim
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=500, help="round trips per latency measurement")
     ap.add_argument("--seconds", type=float, default=15.0, help="lockstep measurement window")
-    ap.add_argument("--scenario", default="heterogeneous_melee")
+    ap.add_argument("--scenario", default=sim.DEFAULT_SCENARIO)
     ap.add_argument("--no-trainer", dest="with_trainer", action="store_false",
                     help="skip the lockstep measurement with central_trainer learning")
     ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
-    a = ap.parse_args()
-    if a.echo:
-        return echo_main()
+    return ap.parse_args(argv)
 
-    from std_msgs.msg import Float32MultiArray, Int32MultiArray
+
+def make_bench(scenario: str) -> Bench:
+    """Isolated ROS environment, a first observation, a checkpoint, the probe."""
     import sim
-    from ivrl_ros.nodes import contract as tc, procs
-    from ivrl_ros.nodes.probe import Probe
-
     env_vars = procs.ros_env(procs.unique_domain_id())
     os.environ.update(env_vars)
     env_vars["PYTHONPATH"] = str(REPO) + os.pathsep + env_vars.get("PYTHONPATH", "")
-    env = sim.make_env(a.scenario)
+    env = sim.make_env(scenario)
     info = env.get_env_info()
     obs, _ = env.reset(seed=0)
-    avail = env.get_avail_actions()
-    d, A = int(info["obs_shape"]), int(info["n_actions"])
     tmp = Path(tempfile.mkdtemp(prefix="ros_bench_"))
-    ck = tmp / "checkpoint.pt"
-    make_checkpoint(ck, a.scenario)
-    probe = Probe("bench")
-    running = []
+    make_checkpoint(tmp / "checkpoint.pt", scenario)
+    return Bench(Probe("bench"), env_vars, tmp, scenario, info, obs, env.get_avail_actions(),
+                 tmp / "checkpoint.pt")
+
+
+def main(argv=None) -> int:
+    """Run the measurements in order, each on a quiet graph, then print them together."""
+    a = parse_args(argv)
+    if a.echo:
+        return echo_main()
+    b = make_bench(a.scenario)
+    running: list = []
+    learn = None
     try:
-        # 1. raw rclpy round trip, same message size as an observation
-        running.append(procs.spawn([sys.executable, str(Path(__file__).resolve()), "--echo"],
-                                   env_vars, tmp / "echo.log"))
-        probe.publisher("/bench/request", Float32MultiArray, tc.LOCKSTEP_QOS)
-        probe.listen("/bench/reply", Int32MultiArray, tc.LOCKSTEP_QOS)
-        probe.wait_subscribed("/bench/request", 1, 60)
-        probe.wait_publishers("/bench/reply", 1, 60)
-        mk = lambda k: tc.encode_obs(k, k, False, obs[0], avail[0])  # noqa: E731
-        round_trips(probe, "/bench/request", "/bench/reply", mk, 50, lambda m: int(m.data[0]))
-        raw = round_trips(probe, "/bench/request", "/bench/reply", lambda k: mk(k + 1000), a.n,
-                          lambda m: int(m.data[0]) - 1000)
-        procs.stop(running)
-        running.clear()
-
-        # 2. agent_node observation -> action
-        robot = info["agent_names"][0]
-        running.append(procs.spawn(procs.module_cmd(
-            "agent_node", "--ros-args", "-r", f"__ns:=/{robot}", "-p", f"checkpoint:={ck}",
-            "-p", "seed:=0"), env_vars, tmp / "agent.log", cwd=str(REPO)))
-        obs_t, act_t = tc.robot_topic(robot, tc.OBS), tc.robot_topic(robot, tc.ACTION)
-        probe.publisher(obs_t, Float32MultiArray, tc.LOCKSTEP_QOS)
-        probe.listen(act_t, Int32MultiArray, tc.LOCKSTEP_QOS)
-        probe.wait_subscribed(obs_t, 1, 60)
-        mk2 = lambda k: tc.encode_obs(0, k, False, obs[0], avail[0])  # noqa: E731
-        round_trips(probe, obs_t, act_t, mk2, 50, lambda m: int(m.data[1]))
-        agent = round_trips(probe, obs_t, act_t, lambda k: mk2(k + 50), a.n,
-                            lambda m: int(m.data[1]) - 50)
-        procs.stop(running)
-        running.clear()
-
-        # 3. lockstep team steps/s
-        for r in info["agent_names"]:
-            running.append(procs.spawn(procs.module_cmd(
-                "agent_node", "--ros-args", "-r", f"__ns:=/{r}", "-p", f"checkpoint:={ck}"),
-                env_vars, tmp / f"{r}.log", cwd=str(REPO)))
-        running.append(procs.spawn(procs.module_cmd(
-            "arena_node", "--ros-args", "-p", f"scenario:={a.scenario}", "-p", "mode:=lockstep",
-            "-p", "wait_for_agents:=120.0"), env_vars, tmp / "arena.log", cwd=str(REPO)))
-        steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, tc.LOCKSTEP_QOS)
-        probe.wait_for(lambda: len(steps) > 0, 120, "the first lockstep step")
-        probe.spin(2.0)  # warm-up
-        n0, t0, c0 = len(steps), time.perf_counter(), cpu_seconds(running)
-        probe.spin(a.seconds)
-        rate = (len(steps) - n0) / (time.perf_counter() - t0)
-        cpu_ms = 1e3 * (cpu_seconds(running) - c0) / max(1, len(steps) - n0)
-        fallbacks = int(sum(np.frombuffer(m.data, np.float32)[-len(info['agent_names']):].sum()
-                            for m in steps))
-        procs.stop(running)
-        running.clear()
-
-        # 4. the same team learning: + central_trainer (subscribes to every topic, updates)
-        learn_rate = None
+        raw = measure_raw(b, running, a.n)
+        stopped(running)
+        agent = measure_agent(b, running, a.n)
+        stopped(running)
+        rate, cpu_ms, fallbacks = measure_lockstep(b, running, a.seconds)
+        stopped(running)
         if a.with_trainer:
-            running.append(procs.spawn(procs.module_cmd(
-                "central_trainer", "--ros-args", "-p", f"scenario:={a.scenario}",
-                "-p", f"checkpoint_path:={tmp / 'trainer.pt'}"), env_vars, tmp / "trainer.log",
-                cwd=str(REPO)))
-            for r in info["agent_names"]:
-                running.append(procs.spawn(procs.module_cmd(
-                    "agent_node", "--ros-args", "-r", f"__ns:=/{r}"), env_vars,
-                    tmp / f"{r}_learn.log", cwd=str(REPO)))
-            running.append(procs.spawn(procs.module_cmd(
-                "arena_node", "--ros-args", "-p", f"scenario:={a.scenario}",
-                "-p", "wait_for_agents:=120.0", "-p", "wait_for_trainer:=true",
-                "-p", "seed:=1"), env_vars, tmp / "arena_learn.log", cwd=str(REPO)))
-            steps.clear()
-            probe.wait_for(lambda: len(steps) > 0, 120, "the first learning step")
-            probe.spin(2.0)
-            n0, t0, c0 = len(steps), time.perf_counter(), cpu_seconds(running)
-            probe.spin(a.seconds)
-            learn_rate = (len(steps) - n0) / (time.perf_counter() - t0)
-            learn_cpu_ms = 1e3 * (cpu_seconds(running) - c0) / max(1, len(steps) - n0)
+            learn = measure_learning(b, running, a.seconds)
     finally:
         procs.stop(running)
-        probe.close()
+        b.probe.close()
 
+    n_agents, A = len(b.info["agent_names"]), int(b.info["n_actions"])
     print(f"ROS latency benchmark ({a.scenario}, {os.cpu_count()} CPUs, load average "
-          f"{load_avg()}, {len(obs[0]) + A + 3} float32 observation message)")
+          f"{load_avg()}, {len(b.obs[0]) + A + 3} float32 observation message)")
     print(f"  raw rclpy round trip (echo process)   {percentiles(raw)}")
     print(f"  agent_node obs -> action              {percentiles(agent)}")
-    print(f"  lockstep team, {len(info['agent_names'])} agent processes     {rate:8.1f} steps/s "
+    print(f"  lockstep team, {n_agents} agent processes     {rate:8.1f} steps/s "
           f"(fallback actions: {fallbacks}; floor 1/raw p50 = {1 / np.percentile(raw, 50):.0f}/s)")
     print(f"      node CPU per lockstep step          {cpu_ms:8.2f} ms (arena + agents, all threads;"
           f" {os.cpu_count()} idle cores would allow ~{os.cpu_count() * 1e3 / cpu_ms:.0f} steps/s)")
-    if learn_rate is not None:
-        print(f"  ... + central_trainer (learning)       {learn_rate:8.1f} steps/s "
-              f"({learn_cpu_ms:.2f} ms node CPU per step)")
+    if learn is not None:
+        print(f"  ... + central_trainer (learning)       {learn[0]:8.1f} steps/s "
+              f"({learn[1]:.2f} ms node CPU per step)")
     return 0
 
 
