@@ -13,7 +13,7 @@ from std_msgs.msg import Float32MultiArray, Int32MultiArray, String, UInt8MultiA
 
 import sim
 from ivrl_ros.learning import checkpoint as ckpt
-from ivrl_ros.nodes import contract as tc, procs
+from ivrl_ros.nodes import contract as tc, procs, qos
 from ivrl_ros.nodes.central_trainer import actor_spec, checkpoint_data, fresh_actor
 from ivrl_ros.nodes.probe import Probe
 
@@ -38,16 +38,16 @@ class Rig:
         self.d, self.A, self.K = info["obs_shape"], info["n_actions"], info["n_needs"]
         self.episode, self.step = 0, 0
         self.weights_pub = self.probe.publisher(tc.TRAINER_WEIGHTS, UInt8MultiArray,
-                                                tc.LATCHED_QOS)
-        self.spec_pub = self.probe.publisher(tc.TRAINER_ACTOR_SPEC, String, tc.LATCHED_QOS)
+                                                qos.LATCHED_QOS)
+        self.spec_pub = self.probe.publisher(tc.TRAINER_ACTOR_SPEC, String, qos.LATCHED_QOS)
         self.robots = {}
 
     def add_robot(self, robot: str, *params: str, params_file: Path | None = None,
                   wait: bool = True) -> None:
         p = self.probe
-        p.publisher(tc.robot_topic(robot, tc.OBS), Float32MultiArray, tc.LOCKSTEP_QOS)
-        p.listen(tc.robot_topic(robot, tc.ACTION), Int32MultiArray, tc.LOCKSTEP_QOS)
-        p.listen(tc.robot_topic(robot, tc.NEEDS), Float32MultiArray, tc.LOCKSTEP_QOS)
+        p.publisher(tc.robot_topic(robot, tc.OBS), Float32MultiArray, qos.LOCKSTEP_QOS)
+        p.listen(tc.robot_topic(robot, tc.ACTION), Int32MultiArray, qos.LOCKSTEP_QOS)
+        p.listen(tc.robot_topic(robot, tc.NEEDS), Float32MultiArray, qos.LOCKSTEP_QOS)
         p.listen(tc.robot_topic(robot, tc.CMD_VEL), Twist, 100)
         args = ["--ros-args", "-r", f"__ns:=/{robot}"]
         if params_file is not None:

@@ -15,7 +15,7 @@ from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 import sim
-from ivrl_ros.nodes import contract as tc, procs
+from ivrl_ros.nodes import contract as tc, procs, qos
 from ivrl_ros.nodes.probe import Probe
 from scripted_team import ScriptedTeam
 
@@ -49,14 +49,14 @@ def rig(tmp_path_factory):
     team = FakeTeam(probe)
     for r in NAMES[:-1]:  # the last robot joins late: "missing robot" first
         team.join(r)
-    steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, tc.LOCKSTEP_QOS)
-    probe.listen(tc.ARENA_EPISODE, String, tc.EVENTS_QOS)
-    probe.listen(tc.ARENA_INFO, String, tc.LATCHED_QOS)
-    probe.listen(tc.CLOCK, Clock, tc.VIZ_QOS)
-    probe.listen(tc.ARENA_MARKERS, MarkerArray, tc.VIZ_QOS)
+    steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
+    probe.listen(tc.ARENA_EPISODE, String, qos.EVENTS_QOS)
+    probe.listen(tc.ARENA_INFO, String, qos.LATCHED_QOS)
+    probe.listen(tc.CLOCK, Clock, qos.VIZ_QOS)
+    probe.listen(tc.ARENA_MARKERS, MarkerArray, qos.VIZ_QOS)
     for r in NAMES:
-        probe.listen(tc.robot_topic(r, tc.ODOM), Odometry, tc.VIZ_QOS)
-        probe.listen(tc.robot_topic(r, tc.UTILITY), Float32MultiArray, tc.LOCKSTEP_QOS)
+        probe.listen(tc.robot_topic(r, tc.ODOM), Odometry, qos.VIZ_QOS)
+        probe.listen(tc.robot_topic(r, tc.UTILITY), Float32MultiArray, qos.LOCKSTEP_QOS)
     nodes.start("arena", "arena_node", "--ros-args", "-p", f"scenario:={SCENARIO}",
                 "-p", "mode:=lockstep", "-p", "step_timeout:=0.3", "-p", "wait_for_agents:=4.0",
                 "-p", "seed:=3")
@@ -189,7 +189,7 @@ def test_free_running_mode_steps_at_its_control_rate(rig, tmp_path):
         for r in NAMES:
             team2.join(r)
         team2.silent.add("uav_4")
-        st2 = probe2.listen(tc.ARENA_STEP, Float32MultiArray, tc.step_qos("free"))
+        st2 = probe2.listen(tc.ARENA_STEP, Float32MultiArray, qos.step_qos("free"))
         nodes2.start("arena", "arena_node", "--ros-args", "-p", "mode:=free",
                      "-p", "control_rate:=40.0", "-p", "wait_for_agents:=10.0")
         probe2.wait_for(lambda: len(st2) > 0, 60, "free-running steps")

@@ -16,7 +16,7 @@ from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 
 import sim
 from ivrl_ros.learning import checkpoint as ckpt
-from ivrl_ros.nodes import contract as tc, procs
+from ivrl_ros.nodes import contract as tc, procs, qos
 from ivrl_ros.nodes.central_trainer import checkpoint_data, fresh_actor
 from ivrl_ros.nodes.probe import Probe
 
@@ -65,10 +65,10 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
     domain = procs.unique_domain_id(os.getpid() + 61)
     probe = probe_for(domain)
     ends = []
-    probe.listen(tc.ARENA_EPISODE, String, tc.EVENTS_QOS,
+    probe.listen(tc.ARENA_EPISODE, String, qos.EVENTS_QOS,
                  lambda m: ends.append(json.loads(m.data)) if '"end"' in m.data else None)
-    weights = probe.listen(tc.TRAINER_WEIGHTS, UInt8MultiArray, tc.LATCHED_QOS)
-    steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, tc.LOCKSTEP_QOS)
+    weights = probe.listen(tc.TRAINER_WEIGHTS, UInt8MultiArray, qos.LATCHED_QOS)
+    steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
     version = lambda: ckpt.blob_version(tc.decode_blob(weights[-1])) if weights else -1  # noqa
     run = tmp_path / "run"
     team, out = _start_team(run, domain, "--episodes", "16", "--duration", "200",
@@ -113,7 +113,7 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
 def test_team_ctrl_c_stops_every_process_group(tmp_path, probe_for):
     domain = procs.unique_domain_id(os.getpid() + 73)
     probe = probe_for(domain)
-    steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, tc.LOCKSTEP_QOS)
+    steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
     ck = tmp_path / "policy.pt"
     ckpt.save_checkpoint(ck, checkpoint_data(fresh_actor(SCENARIO, version=3)))
     run = tmp_path / "run"
