@@ -131,3 +131,13 @@ def test_team_passes_each_option_to_the_nodes_that_declare_it(tmp_path):
     assert {"mode:=free", "greedy:=true", "__ns:=/ugv_0"} <= set(agent)
     assert not any(a.startswith(("seed:=", "checkpoint:=")) for a in agent)  # not its options
     assert not any(a.startswith("greedy:=") for a in arena + trainer)
+
+
+def test_a_value_outside_the_declared_choices_is_an_error():
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID="0",
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    out = subprocess.run([sys.executable, "-m", "ivrl_ros.nodes.arena_node", "--ros-args",
+                          "-p", "mode:=fast"], env=env, capture_output=True, text=True,
+                         timeout=60, cwd=str(REPO))
+    assert out.returncode != 0
+    assert "parameter mode must be one of ('lockstep', 'free'), got 'fast'" in out.stderr

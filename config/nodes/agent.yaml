@@ -1,5 +1,6 @@
 # agent_node parameters (python -m ivrl_ros.nodes.agent_node --ros-args -r __ns:=/ugv_0
 #   --params-file config/nodes/agent.yaml). "/**" applies to every robot namespace.
+# The values are agent_node.PARAMS' defaults (the one source; test_ros_cli checks): edit a copy.
 /**:
   ros__parameters:
     agent_index: -1            # -1: from the namespace (/ugv_0 -> index of 'ugv_0' in the env)

@@ -1,4 +1,5 @@
 # arena_node parameters (python -m ivrl_ros.nodes.arena_node --ros-args --params-file config/nodes/arena.yaml)
+# The values are arena_node.PARAMS' defaults (the one source; test_ros_cli checks): edit a copy.
 /**:
   ros__parameters:
     scenario: heterogeneous_melee

@@ -1,5 +1,6 @@
 # central_trainer parameters (python -m ivrl_ros.nodes.central_trainer --ros-args
 #   --params-file config/nodes/central_trainer.yaml)
+# The values are central_trainer.PARAMS' defaults (the one source; test_ros_cli checks): edit a copy.
 /**:
   ros__parameters:
     scenario: heterogeneous_melee
