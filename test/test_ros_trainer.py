@@ -13,10 +13,10 @@ from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 
 import sim
 from ivrl_ros.learning import checkpoint as ckpt
-from ivrl_ros.nodes import contract as tc, procs
-from ivrl_ros.nodes.arena_node import episode_seed
+from ivrl_ros.nodes import contract as tc, procs, qos
 from ivrl_ros.learning.training_state import TrainingState, new_actor
-from ivrl_ros.nodes.probe import Probe, ScriptedTeam
+from ivrl_ros.nodes.probe import Probe
+from scripted_team import ScriptedTeam
 
 pytestmark = pytest.mark.timeout(300)
 SCENARIO = "heterogeneous_melee"
@@ -38,9 +38,9 @@ class Rig:
         self.team = ScriptedTeam(p, INFO["obs_shape"], INFO["n_actions"], INFO["n_needs"])
         for r in INFO["agent_names"]:
             self.team.join(r)
-        self.weights = p.listen(tc.TRAINER_WEIGHTS, UInt8MultiArray, tc.LATCHED_QOS,
+        self.weights = p.listen(tc.TRAINER_WEIGHTS, UInt8MultiArray, qos.LATCHED_QOS,
                                 self.on_weights)
-        self.metrics = p.listen(tc.TRAINER_METRICS, String, tc.EVENTS_QOS)
+        self.metrics = p.listen(tc.TRAINER_METRICS, String, qos.EVENTS_QOS)
         self.ck = tmp / "trainer.pt"
         self.dump = tmp / "episodes"
 
@@ -86,7 +86,7 @@ def test_episode_assembled_from_topics_equals_direct_sim_replay(rig):
     e = int(path.stem.split("_")[1])
     ep = np.load(path)
     env = sim.make_env(SCENARIO, seed=0)
-    obs, state = env.reset(seed=episode_seed(SEED, e))
+    obs, state = env.reset(seed=sim.episode_seed(SEED, e))
     T = len(ep["actions"])
     assert T >= 1 and ep["obs"].shape == (T + 1, INFO["n_agents"], INFO["obs_shape"])
     for t in range(T):
@@ -118,8 +118,8 @@ def test_update_publishes_higher_version_metrics_and_checkpoint(rig):
 
 def test_bad_input_is_rejected_and_training_continues(rig):
     p = rig.probe
-    p.publisher(tc.ARENA_STEP, Float32MultiArray, tc.LOCKSTEP_QOS)
-    p.publisher(tc.robot_topic("ugv_0", tc.UTILITY), Float32MultiArray, tc.LOCKSTEP_QOS)
+    p.publisher(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
+    p.publisher(tc.robot_topic("ugv_0", tc.UTILITY), Float32MultiArray, qos.LOCKSTEP_QOS)
     p.wait_subscribed(tc.ARENA_STEP, 1)
     p.wait_subscribed(tc.robot_topic("ugv_0", tc.UTILITY), 1)
     p.publish(tc.ARENA_STEP, Float32MultiArray(data=[1.0, 2.0, 3.0]))
@@ -196,7 +196,7 @@ def test_an_arena_of_another_env_stops_the_trainer(tmp_path):
         proc = nodes.start("trainer", "central_trainer", "--ros-args", "-p", f"scenario:={SCENARIO}",
                            "-p", f"checkpoint_path:={tmp_path / 'c.pt'}")
         other = sim.make_env("homogeneous_long_range").get_env_info()
-        probe.publisher(tc.ARENA_INFO, String, tc.LATCHED_QOS)
+        probe.publisher(tc.ARENA_INFO, String, qos.LATCHED_QOS)
         probe.publish(tc.ARENA_INFO, tc.encode_json(
             {"scenario": "homogeneous_long_range", "env_info": dict(other), "mode": "lockstep"}))
         probe.wait_for(lambda: proc.poll() is not None, 90, "the trainer to stop")

@@ -1,8 +1,9 @@
 # arena_node parameters (python -m ivrl_ros.nodes.arena_node --ros-args --params-file config/nodes/arena.yaml)
+# The values are arena_node.PARAMS' defaults (the one source; test_ros_cli checks): edit a copy.
 /**:
   ros__parameters:
     scenario: heterogeneous_melee
-    seed: 0                    # episode e is reset with seed*100000+e
+    seed: 0                    # episode e is reset with sim.episode_seed(seed, e)
     mode: lockstep             # lockstep (training) | free (fixed control rate)
     step_timeout: 0.5          # lockstep: seconds to wait for every live robot's action
     first_step_timeout: 5.0    # lockstep: timeout of the very first step (agents warming up)

@@ -20,5 +20,5 @@ Module map (data flows top to bottom):
                  console ``ivrl_train``)
 * ``evaluate``   greedy re-evaluation of a checkpoint (200 episodes by default)
 * ``report``     results tables and combined plots over many runs
-* ``toy``        a tiny SMAC-API env for tests
+* ``team_report`` the ROS team run's episodes CSV, metrics, learning curve and episode GIF
 """

@@ -129,7 +129,7 @@ class EpisodeAssembler:
             return
         self._check_step(p, rec.step, False, "step result")
         p.step[rec.step] = rec
-        if rec.terminated:
+        if rec.done:
             p.length = rec.step + 1
             p.ended_at = now
 

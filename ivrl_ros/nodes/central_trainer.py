@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 import sim
-from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import contract as tc, qos
 from ivrl_ros.nodes.assembler import Episode, EpisodeAssembler
 from ivrl_ros.nodes.cli import Param, declare, main_for, running
 from sim.config import ConfigError
@@ -40,7 +40,8 @@ PARAMS = (
     Param("resume", False, "resume from checkpoint_path (weights, optimiser, version, counters)"),
     Param("init_checkpoint", "", "warm-start weights from this (e.g. fast-trainer) checkpoint"),
     Param("seed", 0, "torch seed of fresh weights"),
-    Param("mode", "lockstep", "lockstep (reliable per-step QoS) or free (sensor-data QoS)"),
+    Param("mode", "lockstep", "lockstep (reliable per-step QoS) or free (sensor-data QoS)",
+          tc.MODES),
     Param("grace_seconds", 3.0, "wait this long after an episode's end for its last records"),
     Param("max_updates", 0, "stop updating after this many updates (0 = unlimited)"),
     Param("episode_dump_dir", "", "write every assembled episode as .npz here (debugging/tests)"),
@@ -60,8 +61,6 @@ class CentralTrainer:
         self.p = p = declare(node, PARAMS)
         if args is not None and getattr(args, "resume", False):
             p["resume"] = True
-        if p["mode"] not in tc.MODES:
-            raise SystemExit(f"central_trainer: mode must be one of {tc.MODES}, got {p['mode']!r}")
         self.log = node.get_logger()
         torch.set_num_threads(int(p["torch_threads"]))
         self.ckpt_path = Path(p["checkpoint_path"])
@@ -120,40 +119,42 @@ class CentralTrainer:
     def _make_publishers(self) -> None:
         from std_msgs.msg import String, UInt8MultiArray
         self.pub_weights = self.node.create_publisher(UInt8MultiArray, tc.TRAINER_WEIGHTS,
-                                                      tc.LATCHED_QOS)
-        self.pub_spec = self.node.create_publisher(String, tc.TRAINER_ACTOR_SPEC, tc.LATCHED_QOS)
-        self.pub_metrics = self.node.create_publisher(String, tc.TRAINER_METRICS, tc.EVENTS_QOS)
+                                                      qos.LATCHED_QOS)
+        self.pub_spec = self.node.create_publisher(String, tc.TRAINER_ACTOR_SPEC, qos.LATCHED_QOS)
+        self.pub_metrics = self.node.create_publisher(String, tc.TRAINER_METRICS, qos.EVENTS_QOS)
 
     def _subscribe(self) -> None:
         """Every robot's obs / action / needs / utility and the arena's topics -> assembler."""
         from std_msgs.msg import Float32MultiArray as F, Int32MultiArray as I, String
-        info, asm, qos = self.env_info, self.asm, tc.step_qos(self.p["mode"])
+        info, asm, step_qos = self.env_info, self.asm, qos.step_qos(self.p["mode"])
         d, A, K, S = (int(info["obs_shape"]), int(info["n_actions"]), int(info["n_needs"]),
                       int(info["state_shape"]))
         now = time.monotonic
         self.subs = []
         for i, r in enumerate(self.names):
-            self._sub(F, tc.robot_topic(r, tc.OBS), qos,
+            self._sub(F, tc.robot_topic(r, tc.OBS), step_qos,
                       lambda m, i=i: asm.add_obs(i, tc.decode_obs(m, d, A), now()))
-            self._sub(I, tc.robot_topic(r, tc.ACTION), qos,
+            self._sub(I, tc.robot_topic(r, tc.ACTION), step_qos,
                       lambda m, i=i: asm.add_action(i, tc.decode_action(m), now()))
-            self._sub(F, tc.robot_topic(r, tc.NEEDS), qos,
+            self._sub(F, tc.robot_topic(r, tc.NEEDS), step_qos,
                       lambda m, i=i: asm.add_needs(i, tc.decode_needs(m, K), now()))
-            self._sub(F, tc.robot_topic(r, tc.UTILITY), qos,
+            self._sub(F, tc.robot_topic(r, tc.UTILITY), step_qos,
                       lambda m, i=i: asm.add_utility(i, tc.decode_utility(m, K), now()))
-        self._sub(F, tc.ARENA_STATE, qos, lambda m: asm.add_state(tc.decode_state(m, S), now()))
-        self._sub(F, tc.ARENA_STEP, qos, lambda m: asm.add_step(tc.decode_step(m, self.n), now()))
-        self._sub(String, tc.ARENA_EPISODE, tc.EVENTS_QOS, self.on_episode)
-        self._sub(String, tc.ARENA_INFO, tc.LATCHED_QOS, self.on_info)
+        self._sub(F, tc.ARENA_STATE, step_qos,
+                  lambda m: asm.add_state(tc.decode_state(m, S), now()))
+        self._sub(F, tc.ARENA_STEP, step_qos,
+                  lambda m: asm.add_step(tc.decode_step(m, self.n), now()))
+        self._sub(String, tc.ARENA_EPISODE, qos.EVENTS_QOS, self.on_episode)
+        self._sub(String, tc.ARENA_INFO, qos.LATCHED_QOS, self.on_info)
 
-    def _sub(self, msg_type, topic, qos, handler):
+    def _sub(self, msg_type, topic, profile, handler):
         def cb(msg):
             try:
                 handler(msg)
             except tc.ContractError as e:
                 self.bad_input += 1
                 self.log.error(f"rejected message on {topic}: {e}")
-        self.subs.append(self.node.create_subscription(msg_type, topic, cb, qos))
+        self.subs.append(self.node.create_subscription(msg_type, topic, cb, profile))
 
     # -- inputs ------------------------------------------------------------------------------
     def on_info(self, msg) -> None:
