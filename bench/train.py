@@ -24,12 +24,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import sim  # noqa: E402
 from ivrl_ros.learning.config import build_train_config  # noqa: E402
-from ivrl_ros.learning.runner import InprocArenas  # noqa: E402
-from ivrl_ros.learning.train import Trainer, _EnvFactory  # noqa: E402
+from ivrl_ros.learning.runner import EnvFactory, InprocArenas  # noqa: E402
+from ivrl_ros.learning.train import Trainer  # noqa: E402
 
 
 def arena_only(scenario: str, n_envs: int, seconds: float) -> float:
-    arenas = InprocArenas(_EnvFactory(scenario, {}), n_envs, 123)
+    arenas = InprocArenas(EnvFactory(scenario, {}), n_envs, 123)
     rng = np.random.default_rng(0)
     steps = 0
     t0 = time.perf_counter()
@@ -81,7 +81,7 @@ def train_rate(scenario: str, n_envs: int, seconds: float, vec_mode: str, worker
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--scenario", default="heterogeneous_melee")
+    p.add_argument("--scenario", default=sim.DEFAULT_SCENARIO)
     p.add_argument("--envs", type=int, default=8)
     p.add_argument("--seconds", type=float, default=20.0)
     p.add_argument("--subproc", action="store_true", help="also measure worker-process arenas")

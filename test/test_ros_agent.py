@@ -13,8 +13,8 @@ from std_msgs.msg import Float32MultiArray, Int32MultiArray, String, UInt8MultiA
 
 import sim
 from ivrl_ros.learning import checkpoint as ckpt
-from ivrl_ros.nodes import contract as tc, procs
-from ivrl_ros.nodes.central_trainer import actor_spec, checkpoint_data, fresh_actor
+from ivrl_ros.nodes import contract as tc, procs, qos
+from ivrl_ros.learning.training_state import TrainingState, actor_spec, new_actor
 from ivrl_ros.nodes.probe import Probe
 
 pytestmark = pytest.mark.timeout(240)
@@ -38,15 +38,16 @@ class Rig:
         self.d, self.A, self.K = info["obs_shape"], info["n_actions"], info["n_needs"]
         self.episode, self.step = 0, 0
         self.weights_pub = self.probe.publisher(tc.TRAINER_WEIGHTS, UInt8MultiArray,
-                                                tc.LATCHED_QOS)
-        self.spec_pub = self.probe.publisher(tc.TRAINER_ACTOR_SPEC, String, tc.LATCHED_QOS)
+                                                qos.LATCHED_QOS)
+        self.spec_pub = self.probe.publisher(tc.TRAINER_ACTOR_SPEC, String, qos.LATCHED_QOS)
         self.robots = {}
 
-    def add_robot(self, robot: str, *params: str, params_file: Path | None = None) -> None:
+    def add_robot(self, robot: str, *params: str, params_file: Path | None = None,
+                  wait: bool = True) -> None:
         p = self.probe
-        p.publisher(tc.robot_topic(robot, tc.OBS), Float32MultiArray, tc.LOCKSTEP_QOS)
-        p.listen(tc.robot_topic(robot, tc.ACTION), Int32MultiArray, tc.LOCKSTEP_QOS)
-        p.listen(tc.robot_topic(robot, tc.NEEDS), Float32MultiArray, tc.LOCKSTEP_QOS)
+        p.publisher(tc.robot_topic(robot, tc.OBS), Float32MultiArray, qos.LOCKSTEP_QOS)
+        p.listen(tc.robot_topic(robot, tc.ACTION), Int32MultiArray, qos.LOCKSTEP_QOS)
+        p.listen(tc.robot_topic(robot, tc.NEEDS), Float32MultiArray, qos.LOCKSTEP_QOS)
         p.listen(tc.robot_topic(robot, tc.CMD_VEL), Twist, 100)
         args = ["--ros-args", "-r", f"__ns:=/{robot}"]
         if params_file is not None:
@@ -54,7 +55,8 @@ class Rig:
         for q in params:
             args += ["-p", q]
         self.nodes.start(robot, "agent_node", *args)
-        p.wait_subscribed(tc.robot_topic(robot, tc.OBS), 1, 90)
+        if wait:  # an agent reads its observations once it has a policy
+            p.wait_subscribed(tc.robot_topic(robot, tc.OBS), 1, 90)
 
     def actions(self, robot=ROBOT):
         return self.probe.received[tc.robot_topic(robot, tc.ACTION)]
@@ -102,7 +104,7 @@ def rig(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("agent")
     r = Rig(tmp)
     ck = tmp / "policy.pt"
-    ckpt.save_checkpoint(ck, checkpoint_data(fresh_actor(SCENARIO, version=2)))
+    TrainingState(new_actor(SCENARIO, version=2)).save(ck)
     try:
         r.add_robot(ROBOT, f"checkpoint:={ck}", "seed:=0")
         yield r
@@ -166,7 +168,7 @@ def test_fuzzed_observations_never_break_the_node(rig, data):
 
 
 def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
-    new = fresh_actor(SCENARIO, seed=1, version=5)
+    new = new_actor(SCENARIO, seed=1, version=5)
     rig.publish_weights(new)
     rig.probe.wait_for(lambda: rig.probe.logs("agent", None, "hot-swapped to policy version 5"),
                        20, "hot swap")
@@ -179,7 +181,7 @@ def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
         "truncated": good[:20],
         "wrong magic": b"NOTABLOB" + good[8:],
         "weight blob format 2": good[:8] + (2).to_bytes(2, "big") + good[10:],
-        "does not fit this actor": fresh_actor("homogeneous_long_range", version=9).weights_blob(),
+        "does not fit this actor": new_actor("homogeneous_long_range", seed=0, version=9).weights_blob(),
     }
     for error, blob in bad.items():
         rig.weights_pub.publish(tc.encode_blob(blob, 9))
@@ -187,7 +189,7 @@ def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
         assert "rejected weight blob" in log.msg
         a, _, _, _ = rig.act()
         assert a.policy_version == 5  # still the last good weights
-    older = fresh_actor(SCENARIO, seed=2, version=3)
+    older = new_actor(SCENARIO, seed=2, version=3)
     rig.weights_pub.publish(tc.encode_blob(older.weights_blob(), 3))
     rig.probe.wait_for(lambda: rig.probe.logs("agent", Log.WARN, "ignoring weights version 3, "
                                               "older than the current 5"), 10, "older blob")
@@ -196,7 +198,7 @@ def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
 
 
 def test_late_agent_receives_latched_weights(rig):
-    latest = fresh_actor(SCENARIO, seed=3, version=7)
+    latest = new_actor(SCENARIO, seed=3, version=7)
     rig.publish_weights(latest)
     rig.add_robot("uav_3")  # no checkpoint: builds from the latched spec + blob
     log = rig.probe.logs("agent", None, "uav_3: policy version 7 from /trainer/weights")
@@ -205,9 +207,35 @@ def test_late_agent_receives_latched_weights(rig):
     assert a.policy_version == 7
 
 
+def test_spec_for_an_env_without_this_robot_is_logged_and_policies_are_kept(rig):
+    """Trainer weights for an env this robot is not part of: a waiting agent logs it and keeps
+    running (a callback never exits the node), an acting one keeps answering with its version;
+    the right spec + blob then reach the waiting one."""
+    acting = rig.act()[0].policy_version
+    errors = lambda text: rig.probe.logs("agent", Log.ERROR, text)  # noqa: E731
+    n_misfit = len(errors("does not fit this actor"))
+    rig.publish_weights(new_actor("homogeneous_long_range", seed=0, version=acting + 10))  # ugv_0..2
+    rig.add_robot("uav_4", wait=False)
+    rig.probe.wait_for(lambda: errors("uav_4: rejected actor spec"), 90, "uav_4 rejecting the spec")
+    assert "namespace /uav_4 is not one of the env's agents" in errors("uav_4: rejected")[-1].msg
+    rig.probe.wait_for(lambda: len(errors("does not fit this actor")) > n_misfit, 20,
+                       "the acting agents rejecting the blob")
+    assert rig.act()[0].policy_version == acting  # still the last good weights
+    assert rig.nodes.procs["uav_4"].poll() is None, rig.nodes.log("uav_4")
+
+    good = new_actor(SCENARIO, seed=5, version=acting + 20)
+    rig.publish_weights(good)
+    rig.probe.wait_subscribed(tc.robot_topic("uav_4", tc.OBS), 1, 60)
+    assert rig.act(robot="uav_4")[0].policy_version == good.version
+    rig.probe.wait_for(lambda: rig.probe.logs("agent", None, f"hot-swapped to policy version "
+                                                             f"{good.version}"), 20, "hot swap")
+    assert rig.act()[0].policy_version == good.version
+
+
 def test_parameters_from_a_params_file(rig, tmp_path):
     ck = tmp_path / "greedy.pt"
-    ckpt.save_checkpoint(ck, checkpoint_data(fresh_actor(SCENARIO, seed=4, version=11)))
+    # a version above every blob the rig has latched, so that ugv_2 keeps its checkpoint's policy
+    TrainingState(new_actor(SCENARIO, seed=4, version=10_000)).save(ck)
     text = (REPO / "config" / "nodes" / "agent.yaml").read_text()
     text = text.replace('checkpoint: ""', f'checkpoint: "{ck}"').replace("greedy: false",
                                                                          "greedy: true")
@@ -215,7 +243,7 @@ def test_parameters_from_a_params_file(rig, tmp_path):
     f = tmp_path / "agent.yaml"
     f.write_text(text)
     rig.add_robot("ugv_2", params_file=f)
-    rig.probe.wait_for(lambda: rig.probe.logs("agent", None, f"ugv_2: policy version 11 from "
+    rig.probe.wait_for(lambda: rig.probe.logs("agent", None, f"ugv_2: policy version 10000 from "
                                                              f"checkpoint {ck}"), 20, "ckpt log")
     first = [rig.act(robot="ugv_2")[0].action for _ in range(3)]
     rig.env.reset(seed=1)

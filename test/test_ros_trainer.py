@@ -13,10 +13,10 @@ from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 
 import sim
 from ivrl_ros.learning import checkpoint as ckpt
-from ivrl_ros.nodes import contract as tc, procs
-from ivrl_ros.nodes.arena_node import episode_seed
-from ivrl_ros.nodes.central_trainer import checkpoint_data, fresh_actor
-from ivrl_ros.nodes.probe import Probe, ScriptedTeam
+from ivrl_ros.nodes import contract as tc, procs, qos
+from ivrl_ros.learning.training_state import TrainingState, new_actor
+from ivrl_ros.nodes.probe import Probe
+from scripted_team import ScriptedTeam
 
 pytestmark = pytest.mark.timeout(300)
 SCENARIO = "heterogeneous_melee"
@@ -38,9 +38,9 @@ class Rig:
         self.team = ScriptedTeam(p, INFO["obs_shape"], INFO["n_actions"], INFO["n_needs"])
         for r in INFO["agent_names"]:
             self.team.join(r)
-        self.weights = p.listen(tc.TRAINER_WEIGHTS, UInt8MultiArray, tc.LATCHED_QOS,
+        self.weights = p.listen(tc.TRAINER_WEIGHTS, UInt8MultiArray, qos.LATCHED_QOS,
                                 self.on_weights)
-        self.metrics = p.listen(tc.TRAINER_METRICS, String, tc.EVENTS_QOS)
+        self.metrics = p.listen(tc.TRAINER_METRICS, String, qos.EVENTS_QOS)
         self.ck = tmp / "trainer.pt"
         self.dump = tmp / "episodes"
 
@@ -86,7 +86,7 @@ def test_episode_assembled_from_topics_equals_direct_sim_replay(rig):
     e = int(path.stem.split("_")[1])
     ep = np.load(path)
     env = sim.make_env(SCENARIO, seed=0)
-    obs, state = env.reset(seed=episode_seed(SEED, e))
+    obs, state = env.reset(seed=sim.episode_seed(SEED, e))
     T = len(ep["actions"])
     assert T >= 1 and ep["obs"].shape == (T + 1, INFO["n_agents"], INFO["obs_shape"])
     for t in range(T):
@@ -118,8 +118,8 @@ def test_update_publishes_higher_version_metrics_and_checkpoint(rig):
 
 def test_bad_input_is_rejected_and_training_continues(rig):
     p = rig.probe
-    p.publisher(tc.ARENA_STEP, Float32MultiArray, tc.LOCKSTEP_QOS)
-    p.publisher(tc.robot_topic("ugv_0", tc.UTILITY), Float32MultiArray, tc.LOCKSTEP_QOS)
+    p.publisher(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
+    p.publisher(tc.robot_topic("ugv_0", tc.UTILITY), Float32MultiArray, qos.LOCKSTEP_QOS)
     p.wait_subscribed(tc.ARENA_STEP, 1)
     p.wait_subscribed(tc.robot_topic("ugv_0", tc.UTILITY), 1)
     p.publish(tc.ARENA_STEP, Float32MultiArray(data=[1.0, 2.0, 3.0]))
@@ -147,8 +147,63 @@ def test_killed_trainer_resumes_from_its_checkpoint(rig):
 def test_warm_start_from_a_fast_trainer_checkpoint(rig):
     rig.nodes.kill("trainer2")
     warm = rig.tmp / "fast.pt"
-    ckpt.save_checkpoint(warm, checkpoint_data(fresh_actor(SCENARIO, seed=9, version=40)))
+    TrainingState(new_actor(SCENARIO, seed=9, version=40)).save(warm)
     rig.start_trainer("trainer3", "--ros-args", "-p", f"init_checkpoint:={warm}")
     rig.probe.wait_for(lambda: rig.version >= 40, 90, "warm-started weights")
     rig.probe.wait_for(lambda: rig.probe.logs("central_trainer", None, f"warm start {warm}"),
                        20, "the warm-start log line")
+
+
+def test_central_trainer_resumes_a_fast_trainer_run(rig, tmp_path):
+    """A fast-trainer checkpoint, resumed by the real node: version, counters and the fast
+    trainer's own metadata carry on in the checkpoints central_trainer writes."""
+    from ivrl_ros.learning.config import build_train_config
+    from ivrl_ros.learning.train import Trainer
+    rig.nodes.kill("trainer3")
+    cfg = build_train_config(None, "ivdac_mix", SCENARIO, 5, [
+        "total_env_steps=200", "eval_every=100000", "eval_episodes=2", "batch_episodes=2",
+        "tensorboard=false", "progress=false"])
+    fast = Trainer(cfg, run_dir=tmp_path / "fast").train()
+    rig.ck.write_bytes((tmp_path / "fast" / "checkpoint.pt").read_bytes())
+    v = fast["updates"]
+    p = rig.probe
+    n_logs = len(p.logs("central_trainer", None, "resumed"))
+    rig.start_trainer("trainer4", "--resume")
+    p.wait_for(lambda: len(p.logs("central_trainer", None, "resumed")) > n_logs, 90, "resume")
+    assert f"policy version {v}" in p.logs("central_trainer", None, "resumed")[-1].msg
+
+    def resumed_checkpoint():
+        try:
+            return ckpt.load_checkpoint(rig.ck)["train_state"].get("source") == "central_trainer"
+        except ckpt.CheckpointError:
+            return False
+    p.wait_for(resumed_checkpoint, 150, "a checkpoint written after resuming")
+    data = ckpt.load_checkpoint(rig.ck)
+    ts = data["train_state"]
+    assert data["policy_version"] > v
+    assert ts["updates"] == fast["updates"] + (data["policy_version"] - v)
+    assert ts["env_steps"] > fast["env_steps"] and ts["episodes"] > fast["episodes"]
+    assert ts["train_config"]["seed"] == 5  # what the fast trainer stored is kept
+
+
+def test_an_arena_of_another_env_stops_the_trainer(tmp_path):
+    domain = procs.unique_domain_id(os.getpid() + 53)
+    env = procs.ros_env(domain)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    nodes = procs.NodeGroup(env, tmp_path / "logs", cwd=str(REPO))
+    probe = Probe("mismatch_test", domain_id=domain)
+    try:
+        proc = nodes.start("trainer", "central_trainer", "--ros-args", "-p", f"scenario:={SCENARIO}",
+                           "-p", f"checkpoint_path:={tmp_path / 'c.pt'}")
+        other = sim.make_env("homogeneous_long_range").get_env_info()
+        probe.publisher(tc.ARENA_INFO, String, qos.LATCHED_QOS)
+        probe.publish(tc.ARENA_INFO, tc.encode_json(
+            {"scenario": "homogeneous_long_range", "env_info": dict(other), "mode": "lockstep"}))
+        probe.wait_for(lambda: proc.poll() is not None, 90, "the trainer to stop")
+        assert proc.returncode != 0
+        log = nodes.log("trainer")
+        assert "arena does not match the trainer's env: scenario: arena 'homogeneous_long_range'" in log
+        assert not (tmp_path / "c.pt").exists()  # no update ran
+    finally:
+        nodes.stop_all()
+        probe.close()

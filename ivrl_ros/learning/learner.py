@@ -22,14 +22,15 @@ Other learners (IA2C, COMA, VDN/QMIX value learners) register in :data:`LEARNERS
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Callable
+import copy
+from typing import Any, Callable, Sequence
 
 import torch
 import torch.nn as nn
 
 from .acting import Actor
 from .config import AlgoConfig
+from .episodes import Batch, live_agent_steps
 from .mixers import make_mixer
 from .networks import build_trunks, dirichlet_concentration, masked_logits, needs_mean
 from .targets import compute_targets, masked_mean
@@ -50,41 +51,29 @@ def make_learner(actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
     return LEARNERS[cfg.learner](actor, env_info, cfg)
 
 
-@dataclass
-class Batch:
-    """A padded batch of B whole episodes, T = longest episode (tensors, float32 unless noted)."""
-
-    obs: torch.Tensor          # [B, T+1, n, obs_dim]  index T_ep: final observation
-    state: torch.Tensor        # [B, T+1, S]
-    avail: torch.Tensor        # [B, T+1, n, A]
-    actions: torch.Tensor      # [B, T, n] long
-    needs_w: torch.Tensor      # [B, T, n, K] weights used when acting (the reward's weights)
-    utilities: torch.Tensor    # [B, T, n, K]
-    extrinsic: torch.Tensor    # [B, T]
-    terminated: torch.Tensor   # [B, T] 1 = terminal outcome at step t (not a time-limit cut)
-    mask: torch.Tensor         # [B, T] 1 = real step
-
-    @property
-    def env_steps(self) -> int:
-        return int(self.mask.sum().item())
-
-
 @register_learner("ivdac")
 class IVDACLearner:
     def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
         self.actor, self.cfg = actor, cfg
         n = int(env_info["n_agents"])
         self.n_value = actor.n_needs if cfg.needs != "none" else 1
+        S = int(env_info["state_shape"])
         self.critic = nn.ModuleDict({
             "value": build_trunks(actor.in_dim, self.n_value, actor.n_groups, cfg.model),
-            "mixer": make_mixer(cfg.mixer, n, int(env_info["state_shape"]), cfg.mixer_cfg),
+            "mixer": make_mixer(cfg.mixer, n, S, cfg.mixer_cfg),
         })
+        self.meta_needs = cfg.needs == "learned" and cfg.needs_grad == "meta"
+        if self.meta_needs:
+            # an extrinsic team critic (VDAC-style) whose advantage anchors the needs network
+            self.critic["ext_value"] = build_trunks(actor.in_dim, 1, actor.n_groups, cfg.model)
+            self.critic["ext_mixer"] = make_mixer(cfg.mixer, n, S, cfg.mixer_cfg)
         params = list(actor.parameters()) + list(self.critic.parameters())
         groups = params
-        self.anneal_needs_lr = cfg.needs_lr_anneal_steps > 0 and actor.needs is not None
-        if self.anneal_needs_lr:
-            # the needs network in its own parameter group so that its lr can be annealed alone
-            # (RMSprop / Adam are invariant to the loss scale, so annealing needs_coef would not
+        self.own_needs_lr = actor.needs is not None and (cfg.needs_lr_anneal_steps > 0
+                                                         or cfg.needs_lr_scale != 1.0)
+        if self.own_needs_lr:
+            # the needs network in its own parameter group so that its lr can be set alone
+            # (RMSprop / Adam are invariant to the loss scale, so a smaller needs_coef would not
             # slow the needs network down; its learning rate does)
             needs_ids = {id(p) for p in actor.needs.parameters()}
             groups = [{"params": [p for p in params if id(p) not in needs_ids]},
@@ -94,10 +83,11 @@ class IVDACLearner:
         else:
             self.optimizer = torch.optim.Adam(groups, lr=cfg.lr, eps=cfg.optim_eps)
         self.params = params
-        # env steps seen by update(): the needs-lr schedule's clock (not checkpointed: a resumed
-        # run restarts the schedule)
+        # env steps seen by update(): the clock of the needs-lr schedule and warm-up (restored
+        # from the training state's counters on resume)
         self.env_steps = 0
-        if cfg.needs_kl_coef > 0 and cfg.needs == "learned":
+        if cfg.needs == "learned":
+            # the character prior p: the needs_init preset, or uniform (= Neutral)
             p = (torch.full((actor.n_needs,), 1.0 / actor.n_needs) if actor.needs_preset is None
                  else torch.as_tensor(actor.needs_preset, dtype=torch.float32).clamp_min(1e-3))
             self.needs_prior = p / p.sum()
@@ -105,13 +95,13 @@ class IVDACLearner:
             self.needs_prior = None
 
     # ------------------------------------------------------------------ pieces
-    def utility_values(self, obs: torch.Tensor) -> torch.Tensor:
-        """obs (B, T, n, d) -> V_i^vec (B, T, n, K)."""
+    def utility_values(self, obs: torch.Tensor, head: str = "value") -> torch.Tensor:
+        """obs (B, T, n, d) -> V_i^vec (B, T, n, K) (``head`` 'ext_value': extrinsic, K = 1)."""
         B, T, n, _ = obs.shape
         a = self.actor
         x = a.preprocess(obs, torch.arange(n).expand(B, T, n))
         xr = x.permute(0, 2, 1, 3).reshape(B * n, T, -1)
-        v, _ = self.critic["value"].rows(xr, a.agent_group.repeat(B))
+        v, _ = self.critic[head].rows(xr, a.agent_group.repeat(B))
         return v.reshape(B, n, T, -1).permute(0, 2, 1, 3)
 
     def value_weights(self, z: torch.Tensor | None, like: torch.Tensor) -> torch.Tensor:
@@ -141,7 +131,10 @@ class IVDACLearner:
         c = self.cfg
         T = b.actions.shape[1]
         logits, z = self.actor.sequence_outputs(b.obs)                   # [B, T+1, n, A], [B, T+1, n, K]
-        v_vec = self.utility_values(b.obs)                               # [B, T+1, n, Kv]
+        # a dead robot's values are 0 (its utilities are 0 from its death on): it adds nothing
+        # to V_tot or to a bootstrap, so its outputs reach no loss (only the no-op is left to it)
+        alive = (b.avail[..., 1:].sum(-1) > 0).to(b.obs.dtype)            # [B, T+1, n]
+        v_vec = self.utility_values(b.obs) * alive.unsqueeze(-1)         # [B, T+1, n, Kv]
         w_val = self.value_weights(z, v_vec)                             # [B, T+1, n, Kv]
         v_i = (w_val * v_vec).sum(-1)                                    # [B, T+1, n]  Eq. (state_value_net)
         v_tot = self.critic["mixer"](v_i, b.state)                       # [B, T+1]     Eq. (ivdac_mix_loss)
@@ -151,40 +144,35 @@ class IVDACLearner:
         td = y - v_tot[:, :T]
         out: dict[str, torch.Tensor] = {"critic": masked_mean(td ** 2, b.mask)}
         adv = td.detach()                                                # Eq. (adv)
+        # every per-agent term counts live robots on real steps only: a dead robot has only the
+        # no-op, zero utilities and nothing to learn (a third of melee agent-steps)
+        live = live_agent_steps(b.avail, b.mask)                         # [B, T, n]
 
         # actor: -log pi(a_i|o_i) A_t, shared advantage          # Eq. (action_grd)
         lg = masked_logits(logits[:, :T], b.avail[:, :T])
         logp_all = torch.log_softmax(lg, -1)
         logp = logp_all.gather(-1, b.actions.unsqueeze(-1)).squeeze(-1)  # [B, T, n]
-        out["policy"] = -masked_mean(logp * adv.unsqueeze(-1), b.mask)
+        out["policy"] = -masked_mean(logp * adv.unsqueeze(-1), live)
         ent = -(logp_all.exp() * logp_all).sum(-1)                       # [B, T, n]
-        out["entropy"] = masked_mean(ent, b.mask)
+        out["entropy"] = masked_mean(ent, live)
 
         if c.needs != "none":
             u = b.utilities * c.reward_scale
             y_vec = self.targets(u, v_vec.detach(), b)                   # [B, T, n, K]
             err = y_vec - v_vec[:, :T]
-            out["category"] = masked_mean(err ** 2, b.mask)
+            out["category"] = masked_mean(err ** 2, live)
             adv_vec = err.detach()
         else:
             out["category"] = v_tot.new_zeros(())
+        meta = None
+        if self.meta_needs:
+            v_ext = self.critic["ext_mixer"](self.utility_values(b.obs, "ext_value")[..., 0] * alive,
+                                             b.state)                    # [B, T+1]
+            td_ext = self.targets(b.extrinsic, v_ext.detach(), b) - v_ext[:, :T]
+            out["ext_critic"] = masked_mean(td_ext ** 2, b.mask)
+            meta = self.meta_needs_loss(b, logp, td_ext.detach(), z[:, :T], v_tot.detach(), live)
         if c.needs == "learned":
-            zt = z[:, :T]
-            if c.needs_grad == "advantage":
-                w = needs_mean(zt, c.needs_dist)
-                out["needs"] = -masked_mean((w * adv_vec).sum(-1), b.mask)   # Eq. (needs_grd)
-            else:
-                dist = torch.distributions.Dirichlet(dirichlet_concentration(zt))
-                lw = dist.log_prob(b.needs_w.clamp_min(1e-6) / b.needs_w.clamp_min(1e-6).sum(-1, keepdim=True))
-                out["needs"] = -masked_mean(lw * adv.unsqueeze(-1), b.mask)  # Eq. (needs_grd), sampled w
-            if c.needs_dist == "dirichlet":
-                out["needs_entropy"] = masked_mean(
-                    torch.distributions.Dirichlet(dirichlet_concentration(zt)).entropy(), b.mask)
-            else:
-                w = needs_mean(zt, "softmax")
-                out["needs_entropy"] = masked_mean(-(w * torch.log(w.clamp_min(1e-8))).sum(-1), b.mask)
-            if self.needs_prior is not None:
-                out["needs_kl"] = needs_kl(needs_mean(zt, c.needs_dist), self.needs_prior, b.mask)
+            out.update(self.needs_losses(z[:, :T], adv_vec, adv, b, live, meta))
         else:
             out["needs"] = v_tot.new_zeros(())
             out["needs_entropy"] = v_tot.new_zeros(())
@@ -193,25 +181,78 @@ class IVDACLearner:
         out["adv_abs"] = masked_mean(adv.abs(), b.mask)
         return out
 
+    def needs_losses(self, zt: torch.Tensor, adv_vec: torch.Tensor, adv: torch.Tensor, b: Batch,
+                     live: torch.Tensor, meta: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """The needs network's loss (Eq. needs_grd or a stable form, ``needs_grad``; 'meta' is
+        given as ``meta``), the needs entropy and KL(w || p) to the character prior;
+        zt [B, T, n, K] needs-head outputs."""
+        c = self.cfg
+        w = needs_mean(zt, c.needs_dist)
+        if c.needs_grad == "advantage":
+            needs = -masked_mean((w * adv_vec).sum(-1), live)               # Eq. (needs_grd)
+        elif c.needs_grad == "mirror":
+            target = mirror_target(adv_vec, live, self.needs_prior, c.needs_temperature)
+            needs = masked_mean(kl_divergence(target, w), live)
+        elif c.needs_grad == "meta":
+            needs = meta
+        else:
+            dist = torch.distributions.Dirichlet(dirichlet_concentration(zt))
+            lw = dist.log_prob(b.needs_w.clamp_min(1e-6) / b.needs_w.clamp_min(1e-6).sum(-1, keepdim=True))
+            needs = -masked_mean(lw * adv.unsqueeze(-1), live)              # Eq. (needs_grd), sampled w
+        if c.needs_dist == "dirichlet":
+            ent = torch.distributions.Dirichlet(dirichlet_concentration(zt)).entropy()
+        else:
+            ent = -(w * torch.log(w.clamp_min(1e-8))).sum(-1)
+        out = {"needs": needs, "needs_entropy": masked_mean(ent, live)}
+        if c.needs_kl_coef > 0:
+            out["needs_kl"] = needs_kl(w, self.needs_prior, live)
+        return out
+
+    def meta_needs_loss(self, b: Batch, logp: torch.Tensor, adv_ext: torch.Tensor,
+                        zt: torch.Tensor, v_tot: torch.Tensor, live: torch.Tensor) -> torch.Tensor:
+        """Extrinsic-anchored needs objective (a first-order LIIR / LIRPG meta-gradient).
+
+        The policy step theta' = theta - alpha grad L_pi(theta; w) depends on the needs weights
+        w through the innate advantage A_t(w). To first order the extrinsic policy loss after it
+        is L_ex(theta') = L_ex(theta) + alpha/N sum_{t,i} c_{t,i} A_t(w), where
+        c_{t,i} = grad_theta log pi(a_{t,i}) . grad_theta L_ex (a directional derivative, taken by
+        central differences). So the needs loss is mean_{t,i} c_{t,i} y_t(w): the innate return
+        y_t(w) (targets from r_t = sum_i w_i . u_i, V_tot detached) rises where the step it
+        causes helps the extrinsic team critic, and the needs network cannot inflate it."""
+        c = self.cfg
+        L_ex = -masked_mean(logp * adv_ext.unsqueeze(-1), live)
+        params = list(self.actor.policy.parameters())
+        h = torch.autograd.grad(L_ex, params, retain_graph=True)
+        coef = directional_logp(self.actor, b, h) * live                   # [B, T, n]
+        coef = coef / coef.pow(2).sum().div(live.sum().clamp_min(1.0)).sqrt().clamp_min(1e-12)
+        w = needs_mean(zt, c.needs_dist)
+        r = ((w * b.utilities).sum(-1).sum(-1) + c.beta_extrinsic * b.extrinsic) * c.reward_scale
+        y = self.targets(r, v_tot, b)                                       # [B, T], a function of w
+        return masked_mean(coef * y.unsqueeze(-1), live)
+
     def total_loss(self, L: dict[str, torch.Tensor]) -> torch.Tensor:
         c = self.cfg
+        needs_on = float(self.env_steps >= c.needs_warmup_steps)  # critic warm-up
         return (L["policy"] - c.entropy_coef * L["entropy"] + c.critic_coef * L["critic"]
-                + c.category_coef * L["category"] + c.needs_coef * L["needs"]
-                - c.needs_entropy_coef * L["needs_entropy"]
-                + (c.needs_kl_coef * L["needs_kl"] if "needs_kl" in L else 0.0))
+                + c.critic_coef * L.get("ext_critic", 0.0)
+                + c.category_coef * L["category"]
+                + needs_on * (c.needs_coef * L["needs"] - c.needs_entropy_coef * L["needs_entropy"]
+                              + (c.needs_kl_coef * L["needs_kl"] if "needs_kl" in L else 0.0)))
 
     def needs_lr(self) -> float:
-        """Current learning rate of the needs network (needs_lr_anneal_steps: linear to 0)."""
+        """Current learning rate of the needs network: lr * needs_lr_scale, annealed linearly
+        to 0 over needs_lr_anneal_steps when that is set."""
         c = self.cfg
-        if not self.anneal_needs_lr:
-            return c.lr
-        return c.lr * max(0.0, 1.0 - self.env_steps / c.needs_lr_anneal_steps)
+        lr = c.lr * (c.needs_lr_scale if self.own_needs_lr else 1.0)
+        if c.needs_lr_anneal_steps > 0:
+            lr *= max(0.0, 1.0 - self.env_steps / c.needs_lr_anneal_steps)
+        return lr
 
     def update(self, b: Batch) -> dict[str, float]:
         """One gradient step on the batch; bumps the actor's policy version."""
         L = self.losses(b)
         loss = self.total_loss(L)
-        if self.anneal_needs_lr:
+        if self.own_needs_lr:
             self.optimizer.param_groups[1]["lr"] = self.needs_lr()
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -222,7 +263,7 @@ class IVDACLearner:
         out["loss"] = float(loss.item())
         out["grad_norm"] = float(gn.item())
         self.env_steps += b.env_steps
-        if self.anneal_needs_lr:
+        if self.own_needs_lr:
             out["needs_lr"] = self.optimizer.param_groups[1]["lr"]
         return out
 
@@ -234,8 +275,47 @@ class IVDACLearner:
         self.critic.load_state_dict(sd)
 
 
+def kl_divergence(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    """KL(p || q) = sum_k p_k (log p_k - log q_k) over the last dim (q broadcasts, e.g. (K,))."""
+    q = q.to(p)
+    return (p * (torch.log(p.clamp_min(1e-8)) - torch.log(q.clamp_min(1e-8)))).sum(-1)
+
+
+@torch.no_grad()
+def directional_logp(actor: Actor, b: Batch, direction: Sequence[torch.Tensor],
+                     step: float = 1e-2) -> torch.Tensor:
+    """d/de log pi_{theta + e d}(a_{t,i}) at e = 0 for every agent-step [B, T, n], by central
+    differences with a parameter change of L2 norm ``step`` (policy networks only)."""
+    T = b.actions.shape[1]
+    norm = torch.sqrt(sum((d.double() ** 2).sum() for d in direction)).item()
+    if norm == 0.0:
+        return b.actions.new_zeros(b.actions.shape, dtype=torch.float32)
+    eps = step / norm
+    logps = []
+    for sign in (1.0, -1.0):
+        policy = copy.deepcopy(actor.policy)
+        for p, d in zip(policy.parameters(), direction):
+            p.add_(d, alpha=sign * eps)
+        lg = masked_logits(actor.sequence_logits(b.obs, policy)[:, :T], b.avail[:, :T])
+        logps.append(torch.log_softmax(lg, -1).gather(-1, b.actions.unsqueeze(-1)).squeeze(-1))
+    return (logps[0] - logps[1]) / (2.0 * eps)
+
+
 def needs_kl(w: torch.Tensor, prior: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Masked mean of KL(w || prior) = sum_k w_k (log w_k - log p_k); w (..., K), prior (K,)."""
-    p = prior.to(w)
-    kl = (w * (torch.log(w.clamp_min(1e-8)) - torch.log(p))).sum(-1)
-    return masked_mean(kl, mask)
+    """Masked mean of KL(w || prior); w (..., K), prior (K,)."""
+    return masked_mean(kl_divergence(w, prior), mask)
+
+
+def mirror_target(adv_vec: torch.Tensor, live: torch.Tensor, prior: torch.Tensor,
+                  temperature: float) -> torch.Tensor:
+    """Mirror-descent needs target w* ∝ p · exp(Â / λ) (the maximiser of w . Â - λ KL(w || p)).
+
+    adv_vec [B, T, n, K] per-category advantages (detached), standardised per category over live
+    agent-steps (``live`` [B, T, n]) so that no category wins by its scale alone and the batch
+    mean tilt is zero: on average w* is the prior, the needs network cannot drift to a corner."""
+    m = live.unsqueeze(-1)
+    count = m.sum().clamp_min(1.0)
+    mean = (adv_vec * m).sum((0, 1, 2)) / count
+    std = ((((adv_vec - mean) ** 2) * m).sum((0, 1, 2)) / count).sqrt()
+    a_hat = (adv_vec - mean) / (std + 1e-6)
+    return torch.softmax(torch.log(prior.to(adv_vec)) + a_hat / temperature, -1)

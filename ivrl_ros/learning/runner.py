@@ -1,19 +1,30 @@
 """Episode collection from parallel arenas: in this process (``InprocArenas``) or in worker
 processes (``SubprocArenas``), both behind one small interface, and the batched ``EpisodeRunner``
 that plays one whole episode per arena with :meth:`Actor.act_torch` and returns a padded
-:class:`~ivrl_ros.learning.learner.Batch` plus per-episode statistics.
+:class:`~ivrl_ros.learning.episodes.Batch` plus per-episode statistics.
 """
 from __future__ import annotations
 
 import multiprocessing as mp
-from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
 import torch
 
+import sim
+
 from .acting import Actor
-from .learner import Batch
+from .episodes import Batch, BatchBuffer, EpisodeStats
+
+class EnvFactory:
+    """Picklable ``seed -> env`` of one scenario with config overrides (for worker processes)."""
+
+    def __init__(self, scenario: str, overrides: dict[str, Any] | None = None):
+        self.scenario, self.overrides = scenario, dict(overrides or {})
+
+    def __call__(self, seed: int):
+        return sim.make_env(self.scenario, seed=int(seed), **self.overrides)
+
 
 StepResult = tuple  # (reward, terminated, truncated, info_lite, utilities, obs, state, avail)
 
@@ -35,6 +46,11 @@ def _step_env(env, actions) -> StepResult:
             env.get_obs(), env.get_state(), env.get_avail_actions())
 
 
+def _reset_env(env, seed: int | None):
+    obs, state = env.reset() if seed is None else env.reset(seed=int(seed))
+    return obs, state, env.get_avail_actions()
+
+
 class InprocArenas:
     """E arenas stepped one after another in this process."""
 
@@ -42,12 +58,10 @@ class InprocArenas:
         self.envs = [make_env(seed + i) for i in range(n_envs)]
         self.n = n_envs
 
-    def reset(self):
-        out = []
-        for env in self.envs:
-            obs, state = env.reset()
-            out.append((obs, state, env.get_avail_actions()))
-        return out
+    def reset(self, seeds: Sequence[int] | None = None):
+        """Start an episode in every arena (arena e reset with ``seeds[e]`` when given)."""
+        return [_reset_env(env, None if seeds is None else seeds[e])
+                for e, env in enumerate(self.envs)]
 
     def step(self, idx: Sequence[int], actions: np.ndarray) -> list[StepResult]:
         return [_step_env(self.envs[e], actions[k]) for k, e in enumerate(idx)]
@@ -64,11 +78,8 @@ def _worker(conn, make_env, seeds):
         while True:
             cmd, arg = conn.recv()
             if cmd == "reset":
-                res = []
-                for env in envs:
-                    obs, state = env.reset()
-                    res.append((obs, state, env.get_avail_actions()))
-                conn.send(res)
+                conn.send([_reset_env(env, None if arg is None else arg[j])
+                           for j, env in enumerate(envs)])
             elif cmd == "step":
                 conn.send([_step_env(envs[j], a) for j, a in arg])
             elif cmd == "close":
@@ -97,9 +108,11 @@ class SubprocArenas:
             self.conns.append(a)
             self.procs.append(p)
 
-    def reset(self):
-        for c in self.conns:
-            c.send(("reset", None))
+    def reset(self, seeds: Sequence[int] | None = None):
+        """Start an episode in every arena (arena e reset with ``seeds[e]`` when given)."""
+        for w, c in enumerate(self.conns):
+            mine = None if seeds is None else [seeds[e] for e in range(self.n) if self.owner[e] == w]
+            c.send(("reset", mine))
         per = [c.recv() for c in self.conns]
         return [per[self.owner[e]][self.local[e]] for e in range(self.n)]
 
@@ -123,32 +136,6 @@ class SubprocArenas:
             p.join(timeout=5)
 
 
-@dataclass
-class EpisodeStats:
-    """Per-episode extrinsic metrics (evaluation always uses these) and needs diagnostics."""
-
-    won: np.ndarray             # [E] bool
-    enemies_killed: np.ndarray  # [E]
-    n_enemies: np.ndarray       # [E]
-    ext_return: np.ndarray      # [E] extrinsic episode return
-    innate_return: np.ndarray   # [E] sum_t sum_i w . u (unscaled)
-    length: np.ndarray          # [E]
-    needs_mean: np.ndarray      # [K] mean needs weight per category over alive agent-steps
-
-    def summary(self, n_agents: int, need_names: Sequence[str], prefix: str = "") -> dict[str, float]:
-        out = {
-            f"{prefix}win_rate": float(self.won.mean()),
-            f"{prefix}kills_per_unit": float(self.enemies_killed.mean() / n_agents),
-            f"{prefix}kill_frac": float((self.enemies_killed / np.maximum(self.n_enemies, 1)).mean()),
-            f"{prefix}ext_return": float(self.ext_return.mean()),
-            f"{prefix}innate_return": float(self.innate_return.mean()),
-            f"{prefix}ep_len": float(self.length.mean()),
-        }
-        for k, name in enumerate(need_names):
-            out[f"{prefix}w_{name}"] = float(self.needs_mean[k])
-        return out
-
-
 class EpisodeRunner:
     """Plays one episode in each arena with the actor batched over all live arenas."""
 
@@ -162,22 +149,17 @@ class EpisodeRunner:
         self.limit = int(env_info["episode_limit"])
 
     @torch.no_grad()
-    def run(self, greedy: bool = False) -> tuple[Batch, EpisodeStats]:
+    def run(self, greedy: bool = False,
+            seeds: Sequence[int] | None = None) -> tuple[Batch, EpisodeStats]:
+        """One episode per arena (arena e reset with ``seeds[e]`` when given, see sim.seeding)."""
         E, n, L = self.arenas.n, self.n, self.limit
-        obs = np.zeros((E, L + 1, n, self.obs_dim), np.float32)
-        state = np.zeros((E, L + 1, self.S), np.float32)
-        avail = np.zeros((E, L + 1, n, self.A), np.float32)
-        actions = np.zeros((E, L, n), np.int64)
-        needs_w = np.zeros((E, L, n, self.K), np.float32)
-        util = np.zeros((E, L, n, self.K), np.float32)
-        ext = np.zeros((E, L), np.float32)
-        term = np.zeros((E, L), np.float32)
-        mask = np.zeros((E, L), np.float32)
+        buf = BatchBuffer(E, L, n, self.obs_dim, self.A, self.S, self.K)
+        obs, state, avail = buf.obs, buf.state, buf.avail
         length = np.zeros(E, np.int64)
         won = np.zeros(E, bool)
         kills = np.zeros(E)
         n_en = np.zeros(E)
-        for e, (o, s, av) in enumerate(self.arenas.reset()):
+        for e, (o, s, av) in enumerate(self.arenas.reset(seeds)):
             obs[e, 0], state[e, 0], avail[e, 0] = o, s, av
         h = self.actor.initial_hidden(E * n)
         ids = torch.arange(n).repeat(E)                                     # row e*n+i -> agent i
@@ -197,28 +179,15 @@ class EpisodeRunner:
             still = []
             for k, e in enumerate(live):
                 r, terminal, truncated, info, u, o2, s2, av2 = results[k]
-                actions[e, t], needs_w[e, t], util[e, t], ext[e, t] = a_np[k], w_np[k], u, r
-                mask[e, t] = 1.0
+                buf.actions[e, t], buf.needs_w[e, t], buf.utilities[e, t] = a_np[k], w_np[k], u
+                buf.extrinsic[e, t], buf.mask[e, t] = r, 1.0
                 obs[e, t + 1], state[e, t + 1], avail[e, t + 1] = o2, s2, av2
                 if terminal or truncated or t + 1 == L:
-                    term[e, t] = 1.0 if terminal else 0.0
+                    buf.terminated[e, t] = 1.0 if terminal else 0.0
                     length[e] = t + 1
                     won[e], kills[e], n_en[e] = info["battle_won"], info["enemies_killed"], info["n_enemies"]
                 else:
                     still.append(e)
             live = still
-        T = int(length.max())
-        batch = Batch(
-            obs=torch.from_numpy(obs[:, :T + 1]), state=torch.from_numpy(state[:, :T + 1]),
-            avail=torch.from_numpy(avail[:, :T + 1]), actions=torch.from_numpy(actions[:, :T]),
-            needs_w=torch.from_numpy(needs_w[:, :T]), utilities=torch.from_numpy(util[:, :T]),
-            extrinsic=torch.from_numpy(ext[:, :T]), terminated=torch.from_numpy(term[:, :T]),
-            mask=torch.from_numpy(mask[:, :T]))
-        # needs weights averaged over alive agent-steps (a dead robot only has the no-op)
-        alive = (avail[:, :T, :, 1:].sum(-1) > 0) * mask[:, :T, None]            # [E, T, n]
-        wsum = (needs_w[:, :T] * alive[..., None]).sum((0, 1, 2))
-        stats = EpisodeStats(
-            won=won, enemies_killed=kills, n_enemies=n_en, ext_return=ext[:, :T].sum(1),
-            innate_return=((needs_w[:, :T] * util[:, :T]).sum((2, 3)) * mask[:, :T]).sum(1),
-            length=length, needs_mean=wsum / max(alive.sum(), 1.0))
-        return batch, stats
+        batch = buf.to_batch(int(length.max()))
+        return batch, EpisodeStats.of_batch(batch, won, kills, n_en)
