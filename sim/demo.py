@@ -19,10 +19,10 @@ def run_episode(env, policy, record: bool = False) -> tuple[dict, list[np.ndarra
     """Play one episode with ``policy``; return its statistics and (optionally) its frames."""
     env.reset()
     frames = [env.render_frame()] if record else []
-    terminated, ret, steps, info = False, 0.0, 0, {}
+    done, ret, steps, info = False, 0.0, 0, {}
     utilities = np.zeros(env.n_needs)
-    while not terminated:
-        reward, terminated, info = env.step(policy(env))
+    while not done:
+        reward, done, info = env.step(policy(env))
         ret += reward
         steps += 1
         utilities += info["utilities"].sum(axis=0)

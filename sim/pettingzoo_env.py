@@ -85,12 +85,12 @@ class ArenaParallelEnv(ParallelEnv):
                     raise ActionError(f"{name}: action {act} is not available")
                 continue
             a[i] = act
-        reward, terminated, info = self.env.step(a)
+        reward, done, info = self.env.step(a)
         alive = self.env.alive
         timeout = bool(info["episode_limit"])
         live_before = list(self.agents)
         rewards = {ag: float(reward) for ag in live_before}
-        terms = {ag: bool((terminated and not timeout) or not alive[self._index[ag]]) for ag in live_before}
+        terms = {ag: bool((done and not timeout) or not alive[self._index[ag]]) for ag in live_before}
         truncs = {ag: bool(timeout) for ag in live_before}
         obs = {ag: np.clip(self.env.get_obs()[self._index[ag]], -1.0, 1.0) for ag in live_before}
         extra = {"battle_won": info["battle_won"], "enemies_killed": info["enemies_killed"],

@@ -127,7 +127,7 @@ class ArenaEnv:
             self.rng = np.random.default_rng(seed)
         self.episode = getattr(self, "episode", -1) + 1     # episodes started since make_env
         self.t = 0
-        self.terminated = False
+        self.done = False          # the episode is over (terminal outcome or time limit)
         self.won = False
         self._utilities = np.zeros((self.n_agents, self.n_needs), dtype=np.float32)
         self._spawn()
@@ -135,13 +135,13 @@ class ArenaEnv:
         return self.get_obs(), self.get_state()
 
     def step(self, actions: Sequence[int] | np.ndarray) -> tuple[float, bool, dict[str, Any]]:
-        if self.terminated:
+        if self.done:
             raise ActionError("episode is over: call reset() before step()")
         a = self._validate(actions)
         reward, outcome, won, raw_u = self._advance(a)
         self.t += 1
         timeout = (not outcome) and self.t >= self.episode_limit
-        self.terminated = bool(outcome or timeout)
+        self.done = bool(outcome or timeout)
         self.won = bool(won)
         self._utilities = np.multiply(raw_u, self._inv_units, dtype=np.float32)
         self._invalidate()
@@ -155,7 +155,7 @@ class ArenaEnv:
             "allies_dead": dead,
             "episode_limit": bool(timeout),
         }
-        return float(reward), self.terminated, info
+        return float(reward), self.done, info
 
     def get_obs(self) -> np.ndarray:
         if self._obs is None:
