@@ -39,6 +39,9 @@ class ScriptedTeam:
 
         def on_obs(msg, robot=robot):
             rec = tc.decode_obs(msg, self.d, self.A)
+            prev = self.last_obs.get(robot)
+            if prev is not None and (rec.episode, rec.step) < (prev.episode, prev.step):
+                return  # a backlog under load: the arena has moved on, an answer would be rejected
             self.last_obs[robot] = rec
             if rec.final or robot in self.silent or not rec.avail[1:].any():
                 return

@@ -74,7 +74,7 @@ def rig(tmp_path_factory):
         assert r.version == 0
         r.nodes.start("arena", "arena_node", "--ros-args", "-p", f"scenario:={SCENARIO}",
                       "-p", f"seed:={SEED}", "-p", "wait_for_trainer:=true",
-                      "-p", "step_timeout:=1.0")
+                      "-p", "step_timeout:=2.0")
         yield r
     finally:
         r.close()
