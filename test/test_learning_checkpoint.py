@@ -89,8 +89,11 @@ def test_blob_round_trip_and_version():
 
 
 def _rehash(blob, body):
-    magic, fmt, ver, _, _ = struct.unpack_from(">8sHQ32sQ", blob)
-    return struct.pack(">8sHQ32sQ", magic, fmt, ver, hashlib.sha256(body).digest(), len(body)) + body
+    """``body`` under ``blob``'s header with a valid sha256 (of header fields + payload)."""
+    magic, fmt, flags, ver, _, _, mac = struct.unpack_from(">8sHHQQ32s32s", blob)
+    covered = struct.pack(">8sHHQQ", magic, fmt, flags, ver, len(body)) + body
+    return struct.pack(">8sHHQQ32s32s", magic, fmt, flags, ver, len(body),
+                       hashlib.sha256(covered).digest(), mac) + body
 
 
 @pytest.mark.parametrize("mutate, match", [

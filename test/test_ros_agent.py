@@ -24,8 +24,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 class Rig:
-    def __init__(self, tmp: Path):
-        self.domain = procs.unique_domain_id(os.getpid() + 11)
+    def __init__(self, tmp: Path, offset: int = 11):
+        self.domain = procs.unique_domain_id(os.getpid() + offset)
         env = procs.ros_env(self.domain)
         env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -62,7 +62,7 @@ class Rig:
         return self.probe.received[tc.robot_topic(robot, tc.ACTION)]
 
     def next_key(self, new_episode=False):
-        if new_episode:
+        if new_episode or self.step >= 70:  # agents reject steps beyond the episode limit (80)
             self.episode, self.step = self.episode + 1, 0
         else:
             self.step += 1
@@ -180,7 +180,7 @@ def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
         "checksum mismatch": good[:-1] + bytes([good[-1] ^ 1]),
         "truncated": good[:20],
         "wrong magic": b"NOTABLOB" + good[8:],
-        "weight blob format 2": good[:8] + (2).to_bytes(2, "big") + good[10:],
+        "weight blob format 1": good[:8] + (1).to_bytes(2, "big") + good[10:],
         "does not fit this actor": new_actor("homogeneous_long_range", seed=0, version=9).weights_blob(),
     }
     for error, blob in bad.items():

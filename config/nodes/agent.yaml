@@ -10,3 +10,4 @@
     max_speed: 1.0             # cmd_vel speed of a move action (m/s)
     seed: -1                   # action sampler seed (-1: unseeded)
     accept_older_weights: false
+    weights_key_file: ""       # shared key: only signed weights/specs (empty: $IVRL_WEIGHTS_KEY_FILE)

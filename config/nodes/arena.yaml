@@ -16,3 +16,4 @@
     step_seconds: 0.0          # sim seconds per step for /clock (0: the env's dt)
     viz_every: 1               # odom + markers every N steps (0: never)
     first_episode: 0
+    exclusive_action_publisher: false  # refuse a robot's actions while 2+ nodes publish them

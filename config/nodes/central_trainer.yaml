@@ -17,3 +17,4 @@
     max_updates: 0
     episode_dump_dir: ""
     torch_threads: 1
+    weights_key_file: ""       # shared key: sign weights/spec (empty: $IVRL_WEIGHTS_KEY_FILE)

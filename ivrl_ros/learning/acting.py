@@ -56,6 +56,26 @@ def needs_preset_for(algo: AlgoConfig, scenario: str | None,
     return None
 
 
+class PolicyOutputError(ValueError):
+    """The networks produced unusable outputs (non-finite probabilities, an unavailable action,
+    needs weights off the simplex): nothing may be acted on or published."""
+
+
+def check_outputs(actions: torch.Tensor, needs_w: torch.Tensor, avail: torch.Tensor,
+                  tol: float = 1e-3) -> None:
+    """Raise :class:`PolicyOutputError` unless every action is available and every needs-weights
+    row is finite, non-negative and sums to 1 (within ``tol``). actions (n,), needs_w (n, K),
+    avail (n, A)."""
+    if not torch.isfinite(needs_w).all():
+        raise PolicyOutputError("needs weights are not finite (NaN/inf)")
+    if (needs_w < 0).any() or ((needs_w.sum(-1) - 1).abs() > tol).any():
+        raise PolicyOutputError(f"needs weights are off the simplex: {needs_w.tolist()}")
+    ok = avail.gather(-1, actions.reshape(-1, 1).clamp(0, avail.shape[-1] - 1)).squeeze(-1) > 0
+    if ((actions < 0) | (actions >= avail.shape[-1])).any() or not ok.all():
+        raise PolicyOutputError(f"policy chose unavailable actions {actions.tolist()} "
+                                "(non-finite logits)")
+
+
 class Actor(nn.Module):
     """Decentralised acting networks of one team: policy pi(a|o) and needs omega(w|o).
 
@@ -145,7 +165,8 @@ class Actor(nn.Module):
 
         -> actions int64 (n,), needs_w float32 (n, n_needs) on the simplex, new hidden (n, H).
         Raises ValueError on a wrong shape, a non-finite observation, an unknown agent id or a
-        row without any available action.
+        row without any available action, and PolicyOutputError (a ValueError) when the
+        networks' outputs are unusable (see :func:`check_outputs`).
         """
         obs_t = torch.as_tensor(np.asarray(obs, dtype=np.float32))
         avail_t = torch.as_tensor(np.asarray(avail)).to(torch.float32)
@@ -170,6 +191,7 @@ class Actor(nn.Module):
         elif self.recurrent and tuple(h.shape) != (n, self.hidden_dim):
             raise ValueError(f"hidden shape {tuple(h.shape)}, expected ({n}, {self.hidden_dim})")
         a, w, h2 = self.act_torch(obs_t, avail_t, ids_t, h, greedy)
+        check_outputs(a, w, avail_t)
         return a.numpy(), w.numpy().astype(np.float32, copy=False), h2
 
     @torch.no_grad()
@@ -184,6 +206,8 @@ class Actor(nn.Module):
             actions = logits.argmax(-1)
         else:
             probs = torch.softmax(logits, -1)
+            if not torch.isfinite(probs).all():  # multinomial would raise an opaque RuntimeError
+                raise PolicyOutputError("policy probabilities are not finite (NaN/inf)")
             actions = torch.multinomial(probs, 1, generator=self._gen).squeeze(-1)
         w = self.needs_weights(x.squeeze(1), group, sample=not greedy)
         if h2 is None:
@@ -242,14 +266,18 @@ class Actor(nn.Module):
             "shapes": {k: list(v.shape) for k, v in self.state_dict().items()},
         }
 
-    def weights_blob(self) -> bytes:
-        """Header (magic, format, policy version, sha256, length) + payload; see checkpoint."""
-        return ckpt.encode_blob({"arch": self.arch_signature(), "state": self.state_dict()}, self.version)
+    def weights_blob(self, key: bytes | None = None) -> bytes:
+        """Header (magic, format, flags, policy version, length, sha256, hmac) + payload, signed
+        with ``key`` if given; see checkpoint."""
+        return ckpt.encode_blob({"arch": self.arch_signature(), "state": self.state_dict()},
+                                self.version, key)
 
-    def load_weights_blob(self, blob: bytes) -> int:
+    def load_weights_blob(self, blob: bytes, key: bytes | None = None) -> int:
         """Load weights from a blob; raises checkpoint.WeightBlobError (and changes nothing) on a
-        malformed blob or one whose architecture does not match this actor. Returns the version."""
-        version, payload = ckpt.decode_blob(blob)
+        malformed blob, one not signed with ``key`` (if given), one with parameters beyond
+        +-checkpoint.MAX_ABS_WEIGHT or one whose architecture does not match this actor.
+        Returns the version."""
+        version, payload = ckpt.decode_blob(blob, key)
         mine = self.arch_signature()
         theirs = payload["arch"]
         if not isinstance(theirs, dict):
@@ -270,6 +298,9 @@ class Actor(nn.Module):
                     f"weight blob parameter {k}: shape {list(getattr(v, 'shape', []))}, actor has {shape}")
             if v.is_floating_point() and not torch.isfinite(v).all():
                 raise ckpt.WeightBlobError(f"weight blob parameter {k} has NaN/inf")
+            if v.is_floating_point() and v.numel() and float(v.abs().max()) > ckpt.MAX_ABS_WEIGHT:
+                raise ckpt.WeightBlobError(f"weight blob parameter {k} has values beyond "
+                                           f"+-{ckpt.MAX_ABS_WEIGHT:g}")
         self.load_state_dict(state)
         self.version = version
         return version

@@ -8,17 +8,24 @@ GRU hidden state is reset at a new episode) and publishes ``action`` [episode, s
 [episode, step, policy_version, w] and ``cmd_vel`` (Twist of the move action, zero otherwise).
 
 Weights: from ``checkpoint`` if given, and hot-swapped from the trainer's latched
-``/trainer/weights`` blob (version + sha256 checked by the learning checkpoint code). Without a
+``/trainer/weights`` blob (size cap, version range, sha256 over header and payload, and with a
+``weights_key_file`` an HMAC-SHA256, checked by the learning checkpoint code). Without a
 checkpoint the actor is built from the latched ``/trainer/actor_spec``; the node subscribes to its
 observations only once it has a policy, so the arena sees it as present only then. A bad blob or
 spec is logged and the node keeps the policy it has (or keeps waiting for one).
+
+Robustness: every callback is guarded (an unexpected error is logged, the node keeps running);
+observations follow the arena's episode numbering (an ``/arena/episode`` start resets the
+(episode, step) clock, so no single message blinds the agent); gaps in an episode's step
+sequence are counted and logged as lost observations; a second publisher on
+``/trainer/weights`` is logged.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ivrl_ros.nodes import contract as tc, qos
-from ivrl_ros.nodes.cli import Param, declare, main_for
+from ivrl_ros.nodes.cli import Param, declare, guarded, key_from, main_for
 
 PARAMS = (
     Param("agent_index", -1, "index in the env's agent list (-1: from the namespace, e.g. /ugv_0)"),
@@ -29,6 +36,8 @@ PARAMS = (
     Param("max_speed", 1.0, "cmd_vel speed (m/s) of a move action"),
     Param("seed", -1, "seed of the action sampler (-1: unseeded)"),
     Param("accept_older_weights", False, "also load weight blobs older than the current version"),
+    Param("weights_key_file", "", "shared key file: accept only weights and actor specs signed "
+                                  "with it (empty: $IVRL_WEIGHTS_KEY_FILE, else unsigned)"),
 )
 
 
@@ -71,6 +80,10 @@ class AgentNode:
         self.pub_cmd = node.create_publisher(Twist, tc.CMD_VEL, qos.VIZ_QOS)
         self.Twist = Twist
         self.Float32MultiArray = Float32MultiArray
+        self.key = key_from(p["weights_key_file"])
+        self.arena_episode: int | None = None  # the arena's current episode (/arena/episode)
+        self.lost = 0                           # observations missing from a step sequence
+        self.weight_publishers = 1
         self.actor = None
         self.agent_id = -1
         self.pending_blob: bytes | None = None  # the latest weights, until a policy takes them
@@ -80,13 +93,21 @@ class AgentNode:
         self.sub_obs = None
         self.join_timer = None
         self.dead = False
-        self.answer = None  # the last (action, needs) messages, re-sent for a repeated obs
+        self.answer = None  # the last (action, needs) messages + mask, re-sent for a repeat
         if p["checkpoint"]:
             self.act_from_checkpoint(p["checkpoint"])
-        self.sub_spec = node.create_subscription(String, tc.TRAINER_ACTOR_SPEC, self.on_spec,
+        g = lambda what, fn: guarded(self.log, f"{self.robot}: {what}", fn)  # noqa: E731
+        self.on_obs = g("observation callback", self.on_obs)
+        self.sub_spec = node.create_subscription(String, tc.TRAINER_ACTOR_SPEC,
+                                                 g("actor spec callback", self.on_spec),
                                                  qos.LATCHED_QOS)
         self.sub_weights = node.create_subscription(UInt8MultiArray, tc.TRAINER_WEIGHTS,
-                                                    self.on_weights, qos.LATCHED_QOS)
+                                                    g("weights callback", self.on_weights),
+                                                    qos.LATCHED_QOS)
+        self.sub_episode = node.create_subscription(String, tc.ARENA_EPISODE,
+                                                    g("episode callback", self.on_episode),
+                                                    qos.EVENTS_QOS)
+        self.graph_timer = node.create_timer(2.0, g("graph check", self.check_publishers))
         if self.actor is None:
             self.log.info(f"{self.robot}: no checkpoint; waiting for {tc.TRAINER_ACTOR_SPEC} and "
                           f"{tc.TRAINER_WEIGHTS}")
@@ -99,6 +120,9 @@ class AgentNode:
         try:
             actor = Actor.from_checkpoint(path)
             idx = self.index_in(actor)
+            if not 0 <= actor.version <= ckpt.MAX_VERSION:
+                raise ckpt.CheckpointError(f"policy version {actor.version} out of range "
+                                           f"0..{ckpt.MAX_VERSION}")
         except (ckpt.CheckpointError, AgentIndexError) as e:
             self.log.error(f"{self.robot}: cannot act from checkpoint: {e}")
             raise SystemExit(f"agent: {e}") from None
@@ -153,6 +177,8 @@ class AgentNode:
         from ivrl_ros.learning.acting import Actor
         try:
             spec = tc.decode_json(msg, "actor spec")
+            if self.key is not None:
+                tc.verify_json(spec, self.key, "actor spec")
             actor = Actor(spec["algo"], spec["env_info"], spec.get("needs_preset"))
         except (tc.ContractError, KeyError, TypeError, ValueError) as e:
             self.log.error(f"{self.robot}: bad actor spec on {tc.TRAINER_ACTOR_SPEC}: {e}")
@@ -163,7 +189,12 @@ class AgentNode:
 
     def on_weights(self, msg) -> None:
         """The trainer's latest weights: hot-swap them in, or adopt them with the spec's actor."""
-        blob = tc.decode_blob(msg)
+        from ivrl_ros.learning import checkpoint as ckpt
+        try:
+            blob = tc.decode_blob(msg, ckpt.MAX_BLOB_BYTES)
+        except tc.ContractError as e:  # refused before the bytes are copied
+            self.log.error(f"{self.robot}: rejected {e}")
+            return
         if self.actor is not None:
             self.hot_swap(blob)
             return
@@ -176,7 +207,7 @@ class AgentNode:
         logged and the node keeps waiting (a callback never exits the node)."""
         from ivrl_ros.learning import checkpoint as ckpt
         try:
-            actor.load_weights_blob(blob)
+            actor.load_weights_blob(blob, self.key)
             idx = self.index_in(actor)
         except ckpt.WeightBlobError as e:
             self.log.error(f"{self.robot}: rejected weight blob ({len(blob)} bytes): {e}")
@@ -196,11 +227,46 @@ class AgentNode:
                 self.log.warn(f"{self.robot}: ignoring weights version {version}, older than the "
                               f"current {actor.version}")
                 return
-            actor.load_weights_blob(blob)
+            actor.load_weights_blob(blob, self.key)
         except ckpt.WeightBlobError as e:
             self.log.error(f"{self.robot}: rejected weight blob ({len(blob)} bytes): {e}")
             return
         self.log.info(f"{self.robot}: hot-swapped to policy version {actor.version}")
+
+    def on_episode(self, msg) -> None:
+        """The arena's episode events: a start of episode e resets the (episode, step) clock
+        to (e, -1) unless step 0 of e was already answered, so an observation with a forged
+        huge episode or step blinds the agent at most until the next episode."""
+        try:
+            ev = tc.decode_json(msg, "episode event")
+            e = ev.get("episode")
+            if ev.get("event") != "start":
+                return
+            if not isinstance(e, int) or not 0 <= e < tc.FLOAT_INT_LIMIT:
+                raise tc.ContractError(f"episode event: episode {e!r} is not an integer in "
+                                       f"0..{tc.FLOAT_INT_LIMIT - 1}")
+        except tc.ContractError as err:
+            self.log.error(f"{self.robot}: rejected {err}")
+            return
+        self.arena_episode = e
+        if self.last != (e, 0):
+            if self.last[0] > e or self.last[1] > 0 and self.last[0] == e:
+                self.log.warn(f"{self.robot}: arena started episode {e}; resetting from "
+                              f"episode {self.last[0]} step {self.last[1]}")
+            self.last, self.answer, self.dead = (e, -1), None, False
+            if self.actor is not None:
+                self.h = self.actor.initial_hidden(1)
+
+    def check_publishers(self) -> None:
+        """Log when more than one node publishes on /trainer/weights (an impostor, or a second
+        trainer): without a weights key, any of them is obeyed."""
+        n = self.sub_weights.get_publisher_count()
+        if n > 1 and n != self.weight_publishers:
+            who = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in
+                   self.node.get_publishers_info_by_topic(tc.TRAINER_WEIGHTS)]
+            self.log.error(f"{self.robot}: {n} publishers on {tc.TRAINER_WEIGHTS} ({', '.join(who)})"
+                           f"; {'only blobs signed with the key are loaded' if self.key else 'any of them is obeyed (no weights_key_file)'}")
+        self.weight_publishers = n
 
     # -- acting ------------------------------------------------------------------------------
     def on_obs(self, msg) -> None:
@@ -208,6 +274,13 @@ class AgentNode:
         actor = self.actor
         try:
             rec = tc.decode_obs(msg, actor.obs_dim, actor.n_actions)
+            limit = int(actor.env_info.get("episode_limit") or 0)
+            if limit and rec.step > limit:
+                raise tc.ContractError(f"observation for episode {rec.episode} step {rec.step}: "
+                                       f"beyond the episode limit {limit}")
+            if self.arena_episode is not None and rec.episode > self.arena_episode:
+                raise tc.ContractError(f"observation for episode {rec.episode} step {rec.step}: "
+                                       f"ahead of the arena's episode {self.arena_episode}")
         except tc.ContractError as e:
             self.log.error(f"{self.robot}: rejected {e}")
             return
@@ -216,13 +289,23 @@ class AgentNode:
         key = (rec.episode, rec.step)
         if key == self.last:
             # the arena re-sent this step (it did not get our answer): answer again, same action
-            for pub, m in zip((self.pub_action, self.pub_needs), self.answer or ()):
+            if self.answer is not None and not np.array_equal(self.answer[2], rec.avail):
+                self.log.error(f"{self.robot}: rejected observation for episode {rec.episode} "
+                               f"step {rec.step}: repeated with a different avail mask")
+                return
+            for pub, m in zip((self.pub_action, self.pub_needs), (self.answer or ())[:2]):
                 pub.publish(m)
             return
         if key <= self.last:
             self.log.error(f"{self.robot}: rejected observation for episode {rec.episode} step "
                            f"{rec.step}: not newer than episode {self.last[0]} step {self.last[1]}")
             return
+        if rec.episode == self.last[0] and rec.step > self.last[1] + 1 and self.last[1] >= 0:
+            gap = rec.step - self.last[1] - 1
+            self.lost += gap
+            self.log.warn(f"{self.robot}: lost {gap} observation(s) of episode {rec.episode} "
+                          f"(steps {self.last[1] + 1}..{rec.step - 1}; a full queue or the "
+                          f"network); {self.lost} lost so far", throttle_duration_sec=1.0)
         if rec.episode != self.last[0]:
             self.h = actor.initial_hidden(1)  # a new episode: reset the GRU state
         if not rec.avail[1:].any():
@@ -234,15 +317,24 @@ class AgentNode:
         self.dead = False
         # Actor.act_torch is the fast trainer's batched hot path (Actor.act minus its input
         # checks, which decode_obs already made): the same networks and preprocessing, n = 1
-        with self.torch.inference_mode():
-            a, w, h = actor.act_torch(self.torch.from_numpy(rec.obs[None].copy()),
-                                      self.torch.from_numpy(rec.avail[None].astype(np.float32)),
-                                      self.ids, self.h, bool(self.p["greedy"]))
+        from ivrl_ros.learning.acting import PolicyOutputError, check_outputs
+        avail = self.torch.from_numpy(rec.avail[None].astype(np.float32))
+        try:
+            with self.torch.inference_mode():
+                a, w, h = actor.act_torch(self.torch.from_numpy(rec.obs[None].copy()), avail,
+                                          self.ids, self.h, bool(self.p["greedy"]))
+                check_outputs(a, w, avail)
+                if not self.torch.isfinite(h).all():
+                    raise PolicyOutputError("hidden state is not finite (NaN/inf)")
+        except PolicyOutputError as e:
+            self.log.error(f"{self.robot}: policy output for episode {rec.episode} step "
+                           f"{rec.step} unusable: {e}; not answered")
+            return
         self.h, self.last = h, key
         action = int(a[0])
         w = w.numpy()
         self.answer = (tc.encode_action(rec.episode, rec.step, action, actor.version),
-                       tc.encode_needs(rec.episode, rec.step, actor.version, w[0]))
+                       tc.encode_needs(rec.episode, rec.step, actor.version, w[0]), rec.avail)
         self.pub_action.publish(self.answer[0])
         qos.publish_if_read(self.pub_needs, lambda: self.answer[1])
         qos.publish_if_read(self.pub_cmd, lambda: self.twist(action))

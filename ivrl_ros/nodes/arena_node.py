@@ -20,7 +20,7 @@ import numpy as np
 
 import sim
 from ivrl_ros.nodes import contract as tc, qos
-from ivrl_ros.nodes.cli import Param, declare, main_for, running
+from ivrl_ros.nodes.cli import Param, declare, guarded, main_for, running
 from ivrl_ros.nodes.lockstep import BadAction, LateAction, StepGate
 
 PARAMS = (
@@ -39,6 +39,9 @@ PARAMS = (
     Param("step_seconds", 0.0, "sim time per env step for /clock and odometry (0: the env's dt)"),
     Param("first_episode", 0, "number of the first episode (a restarted arena continues)"),
     Param("viz_every", 1, "publish odom + markers every N steps (0 = never)"),
+    Param("exclusive_action_publisher", False, "refuse a robot's actions (it gets the fallback) "
+                                               "while more than one node publishes on its "
+                                               "action topic"),
 )
 
 class ArenaNode:
@@ -81,7 +84,11 @@ class ArenaNode:
         self.pub_clock = node.create_publisher(Clock, tc.CLOCK, qos.VIZ_QOS)
         self.subs = [node.create_subscription(
             Int32MultiArray, tc.robot_topic(r, tc.ACTION),
-            lambda msg, i=i: self.on_action(i, msg), step_qos) for i, r in enumerate(self.names)]
+            guarded(self.log, f"action callback of {r}", lambda msg, i=i: self.on_action(i, msg)),
+            step_qos) for i, r in enumerate(self.names)]
+        self.action_publishers = [1] * self.n  # publishers seen on each robot's action topic
+        self.graph_timer = node.create_timer(1.0, guarded(self.log, "graph check",
+                                                          self.check_publishers))
 
         self.episode = int(p["first_episode"]) - 1
         if float(p["step_seconds"]) <= 0:
@@ -108,9 +115,29 @@ class ArenaNode:
                       f"mode {p['mode']}")
 
     # -- input -------------------------------------------------------------------------------
+    def check_publishers(self) -> None:
+        """Log (once per change) a robot action topic with more than one publisher: anyone on
+        the domain can answer for a robot, and the arena cannot tell whose message it got."""
+        for i, r in enumerate(self.names):
+            n = self.subs[i].get_publisher_count()
+            if n > 1 and n != self.action_publishers[i]:
+                topic = tc.robot_topic(r, tc.ACTION)
+                who = [f"{x.node_namespace.rstrip('/')}/{x.node_name}" for x in
+                       self.node.get_publishers_info_by_topic(topic)]
+                self.log.error(f"{n} publishers on {topic} ({', '.join(who)}): another node "
+                               f"answers for {r}" + ("; its actions are refused until one is left"
+                                                      if self.p["exclusive_action_publisher"]
+                                                      else ""))
+            self.action_publishers[i] = n
+
     def on_action(self, i: int, msg) -> None:
         """Robot ``i``'s action: offered to the step gate; anything unusable is logged."""
         try:
+            if self.p["exclusive_action_publisher"]:
+                n = self.subs[i].get_publisher_count()  # a graph query: no window for a newcomer
+                if n > 1:
+                    raise BadAction(f"{n} publishers on its action topic "
+                                    "(exclusive_action_publisher)")
             rec = tc.decode_action(msg)
             self.gate.offer(i, rec.episode, rec.step, rec.action)
         except LateAction as e:

@@ -22,7 +22,7 @@ import numpy as np
 import sim
 from ivrl_ros.nodes import contract as tc, qos
 from ivrl_ros.nodes.assembler import Episode, EpisodeAssembler
-from ivrl_ros.nodes.cli import Param, declare, main_for, running
+from ivrl_ros.nodes.cli import Param, declare, guarded, key_from, main_for, running
 from sim.config import ConfigError
 
 if TYPE_CHECKING:
@@ -46,6 +46,8 @@ PARAMS = (
     Param("max_updates", 0, "stop updating after this many updates (0 = unlimited)"),
     Param("episode_dump_dir", "", "write every assembled episode as .npz here (debugging/tests)"),
     Param("torch_threads", 1, "torch intra-op threads"),
+    Param("weights_key_file", "", "shared key file: sign weights and actor spec with it "
+                                  "(empty: $IVRL_WEIGHTS_KEY_FILE, else unsigned)"),
 )
 
 
@@ -64,6 +66,7 @@ class CentralTrainer:
         self.log = node.get_logger()
         torch.set_num_threads(int(p["torch_threads"]))
         self.ckpt_path = Path(p["checkpoint_path"])
+        self.key = key_from(p["weights_key_file"])
         self.state, source = self._training_state()  # the learning core's TrainingState
         self.actor, self.learner = self.state.actor, self.state.learner
         self.env_info = self.state.env_info
@@ -84,6 +87,8 @@ class CentralTrainer:
         self._make_publishers()
         self._subscribe()
         self.timer = node.create_timer(0.1, self.on_timer)
+        self.weight_publishers = 1
+        self.graph_timer = node.create_timer(2.0, self.check_publishers)
         self.publish_weights()
         cfg = self.state.algo
         self.log.info(f"central_trainer: {cfg.name} ({cfg.learner}/{cfg.mixer}, needs {cfg.needs}) "
@@ -154,7 +159,8 @@ class CentralTrainer:
             except tc.ContractError as e:
                 self.bad_input += 1
                 self.log.error(f"rejected message on {topic}: {e}")
-        self.subs.append(self.node.create_subscription(msg_type, topic, cb, profile))
+        self.subs.append(self.node.create_subscription(
+            msg_type, topic, guarded(self.log, f"callback of {topic}", cb), profile))
 
     # -- inputs ------------------------------------------------------------------------------
     def on_info(self, msg) -> None:
@@ -183,6 +189,18 @@ class CentralTrainer:
         ev = tc.decode_json(msg, "episode event")
         if ev.get("event") == "end":
             self.recent.append(ev)
+
+    def check_publishers(self) -> None:
+        """Log when another node also publishes on /trainer/weights (agents would obey it
+        unless they require signed blobs)."""
+        n = self.node.count_publishers(tc.TRAINER_WEIGHTS)
+        if n > 1 and n != self.weight_publishers:
+            who = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in
+                   self.node.get_publishers_info_by_topic(tc.TRAINER_WEIGHTS)]
+            self.log.error(f"{n} publishers on {tc.TRAINER_WEIGHTS} ({', '.join(who)}): another "
+                           "node publishes weights" + ("" if self.key else
+                                                       " and agents without a key obey it"))
+        self.weight_publishers = n
 
     # -- the loop ----------------------------------------------------------------------------
     def on_timer(self) -> None:
@@ -253,8 +271,12 @@ class CentralTrainer:
 
     def publish_weights(self) -> None:
         from ivrl_ros.learning.training_state import actor_spec
-        self.pub_spec.publish(tc.encode_json(actor_spec(self.actor)))
-        self.pub_weights.publish(tc.encode_blob(self.actor.weights_blob(), self.actor.version))
+        spec = actor_spec(self.actor)
+        if self.key is not None:
+            spec = tc.sign_json(spec, self.key)
+        self.pub_spec.publish(tc.encode_json(spec))
+        self.pub_weights.publish(tc.encode_blob(self.actor.weights_blob(self.key),
+                                                self.actor.version))
 
     def spin(self, executor) -> None:
         """Spin until shutdown; exit with an error once training was stopped (a mismatch)."""

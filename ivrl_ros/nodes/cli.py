@@ -119,6 +119,36 @@ def declare(node, params: Sequence[Param]) -> dict[str, Any]:
     return out
 
 
+def guarded(log, what: str, fn: Callable) -> Callable:
+    """``fn`` as a callback that never takes the node down: an unexpected exception (a bug, or
+    input no check foresaw) is logged as an error with ``what`` and the node keeps spinning."""
+    def cb(*args):
+        try:
+            return fn(*args)
+        except Exception as e:  # noqa: BLE001 - a callback must never exit the node
+            log.error(f"unexpected error in {what} ({type(e).__name__}: {e}); input ignored")
+    return cb
+
+
+def key_from(path: str) -> bytes | None:
+    """The shared weights key: from ``path`` if set, else from the file named by
+    ``$IVRL_WEIGHTS_KEY_FILE``, else None (no authentication). Raises SystemExit when the file
+    cannot be used: a node configured for a key never runs without it."""
+    import os
+    from ivrl_ros.learning.checkpoint import WeightBlobError, load_key
+    path = path or os.environ.get(KEY_ENV, "")
+    if not path:
+        return None
+    try:
+        return load_key(path)
+    except WeightBlobError as e:
+        raise SystemExit(str(e)) from None
+
+
+#: environment variable naming the shared weights key file (the ``weights_key_file`` fallback)
+KEY_ENV = "IVRL_WEIGHTS_KEY_FILE"
+
+
 def make_executor(context=None):
     """The executor every node spins: rclpy's C++ EventsExecutor (far less per-callback overhead
     than the Python SingleThreadedExecutor), driven by ``spin_once(timeout)`` loops because its

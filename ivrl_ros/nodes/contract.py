@@ -18,6 +18,8 @@ Arrays are filled through ``array.array`` (``frombytes``), ~100x faster than fro
 from __future__ import annotations
 
 import array
+import hashlib
+import hmac
 import json
 from dataclasses import dataclass
 from typing import Sequence
@@ -54,6 +56,10 @@ MODES = ("lockstep", "free")
 STEP_FIELDS = ("reward", "done", "battle_won", "episode_limit", "enemies_killed", "allies_dead")
 
 FLOAT_INT_LIMIT = 2 ** 24  # integers stored in float32 records are exact below this
+INT32_MAX = 2 ** 31 - 1
+#: |x| bound of every float value a node accepts (observations, state, utilities, rewards):
+#: finite float32 values near 3.4e38 overflow the networks to inf/NaN
+VALUE_BOUND = 1e6
 
 
 def robot_topic(robot: str, name: str) -> str:
@@ -86,9 +92,12 @@ def pack_f32(label: str, header: Sequence[float], *parts: np.ndarray) -> Float32
 
 
 def pack_i32(label: str, values: Sequence[int]) -> Int32MultiArray:
-    """A labelled 1-D Int32MultiArray of ``values``."""
+    """A labelled 1-D Int32MultiArray of ``values`` (ContractError outside int32)."""
     msg = Int32MultiArray()
-    data = array.array("i", [int(v) for v in values])
+    ints = [int(v) for v in values]
+    if any(not -INT32_MAX - 1 <= v <= INT32_MAX for v in ints):
+        raise ContractError(f"{label}: values {ints} do not fit int32")
+    data = array.array("i", ints)
     _layout_f32(msg, label, len(data))
     msg.data = data
     return msg
@@ -111,12 +120,17 @@ def _header(data: np.ndarray, n: int, what: str) -> tuple[int, ...]:
 
 
 def _finite(x: np.ndarray, what: str) -> np.ndarray:
-    # a finite sum proves every element finite (one reduction); otherwise check exactly
-    total = float(x.sum(dtype=np.float64)) if x.size else 0.0
-    if total - total != 0.0 and not np.isfinite(x).all():
+    """``x`` if every value is finite and within +-VALUE_BOUND, else ContractError."""
+    if not x.size:
+        return x
+    lo, hi = float(x.min()), float(x.max())  # NaN propagates into both
+    if -VALUE_BOUND <= lo and hi <= VALUE_BOUND:
+        return x
+    if not np.isfinite(x).all():
         bad = np.flatnonzero(~np.isfinite(x))
         raise ContractError(f"{what}: non-finite values (NaN/inf) at indices {bad[:8].tolist()}")
-    return x
+    bad = np.flatnonzero(np.abs(x) > VALUE_BOUND)
+    raise ContractError(f"{what}: values beyond +-{VALUE_BOUND:g} at indices {bad[:8].tolist()}")
 
 
 @dataclass(frozen=True)
@@ -185,6 +199,8 @@ def decode_action(msg: Int32MultiArray) -> ActionRecord:
                             f"got {len(data)}")
     if min(data[0], data[1], data[3]) < 0:
         raise ContractError(f"action: negative episode/step/version in {data}")
+    if max(data[0], data[1], data[3]) >= FLOAT_INT_LIMIT:
+        raise ContractError(f"action: episode/step/version in {data} beyond {FLOAT_INT_LIMIT - 1}")
     return ActionRecord(*(int(v) for v in data))
 
 
@@ -211,7 +227,11 @@ def decode_needs(msg: Float32MultiArray, n_needs: int) -> VectorRecord:
     """Check and unpack ``<robot>/needs`` (``extra`` = policy version)."""
     data = _f32(msg, 3 + n_needs, "needs")
     episode, step, version = _header(data, 3, "needs")
-    return VectorRecord(episode, step, _finite(data[3:], "needs"), version)
+    w = _finite(data[3:], "needs")
+    if w.min(initial=0.0) < 0 or abs(float(w.sum(dtype=np.float64)) - 1.0) > 1e-3:
+        raise ContractError(f"needs (episode {episode}, step {step}): weights must be "
+                            f"non-negative and sum to 1, got {w.tolist()}")
+    return VectorRecord(episode, step, w, version)
 
 
 def encode_utility(episode: int, step: int, u: np.ndarray) -> Float32MultiArray:
@@ -291,9 +311,13 @@ def encode_blob(blob: bytes, policy_version: int) -> UInt8MultiArray:
     return msg
 
 
-def decode_blob(msg: UInt8MultiArray) -> bytes:
-    """The weight blob's bytes (checked by the learning core when loaded)."""
+def decode_blob(msg: UInt8MultiArray, max_bytes: int | None = None) -> bytes:
+    """The weight blob's bytes (checked by the learning core when loaded). Raises
+    :class:`ContractError` above ``max_bytes`` before copying anything."""
     data = msg.data
+    if max_bytes is not None and len(data) > max_bytes:
+        raise ContractError(f"weight blob of {len(data)} bytes exceeds the cap of "
+                            f"{max_bytes} bytes")
     return data.tobytes() if isinstance(data, array.array) else bytes(data)
 
 
@@ -310,4 +334,30 @@ def decode_json(msg: String, what: str) -> dict:
         raise ContractError(f"{what}: not JSON ({e})") from None
     if not isinstance(obj, dict):
         raise ContractError(f"{what}: expected a JSON object, got {type(obj).__name__}")
+    return obj
+
+
+# ---------------------------------------------------------------------------------------------
+# Signed JSON (the actor spec): an "hmac" field, HMAC-SHA256 of the canonical JSON of the rest
+# ---------------------------------------------------------------------------------------------
+HMAC_FIELD = "hmac"
+
+
+def _canonical(obj: dict) -> bytes:
+    return json.dumps({k: v for k, v in obj.items() if k != HMAC_FIELD}, sort_keys=True,
+                      separators=(",", ":")).encode()
+
+
+def sign_json(obj: dict, key: bytes) -> dict:
+    """``obj`` with an ``hmac`` field: HMAC-SHA256 (hex) of its canonical JSON under ``key``."""
+    return {**obj, HMAC_FIELD: hmac.new(key, _canonical(obj), hashlib.sha256).hexdigest()}
+
+
+def verify_json(obj: dict, key: bytes, what: str) -> dict:
+    """``obj`` if its ``hmac`` field is right under ``key``; else :class:`ContractError`."""
+    mac = obj.get(HMAC_FIELD)
+    if not isinstance(mac, str):
+        raise ContractError(f"{what}: unsigned (this node requires messages signed with its key)")
+    if not hmac.compare_digest(hmac.new(key, _canonical(obj), hashlib.sha256).hexdigest(), mac):
+        raise ContractError(f"{what}: signature mismatch (HMAC-SHA256: another key, or tampered)")
     return obj
