@@ -83,6 +83,8 @@ class AgentNode:
         self.key = key_from(p["weights_key_file"])
         self.arena_episode: int | None = None  # the arena's current episode (/arena/episode)
         self.lost = 0                           # observations missing from a step sequence
+        self.lost_episodes = 0                  # episodes of which no observation arrived
+        self.lost_new, self.lost_report_ns = 0, 0
         self.weight_publishers = 1
         self.actor = None
         self.agent_id = -1
@@ -257,9 +259,20 @@ class AgentNode:
             if self.actor is not None:
                 self.h = self.actor.initial_hidden(1)
 
+    def report_lost(self) -> None:
+        """Log the observations lost since the last report (at most once a second; the graph
+        timer flushes the rest), with the running totals."""
+        if self.lost_new:
+            self.log.warn(f"{self.robot}: observations lost (a full queue or the network): "
+                          f"{self.lost} steps inside episodes and {self.lost_episodes} whole "
+                          f"episode(s) so far; last at episode {self.last[0]}")
+        self.lost_new = 0
+        self.lost_report_ns = self.node.get_clock().now().nanoseconds + 1_000_000_000
+
     def check_publishers(self) -> None:
-        """Log when more than one node publishes on /trainer/weights (an impostor, or a second
+        """Flush the loss report; log when more than one node publishes on /trainer/weights (an impostor, or a second
         trainer): without a weights key, any of them is obeyed."""
+        self.report_lost()
         n = self.sub_weights.get_publisher_count()
         if n > 1 and n != self.weight_publishers:
             who = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in
@@ -300,12 +313,18 @@ class AgentNode:
             self.log.error(f"{self.robot}: rejected observation for episode {rec.episode} step "
                            f"{rec.step}: not newer than episode {self.last[0]} step {self.last[1]}")
             return
-        if rec.episode == self.last[0] and rec.step > self.last[1] + 1 and self.last[1] >= 0:
-            gap = rec.step - self.last[1] - 1
+        # lost observations: a gap in an episode's steps (from step 0 of the next episode)
+        first = ((rec.episode == self.last[0] + 1 and self.last[0] >= 0)
+                 or (rec.episode == self.last[0] and self.last[1] < 0))
+        gap = rec.step - (0 if first or rec.episode != self.last[0] else self.last[1] + 1)
+        if gap > 0 and (first or rec.episode == self.last[0]):
             self.lost += gap
-            self.log.warn(f"{self.robot}: lost {gap} observation(s) of episode {rec.episode} "
-                          f"(steps {self.last[1] + 1}..{rec.step - 1}; a full queue or the "
-                          f"network); {self.lost} lost so far", throttle_duration_sec=1.0)
+            self.lost_new += gap
+        elif rec.episode > self.last[0] + 1 and self.last[0] >= 0 and self.last[1] >= 0:
+            self.lost_episodes += rec.episode - self.last[0] - 1  # whole episodes never seen
+            self.lost_new += 1
+        if self.lost_new and self.node.get_clock().now().nanoseconds > self.lost_report_ns:
+            self.report_lost()
         if rec.episode != self.last[0]:
             self.h = actor.initial_hidden(1)  # a new episode: reset the GRU state
         if not rec.avail[1:].any():

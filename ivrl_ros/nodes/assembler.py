@@ -9,8 +9,11 @@ terminal step) the final observations and state. Emitted episodes have exactly t
 
 Nothing is dropped silently: an episode is rejected, with a reason counted in ``dropped`` and
 returned to the caller for logging, when
-- ``incomplete``: records are still missing ``grace_s`` seconds after its end (lost messages, or
-  the trainer joined mid-episode);
+- ``incomplete``: records are still missing ``grace_s`` seconds after its last record arrived
+  (lost messages, or the trainer joined mid-episode), or it never ended and no record of it
+  arrived for ``idle_s`` seconds (the arena restarted mid-episode);
+- ``overflow``: more than ``max_open`` episodes are open at once (memory bound; sized so that a
+  trainer busy with an update for several seconds overflows nothing);
 - ``fallback``: the arena applied its fallback action for a robot (not what the policy chose);
 - ``mismatch``: a robot's published action differs from what the arena applied;
 - ``stale``: an action came from a policy older than ``min_version`` (on-policy learning).
@@ -68,17 +71,31 @@ class _Partial:
 
 class EpisodeAssembler:
     def __init__(self, n_agents: int, obs_dim: int, n_actions: int, state_dim: int, n_needs: int,
-                 grace_s: float = 2.0, max_open: int = 8):
+                 grace_s: float = 2.0, max_open: int = 64, idle_s: float = 30.0):
         self.n, self.d, self.A, self.S, self.K = n_agents, obs_dim, n_actions, state_dim, n_needs
-        self.grace_s, self.max_open = grace_s, max_open
+        self.grace_s, self.max_open, self.idle_s = grace_s, max_open, idle_s
         self.open: dict[int, _Partial] = {}
-        self.closed: set[int] = set()   # episodes already emitted or dropped
+        # episodes already emitted or dropped: the recent ones, and every one below ``floor``
+        # (bounded memory over a long run)
+        self.closed: set[int] = set()
+        self.floor = 0
         self.dropped: Counter = Counter()
         self.min_version = 0
 
+    def is_closed(self, episode: int) -> bool:
+        """Whether ``episode`` was already emitted or dropped (its records are ignored)."""
+        return episode in self.closed or (episode < self.floor and episode not in self.open)
+
+    def _close(self, e: int) -> None:
+        self.open.pop(e, None)
+        self.closed.add(e)
+        if len(self.closed) > 4 * self.max_open:  # keep the newest 2 * max_open explicitly
+            self.floor = max(self.floor, sorted(self.closed)[-2 * self.max_open])
+            self.closed = {c for c in self.closed if c >= self.floor}
+
     # -- input -------------------------------------------------------------------------------
     def _get(self, episode: int, now: float) -> _Partial | None:
-        if episode in self.closed:
+        if self.is_closed(episode):
             return None
         p = self.open.get(episode)
         if p is None:
@@ -164,30 +181,33 @@ class EpisodeAssembler:
     def poll(self, now: float) -> tuple[list[Episode], list[tuple[int, str]]]:
         """Emit complete episodes; drop hopeless ones. -> (episodes, [(episode, reason text)])."""
         done, drops = [], []
+        while len(self.open) > self.max_open:  # the memory bound: oldest first, with a reason
+            e = min(self.open)
+            drops.append(self._drop(e, "overflow", f"more than {self.max_open} episodes open"))
         for e in sorted(self.open):
             p = self.open[e]
             if p.length is None:
-                # never ended: keep a bounded number of open episodes
-                if len(self.open) > self.max_open and e == min(self.open):
-                    drops.append(self._drop(e, "incomplete", "no terminal step result received"))
+                # never ended: given up only once nothing of it arrived for idle_s
+                if now - p.last_seen > self.idle_s:
+                    drops.append(self._drop(e, "incomplete", "no terminal step result; no "
+                                                             f"record for {self.idle_s:g}s"))
                 continue
             miss = self.missing(p)
             if miss:
-                if now - p.ended_at > self.grace_s:
+                # grace counts from its last record: an episode still being filled is kept
+                if now - max(p.ended_at, p.last_seen) > self.grace_s:
                     drops.append(self._drop(e, "incomplete", "missing " + ", ".join(miss[:12])))
                 continue
             ep, why = self._build(e, p)
             if ep is None:
                 drops.append(self._drop(e, why[0], why[1]))
             else:
-                del self.open[e]
-                self.closed.add(e)
+                self._close(e)
                 done.append(ep)
         return done, drops
 
     def _drop(self, e: int, reason: str, text: str) -> tuple[int, str]:
-        self.open.pop(e, None)
-        self.closed.add(e)
+        self._close(e)
         self.dropped[reason] += 1
         return e, f"{reason}: {text}"
 

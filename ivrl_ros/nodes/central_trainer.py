@@ -77,6 +77,7 @@ class CentralTrainer:
                                     int(self.env_info["state_shape"]),
                                     int(self.env_info["n_needs"]), float(p["grace_seconds"]))
         self.asm.min_version = self.actor.version - int(p["max_policy_lag"])
+        self.busy_s = 0.0  # seconds spent in updates (not listening)
         self.batch: list[Episode] = []
         self.recent: list[dict] = []   # arena episode-end events since the last update
         self.bad_input = 0
@@ -134,7 +135,7 @@ class CentralTrainer:
         info, asm, step_qos = self.env_info, self.asm, qos.step_qos(self.p["mode"])
         d, A, K, S = (int(info["obs_shape"]), int(info["n_actions"]), int(info["n_needs"]),
                       int(info["state_shape"]))
-        now = time.monotonic
+        now = self.listening_time
         self.subs = []
         for i, r in enumerate(self.names):
             self._sub(F, tc.robot_topic(r, tc.OBS), step_qos,
@@ -206,7 +207,7 @@ class CentralTrainer:
     def on_timer(self) -> None:
         if self.fatal is not None:
             return
-        episodes, drops = self.asm.poll(time.monotonic())
+        episodes, drops = self.asm.poll(self.listening_time())
         for e, why in drops:
             self.log.warn(f"dropped episode {e} ({why}); dropped so far: {dict(self.asm.dropped)}")
         for ep in episodes:
@@ -215,8 +216,15 @@ class CentralTrainer:
             self.batch.append(ep)
         n, limit = int(self.p["batch_episodes"]), int(self.p["max_updates"])
         if len(self.batch) >= n and (limit <= 0 or self.state.counters.updates < limit):
+            t0 = time.monotonic()
             self.update(self.batch[:n])
             self.batch = self.batch[n:]
+            self.busy_s += time.monotonic() - t0
+
+    def listening_time(self) -> float:
+        """The assembler's clock: monotonic time minus the time spent in updates, so records
+        queued while an update ran are not counted late (their grace starts when they are read)."""
+        return time.monotonic() - self.busy_s
 
     def dump(self, ep) -> None:
         """Write an assembled episode as .npz (atomically: readers never see a partial file)."""
