@@ -106,6 +106,17 @@ def test_blob_version_beyond_the_contract_is_rejected(actor, version):
         ckpt.encode_blob({}, version)
 
 
+def test_unsigned_blob_with_a_mac_or_unknown_flags_is_malformed(actor):
+    blob = bytearray(actor.weights_blob())
+    blob[ckpt.HEADER_SIZE - 1] ^= 1  # last byte of the (unchecked, unkeyed) hmac field
+    with pytest.raises(ckpt.WeightBlobError, match="inconsistent"):
+        ckpt.decode_blob(bytes(blob))
+    flags = bytearray(actor.weights_blob())
+    flags[11] |= 4
+    with pytest.raises(ckpt.WeightBlobError, match="checksum|inconsistent"):
+        ckpt.decode_blob(bytes(flags))
+
+
 def test_relabelled_version_is_a_checksum_mismatch(actor):
     blob = bytearray(actor.weights_blob())
     struct.pack_into(">Q", blob, 12, 100)  # version field, sha256 left as it was

@@ -175,6 +175,9 @@ def decode_blob(blob: bytes, key: bytes | None = None) -> tuple[int, dict[str, A
     covered = bytes(view[:_COVERED.size]) + bytes(view[HEADER_SIZE:])
     if hashlib.sha256(covered).digest() != digest:
         raise WeightBlobError("weight blob checksum mismatch (sha256 of header and payload)")
+    if flags & ~FLAG_SIGNED or (not flags & FLAG_SIGNED and mac != bytes(32)):
+        raise WeightBlobError(f"weight blob flags {flags:#x} / hmac field inconsistent "
+                              "(malformed header)")
     if key is not None:
         if not flags & FLAG_SIGNED:
             raise WeightBlobError("unsigned weight blob (this node requires blobs signed with "

@@ -244,7 +244,7 @@ class AgentNode:
             e = ev.get("episode")
             if ev.get("event") != "start":
                 return
-            if not isinstance(e, int) or not 0 <= e < tc.FLOAT_INT_LIMIT:
+            if type(e) is not int or not 0 <= e < tc.FLOAT_INT_LIMIT:  # (a bool is no id)
                 raise tc.ContractError(f"episode event: episode {e!r} is not an integer in "
                                        f"0..{tc.FLOAT_INT_LIMIT - 1}")
         except tc.ContractError as err:
