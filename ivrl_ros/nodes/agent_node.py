@@ -270,8 +270,8 @@ class AgentNode:
         self.lost_report_ns = self.node.get_clock().now().nanoseconds + 1_000_000_000
 
     def check_publishers(self) -> None:
-        """Flush the loss report; log when more than one node publishes on /trainer/weights (an impostor, or a second
-        trainer): without a weights key, any of them is obeyed."""
+        """Flush the loss report; log when more than one node publishes on /trainer/weights
+        (an impostor, or a second trainer): without a weights key, any of them is obeyed."""
         self.report_lost()
         n = self.sub_weights.get_publisher_count()
         if n > 1 and n != self.weight_publishers:
@@ -291,7 +291,8 @@ class AgentNode:
             if limit and rec.step > limit:
                 raise tc.ContractError(f"observation for episode {rec.episode} step {rec.step}: "
                                        f"beyond the episode limit {limit}")
-            if self.arena_episode is not None and rec.episode > self.arena_episode:
+            # (the next episode's first observation may overtake its start event)
+            if self.arena_episode is not None and rec.episode > self.arena_episode + 1:
                 raise tc.ContractError(f"observation for episode {rec.episode} step {rec.step}: "
                                        f"ahead of the arena's episode {self.arena_episode}")
         except tc.ContractError as e:
