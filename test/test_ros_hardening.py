@@ -299,3 +299,30 @@ def test_7_second_action_publisher_is_logged_and_refused_in_exclusive_mode(arena
     probe.wait_for(lambda: any(not tc.decode_step(m, INFO["n_agents"]).fallback[0]
                                for m in steps[n1:]), 60, "its actions accepted again")
     assert nodes.procs["arena"].poll() is None
+
+
+# -- finding 7 end to end: a keyed trainer and keyed agents ----------------------------------
+def test_7_keyed_trainer_and_agents(tmp_path):
+    """The trainer signs blob and spec with the shared key (team: --weights-key-file); an agent
+    with the key builds its policy from them; an agent with another key refuses both."""
+    from test_ros_arena import make_rig
+    nodes, probe = make_rig(tmp_path, 47)
+    (tmp_path / "key").write_bytes(KEY)
+    (tmp_path / "other").write_bytes(b"another-key-0123456789abcdef0000")
+    try:
+        nodes.start("trainer", "central_trainer", "--ros-args", "-p", f"scenario:={SCENARIO}",
+                    "-p", f"checkpoint_path:={tmp_path / 'ck.pt'}",
+                    "-p", f"weights_key_file:={tmp_path / 'key'}")
+        for robot, key in (("ugv_0", "key"), ("ugv_1", "other")):
+            nodes.start(robot, "agent_node", "--ros-args", "-r", f"__ns:=/{robot}",
+                        "-p", f"weights_key_file:={tmp_path / key}")
+        probe.wait_for(lambda: probe.logs("agent", None, "ugv_0: policy version 0 from "
+                                                         "/trainer/weights"), 120, "keyed adopt")
+        probe.wait_for(lambda: probe.logs("agent", Log.ERROR, "ugv_1: bad actor spec"), 30,
+                       "the other key refusing the spec")
+        assert "signature mismatch" in probe.logs("agent", Log.ERROR, "ugv_1: bad actor spec")[-1].msg
+        assert not probe.logs("agent", None, "ugv_1: policy version")
+        assert nodes.procs["ugv_1"].poll() is None
+    finally:
+        nodes.stop_all()
+        probe.close()
