@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections import deque
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -79,7 +80,9 @@ class CentralTrainer:
         self.asm.min_version = self.actor.version - int(p["max_policy_lag"])
         self.busy_s = 0.0  # seconds spent in updates (not listening)
         self.batch: list[Episode] = []
-        self.recent: list[dict] = []   # arena episode-end events since the last update
+        # arena episode-end events since the last update (bounded: a flood of forged events, or
+        # a trainer that stopped updating, cannot grow it without limit)
+        self.recent: deque[dict] = deque(maxlen=4096)
         self.bad_input = 0
         self.fatal: str | None = None  # set when training must stop (e.g. arena/env mismatch)
         self.dump_dir = Path(p["episode_dump_dir"]) if p["episode_dump_dir"] else None
