@@ -215,12 +215,14 @@ def test_7_second_weights_publisher_is_logged(rig):
 
 
 # -- finding 8 --------------------------------------------------------------------------------
-def test_8_observations_lost_in_a_burst_are_counted_and_logged(rig):
+def test_8_observations_lost_in_a_burst_are_counted_and_logged(rig, tmp_path):
     """40 episodes x 80 steps published at once to a fresh agent: its keep-last queue
     overflows. Before, the loss left no trace; now the agent counts gaps in each episode's
     steps and whole episodes it never saw, and logs the totals (at most once a second)."""
     robot = "ugv_2"
-    rig.add_robot(robot, "seed:=0", wait=True)  # latched weights; its own streams
+    ck = tmp_path / "burst.pt"
+    TrainingState(new_actor(SCENARIO, version=2)).save(ck)
+    rig.add_robot(robot, f"checkpoint:={ck}", "seed:=0")  # its own streams
     topic = tc.robot_topic(robot, tc.OBS)
     obs, avail = rig.env.get_obs()[2], rig.env.get_avail_actions()[2]
     n_ep, steps = 40, 80
