@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections import deque
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -22,7 +23,7 @@ import numpy as np
 import sim
 from ivrl_ros.nodes import contract as tc, qos
 from ivrl_ros.nodes.assembler import Episode, EpisodeAssembler
-from ivrl_ros.nodes.cli import Param, declare, main_for, running
+from ivrl_ros.nodes.cli import Param, declare, guarded, key_from, main_for, running
 from sim.config import ConfigError
 
 if TYPE_CHECKING:
@@ -46,6 +47,8 @@ PARAMS = (
     Param("max_updates", 0, "stop updating after this many updates (0 = unlimited)"),
     Param("episode_dump_dir", "", "write every assembled episode as .npz here (debugging/tests)"),
     Param("torch_threads", 1, "torch intra-op threads"),
+    Param("weights_key_file", "", "shared key file: sign weights and actor spec with it "
+                                  "(empty: $IVRL_WEIGHTS_KEY_FILE, else unsigned)"),
 )
 
 
@@ -64,6 +67,7 @@ class CentralTrainer:
         self.log = node.get_logger()
         torch.set_num_threads(int(p["torch_threads"]))
         self.ckpt_path = Path(p["checkpoint_path"])
+        self.key = key_from(p["weights_key_file"])
         self.state, source = self._training_state()  # the learning core's TrainingState
         self.actor, self.learner = self.state.actor, self.state.learner
         self.env_info = self.state.env_info
@@ -74,8 +78,11 @@ class CentralTrainer:
                                     int(self.env_info["state_shape"]),
                                     int(self.env_info["n_needs"]), float(p["grace_seconds"]))
         self.asm.min_version = self.actor.version - int(p["max_policy_lag"])
+        self.busy_s = 0.0  # seconds spent in updates (not listening)
         self.batch: list[Episode] = []
-        self.recent: list[dict] = []   # arena episode-end events since the last update
+        # arena episode-end events since the last update (bounded: a flood of forged events, or
+        # a trainer that stopped updating, cannot grow it without limit)
+        self.recent: deque[dict] = deque(maxlen=4096)
         self.bad_input = 0
         self.fatal: str | None = None  # set when training must stop (e.g. arena/env mismatch)
         self.dump_dir = Path(p["episode_dump_dir"]) if p["episode_dump_dir"] else None
@@ -84,6 +91,8 @@ class CentralTrainer:
         self._make_publishers()
         self._subscribe()
         self.timer = node.create_timer(0.1, self.on_timer)
+        self.weight_publishers = 1
+        self.graph_timer = node.create_timer(2.0, self.check_publishers)
         self.publish_weights()
         cfg = self.state.algo
         self.log.info(f"central_trainer: {cfg.name} ({cfg.learner}/{cfg.mixer}, needs {cfg.needs}) "
@@ -129,7 +138,7 @@ class CentralTrainer:
         info, asm, step_qos = self.env_info, self.asm, qos.step_qos(self.p["mode"])
         d, A, K, S = (int(info["obs_shape"]), int(info["n_actions"]), int(info["n_needs"]),
                       int(info["state_shape"]))
-        now = time.monotonic
+        now = self.listening_time
         self.subs = []
         for i, r in enumerate(self.names):
             self._sub(F, tc.robot_topic(r, tc.OBS), step_qos,
@@ -154,7 +163,8 @@ class CentralTrainer:
             except tc.ContractError as e:
                 self.bad_input += 1
                 self.log.error(f"rejected message on {topic}: {e}")
-        self.subs.append(self.node.create_subscription(msg_type, topic, cb, profile))
+        self.subs.append(self.node.create_subscription(
+            msg_type, topic, guarded(self.log, f"callback of {topic}", cb), profile))
 
     # -- inputs ------------------------------------------------------------------------------
     def on_info(self, msg) -> None:
@@ -184,11 +194,23 @@ class CentralTrainer:
         if ev.get("event") == "end":
             self.recent.append(ev)
 
+    def check_publishers(self) -> None:
+        """Log when another node also publishes on /trainer/weights (agents would obey it
+        unless they require signed blobs)."""
+        n = self.node.count_publishers(tc.TRAINER_WEIGHTS)
+        if n > 1 and n != self.weight_publishers:
+            who = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in
+                   self.node.get_publishers_info_by_topic(tc.TRAINER_WEIGHTS)]
+            self.log.error(f"{n} publishers on {tc.TRAINER_WEIGHTS} ({', '.join(who)}): another "
+                           "node publishes weights" + ("" if self.key else
+                                                       " and agents without a key obey it"))
+        self.weight_publishers = n
+
     # -- the loop ----------------------------------------------------------------------------
     def on_timer(self) -> None:
         if self.fatal is not None:
             return
-        episodes, drops = self.asm.poll(time.monotonic())
+        episodes, drops = self.asm.poll(self.listening_time())
         for e, why in drops:
             self.log.warn(f"dropped episode {e} ({why}); dropped so far: {dict(self.asm.dropped)}")
         for ep in episodes:
@@ -197,8 +219,15 @@ class CentralTrainer:
             self.batch.append(ep)
         n, limit = int(self.p["batch_episodes"]), int(self.p["max_updates"])
         if len(self.batch) >= n and (limit <= 0 or self.state.counters.updates < limit):
+            t0 = time.monotonic()
             self.update(self.batch[:n])
             self.batch = self.batch[n:]
+            self.busy_s += time.monotonic() - t0
+
+    def listening_time(self) -> float:
+        """The assembler's clock: monotonic time minus the time spent in updates, so records
+        queued while an update ran are not counted late (their grace starts when they are read)."""
+        return time.monotonic() - self.busy_s
 
     def dump(self, ep) -> None:
         """Write an assembled episode as .npz (atomically: readers never see a partial file)."""
@@ -253,8 +282,12 @@ class CentralTrainer:
 
     def publish_weights(self) -> None:
         from ivrl_ros.learning.training_state import actor_spec
-        self.pub_spec.publish(tc.encode_json(actor_spec(self.actor)))
-        self.pub_weights.publish(tc.encode_blob(self.actor.weights_blob(), self.actor.version))
+        spec = actor_spec(self.actor)
+        if self.key is not None:
+            spec = tc.sign_json(spec, self.key)
+        self.pub_spec.publish(tc.encode_json(spec))
+        self.pub_weights.publish(tc.encode_blob(self.actor.weights_blob(self.key),
+                                                self.actor.version))
 
     def spin(self, executor) -> None:
         """Spin until shutdown; exit with an error once training was stopped (a mismatch)."""
