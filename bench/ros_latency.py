@@ -59,7 +59,6 @@ def echo_main() -> int:
 
 def make_checkpoint(path: Path, scenario: str) -> None:
     """A fresh policy's checkpoint for the agents to act from."""
-    from ivrl_ros.learning import checkpoint as ckpt
     from ivrl_ros.learning.training_state import TrainingState, new_actor
     TrainingState(new_actor(scenario)).save(path)
 

@@ -1,6 +1,5 @@
 """Needs-weight regularisers: KL to a character prior (needs_kl_coef) and the needs-network
 learning-rate anneal (needs_lr_anneal_steps). Both off by default."""
-import numpy as np
 import torch
 
 from ivrl_ros.learning.config import AlgoConfig

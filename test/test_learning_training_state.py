@@ -4,7 +4,6 @@ way round; every counter survives a checkpoint; the batch layout is built one wa
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -12,7 +12,6 @@ from rcl_interfaces.msg import Log
 from std_msgs.msg import Float32MultiArray, Int32MultiArray, String, UInt8MultiArray
 
 import sim
-from ivrl_ros.learning import checkpoint as ckpt
 from ivrl_ros.nodes import contract as tc, procs, qos
 from ivrl_ros.learning.training_state import TrainingState, actor_spec, new_actor
 from ivrl_ros.nodes.probe import Probe

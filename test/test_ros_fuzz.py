@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import struct
-import time
 from pathlib import Path
 
 import numpy as np
@@ -227,7 +225,7 @@ def test_arena_actions(arena, robot, values):
     assert nodes.procs["arena"].poll() is None, nodes.log("arena")[-3000:]
     assert not probe.logs("arena", Log.ERROR, UNEXPECTED)
     # a refused action is logged (a fuzzed action that happens to fit the open step is taken)
-    e, t = tc.decode_step(steps[-1], N).episode, tc.decode_step(steps[-1], N).step
+    e = tc.decode_step(steps[-1], N).episode
     fits = len(values) == 4 and values[0] == e
     if not fits:
         probe.wait_for(lambda: len(probe.logs("arena", Log.ERROR)) > n_err

@@ -8,14 +8,13 @@ import struct
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 from rcl_interfaces.msg import Log
 from std_msgs.msg import Float32MultiArray, Int32MultiArray, String, UInt8MultiArray
 
 import sim
 from ivrl_ros.learning import checkpoint as ckpt
-from ivrl_ros.learning.training_state import TrainingState, actor_spec, new_actor
+from ivrl_ros.learning.training_state import TrainingState, new_actor
 from ivrl_ros.nodes import contract as tc, qos
 from ivrl_ros.nodes.probe import Probe
 from scripted_team import ScriptedTeam
