@@ -30,7 +30,7 @@ import torch.nn as nn
 
 from .acting import Actor
 from .config import AlgoConfig
-from .episodes import Batch, live_agent_steps
+from .episodes import Batch
 from .mixers import make_mixer
 from .networks import build_trunks, dirichlet_concentration, masked_logits, needs_mean
 from .targets import compute_targets, masked_mean
@@ -146,7 +146,7 @@ class IVDACLearner:
         adv = td.detach()                                                # Eq. (adv)
         # every per-agent term counts live robots on real steps only: a dead robot has only the
         # no-op, zero utilities and nothing to learn (a third of melee agent-steps)
-        live = live_agent_steps(b.avail, b.mask)                         # [B, T, n]
+        live = alive[:, :T] * b.mask.unsqueeze(-1)                       # [B, T, n] (= live_agent_steps)
 
         # actor: -log pi(a_i|o_i) A_t, shared advantage          # Eq. (action_grd)
         lg = masked_logits(logits[:, :T], b.avail[:, :T])
