@@ -40,3 +40,27 @@ def test_bad_keys_and_values_rejected(override, match):
 def test_unknown_algorithm():
     with pytest.raises(ConfigError, match="unknown algorithm"):
         build_train_config(CONFIG_DIR / "train.yaml", algorithm="ppo_magic")
+
+
+def test_an_algorithm_file_can_extend_a_base(tmp_path):
+    (tmp_path / "parent.yaml").write_text("name: parent\nlr: 0.001\nneeds: fixed\nmodel: {hidden: 32}\n")
+    (tmp_path / "child.yaml").write_text("base: parent\nlr: 0.002\nmodel: {arch: mlp}\n")
+    cfg = build_train_config(None, algorithm=str(tmp_path / "child.yaml"))
+    assert (cfg.algo.name, cfg.algo.lr, cfg.algo.needs) == ("child", 0.002, "fixed")
+    assert (cfg.algo.model.hidden, cfg.algo.model.arch) == (32, "mlp")   # nested blocks merge
+    (tmp_path / "parent.yaml").write_text("base: child\n")
+    with pytest.raises(ConfigError, match="cycle"):
+        build_train_config(None, algorithm=str(tmp_path / "child.yaml"))
+    (tmp_path / "orphan.yaml").write_text("base: no_such_algorithm\n")
+    with pytest.raises(ConfigError, match="orphan.yaml: base 'no_such_algorithm': unknown algorithm"):
+        build_train_config(None, algorithm=str(tmp_path / "orphan.yaml"))
+
+
+def test_the_needs_study_names_resolve_to_the_default_and_the_paper_form():
+    default = build_train_config(None, algorithm="ivdac_mix").algo
+    study = build_train_config(None, algorithm="ivdac_mix_mirror_ext").algo
+    paper = build_train_config(None, algorithm="ivdac_mix_paper").algo
+    assert (default.needs_grad, default.beta_extrinsic) == ("mirror", 1.0)
+    assert {**vars(study), "name": "ivdac_mix"} == vars(default)
+    assert (paper.needs_grad, paper.beta_extrinsic, paper.needs_lr_scale, paper.needs_warmup_steps) == (
+        "advantage", 0.0, 1.0, 0)

@@ -39,6 +39,7 @@ def test_train_resume_and_checkpoint_for_agents(tmp_path, algo):
     assert 0 <= a[0] < info["n_actions"] and abs(float(w.sum()) - 1) < 1e-5
     ev = evaluate(run, episodes=4, n_envs=2)
     assert ev["episodes"] == 4 and 0.0 <= ev["win_rate"] <= 1.0 and "w_team" in ev
+    assert 0 <= ev["allies_lost"] <= info["n_agents"] and ev["ep_len"] > 0
     if algo == "ivrl_coward":
         assert w[0, 1] == pytest.approx(0.6, abs=1e-5)  # the coward preset weighs safety
     # resume to a larger budget: counters continue, optimiser restored, logs not duplicated

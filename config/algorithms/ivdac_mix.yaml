@@ -4,8 +4,20 @@ learner: ivdac
 mixer: qmix
 needs: learned
 needs_dist: softmax
-needs_grad: advantage
+# The needs objective (issue 8, docs/results/README.md "Stable needs"): the needs network is fitted
+# (KL) to the mirror-descent target w* ∝ p · exp(Â / λ), Â = per-category advantages standardised
+# over live agent-steps, p = the needs_init prior (uniform = Neutral): a bounded tilt with an
+# interior optimum that no category can win by its scale. It learns 10x slower than the critic,
+# after a 10k-step critic warm-up. The paper-literal objective -(w . A_vec) is ivdac_mix_paper.
+needs_grad: mirror
+needs_temperature: 1.0
+needs_lr_scale: 0.1
+needs_warmup_steps: 10000
 # The innate reward is in utility units (team utility = extrinsic share / unit 0.2), ~5x the
 # extrinsic scale; rescale so the entropy bonus weighs as in VDAC (measured: without it the policy
 # entropy collapsed and seed 0 plateaued at ~0.7 win rate; with it 0.9 at 30k env steps).
 reward_scale: 0.2
+# + the extrinsic team reward in the policy's reward (LIIR's proxy reward r_ex + r_in): the win
+# bonus that the innate categories do not carry (measured: without it seed 0 of heterogeneous_melee
+# oscillates between finished fights and time-limit draws, runs/needs eval.csv ep_len 55 vs 80).
+beta_extrinsic: 1.0

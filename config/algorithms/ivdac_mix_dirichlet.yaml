@@ -1,11 +1,5 @@
-# IVDAC-mix with Dirichlet-sampled needs weights and the score-function needs gradient.
-name: ivdac_mix_dirichlet
-learner: ivdac
-mixer: qmix
-needs: learned
+# IVDAC-mix with Dirichlet-sampled needs weights and the score-function needs gradient
+# -log omega(w|o) A (the paper's stochastic needs policy).
+base: ivdac_mix_paper
 needs_dist: dirichlet
 needs_grad: score
-# The innate reward is in utility units (team utility = extrinsic share / unit 0.2), ~5x the
-# extrinsic scale; rescale so the entropy bonus weighs as in VDAC (measured: without it the policy
-# entropy collapsed and seed 0 plateaued at ~0.7 win rate; with it 0.9 at 30k env steps).
-reward_scale: 0.2

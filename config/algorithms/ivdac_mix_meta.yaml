@@ -2,11 +2,6 @@
 # extrinsic team critic (VDAC-style, same mixer) scores the policy step the innate reward causes,
 # and the needs network moves the innate return where that step raises the extrinsic objective,
 # so it cannot inflate its own reward. A small KL to the Neutral prior keeps the optimum interior.
-name: ivdac_mix_meta
-learner: ivdac
-mixer: qmix
-needs: learned
-needs_dist: softmax
+base: ivdac_mix_paper
 needs_grad: meta
 needs_kl_coef: 0.01
-reward_scale: 0.2

@@ -1,14 +1,4 @@
-# IVDAC-mix with the mirror-descent needs objective: the needs network is fitted (KL) to
-# w* ∝ p · exp(Â / λ), Â = per-category advantages standardised over live agent-steps, p = the
-# Neutral prior: a bounded tilt with an interior optimum that no category can win by its scale,
-# learned 10x slower than the critic (needs_lr_scale) after a critic warm-up.
-name: ivdac_mix_mirror
-learner: ivdac
-mixer: qmix
-needs: learned
-needs_dist: softmax
-needs_grad: mirror
-needs_temperature: 1.0
-needs_lr_scale: 0.1
-needs_warmup_steps: 10000
-reward_scale: 0.2
+# IVDAC-mix's mirror-descent needs objective without the extrinsic reward in the policy's reward
+# (the needs study's ablation of beta_extrinsic).
+base: ivdac_mix
+beta_extrinsic: 0.0

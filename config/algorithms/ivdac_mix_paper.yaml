@@ -1,12 +1,8 @@
 # IVDAC-mix with the paper-literal needs objective L_w = -(w . A_vec) (Eq. needs_grd, the
-# reference IVRL form): kept as its own algorithm for the ablation of the needs objective.
-name: ivdac_mix_paper
-learner: ivdac
-mixer: qmix
-needs: learned
-needs_dist: softmax
+# reference IVRL form) and no extrinsic reward: kept as its own algorithm for the ablation of the
+# needs objective (before issue 8 this was ivdac_mix).
+base: ivdac_mix
 needs_grad: advantage
-# The innate reward is in utility units (team utility = extrinsic share / unit 0.2), ~5x the
-# extrinsic scale; rescale so the entropy bonus weighs as in VDAC (measured: without it the policy
-# entropy collapsed and seed 0 plateaued at ~0.7 win rate; with it 0.9 at 30k env steps).
-reward_scale: 0.2
+needs_lr_scale: 1.0
+needs_warmup_steps: 0
+beta_extrinsic: 0.0

@@ -184,15 +184,41 @@ def algo_from_dict(data: dict[str, Any]) -> AlgoConfig:
     return from_dict(AlgoConfig, data, "algo")
 
 
-def load_algo(name_or_path: str) -> dict[str, Any]:
-    """Raw dict of an algorithm file: a name in config/algorithms/ or a path."""
+def load_algo(name_or_path: str, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Raw dict of an algorithm file: a name in config/algorithms/ or a path.
+
+    A ``base: <algorithm>`` key (a file beside this one, a built-in name or a path) starts from
+    that algorithm file and overrides its fields: a variant states only what it changes, and is
+    named after its own file unless it sets ``name``. Bases may chain; a cycle is an error.
+    """
     p = Path(name_or_path)
     if not p.suffix:
         p = ALGO_DIR / f"{name_or_path}.yaml"
     if not p.exists():
         known = sorted(q.stem for q in ALGO_DIR.glob("*.yaml"))
         raise ConfigError(f"unknown algorithm {name_or_path!r}; known: {known}")
-    return load_yaml(p)
+    data = load_yaml(p)
+    base = data.pop("base", None)
+    if base is None:
+        return data
+    if not isinstance(base, str):
+        raise ConfigError(f"{p}: 'base' must be an algorithm name, got {base!r}")
+    if str(p.resolve()) in _seen:
+        raise ConfigError(f"{p}: the chain of 'base' algorithms is a cycle")
+    # a bare name: a file beside this one, else a built-in algorithm; else a path
+    near = p.parent / f"{base}.yaml"
+    target = base if Path(base).suffix else (str(near) if near.exists() else base)
+    try:
+        merged = load_algo(target, _seen + (str(p.resolve()),))
+    except ConfigError as e:
+        raise ConfigError(f"{p.name}: base {base!r}: {e}") from None
+    merged["name"] = p.stem         # a variant is never named after its base (run names, plots)
+    for k, v in data.items():
+        if k in ("model", "mixer_cfg") and isinstance(v, dict) and isinstance(merged.get(k), dict):
+            merged[k] = {**merged[k], **v}
+        else:
+            merged[k] = v
+    return merged
 
 
 def build_train_config(path: str | Path | None = None, algorithm: str | None = None,

@@ -129,19 +129,24 @@ class EpisodeStats:
     innate_return: np.ndarray   # [E] sum_t sum_i w . u (unscaled)
     length: np.ndarray          # [E]
     needs_mean: np.ndarray      # [K] mean needs weight per category over live agent-steps
+    allies_dead: np.ndarray     # [E] team robots lost (NaN when not reported)
 
-    PER_EPISODE = ("won", "enemies_killed", "n_enemies", "ext_return", "innate_return", "length")
+    PER_EPISODE = ("won", "enemies_killed", "n_enemies", "ext_return", "innate_return", "length",
+                   "allies_dead")
 
     @classmethod
     def of_batch(cls, batch: Batch, won: Sequence[bool], enemies_killed: Sequence[int],
-                 n_enemies: Sequence[int] | None = None) -> "EpisodeStats":
+                 n_enemies: Sequence[int] | None = None,
+                 allies_dead: Sequence[int] | None = None) -> "EpisodeStats":
         """Statistics of the episodes in ``batch`` (their outcomes given per episode;
-        ``n_enemies`` unknown -> NaN, and so is ``kill_frac``)."""
+        ``n_enemies`` / ``allies_dead`` unknown -> NaN, and so are ``kill_frac`` / ``allies_lost``)."""
         mask = batch.mask.numpy()
         needs_w, util = batch.needs_w.numpy(), batch.utilities.numpy()
-        n_en = np.full(len(won), np.nan) if n_enemies is None else np.asarray(n_enemies, float)
+        unknown = np.full(len(won), np.nan)
+        n_en = unknown if n_enemies is None else np.asarray(n_enemies, float)
+        lost = unknown if allies_dead is None else np.asarray(allies_dead, float)
         return cls(won=np.asarray(won, bool), enemies_killed=np.asarray(enemies_killed, float),
-                   n_enemies=n_en,
+                   n_enemies=n_en, allies_dead=lost,
                    ext_return=(batch.extrinsic.numpy() * mask).sum(1),
                    innate_return=((needs_w * util).sum((2, 3)) * mask).sum(1),
                    length=mask.sum(1).astype(np.int64),
@@ -162,6 +167,7 @@ class EpisodeStats:
             f"{prefix}ext_return": float(self.ext_return.mean()),
             f"{prefix}innate_return": float(self.innate_return.mean()),
             f"{prefix}ep_len": float(self.length.mean()),
+            f"{prefix}allies_lost": float(self.allies_dead.mean()),
         }
         for k, name in enumerate(need_names):
             out[f"{prefix}w_{name}"] = float(self.needs_mean[k])

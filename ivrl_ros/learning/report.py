@@ -36,11 +36,19 @@ def run_row(run_dir: Path) -> dict | None:
         "final_win_200": fe.get("win_rate", ""),
         "final_win_200_episodes": fe.get("episodes", ""),
         "final_kills_per_unit": float(last["kills_per_unit"]),
+        # behaviour of the re-evaluated greedy policy (blank for re-evaluations older than these keys)
+        "final_200_kills_per_unit": fe.get("kills_per_unit", ""),
+        "final_200_allies_lost": fe.get("allies_lost", ""),
+        "final_200_ep_len": fe.get("ep_len", ""),
         "final_ext_return": float(last["ext_return"]),
         "wall_s": float(summ.get("wall_s", last.get("wall_s", 0.0))),
         "finished": bool(summ),
         "run_dir": str(run_dir),
     }
+
+
+def _num(x, digits: int) -> str:
+    return "-" if x == "" else f"{float(x):.{digits}f}"
 
 
 def main(argv=None) -> int:
@@ -73,14 +81,16 @@ def main(argv=None) -> int:
                 f.write(f"Command: `{a.command}`\n\n")
             f.write("Greedy evaluation (32 episodes per evaluation point) on the fast path.\n\n")
             f.write("| scenario | algo | seed | env steps | final win (32 ep) | final win (re-eval) | best win | "
-                    "first eval >= 0.8 at | kills/unit | ext return | wall s |\n"
-                    "|---|---|---|---|---|---|---|---|---|---|---|\n")
+                    "first eval >= 0.8 at | kills/unit | allies lost (re-eval) | ep len (re-eval) | "
+                    "ext return | wall s |\n"
+                    "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
             for r in rows:
                 fw = (f"{r['final_win_200']:.3f} ({r['final_win_200_episodes']} ep)"
                       if r["final_win_200"] != "" else "-")
                 f.write(f"| {r['scenario']} | {r['algo']} | {r['seed']} | {r['env_steps']} | "
                         f"{r['final_win_rate']:.3f} | {fw} | {r['best_win_rate']:.3f} | {r['steps_to_80'] or '-'} | "
-                        f"{r['final_kills_per_unit']:.2f} | {r['final_ext_return']:.1f} | {r['wall_s']:.0f} |\n")
+                        f"{r['final_kills_per_unit']:.2f} | {_num(r['final_200_allies_lost'], 2)} | "
+                        f"{_num(r['final_200_ep_len'], 1)} | {r['final_ext_return']:.1f} | {r['wall_s']:.0f} |\n")
             f.write("\n| scenario | algo | seeds | median final win (32 ep) | median final win (re-eval) | "
                     "median best win |\n|---|---|---|---|---|---|\n")
             for (scen, algo), rs in sorted(groups.items()):

@@ -159,6 +159,7 @@ class EpisodeRunner:
         won = np.zeros(E, bool)
         kills = np.zeros(E)
         n_en = np.zeros(E)
+        lost = np.zeros(E)
         for e, (o, s, av) in enumerate(self.arenas.reset(seeds)):
             obs[e, 0], state[e, 0], avail[e, 0] = o, s, av
         h = self.actor.initial_hidden(E * n)
@@ -186,8 +187,9 @@ class EpisodeRunner:
                     buf.terminated[e, t] = 1.0 if terminal else 0.0
                     length[e] = t + 1
                     won[e], kills[e], n_en[e] = info["battle_won"], info["enemies_killed"], info["n_enemies"]
+                    lost[e] = info["allies_dead"]
                 else:
                     still.append(e)
             live = still
         batch = buf.to_batch(int(length.max()))
-        return batch, EpisodeStats.of_batch(batch, won, kills, n_en)
+        return batch, EpisodeStats.of_batch(batch, won, kills, n_en, lost)

@@ -257,7 +257,8 @@ class CentralTrainer:
             self.save()
         self.publish_weights()
         stats = EpisodeStats.of_batch(b, [ep.battle_won for ep in episodes],
-                                      [ep.enemies_killed for ep in episodes]
+                                      [ep.enemies_killed for ep in episodes],
+                                      allies_dead=[ep.allies_dead for ep in episodes]
                                       ).summary(self.n, self.state.need_names)
         metrics = {
             "policy_version": self.actor.version, "updates": counters.updates,
