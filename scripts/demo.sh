@@ -10,4 +10,9 @@ bash "$repo/scripts/setup.sh"
 # shellcheck disable=SC1091
 . "$repo/install/setup.bash"
 cd "$repo"
-exec team --duration 180 --run-dir runs/team_demo "$@"
+# The 3-minute budget is ~40k env steps, so the demo trains with a larger step size (lr 1e-3, the
+# needs objective and everything else as in config/algorithms/ivdac_mix.yaml), an update every 4
+# episodes, and episodes acted by the policy one version old accepted (with lag 0 ~16% of them
+# straddle an update and are dropped). Measured: docs/results/README.md, "The main job".
+exec team --duration 180 --run-dir runs/team_demo \
+    --algo-overrides "lr=0.001" --batch-episodes 4 --max-policy-lag 1 "$@"

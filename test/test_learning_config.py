@@ -64,3 +64,13 @@ def test_the_needs_study_names_resolve_to_the_default_and_the_paper_form():
     assert {**vars(study), "name": "ivdac_mix"} == vars(default)
     assert (paper.needs_grad, paper.beta_extrinsic, paper.needs_lr_scale, paper.needs_warmup_steps) == (
         "advantage", 0.0, 1.0, 0)
+
+
+def test_algo_with_overrides_is_typed_and_rejects_typos():
+    from ivrl_ros.learning.config import algo_with_overrides
+    algo = algo_with_overrides("ivdac_mix", ["lr=0.001", "model.hidden=32"])
+    assert (algo.lr, algo.model.hidden, algo.needs_grad) == (0.001, 32, "mirror")
+    with pytest.raises(ConfigError, match="lrr"):
+        algo_with_overrides("ivdac_mix", ["lrr=0.001"])
+    with pytest.raises(ConfigError, match="lr"):
+        algo_with_overrides("ivdac_mix", ["lr=fast"])

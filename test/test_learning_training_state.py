@@ -11,6 +11,7 @@ import torch
 
 from ivrl_ros.learning import checkpoint as ckpt
 from ivrl_ros.learning.config import build_train_config
+from sim.config import ConfigError
 from ivrl_ros.learning.episodes import (Batch, EpisodeStats, batch_from_episodes, live_agent_steps,
                                         mean_needs_weight)
 from ivrl_ros.learning.runner import EnvFactory, EpisodeRunner, InprocArenas
@@ -167,3 +168,13 @@ def test_fast_trainer_episodes_follow_the_one_episode_seed_scheme(tmp_path):
     assert sim.eval_episode_seed(2, 0) == sim.episode_seed(2, sim.seeding.HELD_OUT_EPISODE)
     with pytest.raises(ValueError):
         sim.episode_seed(2, sim.seeding.EPISODE_SEED_STRIDE)
+
+
+def test_a_warm_start_may_override_algorithm_fields_a_resume_may_not(tmp_path):
+    path = TrainingState.fresh(SCENARIO, "ivdac_mix", seed=1).save(tmp_path / "c.pt")
+    warm = TrainingState.from_checkpoint(path, resume=False, algo_overrides=["lr=0.002"])
+    assert warm.algo.lr == 0.002 and warm.algo.needs_grad == "mirror"
+    with pytest.raises(ConfigError, match="resumed run keeps the algorithm"):
+        TrainingState.from_checkpoint(path, resume=True, algo_overrides=["lr=0.002"])
+    with pytest.raises(ConfigError, match="lrr"):
+        TrainingState.from_checkpoint(path, resume=False, algo_overrides=["lrr=0.002"])

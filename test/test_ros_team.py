@@ -101,6 +101,8 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
     assert "restarting" in text and "policy_version=" in text and "steps/s=" in text
     rows = (run / "episodes.csv").read_text().splitlines()
     assert len(rows) - 1 >= 16
+    won = [row.split(",")[3] == "True" for row in rows[1:]][-100:]     # the result line's figure
+    assert f"win rate over the last {len(won)} episodes {sum(won) / len(won):.2f}" in text
     metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert metrics and metrics[-1]["policy_version"] >= 1  # versions only go up (0 at start)
     assert [m["policy_version"] for m in metrics] == sorted(m["policy_version"] for m in metrics)

@@ -207,3 +207,28 @@ def test_an_arena_of_another_env_stops_the_trainer(tmp_path):
     finally:
         nodes.stop_all()
         probe.close()
+
+
+def test_algo_overrides_set_fields_of_fresh_weights_and_a_typo_stops_the_trainer(tmp_path):
+    domain = procs.unique_domain_id(os.getpid() + 59)
+    env = procs.ros_env(domain)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    nodes = procs.NodeGroup(env, tmp_path / "logs", cwd=str(REPO))
+    probe = Probe("overrides_test", domain_id=domain)
+    spec = probe.listen(tc.TRAINER_ACTOR_SPEC, String, qos.LATCHED_QOS)
+    try:
+        typo = nodes.start("typo", "central_trainer", "--ros-args", "-p", f"scenario:={SCENARIO}",
+                           "-p", "algo_overrides:=lr=0.002 entropy_coeff=0.02",
+                           "-p", f"checkpoint_path:={tmp_path / 'typo.pt'}")
+        nodes.start("good", "central_trainer", "--ros-args", "-p", f"scenario:={SCENARIO}",
+                    "-p", "algo_overrides:=lr=0.002 model.hidden=32",
+                    "-p", f"checkpoint_path:={tmp_path / 'good.pt'}")
+        probe.wait_for(lambda: typo.poll() is not None and spec, 90, "the typo to stop, the spec")
+        assert typo.returncode != 0 and "entropy_coeff" in nodes.log("typo")
+        algo = tc.decode_json(spec[-1], "actor spec")["algo"]
+        assert (algo["lr"], algo["model"]["hidden"], algo["name"]) == (0.002, 32, "ivdac_mix")
+        probe.wait_for(lambda: "fresh weights (lr=0.002 model.hidden=32)" in nodes.log("good"),
+                       30, "the trainer's start line")   # logged just after the spec is published
+    finally:
+        nodes.stop_all()
+        probe.close()

@@ -221,6 +221,20 @@ def load_algo(name_or_path: str, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
     return merged
 
 
+def apply_algo_overrides(data: dict[str, Any], overrides: list[str]) -> AlgoConfig:
+    """An algorithm dict with ``field=value`` overrides (``model.hidden=32`` for nested fields),
+    as an AlgoConfig: what ``--set algo.<field>=value`` does for the fast trainer; a typo is a
+    ConfigError. ``data`` is changed in place."""
+    for k in ("model", "mixer_cfg"):
+        data[k] = dict(data.get(k) or {})
+    return algo_from_dict(apply_overrides(data, list(overrides)))
+
+
+def algo_with_overrides(name_or_path: str, overrides: list[str]) -> AlgoConfig:
+    """An algorithm file (a name in config/algorithms/ or a path) with ``field=value`` overrides."""
+    return apply_algo_overrides(load_algo(name_or_path), overrides)
+
+
 def build_train_config(path: str | Path | None = None, algorithm: str | None = None,
                        scenario: str | None = None, seed: int | None = None,
                        overrides: list[str] | None = None) -> TrainConfig:

@@ -30,6 +30,17 @@ def progress_line(episodes: list[dict], metrics: list[dict], t: float, restarts:
             f"needs_w[{wtxt}] dropped={m.get('dropped', {})} restarts={restarts}")
 
 
+def summary_line(episodes: list[dict], metrics: list[dict], last: int = 100) -> str:
+    """The run's result: win rate over its last ``last`` episodes (the main job's figure) and overall."""
+    tail = episodes[-last:]
+    win = sum(e["battle_won"] for e in tail) / len(tail) if tail else float("nan")
+    total = sum(e["battle_won"] for e in episodes) / len(episodes) if episodes else float("nan")
+    m = metrics[-1] if metrics else {}
+    return (f"[team] result: win rate over the last {len(tail)} episodes {win:.2f} "
+            f"(all {len(episodes)}: {total:.2f}); trained on {m.get('env_steps', 0)} env steps, "
+            f"policy_version={m.get('policy_version', 0)}")
+
+
 def write_episodes_csv(path: Path, episodes: list[dict]) -> None:
     """``episodes.csv``: one row per finished episode (:data:`EPISODE_COLUMNS`)."""
     with open(path, "w", newline="") as f:
@@ -115,6 +126,7 @@ def write_report(run: Path, episodes: list[dict], metrics: list[dict], scenario:
     """
     write_episodes_csv(run / "episodes.csv", episodes)
     write_metrics_jsonl(run / "metrics.jsonl", metrics)
+    say(summary_line(episodes, metrics))
     if plot:
         try:
             say(f"[team] learning curve: {plot_curve(episodes, metrics, run / 'learning_curve.png', scenario)}")

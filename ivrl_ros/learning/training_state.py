@@ -19,19 +19,21 @@ needs to build an Actor skeleton before a weight blob arrives.
 """
 from __future__ import annotations
 
+import copy
 import json
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import torch
 
 import sim
+from sim.config import ConfigError
 
 from . import checkpoint as ckpt
 from .acting import Actor, needs_preset_for
-from .config import AlgoConfig, algo_from_dict, load_algo, to_dict
+from .config import AlgoConfig, algo_from_dict, apply_algo_overrides, load_algo, to_dict
 from .learner import make_learner
 
 
@@ -160,10 +162,19 @@ class TrainingState:
         return cls(new_actor(scenario, algo, seed, 0, env_overrides))
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, resume: bool = True) -> "TrainingState":
-        """The run a checkpoint holds, built from its own algo and env_info (see :meth:`restore`)."""
+    def from_checkpoint(cls, path: str | Path, resume: bool = True,
+                        algo_overrides: Sequence[str] = ()) -> "TrainingState":
+        """The run a checkpoint holds, built from its own algo and env_info (see :meth:`restore`).
+        A warm start (``resume=False``) may override algorithm fields (``lr=0.001``); a resumed
+        run keeps its algorithm."""
         data = ckpt.load_checkpoint(path)
-        state = cls(Actor(data["algo"], data["env_info"], data.get("needs_preset")))
+        algo = data["algo"]
+        if algo_overrides:
+            if resume:
+                raise ConfigError("algorithm overrides apply to fresh weights or a warm start; "
+                                  "a resumed run keeps the algorithm of its checkpoint")
+            algo = apply_algo_overrides(copy.deepcopy(dict(algo)), list(algo_overrides))
+        state = cls(Actor(algo, data["env_info"], data.get("needs_preset")))
         state.restore(data, resume=resume)
         return state
 

@@ -34,6 +34,8 @@ if TYPE_CHECKING:
 PARAMS = (
     Param("scenario", sim.DEFAULT_SCENARIO, "sim scenario the arena runs (checked against /arena/info)"),
     Param("algorithm", "ivdac_mix", "config/algorithms/<name>.yaml or a path (ivdac_mix, ivdac_sum, vdac_mix, ...)"),
+    Param("algo_overrides", "", "algorithm fields of fresh or warm-started weights, 'lr=0.001 "
+                                "entropy_coef=0.02' (the fast trainer's --set algo.<field>=...)"),
     Param("batch_episodes", 8, "complete episodes per update"),
     Param("max_policy_lag", 0, "accept episodes acted by policies this many versions old"),
     Param("checkpoint_path", "runs/ros/checkpoint.pt", "atomic checkpoint written after updates"),
@@ -102,21 +104,28 @@ class CentralTrainer:
         """Resume (``resume``), warm-start (``init_checkpoint``) or start fresh; -> (state, how)."""
         from ivrl_ros.learning.checkpoint import CheckpointError
         from ivrl_ros.learning.training_state import TrainingState
+        from ivrl_ros.learning.config import algo_with_overrides
         p = self.p
+        overrides = str(p["algo_overrides"]).split()
         try:
             if p["resume"] and self.ckpt_path.exists():
-                state = TrainingState.from_checkpoint(self.ckpt_path, resume=True)
+                state = TrainingState.from_checkpoint(self.ckpt_path, resume=True,
+                                                      algo_overrides=overrides)
                 how = f"resumed {self.ckpt_path}"
             elif p["init_checkpoint"]:
                 if p["resume"]:
                     self.log.warn(f"resume: no checkpoint at {self.ckpt_path}; warm start instead")
-                state = TrainingState.from_checkpoint(p["init_checkpoint"], resume=False)
+                state = TrainingState.from_checkpoint(p["init_checkpoint"], resume=False,
+                                                      algo_overrides=overrides)
                 how = f"warm start {p['init_checkpoint']}"
             else:
                 if p["resume"]:
                     self.log.warn(f"resume: no checkpoint at {self.ckpt_path}; starting fresh")
-                return TrainingState.fresh(p["scenario"], p["algorithm"], int(p["seed"])), \
-                    "fresh weights"
+                algo = algo_with_overrides(p["algorithm"], overrides)
+                return TrainingState.fresh(p["scenario"], algo, int(p["seed"])), \
+                    "fresh weights" + (f" ({' '.join(overrides)})" if overrides else "")
+            if overrides:
+                how += f" ({' '.join(overrides)})"
         except (CheckpointError, ConfigError) as e:
             self.log.error(f"central_trainer: {e}")
             raise SystemExit(f"central_trainer: {e}") from None
