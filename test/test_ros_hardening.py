@@ -157,10 +157,10 @@ def test_7_repeated_observation_with_another_mask_is_rejected(rig):
 
 # -- finding 5 --------------------------------------------------------------------------------
 def test_5_oversized_blobs_are_refused_and_memory_stays_bounded(rig):
-    """Refused before the bytes are copied or parsed. Known limit: the process keeps one
-    receive buffer as large as the largest message it got (+50 MB here, a mapping below rclpy;
-    re-creating the subscription did not release it in the agent): repeated oversized blobs do
-    not add to it."""
+    """Refused before the bytes are copied or parsed, and the memory comes back: with the
+    project's Fast DDS profile (config/dds, history memory DYNAMIC) a sample's buffer is freed
+    when it leaves the history. Under rmw_fastrtps's default (PREALLOCATED_WITH_REALLOC) the
+    agent stayed ~50 MB larger after the first such blob."""
     pid = rig.nodes.procs[PLAIN].pid
     v = assert_alive_and_acting(rig).policy_version
     base = rss_mb(pid)
@@ -176,7 +176,7 @@ def test_5_oversized_blobs_are_refused_and_memory_stays_bounded(rig):
         sizes.append(rss_mb(pid))
     print(f"agent RSS before {base:.0f} MB, after each rejected 50 MB blob "
           f"{', '.join(f'{s:.0f}' for s in sizes)} MB")
-    assert sizes[-1] < base + 75, (base, sizes)  # one buffer at most, not one per blob
+    assert max(sizes) < base + 15, (base, sizes)  # no 50 MB buffer kept
     good = new_actor(SCENARIO, seed=1, version=v + 1)
     rig.publish_weights(good)  # later updates still arrive
     rig.probe.wait_for(lambda: rig.probe.logs("agent", None, f"{PLAIN}: hot-swapped to policy "

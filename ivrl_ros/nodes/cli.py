@@ -171,6 +171,9 @@ def run_node(make_node: Callable[[], Any], ros_args: list[str], spin: Callable |
     from rclpy.executors import ExternalShutdownException
 
     from rclpy.signals import SignalHandlerOptions
+
+    from ivrl_ros.nodes.dds_profile import use_project_profile
+    use_project_profile()
     rclpy.init(args=["node"] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)

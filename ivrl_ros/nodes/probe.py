@@ -17,6 +17,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
+from ivrl_ros.nodes.dds_profile import use_project_profile
+
 ROSOUT_ERROR = 40  # rcl_interfaces/msg/Log.ERROR
 ROSOUT_WARN = 30
 
@@ -27,6 +29,7 @@ class Probe:
     def __init__(self, name: str = "probe", args: list[str] | None = None,
                  domain_id: int | None = None):
         self.context = rclpy.Context()
+        use_project_profile()   # the same DDS profile as the nodes it talks to
         rclpy.init(args=args, context=self.context, domain_id=domain_id)
         self.node = Node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)

@@ -14,6 +14,8 @@ import time
 from pathlib import Path
 from typing import Mapping, Sequence
 
+from ivrl_ros.nodes.dds_profile import use_project_profile
+
 
 def unique_domain_id(seed: int | None = None) -> int:
     """A ROS_DOMAIN_ID in 1..100 derived from the pid, so parallel runs do not cross-talk."""
@@ -21,7 +23,8 @@ def unique_domain_id(seed: int | None = None) -> int:
 
 
 def ros_env(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Environment for node processes: loopback-only discovery, optional domain id."""
+    """Environment for node processes: loopback-only discovery, optional domain id, the
+    project's Fast DDS profile (``dds_profile``)."""
     env = dict(os.environ if base is None else base)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
@@ -29,7 +32,7 @@ def ros_env(domain_id: int | None = None, base: Mapping[str, str] | None = None)
         env["ROS_DOMAIN_ID"] = str(domain_id)
     env.setdefault("PYTHONUNBUFFERED", "1")
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
-    return env
+    return dict(use_project_profile(env))
 
 
 def module_cmd(module: str, *args: str) -> list[str]:
