@@ -147,10 +147,11 @@ def measure_agent(b: Bench, running: list, n: int) -> list[float]:
     b.probe.publisher(obs_t, Float32MultiArray, qos.LOCKSTEP_QOS)
     b.probe.listen(act_t, Int32MultiArray, qos.LOCKSTEP_QOS)
     b.probe.wait_subscribed(obs_t, 1, 60)
-    mk = lambda k: tc.encode_obs(0, k, False, b.obs[0], b.avail[0])  # noqa: E731
-    round_trips(b.probe, obs_t, act_t, mk, 50, lambda m: int(m.data[1]))
-    return round_trips(b.probe, obs_t, act_t, lambda k: mk(k + 50), n,
-                       lambda m: int(m.data[1]) - 50)
+    # request g is step g % 64 of episode g // 64 (an agent refuses steps past the episode limit)
+    mk = lambda g: tc.encode_obs(g // 64, g % 64, False, b.obs[0], b.avail[0])  # noqa: E731
+    index = lambda m: int(m.data[0]) * 64 + int(m.data[1])  # noqa: E731
+    round_trips(b.probe, obs_t, act_t, mk, 50, index)
+    return round_trips(b.probe, obs_t, act_t, lambda k: mk(k + 50), n, lambda m: index(m) - 50)
 
 
 def steps_per_second(b: Bench, running: list, seconds: float, what: str) -> tuple[float, float, list]:
