@@ -186,12 +186,16 @@ def test_central_trainer_resumes_a_fast_trainer_run(rig, tmp_path):
     assert ts["train_config"]["seed"] == 5  # what the fast trainer stored is kept
 
 
-def test_an_arena_of_another_env_stops_the_trainer(tmp_path):
-    domain = procs.unique_domain_id(os.getpid() + 53)
+def _own_domain(tmp_path: Path, offset: int, name: str) -> tuple[procs.NodeGroup, Probe]:
+    """A node group and a probe on a ROS domain of this test's own (no rig)."""
+    domain = procs.unique_domain_id(os.getpid() + offset)
     env = procs.ros_env(domain)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    nodes = procs.NodeGroup(env, tmp_path / "logs", cwd=str(REPO))
-    probe = Probe("mismatch_test", domain_id=domain)
+    return procs.NodeGroup(env, tmp_path / "logs", cwd=str(REPO)), Probe(name, domain_id=domain)
+
+
+def test_an_arena_of_another_env_stops_the_trainer(tmp_path):
+    nodes, probe = _own_domain(tmp_path, 53, "mismatch_test")
     try:
         proc = nodes.start("trainer", "central_trainer", "--ros-args", "-p", f"scenario:={SCENARIO}",
                            "-p", f"checkpoint_path:={tmp_path / 'c.pt'}")
@@ -210,11 +214,7 @@ def test_an_arena_of_another_env_stops_the_trainer(tmp_path):
 
 
 def test_algo_overrides_set_fields_of_fresh_weights_and_a_typo_stops_the_trainer(tmp_path):
-    domain = procs.unique_domain_id(os.getpid() + 59)
-    env = procs.ros_env(domain)
-    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    nodes = procs.NodeGroup(env, tmp_path / "logs", cwd=str(REPO))
-    probe = Probe("overrides_test", domain_id=domain)
+    nodes, probe = _own_domain(tmp_path, 59, "overrides_test")
     spec = probe.listen(tc.TRAINER_ACTOR_SPEC, String, qos.LATCHED_QOS)
     try:
         typo = nodes.start("typo", "central_trainer", "--ros-args", "-p", f"scenario:={SCENARIO}",
