@@ -229,8 +229,8 @@ class CentralTrainer:
         n, limit = int(self.p["batch_episodes"]), int(self.p["max_updates"])
         if len(self.batch) >= n and (limit <= 0 or self.state.counters.updates < limit):
             t0 = time.monotonic()
-            self.update(self.batch[:n])
-            self.batch = self.batch[n:]
+            used, self.batch = self.batch[:n], self.batch[n:]
+            self.update(used)
             self.busy_s += time.monotonic() - t0
 
     def listening_time(self) -> float:
@@ -257,11 +257,20 @@ class CentralTrainer:
         dt = time.perf_counter() - t0
         counters = self.state.counters
         counters.add_update(b.env_steps, len(episodes))
-        # on-policy: what was acted with older weights is now stale
+        # on-policy: what was acted with older weights is now stale (counted like every drop)
         oldest = self.actor.version - int(self.p["max_policy_lag"])
-        self.batch = [ep for ep in self.batch
-                      if ep.versions[ep.versions >= 0].min(initial=self.actor.version) >= oldest]
         self.asm.min_version = oldest
+        keep = []
+        for ep in self.batch:
+            acted = int(ep.versions[ep.versions >= 0].min(initial=self.actor.version))
+            if acted >= oldest:
+                keep.append(ep)
+            else:
+                self.asm.dropped["stale"] += 1
+                self.log.warn(f"dropped episode {ep.episode} (stale: acted with policy version "
+                              f"{acted} < {oldest}, waiting for the update); dropped so far: "
+                              f"{dict(self.asm.dropped)}")
+        self.batch = keep
         if counters.updates % max(1, int(self.p["checkpoint_every"])) == 0:
             self.save()
         self.publish_weights()
