@@ -213,19 +213,29 @@ def load_algo(name_or_path: str, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
     except ConfigError as e:
         raise ConfigError(f"{p.name}: base {base!r}: {e}") from None
     merged["name"] = p.stem         # a variant is never named after its base (run names, plots)
-    for k, v in data.items():
-        if k in ("model", "mixer_cfg") and isinstance(v, dict) and isinstance(merged.get(k), dict):
-            merged[k] = {**merged[k], **v}
+    return merge_algo(merged, data)
+
+
+NESTED_ALGO_BLOCKS = ("model", "mixer_cfg")
+"""AlgoConfig fields that are blocks of their own: merged key by key, not replaced"""
+
+
+def merge_algo(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with the fields of ``over`` (a variant file, train.yaml's ``algo:`` block);
+    the nested blocks are merged key by key. ``base`` is changed in place and returned."""
+    for k, v in over.items():
+        if k in NESTED_ALGO_BLOCKS and isinstance(v, dict) and isinstance(base.get(k), dict):
+            base[k] = {**base[k], **v}
         else:
-            merged[k] = v
-    return merged
+            base[k] = v
+    return base
 
 
 def apply_algo_overrides(data: dict[str, Any], overrides: list[str]) -> AlgoConfig:
     """An algorithm dict with ``field=value`` overrides (``model.hidden=32`` for nested fields),
     as an AlgoConfig: what ``--set algo.<field>=value`` does for the fast trainer; a typo is a
     ConfigError. ``data`` is changed in place."""
-    for k in ("model", "mixer_cfg"):
+    for k in NESTED_ALGO_BLOCKS:
         data[k] = dict(data.get(k) or {})
     return algo_from_dict(apply_overrides(data, list(overrides)))
 
@@ -257,14 +267,7 @@ def build_train_config(path: str | Path | None = None, algorithm: str | None = N
         if o.startswith("algorithm="):
             apply_overrides(data, [o])
     algo_name = data.get("algorithm", TrainConfig.algorithm)
-    algo = load_algo(algo_name)
-    algo.update(data.get("algo") or {})
-    for k in ("model", "mixer_cfg"):
-        if isinstance((data.get("algo") or {}).get(k), dict):
-            merged = dict(load_algo(algo_name).get(k) or {})
-            merged.update(data["algo"][k])
-            algo[k] = merged
-    data["algo"] = algo
+    data["algo"] = merge_algo(load_algo(algo_name), data.get("algo") or {})
     apply_overrides(data, [o for o in overrides if not o.startswith("algorithm=")])
     return from_dict(TrainConfig, data)
 

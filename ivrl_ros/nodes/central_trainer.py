@@ -122,8 +122,7 @@ class CentralTrainer:
                 if p["resume"]:
                     self.log.warn(f"resume: no checkpoint at {self.ckpt_path}; starting fresh")
                 algo = algo_with_overrides(p["algorithm"], overrides)
-                return TrainingState.fresh(p["scenario"], algo, int(p["seed"])), \
-                    "fresh weights" + (f" ({' '.join(overrides)})" if overrides else "")
+                state, how = TrainingState.fresh(p["scenario"], algo, int(p["seed"])), "fresh weights"
             if overrides:
                 how += f" ({' '.join(overrides)})"
         except (CheckpointError, ConfigError) as e:
@@ -221,7 +220,7 @@ class CentralTrainer:
             return
         episodes, drops = self.asm.poll(self.listening_time())
         for e, why in drops:
-            self.log.warn(f"dropped episode {e} ({why}); dropped so far: {dict(self.asm.dropped)}")
+            self.log_drop(e, why)
         for ep in episodes:
             if self.dump_dir is not None:
                 self.dump(ep)
@@ -232,6 +231,10 @@ class CentralTrainer:
             used, self.batch = self.batch[:n], self.batch[n:]
             self.update(used)
             self.busy_s += time.monotonic() - t0
+
+    def log_drop(self, episode: int, why: str) -> None:
+        """Every dropped episode is logged once, with its reason and the counts so far."""
+        self.log.warn(f"dropped episode {episode} ({why}); dropped so far: {dict(self.asm.dropped)}")
 
     def listening_time(self) -> float:
         """The assembler's clock: monotonic time minus the time spent in updates, so records
@@ -267,9 +270,8 @@ class CentralTrainer:
                 keep.append(ep)
             else:
                 self.asm.dropped["stale"] += 1
-                self.log.warn(f"dropped episode {ep.episode} (stale: acted with policy version "
-                              f"{acted} < {oldest}, waiting for the update); dropped so far: "
-                              f"{dict(self.asm.dropped)}")
+                self.log_drop(ep.episode, f"stale: acted with policy version {acted} < {oldest}, "
+                                          "waiting for the update")
         self.batch = keep
         if counters.updates % max(1, int(self.p["checkpoint_every"])) == 0:
             self.save()
