@@ -96,8 +96,10 @@ def test_lockstep_steps_advance_with_every_agent(rig):
     assert keys == sorted(keys) and len(set(keys)) == len(keys)
     info = tc.decode_json(probe.received[tc.ARENA_INFO][-1], "info")
     assert info["scenario"] == SCENARIO and info["env_info"]["agent_names"] == NAMES
+    # /clock is published only once a reader has matched, so the first steps may carry none
+    probe.wait_for(lambda: len(probe.received[tc.CLOCK]) >= 40, 30, "40 /clock messages")
     clocks = [m.clock.sec + m.clock.nanosec * 1e-9 for m in probe.received[tc.CLOCK]]
-    assert len(clocks) >= 40 and np.all(np.diff(clocks) > 0)
+    assert np.all(np.diff(clocks) > 0)
     for r in NAMES:
         odom = probe.received[tc.robot_topic(r, tc.ODOM)]
         assert odom and odom[-1].header.frame_id == "world"
@@ -118,8 +120,11 @@ def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(
                        "three fallbacks for ugv_1")
     finally:
         team.silent.clear()
-    logs = probe.logs("arena", Log.ERROR, "timed out after 0.300s waiting for ugv_1")
-    assert len(logs) >= 3 and "fallback action stop" in logs[-1].msg
+    timed_out = "timed out after 0.300s waiting for ugv_1"  # /rosout may lag /arena/step
+    probe.wait_for(lambda: len(probe.logs("arena", Log.ERROR, timed_out)) >= 3, 10,
+                   "three time-out logs")
+    logs = probe.logs("arena", Log.ERROR, timed_out)
+    assert "fallback action stop" in logs[-1].msg
     counts = [int(m.msg.split("(")[-1].split()[0]) for m in logs]
     assert counts == sorted(counts) and counts[-1] > counts[0]
     for r in _steps(steps, n0):
