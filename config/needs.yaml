@@ -30,3 +30,4 @@ scenarios:
   heterogeneous_melee: combat
   close_quarters_swarm: combat
   cooperative_mission: mission
+  outnumbered_long_range: combat

@@ -17,7 +17,8 @@ from sim.seeding import episode_seed, eval_episode_seed
 from sim.snapshot import Snapshot
 
 SCENARIOS: tuple[str, ...] = ("homogeneous_long_range", "heterogeneous_melee",
-                              "close_quarters_swarm", "cooperative_mission")
+                              "close_quarters_swarm", "cooperative_mission",
+                              "outnumbered_long_range")
 DEFAULT_SCENARIO = "heterogeneous_melee"
 
 

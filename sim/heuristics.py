@@ -4,7 +4,7 @@ They read the env's ground truth through ``env.snapshot()`` (a scripted controll
 learner) and return valid actions (always a subset of ``get_avail_actions()``). A policy that
 remembers things between steps keeps its memory itself (per env, per episode), never in the env.
 
-- homogeneous_long_range / heterogeneous_melee: focus fire (everyone engages the enemy with the
+- homogeneous_long_range / outnumbered_long_range / heterogeneous_melee: focus fire (everyone engages the enemy with the
   least health in its reach); units with nothing in reach advance on the team's focus target
   (the weakest enemy); ranged UAVs kite away from melee UGVs closing in.
 - close_quarters_swarm: spread into a wide line (no two UGVs within a drone's splash), hold it, and
@@ -224,6 +224,7 @@ Policy = Callable[["ArenaEnv"], np.ndarray]
 
 HEURISTICS: dict[str, Callable[[], Policy]] = {
     "homogeneous_long_range": lambda: focus_fire,
+    "outnumbered_long_range": lambda: focus_fire,
     "heterogeneous_melee": lambda: focus_fire,
     "close_quarters_swarm": lambda: swarm_spread,
     "cooperative_mission": MissionScoutRescue,

@@ -141,6 +141,6 @@ def test_needs_network_learns_paying_category(dist, grad, iters, thresh):
 
 
 def test_registry():
-    assert "ivdac" in LEARNERS
-    with pytest.raises(ValueError, match="unknown learner"):
-        make_learner(None, {}, AlgoConfig(learner="coma"))
+    with pytest.raises(ValueError, match="unknown learner 'reinforce'"):
+        make_learner(None, {}, AlgoConfig(learner="reinforce", needs="none"))
+    assert {"ivdac", "ia2c", "coma", "q", "mappo"} <= set(LEARNERS)

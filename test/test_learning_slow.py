@@ -38,3 +38,23 @@ def test_ivdac_mix_beats_random_on_homogeneous_long_range(tmp_path):
     rand_win, rand_kills = random_policy_metrics()
     assert ev["win_rate"] >= rand_win + 0.3, (ev, rand_win)
     assert ev["kills_per_unit"] > rand_kills + 0.2, (ev, rand_kills)
+
+
+BASELINE_BUDGETS = {"ia2c": 50_000, "coma": 100_000, "qmix": 30_000, "vdn": 30_000, "mappo": 20_000}
+"""env steps at which seed 0 had passed 0.75 greedy win rate in a 100k-step (IA2C, COMA) or
+30k-step run (runs/bl_check, eval every 10k): COMA's greedy policy fell to 0 between 30k and 70k
+before recovering, so it gets the whole 100k"""
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("algo", sorted(BASELINE_BUDGETS))
+def test_baseline_beats_random_on_homogeneous_long_range(algo, tmp_path):
+    cfg = build_train_config(CONFIG_DIR / "train.yaml", algo, SCENARIO, 0,
+                             [f"total_env_steps={BASELINE_BUDGETS[algo]}", "eval_every=1000000",
+                              "eval_episodes=32", "tensorboard=false", "progress=false",
+                              f"runs_dir={tmp_path}"])
+    ev = Trainer(cfg).train()["final_eval"]
+    rand_win, rand_kills = random_policy_metrics()
+    assert ev["win_rate"] >= rand_win + 0.3, (ev, rand_win)
+    assert ev["kills_per_unit"] > rand_kills + 0.2, (ev, rand_kills)

@@ -33,7 +33,8 @@ def _snapshot(env):
 def test_registry():
     assert sim.DEFAULT_SCENARIO == "heterogeneous_melee"
     assert sim.SCENARIOS == ("homogeneous_long_range", "heterogeneous_melee",
-                             "close_quarters_swarm", "cooperative_mission")
+                             "close_quarters_swarm", "cooperative_mission",
+                             "outnumbered_long_range")
 
 
 def test_shapes_match_env_info(env):

@@ -1,4 +1,6 @@
-"""Every scenario is solvable by its scripted heuristic and not by random valid actions.
+"""Every scenario is solvable by its scripted heuristic and not by random valid actions; the
+asymmetric mirrors (outnumbered / outgunned, like SMAC's 5m_vs_6m) are hard: the heuristic wins
+some fights and loses others, so learned policies have room to separate.
 
 Run with ``-s`` to see the measured rates.
 """
@@ -36,11 +38,21 @@ def win_rate(name, policy, episodes=EPISODES, seed=SEED):
     return wins / episodes, kills / episodes
 
 
+ASYMMETRIC = {"outnumbered_long_range"}
+"""the hard mirrors: the heuristic must win 35-80% (the issue's 40-70% band, widened by the
+~0.06 standard error of 60 episodes), random play (almost) never"""
+
+
 @pytest.mark.parametrize("name", sim.SCENARIOS)
 def test_heuristic_wins_random_loses(name):
-    h, hk = win_rate(name, sim.heuristic_policy(name))
-    r, rk = win_rate(name, None)
+    episodes = 60 if name in ASYMMETRIC else EPISODES
+    h, hk = win_rate(name, sim.heuristic_policy(name), episodes)
+    r, rk = win_rate(name, None, episodes)
     print(f"\n{name}: heuristic win {h:.0%} (kills {hk:.1f}), random win {r:.0%} (kills {rk:.1f}) "
-          f"over {EPISODES} episodes, seed {SEED}")
-    assert h >= 0.6
-    assert r <= 0.2
+          f"over {episodes} episodes, seed {SEED}")
+    if name in ASYMMETRIC:
+        assert 0.35 <= h <= 0.8
+        assert r <= 0.05
+    else:
+        assert h >= 0.6
+        assert r <= 0.2

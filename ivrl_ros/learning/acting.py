@@ -119,6 +119,10 @@ class Actor(nn.Module):
         if fixed.numel() != self.n_needs:
             raise ValueError(f"needs preset has {fixed.numel()} weights, env has {self.n_needs} needs")
         self.register_buffer("fixed_needs", fixed / fixed.sum())
+        if cfg.action_selection == "epsilon_greedy":
+            # the exploration rate travels with the weights (blob, checkpoint), so a robot node
+            # explores exactly as the trainer's schedule says
+            self.register_buffer("epsilon", torch.tensor(float(cfg.epsilon_start)))
         self.version = 0
         self._gen: torch.Generator | None = None
 
@@ -204,6 +208,8 @@ class Actor(nn.Module):
         logits = masked_logits(logits.squeeze(1), avail)                   # [n, A]
         if greedy:
             actions = logits.argmax(-1)
+        elif self.config.action_selection == "epsilon_greedy":
+            actions = epsilon_greedy(logits, avail, float(self.epsilon), self._gen)
         else:
             probs = torch.softmax(logits, -1)
             if not torch.isfinite(probs).all():  # multinomial would raise an opaque RuntimeError
@@ -304,6 +310,17 @@ class Actor(nn.Module):
         self.load_state_dict(state)
         self.version = version
         return version
+
+
+def epsilon_greedy(q: torch.Tensor, avail: torch.Tensor, epsilon: float,
+                   gen: torch.Generator | None = None) -> torch.Tensor:
+    """Actions (n,): with probability ``epsilon`` uniform over the available actions, else the
+    argmax of the (masked) Q-values q (n, A)."""
+    if not torch.isfinite(q).all():
+        raise PolicyOutputError("Q-values are not finite (NaN/inf)")
+    explore = torch.rand(q.shape[0], generator=gen) < epsilon
+    uniform = torch.multinomial(avail.clamp_min(0.0), 1, generator=gen).squeeze(-1)
+    return torch.where(explore, uniform, q.argmax(-1))
 
 
 def _gamma(alpha: torch.Tensor, gen: torch.Generator) -> torch.Tensor:

@@ -115,6 +115,32 @@ class AlgoConfig:
     """weight of KL(w(o) || prior) on the learned needs weights, prior = needs_init preset or uniform (= Neutral); 0: off"""
     needs_lr_anneal_steps: int = 0
     """anneal the needs network's learning rate linearly from lr to 0 over this many env steps; 0: off"""
+    action_selection: Literal["sample", "epsilon_greedy"] = "sample"
+    """how agents explore: sample the policy's softmax, or (value learners) epsilon-greedy over
+    the Q-values that the same network then outputs"""
+    epsilon_start: float = 1.0
+    """epsilon_greedy: exploration rate at the start of training"""
+    epsilon_finish: float = 0.05
+    """epsilon_greedy: exploration rate after the anneal"""
+    epsilon_anneal_steps: int = 50_000
+    """epsilon_greedy: env steps of the linear anneal from epsilon_start to epsilon_finish"""
+    replay_episodes: int = 5000
+    """value learners: episodes the replay buffer holds (oldest dropped first)"""
+    replay_batch: int = 32
+    """value learners: episodes sampled from the replay buffer per update"""
+    target_update_episodes: int = 200
+    """value learners and COMA: copy the online networks to the target networks every this many
+    collected episodes"""
+    double_q: bool = True
+    """value learners: double-Q bootstrap (online argmax, target value)"""
+    critic_hidden: int = 128
+    """COMA: width of the centralised critic Q(s, a) (a 3-layer MLP)"""
+    ppo_epochs: int = 5
+    """MAPPO: optimisation passes over each batch"""
+    ppo_clip: float = 0.2
+    """MAPPO: clip range of the probability ratio (and of the value change)"""
+    value_norm: bool = True
+    """MAPPO: normalise the value targets with running statistics (Yu et al. 2022)"""
     model: ModelConfig = field(default_factory=ModelConfig)
     mixer_cfg: MixerConfig = field(default_factory=MixerConfig)
 
@@ -134,6 +160,26 @@ class AlgoConfig:
                               "algo.needs_warmup_steps must be >= 0")
         if self.needs_temperature <= 0 or self.needs_lr_scale <= 0:
             raise ConfigError("algo.needs_temperature and algo.needs_lr_scale must be > 0")
+        if not 0.0 <= self.epsilon_finish <= self.epsilon_start <= 1.0:
+            raise ConfigError("algo.epsilon_*: need 0 <= epsilon_finish <= epsilon_start <= 1, got "
+                              f"{self.epsilon_finish}, {self.epsilon_start}")
+        if min(self.epsilon_anneal_steps, self.replay_episodes - 1, self.replay_batch - 1,
+               self.target_update_episodes - 1, self.ppo_epochs - 1, self.critic_hidden - 1) < 0:
+            raise ConfigError("algo.epsilon_anneal_steps must be >= 0 and algo.replay_episodes, "
+                              "replay_batch, target_update_episodes, ppo_epochs, critic_hidden >= 1")
+        if self.replay_batch > self.replay_episodes:
+            raise ConfigError(f"algo.replay_batch ({self.replay_batch}) exceeds algo.replay_episodes "
+                              f"({self.replay_episodes})")
+        if not 0.0 < self.ppo_clip < 1.0:
+            raise ConfigError(f"algo.ppo_clip: must be in (0, 1), got {self.ppo_clip}")
+        if self.learner != "ivdac" and self.needs != "none":
+            raise ConfigError(f"algo.learner {self.learner!r} learns from the extrinsic team reward: "
+                              f"it takes needs: none, got needs: {self.needs!r}")
+        value_learner = self.learner == "q"
+        if value_learner != (self.action_selection == "epsilon_greedy"):
+            raise ConfigError("algo.action_selection: epsilon_greedy goes with the value learner "
+                              f"(learner: q) and only with it; got learner {self.learner!r} with "
+                              f"{self.action_selection!r}")
 
 
 @dataclass

@@ -18,7 +18,8 @@ w_i the needs weights, u_i the utilities and s the global state:
 VDAC baselines (needs='none'): one value per agent (K = 1), extrinsic team reward.
 The needs weights are detached everywhere except in L_w, so each loss reaches only its own network.
 
-Other learners (IA2C, COMA, VDN/QMIX value learners) register in :data:`LEARNERS`.
+The other learners (IA2C, COMA, the VDN / QMIX value learners, MAPPO: ``baselines``) register in
+:data:`LEARNERS` too.
 """
 from __future__ import annotations
 
@@ -46,9 +47,18 @@ def register_learner(name: str):
 
 
 def make_learner(actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
+    from . import baselines  # noqa: F401  (registers IA2C, COMA, the value learners, MAPPO)
+
     if cfg.learner not in LEARNERS:
         raise ValueError(f"unknown learner {cfg.learner!r}; known: {sorted(LEARNERS)}")
     return LEARNERS[cfg.learner](actor, env_info, cfg)
+
+
+def make_optimizer(params, cfg: AlgoConfig) -> torch.optim.Optimizer:
+    """The algorithm's optimiser (RMSprop or Adam) over parameters or parameter groups."""
+    if cfg.optimizer == "rmsprop":
+        return torch.optim.RMSprop(params, lr=cfg.lr, alpha=cfg.optim_alpha, eps=cfg.optim_eps)
+    return torch.optim.Adam(params, lr=cfg.lr, eps=cfg.optim_eps)
 
 
 @register_learner("ivdac")
@@ -78,10 +88,7 @@ class IVDACLearner:
             needs_ids = {id(p) for p in actor.needs.parameters()}
             groups = [{"params": [p for p in params if id(p) not in needs_ids]},
                       {"params": [p for p in params if id(p) in needs_ids]}]
-        if cfg.optimizer == "rmsprop":
-            self.optimizer = torch.optim.RMSprop(groups, lr=cfg.lr, alpha=cfg.optim_alpha, eps=cfg.optim_eps)
-        else:
-            self.optimizer = torch.optim.Adam(groups, lr=cfg.lr, eps=cfg.optim_eps)
+        self.optimizer = make_optimizer(groups, cfg)
         self.params = params
         # env steps seen by update(): the clock of the needs-lr schedule and warm-up (restored
         # from the training state's counters on resume)

@@ -328,6 +328,12 @@ class HomogeneousLongRange(CombatEnv):
     name = "homogeneous_long_range"
 
 
+class OutnumberedLongRange(CombatEnv):
+    """SMAC 5m_vs_6m mirror: 5 armoured ranged UGVs vs 6 scripted ranged UGVs."""
+
+    name = "outnumbered_long_range"
+
+
 class HeterogeneousMelee(CombatEnv):
     """SMAC 2s3z mirror: 3 melee UGVs + 2 ranged UAVs vs the same, scripted."""
 

@@ -1,0 +1,60 @@
+"""What the baseline learners share: the optimiser over the actor and the critic modules, one
+clipped gradient step per update, the env-step clock, state for checkpoints, target networks."""
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import torch
+import torch.nn as nn
+
+from ..acting import Actor
+from ..config import AlgoConfig
+from ..learner import make_optimizer
+from ..networks import masked_logits
+
+
+class BaselineLearner:
+    """Base of the baselines: ``critic`` holds every learner-side module (target copies frozen)."""
+
+    def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig,
+                 critic: nn.ModuleDict):
+        self.actor, self.cfg, self.critic = actor, cfg, critic
+        self.n_agents = int(env_info["n_agents"])
+        self.n_actions = int(env_info["n_actions"])
+        self.state_dim = int(env_info["state_shape"])
+        self.params = [p for p in list(actor.parameters()) + list(critic.parameters())
+                       if p.requires_grad]
+        self.optimizer = make_optimizer(self.params, cfg)
+        self.env_steps = 0          # env steps seen by update() (restored on resume)
+
+    def gradient_step(self, loss: torch.Tensor) -> float:
+        """zero_grad, backward, global-norm clip, step; returns the gradient norm."""
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        gn = torch.nn.utils.clip_grad_norm_(self.params, self.cfg.grad_clip)
+        self.optimizer.step()
+        return float(gn.item())
+
+    def state_dict(self) -> dict[str, Any]:
+        return self.critic.state_dict()
+
+    def load_state_dict(self, sd: dict[str, Any]) -> None:
+        self.critic.load_state_dict(sd)
+
+
+def frozen_copy(module: nn.Module) -> nn.Module:
+    """A target network: a copy of ``module`` that no optimiser or gradient reaches."""
+    target = copy.deepcopy(module)
+    target.requires_grad_(False)
+    return target
+
+
+def alive_mask(avail: torch.Tensor) -> torch.Tensor:
+    """1 where a robot is alive (it has an action besides the no-op): avail (..., A) -> (...)."""
+    return (avail[..., 1:].sum(-1) > 0).to(torch.float32)
+
+
+def masked_log_probs(logits: torch.Tensor, avail: torch.Tensor) -> torch.Tensor:
+    """log pi over the available actions (unavailable ones get ~ -inf)."""
+    return torch.log_softmax(masked_logits(logits, avail), -1)
