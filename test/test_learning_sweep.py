@@ -1,0 +1,120 @@
+"""ivrl_sweep: a grid of real (tiny) runs on the local pool and on a local Ray instance gives the
+same results rows; finished runs are skipped, an unfinished one resumes; typos fail up front."""
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ivrl_ros.learning import sweep as sw
+from sim.config import ConfigError
+
+pytestmark = pytest.mark.timeout(600)
+
+GRID = {"name": "tiny", "algorithms": ["vdac_sum", "qmix"],
+        "scenarios": {"homogeneous_long_range": 1200, "outnumbered_long_range": 1200},
+        "seeds": [0, 1], "reeval_episodes": 6,
+        "overrides": ["eval_every=600", "eval_episodes=4", "batch_episodes=4",
+                      "tensorboard=false", "algo.replay_batch=4"]}
+
+
+def write_grid(tmp: Path, **over) -> Path:
+    p = tmp / "tiny.yaml"
+    p.write_text(yaml.safe_dump({**GRID, **over}))
+    return p
+
+
+def read_rows(path: Path) -> list[dict]:
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def deterministic(rows):
+    return [{k: r[k] for k in sw.DETERMINISTIC_FIELDS} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def local_grid(tmp_path_factory):
+    """The 2 x 2 x 2 grid run once on the local pool: (sweep file, results CSV, runs dir, log)."""
+    tmp = tmp_path_factory.mktemp("sweep")
+    grid = write_grid(tmp)
+    results, runs = tmp / "local.csv", tmp / "runs"
+    logs: list[str] = []
+    rows = sw.sweep(sw.load_sweep(grid), results, parallel=2, runs_dir=runs, log=logs.append)
+    assert len(rows) == 8
+    return grid, results, runs, logs
+
+
+def test_local_pool_runs_grid_then_skips_finished_and_resumes_unfinished(local_grid):
+    grid, results, runs, first_logs = local_grid
+    cfg = sw.load_sweep(grid)
+    table = read_rows(results)
+    assert {(r["algorithm"], r["scenario"], r["seed"]) for r in table} == {
+        (a, s, str(k)) for a in GRID["algorithms"] for s in GRID["scenarios"] for k in (0, 1)}
+    for r in table:
+        assert int(r["env_steps"]) >= 1200 and int(r["eval_episodes"]) == 6
+        assert 0.0 <= float(r["final_win_rate"]) <= 1.0
+    curves = read_rows(sw.curves_path(results))
+    assert {r["run"] for r in curves} == {r["run"] for r in table}
+    assert sum(1 for line in first_logs if "] [" in line) == 8     # a progress line per run
+
+    # rerun: nothing to do; then drop one run's result row: only that run is redone, resumed
+    logs: list[str] = []
+    sw.sweep(cfg, results, parallel=2, runs_dir=runs, log=logs.append)
+    assert "8 finished, 0 to run" in logs[0]
+    run_dir = runs / "tiny" / table[0]["run"]
+    (run_dir / "row.json").unlink()
+    logs.clear()
+    rows = sw.sweep(cfg, results, parallel=2, runs_dir=runs, log=logs.append)
+    assert "7 finished, 1 to run" in logs[0] and len(rows) == 8
+    assert (run_dir / "provenance_resume.json").exists()      # resumed from its checkpoint
+    assert deterministic(read_rows(results)) == deterministic(table)
+
+
+def test_typos_fail_before_any_run(tmp_path):
+    with pytest.raises(ConfigError, match="unknown algorithm 'qmx'"):
+        sw.plan(sw.load_sweep(write_grid(tmp_path, algorithms=["qmx"])), tmp_path)
+    with pytest.raises(ConfigError, match="unknown key"):
+        sw.load_sweep(write_grid(tmp_path, seed=[0]))
+    with pytest.raises(ConfigError, match="eval_evry"):
+        sw.plan(sw.load_sweep(write_grid(tmp_path, overrides=["eval_evry=5"])), tmp_path)
+    assert not (tmp_path / "tiny").exists()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_ray_cluster_gives_the_local_pools_rows(local_grid):
+    pytest.importorskip("ray")
+    grid, local_results, _, _ = local_grid
+    ray_cli = shutil.which("ray") or str(Path(sys.executable).with_name("ray"))
+    tmp = Path(tempfile.mkdtemp(prefix="ivrl_ray_", dir="/tmp"))  # Ray's socket paths: keep it short
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    port = _free_port()
+    start = subprocess.run([ray_cli, "start", "--head", "--node-ip-address=127.0.0.1",
+                            f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
+                            f"--temp-dir={tmp / 'r'}", "--disable-usage-stats"],
+                           env=env, capture_output=True, text=True, timeout=180)
+    try:
+        assert start.returncode == 0, start.stdout + start.stderr
+        out = subprocess.run([sys.executable, "-m", "ivrl_ros.learning.sweep", str(grid),
+                              "--ray", f"127.0.0.1:{port}", "--results", str(tmp / "ray.csv"),
+                              "--runs-dir", str(tmp / "runs")],
+                             env=env, capture_output=True, text=True, timeout=400)
+        assert out.returncode == 0, out.stdout + out.stderr
+        assert "on Ray (127.0.0.1:" in out.stdout
+        assert deterministic(read_rows(tmp / "ray.csv")) == deterministic(read_rows(local_results))
+    finally:
+        subprocess.run([ray_cli, "stop", "--force"], env=env, capture_output=True, timeout=120)
+        shutil.rmtree(tmp, ignore_errors=True)
