@@ -32,6 +32,7 @@ setup(
             "team = ivrl_ros.nodes.team:main",
             "ivrl_train = ivrl_ros.learning.train:main",
             "ivrl_sweep = ivrl_ros.learning.sweep:main",
+            "ivrl_report = ivrl_ros.learning.results_report:main",
             "ivrl_arena_demo = sim.demo:main",
         ],
     },
