@@ -42,10 +42,14 @@ def heuristic_policy(name: str) -> Callable[[ArenaEnv], np.ndarray]:
     return HEURISTICS[name]()
 
 
-def parallel_env(name: str = DEFAULT_SCENARIO, seed: int = 0, **overrides: Any):
-    """PettingZoo ParallelEnv over the same arena (``action_mask`` in infos)."""
+def parallel_env(name: str = DEFAULT_SCENARIO, seed: int = 0, keep_dead_agents: bool = False,
+                 strict: bool = False, **overrides: Any):
+    """PettingZoo ParallelEnv over the same arena (``action_mask`` in infos); with
+    ``keep_dead_agents`` dead robots stay in play until the episode ends (SMAC convention, what
+    TorchRL's PettingZooWrapper needs). See sim.pettingzoo_env."""
     from sim.pettingzoo_env import ArenaParallelEnv
-    return ArenaParallelEnv(make_env(name, seed, **overrides))
+    return ArenaParallelEnv(make_env(name, seed, **overrides), strict=strict,
+                            keep_dead_agents=keep_dead_agents)
 
 
 __all__ = ["SCENARIOS", "DEFAULT_SCENARIO", "make_env", "heuristic_policy", "parallel_env",

@@ -1,14 +1,22 @@
 """PettingZoo ParallelEnv over the SMAC-style arena.
 
 - observation_space(agent): Box(-1, 1, (obs_dim,), float32) (the SMAC-style features are
-  normalised into [-1, 1]); action_space(agent): Discrete(n_actions).
-- infos[agent]["action_mask"]: int8 (n_actions,) availability (standard PettingZoo convention);
-  infos[agent]["utilities"]: float32 (n_needs,); every agent's info also carries the team's
-  ``battle_won`` and ``state`` (global state, for centralised critics).
-- rewards: the team's extrinsic reward, shared by every live agent.
-- a robot that dies is terminated and leaves ``agents``; at the time limit all are truncated.
-- an action that is unavailable is replaced by ``stop`` (PettingZoo callers often sample
-  unmasked); ``strict=True`` raises ``sim.ActionError`` instead.
+  normalised into [-1, 1]); action_space(agent): Discrete(n_actions); ``state()`` the global
+  state (for centralised critics), Box(-1, 1, (state_dim,)).
+- infos[agent]: the same keys after ``reset`` and every ``step``: ``action_mask`` int8
+  (n_actions,) (PettingZoo convention), ``utilities`` float32 (n_needs,), and the team's
+  ``battle_won`` and ``enemies_killed`` (False / 0 at reset).
+- rewards: the team's extrinsic reward, shared by every agent in play.
+- Dead robots, two conventions:
+  * default (PettingZoo): a robot that dies is terminated and leaves ``agents``;
+  * ``keep_dead_agents=True`` (SMAC, and what trainers with fixed agent groups such as TorchRL's
+    ``PettingZooWrapper`` need): every robot stays in ``agents`` until the episode ends; a dead
+    one sees a zero observation and has only the no-op in its mask, and all agents are
+    terminated (or truncated at the time limit) together.
+  At the time limit all are truncated.
+- Outside ``strict`` mode, an unavailable action is replaced by ``stop`` (callers often sample
+  unmasked) and actions for robots that already died are ignored; ``strict=True`` raises
+  ``sim.ActionError`` for both. Names that are not robots of this env always raise.
 """
 from __future__ import annotations
 
@@ -25,9 +33,11 @@ from sim.errors import ActionError
 class ArenaParallelEnv(ParallelEnv):
     metadata = {"name": "ivrl_arena_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
 
-    def __init__(self, env, strict: bool = False, render_mode: str | None = None) -> None:
+    def __init__(self, env, strict: bool = False, render_mode: str | None = None,
+                 keep_dead_agents: bool = False) -> None:
         self.env = env
         self.strict = strict
+        self.keep_dead_agents = keep_dead_agents
         self.render_mode = render_mode
         info = env.get_env_info()
         self.possible_agents = list(info["agent_names"])
@@ -47,38 +57,41 @@ class ArenaParallelEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         return np.clip(self.env.get_state(), -1.0, 1.0)
 
-    def _obs(self) -> dict[str, np.ndarray]:
+    def _obs(self, agents: list[str]) -> dict[str, np.ndarray]:
         o = np.clip(self.env.get_obs(), -1.0, 1.0)
-        return {a: o[self._index[a]] for a in self.agents}
+        if self.keep_dead_agents:
+            o = np.where(self.env.alive[:, None], o, 0.0).astype(np.float32)
+        return {a: o[self._index[a]] for a in agents}
 
-    def _infos(self, extra: dict[str, Any] | None = None) -> dict[str, dict[str, Any]]:
+    def _infos(self, agents: list[str], battle_won: bool, enemies_killed: int) -> dict[str, dict]:
         av = self.env.get_avail_actions()
         u = self.env.get_utilities()
-        out = {}
-        for a in self.agents:
-            i = self._index[a]
-            d = {"action_mask": av[i].copy(), "utilities": u[i].copy()}
-            if extra:
-                d.update(extra)
-            out[a] = d
-        return out
+        return {a: {"action_mask": av[self._index[a]].copy(), "utilities": u[self._index[a]].copy(),
+                    "battle_won": bool(battle_won), "enemies_killed": int(enemies_killed)}
+                for a in agents}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         self.env.reset(seed=seed)
         self.agents = list(self.possible_agents)
-        return self._obs(), self._infos()
+        return self._obs(self.agents), self._infos(self.agents, False, 0)
 
-    def step(self, actions: dict[str, int]):
+    def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise ActionError("episode is over: call reset() before step()")
-        unknown = sorted(set(actions) - set(self.agents))
+        unknown = sorted(set(actions) - set(self.possible_agents))
         if unknown:
-            raise ActionError(f"actions for agents not in play: {unknown}")
-        av = self.env.get_avail_actions()
+            raise ActionError(f"actions for agents this env does not have: {unknown}")
         alive = self.env.alive
+        gone = sorted(a for a in actions if a not in self.agents
+                      or (self.keep_dead_agents and not alive[self._index[a]]))
+        if gone and self.strict:
+            raise ActionError(f"actions for robots no longer in play: {gone}")
+        av = self.env.get_avail_actions()
         a = np.where(alive, ACTION_STOP, ACTION_NOOP).astype(np.int64)
         for name, act in actions.items():
             i = self._index[name]
+            if not alive[i]:
+                continue                                      # a dead robot's action: ignored
             act = int(act)
             if not (0 <= act < av.shape[1]) or not av[i, act]:
                 if self.strict:
@@ -88,19 +101,16 @@ class ArenaParallelEnv(ParallelEnv):
         reward, done, info = self.env.step(a)
         alive = self.env.alive
         timeout = bool(info["episode_limit"])
-        live_before = list(self.agents)
-        rewards = {ag: float(reward) for ag in live_before}
-        terms = {ag: bool((done and not timeout) or not alive[self._index[ag]]) for ag in live_before}
-        truncs = {ag: bool(timeout) for ag in live_before}
-        obs = {ag: np.clip(self.env.get_obs()[self._index[ag]], -1.0, 1.0) for ag in live_before}
-        extra = {"battle_won": info["battle_won"], "enemies_killed": info["enemies_killed"],
-                 "state": self.state()}
-        infos = self._infos(extra)
-        for ag in live_before:
-            if ag not in infos:
-                infos[ag] = {"action_mask": self.env.get_avail_actions()[self._index[ag]].copy(),
-                             "utilities": self.env.get_utilities()[self._index[ag]].copy(), **extra}
-        self.agents = [ag for ag in live_before if not (terms[ag] or truncs[ag])]
+        in_play = list(self.agents)
+        rewards = {ag: float(reward) for ag in in_play}
+        if self.keep_dead_agents:
+            terms = {ag: bool(done and not timeout) for ag in in_play}
+        else:
+            terms = {ag: bool((done and not timeout) or not alive[self._index[ag]]) for ag in in_play}
+        truncs = {ag: timeout for ag in in_play}
+        obs = self._obs(in_play)
+        infos = self._infos(in_play, info["battle_won"], info["enemies_killed"])
+        self.agents = [ag for ag in in_play if not (terms[ag] or truncs[ag])]
         return obs, rewards, terms, truncs, infos
 
     def render(self) -> np.ndarray:

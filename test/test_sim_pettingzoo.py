@@ -11,9 +11,68 @@ from sim.render import save_gif, save_png
 pytestmark = pytest.mark.timeout(120)
 
 
+@pytest.mark.parametrize("keep_dead", [False, True])
 @pytest.mark.parametrize("name", sim.SCENARIOS)
-def test_parallel_api(name):
-    parallel_api_test(sim.parallel_env(name, seed=0), num_cycles=150)
+def test_parallel_api(name, keep_dead):
+    parallel_api_test(sim.parallel_env(name, seed=0, keep_dead_agents=keep_dead), num_cycles=150)
+
+
+INFO_KEYS = {"action_mask", "utilities", "battle_won", "enemies_killed"}
+
+
+def random_actions(rng, infos, agents):
+    return {a: int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in agents}
+
+
+def test_reset_and_step_infos_have_the_same_keys_and_state_is_not_repeated():
+    pe = sim.parallel_env("homogeneous_long_range", seed=0)
+    _, infos = pe.reset(seed=1)
+    assert all(set(i) == INFO_KEYS for i in infos.values())
+    assert not infos["ugv_0"]["battle_won"] and infos["ugv_0"]["enemies_killed"] == 0
+    _, _, _, _, infos = pe.step(random_actions(np.random.default_rng(0), infos, pe.agents))
+    assert all(set(i) == INFO_KEYS for i in infos.values())
+    assert pe.state().shape == pe.state_space.shape
+
+
+def test_keep_dead_agents_keeps_every_robot_until_the_end_with_zero_obs_and_noop_mask():
+    pe = sim.parallel_env("homogeneous_long_range", seed=0, keep_dead_agents=True)
+    rng = np.random.default_rng(0)
+    saw_dead, lengths = False, []
+    for ep in range(6):
+        obs, infos = pe.reset(seed=ep)
+        t = 0
+        while pe.agents:
+            assert pe.agents == pe.possible_agents            # nobody leaves before the end
+            acts = {a: pe.action_space(a).sample() for a in pe.agents}  # dead robots get actions too
+            obs, rew, term, trunc, infos = pe.step(acts)
+            t += 1
+            for a in pe.possible_agents:
+                if not pe.env.alive[pe._index[a]]:
+                    saw_dead = True
+                    assert not obs[a].any() and infos[a]["action_mask"].tolist() == [1] + [0] * 8
+            assert len(set(term.values())) == 1 and len(set(trunc.values())) == 1
+        lengths.append(t)
+    assert saw_dead and min(lengths) > 5
+
+
+def test_actions_for_dead_robots_are_ignored_unless_strict():
+    pe = sim.parallel_env("homogeneous_long_range", seed=0)
+    rng = np.random.default_rng(0)
+    obs, infos = pe.reset(seed=3)
+    while len(pe.agents) == len(pe.possible_agents):
+        obs, rew, term, trunc, infos = pe.step(random_actions(rng, infos, pe.agents))
+    dead = sorted(set(pe.possible_agents) - set(pe.agents))[0]
+    pe.step({**random_actions(rng, infos, pe.agents), dead: 1})     # no error
+    with pytest.raises(sim.ActionError, match="agents this env does not have"):
+        pe.step({"ugv_9": 1})
+    strict = sim.parallel_env("homogeneous_long_range", seed=0, strict=True)
+    obs, infos = strict.reset(seed=3)
+    rng = np.random.default_rng(0)
+    while len(strict.agents) == len(strict.possible_agents):
+        obs, rew, term, trunc, infos = strict.step(random_actions(rng, infos, strict.agents))
+    dead = sorted(set(strict.possible_agents) - set(strict.agents))[0]
+    with pytest.raises(sim.ActionError, match="no longer in play"):
+        strict.step({**random_actions(rng, infos, strict.agents), dead: 1})
 
 
 def test_parallel_masks_and_death():
