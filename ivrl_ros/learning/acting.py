@@ -23,19 +23,27 @@ from .networks import (build_needs, build_trunks, dirichlet_concentration, maske
                        needs_mean)
 
 
-def resolve_needs_preset(scenario: str | None, name: str, need_names: Sequence[str]) -> list[float]:
-    """A character preset (Coward / Neutral / Reckless ...) from config/needs.yaml via sim.needs,
-    ordered like the env's ``need_names``."""
-    import sim.needs  # local: only needed when a preset is used
+def resolve_needs_preset(scenario: str | None, name: str | Sequence[float],
+                         need_names: Sequence[str]) -> list[float]:
+    """A character preset ordered like the env's ``need_names``: explicit weights (a list, one per
+    need), or a name (Coward / Neutral / Reckless ...) from config/needs.yaml via sim.needs,
+    which knows the project's scenarios only."""
+    if isinstance(name, str):
+        import sim.needs  # local: only needed when a preset is used
 
-    presets = sim.needs.load_needs(scenario)
-    chars = presets.characters
-    match = {k.lower(): k for k in chars}
-    if name.lower() not in match:
-        raise ValueError(f"unknown character {name!r}; known: {sorted(chars)}")
-    w = chars[match[name.lower()]]
-    if isinstance(w, Mapping):
-        w = [float(w[c]) for c in need_names]
+        if scenario is not None and ":" in scenario:
+            raise ValueError(f"character {name!r}: named presets exist for the project's scenarios "
+                             f"only; for env {scenario!r} give the weights, one per need "
+                             f"{list(need_names)}, e.g. character: {[1.0] * len(need_names)}")
+        chars = sim.needs.load_needs(scenario).characters
+        match = {k.lower(): k for k in chars}
+        if name.lower() not in match:
+            raise ValueError(f"unknown character {name!r}; known: {sorted(chars)}")
+        w = chars[match[name.lower()]]
+        if isinstance(w, Mapping):
+            w = [float(w[c]) for c in need_names]
+    else:
+        w = list(name)
     w = [float(x) for x in w]
     if len(w) != len(need_names):
         raise ValueError(f"character {name!r} has {len(w)} weights, env has {len(need_names)} needs")
@@ -51,7 +59,8 @@ def needs_preset_for(algo: AlgoConfig, scenario: str | None,
     initial needs weights (needs='learned' with a ``needs_init`` character); else None."""
     if algo.needs == "fixed":
         return resolve_needs_preset(scenario, algo.character, need_names)
-    if algo.needs == "learned" and algo.needs_init not in ("", "uniform"):
+    if algo.needs == "learned" and not (isinstance(algo.needs_init, str)
+                                        and algo.needs_init in ("", "uniform")):
         return resolve_needs_preset(scenario, algo.needs_init, need_names)
     return None
 

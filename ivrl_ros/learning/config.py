@@ -75,10 +75,12 @@ class AlgoConfig:
     """the needs network's learning rate is lr * needs_lr_scale (its own optimiser group if != 1)"""
     needs_warmup_steps: int = 0
     """needs loss off until the learner has trained on this many env steps (critic warm-up)"""
-    needs_init: str = "uniform"
-    """initial needs weights: 'uniform' or a character preset name (bias of the needs head)"""
-    character: str = "Neutral"
-    """character preset (config/needs.yaml via sim.needs) for needs='fixed'"""
+    needs_init: str | list[float] = "uniform"
+    """initial needs weights (bias of the needs head): 'uniform', a character preset name, or the
+    weights themselves (one per need)"""
+    character: str | list[float] = "Neutral"
+    """needs='fixed': a character preset name (config/needs.yaml via sim.needs, the project's
+    scenarios) or the weights themselves (one per need, any env)"""
     beta_extrinsic: float = 0.0
     """team reward r_t = sum_i w_i . u_i + beta * extrinsic reward"""
     reward_scale: float = 1.0
@@ -191,7 +193,8 @@ class TrainConfig:
     algo: AlgoConfig = field(default_factory=AlgoConfig)
     """the algorithm (filled from the algorithm file; train.yaml 'algo:' keys override it)"""
     scenario: str = "homogeneous_long_range"
-    """sim scenario"""
+    """sim scenario, or your own SMAC-style env as 'package.module:function' (see learning.envs;
+    ``--env`` on the command line)"""
     seed: int = 0
     """seed of torch, numpy and the arenas"""
     env_overrides: dict[str, Any] = field(default_factory=dict)
@@ -224,6 +227,9 @@ class TrainConfig:
     """print a progress line"""
     stop_win_rate: Optional[float] = None
     """stop early once a greedy evaluation reaches this win rate (None: run the full budget)"""
+    max_wall_minutes: Optional[float] = None
+    """stop (evaluated and checkpointed) once the run has trained this long, wall clock
+    (a resumed run counts its earlier time; None: no limit)"""
 
 
 def algo_from_dict(data: dict[str, Any]) -> AlgoConfig:

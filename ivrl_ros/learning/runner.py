@@ -11,19 +11,19 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import torch
 
-import sim
-
+from . import envs
 from .acting import Actor
 from .episodes import Batch, BatchBuffer, EpisodeStats
 
 class EnvFactory:
-    """Picklable ``seed -> env`` of one scenario with config overrides (for worker processes)."""
+    """Picklable ``seed -> env`` of one scenario (a project scenario or an env factory spec, see
+    ``envs``) with config overrides (for worker processes)."""
 
     def __init__(self, scenario: str, overrides: dict[str, Any] | None = None):
         self.scenario, self.overrides = scenario, dict(overrides or {})
 
     def __call__(self, seed: int):
-        return sim.make_env(self.scenario, seed=int(seed), **self.overrides)
+        return envs.make_env(self.scenario, seed, self.overrides)
 
 
 StepResult = tuple  # (reward, terminated, truncated, info_lite, utilities, obs, state, avail)

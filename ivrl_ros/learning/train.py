@@ -28,7 +28,7 @@ import yaml
 import sim
 from sim.config import ConfigError, from_dict
 
-from . import checkpoint as ckpt
+from . import checkpoint as ckpt, envs
 from .config import CONFIG_DIR, REPO_ROOT, TrainConfig, build_train_config, to_dict
 from .episodes import EpisodeStats
 from .metrics import CSVLog, TBLog, plot_run
@@ -42,9 +42,9 @@ class Trainer:
     def __init__(self, cfg: TrainConfig, run_dir: str | Path | None = None, resume: bool = False):
         self.cfg = cfg
         torch.set_num_threads(max(1, cfg.torch_threads))
-        if cfg.scenario not in sim.SCENARIOS:
-            raise ConfigError(f"scenario {cfg.scenario!r} is not one of {list(sim.SCENARIOS)}")
-        name = cfg.run_name or f"{cfg.algo.name}_{cfg.scenario}_s{cfg.seed}"
+        envs.check_scenario(cfg.scenario)
+        label = cfg.scenario.replace(":", "-")   # an env factory spec: a folder-name friendly form
+        name = cfg.run_name or f"{cfg.algo.name}_{label}_s{cfg.seed}"
         # runs_dir is relative to the working directory (the repo root in the README's commands)
         self.run_dir = Path(run_dir) if run_dir else Path(cfg.runs_dir) / name
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -177,6 +177,9 @@ class Trainer:
             if self.env_steps >= next_ckpt:
                 self.save()
                 next_ckpt += cfg.checkpoint_every
+            if cfg.max_wall_minutes is not None and self.wall_s() >= 60.0 * cfg.max_wall_minutes:
+                stopped = "max_wall_minutes"
+                break
         if getattr(self, "last_eval_step", None) != self.env_steps:
             self._eval_and_log()  # the final policy is always evaluated
         self.save()
@@ -235,6 +238,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--config", default=str(CONFIG_DIR / "train.yaml"), help="training YAML (TrainConfig)")
     p.add_argument("--algo", default=None, help="algorithm file name in config/algorithms/ (e.g. ivdac_mix)")
     p.add_argument("--scenario", default=None, help=f"one of {list(sim.SCENARIOS)}")
+    p.add_argument("--env", default=None, metavar="MODULE:FUNCTION",
+                   help="train on your own SMAC-style env instead: FUNCTION(seed=..., **env_overrides) "
+                        "in MODULE returns it (docs/interfaces.md, 'Your own environment')")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field, e.g. --set algo.lr=1e-3 --set total_env_steps=200000")
@@ -256,9 +262,12 @@ def main(argv=None) -> int:
             cfg = from_dict(TrainConfig, data)
             trainer = Trainer(cfg, run_dir=run_dir, resume=True)
         else:
-            cfg = build_train_config(args.config, args.algo, args.scenario, args.seed, args.overrides)
+            if args.env and args.scenario:
+                raise ConfigError("give --scenario or --env, not both")
+            cfg = build_train_config(args.config, args.algo, args.env or args.scenario, args.seed,
+                                     args.overrides)
             trainer = Trainer(cfg, run_dir=args.run_dir)
-    except (ConfigError, ckpt.CheckpointError, FileNotFoundError) as e:
+    except (ConfigError, ValueError, ckpt.CheckpointError, FileNotFoundError) as e:
         print(f"ivrl_train: error: {e}", file=sys.stderr)
         return 2
     trainer.train()

@@ -28,10 +28,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import torch
 
-import sim
 from sim.config import ConfigError
 
-from . import checkpoint as ckpt
+from . import checkpoint as ckpt, envs
 from .acting import Actor, needs_preset_for
 from .config import AlgoConfig, algo_from_dict, apply_algo_overrides, load_algo, to_dict
 from .learner import make_learner
@@ -51,8 +50,9 @@ def jsonable(value: Any) -> Any:
 
 
 def env_info_of(scenario: str, env_overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The env_info of ``scenario`` (with overrides) plus its name, JSON-able."""
-    env = sim.make_env(scenario, seed=0, **dict(env_overrides or {}))
+    """The env_info of ``scenario`` (a project scenario or an env factory spec, see ``envs``; with
+    overrides) plus its name, JSON-able."""
+    env = envs.make_env(scenario, 0, env_overrides)
     try:
         info = dict(env.get_env_info())
     finally:
@@ -76,6 +76,7 @@ def new_actor(scenario: str, algo: AlgoConfig | Mapping[str, Any] | str = "ivdac
     """Fresh Actor weights (torch seeded with ``seed``) for ``scenario`` trained with ``algo``."""
     cfg = algo_config(algo)
     env_info = env_info_of(scenario, env_overrides)
+    envs.require_utilities(env_info, cfg.name, cfg.needs)
     torch.manual_seed(int(seed))
     actor = Actor(cfg, env_info, needs_preset_for(cfg, scenario, env_info["need_names"]))
     actor.version = int(version)
