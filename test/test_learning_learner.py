@@ -144,3 +144,23 @@ def test_registry():
     with pytest.raises(ValueError, match="unknown learner 'reinforce'"):
         make_learner(None, {}, AlgoConfig(learner="reinforce", needs="none"))
     assert {"ivdac", "ia2c", "coma", "q", "mappo"} <= set(LEARNERS)
+
+
+def test_vtrace_with_the_acting_policy_equals_on_policy_losses_and_corrects_an_older_one():
+    import dataclasses
+
+    from ivrl_ros.learning.networks import masked_logits as ml
+    actor, learner, runner = setup(target="td_lambda")
+    batch, _ = runner.run()
+    T = batch.actions.shape[1]
+    with torch.no_grad():
+        logits, _ = actor.sequence_outputs(batch.obs)
+        logp = torch.log_softmax(ml(logits[:, :T], batch.avail[:, :T]), -1).gather(
+            -1, batch.actions.unsqueeze(-1)).squeeze(-1)
+    on = learner.losses(batch)
+    same = learner.losses(dataclasses.replace(batch, behaviour_logp=logp))   # mu = pi: lag 0
+    for k in ("critic", "policy", "category", "needs"):
+        assert torch.allclose(on[k], same[k], atol=1e-6), k
+    older = learner.losses(dataclasses.replace(batch, behaviour_logp=logp + 0.3))  # mu > pi
+    assert not torch.allclose(on["critic"], older["critic"])
+    assert older["adv_abs"] < on["adv_abs"]                               # rho < 1 shrinks them

@@ -82,3 +82,34 @@ def test_masked_mean_ignores_padding():
     x3 = torch.ones(2, 3, 4)
     x3[1, 2] = 1e9
     assert masked_mean(x3, MASK).item() == pytest.approx(1.0)
+
+
+def test_vtrace_on_policy_is_td_lambda():
+    from ivrl_ros.learning.targets import vtrace_returns
+    torch.manual_seed(0)
+    B, T = 3, 6
+    r, v = torch.randn(B, T, 2), torch.randn(B, T + 1, 2)
+    term = torch.zeros(B, T)
+    term[0, 3] = 1.0                                   # episode 0 ends by an outcome at t = 3
+    mask = torch.ones(B, T)
+    mask[0, 4:] = 0.0
+    mask[1, 5:] = 0.0                                  # episode 1: cut by the time limit at 5
+    y, rho = vtrace_returns(r, v, term, mask, 0.9, 0.8, torch.zeros(B, T), 1.0, 1.0)
+    ref = td_lambda_returns(r, v, term, mask, 0.9, 0.8)
+    assert torch.allclose((y - ref) * mask[..., None], torch.zeros_like(y), atol=1e-6)
+    assert torch.all(rho == 1.0)
+
+
+def test_vtrace_off_policy_by_hand():
+    from ivrl_ros.learning.targets import vtrace_returns
+    # one episode of 2 steps cut by the time limit; gamma 0.5, lambda 1
+    r = torch.tensor([[1.0, 2.0]])
+    v = torch.tensor([[0.5, 1.0, 4.0]])                  # V_0, V_1, V(final obs)
+    log_rho = torch.log(torch.tensor([[2.0, 0.25]]))     # pi/mu: 2 (clipped to 1), 0.25
+    y, rho = vtrace_returns(r, v, torch.zeros(1, 2), torch.ones(1, 2), 0.5, 1.0, log_rho, 1.0, 1.0)
+    d1 = 2.0 + 0.5 * 4.0 - 1.0                           # 3
+    v1 = 1.0 + 0.25 * d1                                 # rho_1 = 0.25
+    d0 = 1.0 + 0.5 * 1.0 - 0.5                           # 1
+    v0 = 0.5 + 1.0 * d0 + 0.5 * 1.0 * (v1 - 1.0)         # rho_0 = c_0 = 1 (clipped)
+    assert y.tolist() == [[pytest.approx(v0), pytest.approx(v1)]]
+    assert rho.tolist() == [[1.0, 0.25]]

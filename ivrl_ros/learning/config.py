@@ -117,6 +117,14 @@ class AlgoConfig:
     """weight of KL(w(o) || prior) on the learned needs weights, prior = needs_init preset or uniform (= Neutral); 0: off"""
     needs_lr_anneal_steps: int = 0
     """anneal the needs network's learning rate linearly from lr to 0 over this many env steps; 0: off"""
+    off_policy: Literal["vtrace", "none"] = "vtrace"
+    """episodes acted by an older policy (a batch with behaviour log-probabilities): V-trace
+    targets and ratio-weighted advantages (Espeholt et al. 2018; on-policy data: exactly the
+    TD(lambda) targets), or 'none' (treated as on-policy)"""
+    vtrace_rho_bar: float = 1.0
+    """V-trace: truncation of the importance ratio in the targets and the policy gradient"""
+    vtrace_c_bar: float = 1.0
+    """V-trace: truncation of the trace coefficients c_t = lambda min(c_bar, ratio)"""
     action_selection: Literal["sample", "epsilon_greedy"] = "sample"
     """how agents explore: sample the policy's softmax, or (value learners) epsilon-greedy over
     the Q-values that the same network then outputs"""
@@ -172,6 +180,8 @@ class AlgoConfig:
         if self.replay_batch > self.replay_episodes:
             raise ConfigError(f"algo.replay_batch ({self.replay_batch}) exceeds algo.replay_episodes "
                               f"({self.replay_episodes})")
+        if self.vtrace_rho_bar <= 0 or self.vtrace_c_bar <= 0:
+            raise ConfigError("algo.vtrace_rho_bar and algo.vtrace_c_bar must be > 0")
         if not 0.0 < self.ppo_clip < 1.0:
             raise ConfigError(f"algo.ppo_clip: must be in (0, 1), got {self.ppo_clip}")
         if self.learner != "ivdac" and self.needs != "none":

@@ -36,6 +36,9 @@ class Batch:
     extrinsic: torch.Tensor
     terminated: torch.Tensor
     mask: torch.Tensor
+    behaviour_logp: torch.Tensor | None = None
+    """[B, T, n] log mu(a_i,t | o_i,t) of the policy that acted, where known (ROS agents
+    publish it); None: acted by the learner's current policy (the fast trainer)"""
 
     @property
     def env_steps(self) -> int:
@@ -85,7 +88,7 @@ class BatchBuffer:
         T = int(length)
         steps = {"obs": T + 1, "state": T + 1, "avail": T + 1}
         return Batch(**{f.name: torch.from_numpy(getattr(self, f.name)[:, :steps.get(f.name, T)])
-                        for f in fields(Batch)})
+                        for f in fields(Batch) if hasattr(self, f.name)})
 
 
 def batch_from_episodes(episodes: Sequence[EpisodeArrays]) -> Batch:

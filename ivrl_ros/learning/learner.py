@@ -34,7 +34,7 @@ from .config import AlgoConfig
 from .episodes import Batch
 from .mixers import make_mixer
 from .networks import build_trunks, dirichlet_concentration, masked_logits, needs_mean
-from .targets import compute_targets, masked_mean
+from .targets import compute_targets, masked_mean, vtrace_returns
 
 LEARNERS: dict[str, Callable[..., "IVDACLearner"]] = {}
 
@@ -128,9 +128,24 @@ class IVDACLearner:
         r_i = (b.needs_w * b.utilities).sum(-1)                          # [B, T, n]
         return (r_i.sum(-1) + c.beta_extrinsic * b.extrinsic) * c.reward_scale
 
-    def targets(self, rewards, values, b: Batch) -> torch.Tensor:
+    def targets(self, rewards, values, b: Batch, log_rho: torch.Tensor | None = None) -> torch.Tensor:
+        """Critic targets y_t (Eq. y_t); for episodes acted by older policies (``log_rho`` the
+        joint log-ratio pi / mu per step) the V-trace targets, which equal TD(lambda) on-policy."""
         c = self.cfg
+        if log_rho is not None:
+            return vtrace_returns(rewards, values, b.terminated, b.mask, c.gamma, c.td_lambda,
+                                  log_rho, c.vtrace_rho_bar, c.vtrace_c_bar)[0]
         return compute_targets(c.target, rewards, values, b.terminated, b.mask, c.gamma, c.n_step, c.td_lambda)
+
+    def policy_lag_ratio(self, logp: torch.Tensor, b: Batch,
+                         live: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+        """(log_rho (B, T), clipped rho (B, T)) of the joint action of the live robots, pi over
+        the behaviour policy mu that acted, when the batch says what mu was; else (None, None)."""
+        mu = getattr(b, "behaviour_logp", None)
+        if mu is None or self.cfg.off_policy != "vtrace":
+            return None, None
+        log_rho = ((logp.detach() - mu) * live).sum(-1)
+        return log_rho, torch.exp(log_rho).clamp(max=self.cfg.vtrace_rho_bar)
 
     # ------------------------------------------------------------------ losses
     def losses(self, b: Batch) -> dict[str, torch.Tensor]:
@@ -146,26 +161,28 @@ class IVDACLearner:
         v_i = (w_val * v_vec).sum(-1)                                    # [B, T+1, n]  Eq. (state_value_net)
         v_tot = self.critic["mixer"](v_i, b.state)                       # [B, T+1]     Eq. (ivdac_mix_loss)
 
-        r = self.team_reward(b)                                          # [B, T]
-        y = self.targets(r, v_tot.detach(), b)                           # [B, T]       Eq. (y_t)
-        td = y - v_tot[:, :T]
-        out: dict[str, torch.Tensor] = {"critic": masked_mean(td ** 2, b.mask)}
-        adv = td.detach()                                                # Eq. (adv)
         # every per-agent term counts live robots on real steps only: a dead robot has only the
         # no-op, zero utilities and nothing to learn (a third of melee agent-steps)
         live = alive[:, :T] * b.mask.unsqueeze(-1)                       # [B, T, n] (= live_agent_steps)
-
-        # actor: -log pi(a_i|o_i) A_t, shared advantage          # Eq. (action_grd)
         lg = masked_logits(logits[:, :T], b.avail[:, :T])
         logp_all = torch.log_softmax(lg, -1)
         logp = logp_all.gather(-1, b.actions.unsqueeze(-1)).squeeze(-1)  # [B, T, n]
+        log_rho, rho = self.policy_lag_ratio(logp, b, live)
+
+        r = self.team_reward(b)                                          # [B, T]
+        y = self.targets(r, v_tot.detach(), b, log_rho)                  # [B, T]       Eq. (y_t)
+        td = y - v_tot[:, :T]
+        out: dict[str, torch.Tensor] = {"critic": masked_mean(td ** 2, b.mask)}
+        adv = td.detach() if rho is None else rho * td.detach()          # Eq. (adv), V-trace weighted
+
+        # actor: -log pi(a_i|o_i) A_t, shared advantage          # Eq. (action_grd)
         out["policy"] = -masked_mean(logp * adv.unsqueeze(-1), live)
         ent = -(logp_all.exp() * logp_all).sum(-1)                       # [B, T, n]
         out["entropy"] = masked_mean(ent, live)
 
         if c.needs != "none":
             u = b.utilities * c.reward_scale
-            y_vec = self.targets(u, v_vec.detach(), b)                   # [B, T, n, K]
+            y_vec = self.targets(u, v_vec.detach(), b, log_rho)          # [B, T, n, K]
             err = y_vec - v_vec[:, :T]
             out["category"] = masked_mean(err ** 2, live)
             adv_vec = err.detach()

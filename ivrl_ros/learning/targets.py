@@ -86,3 +86,30 @@ def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Mean of x over the entries where mask = 1 (mask broadcast over trailing dims of x)."""
     m = _expand(mask, x).expand_as(x)
     return (x * m).sum() / m.sum().clamp_min(1.0)
+
+
+def vtrace_returns(rewards: torch.Tensor, values: torch.Tensor, terminated: torch.Tensor,
+                   mask: torch.Tensor, gamma: float, lam: float, log_rho: torch.Tensor,
+                   rho_bar: float = 1.0, c_bar: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
+    """V-trace targets (Espeholt et al. 2018) for data acted by a behaviour policy mu:
+
+        v_t - V_t = rho_t d_t + gamma (1 - term_t) c_t (v_{t+1} - V_{t+1}),
+        d_t = r_t + gamma (1 - term_t) V_{t+1} - V_t,
+        rho_t = min(rho_bar, pi_t / mu_t),   c_t = lam min(c_bar, pi_t / mu_t)
+
+    ``log_rho`` (B, T) = log pi_t - log mu_t of the joint action (the sum over robots). With
+    pi = mu (log_rho = 0, rho_bar and c_bar >= 1) this is exactly :func:`td_lambda_returns`.
+    Layout and masks as in the module docstring. Returns (v (B, T, *), clipped rho (B, T, *))."""
+    T = rewards.shape[1]
+    term, m = _expand(terminated, rewards), _expand(mask, rewards)
+    ratio = _expand(torch.exp(log_rho), rewards)
+    rho = torch.clamp(ratio, max=rho_bar)
+    c = lam * torch.clamp(ratio, max=c_bar)
+    out = torch.empty_like(rewards)
+    diff = torch.zeros_like(values[:, T])                  # v_{t+1} - V_{t+1} beyond the data
+    for t in range(T - 1, -1, -1):
+        cont = gamma * (1.0 - term[:, t])
+        d = rewards[:, t] + cont * values[:, t + 1] - values[:, t]
+        diff = m[:, t] * (rho[:, t] * d + cont * c[:, t] * diff)
+        out[:, t] = values[:, t] + diff
+    return out, rho.expand_as(rewards)

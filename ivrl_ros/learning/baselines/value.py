@@ -36,6 +36,12 @@ from .common import BaselineLearner, alive_mask, frozen_copy
 _STEP_PLUS_ONE = ("obs", "state", "avail")
 
 
+def _stored(b: Batch) -> list[str]:
+    """The fields of a batch the replay keeps (not the optional behaviour log-probabilities:
+    replayed data is off-policy by construction, Q-learning needs no ratio)."""
+    return [f.name for f in fields(Batch) if f.name != "behaviour_logp"]
+
+
 class EpisodeReplay:
     """A FIFO buffer of whole episodes (numpy, padded to the episode limit), sampled uniformly."""
 
@@ -46,12 +52,11 @@ class EpisodeReplay:
         self.next, self.size = 0, 0
 
     def _allocate(self, b: Batch) -> None:
-        for f in fields(Batch):
-            x = getattr(b, f.name)
-            T = self.limit + (1 if f.name in _STEP_PLUS_ONE else 0)
+        for name in _stored(b):
+            x = getattr(b, name)
+            T = self.limit + (1 if name in _STEP_PLUS_ONE else 0)
             # np.zeros maps pages lazily: memory grows as the buffer fills
-            self.store[f.name] = np.zeros((self.capacity, T) + tuple(x.shape[2:]),
-                                          dtype=x.numpy().dtype)
+            self.store[name] = np.zeros((self.capacity, T) + tuple(x.shape[2:]), dtype=x.numpy().dtype)
 
     def add(self, b: Batch) -> None:
         """Append every episode of ``b`` (oldest episodes overwritten once full)."""
@@ -60,11 +65,11 @@ class EpisodeReplay:
         lengths = b.mask.sum(1).to(torch.int64).numpy()
         for e in range(b.mask.shape[0]):
             k, T = self.next, int(lengths[e])
-            for f in fields(Batch):
-                x = getattr(b, f.name)[e].numpy()
-                row = self.store[f.name][k]
+            for name in self.store:
+                x = getattr(b, name)[e].numpy()
+                row = self.store[name][k]
                 row[:] = 0
-                span = T + 1 if f.name in _STEP_PLUS_ONE else T
+                span = T + 1 if name in _STEP_PLUS_ONE else T
                 row[:span] = x[:span]
             self.length[k] = T
             self.next = (k + 1) % self.capacity
@@ -74,9 +79,9 @@ class EpisodeReplay:
         """k episodes drawn uniformly without replacement (torch's RNG), padded to the longest."""
         idx = torch.randperm(self.size)[:k].numpy()
         T = int(self.length[idx].max())
-        return Batch(**{f.name: torch.from_numpy(
-            self.store[f.name][idx, :T + (1 if f.name in _STEP_PLUS_ONE else 0)].copy())
-            for f in fields(Batch)})
+        return Batch(**{name: torch.from_numpy(
+            self.store[name][idx, :T + (1 if name in _STEP_PLUS_ONE else 0)].copy())
+            for name in self.store})
 
 
 def bootstrap_q(q_online: torch.Tensor, q_target: torch.Tensor, avail: torch.Tensor,
