@@ -229,8 +229,11 @@ def report(results: Path, md: Path, img_dir: Path, title: str = "") -> str:
         body.append(f"![{scen}]({rel(p)})\n")
     md.parent.mkdir(parents=True, exist_ok=True)
     md.write_text("\n".join(body) + "\n")
-    return "\n".join(["Per scenario (final win rate, mean [95% CI] over seeds; full report: "
-                      f"[{md.as_posix()}]({md.as_posix()})):", "", *ordering(stats)])
+    cells = [len(g) for g in by(rows, "scenario", "algorithm").values()]
+    return "\n".join([f"{len(rows)} runs so far ({min(cells)}-{max(cells)} seeds per algorithm and "
+                      "scenario). The paper's ordering per scenario (final win rate, mean over "
+                      f"seeds; full report with intervals: [{md.as_posix()}]({md.as_posix()})):",
+                      "", *ordering(stats)])
 
 
 def replace_block(path: Path, name: str, block: str) -> bool:
