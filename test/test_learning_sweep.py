@@ -3,18 +3,15 @@ same results rows; finished runs are skipped, an unfinished one resumes; typos f
 from __future__ import annotations
 
 import csv
-import os
-import shutil
-import socket
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import pytest
 import yaml
 
 from ivrl_ros.learning import sweep as sw
+from ray_cluster import local_ray_head
 from sim.config import ConfigError
 
 pytestmark = pytest.mark.timeout(600)
@@ -89,32 +86,14 @@ def test_typos_fail_before_any_run(tmp_path):
     assert not (tmp_path / "tiny").exists()
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def test_ray_cluster_gives_the_local_pools_rows(local_grid):
+def test_ray_cluster_gives_the_local_pools_rows(local_grid, tmp_path):
     pytest.importorskip("ray")
     grid, local_results, _, _ = local_grid
-    ray_cli = shutil.which("ray") or str(Path(sys.executable).with_name("ray"))
-    tmp = Path(tempfile.mkdtemp(prefix="ivrl_ray_", dir="/tmp"))  # Ray's socket paths: keep it short
-    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
-    port = _free_port()
-    start = subprocess.run([ray_cli, "start", "--head", "--node-ip-address=127.0.0.1",
-                            f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
-                            f"--temp-dir={tmp / 'r'}", "--disable-usage-stats"],
-                           env=env, capture_output=True, text=True, timeout=180)
-    try:
-        assert start.returncode == 0, start.stdout + start.stderr
+    with local_ray_head() as (address, env):
         out = subprocess.run([sys.executable, "-m", "ivrl_ros.learning.sweep", str(grid),
-                              "--ray", f"127.0.0.1:{port}", "--results", str(tmp / "ray.csv"),
-                              "--runs-dir", str(tmp / "runs")],
+                              "--ray", address, "--results", str(tmp_path / "ray.csv"),
+                              "--runs-dir", str(tmp_path / "runs")],
                              env=env, capture_output=True, text=True, timeout=400)
-        assert out.returncode == 0, out.stdout + out.stderr
-        assert "on Ray (127.0.0.1:" in out.stdout
-        assert deterministic(read_rows(tmp / "ray.csv")) == deterministic(read_rows(local_results))
-    finally:
-        subprocess.run([ray_cli, "stop", "--force"], env=env, capture_output=True, timeout=120)
-        shutil.rmtree(tmp, ignore_errors=True)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert f"on Ray ({address})" in out.stdout
+    assert deterministic(read_rows(tmp_path / "ray.csv")) == deterministic(read_rows(local_results))

@@ -237,9 +237,25 @@ class TrainConfig:
     """print a progress line"""
     stop_win_rate: Optional[float] = None
     """stop early once a greedy evaluation reaches this win rate (None: run the full budget)"""
+    ray_address: Optional[str] = None
+    """collect episodes with rollout workers on this Ray cluster ('auto' or host:port; None: in
+    this process); see learning.ray_rollouts"""
+    ray_workers: int = 2
+    """rollout workers on Ray (each holds batch_episodes arenas and asks for one CPU)"""
+    max_policy_lag: int = 4
+    """Ray rollouts: batches acted by policies more than this many versions old are dropped
+    (younger ones are corrected by V-trace)"""
     max_wall_minutes: Optional[float] = None
     """stop (evaluated and checkpointed) once the run has trained this long, wall clock
     (a resumed run counts its earlier time; None: no limit)"""
+
+    def __post_init__(self):
+        if self.ray_workers < 1 or self.max_policy_lag < 0:
+            raise ConfigError("ray_workers must be >= 1 and max_policy_lag >= 0")
+        if self.ray_address and self.algo.learner != "ivdac":
+            raise ConfigError(f"Ray rollouts act with policies a few versions old; learner "
+                              f"{self.algo.learner!r} does not correct for that (V-trace is in "
+                              "the IVDAC / VDAC learner): train it in one process")
 
 
 def algo_from_dict(data: dict[str, Any]) -> AlgoConfig:

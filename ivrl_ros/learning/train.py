@@ -61,7 +61,7 @@ class Trainer:
         self.wall_offset = self.counters.wall_s
         # every episode is reset with sim.episode_seed(seed, its index): resumed runs go on with
         # fresh episodes; evaluations replay the same held-out episodes each time
-        self.arenas = self._arenas(cfg.batch_episodes)
+        self.arenas = self._arenas(0 if cfg.ray_address else cfg.batch_episodes)
         self.eval_n = min(cfg.eval_episodes, 32)
         self.eval_arenas = self._arenas(self.eval_n)
         self.runner = EpisodeRunner(self.arenas, self.actor, self.env_info)
@@ -72,6 +72,14 @@ class Trainer:
             self.train_log.truncate_after(self.counters.env_steps)
             self.eval_log.truncate_after(self.counters.env_steps)
         self.tb = TBLog(self.run_dir / "tb", cfg.tensorboard)
+        self.rollouts = None
+        if cfg.ray_address:
+            from .ray_rollouts import RayRollouts
+            from .training_state import actor_spec
+            self.rollouts = RayRollouts(cfg.ray_address, cfg.ray_workers, actor_spec(self.actor),
+                                        cfg.scenario, cfg.env_overrides, cfg.batch_episodes,
+                                        cfg.seed, cfg.max_policy_lag, self.counters.episodes,
+                                        self.actor.weights_blob())
         with open(self.run_dir / "config.yaml", "w") as f:
             yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
         with open(self.run_dir / ("provenance_resume.json" if resume else "provenance.json"), "w") as f:
@@ -148,10 +156,17 @@ class Trainer:
                 break
             t_c = time.time()
             first = self.counters.episodes
-            batch, stats = self.runner.run(greedy=False, seeds=[
-                sim.episode_seed(cfg.seed, first + e) for e in range(cfg.batch_episodes)])
+            if self.rollouts is None:
+                batch, stats = self.runner.run(greedy=False, seeds=[
+                    sim.episode_seed(cfg.seed, first + e) for e in range(cfg.batch_episodes)])
+                lag = 0
+            else:
+                batch, stats, lag = self.rollouts.next(self.actor.version)
             t_u = time.time()
             m = self.learner.update(batch)
+            if self.rollouts is not None:
+                self.rollouts.publish(self.actor.weights_blob())
+                m["policy_lag"], m["dropped_batches"] = lag, self.rollouts.dropped
             t_done = time.time()
             n_steps = batch.env_steps
             self.counters.add_update(n_steps, len(stats.won))
@@ -211,6 +226,8 @@ class Trainer:
 
     def close(self) -> None:
         self.tb.close()
+        if self.rollouts is not None:
+            self.rollouts.close()
         self.arenas.close()
         self.eval_arenas.close()
 
@@ -248,6 +265,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="continue the run in RUN_DIR from its checkpoint (its config.yaml; --set may "
                         "raise total_env_steps)")
     p.add_argument("--run-dir", default=None, help="explicit run folder")
+    p.add_argument("--ray", default=None, metavar="auto|ADDRESS",
+                   help="collect episodes with rollout workers on a Ray cluster (ray_address)")
+    p.add_argument("--workers", type=int, default=None, help="Ray rollout workers (ray_workers)")
     return p.parse_args(argv)
 
 
@@ -264,8 +284,10 @@ def main(argv=None) -> int:
         else:
             if args.env and args.scenario:
                 raise ConfigError("give --scenario or --env, not both")
+            ray_over = ([f"ray_address={args.ray}"] if args.ray else []) + (
+                [f"ray_workers={args.workers}"] if args.workers else [])
             cfg = build_train_config(args.config, args.algo, args.env or args.scenario, args.seed,
-                                     args.overrides)
+                                     ray_over + args.overrides)
             trainer = Trainer(cfg, run_dir=args.run_dir)
     except (ConfigError, ValueError, ckpt.CheckpointError, FileNotFoundError) as e:
         print(f"ivrl_train: error: {e}", file=sys.stderr)

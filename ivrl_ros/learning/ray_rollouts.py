@@ -1,0 +1,114 @@
+"""Rollout workers on a Ray cluster for the fast trainer (``ivrl_train --ray auto|ADDRESS``).
+
+Each worker is a Ray actor holding ``batch_episodes`` arenas and a copy of the team's Actor. It
+plays a batch of whole episodes with the weights it was last sent and returns them with the
+behaviour log-probabilities of the actions it took (recomputed from its own weights after the
+episodes: the same numbers the sampling used), its policy version and its statistics. The
+learner never makes a worker wait for an update: as soon as a batch arrives, that worker is sent
+its next episodes together with the newest weights the learner has, then the learner updates on
+the batch it got, with V-trace correcting for the versions it lags by (``learner.targets``).
+Batches more than ``max_policy_lag`` versions old are dropped and counted.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+
+import sim
+
+from .episodes import Batch, EpisodeStats
+from .networks import masked_logits
+
+
+def behaviour_log_probs(actor, batch: Batch) -> torch.Tensor:
+    """log pi(a_i,t | o_i,t) [B, T, n] of the batch's actions under ``actor`` (whole episodes
+    from their first step, so the recurrent state is the one that acted)."""
+    T = batch.actions.shape[1]
+    with torch.no_grad():
+        logits = actor.sequence_logits(batch.obs)[:, :T]
+        logp = torch.log_softmax(masked_logits(logits, batch.avail[:, :T]), -1)
+        return logp.gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1)
+
+
+class RolloutWorker:
+    """A Ray actor: arenas + Actor copy -> batches of whole episodes (see the module docstring)."""
+
+    def __init__(self, spec: dict[str, Any], scenario: str, env_overrides: dict[str, Any],
+                 n_envs: int, seed: int, index: int):
+        torch.set_num_threads(1)
+        from .runner import EnvFactory, EpisodeRunner, InprocArenas
+        from .training_state import actor_from_spec
+
+        self.actor = actor_from_spec(spec)
+        self.actor.seed(seed + 7919 * (index + 1))
+        self.arenas = InprocArenas(EnvFactory(scenario, env_overrides), n_envs, seed)
+        self.runner = EpisodeRunner(self.arenas, self.actor, self.actor.env_info)
+
+    def collect(self, seeds: Sequence[int], blob: bytes | None) -> dict[str, Any]:
+        """Load ``blob`` (if given), play one episode per seed; the batch as numpy arrays."""
+        if blob is not None:
+            self.actor.load_weights_blob(blob)
+        t0 = time.time()
+        batch, stats = self.runner.run(greedy=False, seeds=list(seeds))
+        batch.behaviour_logp = behaviour_log_probs(self.actor, batch)
+        arrays = {k: v.numpy().copy() for k, v in vars(batch).items() if v is not None}
+        return {"batch": arrays, "stats": stats, "version": self.actor.version,
+                "collect_s": time.time() - t0}
+
+
+class RayRollouts:
+    """The learner's side: ``workers`` RolloutWorkers kept busy, batches handed out in arrival
+    order (``next``), new weights passed along with each worker's next job (``publish``)."""
+
+    def __init__(self, address: str, workers: int, spec: dict[str, Any], scenario: str,
+                 env_overrides: dict[str, Any], batch_episodes: int, seed: int,
+                 max_policy_lag: int, first_episode: int, weights: bytes):
+        import ray
+
+        if not ray.is_initialized():
+            ray.init(address=address, log_to_driver=False,
+                     runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}})
+        self.ray, self.seed, self.n = ray, seed, batch_episodes
+        self.max_lag = max_policy_lag
+        remote = ray.remote(num_cpus=1)(RolloutWorker)
+        self.workers = [remote.remote(spec, scenario, dict(env_overrides), batch_episodes, seed, i)
+                        for i in range(workers)]
+        self.next_episode = first_episode
+        self.blob: Any = ray.put(weights)  # ray object ref of the newest weights
+        self.pending: dict[Any, int] = {}  # job ref -> worker index
+        self.dropped = 0
+        for i in range(workers):
+            self._dispatch(i)
+
+    def _dispatch(self, i: int) -> None:
+        seeds = [sim.episode_seed(self.seed, self.next_episode + e) for e in range(self.n)]
+        self.next_episode += self.n
+        self.pending[self.workers[i].collect.remote(seeds, self.blob)] = i
+
+    def publish(self, blob: bytes) -> None:
+        """The learner's new weights: every job dispatched from now on carries them."""
+        self.blob = self.ray.put(blob)
+
+    def next(self, learner_version: int) -> tuple[Batch, EpisodeStats, int]:
+        """The next batch that is at most ``max_policy_lag`` versions old, its statistics and its
+        lag; the worker that sent it is given its next episodes first."""
+        while True:
+            (ref,), _ = self.ray.wait(list(self.pending), num_returns=1)
+            i = self.pending.pop(ref)
+            out = self.ray.get(ref)
+            self._dispatch(i)
+            lag = learner_version - int(out["version"])
+            if lag > self.max_lag:
+                self.dropped += 1
+                continue
+            arrays = out["batch"]
+            batch = Batch(**{k: torch.from_numpy(np.asarray(v)) for k, v in arrays.items()})
+            return batch, out["stats"], lag
+
+    def close(self) -> None:
+        for w in self.workers:
+            self.ray.kill(w)
+        self.ray.shutdown()

@@ -1,0 +1,37 @@
+"""ivrl_train --ray: two rollout workers on a local Ray head feed the learner, which corrects
+their policy lag with V-trace; a short run learns (beats random play) and logs the lags."""
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import pytest
+
+from ray_cluster import local_ray_head
+from test_learning_slow import random_policy_metrics
+
+pytestmark = pytest.mark.timeout(600)
+
+
+def test_two_ray_workers_learn_homogeneous_long_range(tmp_path):
+    pytest.importorskip("ray")
+    run = tmp_path / "run"
+    with local_ray_head(num_cpus=2) as (address, env):
+        out = subprocess.run([sys.executable, "-m", "ivrl_ros.learning.train", "--algo", "vdac_mix",
+                              "--scenario", "homogeneous_long_range", "--ray", address,
+                              "--workers", "2", "--run-dir", str(run),
+                              "--set", "total_env_steps=20000", "--set", "eval_every=1000000",
+                              "--set", "log_every=1000", "--set", "tensorboard=false",
+                              "--set", "progress=false"],
+                             env=env, capture_output=True, text=True, timeout=500)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    with open(run / "eval.csv") as f:
+        final = list(csv.DictReader(f))[-1]
+    with open(run / "train.csv") as f:
+        rows = list(csv.DictReader(f))
+    rand_win, _ = random_policy_metrics()
+    assert float(final["win_rate"]) >= rand_win + 0.3, final
+    lags = [float(r["policy_lag"]) for r in rows]
+    assert max(lags) >= 0.5          # the workers did act with older policies (the corrected case)
+    assert float(rows[-1]["dropped_batches"]) <= 2
