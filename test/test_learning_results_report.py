@@ -57,6 +57,14 @@ def test_report_tables_intervals_ordering_and_readme_block(tmp_path):
     assert "holds, intervals apart" in text
 
 
+def test_one_seed_gives_no_interval_verdict(tmp_path):
+    results = make_results(tmp_path)
+    with open(results) as f:
+        rows = [r for r in csv.DictReader(f) if r["seed"] == "0"]
+    _, stats = rr.final_table(rows)
+    assert "one seed: no interval" in "\n".join(rr.ordering(stats))
+
+
 def test_iqm_is_the_interquartile_mean():
     scores = np.array([[0.0], [0.1], [0.2], [0.3], [0.4], [0.5], [0.6], [10.0]])
     assert rr.iqm(scores) == pytest.approx(np.mean([0.2, 0.3, 0.4, 0.5]))   # the middle half

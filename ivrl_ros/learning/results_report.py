@@ -116,7 +116,9 @@ def ordering(stats: dict[str, dict]) -> list[str]:
         pairs = [(mix, summ)] + [(summ, b) for b in rest if b in s]
         for a, b in pairs:
             (pa, la, ha), (pb, lb, hb) = s[a]["win"], s[b]["win"]
-            if pa > pb:
+            if min(s[a]["n"], s[b]["n"]) < 2:
+                verdict = ("holds" if pa > pb else "reversed") + " in the mean (one seed: no interval)"
+            elif pa > pb:
                 verdict = "holds, intervals apart" if la > hb else "holds in the mean, intervals overlap"
             else:
                 verdict = "reversed, intervals apart" if lb > ha else "reversed in the mean, intervals overlap"
