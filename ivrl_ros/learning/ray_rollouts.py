@@ -68,7 +68,8 @@ class RayRollouts:
                  max_policy_lag: int, first_episode: int, weights: bytes):
         import ray
 
-        if not ray.is_initialized():
+        self.owns_ray = not ray.is_initialized()
+        if self.owns_ray:
             ray.init(address=address, log_to_driver=False,
                      runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}})
         self.ray, self.seed, self.n = ray, seed, batch_episodes
@@ -105,10 +106,11 @@ class RayRollouts:
                 self.dropped += 1
                 continue
             arrays = out["batch"]
-            batch = Batch(**{k: torch.from_numpy(np.asarray(v)) for k, v in arrays.items()})
+            batch = Batch(**{k: torch.from_numpy(np.array(v)) for k, v in arrays.items()})  # writable
             return batch, out["stats"], lag
 
     def close(self) -> None:
         for w in self.workers:
             self.ray.kill(w)
-        self.ray.shutdown()
+        if self.owns_ray:
+            self.ray.shutdown()
