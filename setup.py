@@ -30,6 +30,7 @@ setup(
             "central_trainer = ivrl_ros.nodes.central_trainer:main",
             "team = ivrl_ros.nodes.team:main",
             "ivrl_train = ivrl_ros.learning.train:main",
+            "ivrl_export = ivrl_ros.learning.onnx_export:main",
             "ivrl_arena_demo = sim.demo:main",
         ],
     },

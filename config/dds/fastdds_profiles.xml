@@ -23,5 +23,9 @@
     <data_reader profile_name="/trainer/weights">
       <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_reader>
+    <!-- the same for the ONNX export of the weights (agent_node backend:=onnx) -->
+    <data_reader profile_name="/trainer/policy_onnx">
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
+    </data_reader>
   </profiles>
 </dds>

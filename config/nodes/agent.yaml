@@ -4,7 +4,8 @@
 /**:
   ros__parameters:
     agent_index: -1            # -1: from the namespace (/ugv_0 -> index of 'ugv_0' in the env)
-    checkpoint: ""             # empty: build from /trainer/actor_spec, act once weights arrive
+    backend: torch             # torch | onnx (ONNX Runtime, no torch; policy from /trainer/policy_onnx)
+    checkpoint: ""             # .pt (torch) / .onnx (onnx); empty: act once the trainer's weights arrive
     greedy: false              # argmax actions / mean needs weights
     mode: lockstep             # lockstep | free (must match the arena)
     max_speed: 1.0             # cmd_vel speed of a move action (m/s)

@@ -7,6 +7,11 @@ inputs) lives here, so training and deployment cannot drift apart.
     actor = Actor.from_checkpoint(path)      # or Actor(algo_config, env_info)
     h = actor.initial_hidden(n)
     actions, needs_w, h = actor.act(obs, avail, agent_ids, h, greedy=False)
+
+The network step itself (:meth:`Actor.step_tensors`: preprocessing, trunks, masking, softmax,
+needs head) is what ``ivrl_ros.learning.onnx_export`` writes as an ONNX graph; agent nodes of
+either backend evaluate it (:meth:`Actor.step` here) and select with the torch-free
+:mod:`ivrl_ros.learning.selection`.
 """
 from __future__ import annotations
 
@@ -21,6 +26,8 @@ from . import checkpoint as ckpt
 from .config import AlgoConfig, algo_from_dict, to_dict
 from .networks import (build_needs, build_trunks, dirichlet_concentration, masked_logits,
                        needs_mean)
+from .selection import PolicyOutputError, StepOutputs
+from .selection import check_outputs as check_step_outputs
 
 
 def resolve_needs_preset(scenario: str | None, name: str, need_names: Sequence[str]) -> list[float]:
@@ -56,24 +63,12 @@ def needs_preset_for(algo: AlgoConfig, scenario: str | None,
     return None
 
 
-class PolicyOutputError(ValueError):
-    """The networks produced unusable outputs (non-finite probabilities, an unavailable action,
-    needs weights off the simplex): nothing may be acted on or published."""
-
-
 def check_outputs(actions: torch.Tensor, needs_w: torch.Tensor, avail: torch.Tensor,
                   tol: float = 1e-3) -> None:
     """Raise :class:`PolicyOutputError` unless every action is available and every needs-weights
     row is finite, non-negative and sums to 1 (within ``tol``). actions (n,), needs_w (n, K),
-    avail (n, A)."""
-    if not torch.isfinite(needs_w).all():
-        raise PolicyOutputError("needs weights are not finite (NaN/inf)")
-    if (needs_w < 0).any() or ((needs_w.sum(-1) - 1).abs() > tol).any():
-        raise PolicyOutputError(f"needs weights are off the simplex: {needs_w.tolist()}")
-    ok = avail.gather(-1, actions.reshape(-1, 1).clamp(0, avail.shape[-1] - 1)).squeeze(-1) > 0
-    if ((actions < 0) | (actions >= avail.shape[-1])).any() or not ok.all():
-        raise PolicyOutputError(f"policy chose unavailable actions {actions.tolist()} "
-                                "(non-finite logits)")
+    avail (n, A); the checks are :func:`ivrl_ros.learning.selection.check_outputs`."""
+    check_step_outputs(actions.numpy(), needs_w.numpy(), avail.numpy(), tol=tol)
 
 
 class Actor(nn.Module):
@@ -195,36 +190,60 @@ class Actor(nn.Module):
         return a.numpy(), w.numpy().astype(np.float32, copy=False), h2
 
     @torch.no_grad()
-    def act_torch(self, obs: torch.Tensor, avail: torch.Tensor, agent_ids: torch.Tensor,
-                  h: torch.Tensor, greedy: bool = False):
-        """Unchecked batched acting on tensors (the trainer's hot path); same maths as act()."""
+    def step_tensors(self, obs: torch.Tensor, avail: torch.Tensor, agent_ids: torch.Tensor,
+                     h: torch.Tensor):
+        """The network step (unchecked, batched; exported to ONNX by ``onnx_export``):
+        obs (n, obs_dim), avail (n, A), agent_ids (n,) long, h (n, H)
+        -> masked logits (n, A), probs (n, A), needs mean (n, K), Dirichlet concentrations
+        (n, K) | None, new hidden (n, H)."""
         x = self.preprocess(obs, agent_ids).unsqueeze(1)                  # [n, 1, in]
         group = self.agent_group[agent_ids]
         logits, h2 = self.policy.rows(x, group, h if self.recurrent else None)
         logits = masked_logits(logits.squeeze(1), avail)                   # [n, A]
-        if greedy:
-            actions = logits.argmax(-1)
+        if self.needs is None:
+            mean, conc = self.fixed_needs.expand(x.shape[0], -1).clone(), None
         else:
-            probs = torch.softmax(logits, -1)
-            if not torch.isfinite(probs).all():  # multinomial would raise an opaque RuntimeError
-                raise PolicyOutputError("policy probabilities are not finite (NaN/inf)")
-            actions = torch.multinomial(probs, 1, generator=self._gen).squeeze(-1)
-        w = self.needs_weights(x.squeeze(1), group, sample=not greedy)
-        if h2 is None:
-            h2 = h
-        return actions, w, h2
+            z, _ = self.needs.rows(x.squeeze(1), group)                    # [n, K]
+            mean = needs_mean(z, self.config.needs_dist)
+            conc = dirichlet_concentration(z) if self.config.needs_dist == "dirichlet" else None
+        return logits, torch.softmax(logits, -1), mean, conc, (h if h2 is None else h2)
 
-    def needs_weights(self, x: torch.Tensor, group: torch.Tensor, sample: bool = False) -> torch.Tensor:
-        """Network input (n, in_dim) -> needs weights (n, K) on the simplex."""
+    def step(self, obs: np.ndarray, avail: np.ndarray, agent_ids: np.ndarray,
+             h: np.ndarray) -> StepOutputs:
+        """The agent backend interface (the ONNX backend has the same): numpy in, numpy
+        :class:`StepOutputs` out; selection is :func:`ivrl_ros.learning.selection.select`."""
+        with torch.inference_mode():
+            out = self.step_tensors(torch.from_numpy(np.ascontiguousarray(obs, np.float32)),
+                                    torch.from_numpy(np.asarray(avail, np.float32)),
+                                    torch.from_numpy(np.asarray(agent_ids, np.int64)),
+                                    torch.from_numpy(np.asarray(h, np.float32)))
+        logits, probs, mean, conc, h2 = (None if t is None else t.numpy() for t in out)
+        return StepOutputs(logits, probs, mean, conc, h2)
+
+    @torch.no_grad()
+    def act_torch(self, obs: torch.Tensor, avail: torch.Tensor, agent_ids: torch.Tensor,
+                  h: torch.Tensor, greedy: bool = False):
+        """Unchecked batched acting on tensors (the trainer's hot path); same maths as act().
+        Selection in torch with this actor's generator (the agents' numpy selection draws
+        from the same distributions)."""
+        logits, probs, mean, conc, h2 = self.step_tensors(obs, avail, agent_ids, h)
+        if greedy:
+            return logits.argmax(-1), mean, h2
+        if not torch.isfinite(probs).all():  # multinomial would raise an opaque RuntimeError
+            raise PolicyOutputError("policy probabilities are not finite (NaN/inf)")
+        actions = torch.multinomial(probs, 1, generator=self._gen).squeeze(-1)
+        if conc is None:
+            return actions, mean, h2
+        # torch's Dirichlet has no generator argument: sample via Gammas with our RNG
+        g = torch._standard_gamma(conc) if self._gen is None else _gamma(conc, self._gen)
+        g = g.clamp_min(1e-12)
+        return actions, g / g.sum(-1, keepdim=True), h2
+
+    def needs_weights(self, x: torch.Tensor, group: torch.Tensor) -> torch.Tensor:
+        """Network input (n, in_dim) -> mean needs weights (n, K) on the simplex."""
         if self.needs is None:
             return self.fixed_needs.expand(x.shape[0], -1).clone()
         z, _ = self.needs.rows(x, group)
-        if sample and self.config.needs_dist == "dirichlet":
-            alpha = dirichlet_concentration(z)
-            # torch's Dirichlet has no generator argument: sample via Gammas with our RNG
-            g = torch._standard_gamma(alpha) if self._gen is None else _gamma(alpha, self._gen)
-            g = g.clamp_min(1e-12)
-            return g / g.sum(-1, keepdim=True)
         return needs_mean(z, self.config.needs_dist)
 
     # ------------------------------------------------------------------ sequences (learner)

@@ -6,57 +6,34 @@ Checkpoint (``*.pt``, a torch-saved dict of plain data and tensors, loadable wit
 ``format_version`` (CHECKPOINT_FORMAT) and ``kind`` ('ivrl_ros.checkpoint') are the training
 state's schema: see :mod:`ivrl_ros.learning.training_state`.
 
-Weight blob (``bytes``, what the central trainer ships to robots), format 2::
-
-    magic    8 bytes  b'IVRLWB\\x00\\x01'
-    format   uint16   BLOB_FORMAT
-    flags    uint16   bit 0: signed (the hmac field holds an HMAC-SHA256)
-    version  uint64   policy version, 0..MAX_VERSION
-    length   uint64   payload length, at most MAX_BLOB_PAYLOAD
-    sha256   32 bytes digest of magic, format, flags, version, length and the payload
-    hmac     32 bytes HMAC-SHA256 (shared key) of the same bytes; zeros when unsigned
-    payload  torch-saved {'arch': signature dict, 'state': actor state_dict}
-
-(big-endian header). The digest covers the header, so a relabelled version is a checksum
-mismatch; it is integrity, not authentication (anyone can recompute a sha256): only the HMAC,
-with a key shared by trainer and agents, authenticates a blob. Anything malformed, unsigned
-where a key is required, or mismatched raises :class:`WeightBlobError`.
+Weight blob (``bytes``, what the central trainer ships to robots): a :mod:`blobs` frame with
+magic ``WEIGHTS_MAGIC`` around a torch-saved ``{'arch': signature dict, 'state': actor
+state_dict}`` (header layout, digest and HMAC: see :mod:`ivrl_ros.learning.blobs`). Anything
+malformed, unsigned where a key is required, or mismatched raises :class:`WeightBlobError`.
 """
 from __future__ import annotations
 
-import hashlib
-import hmac
 import io
 import os
-import struct
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from .blobs import (FLAG_SIGNED, HEADER_SIZE, MAX_VERSION, WEIGHTS_MAGIC, WeightBlobError,  # noqa: F401
+                    check_frame_header, decode_frame, encode_frame, load_key, sign)
+from .blobs import FRAME_FORMAT as BLOB_FORMAT, MAX_FRAME_BYTES as MAX_BLOB_BYTES  # noqa: F401
+from .blobs import MAX_PAYLOAD as MAX_BLOB_PAYLOAD  # noqa: F401
+
 CHECKPOINT_FORMAT = 1
 CHECKPOINT_KIND = "ivrl_ros.checkpoint"
-BLOB_MAGIC = b"IVRLWB\x00\x01"
-BLOB_FORMAT = 2
-_COVERED = struct.Struct(">8sHHQQ")      # magic, format, flags, version, length
-_HEADER = struct.Struct(">8sHHQQ32s32s")  # ... + sha256 + hmac
-HEADER_SIZE = _HEADER.size
-FLAG_SIGNED = 1
-#: versions travel in int32 actions and float32 needs records (exact below 2**24)
-MAX_VERSION = 2 ** 24 - 1
-#: largest payload accepted (the actors here are ~0.1-1 MB); larger blobs are rejected unread
-MAX_BLOB_PAYLOAD = 16 * 2 ** 20
-MAX_BLOB_BYTES = HEADER_SIZE + MAX_BLOB_PAYLOAD
+BLOB_MAGIC = WEIGHTS_MAGIC
 #: parameters of a loaded blob must lie within +-MAX_ABS_WEIGHT (trained ones are << 1e3)
 MAX_ABS_WEIGHT = 1e4
 
 
 class CheckpointError(ValueError):
     """A checkpoint file is missing, unreadable or of the wrong format."""
-
-
-class WeightBlobError(ValueError):
-    """A weight blob is malformed (magic, format, checksum, length) or does not fit the actor."""
 
 
 # --------------------------------------------------------------------------------- checkpoints
@@ -108,60 +85,17 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------------- weight blobs
-def load_key(path: str | Path) -> bytes:
-    """The shared HMAC key in ``path`` (raw bytes, surrounding whitespace stripped; at least 16
-    bytes). Raises :class:`WeightBlobError` when it is missing or too short."""
-    try:
-        key = Path(path).read_bytes().strip()
-    except OSError as e:
-        raise WeightBlobError(f"weights key file {path}: {e.strerror}") from None
-    if len(key) < 16:
-        raise WeightBlobError(f"weights key file {path}: key is {len(key)} bytes, need >= 16")
-    return key
-
-
-def sign(key: bytes, data: bytes) -> bytes:
-    """HMAC-SHA256 of ``data`` under ``key``."""
-    return hmac.new(key, data, hashlib.sha256).digest()
-
-
 def encode_blob(payload: dict[str, Any], policy_version: int, key: bytes | None = None) -> bytes:
-    """payload (plain data + tensors) -> header + torch-saved payload bytes (signed with
-    ``key`` if given)."""
-    if not 0 <= int(policy_version) <= MAX_VERSION:
-        raise WeightBlobError(f"policy version {policy_version} out of range 0..{MAX_VERSION}")
+    """payload (plain data + tensors) -> a weights frame around the torch-saved payload (signed
+    with ``key`` if given)."""
     buf = io.BytesIO()
     torch.save(payload, buf)
-    body = buf.getvalue()
-    covered = _COVERED.pack(BLOB_MAGIC, BLOB_FORMAT, FLAG_SIGNED if key else 0,
-                            int(policy_version), len(body)) + body
-    mac = sign(key, covered) if key else bytes(32)
-    return _HEADER.pack(BLOB_MAGIC, BLOB_FORMAT, FLAG_SIGNED if key else 0, int(policy_version),
-                        len(body), hashlib.sha256(covered).digest(), mac) + body
+    return encode_frame(buf.getvalue(), policy_version, key, WEIGHTS_MAGIC)
 
 
 def check_blob_header(blob: bytes) -> int:
-    """Check a blob's header only (type, size cap, magic, format, version range, length)
-    -> policy version; cheap, so a receiver can refuse a blob before copying it."""
-    if not isinstance(blob, (bytes, bytearray, memoryview)):
-        raise WeightBlobError(f"weight blob must be bytes, got {type(blob).__name__}")
-    if len(blob) > MAX_BLOB_BYTES:
-        raise WeightBlobError(f"weight blob of {len(blob)} bytes exceeds the cap of "
-                              f"{MAX_BLOB_BYTES} bytes")
-    if len(blob) < HEADER_SIZE:
-        raise WeightBlobError(f"weight blob truncated: {len(blob)} bytes < header {HEADER_SIZE}")
-    magic, fmt, _, version, length, _, _ = _HEADER.unpack_from(blob)
-    if magic != BLOB_MAGIC:
-        raise WeightBlobError(f"weight blob has wrong magic {magic!r} (expected {BLOB_MAGIC!r})")
-    if fmt != BLOB_FORMAT:
-        raise WeightBlobError(f"weight blob format {fmt} (this code reads {BLOB_FORMAT})")
-    if version > MAX_VERSION:
-        raise WeightBlobError(f"weight blob version {version} out of range 0..{MAX_VERSION}")
-    body = len(blob) - HEADER_SIZE
-    if body != length:
-        raise WeightBlobError(f"weight blob payload is {body} bytes, header says {length} "
-                              f"({'truncated' if body < length else 'trailing bytes'})")
-    return int(version)
+    """Check a weight blob's header only -> policy version (see blobs.check_frame_header)."""
+    return check_frame_header(blob, WEIGHTS_MAGIC)
 
 
 def decode_blob(blob: bytes, key: bytes | None = None) -> tuple[int, dict[str, Any]]:
@@ -169,25 +103,9 @@ def decode_blob(blob: bytes, key: bytes | None = None) -> tuple[int, dict[str, A
 
     With ``key`` the blob must carry a valid HMAC under it (unsigned or wrongly signed blobs
     are rejected); without one the HMAC is not checked."""
-    version = check_blob_header(blob)
-    view = memoryview(blob)
-    _, _, flags, _, _, digest, mac = _HEADER.unpack_from(view)
-    covered = bytes(view[:_COVERED.size]) + bytes(view[HEADER_SIZE:])
-    if hashlib.sha256(covered).digest() != digest:
-        raise WeightBlobError("weight blob checksum mismatch (sha256 of header and payload)")
-    if flags & ~FLAG_SIGNED or (not flags & FLAG_SIGNED and mac != bytes(32)):
-        raise WeightBlobError(f"weight blob flags {flags:#x} / hmac field inconsistent "
-                              "(malformed header)")
-    if key is not None:
-        if not flags & FLAG_SIGNED:
-            raise WeightBlobError("unsigned weight blob (this node requires blobs signed with "
-                                  "its weights key)")
-        if not hmac.compare_digest(sign(key, covered), mac):
-            raise WeightBlobError("weight blob signature mismatch (HMAC-SHA256: another key, "
-                                  "or tampered)")
+    version, body = decode_frame(blob, key, WEIGHTS_MAGIC)
     try:
-        payload = torch.load(io.BytesIO(covered[_COVERED.size:]), map_location="cpu",
-                             weights_only=True)
+        payload = torch.load(io.BytesIO(body), map_location="cpu", weights_only=True)
     except Exception as e:
         raise WeightBlobError(f"weight blob payload unreadable ({type(e).__name__})") from None
     if not isinstance(payload, dict) or "arch" not in payload or "state" not in payload:

@@ -2,17 +2,23 @@
 
     python -m ivrl_ros.nodes.agent_node --ros-args -r __ns:=/ugv_0 -p checkpoint:=runs/x/checkpoint.pt
 
-Subscribes to its ``obs`` ([episode, step, final, obs, avail]); for each new (episode, step) it runs
-``ivrl_ros.learning.acting.Actor.act_torch`` with n = 1 (the fast trainer's batched hot path; the
-GRU hidden state is reset at a new episode) and publishes ``action`` [episode, step, action, policy_version], ``needs``
-[episode, step, policy_version, w] and ``cmd_vel`` (Twist of the move action, zero otherwise).
+Subscribes to its ``obs`` ([episode, step, final, obs, avail]); for each new (episode, step) it
+evaluates the policy's network step with n = 1 (``step``: the learning core's Actor, or its ONNX
+export; the GRU hidden state is reset at a new episode), selects with the torch-free
+``ivrl_ros.learning.selection`` (the same code for both backends) and publishes ``action``
+[episode, step, action, policy_version], ``needs`` [episode, step, policy_version, w] and
+``cmd_vel`` (Twist of the move action, zero otherwise).
 
-Weights: from ``checkpoint`` if given, and hot-swapped from the trainer's latched
-``/trainer/weights`` blob (size cap, version range, sha256 over header and payload, and with a
-``weights_key_file`` an HMAC-SHA256, checked by the learning checkpoint code). Without a
-checkpoint the actor is built from the latched ``/trainer/actor_spec``; the node subscribes to its
-observations only once it has a policy, so the arena sees it as present only then. A bad blob or
-spec is logged and the node keeps the policy it has (or keeps waiting for one).
+Backends (``backend``): ``torch`` acts with ``ivrl_ros.learning.acting.Actor``: weights from
+``checkpoint`` (.pt) if given, and hot-swapped from the trainer's latched ``/trainer/weights``
+blob; without a checkpoint the actor is built from the latched ``/trainer/actor_spec``.
+``onnx`` imports no torch at all and acts with ONNX Runtime (``ivrl_ros.learning.onnx_policy``):
+the model from ``checkpoint`` (an .onnx file from ``ivrl_export``) if given, and hot-swapped
+from the trainer's latched ``/trainer/policy_onnx``. Either blob is checked the same way (size
+cap, version range, sha256 over header and payload, and with a ``weights_key_file`` an
+HMAC-SHA256: ``ivrl_ros.learning.blobs``). The node subscribes to its observations only once it
+has a policy, so the arena sees it as present only then. A bad blob, model or spec is logged and
+the node keeps the policy it has (or keeps waiting for one).
 
 Robustness: every callback is guarded (an unexpected error is logged, the node keeps running);
 observations follow the arena's episode numbering (an ``/arena/episode`` start resets the
@@ -29,7 +35,10 @@ from ivrl_ros.nodes.cli import Param, declare, guarded, key_from, main_for
 
 PARAMS = (
     Param("agent_index", -1, "index in the env's agent list (-1: from the namespace, e.g. /ugv_0)"),
-    Param("checkpoint", "", "checkpoint file to act from (empty: wait for the trainer's weights)"),
+    Param("backend", "torch", "network evaluation: torch, or onnx (ONNX Runtime, no torch "
+                              "imported)", ("torch", "onnx")),
+    Param("checkpoint", "", "policy file to act from: a checkpoint .pt (backend torch) or an "
+                            "ivrl_export .onnx (backend onnx); empty: wait for the trainer's"),
     Param("greedy", False, "argmax actions and mean needs weights instead of sampling"),
     Param("mode", "lockstep", "lockstep (reliable per-step QoS) or free (sensor-data QoS)",
           tc.MODES),
@@ -67,9 +76,6 @@ class AgentNode:
         from geometry_msgs.msg import Twist
         from std_msgs.msg import Float32MultiArray, Int32MultiArray, String, UInt8MultiArray
 
-        import torch
-        torch.set_num_threads(1)  # one robot, one core: no intra-op thread pool fighting
-        self.torch = torch
         self.node = node = Node("agent")
         self.p = p = declare(node, PARAMS)
         self.log = node.get_logger()
@@ -81,12 +87,18 @@ class AgentNode:
         self.Twist = Twist
         self.Float32MultiArray = Float32MultiArray
         self.key = key_from(p["weights_key_file"])
+        self.onnx = p["backend"] == "onnx"
+        if not self.onnx:
+            import torch
+            torch.set_num_threads(1)  # one robot, one core: no intra-op thread pool fighting
+        seed = int(p["seed"])
+        self.rng = np.random.default_rng(seed if seed >= 0 else None)  # the action sampler
         self.arena_episode: int | None = None  # the arena's current episode (/arena/episode)
         self.lost = 0                           # observations missing from a step sequence
         self.lost_episodes = 0                  # episodes of which no observation arrived
         self.lost_new, self.lost_report_ns = 0, 0
         self.weight_publishers = 1
-        self.actor = None
+        self.actor = None  # the policy acted with: an Actor (torch) or an OnnxPolicy
         self.agent_id = -1
         self.pending_blob: bytes | None = None  # the latest weights, until a policy takes them
         self.spec_actor = None  # actor built from the spec, waiting for a blob that fits it
@@ -97,22 +109,30 @@ class AgentNode:
         self.dead = False
         self.answer = None  # the last (action, needs) messages + mask, re-sent for a repeat
         if p["checkpoint"]:
-            self.act_from_checkpoint(p["checkpoint"])
+            (self.act_from_onnx_file if self.onnx else self.act_from_checkpoint)(p["checkpoint"])
         g = lambda what, fn: guarded(self.log, f"{self.robot}: {what}", fn)  # noqa: E731
         self.on_obs = g("observation callback", self.on_obs)
-        self.sub_spec = node.create_subscription(String, tc.TRAINER_ACTOR_SPEC,
-                                                 g("actor spec callback", self.on_spec),
-                                                 qos.LATCHED_QOS)
-        self.sub_weights = node.create_subscription(UInt8MultiArray, tc.TRAINER_WEIGHTS,
-                                                    g("weights callback", self.on_weights),
-                                                    qos.LATCHED_QOS)
+        if self.onnx:
+            self.weights_topic = tc.TRAINER_POLICY_ONNX
+            self.sub_weights = node.create_subscription(UInt8MultiArray, tc.TRAINER_POLICY_ONNX,
+                                                        g("ONNX policy callback", self.on_onnx),
+                                                        qos.LATCHED_QOS)
+        else:
+            self.weights_topic = tc.TRAINER_WEIGHTS
+            self.sub_spec = node.create_subscription(String, tc.TRAINER_ACTOR_SPEC,
+                                                     g("actor spec callback", self.on_spec),
+                                                     qos.LATCHED_QOS)
+            self.sub_weights = node.create_subscription(UInt8MultiArray, tc.TRAINER_WEIGHTS,
+                                                        g("weights callback", self.on_weights),
+                                                        qos.LATCHED_QOS)
         self.sub_episode = node.create_subscription(String, tc.ARENA_EPISODE,
                                                     g("episode callback", self.on_episode),
                                                     qos.EVENTS_QOS)
         self.graph_timer = node.create_timer(2.0, g("graph check", self.check_publishers))
         if self.actor is None:
-            self.log.info(f"{self.robot}: no checkpoint; waiting for {tc.TRAINER_ACTOR_SPEC} and "
-                          f"{tc.TRAINER_WEIGHTS}")
+            wanted = (tc.TRAINER_POLICY_ONNX if self.onnx
+                      else f"{tc.TRAINER_ACTOR_SPEC} and {tc.TRAINER_WEIGHTS}")
+            self.log.info(f"{self.robot}: no checkpoint; waiting for {wanted}")
 
     # -- policy ------------------------------------------------------------------------------
     def act_from_checkpoint(self, path: str) -> None:
@@ -130,8 +150,24 @@ class AgentNode:
             raise SystemExit(f"agent: {e}") from None
         self.set_actor(actor, idx, f"checkpoint {path}")
 
+    def act_from_onnx_file(self, path: str) -> None:
+        """Start-up (backend onnx): an ONNX file this robot cannot act from is a configuration
+        error (exit)."""
+        from ivrl_ros.learning.onnx_policy import OnnxModelError, OnnxPolicy
+        try:
+            with open(path, "rb") as f:
+                policy = OnnxPolicy(f.read())
+            idx = self.index_in(policy)
+        except OSError as e:
+            raise SystemExit(f"agent: ONNX policy {path}: {e.strerror}") from None
+        except (OnnxModelError, AgentIndexError) as e:
+            self.log.error(f"{self.robot}: cannot act from ONNX policy {path}: {e}")
+            raise SystemExit(f"agent: {path}: {e}") from None
+        self.set_actor(policy, idx, f"ONNX policy {path}")
+
     def index_in(self, actor) -> int:
-        """This robot's index in ``actor``'s env (raises :class:`AgentIndexError`)."""
+        """This robot's index in ``actor``'s env (an Actor or an OnnxPolicy; raises
+        :class:`AgentIndexError`)."""
         return agent_index(self.robot, list(actor.env_info.get("agent_names") or []),
                            actor.n_agents, int(self.p["agent_index"]))
 
@@ -139,18 +175,20 @@ class AgentNode:
         """Act with ``actor`` as agent ``idx`` from now on (warmed up), then join the team."""
         self.actor, self.agent_id = actor, idx
         self.pending_blob = self.spec_actor = None
-        self.ids = self.torch.tensor([idx], dtype=self.torch.long)
-        self.h = actor.initial_hidden(1)
+        self.ids = np.array([idx], np.int64)
+        self.h = self.zero_hidden()
         self.last = (-1, -1)
-        # warm up torch (first calls allocate and dispatch slowly) before joining the team
+        # warm up (first calls allocate and dispatch slowly) before joining the team
         for _ in range(3):
-            actor.act(np.zeros((1, actor.obs_dim), np.float32), np.ones((1, actor.n_actions)),
-                      [idx], self.h)
-        if int(self.p["seed"]) >= 0:
-            actor.seed(int(self.p["seed"]))
+            actor.step(np.zeros((1, actor.obs_dim), np.float32),
+                       np.ones((1, actor.n_actions), np.float32), self.ids, self.h)
         self.log.info(f"{self.robot}: policy version {actor.version} from {source} "
-                      f"(agent index {idx})")
+                      f"(agent index {idx}, backend {self.p['backend']})")
         self.maybe_join()
+
+    def zero_hidden(self) -> np.ndarray:
+        """The recurrent state at an episode's start: zeros (1, hidden)."""
+        return np.zeros((1, self.actor.hidden_dim), np.float32)
 
     def maybe_join(self) -> None:
         """Subscribe to observations once there is a policy and a reader of our actions.
@@ -235,6 +273,46 @@ class AgentNode:
             return
         self.log.info(f"{self.robot}: hot-swapped to policy version {actor.version}")
 
+    def on_onnx(self, msg) -> None:
+        """The trainer's latest ONNX policy (backend onnx): the first policy, or a hot swap. A
+        bad, older or misfitting model is logged and the current policy stays."""
+        from ivrl_ros.learning import blobs
+        from ivrl_ros.learning.onnx_policy import OnnxModelError, OnnxPolicy
+        try:
+            blob = tc.decode_blob(msg, blobs.MAX_FRAME_BYTES)
+        except tc.ContractError as e:  # refused before the bytes are copied
+            self.log.error(f"{self.robot}: rejected {e}")
+            return
+        current = self.actor
+        try:
+            version = blobs.check_frame_header(blob, blobs.ONNX_MAGIC)
+            if (current is not None and version < current.version
+                    and not self.p["accept_older_weights"]):
+                self.log.warn(f"{self.robot}: ignoring ONNX policy version {version}, older "
+                              f"than the current {current.version}")
+                return
+            version, model = blobs.decode_frame(blob, self.key, blobs.ONNX_MAGIC)
+            policy = OnnxPolicy(model)
+            if policy.version != version:
+                raise OnnxModelError(f"model metadata says version {policy.version}, its blob "
+                                     f"header {version}")
+            idx = self.index_in(policy)
+            if current is not None:
+                fit = ("obs_dim", "n_actions", "n_needs", "hidden_dim", "n_agents")
+                bad = [f"{k} {getattr(policy, k)} (current {getattr(current, k)})" for k in fit
+                       if getattr(policy, k) != getattr(current, k)]
+                if bad or idx != self.agent_id:
+                    raise OnnxModelError("does not fit the running policy: "
+                                         + ", ".join(bad or [f"agent index {idx}"]))
+        except (blobs.WeightBlobError, OnnxModelError, AgentIndexError) as e:
+            self.log.error(f"{self.robot}: rejected ONNX policy blob ({len(blob)} bytes): {e}")
+            return
+        if current is None:
+            self.set_actor(policy, idx, tc.TRAINER_POLICY_ONNX)
+            return
+        self.actor = policy  # the hidden state carries over: same architecture
+        self.log.info(f"{self.robot}: hot-swapped to policy version {policy.version}")
+
     def on_episode(self, msg) -> None:
         """The arena's episode events: a start of episode e resets the (episode, step) clock
         to (e, -1) unless step 0 of e was already answered, so an observation with a forged
@@ -257,7 +335,7 @@ class AgentNode:
                               f"episode {self.last[0]} step {self.last[1]}")
             self.last, self.answer, self.dead = (e, -1), None, False
             if self.actor is not None:
-                self.h = self.actor.initial_hidden(1)
+                self.h = self.zero_hidden()
 
     def report_lost(self) -> None:
         """Log the observations lost since the last report (at most once a second; the graph
@@ -271,13 +349,14 @@ class AgentNode:
 
     def check_publishers(self) -> None:
         """Flush the loss report; log when more than one node publishes on /trainer/weights
+        (/trainer/policy_onnx with backend onnx)
         (an impostor, or a second trainer): without a weights key, any of them is obeyed."""
         self.report_lost()
         n = self.sub_weights.get_publisher_count()
         if n > 1 and n != self.weight_publishers:
             who = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in
-                   self.node.get_publishers_info_by_topic(tc.TRAINER_WEIGHTS)]
-            self.log.error(f"{self.robot}: {n} publishers on {tc.TRAINER_WEIGHTS} ({', '.join(who)})"
+                   self.node.get_publishers_info_by_topic(self.weights_topic)]
+            self.log.error(f"{self.robot}: {n} publishers on {self.weights_topic} ({', '.join(who)})"
                            f"; {'only blobs signed with the key are loaded' if self.key else 'any of them is obeyed (no weights_key_file)'}")
         self.weight_publishers = n
 
@@ -327,7 +406,7 @@ class AgentNode:
         if self.lost_new and self.node.get_clock().now().nanoseconds > self.lost_report_ns:
             self.report_lost()
         if rec.episode != self.last[0]:
-            self.h = actor.initial_hidden(1)  # a new episode: reset the GRU state
+            self.h = self.zero_hidden()  # a new episode: reset the GRU state
         if not rec.avail[1:].any():
             # dead: the no-op is the only action and nobody waits for it; stop the base once
             if self.last[0] != rec.episode or not self.dead:
@@ -335,24 +414,20 @@ class AgentNode:
             self.dead, self.last, self.answer = True, key, None
             return
         self.dead = False
-        # Actor.act_torch is the fast trainer's batched hot path (Actor.act minus its input
-        # checks, which decode_obs already made): the same networks and preprocessing, n = 1
-        from ivrl_ros.learning.acting import PolicyOutputError, check_outputs
-        avail = self.torch.from_numpy(rec.avail[None].astype(np.float32))
+        # the network step of either backend, then the one selection code for both
+        from ivrl_ros.learning.selection import PolicyOutputError, check_outputs, select
+        avail = rec.avail[None].astype(np.float32)
         try:
-            with self.torch.inference_mode():
-                a, w, h = actor.act_torch(self.torch.from_numpy(rec.obs[None].copy()), avail,
-                                          self.ids, self.h, bool(self.p["greedy"]))
-                check_outputs(a, w, avail)
-                if not self.torch.isfinite(h).all():
-                    raise PolicyOutputError("hidden state is not finite (NaN/inf)")
+            out = actor.step(rec.obs[None], avail, self.ids, self.h)
+            a, w = select(out, bool(self.p["greedy"]), self.rng)
+            check_outputs(a, w, avail, out.hidden)
         except PolicyOutputError as e:
             self.log.error(f"{self.robot}: policy output for episode {rec.episode} step "
                            f"{rec.step} unusable: {e}; not answered")
             return
+        h = out.hidden
         self.h, self.last = h, key
         action = int(a[0])
-        w = w.numpy()
         self.answer = (tc.encode_action(rec.episode, rec.step, action, actor.version),
                        tc.encode_needs(rec.episode, rec.step, actor.version, w[0]), rec.avail)
         self.pub_action.publish(self.answer[0])

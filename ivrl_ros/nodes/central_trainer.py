@@ -6,8 +6,9 @@ multi-agent episodes by (episode, step) (``assembler``), drops incomplete, fallb
 stale-version episodes (counted and logged), and once it holds ``batch_episodes`` complete
 episodes runs one update of the learning core's learner (IVDAC-mix / IVDAC-sum / VDAC, chosen by
 ``algorithm``). After each update it writes an atomic checkpoint, then publishes the new weights
-on ``/trainer/weights`` (reliable, transient_local, depth 1; blob with version + sha256) and a
-JSON line on ``/trainer/metrics``. ``--resume`` (or ``resume:=true``) continues from
+on ``/trainer/weights`` (reliable, transient_local, depth 1; blob with version + sha256), the
+same policy exported to ONNX on ``/trainer/policy_onnx`` (same QoS, version and signature; for
+agents with ``backend:=onnx``) and a JSON line on ``/trainer/metrics``. ``--resume`` (or ``resume:=true``) continues from
 ``checkpoint_path``; ``init_checkpoint`` warm-starts from a fast-trainer checkpoint.
 """
 from __future__ import annotations
@@ -138,6 +139,8 @@ class CentralTrainer:
         self.pub_weights = self.node.create_publisher(UInt8MultiArray, tc.TRAINER_WEIGHTS,
                                                       qos.LATCHED_QOS)
         self.pub_spec = self.node.create_publisher(String, tc.TRAINER_ACTOR_SPEC, qos.LATCHED_QOS)
+        self.pub_onnx = self.node.create_publisher(UInt8MultiArray, tc.TRAINER_POLICY_ONNX,
+                                                   qos.LATCHED_QOS)
         self.pub_metrics = self.node.create_publisher(String, tc.TRAINER_METRICS, qos.EVENTS_QOS)
 
     def _subscribe(self) -> None:
@@ -309,6 +312,15 @@ class CentralTrainer:
         self.pub_spec.publish(tc.encode_json(spec))
         self.pub_weights.publish(tc.encode_blob(self.actor.weights_blob(self.key),
                                                 self.actor.version))
+        self.pub_onnx.publish(tc.encode_blob(self.onnx_blob(), self.actor.version, "onnx_blob"))
+
+    def onnx_blob(self) -> bytes:
+        """The policy's ONNX export (for agents with backend onnx) in a frame with the weight
+        blob's version and signature (``ivrl_ros.learning.blobs``)."""
+        from ivrl_ros.learning import blobs
+        from ivrl_ros.learning.onnx_export import export_actor
+        return blobs.encode_frame(export_actor(self.actor), self.actor.version, self.key,
+                                  blobs.ONNX_MAGIC)
 
     def spin(self, executor) -> None:
         """Spin until shutdown; exit with an error once training was stopped (a mismatch)."""

@@ -135,7 +135,7 @@ def key_from(path: str) -> bytes | None:
     ``$IVRL_WEIGHTS_KEY_FILE``, else None (no authentication). Raises SystemExit when the file
     cannot be used: a node configured for a key never runs without it."""
     import os
-    from ivrl_ros.learning.checkpoint import WeightBlobError, load_key
+    from ivrl_ros.learning.blobs import WeightBlobError, load_key  # torch-free
     path = path or os.environ.get(KEY_ENV, "")
     if not path:
         return None

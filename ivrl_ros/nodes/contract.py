@@ -9,7 +9,8 @@ ROS client library. Standard message types only:
   dimension is labelled with the record's segments, e.g. ``"episode,step,final,obs:31,avail:11"``;
   integers in float records (episode, step, flags) are exact below 2**24;
 - every per-step record starts with ``(episode, step)`` so the trainer joins records exactly;
-- weight blobs are ``UInt8MultiArray`` (the learning core's blob: magic, format, version, sha256);
+- weight blobs and ONNX policy blobs are ``UInt8MultiArray`` (the learning core's frame: magic,
+  format, version, sha256, optional HMAC; ``ivrl_ros.learning.blobs``);
 - episode events and training metrics are ``std_msgs/String`` holding one JSON object.
 
 Decoders raise :class:`ContractError` with a specific message; nodes log it and publish nothing.
@@ -47,6 +48,7 @@ CLOCK = "/clock"                  # rosgraph_msgs/Clock (sim time)
 TRAINER_WEIGHTS = "/trainer/weights"  # UInt8MultiArray weight blob, latched
 TRAINER_METRICS = "/trainer/metrics"  # String JSON per update
 TRAINER_ACTOR_SPEC = "/trainer/actor_spec"  # String JSON, latched: algo, env_info, needs_preset
+TRAINER_POLICY_ONNX = "/trainer/policy_onnx"  # UInt8MultiArray ONNX policy blob, latched
 
 MODES = ("lockstep", "free")
 
@@ -300,12 +302,13 @@ def decode_step(msg: Float32MultiArray, n_agents: int) -> StepRecord:
                       int(f[5]), acts.astype(np.int64), data[2 + nf + n_agents:] != 0)
 
 
-def encode_blob(blob: bytes, policy_version: int) -> UInt8MultiArray:
-    """``/trainer/weights``: the learning core's weight blob as bytes, labelled with its version."""
+def encode_blob(blob: bytes, policy_version: int, label: str = "weights_blob") -> UInt8MultiArray:
+    """``/trainer/weights`` (``/trainer/policy_onnx`` with label ``onnx_blob``): the learning
+    core's weight (ONNX policy) blob as bytes, labelled with its version."""
     msg = UInt8MultiArray()
     data = array.array("B")
     data.frombytes(blob)
-    msg.layout.dim = [MultiArrayDimension(label=f"weights_blob,policy_version:{policy_version}",
+    msg.layout.dim = [MultiArrayDimension(label=f"{label},policy_version:{policy_version}",
                                           size=len(data), stride=len(data))]
     msg.data = data
     return msg

@@ -75,6 +75,7 @@ FORWARDED = (
     Forward("init_checkpoint", ("trainer",)),
     Forward("checkpoint", ("agent",)),
     Forward("greedy", ("agent",)),
+    Forward("backend", ("agent",)),
     Forward("weights_key_file", ("agent", "trainer")),
     Forward("exclusive_action_publisher", ("arena",)),
 )

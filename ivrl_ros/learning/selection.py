@@ -1,0 +1,79 @@
+"""Action and needs-weight selection from a policy step's outputs (numpy only, no torch).
+
+Both agent backends (torch :class:`~ivrl_ros.learning.acting.Actor`, ONNX Runtime
+:class:`~ivrl_ros.learning.onnx_policy.OnnxPolicy`) evaluate the same network step
+(preprocessing, trunks, action masking, softmax, needs head) into :class:`StepOutputs`; what
+is done with those outputs (greedy or sampled action, mean or sampled needs weights, the output
+checks) is this module, once, for both:
+
+    out = policy.step(obs, avail, agent_ids, h)     # either backend
+    actions, needs_w = select(out, greedy, rng)
+    check_outputs(actions, needs_w, avail, out.hidden)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class PolicyOutputError(ValueError):
+    """The networks produced unusable outputs (non-finite probabilities, an unavailable action,
+    needs weights off the simplex): nothing may be acted on or published."""
+
+
+@dataclass(frozen=True)
+class StepOutputs:
+    """One network step for n agents (float32 numpy arrays).
+
+    ``logits``: masked action logits (n, A) (unavailable actions at -1e10); ``probs``: their
+    softmax (n, A); ``needs_mean``: deterministic needs weights (n, K) on the simplex;
+    ``needs_concentration``: Dirichlet concentrations (n, K), None unless the needs weights are
+    Dirichlet-distributed; ``hidden``: the new recurrent state (n, H) (H = 0 without a GRU).
+    """
+    logits: np.ndarray
+    probs: np.ndarray
+    needs_mean: np.ndarray
+    needs_concentration: np.ndarray | None
+    hidden: np.ndarray
+
+
+def select(out: StepOutputs, greedy: bool, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """-> actions int64 (n,), needs weights float32 (n, K).
+
+    Greedy: the argmax action and the mean needs weights. Otherwise an action drawn from
+    ``probs`` (inverse CDF of one uniform per row: masked actions have probability 0 and are
+    never drawn) and, for Dirichlet needs, weights drawn from Dirichlet(concentration) (via
+    Gammas); softmax needs weights are deterministic either way.
+    """
+    if greedy:
+        return out.logits.argmax(-1).astype(np.int64), out.needs_mean
+    if not np.isfinite(out.probs).all():
+        raise PolicyOutputError("policy probabilities are not finite (NaN/inf)")
+    cdf = np.cumsum(out.probs, axis=-1, dtype=np.float64)                  # [n, A]
+    u = rng.random(cdf.shape[0]) * cdf[:, -1]                              # [n]
+    actions = np.minimum((cdf <= u[:, None]).sum(-1), cdf.shape[1] - 1).astype(np.int64)
+    if out.needs_concentration is None:
+        return actions, out.needs_mean
+    g = np.maximum(rng.standard_gamma(out.needs_concentration.astype(np.float64)), 1e-12)
+    return actions, (g / g.sum(-1, keepdims=True)).astype(np.float32)
+
+
+def check_outputs(actions: np.ndarray, needs_w: np.ndarray, avail: np.ndarray,
+                  hidden: np.ndarray | None = None, tol: float = 1e-3) -> None:
+    """Raise :class:`PolicyOutputError` unless every action is available, every needs-weights
+    row is finite, non-negative and sums to 1 (within ``tol``) and the hidden state (if given)
+    is finite. actions (n,), needs_w (n, K), avail (n, A)."""
+    actions = np.asarray(actions).reshape(-1)
+    needs_w, avail = np.asarray(needs_w), np.asarray(avail)
+    if not np.isfinite(needs_w).all():
+        raise PolicyOutputError("needs weights are not finite (NaN/inf)")
+    if (needs_w < 0).any() or (np.abs(needs_w.sum(-1) - 1) > tol).any():
+        raise PolicyOutputError(f"needs weights are off the simplex: {needs_w.tolist()}")
+    in_range = (actions >= 0) & (actions < avail.shape[-1])
+    ok = avail[np.arange(actions.size), np.clip(actions, 0, avail.shape[-1] - 1)] > 0
+    if not (in_range & ok).all():
+        raise PolicyOutputError(f"policy chose unavailable actions {actions.tolist()} "
+                                "(non-finite logits)")
+    if hidden is not None and not np.isfinite(hidden).all():
+        raise PolicyOutputError("hidden state is not finite (NaN/inf)")
