@@ -1,16 +1,20 @@
-"""ROS benchmark: agent_node observation-to-action latency and lockstep team steps/s.
+"""ROS benchmark: agent_node observation-to-action latency, RSS and lockstep team steps/s, for
+each agent backend (torch, onnx).
 
-    PYTHONPATH=. python bench/ros_latency.py [--n 500] [--seconds 15]
+    PYTHONPATH=. python bench/ros_latency.py [--n 500] [--seconds 15] [--backends torch,onnx]
 
 Printed beside the floor measured in the same run: a raw rclpy round trip of a message of the
 same size (an echo node in another process: Float32MultiArray in, Int32MultiArray out).
 1. raw round trip: probe -> echo process -> probe, sequential, ``--n`` messages;
-2. agent latency: probe publishes an observation to ``/ugv_0/obs`` of an agent_node acting from a
-   checkpoint and waits for its ``action`` (includes decoding, Actor.act_torch with n = 1, 3 publishes);
-3. lockstep team: arena_node + one agent_node per robot (5 for heterogeneous_melee), no trainer,
-   steps/s counted on ``/arena/step`` over ``--seconds`` after a warm-up;
-4. the same team learning: + central_trainer (agents take its latched weights; updates every 8
-   episodes, during which it keeps collecting).
+2. agent latency, per backend: probe publishes an observation to ``/ugv_0/obs`` of an agent_node
+   acting from a checkpoint (torch: the .pt, onnx: its ivrl_export .onnx) and waits for its
+   ``action`` (includes decoding, the network step with n = 1, selection, 3 publishes); then the
+   agent process's resident memory (VmRSS);
+3. lockstep team, per backend: arena_node + one agent_node per robot (5 for
+   heterogeneous_melee), no trainer, steps/s counted on ``/arena/step`` over ``--seconds`` after
+   a warm-up; mean agent RSS at the end;
+4. the same team learning: + central_trainer (agents take its latched weights or ONNX model;
+   updates every 8 episodes, during which it keeps collecting).
 """
 from __future__ import annotations
 
@@ -58,9 +62,19 @@ def echo_main() -> int:
 
 
 def make_checkpoint(path: Path, scenario: str) -> None:
-    """A fresh policy's checkpoint for the agents to act from."""
+    """A fresh policy's checkpoint for the agents to act from, and its ONNX export beside it."""
+    from ivrl_ros.learning.onnx_export import export_checkpoint
     from ivrl_ros.learning.training_state import TrainingState, new_actor
     TrainingState(new_actor(scenario)).save(path)
+    export_checkpoint(path, path.with_suffix(".onnx"))
+
+
+def rss_mb(proc) -> float:
+    """Resident memory (VmRSS) of a process, in MB (the ROS bootstrapper keeps the pid)."""
+    for line in Path(f"/proc/{proc.pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
 
 
 def cpu_seconds(procs_) -> float:
@@ -118,10 +132,15 @@ class Bench:
         """Start ``cmd`` (logging to ``<tmp>/<log>.log``); ``running`` is what gets stopped."""
         running.append(procs.spawn(cmd, self.env_vars, self.tmp / f"{log}.log", cwd=str(REPO)))
 
-    def agent_cmd(self, robot: str, *params: str) -> list[str]:
-        """agent_node for ``robot`` with extra ``-p`` parameters."""
+    def agent_cmd(self, robot: str, backend: str, *params: str, policy: bool = True) -> list[str]:
+        """agent_node for ``robot`` on ``backend`` (acting from the checkpoint or its ONNX
+        export if ``policy``) with extra ``-p`` parameters."""
+        if policy:
+            ck = self.ck.with_suffix(".onnx") if backend == "onnx" else self.ck
+            params = (f"checkpoint:={ck}", *params)
         return procs.module_cmd("agent_node", "--ros-args", "-r", f"__ns:=/{robot}",
-                                *[a for q in params for a in ("-p", q)])
+                                *[a for q in (f"backend:={backend}", *params)
+                                  for a in ("-p", q)])
 
 
 def measure_raw(b: Bench, running: list, n: int) -> list[float]:
@@ -138,11 +157,11 @@ def measure_raw(b: Bench, running: list, n: int) -> list[float]:
                        lambda m: int(m.data[0]) - 1000)
 
 
-def measure_agent(b: Bench, running: list, n: int) -> list[float]:
-    """2. agent_node observation -> action, acting from the checkpoint."""
+def measure_agent(b: Bench, running: list, n: int, backend: str) -> tuple[list[float], float]:
+    """2. agent_node observation -> action, acting from the checkpoint: (seconds, RSS MB)."""
     from std_msgs.msg import Float32MultiArray, Int32MultiArray
     robot = b.info["agent_names"][0]
-    b.spawn(running, "agent", b.agent_cmd(robot, f"checkpoint:={b.ck}", "seed:=0"))
+    b.spawn(running, f"agent_{backend}", b.agent_cmd(robot, backend, "seed:=0"))
     obs_t, act_t = tc.robot_topic(robot, tc.OBS), tc.robot_topic(robot, tc.ACTION)
     b.probe.publisher(obs_t, Float32MultiArray, qos.LOCKSTEP_QOS)
     b.probe.listen(act_t, Int32MultiArray, qos.LOCKSTEP_QOS)
@@ -151,7 +170,8 @@ def measure_agent(b: Bench, running: list, n: int) -> list[float]:
     mk = lambda g: tc.encode_obs(g // 64, g % 64, False, b.obs[0], b.avail[0])  # noqa: E731
     index = lambda m: int(m.data[0]) * 64 + int(m.data[1])  # noqa: E731
     round_trips(b.probe, obs_t, act_t, mk, 50, index)
-    return round_trips(b.probe, obs_t, act_t, lambda k: mk(k + 50), n, lambda m: index(m) - 50)
+    times = round_trips(b.probe, obs_t, act_t, lambda k: mk(k + 50), n, lambda m: index(m) - 50)
+    return times, rss_mb(running[-1])
 
 
 def steps_per_second(b: Bench, running: list, seconds: float, what: str) -> tuple[float, float, list]:
@@ -169,28 +189,30 @@ def steps_per_second(b: Bench, running: list, seconds: float, what: str) -> tupl
     return rate, cpu_ms, list(steps)
 
 
-def measure_lockstep(b: Bench, running: list, seconds: float) -> tuple[float, float, int]:
+def measure_lockstep(b: Bench, running: list, seconds: float,
+                     backend: str) -> tuple[float, float, int, float]:
     """3. lockstep team steps/s, agents acting from the checkpoint, no trainer:
-    (steps/s, node CPU ms per step, fallback actions seen)."""
+    (steps/s, node CPU ms per step, fallback actions seen, mean agent RSS MB)."""
     for r in b.info["agent_names"]:
-        b.spawn(running, r, b.agent_cmd(r, f"checkpoint:={b.ck}"))
+        b.spawn(running, f"{r}_{backend}", b.agent_cmd(r, backend))
+    agents = list(running)
     b.spawn(running, "arena", procs.module_cmd(
         "arena_node", "--ros-args", "-p", f"scenario:={b.scenario}", "-p", "mode:=lockstep",
         "-p", "wait_for_agents:=120.0"))
     rate, cpu_ms, steps = steps_per_second(b, running, seconds, "the first lockstep step")
     n = len(b.info["agent_names"])
     fallbacks = int(sum(np.frombuffer(m.data, np.float32)[-n:].sum() for m in steps))
-    return rate, cpu_ms, fallbacks
+    return rate, cpu_ms, fallbacks, float(np.mean([rss_mb(p) for p in agents]))
 
 
-def measure_learning(b: Bench, running: list, seconds: float) -> tuple[float, float]:
+def measure_learning(b: Bench, running: list, seconds: float, backend: str) -> tuple[float, float]:
     """4. the same team learning: + central_trainer (subscribes to every topic, updates every 8
     episodes while it keeps collecting); the agents take its latched weights."""
     b.spawn(running, "trainer", procs.module_cmd(
         "central_trainer", "--ros-args", "-p", f"scenario:={b.scenario}",
         "-p", f"checkpoint_path:={b.tmp / 'trainer.pt'}"))
     for r in b.info["agent_names"]:
-        b.spawn(running, f"{r}_learn", b.agent_cmd(r))
+        b.spawn(running, f"{r}_learn_{backend}", b.agent_cmd(r, backend, policy=False))
     b.spawn(running, "arena_learn", procs.module_cmd(
         "arena_node", "--ros-args", "-p", f"scenario:={b.scenario}",
         "-p", "wait_for_agents:=120.0", "-p", "wait_for_trainer:=true", "-p", "seed:=1"))
@@ -211,6 +233,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--n", type=int, default=500, help="round trips per latency measurement")
     ap.add_argument("--seconds", type=float, default=15.0, help="lockstep measurement window")
     ap.add_argument("--scenario", default=sim.DEFAULT_SCENARIO)
+    ap.add_argument("--backends", default="torch,onnx",
+                    help="agent backends to measure, comma-separated (torch, onnx)")
     ap.add_argument("--no-trainer", dest="with_trainer", action="store_false",
                     help="skip the lockstep measurement with central_trainer learning")
     ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
@@ -237,34 +261,48 @@ def main(argv=None) -> int:
     a = parse_args(argv)
     if a.echo:
         return echo_main()
+    backends = [x for x in a.backends.split(",") if x]
+    unknown = sorted(set(backends) - {"torch", "onnx"})
+    if unknown:
+        raise SystemExit(f"ros_latency: unknown backend(s) {unknown} (torch, onnx)")
     b = make_bench(a.scenario)
     running: list = []
-    learn = None
+    agent, team, learn = {}, {}, {}
     try:
         raw = measure_raw(b, running, a.n)
         stopped(running)
-        agent = measure_agent(b, running, a.n)
-        stopped(running)
-        rate, cpu_ms, fallbacks = measure_lockstep(b, running, a.seconds)
-        stopped(running)
+        for backend in backends:
+            agent[backend] = measure_agent(b, running, a.n, backend)
+            stopped(running)
+        for backend in backends:
+            team[backend] = measure_lockstep(b, running, a.seconds, backend)
+            stopped(running)
         if a.with_trainer:
-            learn = measure_learning(b, running, a.seconds)
+            for backend in backends:
+                learn[backend] = measure_learning(b, running, a.seconds, backend)
+                stopped(running)
     finally:
         procs.stop(running)
         b.probe.close()
 
     n_agents, A = len(b.info["agent_names"]), int(b.info["n_actions"])
+    raw_p50, raw_p99 = np.percentile(raw, 50), np.percentile(raw, 99)
     print(f"ROS latency benchmark ({a.scenario}, {os.cpu_count()} CPUs, load average "
           f"{load_avg()}, {len(b.obs[0]) + A + 3} float32 observation message)")
     print(f"  raw rclpy round trip (echo process)   {percentiles(raw)}")
-    print(f"  agent_node obs -> action              {percentiles(agent)}")
-    print(f"  lockstep team, {n_agents} agent processes     {rate:8.1f} steps/s "
-          f"(fallback actions: {fallbacks}; floor 1/raw p50 = {1 / np.percentile(raw, 50):.0f}/s)")
-    print(f"      node CPU per lockstep step          {cpu_ms:8.2f} ms (arena + agents, all threads;"
-          f" {os.cpu_count()} idle cores would allow ~{os.cpu_count() * 1e3 / cpu_ms:.0f} steps/s)")
-    if learn is not None:
-        print(f"  ... + central_trainer (learning)       {learn[0]:8.1f} steps/s "
-              f"({learn[1]:.2f} ms node CPU per step)")
+    for backend, (times, rss) in agent.items():
+        print(f"  agent_node obs -> action, {backend:<5}      {percentiles(times)}  "
+              f"= {np.percentile(times, 50) / raw_p50:.2f}x / {np.percentile(times, 99) / raw_p99:.2f}x raw;"
+              f"  RSS {rss:.0f} MB")
+    for backend, (rate, cpu_ms, fallbacks, rss) in team.items():
+        print(f"  lockstep team, {n_agents} {backend} agents      {rate:8.1f} steps/s "
+              f"(fallback actions: {fallbacks}; floor 1/raw p50 = {1 / raw_p50:.0f}/s; "
+              f"agent RSS {rss:.0f} MB)")
+        print(f"      node CPU per lockstep step          {cpu_ms:8.2f} ms (arena + agents, all threads;"
+              f" {os.cpu_count()} idle cores would allow ~{os.cpu_count() * 1e3 / cpu_ms:.0f} steps/s)")
+    for backend, (rate, cpu_ms) in learn.items():
+        print(f"  ... + central_trainer (learning), {backend:<5} {rate:8.1f} steps/s "
+              f"({cpu_ms:.2f} ms node CPU per step)")
     return 0
 
 

@@ -1,0 +1,132 @@
+"""agent_node backend:=onnx as a real process over DDS: no torch in the process, the torch
+backend's greedy actions and needs weights, hot swaps from /trainer/policy_onnx, bad blobs."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Log
+from std_msgs.msg import UInt8MultiArray
+
+from ivrl_ros.learning import blobs
+from ivrl_ros.learning.onnx_export import export_actor, export_checkpoint
+from ivrl_ros.learning.selection import select
+from ivrl_ros.learning.training_state import TrainingState, new_actor
+from ivrl_ros.nodes import contract as tc, qos
+from test_ros_agent import ROBOT, SCENARIO, Rig
+
+pytestmark = pytest.mark.timeout(240)
+KEY = b"onnx-test-key-0123456789abcdef"
+
+
+def _mapped_libraries(pid: int) -> set[str]:
+    """The shared objects a process has mapped (what it really imported, its children aside)."""
+    return {Path(line.split()[-1]).name for line in Path(f"/proc/{pid}/maps").read_text().splitlines()
+            if ".so" in line}
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("onnx_agent")
+    r = Rig(tmp, offset=37)
+    r.onnx_pub = r.probe.publisher(tc.TRAINER_POLICY_ONNX, UInt8MultiArray, qos.LATCHED_QOS)
+    ck = tmp / "run" / "checkpoint.pt"
+    r.actor = new_actor(SCENARIO, seed=2, version=2)
+    TrainingState(r.actor).save(ck)
+    export_checkpoint(ck.parent, tmp / "policy.onnx")  # what ivrl_export writes
+    (tmp / "key").write_bytes(KEY)
+    try:
+        r.add_robot(ROBOT, "backend:=onnx", f"checkpoint:={tmp / 'policy.onnx'}", "greedy:=true",
+                    f"weights_key_file:={tmp / 'key'}")
+        yield r
+    finally:
+        r.close()
+
+
+def _publish_onnx(rig, actor, key=KEY) -> None:
+    rig.onnx_pub.publish(tc.encode_blob(
+        blobs.encode_frame(export_actor(actor), actor.version, key, blobs.ONNX_MAGIC),
+        actor.version, "onnx_blob"))
+
+
+def test_onnx_agent_imports_no_torch_and_acts_like_the_torch_backend(rig):
+    """Greedy actions and needs weights of the torch Actor (same hidden state over an episode)."""
+    h = np.zeros((1, rig.actor.hidden_dim), np.float32)
+    for k in range(12):
+        obs = rig.env.get_obs()[0].astype(np.float32)
+        a, w, _, avail = rig.act(new_episode=(k == 0))
+        out = rig.actor.step(obs[None], avail[None].astype(np.float32), np.array([0]), h)
+        h = out.hidden
+        action, needs = select(out, True, np.random.default_rng())
+        assert (a.action, a.policy_version) == (int(action[0]), 2)
+        assert np.abs(w.values - needs[0]).max() <= 1e-5
+        others = [int(np.flatnonzero(av)[0]) for av in rig.env.get_avail_actions()[1:]]
+        rig.env.step([a.action] + others)
+    libs = _mapped_libraries(rig.nodes.procs[ROBOT].pid)
+    assert any(name.startswith("libonnxruntime") or name.startswith("onnxruntime_pybind")
+               for name in libs), sorted(libs)
+    assert not [name for name in libs if "torch" in name], sorted(libs)
+    assert not rig.probe.logs("agent", Log.ERROR)
+
+
+def test_onnx_hot_swap_and_refused_blobs_keep_the_last_good_policy(rig):
+    new = new_actor(SCENARIO, seed=3, version=5)
+    _publish_onnx(rig, new)
+    rig.probe.wait_for(lambda: rig.probe.logs("agent", None, "hot-swapped to policy version 5"),
+                       20, "ONNX hot swap")
+    assert rig.act()[0].policy_version == 5
+    good = blobs.encode_frame(export_actor(new_actor(SCENARIO, seed=4, version=9)), 9, KEY,
+                              blobs.ONNX_MAGIC)
+    other_env = new_actor("homogeneous_long_range", seed=0, version=9)
+    bad = {
+        "signature mismatch": blobs.encode_frame(export_actor(new), 9, b"another-key-0123456789",
+                                                 blobs.ONNX_MAGIC),
+        "unsigned ONNX policy blob": blobs.encode_frame(export_actor(new), 9, None, blobs.ONNX_MAGIC),
+        "checksum mismatch": good[:-1] + bytes([good[-1] ^ 1]),
+        "(a weight blob)": new.weights_blob(KEY),
+        "not loadable": blobs.encode_frame(b"\x08\x07not an onnx model", 9, KEY, blobs.ONNX_MAGIC),
+        "does not fit the running policy": blobs.encode_frame(export_actor(other_env), 9, KEY,
+                                                              blobs.ONNX_MAGIC),
+    }
+    for error, blob in bad.items():
+        rig.onnx_pub.publish(tc.encode_blob(blob, 9, "onnx_blob"))
+        log = rig.expect_error(error, "agent")
+        assert "rejected ONNX policy blob" in log.msg, log.msg
+        assert rig.act()[0].policy_version == 5  # still the last good model
+    _publish_onnx(rig, new_actor(SCENARIO, seed=5, version=4))
+    rig.probe.wait_for(lambda: rig.probe.logs("agent", Log.WARN, "ignoring ONNX policy version 4"),
+                       10, "older model")
+    assert rig.act()[0].policy_version == 5
+    assert rig.nodes.procs[ROBOT].poll() is None
+
+
+def test_late_onnx_agent_adopts_the_latched_model(rig, tmp_path):
+    latest = new_actor(SCENARIO, seed=6, version=7)
+    _publish_onnx(rig, latest)
+    (tmp_path / "key").write_bytes(KEY)
+    rig.add_robot("uav_3", "backend:=onnx", f"weights_key_file:={tmp_path / 'key'}")
+    assert rig.probe.logs("agent", None, "uav_3: policy version 7 from /trainer/policy_onnx")
+    assert rig.act(robot="uav_3")[0].policy_version == 7
+
+
+def test_the_onnx_code_path_imports_no_torch(rig, tmp_path):
+    """What agent_node runs with backend onnx, imported in a fresh interpreter: sys.modules holds
+    no torch afterwards (the node process itself is checked above through its mapped libraries)."""
+    import subprocess
+    import sys
+    (tmp_path / "policy.onnx").write_bytes(export_actor(rig.actor))
+    code = (
+        "import sys, numpy as np\n"
+        "import ivrl_ros.nodes.agent_node, ivrl_ros.nodes.cli, ivrl_ros.nodes.contract\n"
+        "from ivrl_ros.learning import blobs, selection\n"
+        "from ivrl_ros.learning.onnx_policy import OnnxPolicy\n"
+        f"p = OnnxPolicy(open({str(tmp_path / 'policy.onnx')!r}, 'rb').read())\n"
+        "out = p.step(np.zeros((1, p.obs_dim), np.float32), np.ones((1, p.n_actions), np.float32),"
+        " np.array([0]), p.initial_hidden(1))\n"
+        "selection.select(out, False, np.random.default_rng(0))\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'torch'))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=str(Path(__file__).resolve().parents[1]))
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]", out.stdout
