@@ -31,6 +31,8 @@ setup(
             "team = ivrl_ros.nodes.team:main",
             "ivrl_train = ivrl_ros.learning.train:main",
             "ivrl_export = ivrl_ros.learning.onnx_export:main",
+            "ivrl_record = ivrl_ros.nodes.recorder:main",
+            "ivrl_replay = ivrl_ros.nodes.replay:main",
             "ivrl_arena_demo = sim.demo:main",
         ],
     },

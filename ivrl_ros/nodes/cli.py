@@ -27,6 +27,12 @@ def _on_signal(signum, frame) -> None:
     STOP.set()
 
 
+def install_stop_signals() -> None:
+    """SIGINT / SIGTERM set :data:`STOP` (a second SIGINT raises KeyboardInterrupt)."""
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+
+
 def running() -> bool:
     """rclpy is up and no SIGINT / SIGTERM arrived: spin loops go on while this holds."""
     import rclpy
@@ -175,8 +181,7 @@ def run_node(make_node: Callable[[], Any], ros_args: list[str], spin: Callable |
     from ivrl_ros.nodes.dds_profile import use_project_profile
     use_project_profile()
     rclpy.init(args=["node"] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
+    install_stop_signals()
     node = None
     try:
         node = make_node()

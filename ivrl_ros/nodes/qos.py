@@ -46,3 +46,35 @@ def publish_if_read(pub: Any, make_msg: Callable[[], Any]) -> bool:
         return False
     pub.publish(make_msg())
     return True
+
+
+# ---------------------------------------------------------------------------------------------
+# QoS <-> rosbag2 metadata (offered_qos_profiles entries, metadata version 9)
+# ---------------------------------------------------------------------------------------------
+def _duration(ns: int) -> dict[str, int]:
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def to_bag_dict(profile: QoSProfile) -> dict[str, Any]:
+    """A QoS profile as rosbag2 writes it in ``offered_qos_profiles``."""
+    name = lambda policy: policy.name.lower()  # noqa: E731
+    return {"history": name(profile.history), "depth": int(profile.depth),
+            "reliability": name(profile.reliability), "durability": name(profile.durability),
+            "deadline": _duration(profile.deadline.nanoseconds),
+            "lifespan": _duration(profile.lifespan.nanoseconds),
+            "liveliness": name(profile.liveliness),
+            "liveliness_lease_duration": _duration(profile.liveliness_lease_duration.nanoseconds),
+            "avoid_ros_namespace_conventions": bool(profile.avoid_ros_namespace_conventions)}
+
+
+def from_bag_dicts(offered: list[dict[str, Any]], depth: int = 1000) -> QoSProfile:
+    """The profile to publish (replay) or subscribe (record) a topic with, given what its
+    publishers offered: reliable / transient_local only if all of them were (rosbag2's rule)."""
+    def all_are(key: str, value: str) -> bool:
+        return bool(offered) and all(str(o.get(key, "")).lower() == value for o in offered)
+    latched = all_are("durability", "transient_local")
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1 if latched else depth,
+                      reliability=(ReliabilityPolicy.RELIABLE if all_are("reliability", "reliable")
+                                   else ReliabilityPolicy.BEST_EFFORT),
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                  else DurabilityPolicy.VOLATILE))

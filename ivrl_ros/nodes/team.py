@@ -118,6 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--progress-every", type=float, default=5.0, help="seconds between progress lines")
     ap.add_argument("--no-gif", action="store_true", help="skip the rendered episode GIF")
     ap.add_argument("--no-plot", action="store_true", help="skip the learning curve PNG")
+    ap.add_argument("--record", action="store_true",
+                    help="record every team topic to <run-dir>/bag (rosbag2 MCAP, ivrl_record)")
     return ap
 
 
@@ -140,6 +142,7 @@ class Team:
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
         self.ckpt = self.run / "checkpoint.pt"
         self.procs: dict[str, object] = {}
+        self.recorder = None  # ivrl_record's process (--record); not supervised, stopped last
         self.restarts: dict[str, int] = {}
         self.last_episode = -1
         self.episodes: list[dict] = []
@@ -176,6 +179,21 @@ class Team:
         tmp = self.run / ".pids.json.tmp"
         tmp.write_text(json.dumps({k: p.pid for k, p in self.procs.items()}))
         os.replace(tmp, self.run / "pids.json")  # process ids (= group ids) of the nodes
+
+    def start_recorder(self, probe) -> None:
+        """``ivrl_record`` into <run-dir>/bag, subscribed to the team's topics before any node
+        starts (waits until its reader of /arena/step is in the graph)."""
+        bag = self.run / "bag"
+        self.recorder = procs.spawn(procs.module_cmd(
+            "recorder", "-o", str(bag), "--scenario", self.a.scenario, "--mode", self.a.mode),
+            self.env, self.run / "logs" / "recorder.log")
+        deadline = time.monotonic() + 60.0
+        while probe.node.count_subscribers(tc.ARENA_STEP) == 0:
+            if self.recorder.poll() is not None or time.monotonic() > deadline:
+                raise SystemExit(f"team: ivrl_record did not start (log "
+                                 f"{self.run / 'logs' / 'recorder.log'})")
+            probe.executor.spin_once(timeout_sec=0.05)
+        print(f"[team] recording every team topic to {bag}", flush=True)
 
     def start_all(self) -> None:
         """Trainer first (it latches the weights), then the agents, then the arena."""
@@ -259,6 +277,8 @@ class Team:
         probe = Probe("team")
         probe.listen(tc.ARENA_EPISODE, String, qos.EVENTS_QOS, self.on_episode)
         probe.listen(tc.TRAINER_METRICS, String, qos.EVENTS_QOS, self.on_metrics)
+        if self.a.record:
+            self.start_recorder(probe)
         self.t0 = time.monotonic()
         self.start_all()
         next_print = self.t0 + self.a.progress_every
@@ -273,6 +293,8 @@ class Team:
             print(self.progress(), flush=True)
             print("[team] stopping (SIGINT to every process group)", flush=True)
             codes = procs.stop(list(self.procs.values()), timeout=10.0)
+            if self.recorder is not None:  # last: it records until every node has stopped
+                procs.stop([self.recorder], timeout=20.0)
             probe.close()
             for (name, _), rc in zip(self.procs.items(), codes):
                 if rc not in (0, -signal.SIGINT, 130):

@@ -1,0 +1,145 @@
+"""ivrl_record: record the team's topics to a rosbag2 (Jazzy) MCAP bag (``bag``), like ``ros2 bag
+record -a -s mcap`` (not available from PyPI).
+
+    ivrl_record -o runs/x/bag [--scenario heterogeneous_melee] [--topics REGEX] [--exclude REGEX]
+
+Every topic in the graph that matches ``--topics`` and not ``--exclude`` is subscribed once a
+publisher offers it (discovery is polled every 0.2 s), with the QoS rosbag2 would pick (reliable /
+transient_local only if every publisher offers it); messages are written as the serialized CDR
+bytes DDS delivered (``raw``), stamped with their receive time. With ``--scenario`` the team's
+topics (docs/topics.md) are subscribed from the start with the contract's QoS, so nothing the
+team publishes right after start-up is missed (``team --record`` passes it). SIGINT / SIGTERM
+close the bag (MCAP summary and ``metadata.yaml``).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import re
+import sys
+import time
+from pathlib import Path
+
+from ivrl_ros.nodes import contract as tc, qos
+from ivrl_ros.nodes.bag import BagError, BagWriter
+from ivrl_ros.nodes.cli import run_node, split_ros_args
+
+#: /rosout and /parameter_events are not team topics (logs go to the run's log files)
+DEFAULT_EXCLUDE = r"^/(rosout|parameter_events)$"
+F32, I32, U8, STRING = ("std_msgs/msg/Float32MultiArray", "std_msgs/msg/Int32MultiArray",
+                        "std_msgs/msg/UInt8MultiArray", "std_msgs/msg/String")
+
+
+def team_topics(robots: list[str], mode: str) -> list[tuple[str, str, object]]:
+    """(topic, type, QoS its publisher offers) of every topic a team publishes."""
+    step = qos.step_qos(mode)
+    out = []
+    for r in robots:
+        out += [(tc.robot_topic(r, tc.OBS), F32, step), (tc.robot_topic(r, tc.ACTION), I32, step),
+                (tc.robot_topic(r, tc.NEEDS), F32, step), (tc.robot_topic(r, tc.UTILITY), F32, step),
+                (tc.robot_topic(r, tc.CMD_VEL), "geometry_msgs/msg/Twist", qos.VIZ_QOS),
+                (tc.robot_topic(r, tc.ODOM), "nav_msgs/msg/Odometry", qos.VIZ_QOS)]
+    return out + [
+        (tc.ARENA_INFO, STRING, qos.LATCHED_QOS), (tc.ARENA_STATE, F32, step),
+        (tc.ARENA_STEP, F32, step), (tc.ARENA_EPISODE, STRING, qos.EVENTS_QOS),
+        (tc.ARENA_MARKERS, "visualization_msgs/msg/MarkerArray", qos.VIZ_QOS),
+        (tc.CLOCK, "rosgraph_msgs/msg/Clock", qos.VIZ_QOS),
+        (tc.TRAINER_WEIGHTS, U8, qos.LATCHED_QOS), (tc.TRAINER_ACTOR_SPEC, STRING, qos.LATCHED_QOS),
+        (tc.TRAINER_POLICY_ONNX, U8, qos.LATCHED_QOS), (tc.TRAINER_METRICS, STRING, qos.EVENTS_QOS)]
+
+
+def message_class(type_name: str):
+    """``pkg/msg/Type`` -> the generated Python message class."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+class Recorder:
+    """Subscribes (raw) to the matching topics and writes what arrives to a :class:`BagWriter`."""
+
+    def __init__(self, a: argparse.Namespace):
+        from rclpy.node import Node
+        self.node = node = Node("ivrl_record")
+        self.log = node.get_logger()
+        self.include, self.exclude = re.compile(a.topics), re.compile(a.exclude)
+        try:
+            self.bag = BagWriter(Path(a.output))
+        except (BagError, OSError) as e:
+            raise SystemExit(f"ivrl_record: {e}") from None
+        self.subs: dict[str, object] = {}
+        self.skipped: set[str] = set()
+        if a.scenario:
+            import sim
+            env = sim.make_env(a.scenario, seed=0)
+            robots = list(env.get_env_info()["agent_names"])
+            env.close()
+            for topic, type_name, profile in team_topics(robots, a.mode):
+                if self.wanted(topic):  # a deep reader of what the publisher offers
+                    offered = [qos.to_bag_dict(profile)]
+                    self.subscribe(topic, type_name, qos.from_bag_dicts(offered), offered)
+        self.timer = node.create_timer(0.2, self.discover)
+        self.discover()
+        self.log.info(f"ivrl_record: recording to {self.bag.folder / self.bag.file_name}")
+
+    def wanted(self, topic: str) -> bool:
+        return bool(self.include.search(topic)) and not self.exclude.search(topic)
+
+    def discover(self) -> None:
+        """Subscribe to every new matching topic that has a publisher."""
+        for topic, types in self.node.get_topic_names_and_types():
+            if topic in self.subs or topic in self.skipped or not self.wanted(topic):
+                continue
+            if len(types) != 1:
+                self.skipped.add(topic)
+                self.log.warn(f"ivrl_record: not recording {topic}: several types {types}")
+                continue
+            offered = [qos.to_bag_dict(i.qos_profile)
+                       for i in self.node.get_publishers_info_by_topic(topic)]
+            if offered:
+                self.subscribe(topic, types[0], qos.from_bag_dicts(offered), offered)
+
+    def subscribe(self, topic: str, type_name: str, profile, offered: list[dict]) -> None:
+        try:
+            msg_type = message_class(type_name)
+            self.bag.add_topic(topic, type_name, offered)
+        except (BagError, ImportError, AttributeError, ValueError) as e:
+            self.skipped.add(topic)
+            self.log.error(f"ivrl_record: not recording {topic} ({type_name}): {e}")
+            return
+        write = self.bag.write
+        self.subs[topic] = self.node.create_subscription(
+            msg_type, topic, lambda data, t=topic: write(t, data, time.time_ns()), profile,
+            raw=True)
+
+    def close(self) -> None:
+        """Finish the bag (called by the spin loop's shutdown)."""
+        self.bag.close()
+        n = sum(t.count for t in self.bag.topics.values())
+        print(f"ivrl_record: {n} messages on {len(self.bag.topics)} topics in {self.bag.folder}",
+              flush=True)
+
+    def destroy_node(self) -> None:
+        self.node.destroy_node()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="ivrl_record", description=__doc__.splitlines()[0])
+    ap.add_argument("-o", "--output", required=True, help="bag folder to create (BAG/BAG_0.mcap)")
+    ap.add_argument("--topics", default=".", help="record topics matching this regex (default all)")
+    ap.add_argument("--exclude", default=DEFAULT_EXCLUDE, help="but not those matching this regex")
+    ap.add_argument("--scenario", default="", help="subscribe to this scenario's team topics "
+                                                   "from the start (docs/topics.md)")
+    ap.add_argument("--mode", default="lockstep", choices=tc.MODES,
+                    help="the team's per-step QoS (with --scenario)")
+    return ap
+
+
+def main(argv=None) -> int:
+    """``ivrl_record`` executable."""
+    own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
+    a = build_parser().parse_args(own)
+    return run_node(lambda: Recorder(a), ros_args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,145 @@
+"""Bags: ``team --backend onnx --record`` learns with ONNX agents and writes a rosbag2 MCAP bag that
+the independent ``rosbags`` library reads back (topics, types, counts, one decoded message of each
+type); ``ivrl_replay`` republishes it into a fresh, arena-free graph with the same counts."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+
+import sim
+from ivrl_ros.nodes import bag, procs, qos
+from ivrl_ros.nodes.probe import Probe
+from ivrl_ros.nodes.recorder import message_class, team_topics
+
+pytestmark = pytest.mark.timeout(420)
+SCENARIO = "heterogeneous_melee"
+REPO = Path(__file__).resolve().parents[1]
+ROBOTS = list(sim.make_env(SCENARIO).get_env_info()["agent_names"])
+
+
+def _env(domain: int) -> dict:
+    env = procs.ros_env(domain)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """A short learning run of the main job with ONNX agents, recorded."""
+    run = tmp_path_factory.mktemp("bags") / "run"
+    domain = procs.unique_domain_id(os.getpid() + 71)
+    out = subprocess.run([sys.executable, "-m", "ivrl_ros.nodes.team", "--scenario", SCENARIO,
+                          "--backend", "onnx", "--record", "--episodes", "6",
+                          "--batch-episodes", "2", "--step-timeout", "0.5", "--duration", "240",
+                          "--run-dir", str(run), "--domain-id", str(domain), "--no-gif"],
+                         env=_env(domain), cwd=str(REPO), capture_output=True, text=True,
+                         timeout=360)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    return run
+
+
+def test_rosbags_reads_the_recording_topics_types_counts_and_messages(recorded):
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    expected = {t: type_name for t, type_name, _ in team_topics(ROBOTS, "lockstep")}
+    counts: Counter = Counter()
+    first: dict[str, object] = {}      # type -> its first message
+    on_topic: dict[str, object] = {}   # topic -> its first message
+    versions = set()
+    with Reader(recorded / "bag") as reader:
+        topics = {c.topic: c for c in reader.connections}
+        assert {t: c.msgtype for t, c in topics.items()} == expected
+        for conn in reader.connections:  # each schema parses on its own (independent parser)
+            assert conn.msgtype in get_types_from_msg(conn.msgdef.data, conn.msgtype)
+        for conn, _, raw in reader.messages():
+            counts[conn.topic] += 1
+            msg = typestore.deserialize_cdr(raw, conn.msgtype)
+            first.setdefault(conn.msgtype, msg)
+            on_topic.setdefault(conn.topic, msg)
+            if conn.topic == "/ugv_0/action":
+                versions.add(int(msg.data[3]))
+        assert counts == {t: c.msgcount for t, c in topics.items()}
+        assert reader.message_count == sum(counts.values())
+    assert sum(counts[f"/{r}/action"] for r in ROBOTS) > 100
+    assert counts["/arena/step"] > 100 and counts["/trainer/metrics"] >= 1
+    assert counts["/trainer/policy_onnx"] == counts["/trainer/weights"] >= 2
+    # the ONNX agents acted with the trainer's updated models, not only the first one
+    assert max(versions) >= 1, versions
+    by_type = first
+    assert json.loads(on_topic["/arena/info"].data)["scenario"] == SCENARIO
+    assert json.loads(on_topic["/trainer/metrics"].data)["updates"] >= 1
+    f32 = by_type["std_msgs/msg/Float32MultiArray"]
+    assert f32.layout.dim[0].label.startswith("episode,step,") and f32.data.dtype == np.float32
+    i32 = by_type["std_msgs/msg/Int32MultiArray"]
+    assert i32.layout.dim[0].label == "episode,step,action,policy_version" and len(i32.data) == 4
+    blob = by_type["std_msgs/msg/UInt8MultiArray"]
+    assert blob.layout.dim[0].label.split(",")[0] in ("weights_blob", "onnx_blob")
+    assert bytes(blob.data[:4]) == b"IVRL"
+    assert by_type["nav_msgs/msg/Odometry"].header.frame_id
+    assert by_type["visualization_msgs/msg/MarkerArray"].markers
+    assert by_type["rosgraph_msgs/msg/Clock"].clock.sec >= 0
+    twist = by_type["geometry_msgs/msg/Twist"]
+    assert abs(twist.linear.x) <= 1.0 and abs(twist.linear.y) <= 1.0
+
+
+def test_replay_into_a_fresh_graph_gives_the_same_counts(recorded):
+    topics = bag.read_topics(recorded / "bag")
+    domain = procs.unique_domain_id(os.getpid() + 73)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    probe = Probe("replay_test", domain_id=domain)
+    try:
+        for t, info in topics.items():
+            reader_qos = qos.from_bag_dicts(info.qos)
+            reader_qos.depth = 1000  # a test reader that keeps every message
+            probe.listen(t, message_class(info.type), reader_qos)
+        rate = 4.0
+        t0 = time.monotonic()
+        replay = subprocess.Popen([sys.executable, "-m", "ivrl_ros.nodes.replay",
+                                   str(recorded / "bag"), "--rate", str(rate),
+                                   "--wait-subscribers", "1"],
+                                  env=_env(domain), cwd=str(REPO), stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True)
+        try:
+            want = {t: info.count for t, info in topics.items()}
+            got = lambda: {t: len(probe.received[t]) for t in topics}  # noqa: E731
+            probe.wait_for(lambda: got() == want, 120, f"replayed counts {want}")
+            probe.wait_for(lambda: replay.poll() is not None, 30, "ivrl_replay to exit")
+        finally:
+            if replay.poll() is None:
+                replay.kill()
+        out = replay.stdout.read()
+        assert replay.returncode == 0, out
+        assert f"published {sum(want.values())} messages on {len(want)} topics" in out
+        recorded_s = (max(bag.read_messages(recorded / "bag"), key=lambda m: m.stamp_ns).stamp_ns
+                      - min(m.stamp_ns for m in bag.read_messages(recorded / "bag"))) / 1e9
+        assert time.monotonic() - t0 >= 0.9 * recorded_s / rate  # it kept the recorded timing
+        assert got() == want  # and nothing beyond
+    finally:
+        probe.close()
+
+
+def test_message_definitions_and_bag_errors(tmp_path):
+    for type_name in ("visualization_msgs/msg/MarkerArray", "nav_msgs/msg/Odometry"):
+        text = bag.message_definition(type_name)
+        assert type_name in get_types_from_msg(text, type_name)
+    with pytest.raises(bag.BagError, match="not installed"):
+        bag.message_definition("no_such_msgs/msg/Thing")
+    w = bag.BagWriter(tmp_path / "b")
+    w.close()
+    with pytest.raises(bag.BagError, match="already holds a bag"):
+        bag.BagWriter(tmp_path / "b")
+    with pytest.raises(bag.BagError, match="no such bag folder"):
+        bag.read_topics(tmp_path / "missing")
+    out = subprocess.run([sys.executable, "-m", "ivrl_ros.nodes.replay", str(tmp_path / "missing")],
+                         env=_env(procs.unique_domain_id(os.getpid() + 75)), cwd=str(REPO),
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "no such bag folder" in out.stderr
