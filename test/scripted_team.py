@@ -28,6 +28,7 @@ class ScriptedTeam:
         self.answers: dict = {}
         self.version = 0
         self.needs = needs
+        self.weights: dict[str, np.ndarray] = {}  # a robot's needs weights (default uniform)
 
     def join(self, robot: str) -> None:
         """Answer ``robot``'s observations from now on."""
@@ -52,6 +53,6 @@ class ScriptedTeam:
             a = self.answers[key]
             self.probe.publish(act_topic, tc.encode_action(rec.episode, rec.step, a, self.version))
             if self.needs:
-                self.probe.publish(needs_topic, tc.encode_needs(rec.episode, rec.step,
-                                                                self.version, w))
+                self.probe.publish(needs_topic, tc.encode_needs(
+                    rec.episode, rec.step, self.version, self.weights.get(robot, w)))
         self.probe.listen(tc.robot_topic(robot, tc.OBS), Float32MultiArray, self.qos, on_obs)

@@ -3,7 +3,8 @@
 The team gathers the arena's episode-end events and the trainer's metrics (plain dicts decoded
 from ``/arena/episode`` and ``/trainer/metrics``); from them this module writes, into the run
 directory, ``episodes.csv``, ``metrics.jsonl``, ``learning_curve.png`` (win rate and needs
-weights vs episodes) and ``episode.gif`` (one greedy episode of the final policy).
+weights vs episodes) and ``episode.gif`` (one greedy episode of the final policy, with each
+robot's needs weights as a bar chart and a legend).
 """
 from __future__ import annotations
 
@@ -103,15 +104,18 @@ def render_gif(checkpoint: str, scenario: str, seed: int, path: Path, max_frames
     policy = None if actor is not None else sim.heuristic_policy(scenario)
     n = env.n_agents
     h = actor.initial_hidden(n) if actor is not None else None
-    frames = [env.render_frame()]
+    # the needs weights the robots chose at the last step (bar charts; none before the first)
+    needs = None if actor is None else np.zeros((n, int(env.get_env_info()["n_needs"])), np.float32)
+    frames = [env.render_frame(needs=needs)]
     done = False
     while not done and len(frames) < max_frames:
         if actor is not None:
-            a, _, h = actor.act(env.get_obs(), env.get_avail_actions(), np.arange(n), h, greedy=True)
+            a, needs, h = actor.act(env.get_obs(), env.get_avail_actions(), np.arange(n), h,
+                                    greedy=True)
         else:
             a = policy(env)
         _, done, _ = env.step(a)
-        frames.append(env.render_frame())
+        frames.append(env.render_frame(needs=needs))
     save_gif(frames, path, fps=12)
     return path
 

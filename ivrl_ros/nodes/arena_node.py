@@ -3,7 +3,9 @@
 Each step it publishes, per robot, ``obs`` ([episode, step, final, obs, avail]) and, after the
 step, ``utility``; for the team ``/arena/state``, ``/arena/step`` (reward, flags, the actions it
 applied and which were fallbacks), ``/arena/episode`` events, ``/clock`` (sim time), each robot's
-``odom`` and ``/arena/markers``. Actions come from each robot's ``action`` topic.
+``odom`` and ``/arena/markers``. Actions come from each robot's ``action`` topic. While
+``/arena/markers`` has a reader, the arena also reads each robot's ``needs`` and draws them
+(``world``: a needs bar chart per robot, with a legend).
 
 - ``lockstep`` (training): the step waits for every live robot's action for that (episode, step);
   after ``step_timeout`` s the missing ones get the fallback action (stop), logged and counted.
@@ -87,6 +89,7 @@ class ArenaNode:
             guarded(self.log, f"action callback of {r}", lambda msg, i=i: self.on_action(i, msg)),
             step_qos) for i, r in enumerate(self.names)]
         self.action_publishers = [1] * self.n  # publishers seen on each robot's action topic
+        self.needs_subs: list | None = None  # made once someone reads /arena/markers
         self.graph_timer = node.create_timer(1.0, guarded(self.log, "graph check",
                                                           self.check_publishers))
 
@@ -295,7 +298,28 @@ class ArenaNode:
             for i, odom in enumerate(self.world.odometry(stamp, dt)):
                 self.pub_odom[i].publish(odom)
         if self.pub_markers.get_subscription_count() > 0:
+            if self.needs_subs is None:
+                self.watch_needs()
             self.pub_markers.publish(self.world.markers(stamp))
+
+    def watch_needs(self) -> None:
+        """Subscribe to every robot's ``needs`` (for the markers' bar charts; not before anyone
+        views them, so a team nobody watches pays nothing)."""
+        from std_msgs.msg import Float32MultiArray
+        K = int(self.info["n_needs"])
+
+        def on_needs(i: int, msg) -> None:
+            try:
+                rec = tc.decode_needs(msg, K)
+            except tc.ContractError as e:
+                self.log.error(f"arena: rejected {self.names[i]} {e}")
+                return
+            if rec.episode == self.episode:
+                self.world.set_needs(i, rec.values)
+        self.needs_subs = [self.node.create_subscription(
+            Float32MultiArray, tc.robot_topic(r, tc.NEEDS),
+            guarded(self.log, f"needs callback of {r}", lambda m, i=i: on_needs(i, m)),
+            qos.step_qos(self.p["mode"])) for i, r in enumerate(self.names)]
 
     @staticmethod
     def stop_now() -> bool:

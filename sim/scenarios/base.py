@@ -213,9 +213,11 @@ class ArenaEnv:
             "kind_names": list(robots.KIND_NAMES),
         }
 
-    def render_frame(self, size: int = 384) -> np.ndarray:
+    def render_frame(self, size: int = 384, needs: np.ndarray | None = None) -> np.ndarray:
+        """RGB picture of the current state (``sim.render.render_env``); ``needs``: each team
+        robot's needs weights (n_agents, K), drawn as bar charts with a legend."""
         from sim.render import render_env
-        return render_env(self, size)
+        return render_env(self, size, needs)
 
     def close(self) -> None:
         pass
