@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-EXECUTABLES = ["agent_node", "arena_node", "central_trainer", "team", "ivrl_train", "ivrl_arena_demo"]
+EXECUTABLES = ["agent_node", "arena_node", "central_trainer", "team", "ivrl_train", "ivrl_arena_demo",
+               "ivrl_export", "ivrl_record", "ivrl_replay"]
 
 
 def ros2_run_path(package: str, executable: str) -> Path:

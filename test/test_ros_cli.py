@@ -12,10 +12,12 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("module, expect", [
-    ("agent_node", ["agent_index", "checkpoint", "greedy", "mode"]),
+    ("agent_node", ["agent_index", "backend", "checkpoint", "greedy", "mode"]),
     ("arena_node", ["scenario", "step_timeout", "control_rate", "wait_for_agents"]),
     ("central_trainer", ["algorithm", "batch_episodes", "resume", "init_checkpoint", "--resume"]),
-    ("team", ["--duration", "--episodes", "--scenario", "--mode"]),
+    ("team", ["--duration", "--episodes", "--scenario", "--mode", "--backend", "--record"]),
+    ("recorder", ["--output", "--topics", "--exclude", "--scenario"]),
+    ("replay", ["--rate", "--topics", "--wait-subscribers"]),
 ])
 def test_help_without_ros(module, expect):
     env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID="0")

@@ -82,6 +82,27 @@ class OnnxPolicy:
                 if not np.isfinite(value).all():
                     raise OnnxModelError(f"ONNX model gives non-finite {name} for agent {agent}")
 
+    @classmethod
+    def from_blob(cls, blob: bytes, key: bytes | None = None) -> "OnnxPolicy":
+        """The policy in an ONNX policy blob (``/trainer/policy_onnx``): frame checked as the
+        weight blob's (``blobs``: size, sha256, HMAC under ``key``), the model as in
+        ``__init__``, and its metadata's version must be the frame's. Raises
+        blobs.WeightBlobError or :class:`OnnxModelError`."""
+        from . import blobs
+        version, model = blobs.decode_frame(blob, key, blobs.ONNX_MAGIC)
+        policy = cls(model)
+        if policy.version != version:
+            raise OnnxModelError(f"model metadata says version {policy.version}, its blob "
+                                 f"header {version}")
+        return policy
+
+    def fit_problems(self, other) -> list[str]:
+        """How this policy's sizes differ from ``other``'s (an OnnxPolicy or Actor; [] = it
+        can replace ``other`` mid-episode, recurrent state included)."""
+        return [f"{k} {getattr(self, k)} (current {getattr(other, k)})"
+                for k in ("obs_dim", "n_actions", "n_needs", "hidden_dim", "n_agents")
+                if getattr(self, k) != getattr(other, k)]
+
     def _check_signature(self) -> None:
         """Inputs and outputs named and sized as the metadata says."""
         want_in = {"obs": self.obs_dim, "avail": self.n_actions, "agent_id": None}

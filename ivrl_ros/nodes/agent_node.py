@@ -291,19 +291,12 @@ class AgentNode:
                 self.log.warn(f"{self.robot}: ignoring ONNX policy version {version}, older "
                               f"than the current {current.version}")
                 return
-            version, model = blobs.decode_frame(blob, self.key, blobs.ONNX_MAGIC)
-            policy = OnnxPolicy(model)
-            if policy.version != version:
-                raise OnnxModelError(f"model metadata says version {policy.version}, its blob "
-                                     f"header {version}")
+            policy = OnnxPolicy.from_blob(blob, self.key)
             idx = self.index_in(policy)
-            if current is not None:
-                fit = ("obs_dim", "n_actions", "n_needs", "hidden_dim", "n_agents")
-                bad = [f"{k} {getattr(policy, k)} (current {getattr(current, k)})" for k in fit
-                       if getattr(policy, k) != getattr(current, k)]
-                if bad or idx != self.agent_id:
-                    raise OnnxModelError("does not fit the running policy: "
-                                         + ", ".join(bad or [f"agent index {idx}"]))
+            bad = [] if current is None else policy.fit_problems(current)
+            if current is not None and (bad or idx != self.agent_id):
+                raise OnnxModelError("does not fit the running policy: "
+                                     + ", ".join(bad or [f"agent index {idx}"]))
         except (blobs.WeightBlobError, OnnxModelError, AgentIndexError) as e:
             self.log.error(f"{self.robot}: rejected ONNX policy blob ({len(blob)} bytes): {e}")
             return
@@ -348,9 +341,9 @@ class AgentNode:
         self.lost_report_ns = self.node.get_clock().now().nanoseconds + 1_000_000_000
 
     def check_publishers(self) -> None:
-        """Flush the loss report; log when more than one node publishes on /trainer/weights
-        (/trainer/policy_onnx with backend onnx)
-        (an impostor, or a second trainer): without a weights key, any of them is obeyed."""
+        """Flush the loss report; log when more than one node publishes the policy
+        (/trainer/weights, or /trainer/policy_onnx with backend onnx: an impostor, or a second
+        trainer): without a weights key, any of them is obeyed."""
         self.report_lost()
         n = self.sub_weights.get_publisher_count()
         if n > 1 and n != self.weight_publishers:
