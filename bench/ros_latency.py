@@ -174,35 +174,40 @@ def measure_agent(b: Bench, running: list, n: int, backend: str) -> tuple[list[f
     return times, rss_mb(running[-1])
 
 
-def steps_per_second(b: Bench, running: list, seconds: float, what: str) -> tuple[float, float, list]:
+def steps_per_second(b: Bench, running: list, seconds: float, what: str,
+                     part: list | None = None) -> tuple[float, float, list, float]:
     """Count ``/arena/step`` over ``seconds`` after a 2 s warm-up: (steps/s, node CPU ms per
-    step, every step message received)."""
+    step, every step message received, CPU ms per step of the processes in ``part``)."""
     from std_msgs.msg import Float32MultiArray
     steps = b.probe.listen(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
     steps.clear()
     b.probe.wait_for(lambda: len(steps) > 0, 120, what)
     b.probe.spin(2.0)  # warm-up
-    n0, t0, c0 = len(steps), time.perf_counter(), cpu_seconds(running)
+    part = part or []
+    n0, t0, c0, p0 = len(steps), time.perf_counter(), cpu_seconds(running), cpu_seconds(part)
     b.probe.spin(seconds)
     rate = (len(steps) - n0) / (time.perf_counter() - t0)
-    cpu_ms = 1e3 * (cpu_seconds(running) - c0) / max(1, len(steps) - n0)
-    return rate, cpu_ms, list(steps)
+    n = max(1, len(steps) - n0)
+    cpu_ms = 1e3 * (cpu_seconds(running) - c0) / n
+    return rate, cpu_ms, list(steps), 1e3 * (cpu_seconds(part) - p0) / n
 
 
 def measure_lockstep(b: Bench, running: list, seconds: float,
-                     backend: str) -> tuple[float, float, int, float]:
+                     backend: str) -> tuple[float, float, int, float, float]:
     """3. lockstep team steps/s, agents acting from the checkpoint, no trainer:
-    (steps/s, node CPU ms per step, fallback actions seen, mean agent RSS MB)."""
+    (steps/s, node CPU ms per step, fallback actions seen, mean agent RSS MB, agents' CPU ms
+    per step)."""
     for r in b.info["agent_names"]:
         b.spawn(running, f"{r}_{backend}", b.agent_cmd(r, backend))
     agents = list(running)
     b.spawn(running, "arena", procs.module_cmd(
         "arena_node", "--ros-args", "-p", f"scenario:={b.scenario}", "-p", "mode:=lockstep",
         "-p", "wait_for_agents:=120.0"))
-    rate, cpu_ms, steps = steps_per_second(b, running, seconds, "the first lockstep step")
+    rate, cpu_ms, steps, agents_ms = steps_per_second(b, running, seconds,
+                                                      "the first lockstep step", agents)
     n = len(b.info["agent_names"])
     fallbacks = int(sum(np.frombuffer(m.data, np.float32)[-n:].sum() for m in steps))
-    return rate, cpu_ms, fallbacks, float(np.mean([rss_mb(p) for p in agents]))
+    return rate, cpu_ms, fallbacks, float(np.mean([rss_mb(p) for p in agents])), agents_ms
 
 
 def measure_learning(b: Bench, running: list, seconds: float, backend: str) -> tuple[float, float]:
@@ -216,7 +221,7 @@ def measure_learning(b: Bench, running: list, seconds: float, backend: str) -> t
     b.spawn(running, "arena_learn", procs.module_cmd(
         "arena_node", "--ros-args", "-p", f"scenario:={b.scenario}",
         "-p", "wait_for_agents:=120.0", "-p", "wait_for_trainer:=true", "-p", "seed:=1"))
-    rate, cpu_ms, _ = steps_per_second(b, running, seconds, "the first learning step")
+    rate, cpu_ms, _, _ = steps_per_second(b, running, seconds, "the first learning step")
     return rate, cpu_ms
 
 
@@ -294,12 +299,13 @@ def main(argv=None) -> int:
         print(f"  agent_node obs -> action, {backend:<5}      {percentiles(times)}  "
               f"= {np.percentile(times, 50) / raw_p50:.2f}x / {np.percentile(times, 99) / raw_p99:.2f}x raw;"
               f"  RSS {rss:.0f} MB")
-    for backend, (rate, cpu_ms, fallbacks, rss) in team.items():
+    for backend, (rate, cpu_ms, fallbacks, rss, agents_ms) in team.items():
         print(f"  lockstep team, {n_agents} {backend} agents      {rate:8.1f} steps/s "
               f"(fallback actions: {fallbacks}; floor 1/raw p50 = {1 / raw_p50:.0f}/s; "
               f"agent RSS {rss:.0f} MB)")
         print(f"      node CPU per lockstep step          {cpu_ms:8.2f} ms (arena + agents, all threads;"
-              f" {os.cpu_count()} idle cores would allow ~{os.cpu_count() * 1e3 / cpu_ms:.0f} steps/s)")
+              f" {os.cpu_count()} idle cores would allow ~{os.cpu_count() * 1e3 / cpu_ms:.0f} steps/s;"
+              f" agents {agents_ms:.2f} ms = {agents_ms / n_agents:.2f} ms each)")
     for backend, (rate, cpu_ms) in learn.items():
         print(f"  ... + central_trainer (learning), {backend:<5} {rate:8.1f} steps/s "
               f"({cpu_ms:.2f} ms node CPU per step)")

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
 from rcl_interfaces.msg import Log
 from std_msgs.msg import UInt8MultiArray
 
@@ -130,3 +131,51 @@ def test_the_onnx_code_path_imports_no_torch(rig, tmp_path):
                          cwd=str(Path(__file__).resolve().parents[1]))
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]", out.stdout
+
+
+@st.composite
+def onnx_blobs(draw, model: bytes, version: int):
+    """Hostile /trainer/policy_onnx payloads: random bytes, a damaged header or payload, and
+    damaged *models* in correctly signed frames (so ONNX Runtime itself has to parse them)."""
+    good = blobs.encode_frame(model, version, KEY, blobs.ONNX_MAGIC)
+    kind = draw(st.sampled_from(["random", "header", "truncate", "flip", "model", "model_cut"]))
+    if kind == "random":
+        return draw(st.binary(max_size=300))
+    b = bytearray(good)
+    if kind == "header":
+        off = draw(st.integers(8, blobs.HEADER_SIZE - 1))
+        b[off] ^= draw(st.integers(1, 255))
+        return bytes(b)
+    if kind == "truncate":
+        return bytes(b[:draw(st.integers(0, len(b) - 1))])
+    if kind == "flip":
+        b[draw(st.integers(blobs.HEADER_SIZE, len(b) - 1))] ^= 1 << draw(st.integers(0, 7))
+        return bytes(b)
+    m = bytearray(model)
+    if kind == "model":
+        for _ in range(draw(st.integers(1, 8))):
+            m[draw(st.integers(0, len(m) - 1))] = draw(st.integers(0, 255))
+    else:
+        m = m[:draw(st.integers(0, len(m) - 1))]
+    return blobs.encode_frame(bytes(m), version, KEY, blobs.ONNX_MAGIC)
+
+
+@settings(max_examples=15, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
+                                 HealthCheck.data_too_large])
+@given(data=st.data())
+def test_fuzzed_onnx_blobs_never_break_the_onnx_agent(rig, data):
+    """Whatever arrives on /trainer/policy_onnx: the node lives, says what it did with it (a
+    specific refusal or a hot swap; never the callback guard's "unexpected error") and acts."""
+    version = rig.act()[0].policy_version
+    blob = data.draw(onnx_blobs(export_actor(new_actor(SCENARIO, seed=8, version=version)),
+                                version))
+    said = lambda: [m for m in rig.probe.logs("agent") if "ugv_0" in m.msg  # noqa: E731
+                    and ("rejected" in m.msg or "hot-swapped" in m.msg or "ignoring" in m.msg)]
+    n0 = len(said())
+    rig.onnx_pub.publish(tc.encode_blob(blob, version, "onnx_blob"))
+    rig.probe.wait_for(lambda: len(said()) > n0, 20, "the ONNX blob's refusal or hot swap")
+    assert rig.nodes.procs[ROBOT].poll() is None, rig.nodes.log(ROBOT)[-3000:]
+    assert not rig.probe.logs("agent", Log.ERROR, "unexpected error")
+    a, w, _, avail = rig.act()
+    assert avail[a.action] == 1 and abs(float(w.values.sum()) - 1) < 1e-4

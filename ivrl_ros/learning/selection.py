@@ -70,9 +70,8 @@ def check_outputs(actions: np.ndarray, needs_w: np.ndarray, avail: np.ndarray,
         raise PolicyOutputError("needs weights are not finite (NaN/inf)")
     if (needs_w < 0).any() or (np.abs(needs_w.sum(-1) - 1) > tol).any():
         raise PolicyOutputError(f"needs weights are off the simplex: {needs_w.tolist()}")
-    in_range = (actions >= 0) & (actions < avail.shape[-1])
-    ok = avail[np.arange(actions.size), np.clip(actions, 0, avail.shape[-1] - 1)] > 0
-    if not (in_range & ok).all():
+    in_range = bool(((actions >= 0) & (actions < avail.shape[-1])).all())
+    if not in_range or not (avail[np.arange(actions.size), actions] > 0).all():
         raise PolicyOutputError(f"policy chose unavailable actions {actions.tolist()} "
                                 "(non-finite logits)")
     if hidden is not None and not np.isfinite(hidden).all():
