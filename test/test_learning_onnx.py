@@ -170,3 +170,17 @@ def test_onnx_policy_refuses_models_it_cannot_act_with():
         bad.policy.nets[0].head.bias.fill_(float("nan"))
     with pytest.raises(OnnxModelError, match="non-finite logits"):
         OnnxPolicy(export_actor(bad))
+
+
+def test_ivrl_export_writes_a_model_the_onnx_backend_loads(tmp_path, capsys):
+    from ivrl_ros.learning import onnx_export
+    from ivrl_ros.learning.training_state import TrainingState
+    actor = _actor("ivdac_mix")
+    TrainingState(actor).save(tmp_path / "run" / "checkpoint.pt")
+    assert onnx_export.main([str(tmp_path / "run"), "-o", str(tmp_path / "policy.onnx")]) == 0
+    assert "policy version 3" in capsys.readouterr().out
+    policy = OnnxPolicy((tmp_path / "policy.onnx").read_bytes())
+    assert policy.version == 3 and policy.env_info["agent_names"] == actor.env_info["agent_names"]
+    assert onnx_export.main([str(tmp_path / "nothing"), "-o", str(tmp_path / "x.onnx")]) == 2
+    assert "no such checkpoint" in capsys.readouterr().err
+    assert not (tmp_path / "x.onnx").exists()

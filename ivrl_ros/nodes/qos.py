@@ -67,13 +67,16 @@ def to_bag_dict(profile: QoSProfile) -> dict[str, Any]:
             "avoid_ros_namespace_conventions": bool(profile.avoid_ros_namespace_conventions)}
 
 
-def from_bag_dicts(offered: list[dict[str, Any]], depth: int = 1000) -> QoSProfile:
+def from_bag_dicts(offered: list[dict[str, Any]], depth: int = 1000,
+                   latched_depth: int = 1) -> QoSProfile:
     """The profile to publish (replay) or subscribe (record) a topic with, given what its
-    publishers offered: reliable / transient_local only if all of them were (rosbag2's rule)."""
+    publishers offered: reliable / transient_local only if all of them were (rosbag2's rule);
+    keep last ``depth`` (``latched_depth`` for transient_local: 1 for a writer, so a late reader
+    gets only the latest, as from the original; more for a reader, so a burst is not lost)."""
     def all_are(key: str, value: str) -> bool:
         return bool(offered) and all(str(o.get(key, "")).lower() == value for o in offered)
     latched = all_are("durability", "transient_local")
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1 if latched else depth,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=latched_depth if latched else depth,
                       reliability=(ReliabilityPolicy.RELIABLE if all_are("reliability", "reliable")
                                    else ReliabilityPolicy.BEST_EFFORT),
                       durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched

@@ -48,6 +48,12 @@ def team_topics(robots: list[str], mode: str) -> list[tuple[str, str, object]]:
         (tc.TRAINER_POLICY_ONNX, U8, qos.LATCHED_QOS), (tc.TRAINER_METRICS, STRING, qos.EVENTS_QOS)]
 
 
+def reader_qos(offered: list[dict]):
+    """What the recorder reads a topic with: what its publishers offer (rosbag2's rule), deep
+    (1000; 100 for latched topics, whose writers keep 1) so a busy moment loses nothing."""
+    return qos.from_bag_dicts(offered, depth=1000, latched_depth=100)
+
+
 def message_class(type_name: str):
     """``pkg/msg/Type`` -> the generated Python message class."""
     pkg, kind, name = type_name.split("/")
@@ -76,7 +82,7 @@ class Recorder:
             for topic, type_name, profile in team_topics(robots, a.mode):
                 if self.wanted(topic):  # a deep reader of what the publisher offers
                     offered = [qos.to_bag_dict(profile)]
-                    self.subscribe(topic, type_name, qos.from_bag_dicts(offered), offered)
+                    self.subscribe(topic, type_name, reader_qos(offered), offered)
         self.timer = node.create_timer(0.2, self.discover)
         self.discover()
         self.log.info(f"ivrl_record: recording to {self.bag.folder / self.bag.file_name}")
@@ -96,7 +102,7 @@ class Recorder:
             offered = [qos.to_bag_dict(i.qos_profile)
                        for i in self.node.get_publishers_info_by_topic(topic)]
             if offered:
-                self.subscribe(topic, types[0], qos.from_bag_dicts(offered), offered)
+                self.subscribe(topic, types[0], reader_qos(offered), offered)
 
     def subscribe(self, topic: str, type_name: str, profile, offered: list[dict]) -> None:
         try:

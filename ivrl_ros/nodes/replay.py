@@ -4,7 +4,8 @@ timing, like ``ros2 bag play``.
     ivrl_replay runs/x/bag [--rate 1.0] [--topics REGEX] [--exclude REGEX] [--wait-subscribers 0]
 
 One publisher per recorded topic, with the QoS its recorded publishers offered (so latched topics
-stay latched); messages go out as their recorded CDR bytes, spaced by their recorded receive
+stay latched; reliable volatile topics keep all history, so a slow reader loses nothing and the
+replay waits for it instead); messages go out as their recorded CDR bytes, spaced by their recorded receive
 times divided by ``--rate`` (0: as fast as possible). ``--wait-subscribers N`` holds the first
 message until every topic has N readers (feeding tests or a viewer that starts late); ``--topics``
 / ``--exclude`` pick the topics (``--exclude '^/clock$'`` leaves out the sim clock, say).
@@ -39,6 +40,18 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def replay_qos(offered: list[dict]):
+    """The recorded publishers' QoS (``qos.from_bag_dicts``), but reliable volatile topics keep
+    all history: a slow reader then slows the replay down instead of losing messages (a
+    keep-last writer overwrites what a reader has not acknowledged yet)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+    profile = qos.from_bag_dicts(offered)
+    if (profile.reliability == ReliabilityPolicy.RELIABLE
+            and profile.durability == DurabilityPolicy.VOLATILE):
+        profile.history = HistoryPolicy.KEEP_ALL
+    return profile
+
+
 class Replayer:
     """Publishers for a bag's topics, and the timed loop that republishes its messages."""
 
@@ -47,8 +60,7 @@ class Replayer:
         include, exclude = re.compile(a.topics), re.compile(a.exclude)
         self.topics = {t: info for t, info in read_topics(Path(a.bag)).items()
                        if include.search(t) and not exclude.search(t)}
-        self.pubs = {t: node.create_publisher(message_class(info.type), t,
-                                              qos.from_bag_dicts(info.qos))
+        self.pubs = {t: node.create_publisher(message_class(info.type), t, replay_qos(info.qos))
                      for t, info in self.topics.items()}
         self.sent: Counter = Counter()
 
