@@ -143,3 +143,9 @@ def test_message_definitions_and_bag_errors(tmp_path):
                          env=_env(procs.unique_domain_id(os.getpid() + 75)), cwd=str(REPO),
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "no such bag folder" in out.stderr
+    for args, says in ((["--topics", "(["], "bad topic regular expression '(['"),
+                       (["--rate", "-1"], "--rate must be >= 0")):
+        out = subprocess.run([sys.executable, "-m", "ivrl_ros.nodes.replay", str(tmp_path / "b"),
+                              *args], env=_env(procs.unique_domain_id(os.getpid() + 75)),
+                             cwd=str(REPO), capture_output=True, text=True, timeout=60)
+        assert out.returncode != 0 and says in out.stderr, out.stderr

@@ -48,6 +48,14 @@ def team_topics(robots: list[str], mode: str) -> list[tuple[str, str, object]]:
         (tc.TRAINER_POLICY_ONNX, U8, qos.LATCHED_QOS), (tc.TRAINER_METRICS, STRING, qos.EVENTS_QOS)]
 
 
+def topic_filters(include: str, exclude: str, prog: str) -> tuple[re.Pattern, re.Pattern]:
+    """``--topics`` / ``--exclude`` compiled; a bad regular expression is a clear error."""
+    try:
+        return re.compile(include), re.compile(exclude)
+    except re.error as e:
+        raise SystemExit(f"{prog}: bad topic regular expression {e.pattern!r}: {e}") from None
+
+
 def reader_qos(offered: list[dict]):
     """What the recorder reads a topic with: what its publishers offer (rosbag2's rule), deep
     (1000; 100 for latched topics, whose writers keep 1) so a busy moment loses nothing."""
@@ -67,7 +75,7 @@ class Recorder:
         from rclpy.node import Node
         self.node = node = Node("ivrl_record")
         self.log = node.get_logger()
-        self.include, self.exclude = re.compile(a.topics), re.compile(a.exclude)
+        self.include, self.exclude = topic_filters(a.topics, a.exclude, "ivrl_record")
         try:
             self.bag = BagWriter(Path(a.output))
         except (BagError, OSError) as e:

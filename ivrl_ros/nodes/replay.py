@@ -14,7 +14,6 @@ Prints the number of messages published per topic at the end.
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 import time
 from collections import Counter
@@ -23,7 +22,7 @@ from pathlib import Path
 from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.bag import BagError, read_messages, read_topics
 from ivrl_ros.nodes.cli import running, split_ros_args
-from ivrl_ros.nodes.recorder import message_class
+from ivrl_ros.nodes.recorder import message_class, topic_filters
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -57,7 +56,7 @@ class Replayer:
 
     def __init__(self, a: argparse.Namespace, node):
         self.a, self.node = a, node
-        include, exclude = re.compile(a.topics), re.compile(a.exclude)
+        include, exclude = topic_filters(a.topics, a.exclude, "ivrl_replay")
         self.topics = {t: info for t, info in read_topics(Path(a.bag)).items()
                        if include.search(t) and not exclude.search(t)}
         self.pubs = {t: node.create_publisher(message_class(info.type), t, replay_qos(info.qos))
@@ -105,6 +104,9 @@ def main(argv=None) -> int:
     from ivrl_ros.nodes.dds_profile import use_project_profile
     own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
     a = build_parser().parse_args(own)
+    if a.rate < 0:
+        raise SystemExit(f"ivrl_replay: --rate must be >= 0 (0: no waiting), got {a.rate}")
+    topic_filters(a.topics, a.exclude, "ivrl_replay")  # before ROS starts
     use_project_profile()
     rclpy.init(args=["ivrl_replay"] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
     install_stop_signals()
