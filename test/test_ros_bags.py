@@ -91,6 +91,24 @@ def test_rosbags_reads_the_recording_topics_types_counts_and_messages(recorded):
     assert abs(twist.linear.x) <= 1.0 and abs(twist.linear.y) <= 1.0
 
 
+def test_foxglove_mcap_ros2_decoder_reads_every_channel(recorded):
+    """Foxglove's own MCAP + ROS 2 libraries (mcap, mcap-ros2-support) decode a message of every
+    channel from the schemas in the file (what the Foxglove app does with an .mcap)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    decoded = {}
+    with open(bag.bag_file(recorded / "bag"), "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        header = reader.get_header()
+        assert header.profile == "ros2"
+        for schema, channel, _, msg in reader.iter_decoded_messages():
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            decoded.setdefault(channel.topic, msg)
+    assert set(decoded) == {t for t, _, _ in team_topics(ROBOTS, "lockstep")}
+    assert decoded["/arena/step"].layout.dim[0].label.startswith("episode,step,reward")
+    assert decoded["/ugv_0/odom"].header.frame_id == "world"
+
+
 def test_replay_into_a_fresh_graph_gives_the_same_counts(recorded):
     topics = bag.read_topics(recorded / "bag")
     domain = procs.unique_domain_id(os.getpid() + 73)
