@@ -46,6 +46,15 @@ def test_huge_values_in_trainer_records_are_rejected():
         tc.decode_needs(tc.encode_needs(0, 0, 1, np.array([0.5, 0.5, 0.5, 0.5], np.float32)), 4)
 
 
+def test_needs_records_carry_the_behaviour_log_probability():
+    w = np.array([0.25, 0.25, 0.25, 0.25], np.float32)
+    rec = tc.decode_needs(tc.encode_needs(3, 7, 2, w, -1.25), 4)
+    assert (rec.episode, rec.step, rec.extra, rec.behaviour_logp) == (3, 7, 2, -1.25)
+    for bad in (0.5, float("nan"), float("inf")):
+        with pytest.raises(tc.ContractError, match="behaviour_logp must be a finite log-probability"):
+            tc.decode_needs(tc.encode_needs(3, 7, 2, w, bad), 4)
+
+
 def _blown_up(actor, factor):
     big = new_actor(SCENARIO, seed=0, version=6)
     big.load_state_dict({k: v * factor if v.is_floating_point() else v

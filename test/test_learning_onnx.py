@@ -205,3 +205,17 @@ def test_value_learner_explores_epsilon_greedily_on_both_backends():
         assert freq[best] == pytest.approx(0.7 + 0.1, abs=0.015)       # argmax + its uniform share
         assert freq[[k for k in (1, 2, 3) if k != best]] == pytest.approx([0.1, 0.1], abs=0.015)
         assert freq.sum() == pytest.approx(freq[[1, 2, 3]].sum())       # only available actions
+
+
+def test_behaviour_log_prob_is_the_log_of_what_select_drew_from():
+    from ivrl_ros.learning.selection import behaviour_log_prob
+    logits = np.array([[-1e10, 0.0, 1.0, 2.0]], np.float32)
+    probs = np.exp(logits - logits.max()) * (logits > -1e9)
+    probs = (probs / probs.sum()).astype(np.float32)
+    out = StepOutputs(logits, probs, np.ones((1, 1), np.float32), None, np.zeros((1, 0), np.float32))
+    a = np.array([2])
+    assert behaviour_log_prob(out, a, greedy=False)[0] == pytest.approx(np.log(probs[0, 2]))
+    assert behaviour_log_prob(out, a, greedy=True)[0] == 0.0
+    eps = StepOutputs(logits, probs, out.needs_mean, None, out.hidden, epsilon=0.3)
+    assert behaviour_log_prob(eps, np.array([3]), False)[0] == pytest.approx(np.log(0.7 + 0.1))
+    assert behaviour_log_prob(eps, np.array([1]), False)[0] == pytest.approx(np.log(0.1))

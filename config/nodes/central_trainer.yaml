@@ -7,7 +7,7 @@
     algorithm: ivdac_mix       # ivdac_mix | ivdac_sum | vdac_mix | vdac_sum | ivrl_neutral ... (config/algorithms)
     algo_overrides: ""         # fresh / warm-start weights: algorithm fields, e.g. "lr=0.001 entropy_coef=0.02"
     batch_episodes: 8
-    max_policy_lag: 0          # on-policy: only episodes acted by the current policy
+    max_policy_lag: 4          # V-trace corrects episodes acted by up to 4 versions old
     checkpoint_path: runs/ros/checkpoint.pt
     checkpoint_every: 1
     resume: false

@@ -62,8 +62,10 @@ class BatchBuffer:
     """Zeroed numpy storage for B episodes of up to ``max_len`` steps, turned into a Batch."""
 
     def __init__(self, n_episodes: int, max_len: int, n_agents: int, obs_dim: int, n_actions: int,
-                 state_dim: int, n_needs: int):
+                 state_dim: int, n_needs: int, behaviour: bool = False):
         B, L, n = n_episodes, max_len, n_agents
+        if behaviour:   # the acting policies' log-probabilities (Batch.behaviour_logp)
+            self.behaviour_logp = np.zeros((B, L, n), np.float32)
         self.obs = np.zeros((B, L + 1, n, obs_dim), np.float32)
         self.state = np.zeros((B, L + 1, state_dim), np.float32)
         self.avail = np.zeros((B, L + 1, n, n_actions), np.float32)
@@ -82,6 +84,8 @@ class BatchBuffer:
             ep.actions, ep.needs_w, ep.utilities)
         self.extrinsic[b, :T], self.terminated[b, :T], self.mask[b, :T] = (
             ep.extrinsic, ep.terminated, 1.0)
+        if hasattr(self, "behaviour_logp"):
+            self.behaviour_logp[b, :T] = ep.behaviour_logp
 
     def to_batch(self, length: int) -> Batch:
         """The first ``length`` steps as a Batch (tensors share memory with this buffer)."""
@@ -97,8 +101,9 @@ def batch_from_episodes(episodes: Sequence[EpisodeArrays]) -> Batch:
         raise ValueError("batch_from_episodes needs at least one episode")
     e0 = episodes[0]
     T = max(int(ep.actions.shape[0]) for ep in episodes)
+    behaviour = all(getattr(ep, "behaviour_logp", None) is not None for ep in episodes)
     buf = BatchBuffer(len(episodes), T, e0.obs.shape[1], e0.obs.shape[2], e0.avail.shape[2],
-                      e0.state.shape[1], e0.needs_w.shape[2])
+                      e0.state.shape[1], e0.needs_w.shape[2], behaviour)
     for b, ep in enumerate(episodes):
         buf.put_episode(b, ep)
     return buf.to_batch(T)

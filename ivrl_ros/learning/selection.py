@@ -70,6 +70,22 @@ def select(out: StepOutputs, greedy: bool, rng: np.random.Generator) -> tuple[np
     return actions, (g / g.sum(-1, keepdims=True)).astype(np.float32)
 
 
+def behaviour_log_prob(out: StepOutputs, actions: np.ndarray, greedy: bool) -> np.ndarray:
+    """log mu(a | o) (n,) of the chosen ``actions`` under the distribution :func:`select` drew
+    them from: 0 for greedy (deterministic), log(1 - eps + eps / |avail|) or log(eps / |avail|)
+    for epsilon-greedy, log probs[a] when sampling. What the learner's V-trace divides by."""
+    a = np.asarray(actions).reshape(-1)
+    rows = np.arange(a.size)
+    if greedy:
+        return np.zeros(a.size, np.float32)
+    if out.epsilon is not None:
+        n_avail = (out.logits > -1e9).sum(-1)
+        p = out.epsilon / n_avail + (1.0 - out.epsilon) * (a == out.logits.argmax(-1))
+    else:
+        p = out.probs[rows, a]
+    return np.log(np.maximum(p, 1e-30)).astype(np.float32)
+
+
 def check_outputs(actions: np.ndarray, needs_w: np.ndarray, avail: np.ndarray,
                   hidden: np.ndarray | None = None, tol: float = 1e-3) -> None:
     """Raise :class:`PolicyOutputError` unless every action is available, every needs-weights

@@ -408,12 +408,14 @@ class AgentNode:
             return
         self.dead = False
         # the network step of either backend, then the one selection code for both
-        from ivrl_ros.learning.selection import PolicyOutputError, check_outputs, select
+        from ivrl_ros.learning.selection import (PolicyOutputError, behaviour_log_prob,
+                                                 check_outputs, select)
         avail = rec.avail[None].astype(np.float32)
         try:
             out = actor.step(rec.obs[None], avail, self.ids, self.h)
             a, w = select(out, bool(self.p["greedy"]), self.rng)
             check_outputs(a, w, avail, out.hidden)
+            logp = float(behaviour_log_prob(out, a, bool(self.p["greedy"]))[0])
         except PolicyOutputError as e:
             self.log.error(f"{self.robot}: policy output for episode {rec.episode} step "
                            f"{rec.step} unusable: {e}; not answered")
@@ -422,7 +424,7 @@ class AgentNode:
         self.h, self.last = h, key
         action = int(a[0])
         self.answer = (tc.encode_action(rec.episode, rec.step, action, actor.version),
-                       tc.encode_needs(rec.episode, rec.step, actor.version, w[0]), rec.avail)
+                       tc.encode_needs(rec.episode, rec.step, actor.version, w[0], logp), rec.avail)
         self.pub_action.publish(self.answer[0])
         qos.publish_if_read(self.pub_needs, lambda: self.answer[1])
         qos.publish_if_read(self.pub_cmd, lambda: self.twist(action))

@@ -49,6 +49,7 @@ class Episode:
     enemies_killed: int
     allies_dead: int
     episode_limit: bool
+    behaviour_logp: np.ndarray | None = None  # [T, n] log mu(a | o) the robots reported (0: no-op)
 
     @property
     def length(self) -> int:
@@ -219,6 +220,7 @@ class EpisodeAssembler:
         actions = np.zeros((T, n), np.int64)
         versions = np.full((T, n), -1, np.int64)
         needs = np.zeros((T, n, self.K), np.float32)
+        logp = np.zeros((T, n), np.float32)
         util = np.zeros((T, n, self.K), np.float32)
         ext = np.zeros(T, np.float32)
         term = np.zeros(T, np.float32)
@@ -249,9 +251,9 @@ class EpisodeAssembler:
                 actions[t, i], versions[t, i] = a.action, a.policy_version
                 nw = p.needs.get((t, i))
                 if nw is not None:
-                    needs[t, i] = nw.values
+                    needs[t, i], logp[t, i] = nw.values, nw.behaviour_logp
         last = p.step[T - 1]
         term[T - 1] = 0.0 if last.episode_limit else 1.0
         return Episode(e, obs, state, avail, actions, needs, util, ext, term, versions,
                        last.battle_won, last.enemies_killed, last.allies_dead,
-                       last.episode_limit), None
+                       last.episode_limit, logp), None

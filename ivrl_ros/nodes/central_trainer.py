@@ -38,7 +38,8 @@ PARAMS = (
     Param("algo_overrides", "", "algorithm fields of fresh or warm-started weights, 'lr=0.001 "
                                 "entropy_coef=0.02' (the fast trainer's --set algo.<field>=...)"),
     Param("batch_episodes", 8, "complete episodes per update"),
-    Param("max_policy_lag", 0, "accept episodes acted by policies this many versions old"),
+    Param("max_policy_lag", 4, "use episodes acted by policies up to this many versions old "
+                               "(V-trace corrects them; older ones are dropped as stale)"),
     Param("checkpoint_path", "runs/ros/checkpoint.pt", "atomic checkpoint written after updates"),
     Param("checkpoint_every", 1, "write the checkpoint every N updates"),
     Param("resume", False, "resume from checkpoint_path (weights, optimiser, version, counters)"),
@@ -80,7 +81,15 @@ class CentralTrainer:
                                     int(self.env_info["n_actions"]),
                                     int(self.env_info["state_shape"]),
                                     int(self.env_info["n_needs"]), float(p["grace_seconds"]))
-        self.asm.min_version = self.actor.version - int(p["max_policy_lag"])
+        cfg = self.state.algo
+        # V-trace (the IVDAC / VDAC learner) corrects for acting with older policies; for the
+        # other learners every episode must be on-policy
+        self.max_lag = (int(p["max_policy_lag"]) if cfg.learner == "ivdac" and cfg.off_policy == "vtrace"
+                        else 0)
+        if self.max_lag != int(p["max_policy_lag"]):
+            self.log.info(f"central_trainer: learner {cfg.learner!r} does not correct for policy lag: "
+                          "max_policy_lag 0 (on-policy episodes only)")
+        self.asm.min_version = self.actor.version - self.max_lag
         self.busy_s = 0.0  # seconds spent in updates (not listening)
         self.batch: list[Episode] = []
         # arena episode-end events since the last update (bounded: a flood of forged events, or
@@ -263,8 +272,8 @@ class CentralTrainer:
         dt = time.perf_counter() - t0
         counters = self.state.counters
         counters.add_update(b.env_steps, len(episodes))
-        # on-policy: what was acted with older weights is now stale (counted like every drop)
-        oldest = self.actor.version - int(self.p["max_policy_lag"])
+        # what was acted more than max_policy_lag versions ago is now stale (counted like every drop)
+        oldest = self.actor.version - self.max_lag
         self.asm.min_version = oldest
         keep = []
         for ep in self.batch:
@@ -293,6 +302,8 @@ class CentralTrainer:
             "arena_win_rate": (float(np.mean([bool(e.get("battle_won")) for e in self.recent]))
                                if self.recent else None),
             "dropped": dict(self.asm.dropped), "bad_input": self.bad_input,
+            "policy_lag": float(np.mean([self.actor.version - 1 - int(ep.versions[ep.versions >= 0].min(
+                initial=self.actor.version - 1)) for ep in episodes])),
             "update_seconds": dt, "time": time.time(),
             **{f"loss_{k}": v for k, v in losses.items()}}
         self.pub_metrics.publish(tc.encode_json(metrics))

@@ -213,27 +213,34 @@ class VectorRecord:
     step: int
     values: np.ndarray
     extra: int = 0  # needs: policy_version; state: final flag
+    behaviour_logp: float = 0.0  # needs: log-probability of the action under the acting policy
 
 
 def needs_label(n_needs: int) -> str:
     """Layout label of a needs-weights record."""
-    return f"episode,step,policy_version,needs_w:{n_needs}"
+    return f"episode,step,policy_version,behaviour_logp,needs_w:{n_needs}"
 
 
-def encode_needs(episode: int, step: int, version: int, w: np.ndarray) -> Float32MultiArray:
-    """``<robot>/needs``: ``[episode, step, policy_version, w]``."""
-    return pack_f32(needs_label(w.size), (episode, step, version), w)
+def encode_needs(episode: int, step: int, version: int, w: np.ndarray,
+                 behaviour_logp: float = 0.0) -> Float32MultiArray:
+    """``<robot>/needs``: ``[episode, step, policy_version, behaviour_logp, w]`` (the
+    log-probability of the action the robot took under the policy that chose it, for V-trace)."""
+    return pack_f32(needs_label(w.size), (episode, step, version, behaviour_logp), w)
 
 
 def decode_needs(msg: Float32MultiArray, n_needs: int) -> VectorRecord:
     """Check and unpack ``<robot>/needs`` (``extra`` = policy version)."""
-    data = _f32(msg, 3 + n_needs, "needs")
+    data = _f32(msg, 4 + n_needs, "needs")
     episode, step, version = _header(data, 3, "needs")
-    w = _finite(data[3:], "needs")
+    logp = float(data[3])
+    if not np.isfinite(logp) or logp > 1e-4:
+        raise ContractError(f"needs (episode {episode}, step {step}): behaviour_logp must be a "
+                            f"finite log-probability (<= 0), got {logp}")
+    w = _finite(data[4:], "needs")
     if w.min(initial=0.0) < 0 or abs(float(w.sum(dtype=np.float64)) - 1.0) > 1e-3:
         raise ContractError(f"needs (episode {episode}, step {step}): weights must be "
                             f"non-negative and sum to 1, got {w.tolist()}")
-    return VectorRecord(episode, step, w, version)
+    return VectorRecord(episode, step, w, version, min(logp, 0.0))
 
 
 def encode_utility(episode: int, step: int, u: np.ndarray) -> Float32MultiArray:
