@@ -131,7 +131,11 @@ def test_runner_batch_equals_padding_its_episodes():
     arenas.close()
     again = batch_from_episodes([_Episode(batch, i) for i in range(3)])
     for f in dataclasses.fields(Batch):
-        assert torch.equal(getattr(batch, f.name), getattr(again, f.name)), f.name
+        mine, theirs = getattr(batch, f.name), getattr(again, f.name)
+        if mine is None or theirs is None:          # optional fields (behaviour_logp)
+            assert mine is None and theirs is None, f.name
+            continue
+        assert torch.equal(mine, theirs), f.name
     same = EpisodeStats.of_batch(again, stats.won, stats.enemies_killed, stats.n_enemies)
     np.testing.assert_array_equal(same.needs_mean, stats.needs_mean)
     np.testing.assert_array_equal(same.length, stats.length)

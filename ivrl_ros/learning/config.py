@@ -221,6 +221,9 @@ class TrainConfig:
     """greedy evaluation every this many env steps"""
     eval_episodes: int = 32
     """episodes per greedy evaluation"""
+    eval_envs: int = 0
+    """arenas of the greedy evaluations: 0 = reuse the training arenas (batch_episodes env copies
+    in all), k > 0 = k arenas of their own (faster evaluations, more env copies)"""
     checkpoint_every: int = 50_000
     """atomic checkpoint every this many env steps (and at the end)"""
     log_every: int = 5_000

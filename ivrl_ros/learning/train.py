@@ -62,8 +62,11 @@ class Trainer:
         # every episode is reset with sim.episode_seed(seed, its index): resumed runs go on with
         # fresh episodes; evaluations replay the same held-out episodes each time
         self.arenas = self._arenas(0 if cfg.ray_address else cfg.batch_episodes)
-        self.eval_n = min(cfg.eval_episodes, 32)
-        self.eval_arenas = self._arenas(self.eval_n)
+        # greedy evaluations reuse the training arenas (the fewest env copies in this process: a
+        # third-party env may be heavy) unless eval_envs asks for arenas of their own
+        own = cfg.eval_envs or (min(cfg.eval_episodes, 32) if cfg.ray_address else 0)
+        self.eval_n = own or cfg.batch_episodes
+        self.eval_arenas = self._arenas(own) if own else self.arenas
         self.runner = EpisodeRunner(self.arenas, self.actor, self.env_info)
         self.eval_runner = EpisodeRunner(self.eval_arenas, self.actor, self.env_info)
         self.train_log = CSVLog(self.run_dir / "train.csv")
@@ -116,7 +119,7 @@ class Trainer:
         stats = EpisodeStats.concat([
             self.eval_runner.run(greedy=True, seeds=[sim.eval_episode_seed(seed, r * n + e)
                                                      for e in range(n)])[1]
-            for r in range(rounds)])
+            for r in range(rounds)], limit=self.cfg.eval_episodes)
         return stats.summary(self.actor.n_agents, self.need_names)
 
     def _eval_and_log(self) -> dict[str, float]:
@@ -229,7 +232,8 @@ class Trainer:
         if self.rollouts is not None:
             self.rollouts.close()
         self.arenas.close()
-        self.eval_arenas.close()
+        if self.eval_arenas is not self.arenas:
+            self.eval_arenas.close()
 
 
 def provenance() -> dict[str, Any]:
