@@ -11,8 +11,8 @@ bash "$repo/scripts/setup.sh"
 . "$repo/install/setup.bash"
 cd "$repo"
 # The 3-minute budget is ~40k env steps, so the demo trains with a larger step size (lr 1e-3, the
-# needs objective and everything else as in config/algorithms/ivdac_mix.yaml), an update every 4
-# episodes, and episodes acted by the policy one version old accepted (with lag 0 ~16% of them
-# straddle an update and are dropped). Measured: docs/results/README.md, "The main job".
+# needs objective and everything else as in config/algorithms/ivdac_mix.yaml) and an update every 4
+# episodes; episodes acted by policies up to 4 versions old are used with V-trace (the trainer's
+# default max_policy_lag; with lag 0, 38% were dropped). Measured: README, "Lag-tolerant learning".
 exec team --duration 180 --run-dir runs/team_demo \
-    --algo-overrides "lr=0.001" --batch-episodes 4 --max-policy-lag 1 "$@"
+    --algo-overrides "lr=0.001" --batch-episodes 4 "$@"
