@@ -41,13 +41,20 @@ def heuristic_policy(name: str) -> Callable[[ArenaEnv], np.ndarray]:
     return HEURISTICS[name]()
 
 
+def VecEnv(name: str = DEFAULT_SCENARIO, n_envs: int = 8, seed: int = 0, **kwargs: Any):
+    """E envs of scenario ``name`` stepped as one (``sim.vec_env.VecEnv``; env e is
+    ``make_env(name, seed + e)``, trajectory for trajectory)."""
+    from sim.vec_env import VecEnv as _VecEnv
+    return _VecEnv(name, n_envs, seed, **kwargs)
+
+
 def parallel_env(name: str = DEFAULT_SCENARIO, seed: int = 0, **overrides: Any):
     """PettingZoo ParallelEnv over the same arena (``action_mask`` in infos)."""
     from sim.pettingzoo_env import ArenaParallelEnv
     return ArenaParallelEnv(make_env(name, seed, **overrides))
 
 
-__all__ = ["SCENARIOS", "DEFAULT_SCENARIO", "make_env", "heuristic_policy", "parallel_env",
+__all__ = ["SCENARIOS", "DEFAULT_SCENARIO", "make_env", "heuristic_policy", "parallel_env", "VecEnv",
            "episode_seed", "eval_episode_seed",
            "move_direction", "ActionError", "ConfigError", "ACTION_NOOP", "ACTION_STOP",
            "ACTION_NORTH", "ACTION_SOUTH", "ACTION_EAST", "ACTION_WEST", "ACTION_ENGAGE_0",

@@ -181,6 +181,30 @@ class Arena:
         out[self._rec_index] = p[self._rec_robot]
         return out
 
+    # ------------------------------------------------------------------ many arenas
+    def bind_batch(self, vel_row: np.ndarray, pos_row: np.ndarray) -> tuple | None:
+        """Point this arena's velocity and position buffers at rows of a batch's arrays
+        (float64, ``2 * n_records + 2`` long: one spare pair so the C side never grows them), for
+        :func:`step_arenas`; returns the handle it takes, or None without the fast path (then
+        step the arena with :meth:`step`)."""
+        if not self._fast:
+            return None
+        need = 2 * self._n_rec + 2
+        if vel_row.shape != (need,) or pos_row.shape != (need,):
+            raise ValueError(f"bind_batch: rows of {need} float64 expected")
+        self._vel_native = vel_row[: 2 * self._n_rec].reshape(self._n_rec, 2)
+        self._vel_flat = vel_row
+        self._vel_buf.set_float_buf(vel_row)
+        self._pos_buf.set_float_buf(pos_row)
+        self._pos_ptr = None
+        return (self._cp_space, self._vel_buf._float_arr, self._pos_farr, self._set_data,
+                self._get_data)
+
+    def record_slots(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(record slots holding robots, the robot in each, whether records 0..n-1 are robots
+        0..n-1): how to read robot rows out of a batch's position records."""
+        return self._rec_robot, self._rec_index, self._prefix
+
     # ------------------------------------------------------------------ geometry
     def segments_clear(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
         """True where segment p->q (broadcastable (..., 2) arrays) crosses no obstacle box."""
@@ -244,3 +268,23 @@ class Arena:
         sub = dt / self.substeps
         for _ in range(self.substeps):
             self.space.step(sub)
+
+
+def step_arenas(handles: Sequence[tuple], substeps: int, dt: float) -> None:
+    """Step arenas bound with :meth:`Arena.bind_batch`: write each one's velocities from its
+    velocity row, step its space ``substeps`` times over ``dt`` and read its positions into its
+    position row; the same C calls as :meth:`Arena.step`, with no per-arena numpy or Python
+    wrapping."""
+    if not handles:
+        return
+    each, step = _lib.cpSpaceEachBody, _lib.cpSpaceStep
+    set_it = _ffi.addressof(_lib, "pmSpaceBodySetIteratorFuncBatched")
+    get_it = _ffi.addressof(_lib, "pmSpaceBodyGetIteratorFuncBatched")
+    sub = dt / substeps
+    for cp_space, vel_arr, pos_arr, set_data, get_data in handles:
+        vel_arr.num = 0
+        each(cp_space, set_it, set_data)
+        for _ in range(substeps):
+            step(cp_space, sub)
+        pos_arr.num = 0
+        each(cp_space, get_it, get_data)

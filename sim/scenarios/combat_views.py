@@ -36,6 +36,9 @@ class CombatViews:
         o_zplane = 4 * A + 6 * AN                   # (A, N) of zeros, never written
         o_u = o_zplane + AN
         o_zero = o_u + 6 * N
+        self.offsets = {"moves": o_mv, "vis": o_vis, "att": o_att, "dist": o_dist, "dx": o_dx,
+                        "dy": o_dy, "hp": o_hp, "units": o_u, "size": o_zero + 1}
+        """where each plane starts in the scratch (and its size): for the batched views"""
         S = np.zeros(o_zero + 1, dtype=np.float32)
         self._scratch = S
         self._s_moves = S[o_mv:o_vis].reshape(A, 4)

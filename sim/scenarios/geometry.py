@@ -53,9 +53,9 @@ class Terrain:
         return self.grids[self.gid[idx][:, None], ix, iy]
 
     def free_moves(self, pos: np.ndarray) -> np.ndarray:
-        """(A, 4) bool: one step north / south / east / west is free for each agent, from the
-        positions ``pos`` (n, 2) of every robot."""
-        ix, iy = self.arena.cells(pos[:self._n_agents, None, :] + self._move_off)
+        """(..., A, 4) bool: one step north / south / east / west is free for each agent, from the
+        positions ``pos`` (..., n, 2) of every robot (leading axes: a batch of envs)."""
+        ix, iy = self.arena.cells(pos[..., :self._n_agents, None, :] + self._move_off)
         return self.grids[self._gid_a, ix, iy]
 
     def steer(self, idx: np.ndarray, pos: np.ndarray, dirs: np.ndarray) -> np.ndarray:
