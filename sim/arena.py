@@ -135,7 +135,11 @@ class Arena:
         """A disabled (dead) robot keeps its body but collides with nothing and stays put."""
         if self._enabled[i] != enabled:
             self._enabled[i] = enabled
-            self.shapes[i].filter = robots.KIND_FILTERS[self.kinds[i]] if enabled else robots.DEAD_FILTER
+            f = robots.KIND_FILTERS[self.kinds[i]] if enabled else robots.DEAD_FILTER
+            if _lib is not None:            # Shape.filter's own C call, minus its attribute hooks
+                _lib.cpShapeSetFilter(self.shapes[i]._shape, f)
+            else:                           # pragma: no cover
+                self.shapes[i].filter = f
 
     def step(self, vel: np.ndarray, dt: float) -> np.ndarray:
         """Command velocities (n, 2) m/s (an array or n (vx, vy) pairs) for ``dt`` seconds;

@@ -103,6 +103,10 @@ class Actor(nn.Module):
                                                          dtype=torch.long), persistent=False)
         self.in_dim = (self.obs_dim + (self.n_agents if m.agent_id_onehot else 0)
                        + (self.n_kinds if m.kind_onehot else 0))
+        feats = ([torch.eye(self.n_agents)] if m.agent_id_onehot else []) + \
+            ([torch.eye(self.n_kinds)[self.agent_kind]] if m.kind_onehot else [])
+        self.register_buffer("_agent_feats", torch.cat(feats, -1) if feats else torch.zeros(self.n_agents, 0),
+                             persistent=False)       # (n, id one-hot | kind one-hot)
         self.policy = build_trunks(self.in_dim, self.n_actions, self.n_groups, m)
         self.needs_preset = None if needs_preset is None else [float(x) for x in needs_preset]
         if cfg.needs == "learned":
@@ -150,13 +154,12 @@ class Actor(nn.Module):
     # ------------------------------------------------------------------ preprocessing
     def preprocess(self, obs: torch.Tensor, agent_ids: torch.Tensor) -> torch.Tensor:
         """obs (..., obs_dim), agent_ids (...) long -> network input (..., in_dim)."""
-        parts = [obs]
         m = self.config.model
-        if m.agent_id_onehot:
-            parts.append(torch.nn.functional.one_hot(agent_ids, self.n_agents).to(obs.dtype))
-        if m.kind_onehot:
-            parts.append(torch.nn.functional.one_hot(self.agent_kind[agent_ids], self.n_kinds).to(obs.dtype))
-        return torch.cat(parts, -1)
+        if not (m.agent_id_onehot or m.kind_onehot):
+            return obs
+        # rows of a per-agent table of the one-hot inputs (F.one_hot checks its input's range
+        # on every call: ~10x slower on the trainer's hot path)
+        return torch.cat([obs, self._agent_feats.to(obs.dtype)[agent_ids]], -1)
 
     # ------------------------------------------------------------------ acting
     def act(self, obs, avail, agent_ids, h=None, greedy: bool = False):
@@ -228,9 +231,16 @@ class Actor(nn.Module):
         return needs_mean(z, self.config.needs_dist)
 
     # ------------------------------------------------------------------ sequences (learner)
-    def sequence_outputs(self, obs: torch.Tensor):
+    def sequence_outputs(self, obs: torch.Tensor, live: torch.Tensor | None = None):
         """obs (B, T, n, obs_dim) for whole episodes from their first step
-        -> policy logits (B, T, n, A) (unmasked), needs-head outputs (B, T, n, K) | None."""
+        -> policy logits (B, T, n, A) (unmasked), needs-head outputs (B, T, n, K) | None.
+
+        ``live`` (B, T, n) bool: the rows any loss reads (live robots on real steps); a
+        feed-forward policy computes only those (the others are 0: same losses, less work)."""
+        if live is not None and not self.recurrent:
+            logits = self.packed_rows(self.policy, obs, live)
+            z = None if self.needs is None else self.packed_rows(self.needs, obs, live)
+            return logits, z
         xr, group = self._sequence_rows(obs)
         logits = self.sequence_logits(obs, rows=(xr, group))
         z = None
@@ -248,6 +258,15 @@ class Actor(nn.Module):
         xr, group = rows if rows is not None else self._sequence_rows(obs)
         logits, _ = (policy or self.policy).rows(xr, group)
         return logits.reshape(B, n, T, -1).permute(0, 2, 1, 3)
+
+    def packed_rows(self, net: nn.Module, obs: torch.Tensor, live: torch.Tensor) -> torch.Tensor:
+        """A feed-forward network (KindShared) on the ``live`` rows (B, T, n) of obs
+        (B, T, n, d) only -> outputs (B, T, n, o), zeros elsewhere."""
+        b, t, i = live.nonzero(as_tuple=True)
+        x = self.preprocess(obs[b, t, i], i)                               # [M, in]
+        out, _ = net.rows(x.unsqueeze(1), self.agent_group[i])             # [M, 1, o]
+        full = obs.new_zeros(*obs.shape[:3], out.shape[-1])
+        return full.index_put((b, t, i), out[:, 0])
 
     def _sequence_rows(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """obs (B, T, n, d) -> network input rows (B*n, T, in) and their parameter groups."""

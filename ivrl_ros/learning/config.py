@@ -151,9 +151,14 @@ class TrainConfig:
     env_overrides: dict[str, Any] = field(default_factory=dict)
     """keyword overrides passed to sim.make_env"""
     batch_episodes: int = 8
-    """episodes per update (one parallel arena per episode)"""
-    vec_mode: Literal["inproc", "subproc"] = "inproc"
-    """arenas stepped in this process, or in worker processes"""
+    """episodes collected per batch (one parallel arena per episode)"""
+    minibatch_episodes: int = 0
+    """episodes per gradient step: 0 = the whole batch (one update per batch); k > 0 splits each
+    batch into batch_episodes / k updates of k episodes (grouped by length: less padding), so
+    many arenas collect at once while the updates per env step stay those of batches of k"""
+    vec_mode: Literal["inproc", "subproc", "batched"] = "inproc"
+    """arenas stepped one by one in this process, in worker processes, or as one sim.VecEnv
+    (batched rules; the same episodes as inproc, faster)"""
     n_workers: int = 2
     """worker processes for vec_mode='subproc'"""
     total_env_steps: int = 500_000
@@ -178,6 +183,13 @@ class TrainConfig:
     """print a progress line"""
     stop_win_rate: Optional[float] = None
     """stop early once a greedy evaluation reaches this win rate (None: run the full budget)"""
+
+    def __post_init__(self):
+        k, n = self.minibatch_episodes, self.batch_episodes
+        if n < 1:
+            raise ConfigError(f"batch_episodes: must be >= 1, got {n}")
+        if k < 0 or (k and n % k):
+            raise ConfigError(f"minibatch_episodes: must be 0 or divide batch_episodes ({n}), got {k}")
 
 
 def algo_from_dict(data: dict[str, Any]) -> AlgoConfig:

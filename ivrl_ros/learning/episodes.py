@@ -41,6 +41,19 @@ class Batch:
     def env_steps(self) -> int:
         return int(self.mask.sum().item())
 
+    def select(self, idx: torch.Tensor) -> "Batch":
+        """The episodes ``idx`` (B',) as a batch padded to the longest of them."""
+        T = max(int(self.mask[idx].sum(1).max().item()), 1)
+        steps = {"obs": T + 1, "state": T + 1, "avail": T + 1}
+        return Batch(**{f.name: getattr(self, f.name)[idx, :steps.get(f.name, T)]
+                        for f in fields(Batch)})
+
+    def minibatches(self, k: int) -> list["Batch"]:
+        """Split into B / k batches of ``k`` episodes, grouped by length (shortest first) so that
+        each is padded as little as possible."""
+        order = torch.argsort(self.mask.sum(1), stable=True)
+        return [self.select(order[i:i + k]) for i in range(0, len(order), k)]
+
 
 class EpisodeArrays(Protocol):
     """One unpadded episode of length T (e.g. ``nodes.assembler.Episode``)."""

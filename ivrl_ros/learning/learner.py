@@ -95,10 +95,14 @@ class IVDACLearner:
             self.needs_prior = None
 
     # ------------------------------------------------------------------ pieces
-    def utility_values(self, obs: torch.Tensor, head: str = "value") -> torch.Tensor:
-        """obs (B, T, n, d) -> V_i^vec (B, T, n, K) (``head`` 'ext_value': extrinsic, K = 1)."""
+    def utility_values(self, obs: torch.Tensor, head: str = "value",
+                       live: torch.Tensor | None = None) -> torch.Tensor:
+        """obs (B, T, n, d) -> V_i^vec (B, T, n, K) (``head`` 'ext_value': extrinsic, K = 1);
+        a feed-forward critic computes only the ``live`` rows (B, T, n) (others 0)."""
         B, T, n, _ = obs.shape
         a = self.actor
+        if live is not None and not a.recurrent:
+            return a.packed_rows(self.critic[head], obs, live)
         x = a.preprocess(obs, torch.arange(n).expand(B, T, n))
         xr = x.permute(0, 2, 1, 3).reshape(B * n, T, -1)
         v, _ = self.critic[head].rows(xr, a.agent_group.repeat(B))
@@ -130,11 +134,12 @@ class IVDACLearner:
         """Every loss term (unweighted) plus diagnostics, as tensors."""
         c = self.cfg
         T = b.actions.shape[1]
-        logits, z = self.actor.sequence_outputs(b.obs)                   # [B, T+1, n, A], [B, T+1, n, K]
         # a dead robot's values are 0 (its utilities are 0 from its death on): it adds nothing
         # to V_tot or to a bootstrap, so its outputs reach no loss (only the no-op is left to it)
-        alive = (b.avail[..., 1:].sum(-1) > 0).to(b.obs.dtype)            # [B, T+1, n]
-        v_vec = self.utility_values(b.obs) * alive.unsqueeze(-1)         # [B, T+1, n, Kv]
+        alive_b = b.avail[..., 1:].sum(-1) > 0                           # [B, T+1, n]
+        alive = alive_b.to(b.obs.dtype)
+        logits, z = self.actor.sequence_outputs(b.obs, alive_b)          # [B, T+1, n, A], [B, T+1, n, K]
+        v_vec = self.utility_values(b.obs, live=alive_b) * alive.unsqueeze(-1)   # [B, T+1, n, Kv]
         w_val = self.value_weights(z, v_vec)                             # [B, T+1, n, Kv]
         v_i = (w_val * v_vec).sum(-1)                                    # [B, T+1, n]  Eq. (state_value_net)
         v_tot = self.critic["mixer"](v_i, b.state)                       # [B, T+1]     Eq. (ivdac_mix_loss)
@@ -166,7 +171,7 @@ class IVDACLearner:
             out["category"] = v_tot.new_zeros(())
         meta = None
         if self.meta_needs:
-            v_ext = self.critic["ext_mixer"](self.utility_values(b.obs, "ext_value")[..., 0] * alive,
+            v_ext = self.critic["ext_mixer"](self.utility_values(b.obs, "ext_value", alive_b)[..., 0] * alive,
                                              b.state)                    # [B, T+1]
             td_ext = self.targets(b.extrinsic, v_ext.detach(), b) - v_ext[:, :T]
             out["ext_critic"] = masked_mean(td_ext ** 2, b.mask)

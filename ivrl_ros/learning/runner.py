@@ -1,11 +1,14 @@
-"""Episode collection from parallel arenas: in this process (``InprocArenas``) or in worker
-processes (``SubprocArenas``), both behind one small interface, and the batched ``EpisodeRunner``
-that plays one whole episode per arena with :meth:`Actor.act_torch` and returns a padded
-:class:`~ivrl_ros.learning.episodes.Batch` plus per-episode statistics.
+"""Episode collection from parallel arenas: one ``sim.VecEnv`` stepping all of them as one
+(``VecArenas``, the fast path), single envs in this process (``InprocArenas``) or in worker
+processes (``SubprocArenas``), all behind one small interface (``reset`` / ``step`` returning
+arrays with a leading env axis), and the batched ``EpisodeRunner`` that plays one whole episode
+per arena with :meth:`Actor.act_torch` (one forward pass for every live agent of every arena)
+and returns a padded :class:`~ivrl_ros.learning.episodes.Batch` plus per-episode statistics.
 """
 from __future__ import annotations
 
 import multiprocessing as mp
+from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -27,6 +30,39 @@ class EnvFactory:
 
 
 StepResult = tuple  # (reward, terminated, truncated, info_lite, utilities, obs, state, avail)
+
+
+@dataclass
+class Steps:
+    """One step of M arenas (rows in the order of the ``idx`` given to ``step``)."""
+
+    reward: np.ndarray          # [M] extrinsic
+    terminated: np.ndarray      # [M] bool: a terminal outcome
+    truncated: np.ndarray       # [M] bool: the time limit
+    won: np.ndarray             # [M] bool
+    enemies_killed: np.ndarray  # [M]
+    n_enemies: np.ndarray       # [M]
+    allies_dead: np.ndarray     # [M]
+    utilities: np.ndarray       # [M, n, K] float32
+    obs: np.ndarray             # [M, n, obs_dim] float32
+    state: np.ndarray           # [M, S] float32
+    avail: np.ndarray           # [M, n, A]
+
+    @classmethod
+    def stack(cls, results: Sequence[StepResult]) -> "Steps":
+        """From one env's ``_step_env`` tuple per arena."""
+        r, term, trunc, info, u, o, s, av = zip(*results)
+        return cls(np.array(r), np.array(term), np.array(trunc),
+                   np.array([i["battle_won"] for i in info]),
+                   np.array([i["enemies_killed"] for i in info]),
+                   np.array([i["n_enemies"] for i in info]),
+                   np.array([i["allies_dead"] for i in info]),
+                   np.stack(u), np.stack(o), np.stack(s), np.stack(av))
+
+
+def _stack_reset(results) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    o, s, av = zip(*results)
+    return np.stack(o), np.stack(s), np.stack(av)
 
 
 def _info_lite(info: dict[str, Any]) -> dict[str, Any]:
@@ -59,12 +95,14 @@ class InprocArenas:
         self.n = n_envs
 
     def reset(self, seeds: Sequence[int] | None = None):
-        """Start an episode in every arena (arena e reset with ``seeds[e]`` when given)."""
-        return [_reset_env(env, None if seeds is None else seeds[e])
-                for e, env in enumerate(self.envs)]
+        """Start an episode in every arena (arena e reset with ``seeds[e]`` when given): obs
+        [E, n, d], state [E, S], avail [E, n, A]."""
+        return _stack_reset([_reset_env(env, None if seeds is None else seeds[e])
+                             for e, env in enumerate(self.envs)])
 
-    def step(self, idx: Sequence[int], actions: np.ndarray) -> list[StepResult]:
-        return [_step_env(self.envs[e], actions[k]) for k, e in enumerate(idx)]
+    def step(self, idx: Sequence[int], actions: np.ndarray) -> Steps:
+        """Step arenas ``idx`` with ``actions`` [len(idx), n]."""
+        return Steps.stack([_step_env(self.envs[e], actions[k]) for k, e in enumerate(idx)])
 
     def close(self):
         for env in self.envs:
@@ -114,9 +152,9 @@ class SubprocArenas:
             mine = None if seeds is None else [seeds[e] for e in range(self.n) if self.owner[e] == w]
             c.send(("reset", mine))
         per = [c.recv() for c in self.conns]
-        return [per[self.owner[e]][self.local[e]] for e in range(self.n)]
+        return _stack_reset([per[self.owner[e]][self.local[e]] for e in range(self.n)])
 
-    def step(self, idx: Sequence[int], actions: np.ndarray) -> list[StepResult]:
+    def step(self, idx: Sequence[int], actions: np.ndarray) -> Steps:
         jobs: list[list] = [[] for _ in self.conns]
         for k, e in enumerate(idx):
             jobs[self.owner[e]].append((self.local[e], actions[k]))
@@ -124,7 +162,7 @@ class SubprocArenas:
             if jobs[w]:
                 c.send(("step", jobs[w]))
         res = {w: iter(self.conns[w].recv()) for w in range(len(self.conns)) if jobs[w]}
-        return [next(res[self.owner[e]]) for e in idx]
+        return Steps.stack([next(res[self.owner[e]]) for e in idx])
 
     def close(self):
         for c in self.conns:
@@ -134,6 +172,38 @@ class SubprocArenas:
                 pass
         for p in self.procs:
             p.join(timeout=5)
+
+
+class VecArenas:
+    """E arenas of one scenario as one ``sim.VecEnv`` (batched rules, no auto-reset): the fast
+    path. Arena e is seeded ``seed + e``, like the other backends, and gives the same episodes."""
+
+    def __init__(self, scenario: str, n_envs: int, seed: int, overrides: dict[str, Any] | None = None):
+        self.venv = sim.VecEnv(scenario, n_envs, seed, autoreset=False, **dict(overrides or {}))
+        self.n = n_envs
+        self._all = np.arange(n_envs)
+
+    def reset(self, seeds: Sequence[int] | None = None):
+        obs, state = self.venv.reset(seeds)
+        return obs, state, self.venv.get_avail_actions()
+
+    def step(self, idx: Sequence[int], actions: np.ndarray) -> Steps:
+        """Step arenas ``idx`` (exactly the arenas whose episode is not over) with ``actions``."""
+        v = self.venv
+        idx = np.asarray(idx, dtype=np.int64)
+        if not np.array_equal(idx, np.flatnonzero(~v.done)):
+            raise ValueError("VecArenas.step: idx must be the arenas whose episode is not over")
+        full = np.zeros((self.n, v.n_agents), dtype=np.int64)
+        full[idx] = actions
+        reward, done, info = v.step(full)
+        trunc = info["episode_limit"][idx]
+        return Steps(reward[idx], done[idx] & ~trunc, trunc, info["battle_won"][idx],
+                     info["enemies_killed"][idx], info["n_enemies"][idx], info["allies_dead"][idx],
+                     info["utilities"][idx], v.get_obs()[idx], v.get_state()[idx],
+                     v.get_avail_actions()[idx])
+
+    def close(self):
+        self.venv.close()
 
 
 class EpisodeRunner:
@@ -154,42 +224,43 @@ class EpisodeRunner:
         """One episode per arena (arena e reset with ``seeds[e]`` when given, see sim.seeding)."""
         E, n, L = self.arenas.n, self.n, self.limit
         buf = BatchBuffer(E, L, n, self.obs_dim, self.A, self.S, self.K)
-        obs, state, avail = buf.obs, buf.state, buf.avail
         length = np.zeros(E, np.int64)
         won = np.zeros(E, bool)
         kills = np.zeros(E)
         n_en = np.zeros(E)
         lost = np.zeros(E)
-        for e, (o, s, av) in enumerate(self.arenas.reset(seeds)):
-            obs[e, 0], state[e, 0], avail[e, 0] = o, s, av
+        buf.obs[:, 0], buf.state[:, 0], buf.avail[:, 0] = self.arenas.reset(seeds)
         h = self.actor.initial_hidden(E * n)
         ids = torch.arange(n).repeat(E)                                     # row e*n+i -> agent i
-        live = list(range(E))
+        live = np.arange(E)
         for t in range(L):
-            if not live:
+            if not len(live):
                 break
-            rows = (torch.as_tensor(live)[:, None] * n + torch.arange(n)).reshape(-1)
-            o_t = torch.from_numpy(obs[live, t].reshape(-1, self.obs_dim))
-            a_t = torch.from_numpy(avail[live, t].reshape(-1, self.A))
+            everyone = len(live) == E
+            rows = slice(None) if everyone else (torch.as_tensor(live)[:, None] * n + torch.arange(n)).reshape(-1)
+            o_t = torch.from_numpy(buf.obs[live, t].reshape(-1, self.obs_dim))
+            a_t = torch.from_numpy(buf.avail[live, t].reshape(-1, self.A))
             a, w, h_new = self.actor.act_torch(o_t, a_t, ids[rows], h[rows], greedy=greedy)
             if h.shape[1]:
-                h[rows] = h_new
-            a_np = a.numpy().reshape(len(live), n)
-            w_np = w.numpy().reshape(len(live), n, self.K)
-            results = self.arenas.step(live, a_np)
-            still = []
-            for k, e in enumerate(live):
-                r, terminal, truncated, info, u, o2, s2, av2 = results[k]
-                buf.actions[e, t], buf.needs_w[e, t], buf.utilities[e, t] = a_np[k], w_np[k], u
-                buf.extrinsic[e, t], buf.mask[e, t] = r, 1.0
-                obs[e, t + 1], state[e, t + 1], avail[e, t + 1] = o2, s2, av2
-                if terminal or truncated or t + 1 == L:
-                    buf.terminated[e, t] = 1.0 if terminal else 0.0
-                    length[e] = t + 1
-                    won[e], kills[e], n_en[e] = info["battle_won"], info["enemies_killed"], info["n_enemies"]
-                    lost[e] = info["allies_dead"]
+                if everyone:
+                    h = h_new
                 else:
-                    still.append(e)
-            live = still
+                    h[rows] = h_new
+            a_np = a.numpy().reshape(len(live), n)
+            st = self.arenas.step(live, a_np)
+            buf.actions[live, t] = a_np
+            buf.needs_w[live, t] = w.numpy().reshape(len(live), n, self.K)
+            buf.utilities[live, t] = st.utilities
+            buf.extrinsic[live, t] = st.reward
+            buf.mask[live, t] = 1.0
+            buf.obs[live, t + 1], buf.state[live, t + 1], buf.avail[live, t + 1] = st.obs, st.state, st.avail
+            end = st.terminated | st.truncated | (t + 1 == L)
+            if end.any():
+                e = live[end]
+                buf.terminated[e, t] = st.terminated[end]
+                length[e] = t + 1
+                won[e], kills[e], n_en[e], lost[e] = (st.won[end], st.enemies_killed[end],
+                                                      st.n_enemies[end], st.allies_dead[end])
+                live = live[~end]
         batch = buf.to_batch(int(length.max()))
         return batch, EpisodeStats.of_batch(batch, won, kills, n_en, lost)

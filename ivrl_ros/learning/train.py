@@ -32,7 +32,7 @@ from . import checkpoint as ckpt
 from .config import CONFIG_DIR, REPO_ROOT, TrainConfig, build_train_config, to_dict
 from .episodes import EpisodeStats
 from .metrics import CSVLog, TBLog, plot_run
-from .runner import EnvFactory, EpisodeRunner, InprocArenas, SubprocArenas
+from .runner import EnvFactory, EpisodeRunner, InprocArenas, SubprocArenas, VecArenas
 from .training_state import TrainingState
 
 
@@ -81,6 +81,8 @@ class Trainer:
         factory = EnvFactory(self.cfg.scenario, self.cfg.env_overrides)
         if self.cfg.vec_mode == "subproc":
             return SubprocArenas(factory, n, self.cfg.seed, self.cfg.n_workers)
+        if self.cfg.vec_mode == "batched":
+            return VecArenas(self.cfg.scenario, n, self.cfg.seed, self.cfg.env_overrides)
         return InprocArenas(factory, n, self.cfg.seed)
 
     @property
@@ -151,7 +153,7 @@ class Trainer:
             batch, stats = self.runner.run(greedy=False, seeds=[
                 sim.episode_seed(cfg.seed, first + e) for e in range(cfg.batch_episodes)])
             t_u = time.time()
-            m = self.learner.update(batch)
+            m = self.update(batch)
             t_done = time.time()
             n_steps = batch.env_steps
             self.counters.add_update(n_steps, len(stats.won))
@@ -195,6 +197,15 @@ class Trainer:
                   f"{summary['wall_s']} s, final greedy win rate {self.last_eval.get('win_rate', float('nan')):.3f}",
                   flush=True)
         return summary
+
+    def update(self, batch) -> dict[str, float]:
+        """One learner update on the batch, or one per minibatch of ``minibatch_episodes``
+        episodes (metrics averaged over them)."""
+        k = self.cfg.minibatch_episodes
+        if not k or k >= len(batch.mask):
+            return self.learner.update(batch)
+        parts = [self.learner.update(mb) for mb in batch.minibatches(k)]
+        return {key: float(np.mean([p[key] for p in parts])) for key in parts[0]}
 
     def _progress(self, row: dict[str, Any]) -> None:
         c = self.cfg
