@@ -1,0 +1,97 @@
+"""The fast trainer: VecEnv collection gives the same episodes as single envs, feed-forward
+updates on live rows only give the same losses, minibatches split a batch exactly, and the fast
+setting trains end to end."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from ivrl_ros.learning.acting import Actor
+from ivrl_ros.learning.config import AlgoConfig, ModelConfig, build_train_config
+from ivrl_ros.learning.learner import make_learner
+from ivrl_ros.learning.runner import EnvFactory, EpisodeRunner, InprocArenas, VecArenas
+from ivrl_ros.learning.train import main
+from sim.config import ConfigError
+
+pytestmark = pytest.mark.timeout(300)
+SCENARIO = "heterogeneous_melee"
+
+
+def _collect(arenas, arch="gru", seed=0):
+    info = arenas_info()
+    torch.manual_seed(seed)
+    actor = Actor(AlgoConfig(model=ModelConfig(arch=arch)), info)
+    actor.seed(seed)
+    batch, stats = EpisodeRunner(arenas, actor, info).run(seeds=[101, 102, 103])
+    return actor, batch, stats
+
+
+def arenas_info():
+    import sim
+    return sim.make_env(SCENARIO).get_env_info()
+
+
+def test_vec_arenas_give_the_same_episodes_as_single_envs():
+    _, b1, s1 = _collect(InprocArenas(EnvFactory(SCENARIO, {"episode_limit": 30}), 3, 0))
+    _, b2, s2 = _collect(VecArenas(SCENARIO, 3, 0, {"episode_limit": 30}))
+    for f in ("obs", "state", "avail", "actions", "needs_w", "utilities", "extrinsic", "terminated", "mask"):
+        assert torch.equal(getattr(b1, f), getattr(b2, f)), f
+    np.testing.assert_array_equal(s1.length, s2.length)
+    np.testing.assert_array_equal(s1.enemies_killed, s2.enemies_killed)
+
+
+def test_vec_arenas_reject_a_wrong_live_set():
+    arenas = VecArenas(SCENARIO, 2, 0)
+    arenas.reset()
+    with pytest.raises(ValueError, match="not over"):
+        arenas.step([1], np.ones((1, 5), dtype=np.int64))
+
+
+def test_feed_forward_losses_on_live_rows_equal_the_full_computation():
+    actor, batch, _ = _collect(VecArenas(SCENARIO, 3, 0, {"episode_limit": 40}), arch="mlp")
+    learner = make_learner(actor, actor.env_info, actor.config)
+    alive = batch.avail[..., 1:].sum(-1) > 0
+    assert 0 < alive.float().mean() < 1                     # dead robots / padding are skipped
+    logits_p, z_p = actor.sequence_outputs(batch.obs, alive)
+    logits_f, z_f = actor.sequence_outputs(batch.obs)
+    torch.testing.assert_close(logits_p[alive], logits_f[alive])
+    torch.testing.assert_close(z_p[alive], z_f[alive])
+    assert logits_p[~alive].abs().sum() == 0
+    v_p = learner.utility_values(batch.obs, live=alive)
+    torch.testing.assert_close(v_p[alive], learner.utility_values(batch.obs)[alive])
+
+
+def test_minibatches_split_a_batch_exactly():
+    _, batch, _ = _collect(InprocArenas(EnvFactory(SCENARIO, {"episode_limit": 25}), 3, 0))
+    parts = batch.minibatches(1)
+    assert sum(p.env_steps for p in parts) == batch.env_steps
+    lengths = [int(p.mask.sum()) for p in parts]
+    assert lengths == sorted(lengths)                       # grouped by length, shortest first
+    order = torch.argsort(batch.mask.sum(1), stable=True)
+    for p, b in zip(parts, order.tolist()):
+        T = int(p.mask.sum())
+        assert p.actions.shape[1] == T and p.obs.shape[1] == T + 1    # padded to its own length
+        assert torch.equal(p.obs[0], batch.obs[b, :T + 1])
+        assert torch.equal(p.actions[0], batch.actions[b, :T])
+
+
+def test_minibatch_config_is_checked(tmp_path):
+    with pytest.raises(ConfigError, match="minibatch_episodes"):
+        build_train_config(None, "ivdac_mix", SCENARIO, 0, ["batch_episodes=8", "minibatch_episodes=3"])
+    with pytest.raises(ConfigError, match="vec_mode"):
+        build_train_config(None, "ivdac_mix", SCENARIO, 0, ["vec_mode=batchd"])
+
+
+def test_fast_setting_trains_end_to_end(tmp_path):
+    run = tmp_path / "fast"
+    assert main(["--algo", "ivdac_mix_ff", "--scenario", SCENARIO, "--run-dir", str(run),
+                 "--set", "vec_mode=batched", "--set", "batch_episodes=8", "--set", "minibatch_episodes=4",
+                 "--set", "total_env_steps=600", "--set", "eval_every=300", "--set", "eval_episodes=4",
+                 "--set", "log_every=100", "--set", "tensorboard=false", "--set", "progress=false"]) == 0
+    s = json.loads((run / "summary.json").read_text())
+    assert s["env_steps"] >= 600
+    # two gradient steps per collected batch
+    assert s["updates"] == 2 * (s["episodes"] // 8)
+    actor = Actor.from_checkpoint(run / "checkpoint.pt")
+    assert actor.config.model.arch == "mlp" and actor.version == s["updates"]
