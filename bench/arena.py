@@ -1,84 +1,136 @@
-"""Arena throughput per scenario, printed beside raw pymunk stepping of the same bodies.
+"""Arena throughput: the project's scenarios as ``sim.VecEnv`` at E envs, beside VMAS
+``navigation`` (5 agents, torch-vectorised, CPU) at the same E and raw pymunk stepping of the
+same bodies, all measured in this run.
 
-    PYTHONPATH=. python bench/arena.py [--seconds 2.0] [--scenarios a,b]
+    bash bench/setup.sh                               # once: the VMAS bench extra
+    PYTHONPATH=. python bench/arena.py [--envs 1,8,64,512] [--seconds 1.5] [--scenarios a,b] [--no-vmas]
 
-env steps/s: one process, random valid actions, and every step also get_obs, get_state,
-get_avail_actions and get_utilities (what a SMAC-style runner calls); resets included.
-raw pymunk: ``space.step`` only (``physics_substeps`` calls per env step) on the same space and
-bodies, measured in the same run: the floor the arena's Python and numpy work adds to.
-Both wall-clock and process-CPU rates are printed: on a shared, loaded machine the CPU rate is the
-steadier figure.
+env steps/s = steps of one env per second (a VecEnv step of E envs counts E), random valid
+actions, and every step also the obs, state, avail and utilities of every env (what a runner
+reads); finished episodes auto-reset. ``single`` is ``sim.make_env`` (one env, its own tuned
+code path) for reference. VMAS: random discrete actions, all envs reset every 80 steps (its
+navigation rarely ends on random actions). raw pymunk: ``space.step`` only, ``physics_substeps``
+calls per env step, on the scenario's own spaces (the physical floor). Rates are per second of
+this process's CPU time (the machine is shared; wall-clock rates are printed too); torch uses
+one thread.
 """
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-import sim
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import sim  # noqa: E402
 
 
-def bench_env(name: str, seconds: float, seed: int = 0) -> tuple[float, float, int]:
-    env = sim.make_env(name, seed=seed)
-    rng = np.random.default_rng(seed)
-    env.reset()
-    steps = episodes = 0
+def _rate(step, n_per_call: int, seconds: float) -> tuple[float, float]:
+    """(cpu, wall) calls of ``step`` per second, times ``n_per_call``."""
+    step()
+    calls = 0
     t0, c0 = time.perf_counter(), time.process_time()
-    deadline = t0 + seconds
-    while True:
-        for _ in range(200):
-            av = env.get_avail_actions()
-            a = np.argmax(rng.random(av.shape) * av, axis=1)      # uniform over valid actions
-            _, term, _ = env.step(a)
-            env.get_obs()
-            env.get_state()
-            env.get_avail_actions()
-            env.get_utilities()
-            steps += 1
-            if term:
-                env.reset()
-                episodes += 1
-        if time.perf_counter() > deadline:
-            break
-    return steps / (time.perf_counter() - t0), steps / (time.process_time() - c0), episodes
+    while time.process_time() - c0 < seconds:
+        for _ in range(10):
+            step()
+        calls += 10
+    return calls * n_per_call / (time.process_time() - c0), calls * n_per_call / (time.perf_counter() - t0)
 
 
-def bench_raw(name: str, seconds: float, seed: int = 0) -> tuple[float, float]:
-    env = sim.make_env(name, seed=seed)
-    space, sub = env.arena.space, env.arena.substeps
-    dt = env.dt / sub
-    rng = np.random.default_rng(seed)
-    for b in env.arena.bodies:                     # moving bodies, like in an episode
-        b.velocity = tuple(rng.uniform(-1.0, 1.0, 2))
-    steps = 0
-    t0, c0 = time.perf_counter(), time.process_time()
-    deadline = t0 + seconds
-    while True:
-        for _ in range(500):
+def bench_vec(name: str, n_envs: int, seconds: float) -> tuple[float, float]:
+    venv = sim.VecEnv(name, n_envs, seed=0)
+    rng = np.random.default_rng(0)
+
+    def step():
+        av = venv.get_avail_actions()
+        venv.step(np.argmax(rng.random(av.shape) * av, axis=2))
+        venv.get_obs(), venv.get_state(), venv.get_utilities()
+    return _rate(step, n_envs, seconds)
+
+
+def bench_single(name: str, seconds: float) -> tuple[float, float]:
+    env = sim.make_env(name, seed=0)
+    rng = np.random.default_rng(0)
+
+    def step():
+        av = env.get_avail_actions()
+        _, done, _ = env.step(np.argmax(rng.random(av.shape) * av, axis=1))
+        env.get_obs(), env.get_state(), env.get_avail_actions(), env.get_utilities()
+        if done:
+            env.reset()
+    return _rate(step, 1, seconds)
+
+
+def bench_raw(name: str, n_envs: int, seconds: float) -> tuple[float, float]:
+    envs = [sim.make_env(name, seed=e) for e in range(min(n_envs, 64))]   # the floor is per env
+    rng = np.random.default_rng(0)
+    for env in envs:
+        for b in env.arena.bodies:                     # moving bodies, like in an episode
+            b.velocity = tuple(rng.uniform(-1.0, 1.0, 2))
+    spaces = [env.arena.space for env in envs]
+    sub = envs[0].arena.substeps
+    dt = envs[0].dt / sub
+
+    def step():
+        for space in spaces:
             for _ in range(sub):
                 space.step(dt)
-            steps += 1
-        if time.perf_counter() > deadline:
-            break
-    return steps / (time.perf_counter() - t0), steps / (time.process_time() - c0)
+    return _rate(step, len(spaces), seconds)
+
+
+def bench_vmas(n_envs: int, seconds: float, n_agents: int = 5) -> tuple[float, float]:
+    import torch
+    import vmas
+    env = vmas.make_env("navigation", num_envs=n_envs, device="cpu", continuous_actions=False,
+                        seed=0, n_agents=n_agents)
+    env.reset()
+    count = [0]
+
+    def step():
+        env.step([torch.randint(0, 9, (n_envs,)) for _ in range(n_agents)])
+        count[0] += 1
+        if count[0] % 80 == 0:
+            env.reset()
+    return _rate(step, n_envs, seconds)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=2.0, help="wall time per measurement")
+    ap.add_argument("--envs", default="1,8,64,512", help="batch sizes E")
+    ap.add_argument("--seconds", type=float, default=1.5, help="CPU seconds per measurement")
     ap.add_argument("--scenarios", default=",".join(sim.SCENARIOS))
+    ap.add_argument("--no-vmas", action="store_true", help="skip VMAS (not installed: bash bench/setup.sh)")
     args = ap.parse_args()
-    print("wall = wall-clock steps/s; cpu = steps per second of this process's CPU time (fairer on a "
-          "shared machine)")
-    print(f"{'scenario':<24} {'agents':>6} {'bodies':>6} {'env wall/s':>11} {'env cpu/s':>10} "
-          f"{'pymunk wall/s':>14} {'pymunk cpu/s':>13} {'ratio(cpu)':>10} {'episodes':>8}")
+    sizes = [int(x) for x in args.envs.split(",")]
+    vmas_rate = {}
+    if not args.no_vmas:
+        import torch
+        torch.set_num_threads(1)
+        try:
+            import vmas  # noqa: F401
+        except ImportError:
+            sys.exit("bench/arena.py: vmas is not installed; run `bash bench/setup.sh` or pass --no-vmas")
+        vmas_rate = {E: bench_vmas(E, args.seconds) for E in sizes}
+    print("env steps/s per CPU second of this process (wall-clock in brackets); "
+          "ratio = VecEnv / VMAS navigation (5 agents) at the same E, measured in this run")
+    if vmas_rate:
+        print("VMAS navigation (5 agents): " + ", ".join(
+            f"E={E} {vmas_rate[E][0]:,.0f}/s ({vmas_rate[E][1]:,.0f})" for E in sizes))
     for name in args.scenarios.split(","):
         env = sim.make_env(name)
-        raw_w, raw_c = bench_raw(name, args.seconds / 2)
-        sps_w, sps_c, eps = bench_env(name, args.seconds)
-        print(f"{name:<24} {env.n_agents:>6} {env.n_bodies:>6} {sps_w:>11,.0f} {sps_c:>10,.0f} "
-              f"{raw_w:>14,.0f} {raw_c:>13,.0f} {sps_c / raw_c:>10.3f} {eps:>8}")
+        single = bench_single(name, args.seconds)
+        raw = bench_raw(name, max(sizes), args.seconds)
+        print(f"\n{name}: {env.n_agents} agents, {env.n_bodies} bodies; single env "
+              f"{single[0]:,.0f}/s ({single[1]:,.0f}); raw pymunk {raw[0]:,.0f}/s ({raw[1]:,.0f})")
+        print(f"  {'E':>5} {'VecEnv cpu/s':>13} {'(wall/s)':>10} {'x VMAS':>7} {'x single':>8} {'/ pymunk':>8}")
+        for E in sizes:
+            cpu, wall = bench_vec(name, E, args.seconds)
+            vm = f"{cpu / vmas_rate[E][0]:>7.2f}" if vmas_rate else f"{'-':>7}"
+            print(f"  {E:>5} {cpu:>13,.0f} {wall:>10,.0f} {vm} {cpu / single[0]:>8.2f} {cpu / raw[0]:>8.3f}",
+                  flush=True)
 
 
 if __name__ == "__main__":

@@ -1,12 +1,19 @@
-"""Benchmark: end-to-end IVDAC-mix training throughput beside the arena-only floor.
+"""Benchmark: end-to-end training throughput beside the arena-only rate at the same E, in one run.
 
-    PYTHONPATH=. python bench/train.py [--scenario heterogeneous_melee] [--envs 8] [--seconds 20]
+    PYTHONPATH=. python bench/train.py [--scenario heterogeneous_melee] [--seconds 20]
+        [--settings default,fast] [--subproc]
 
-Measured in the same run, with the same number of arenas:
-  arena-only   random available actions, arenas stepped in this process (the floor)
-  train inproc IVDAC-mix collection + one update per batch, arenas in this process
-  train subproc same, arenas in --workers worker processes (optional, --subproc)
-and the peak resident memory (resource.getrusage ru_maxrss) of this process (+ children).
+Settings (each measured with its own arena-only rate at the same number of arenas E):
+  default  today's trainer: ivdac_mix (GRU), 8 arenas stepped one by one, one update per 8 episodes
+  fast     ivdac_mix_ff (feed-forward), one sim.VecEnv of 64 arenas, 8 updates of 8 episodes per
+           collection (the updates per env step of the default)
+  fast_gru ivdac_mix (GRU) on the fast setting's collection (64 arenas, 8 updates of 8)
+  fast_big ivdac_mix_ff, 64 arenas, one update per 64 episodes (the cheapest update per step)
+arena-only = random available actions through the same arenas (the floor of collection);
+end-to-end = collection with the policy + the updates. Also the peak resident memory
+(ru_maxrss) of this process and the end-to-end ratio to the default setting measured here.
+Rates are per second of this process's CPU time (the machine is shared: wall-clock rates move
+with the other load; ``--seconds`` is CPU seconds too).
 """
 from __future__ import annotations
 
@@ -24,91 +31,87 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import sim  # noqa: E402
 from ivrl_ros.learning.config import build_train_config  # noqa: E402
-from ivrl_ros.learning.runner import EnvFactory, InprocArenas  # noqa: E402
 from ivrl_ros.learning.train import Trainer  # noqa: E402
 
+ROOT = Path(__file__).resolve().parents[1]
+SETTINGS = {   # name: (algorithm, --set overrides)
+    "default": ("ivdac_mix", ["batch_episodes=8", "vec_mode=inproc"]),
+    "fast": ("ivdac_mix_ff", ["batch_episodes=64", "vec_mode=batched", "minibatch_episodes=8"]),
+    "fast_gru": ("ivdac_mix", ["batch_episodes=64", "vec_mode=batched", "minibatch_episodes=8"]),
+    "fast_big": ("ivdac_mix_ff", ["batch_episodes=64", "vec_mode=batched"]),
+    "subproc": ("ivdac_mix", ["batch_episodes=8", "vec_mode=subproc", "n_workers=2"]),
+}
 
-def arena_only(scenario: str, n_envs: int, seconds: float) -> float:
-    arenas = InprocArenas(EnvFactory(scenario, {}), n_envs, 123)
+
+def arena_only(arenas, seconds: float) -> float:
+    """Random available actions through the trainer's own arenas: env steps/s."""
     rng = np.random.default_rng(0)
     steps = 0
-    t0 = time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        avail = [a for (_, _, a) in arenas.reset()]
-        live = list(range(n_envs))
-        while live:
-            av = np.stack([avail[e] for e in live]).astype(np.float32)      # [E, n, A]
-            acts = np.argmax(rng.random(av.shape) * av, -1)
-            res = arenas.step(live, acts)
+    t0 = time.process_time()
+    while time.process_time() - t0 < seconds:
+        _, _, avail = arenas.reset()
+        live = np.arange(arenas.n)
+        while len(live):
+            acts = np.argmax(rng.random(avail.shape) * avail, -1)
+            st = arenas.step(live, acts)
             steps += len(live)
-            nxt = []
-            for k, e in enumerate(live):
-                _, term, trunc, _, _, _, _, av2 = res[k]
-                avail[e] = av2
-                if not (term or trunc):
-                    nxt.append(e)
-            live = nxt
-    dt = time.perf_counter() - t0
-    arenas.close()
-    return steps / dt
+            keep = ~(st.terminated | st.truncated)
+            live, avail = live[keep], st.avail[keep]
+    return steps / (time.process_time() - t0)
 
 
-def train_rate(scenario: str, n_envs: int, seconds: float, vec_mode: str, workers: int,
-               tmp: Path) -> dict[str, float]:
-    cfg = build_train_config(Path(__file__).resolve().parents[1] / "config" / "train.yaml", "ivdac_mix", scenario, 0,
-                             [f"batch_episodes={n_envs}", f"vec_mode={vec_mode}", f"n_workers={workers}",
-                              "tensorboard=false", "progress=false", f"runs_dir={tmp}",
-                              f"run_name=bench_{vec_mode}"])
+def train_rate(scenario: str, setting: str, seconds: float, tmp: Path) -> dict[str, float]:
+    algo, sets = SETTINGS[setting]
+    cfg = build_train_config(ROOT / "config" / "train.yaml", algo, scenario, 0,
+                             sets + ["tensorboard=false", "progress=false", f"runs_dir={tmp}",
+                                     f"run_name=bench_{setting}"])
     tr = Trainer(cfg)
-    tr.runner.run()  # warm-up
-    steps, t_col, t_upd, n_upd = 0, 0.0, 0.0, 0
-    t0 = time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        a = time.perf_counter()
+    floor = arena_only(tr.arenas, seconds / 2)
+    tr.update(tr.runner.run()[0])                 # warm-up
+    steps, t_col, t_upd = 0, 0.0, 0.0
+    t0 = time.process_time()
+    while time.process_time() - t0 < seconds:
+        a = time.process_time()
         batch, _ = tr.runner.run()
-        b = time.perf_counter()
-        tr.learner.update(batch)
-        c = time.perf_counter()
+        b = time.process_time()
+        tr.update(batch)
+        c = time.process_time()
         steps += batch.env_steps
         t_col += b - a
         t_upd += c - b
-        n_upd += 1
-    dt = time.perf_counter() - t0
+    dt = time.process_time() - t0
     tr.close()
-    return {"sps": steps / dt, "collect_sps": steps / t_col, "update_ms": 1e3 * t_upd / n_upd,
-            "collect_share": t_col / dt, "updates": n_upd, "steps": steps}
+    return {"sps": steps / dt, "collect_sps": steps / t_col, "update_us": 1e6 * t_upd / steps,
+            "collect_share": t_col / dt, "steps": steps, "floor": floor, "E": cfg.batch_episodes}
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", default=sim.DEFAULT_SCENARIO)
-    p.add_argument("--envs", type=int, default=8)
-    p.add_argument("--seconds", type=float, default=20.0)
-    p.add_argument("--subproc", action="store_true", help="also measure worker-process arenas")
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seconds", type=float, default=20.0, help="CPU seconds per training measurement")
+    p.add_argument("--settings", default="default,fast", help=f"comma list of {list(SETTINGS)}")
     p.add_argument("--threads", type=int, default=1)
     a = p.parse_args(argv)
+    names = a.settings.split(",")
+    unknown = [s for s in names if s not in SETTINGS]
+    if unknown:
+        p.error(f"unknown settings {unknown}; known: {list(SETTINGS)}")
     torch.set_num_threads(a.threads)
     tmp = Path(os.environ.get("TMPDIR", "/tmp")) / "ivrl_bench_train"
-    env = sim.make_env(a.scenario, seed=0)
-    n_agents = env.n_agents
-    env.close()
-    print(f"scenario {a.scenario} ({n_agents} robots), {a.envs} arenas, {a.seconds:.0f} s per measurement, "
-          f"torch threads {a.threads}, cpus {os.cpu_count()}, load {os.getloadavg()[0]:.2f}")
-    floor = arena_only(a.scenario, a.envs, a.seconds)
-    print(f"  arena-only (random actions, in-process)   {floor:8.0f} env steps/s")
-    res = train_rate(a.scenario, a.envs, a.seconds, "inproc", a.workers, tmp)
-    print(f"  IVDAC-mix train, in-process arenas        {res['sps']:8.0f} env steps/s  "
-          f"(collection alone {res['collect_sps']:.0f}/s, update {res['update_ms']:.0f} ms / batch, "
-          f"collection {100 * res['collect_share']:.0f}% of time; {res['steps']} steps, {res['updates']} updates)")
-    if a.subproc:
-        r2 = train_rate(a.scenario, a.envs, a.seconds, "subproc", a.workers, tmp)
-        print(f"  IVDAC-mix train, {a.workers} worker processes       {r2['sps']:8.0f} env steps/s  "
-              f"(collection alone {r2['collect_sps']:.0f}/s, update {r2['update_ms']:.0f} ms / batch)")
+    print(f"scenario {a.scenario}, {a.seconds:.0f} s per measurement, torch threads {a.threads}, "
+          f"cpus {os.cpu_count()}, load {os.getloadavg()[0]:.2f}")
+    print(f"  {'setting':<9} {'E':>4} {'arena-only/s':>12} {'end-to-end/s':>12} {'e2e/arena':>9} "
+          f"{'collect/s':>9} {'update us/step':>14} {'x default':>9}")
+    base = None
+    for name in names:
+        r = train_rate(a.scenario, name, a.seconds, tmp)
+        base = r["sps"] if name == "default" else base
+        x = f"{r['sps'] / base:>9.2f}" if base else f"{'-':>9}"
+        print(f"  {name:<9} {r['E']:>4} {r['floor']:>12,.0f} {r['sps']:>12,.0f} {r['sps'] / r['floor']:>9.2f} "
+              f"{r['collect_sps']:>9,.0f} {r['update_us']:>14.0f} {x}", flush=True)
     me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     ch = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    print(f"  peak RSS: trainer {me:.0f} MiB, largest child {ch:.0f} MiB")
-    print(f"  end-to-end / arena-only = {res['sps'] / floor:.2f}")
+    print(f"  peak RSS: this process {me:.0f} MiB (all settings), largest child {ch:.0f} MiB")
     return 0
 
 

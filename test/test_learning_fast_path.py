@@ -64,12 +64,12 @@ def test_feed_forward_losses_on_live_rows_equal_the_full_computation():
 
 def test_minibatches_split_a_batch_exactly():
     _, batch, _ = _collect(InprocArenas(EnvFactory(SCENARIO, {"episode_limit": 25}), 3, 0))
+    grouped = batch.minibatches(1, by_length=True)
+    lengths = [int(p.mask.sum()) for p in grouped]
+    assert lengths == sorted(lengths)                       # grouped by length, shortest first
     parts = batch.minibatches(1)
     assert sum(p.env_steps for p in parts) == batch.env_steps
-    lengths = [int(p.mask.sum()) for p in parts]
-    assert lengths == sorted(lengths)                       # grouped by length, shortest first
-    order = torch.argsort(batch.mask.sum(1), stable=True)
-    for p, b in zip(parts, order.tolist()):
+    for b, p in enumerate(parts):                           # collection order
         T = int(p.mask.sum())
         assert p.actions.shape[1] == T and p.obs.shape[1] == T + 1    # padded to its own length
         assert torch.equal(p.obs[0], batch.obs[b, :T + 1])

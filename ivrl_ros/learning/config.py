@@ -154,8 +154,8 @@ class TrainConfig:
     """episodes collected per batch (one parallel arena per episode)"""
     minibatch_episodes: int = 0
     """episodes per gradient step: 0 = the whole batch (one update per batch); k > 0 splits each
-    batch into batch_episodes / k updates of k episodes (grouped by length: less padding), so
-    many arenas collect at once while the updates per env step stay those of batches of k"""
+    batch into batch_episodes / k updates of k episodes (in collection order), so many arenas
+    collect at once while the updates per env step stay those of batches of k"""
     vec_mode: Literal["inproc", "subproc", "batched"] = "inproc"
     """arenas stepped one by one in this process, in worker processes, or as one sim.VecEnv
     (batched rules; the same episodes as inproc, faster)"""

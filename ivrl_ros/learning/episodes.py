@@ -48,11 +48,13 @@ class Batch:
         return Batch(**{f.name: getattr(self, f.name)[idx, :steps.get(f.name, T)]
                         for f in fields(Batch)})
 
-    def minibatches(self, k: int) -> list["Batch"]:
-        """Split into B / k batches of ``k`` episodes, grouped by length (shortest first) so that
-        each is padded as little as possible."""
-        order = torch.argsort(self.mask.sum(1), stable=True)
-        return [self.select(order[i:i + k]) for i in range(0, len(order), k)]
+    def minibatches(self, k: int, by_length: bool = False) -> list["Batch"]:
+        """Split into B / k batches of ``k`` episodes in collection order, or grouped by length
+        (shortest first: least padding, but every split then gets one kind of episode, e.g. all
+        the time-limit draws, which learns worse: docs/results/README.md "Speed")."""
+        B = len(self.mask)
+        order = torch.argsort(self.mask.sum(1), stable=True) if by_length else torch.arange(B)
+        return [self.select(order[i:i + k]) for i in range(0, B, k)]
 
 
 class EpisodeArrays(Protocol):

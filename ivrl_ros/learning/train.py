@@ -188,6 +188,7 @@ class Trainer:
                    "updates": self.actor.version, "wall_s": round(self.wall_s(), 1),
                    "stopped": stopped, "final_eval": self.last_eval,
                    "best_win_rate": self.counters.best_win,
+                   "peak_rss_mib": round(peak_rss_mib(), 1),
                    "run_dir": str(self.run_dir), "plots": [str(p) for p in plots]}
         with open(self.run_dir / "summary.json", "w") as f:
             json.dump(summary, f, indent=2)
@@ -221,6 +222,12 @@ class Trainer:
         self.tb.close()
         self.arenas.close()
         self.eval_arenas.close()
+
+
+def peak_rss_mib() -> float:
+    """Peak resident memory of this process so far (MiB; Linux ru_maxrss is in KiB)."""
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def provenance() -> dict[str, Any]:
