@@ -64,6 +64,7 @@ class CombatBatch:
         self._speed_o = u.speed[A:, None]
         self._kz = ai.kamikaze                                        # body indices
         self._armed_opp = [e for e in range(O) if env._hostile_armed[A + e].any()]
+        self._attacker_dmg = np.concatenate([u.damage[:A], u.damage[A:][self._armed_opp]])
         self._reward_scale = env._reward_scale
         self._kill_bonus = env.config.reward.kill_bonus
         self._win_bonus = env.config.reward.win_bonus
@@ -238,24 +239,23 @@ class CombatBatch:
         eng = actions >= N_BASIC_ACTIONS
         j = np.where(eng, actions - N_BASIC_ACTIONS, 0)
         if not self.fixed_slots:
-            j = np.take_along_axis(self.slot[rows], j[..., None], axis=2)[..., 0]
+            j = self.slot[rows][m[:, None], np.arange(A), j]
         tgt_a = np.where(eng, A + j, N)                               # [M, A]
-        taken = np.zeros((M, N + 1))
         dmg = self._damage
-        for i in range(A):
-            taken[m, tgt_a[:, i]] += dmg[i]
-        for e in self._armed_opp:
-            taken[m, fire_t[:, e]] += dmg[A + e]
+        # np.add.at adds in index order: attacker by attacker, as the single env's loop
+        tgt = np.concatenate([tgt_a, fire_t[:, self._armed_opp]], axis=1).T          # [attackers, M]
+        taken = np.zeros((M, N + 1))
+        np.add.at(taken, (np.broadcast_to(m, tgt.shape), tgt), self._attacker_dmg[:, None])
         taken = taken[:, :N]
         hp1 = np.maximum(hp0 - taken, 0.0)
         killed = alive0 & (hp1 <= 0.0)
         # each attacker's share of its target's damage and kill
         tc = np.minimum(tgt_a, N - 1)
-        tk = np.take_along_axis(taken, tc, axis=1)
-        share = dmg[:A] / np.where(eng, tk, 1.0)
-        lost = np.take_along_axis(hp0 - hp1, tc, axis=1)
+        mc = m[:, None]
+        share = dmg[:A] / np.where(eng, taken[mc, tc], 1.0)
+        lost = (hp0 - hp1)[mc, tc]
         dealt = np.where(eng, share * lost * self._inv_health[tc], 0.0)
-        kills = np.where(eng & np.take_along_axis(killed, tc, axis=1), share, 0.0)
+        kills = np.where(eng & killed[mc, tc], share, 0.0)
         alive = alive0 & ~killed
         vel = np.concatenate([self._act_vel[np.arange(A), actions], vel_o], axis=1)   # [M, N, 2]
         vel[killed] = 0.0
@@ -296,7 +296,8 @@ class CombatBatch:
         anyone = n_live > 0
         has = att.any(axis=2)
         cur = self.target[rows]
-        keep = (cur >= 0) & np.take_along_axis(att, np.maximum(cur, 0)[..., None], axis=2)[..., 0]
+        M = len(rows)
+        keep = (cur >= 0) & att[np.arange(M)[:, None], np.arange(self.O), np.maximum(cur, 0)]
         nearest = np.argmin(np.where(att, self.dist_oa[rows], np.inf), axis=2)
         new_t = np.where(keep, cur, np.where(has & (cur < 0), nearest, -1))
         new_t = np.where(anyone[:, None], new_t, cur)                 # nobody to fight: unchanged
