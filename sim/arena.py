@@ -127,7 +127,13 @@ class Arena:
     # ------------------------------------------------------------------ bodies
     def set_positions(self, pos: np.ndarray) -> None:
         """Teleport every robot (n, 2) and zero its velocity."""
-        for body, (x, y) in zip(self.bodies, pos):
+        if _lib is not None:                # Body.position / .velocity's own C calls, minus their hooks
+            set_pos, set_vel = _lib.cpBodySetPosition, _lib.cpBodySetVelocity
+            for body, xy in zip(self.bodies, np.asarray(pos, dtype=np.float64).tolist()):
+                set_pos(body._body, xy)
+                set_vel(body._body, (0.0, 0.0))
+            return
+        for body, (x, y) in zip(self.bodies, pos):  # pragma: no cover
             body.position = (float(x), float(y))
             body.velocity = (0.0, 0.0)
 

@@ -334,18 +334,27 @@ class CombatBatch:
         A = self.A
         kz = self._kz
         u = self.envs[0].units
-        live = alive[:, None, :A]                                     # [M, 1, A]
-        d = pos[:, None, :A, :] - pos[:, kz][:, :, None, :]           # [M, K, A, 2]
-        dist = np.sqrt(np.einsum("...i,...i->...", d, d))             # [M, K, A]
-        edge = dist - u.radius[kz][:, None] - u.radius[None, :A]
-        trig = ((edge <= u.reach[kz][:, None]) & live).any(axis=2) & alive[:, kz]
+        # only live kamikazes of envs with a live agent can trigger: work on those (env, drone) pairs
+        pe, pk = np.nonzero(alive[:, kz] & alive[:, :A].any(axis=1)[:, None])
+        if len(pe) == 0:
+            return hp, alive
+        b = kz[pk]                                                    # body index of each pair
+        live = alive[pe, :A]                                          # [P, A]
+        d = pos[pe, :A, :] - pos[pe, b][:, None, :]                   # [P, A, 2]
+        dist = np.sqrt(np.einsum("...i,...i->...", d, d))             # [P, A]
+        edge = dist - u.radius[b][:, None] - u.radius[None, :A]
+        trig = ((edge <= u.reach[b][:, None]) & live).any(axis=1)     # [P]
         if not trig.any():
             return hp, alive
-        hit = (dist <= u.splash[kz][:, None]) & live & trig[..., None]
-        splash = (hit * u.damage[kz][:, None]).sum(axis=1)            # [M, A]
+        boom = np.zeros((len(pos), len(kz)), dtype=bool)
+        boom[pe[trig], pk[trig]] = True
+        hit = (dist <= u.splash[b][:, None]) & live & trig[:, None]
+        splash = np.zeros((len(pos), len(kz), A))
+        splash[pe, pk] = hit * u.damage[b][:, None]
+        splash = splash.sum(axis=1)                                   # [M, A]: drones in body order
         hp = hp.copy()
         hp[:, :A] = np.maximum(hp[:, :A] - splash, 0.0)
-        hp[:, kz] = np.where(trig, 0.0, hp[:, kz])
+        hp[:, kz] = np.where(boom, 0.0, hp[:, kz])
         dead = alive & (hp <= 0.0)
         for k, i in zip(*np.nonzero(dead)):
             self.envs[rows[k]].arena.set_enabled(int(i), False)
