@@ -112,8 +112,10 @@ def main(argv=None) -> int:
         print(f"  {name:<9} {r['E']:>4} {r['floor']:>12,.0f} {r['sps']:>12,.0f} {r['sps'] / r['floor']:>9.2f} "
               f"{r['collect_sps']:>9,.0f} {r['update_us']:>14.0f} {x}", flush=True)
     me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    ch = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    print(f"  peak RSS: this process {me:.0f} MiB (all settings), largest child {ch:.0f} MiB")
+    line = f"  peak RSS: this process {me:.0f} MiB (the largest of the settings)"
+    if "subproc" in names:
+        line += f", largest worker {resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024:.0f} MiB"
+    print(line + "; per training run: summary.json peak_rss_mib")
     return 0
 
 
