@@ -36,6 +36,10 @@ _ZERO4 = (0.0, 0.0, 0.0, 0.0)
 class CombatEnv(ArenaEnv):
     """Team vs scripted opponents; subclasses only name the scenario (and may re-spawn)."""
 
+    sense_on_spawn = True
+    """False for the envs inside a VecEnv: the batch senses for them (CombatBatch.load), so a
+    reset skips this env's own pairwise geometry (its views are then stale: never step it)"""
+
     # ------------------------------------------------------------------ setup
     def _n_engage_slots(self) -> int:
         k = self.config.enemy_slots
@@ -90,7 +94,8 @@ class CombatEnv(ArenaEnv):
         self.opponents.reset()
         self._pair_alive = None
         self._n_alive = (A, self.n_opponents)
-        self._refresh()
+        if self.sense_on_spawn:
+            self._refresh()
 
     # ------------------------------------------------------------------ geometry
     def _refresh(self) -> None:

@@ -34,6 +34,8 @@ class CombatBatch:
     def __init__(self, envs: list[CombatEnv]) -> None:
         env = envs[0]
         self.envs = envs
+        for e in envs:
+            e.sense_on_spawn = False             # the batch senses for its envs (load)
         self.E = E = len(envs)
         u = env.units
         self.A = A = env.n_agents
