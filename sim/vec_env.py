@@ -29,8 +29,9 @@ from sim.errors import ActionError
 from sim.scenarios import REGISTRY, ArenaEnv, CombatEnv
 from sim.scenarios.combat_batch import CombatBatch
 
-INFO_KEYS = ("battle_won", "extrinsic_reward", "enemies_killed", "n_enemies", "allies_dead",
-             "episode_limit")
+INFO_DTYPES = {"battle_won": bool, "extrinsic_reward": np.float64, "enemies_killed": np.int64,
+               "n_enemies": np.int64, "allies_dead": np.int64, "episode_limit": bool}
+"""the per-env info arrays of ``VecEnv.step`` (the single env's info keys)"""
 
 
 class _LoopBatch:
@@ -133,8 +134,7 @@ class VecEnv:
         reward[rows] = reward_r
         done = np.zeros(E, dtype=bool)
         done[rows] = outcome_r | timeout_r
-        info = {k: np.zeros(E, dtype=bool if k in ("battle_won", "episode_limit") else
-                            (np.float64 if k == "extrinsic_reward" else np.int64)) for k in INFO_KEYS}
+        info: dict[str, Any] = {k: np.zeros(E, dtype=dt) for k, dt in INFO_DTYPES.items()}
         info["battle_won"][rows] = won_r
         info["extrinsic_reward"][rows] = reward_r
         info["enemies_killed"][rows] = killed_r
