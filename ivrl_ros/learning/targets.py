@@ -34,11 +34,13 @@ def td_lambda_returns(rewards: torch.Tensor, values: torch.Tensor, terminated: t
     T = rewards.shape[1]
     term, m = _expand(terminated, rewards), _expand(mask, rewards)
     out = torch.empty_like(rewards)
+    # the step-independent factors for all t at once (the same float operations as per step)
+    v_rest = (1.0 - lam) * values                                    # (1 - lam) V_{t+1}
+    disc = gamma * (1.0 - term)                                      # gamma (1 - term_t)
+    pad = (1.0 - m) * values[:, :T]                                  # padding keeps V_t
     g = values[:, T]
     for t in range(T - 1, -1, -1):
-        boot = (1.0 - lam) * values[:, t + 1] + lam * g
-        g_t = rewards[:, t] + gamma * (1.0 - term[:, t]) * boot
-        g = m[:, t] * g_t + (1.0 - m[:, t]) * values[:, t]
+        g = m[:, t] * (rewards[:, t] + disc[:, t] * (v_rest[:, t + 1] + lam * g)) + pad[:, t]
         out[:, t] = g
     return out
 
