@@ -7,8 +7,9 @@ their greedy evaluations: a table and one plot.
 
 Per setting (over its seeds): first evaluation >= 0.8 (median), the mean greedy win rate over
 the evaluation points up to the budget (the area under the learning curve: learning per env
-step in one number), the final win rate, and wall time. Writes docs/results/<name>.{md,csv} and
-docs/img/<name>_win_rate.png (mean over seeds on a common grid of env steps, band min..max).
+step in one number), the final win rate, and wall time. Writes docs/results/<name>.{md,csv},
+every evaluation point in docs/results/<name>_curves.csv, and docs/img/<name>_win_rate.png (mean
+over seeds on a common grid of env steps, band min..max).
 """
 from __future__ import annotations
 
@@ -88,8 +89,25 @@ def main(argv=None) -> int:
             f"{' / '.join(format(s['final_win'], '.2f') for s in ss)} | "
             f"{' / '.join(str(s['wall_s']) for s in ss)} | "
             f"{max((s['peak_rss_mib'] for s in ss if s['peak_rss_mib'] != ''), default='-')} |")
+    base_label, _, _, base_ss = settings[0]
+    rng = np.random.default_rng(0)
+    for label, _, _, ss in settings[1:]:
+        if not ss or not base_ss:
+            continue
+        x = np.array([s["mean_win"] for s in ss])
+        y = np.array([s["mean_win"] for s in base_ss])
+        boot = [rng.choice(x, len(x)).mean() - rng.choice(y, len(y)).mean() for _ in range(10_000)]
+        lo, hi = np.percentile(boot, [2.5, 97.5])
+        lines += ["", f"Mean win of `{label}` minus `{base_label}`: {x.mean() - y.mean():+.3f} "
+                      f"(bootstrap 95% interval over seeds {lo:+.3f} .. {hi:+.3f}, 10,000 resamples)."]
     if notes:
         lines += [""] + [f"- `{k}`: {v}" for k, v in notes.items()]
+    with open(ROOT / "docs" / "results" / f"{a.name}_curves.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["setting", "seed", "env_steps", "win_rate"])
+        for label, _, runs, ss in settings:
+            for r, st in zip(runs, ss):
+                w.writerows([label, st["seed"], int(x), y] for x, y in zip(r["steps"], r["win"]))
     out_md = ROOT / "docs" / "results" / f"{a.name}.md"
     out_md.write_text("\n".join(lines) + "\n")
     import matplotlib
