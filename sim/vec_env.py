@@ -110,7 +110,7 @@ class VecEnv:
         if seeds is not None and len(seeds) != self.n_envs:
             raise ValueError(f"reset: {len(seeds)} seeds for {self.n_envs} envs")
         for e, env in enumerate(self.envs):
-            env.reset(seed=None if seeds is None or seeds[e] is None else int(seeds[e]))
+            env.begin_episode(seed=None if seeds is None or seeds[e] is None else int(seeds[e]))
         self.episode = np.array([env.episode for env in self.envs])
         self.done[:] = False
         self._utilities = np.zeros_like(self._utilities)
@@ -155,7 +155,7 @@ class VecEnv:
         if self.autoreset and len(ended):
             info["final_obs"], info["final_state"], info["final_avail"] = self._obs, self._state, self._avail
             for e in ended.tolist():
-                self.envs[e].reset()
+                self.envs[e].begin_episode()
                 self.episode[e] = self.envs[e].episode
             self._core.load(ended)
             o, s, av = self._core.views(ended)

@@ -122,6 +122,12 @@ class ArenaEnv:
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        self.begin_episode(seed)
+        return self.get_obs(), self.get_state()
+
+    def begin_episode(self, seed: int | None = None) -> None:
+        """``reset`` without computing the first views (they are built when first asked for;
+        a VecEnv builds its own)."""
         if seed is not None:
             self._seed = seed
             self.rng = np.random.default_rng(seed)
@@ -132,7 +138,6 @@ class ArenaEnv:
         self._utilities = np.zeros((self.n_agents, self.n_needs), dtype=np.float32)
         self._spawn()
         self._invalidate()
-        return self.get_obs(), self.get_state()
 
     def step(self, actions: Sequence[int] | np.ndarray) -> tuple[float, bool, dict[str, Any]]:
         if self.done:
