@@ -127,7 +127,13 @@ class Arena:
     # ------------------------------------------------------------------ bodies
     def set_positions(self, pos: np.ndarray) -> None:
         """Teleport every robot (n, 2) and zero its velocity."""
-        for body, (x, y) in zip(self.bodies, pos):
+        if _lib is not None:                # Body.position / .velocity's own C calls, minus their hooks
+            set_pos, set_vel = _lib.cpBodySetPosition, _lib.cpBodySetVelocity
+            for body, xy in zip(self.bodies, np.asarray(pos, dtype=np.float64).tolist()):
+                set_pos(body._body, xy)
+                set_vel(body._body, (0.0, 0.0))
+            return
+        for body, (x, y) in zip(self.bodies, pos):  # pragma: no cover
             body.position = (float(x), float(y))
             body.velocity = (0.0, 0.0)
 
@@ -135,7 +141,11 @@ class Arena:
         """A disabled (dead) robot keeps its body but collides with nothing and stays put."""
         if self._enabled[i] != enabled:
             self._enabled[i] = enabled
-            self.shapes[i].filter = robots.KIND_FILTERS[self.kinds[i]] if enabled else robots.DEAD_FILTER
+            f = robots.KIND_FILTERS[self.kinds[i]] if enabled else robots.DEAD_FILTER
+            if _lib is not None:            # Shape.filter's own C call, minus its attribute hooks
+                _lib.cpShapeSetFilter(self.shapes[i]._shape, f)
+            else:                           # pragma: no cover
+                self.shapes[i].filter = f
 
     def step(self, vel: np.ndarray, dt: float) -> np.ndarray:
         """Command velocities (n, 2) m/s (an array or n (vx, vy) pairs) for ``dt`` seconds;
@@ -180,6 +190,30 @@ class Arena:
         out = np.empty((self.n, 2))
         out[self._rec_index] = p[self._rec_robot]
         return out
+
+    # ------------------------------------------------------------------ many arenas
+    def bind_batch(self, vel_row: np.ndarray, pos_row: np.ndarray) -> tuple | None:
+        """Point this arena's velocity and position buffers at rows of a batch's arrays
+        (float64, ``2 * n_records + 2`` long: one spare pair so the C side never grows them), for
+        :func:`step_arenas`; returns the handle it takes, or None without the fast path (then
+        step the arena with :meth:`step`)."""
+        if not self._fast:
+            return None
+        need = 2 * self._n_rec + 2
+        if vel_row.shape != (need,) or pos_row.shape != (need,):
+            raise ValueError(f"bind_batch: rows of {need} float64 expected")
+        self._vel_native = vel_row[: 2 * self._n_rec].reshape(self._n_rec, 2)
+        self._vel_flat = vel_row
+        self._vel_buf.set_float_buf(vel_row)
+        self._pos_buf.set_float_buf(pos_row)
+        self._pos_ptr = None
+        return (self._cp_space, self._vel_buf._float_arr, self._pos_farr, self._set_data,
+                self._get_data)
+
+    def record_slots(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(record slots holding robots, the robot in each, whether records 0..n-1 are robots
+        0..n-1): how to read robot rows out of a batch's position records."""
+        return self._rec_robot, self._rec_index, self._prefix
 
     # ------------------------------------------------------------------ geometry
     def segments_clear(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -244,3 +278,23 @@ class Arena:
         sub = dt / self.substeps
         for _ in range(self.substeps):
             self.space.step(sub)
+
+
+def step_arenas(handles: Sequence[tuple], substeps: int, dt: float) -> None:
+    """Step arenas bound with :meth:`Arena.bind_batch`: write each one's velocities from its
+    velocity row, step its space ``substeps`` times over ``dt`` and read its positions into its
+    position row; the same C calls as :meth:`Arena.step`, with no per-arena numpy or Python
+    wrapping."""
+    if not handles:
+        return
+    each, step = _lib.cpSpaceEachBody, _lib.cpSpaceStep
+    set_it = _ffi.addressof(_lib, "pmSpaceBodySetIteratorFuncBatched")
+    get_it = _ffi.addressof(_lib, "pmSpaceBodyGetIteratorFuncBatched")
+    sub = dt / substeps
+    for cp_space, vel_arr, pos_arr, set_data, get_data in handles:
+        vel_arr.num = 0
+        each(cp_space, set_it, set_data)
+        for _ in range(substeps):
+            step(cp_space, sub)
+        pos_arr.num = 0
+        each(cp_space, get_it, get_data)

@@ -44,6 +44,21 @@ class Batch:
     def env_steps(self) -> int:
         return int(self.mask.sum().item())
 
+    def select(self, idx: torch.Tensor) -> "Batch":
+        """The episodes ``idx`` (B',) as a batch padded to the longest of them."""
+        T = max(int(self.mask[idx].sum(1).max().item()), 1)
+        steps = {"obs": T + 1, "state": T + 1, "avail": T + 1}
+        return Batch(**{f.name: getattr(self, f.name)[idx, :steps.get(f.name, T)]
+                        for f in fields(Batch)})
+
+    def minibatches(self, k: int, by_length: bool = False) -> list["Batch"]:
+        """Split into B / k batches of ``k`` episodes in collection order, or grouped by length
+        (shortest first: least padding, but every split then gets one kind of episode, e.g. all
+        the time-limit draws, which learns worse: docs/results/README.md "Speed")."""
+        B = len(self.mask)
+        order = torch.argsort(self.mask.sum(1), stable=True) if by_length else torch.arange(B)
+        return [self.select(order[i:i + k]) for i in range(0, B, k)]
+
 
 class EpisodeArrays(Protocol):
     """One unpadded episode of length T (e.g. ``nodes.assembler.Episode``)."""

@@ -32,7 +32,7 @@ from . import checkpoint as ckpt, envs
 from .config import CONFIG_DIR, REPO_ROOT, TrainConfig, build_train_config, to_dict
 from .episodes import EpisodeStats
 from .metrics import CSVLog, TBLog, plot_run
-from .runner import EnvFactory, EpisodeRunner, InprocArenas, SubprocArenas
+from .runner import EnvFactory, EpisodeRunner, InprocArenas, SubprocArenas, VecArenas
 from .training_state import TrainingState
 
 
@@ -92,6 +92,11 @@ class Trainer:
         factory = EnvFactory(self.cfg.scenario, self.cfg.env_overrides)
         if self.cfg.vec_mode == "subproc":
             return SubprocArenas(factory, n, self.cfg.seed, self.cfg.n_workers)
+        if self.cfg.vec_mode == "batched":
+            if envs.is_factory_spec(self.cfg.scenario):
+                raise ConfigError("vec_mode batched is the project's scenarios' VecEnv; an env "
+                                  f"of your own ({self.cfg.scenario}) runs inproc or subproc")
+            return VecArenas(self.cfg.scenario, n, self.cfg.seed, self.cfg.env_overrides)
         return InprocArenas(factory, n, self.cfg.seed)
 
     @property
@@ -166,7 +171,7 @@ class Trainer:
             else:
                 batch, stats, lag = self.rollouts.next(self.actor.version)
             t_u = time.time()
-            m = self.learner.update(batch)
+            m = self.update(batch)
             if self.rollouts is not None:
                 self.rollouts.publish(self.actor.weights_blob())
                 m["policy_lag"], m["dropped_batches"] = lag, self.rollouts.dropped
@@ -207,6 +212,7 @@ class Trainer:
                    "updates": self.actor.version, "wall_s": round(self.wall_s(), 1),
                    "stopped": stopped, "final_eval": self.last_eval,
                    "best_win_rate": self.counters.best_win,
+                   "peak_rss_mib": round(peak_rss_mib(), 1),
                    "run_dir": str(self.run_dir), "plots": [str(p) for p in plots]}
         with open(self.run_dir / "summary.json", "w") as f:
             json.dump(summary, f, indent=2)
@@ -216,6 +222,15 @@ class Trainer:
                   f"{summary['wall_s']} s, final greedy win rate {self.last_eval.get('win_rate', float('nan')):.3f}",
                   flush=True)
         return summary
+
+    def update(self, batch) -> dict[str, float]:
+        """One learner update on the batch, or one per minibatch of ``minibatch_episodes``
+        episodes (metrics averaged over them)."""
+        k = self.cfg.minibatch_episodes
+        if not k or k >= len(batch.mask):
+            return self.learner.update(batch)
+        parts = [self.learner.update(mb) for mb in batch.minibatches(k)]
+        return {key: float(np.mean([p[key] for p in parts])) for key in parts[0]}
 
     def _progress(self, row: dict[str, Any]) -> None:
         c = self.cfg
@@ -234,6 +249,12 @@ class Trainer:
         self.arenas.close()
         if self.eval_arenas is not self.arenas:
             self.eval_arenas.close()
+
+
+def peak_rss_mib() -> float:
+    """Peak resident memory of this process so far (MiB; Linux ru_maxrss is in KiB)."""
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def provenance() -> dict[str, Any]:
