@@ -49,7 +49,7 @@ class Batch:
         T = max(int(self.mask[idx].sum(1).max().item()), 1)
         steps = {"obs": T + 1, "state": T + 1, "avail": T + 1}
         return Batch(**{f.name: getattr(self, f.name)[idx, :steps.get(f.name, T)]
-                        for f in fields(Batch)})
+                        for f in fields(Batch) if getattr(self, f.name) is not None})
 
     def minibatches(self, k: int, by_length: bool = False) -> list["Batch"]:
         """Split into B / k batches of ``k`` episodes in collection order, or grouped by length
