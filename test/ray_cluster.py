@@ -22,7 +22,9 @@ def local_ray_head(num_cpus: int = 2):
     """-> (address 'host:port', env for subprocesses); the head is stopped on exit."""
     ray_cli = shutil.which("ray") or str(Path(sys.executable).with_name("ray"))
     tmp = Path(tempfile.mkdtemp(prefix="ivrl_ray_", dir="/tmp"))   # Ray's socket paths: keep short
-    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    # a throwaway loopback cluster: no usage stats, no token authentication (a token file left in
+    # ~/.ray by another Ray instance made the drivers' connections fail)
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", RAY_AUTH_MODE="disabled")
     port = _free_port()
     start = subprocess.run([ray_cli, "start", "--head", "--node-ip-address=127.0.0.1",
                             f"--port={port}", f"--num-cpus={num_cpus}", "--include-dashboard=false",
