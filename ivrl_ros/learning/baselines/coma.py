@@ -100,15 +100,9 @@ class COMALearner(BaselineLearner):
                 "adv_abs": masked_mean(adv.abs(), live)}
 
     def update(self, b: Batch) -> dict[str, float]:
-        L = self.losses(b)
-        c = self.cfg
-        loss = L["policy"] - c.entropy_coef * L["entropy"] + c.critic_coef * L["critic"]
-        gn = self.gradient_step(loss)
-        self.actor.version += 1
-        self.env_steps += b.env_steps
+        out = self.actor_critic_update(self.losses(b), b.env_steps)
         self.episodes_since_target += b.mask.shape[0]
-        if self.episodes_since_target >= c.target_update_episodes:
+        if self.episodes_since_target >= self.cfg.target_update_episodes:
             self.critic["target_q"].load_state_dict(self.critic["q"].state_dict())
             self.episodes_since_target = 0
-        return {**{k: float(v.item()) for k, v in L.items()}, "loss": float(loss.item()),
-                "grad_norm": gn}
+        return out

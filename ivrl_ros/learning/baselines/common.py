@@ -36,6 +36,17 @@ class BaselineLearner:
         self.optimizer.step()
         return float(gn.item())
 
+    def actor_critic_update(self, L: dict[str, torch.Tensor], env_steps: int) -> dict[str, float]:
+        """One step on L_pi - entropy_coef H + critic_coef L_V (the actor-critic baselines);
+        bumps the policy version and the env-step clock; -> the metrics."""
+        c = self.cfg
+        loss = L["policy"] - c.entropy_coef * L["entropy"] + c.critic_coef * L["critic"]
+        gn = self.gradient_step(loss)
+        self.actor.version += 1
+        self.env_steps += env_steps
+        return {**{k: float(v.item()) for k, v in L.items()}, "loss": float(loss.item()),
+                "grad_norm": gn}
+
     def state_dict(self) -> dict[str, Any]:
         return self.critic.state_dict()
 

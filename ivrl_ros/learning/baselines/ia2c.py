@@ -61,11 +61,4 @@ class IA2CLearner(BaselineLearner):
                 "adv_abs": masked_mean(td.detach().abs(), live)}
 
     def update(self, b: Batch) -> dict[str, float]:
-        L = self.losses(b)
-        c = self.cfg
-        loss = L["policy"] - c.entropy_coef * L["entropy"] + c.critic_coef * L["critic"]
-        gn = self.gradient_step(loss)
-        self.actor.version += 1
-        self.env_steps += b.env_steps
-        return {**{k: float(v.item()) for k, v in L.items()}, "loss": float(loss.item()),
-                "grad_norm": gn}
+        return self.actor_critic_update(self.losses(b), b.env_steps)
