@@ -62,7 +62,7 @@ def test_one_seed_gives_no_interval_verdict(tmp_path):
     with open(results) as f:
         rows = [r for r in csv.DictReader(f) if r["seed"] == "0"]
     _, stats = rr.final_table(rows)
-    assert "one seed: no interval" in "\n".join(rr.ordering(stats))
+    assert "1 seed: too few for an interval" in "\n".join(rr.ordering(stats))
 
 
 def test_iqm_is_the_interquartile_mean():

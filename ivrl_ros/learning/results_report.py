@@ -116,8 +116,10 @@ def ordering(stats: dict[str, dict]) -> list[str]:
         pairs = [(mix, summ)] + [(summ, b) for b in rest if b in s]
         for a, b in pairs:
             (pa, la, ha), (pb, lb, hb) = s[a]["win"], s[b]["win"]
-            if min(s[a]["n"], s[b]["n"]) < 2:
-                verdict = ("holds" if pa > pb else "reversed") + " in the mean (one seed: no interval)"
+            n = min(s[a]["n"], s[b]["n"])
+            if n < 3:  # a bootstrap over one or two seeds is no interval
+                verdict = (("holds" if pa > pb else "reversed")
+                           + f" in the mean ({n} seed{'s' if n > 1 else ''}: too few for an interval)")
             elif pa > pb:
                 verdict = "holds, intervals apart" if la > hb else "holds in the mean, intervals overlap"
             else:
