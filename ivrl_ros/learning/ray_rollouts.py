@@ -20,7 +20,7 @@ import torch
 import sim
 
 from .episodes import Batch, EpisodeStats
-from .networks import masked_logits
+from .baselines.common import masked_log_probs
 
 
 def behaviour_log_probs(actor, batch: Batch) -> torch.Tensor:
@@ -28,8 +28,7 @@ def behaviour_log_probs(actor, batch: Batch) -> torch.Tensor:
     from their first step, so the recurrent state is the one that acted)."""
     T = batch.actions.shape[1]
     with torch.no_grad():
-        logits = actor.sequence_logits(batch.obs)[:, :T]
-        logp = torch.log_softmax(masked_logits(logits, batch.avail[:, :T]), -1)
+        logp = masked_log_probs(actor.sequence_logits(batch.obs)[:, :T], batch.avail[:, :T])
         return logp.gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1)
 
 
