@@ -84,6 +84,20 @@ def test_action_step_needs_blob_roundtrip():
     assert tc.decode_blob(tc.encode_blob(blob, 7)) == blob
 
 
+def test_worlds_prefix_every_arena_and_robot_topic():
+    assert tc.robot_topic("ugv_0", tc.OBS) == "/ugv_0/obs"
+    assert tc.robot_topic("ugv_0", tc.OBS, "/arena_1") == "/arena_1/ugv_0/obs"
+    assert tc.world_topic("", tc.ARENA_STEP) == "/arena/step"
+    assert tc.world_topic("/arena_0", tc.CLOCK) == "/arena_0/clock"
+    assert tc.check_world("/") == "" and tc.check_world("arena_0/") == "/arena_0"
+    assert tc.check_world("/site_a/arena_2") == "/site_a/arena_2"
+    for bad in ("/0arena", "/arena-1", "/a//b", "/a b"):
+        with pytest.raises(ValueError, match="not a ROS namespace"):
+            tc.check_world(bad)
+    assert tc.split_robot_namespace("/arena_0/ugv_0") == ("/arena_0", "ugv_0")
+    assert tc.split_robot_namespace("/uav_3") == ("", "uav_3")
+
+
 def test_qos_by_mode():
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
     from ivrl_ros.nodes import qos

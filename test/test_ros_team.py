@@ -136,6 +136,44 @@ def test_team_ctrl_c_stops_every_process_group(tmp_path, probe_for):
     assert (run / "learning_curve.png").exists()
 
 
+def test_two_arenas_feed_one_trainer(tmp_path, probe_for):
+    """team --arenas 2: each arena_node in its own world with its own robots; the one trainer
+    assembles and learns from both, and nothing is published in the one-arena layout."""
+    domain = procs.unique_domain_id(os.getpid() + 97)
+    probe = probe_for(domain)
+    steps = {w: probe.listen(tc.world_topic(w, tc.ARENA_STEP), Float32MultiArray,
+                             qos.LOCKSTEP_QOS) for w in ("/arena_0", "/arena_1", "")}
+    run = tmp_path / "run"
+    team, out = _start_team(run, domain, "--scenario", "homogeneous_long_range", "--arenas", "2",
+                            "--episodes", "24", "--duration", "240", "--batch-episodes", "4",
+                            "--no-gif")
+    try:
+        probe.wait_for(lambda: len(steps["/arena_0"]) > 5 and len(steps["/arena_1"]) > 5, 150,
+                       "both arenas stepping")
+        topics = {name for name, _ in probe.node.get_topic_names_and_types()}
+        assert {"/arena_0/ugv_0/obs", "/arena_1/ugv_2/action", "/arena_1/arena/info",
+                "/arena_0/clock"} <= topics
+        assert [probe.node.count_publishers(t) for t in ("/ugv_0/obs", "/arena/step", "/clock",
+                                                         "/arena/episode")] == [0, 0, 0, 0]
+        assert team.wait(240) == 0, out.read_text()
+    finally:
+        procs.stop([team])
+    assert steps[""] == []
+    text = out.read_text()
+    assert "2 arenas (/arena_0, /arena_1)" in text
+    rows = [r.split(",") for r in (run / "episodes.csv").read_text().splitlines()]
+    arena = rows[0].index("arena")
+    by_arena = {w: sorted(int(r[0]) for r in rows[1:] if r[arena] == w)
+                for w in ("/arena_0", "/arena_1")}
+    assert all(eps and eps[0] == 0 for eps in by_arena.values()), by_arena  # own numbering
+    assert len(rows) - 1 >= 24
+    metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert metrics and metrics[-1]["policy_version"] >= 3
+    used = {w: sum(m["episodes_by_arena"][w] for m in metrics) for w in ("/arena_0", "/arena_1")}
+    assert all(k > 0 for k in used.values()), used       # the trainer learns from both
+    assert all(sum(m["episodes_by_arena"].values()) == 4 for m in metrics)  # a batch each
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_free_running_team_trains_over_best_effort_topics(tmp_path, probe_for):

@@ -6,6 +6,7 @@
     scenario: heterogeneous_melee
     algorithm: ivdac_mix       # ivdac_mix | ivdac_sum | vdac_mix | vdac_sum | ivrl_neutral ... (config/algorithms)
     algo_overrides: ""         # fresh / warm-start weights: algorithm fields, e.g. "lr=0.001 entropy_coef=0.02"
+    arenas: ""                 # several arenas: their worlds, e.g. "/arena_0 /arena_1" (team --arenas N)
     batch_episodes: 8
     max_policy_lag: 4          # V-trace corrects episodes acted by up to 4 versions old
     checkpoint_path: runs/ros/checkpoint.pt

@@ -13,9 +13,10 @@ import json
 from pathlib import Path
 from typing import Callable
 
-#: columns of episodes.csv (keys of the arena's episode-end event, plus the team's clock ``t``)
+#: columns of episodes.csv (keys of the arena's episode-end event, plus the team's clock ``t`` and
+#: the arena's world: '' for the one arena, /arena_k with ``team --arenas``)
 EPISODE_COLUMNS = ("episode", "steps", "return", "battle_won", "enemies_killed", "n_enemies",
-                   "allies_dead", "fallbacks", "t")
+                   "allies_dead", "fallbacks", "arena", "t")
 
 
 def progress_line(episodes: list[dict], metrics: list[dict], t: float, restarts: int) -> str:

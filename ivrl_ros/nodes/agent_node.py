@@ -2,6 +2,8 @@
 
     python -m ivrl_ros.nodes.agent_node --ros-args -r __ns:=/ugv_0 -p checkpoint:=runs/x/checkpoint.pt
 
+(with several arenas, robot ugv_0 of the arena in namespace /arena_1 runs in ``/arena_1/ugv_0``)
+
 Subscribes to its ``obs`` ([episode, step, final, obs, avail]); for each new (episode, step) it
 evaluates the policy's network step with n = 1 (``step``: the learning core's Actor, or its ONNX
 export; the GRU hidden state is reset at a new episode), selects with the torch-free
@@ -79,7 +81,9 @@ class AgentNode:
         self.node = node = Node("agent")
         self.p = p = declare(node, PARAMS)
         self.log = node.get_logger()
-        self.robot = node.get_namespace().strip("/") or "agent"
+        # namespace /<robot>, or /<world>/<robot> with several arenas (contract: worlds)
+        self.world_ns, robot = tc.split_robot_namespace(node.get_namespace())
+        self.robot = robot or "agent"
         self.qos = qos.step_qos(p["mode"])
         self.pub_action = node.create_publisher(Int32MultiArray, tc.ACTION, self.qos)
         self.pub_needs = node.create_publisher(Float32MultiArray, tc.NEEDS, self.qos)
@@ -125,7 +129,8 @@ class AgentNode:
             self.sub_weights = node.create_subscription(UInt8MultiArray, tc.TRAINER_WEIGHTS,
                                                         g("weights callback", self.on_weights),
                                                         qos.LATCHED_QOS)
-        self.sub_episode = node.create_subscription(String, tc.ARENA_EPISODE,
+        self.sub_episode = node.create_subscription(String,
+                                                    tc.world_topic(self.world_ns, tc.ARENA_EPISODE),
                                                     g("episode callback", self.on_episode),
                                                     qos.EVENTS_QOS)
         self.graph_timer = node.create_timer(2.0, g("graph check", self.check_publishers))

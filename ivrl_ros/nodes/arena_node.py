@@ -7,6 +7,11 @@ applied and which were fallbacks), ``/arena/episode`` events, ``/clock`` (sim ti
 ``/arena/markers`` has a reader, the arena also reads each robot's ``needs`` and draws them
 (``world``: a needs bar chart per robot, with a legend).
 
+Several arenas on one graph: start each in its own namespace (``-r __ns:=/arena_0``, its
+*world*); every topic above then carries that prefix (``/arena_0/arena/step``,
+``/arena_0/ugv_0/obs``, ``/arena_0/clock``), and its robots' agents run in
+``/arena_0/<robot>``. One ``central_trainer`` learns from all of them (its ``arenas``).
+
 - ``lockstep`` (training): the step waits for every live robot's action for that (episode, step);
   after ``step_timeout`` s the missing ones get the fallback action (stop), logged and counted.
 - ``free`` (deployment): the arena steps at ``control_rate`` Hz with each robot's latest action.
@@ -56,6 +61,8 @@ class ArenaNode:
         self.node = node = Node("arena")
         self.p = p = declare(node, PARAMS)
         self.log = node.get_logger()
+        # the node's namespace is its world: '' (one arena) or e.g. /arena_0 (see contract)
+        self.world_ns = w = tc.check_world(node.get_namespace())
         self.env = sim.make_env(p["scenario"], seed=int(p["seed"]))
         info = self.env.get_env_info()
         self.info = info
@@ -71,21 +78,22 @@ class ArenaNode:
         from nav_msgs.msg import Odometry
         from visualization_msgs.msg import MarkerArray
         from rosgraph_msgs.msg import Clock
-        self.pub_obs = [node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.OBS),
+        at = lambda name: tc.world_topic(w, name)  # noqa: E731 - this arena's arena topics
+        self.pub_obs = [node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.OBS, w),
                                              step_qos)
                         for r in self.names]
-        self.pub_util = [node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.UTILITY),
+        self.pub_util = [node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.UTILITY, w),
                                                step_qos) for r in self.names]
-        self.pub_odom = [node.create_publisher(Odometry, tc.robot_topic(r, tc.ODOM), qos.VIZ_QOS)
-                         for r in self.names]
-        self.pub_state = node.create_publisher(Float32MultiArray, tc.ARENA_STATE, step_qos)
-        self.pub_step = node.create_publisher(Float32MultiArray, tc.ARENA_STEP, step_qos)
-        self.pub_episode = node.create_publisher(String, tc.ARENA_EPISODE, qos.EVENTS_QOS)
-        self.pub_info = node.create_publisher(String, tc.ARENA_INFO, qos.LATCHED_QOS)
-        self.pub_markers = node.create_publisher(MarkerArray, tc.ARENA_MARKERS, qos.VIZ_QOS)
-        self.pub_clock = node.create_publisher(Clock, tc.CLOCK, qos.VIZ_QOS)
+        self.pub_odom = [node.create_publisher(Odometry, tc.robot_topic(r, tc.ODOM, w),
+                                               qos.VIZ_QOS) for r in self.names]
+        self.pub_state = node.create_publisher(Float32MultiArray, at(tc.ARENA_STATE), step_qos)
+        self.pub_step = node.create_publisher(Float32MultiArray, at(tc.ARENA_STEP), step_qos)
+        self.pub_episode = node.create_publisher(String, at(tc.ARENA_EPISODE), qos.EVENTS_QOS)
+        self.pub_info = node.create_publisher(String, at(tc.ARENA_INFO), qos.LATCHED_QOS)
+        self.pub_markers = node.create_publisher(MarkerArray, at(tc.ARENA_MARKERS), qos.VIZ_QOS)
+        self.pub_clock = node.create_publisher(Clock, at(tc.CLOCK), qos.VIZ_QOS)
         self.subs = [node.create_subscription(
-            Int32MultiArray, tc.robot_topic(r, tc.ACTION),
+            Int32MultiArray, tc.robot_topic(r, tc.ACTION, w),
             guarded(self.log, f"action callback of {r}", lambda msg, i=i: self.on_action(i, msg)),
             step_qos) for i, r in enumerate(self.names)]
         self.action_publishers = [1] * self.n  # publishers seen on each robot's action topic
@@ -110,12 +118,12 @@ class ArenaNode:
         self.missing_logged: set[int] = set()
         self.steps_total = 0
         self.pub_info.publish(tc.encode_json({
-            "scenario": p["scenario"], "seed": int(p["seed"]), "mode": p["mode"],
+            "scenario": p["scenario"], "seed": int(p["seed"]), "mode": p["mode"], "world": w,
             "episode_seed_stride": sim.seeding.EPISODE_SEED_STRIDE,
             "env_info": {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                          for k, v in info.items()}}))
-        self.log.info(f"arena: scenario {p['scenario']} ({self.n} robots: {', '.join(self.names)}), "
-                      f"mode {p['mode']}")
+        self.log.info(f"arena{' ' + w if w else ''}: scenario {p['scenario']} ({self.n} robots: "
+                      f"{', '.join(self.names)}), mode {p['mode']}")
 
     # -- input -------------------------------------------------------------------------------
     def check_publishers(self) -> None:
@@ -124,7 +132,7 @@ class ArenaNode:
         for i, r in enumerate(self.names):
             n = self.subs[i].get_publisher_count()
             if n > 1 and n != self.action_publishers[i]:
-                topic = tc.robot_topic(r, tc.ACTION)
+                topic = tc.robot_topic(r, tc.ACTION, self.world_ns)
                 who = [f"{x.node_namespace.rstrip('/')}/{x.node_name}" for x in
                        self.node.get_publishers_info_by_topic(topic)]
                 self.log.error(f"{n} publishers on {topic} ({', '.join(who)}): another node "
@@ -317,7 +325,7 @@ class ArenaNode:
             if rec.episode == self.episode:
                 self.world.set_needs(i, rec.values)
         self.needs_subs = [self.node.create_subscription(
-            Float32MultiArray, tc.robot_topic(r, tc.NEEDS),
+            Float32MultiArray, tc.robot_topic(r, tc.NEEDS, self.world_ns),
             guarded(self.log, f"needs callback of {r}", lambda m, i=i: on_needs(i, m)),
             qos.step_qos(self.p["mode"])) for i, r in enumerate(self.names)]
 

@@ -50,6 +50,7 @@ class Episode:
     allies_dead: int
     episode_limit: bool
     behaviour_logp: np.ndarray | None = None  # [T, n] log mu(a | o) the robots reported (0: no-op)
+    world: str = ""  # the arena's world (namespace, e.g. /arena_0; '' = the one arena)
 
     @property
     def length(self) -> int:

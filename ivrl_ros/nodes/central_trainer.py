@@ -2,7 +2,9 @@
 
 Subscribes to every robot's ``obs``, ``action``, ``needs`` and ``utility`` and to the arena's
 ``/arena/state``, ``/arena/step``, ``/arena/episode`` and ``/arena/info``; joins them into exact
-multi-agent episodes by (episode, step) (``assembler``), drops incomplete, fallback or
+multi-agent episodes by (episode, step) (``assembler``; with ``arenas`` '/arena_0 /arena_1' it
+does so for each of several arenas, each in its own world namespace, with an assembler per arena,
+and learns from all of them), drops incomplete, fallback or
 stale-version episodes (counted and logged), and once it holds ``batch_episodes`` complete
 episodes runs one update of the learning core's learner (IVDAC-mix / IVDAC-sum / VDAC, chosen by
 ``algorithm``). After each update it writes an atomic checkpoint, then publishes the new weights
@@ -37,6 +39,8 @@ PARAMS = (
     Param("algorithm", "ivdac_mix", "config/algorithms/<name>.yaml or a path (ivdac_mix, ivdac_sum, vdac_mix, ...)"),
     Param("algo_overrides", "", "algorithm fields of fresh or warm-started weights, 'lr=0.001 "
                                 "entropy_coef=0.02' (the fast trainer's --set algo.<field>=...)"),
+    Param("arenas", "", "worlds (namespaces) of the arenas to learn from, space-separated, "
+                        "e.g. '/arena_0 /arena_1' (empty: the one arena at the root)"),
     Param("batch_episodes", 8, "complete episodes per update"),
     Param("max_policy_lag", 4, "use episodes acted by policies up to this many versions old "
                                "(V-trace corrects them; older ones are dropped as stale)"),
@@ -77,10 +81,13 @@ class CentralTrainer:
         self.env_info = self.state.env_info
         self.names = list(self.env_info["agent_names"])
         self.n = int(self.env_info["n_agents"])
-        self.asm = EpisodeAssembler(self.n, int(self.env_info["obs_shape"]),
-                                    int(self.env_info["n_actions"]),
-                                    int(self.env_info["state_shape"]),
-                                    int(self.env_info["n_needs"]), float(p["grace_seconds"]))
+        self.worlds = self._worlds(str(p["arenas"]))
+        # one assembler per arena: each arena numbers its own episodes
+        self.asms = {w: EpisodeAssembler(self.n, int(self.env_info["obs_shape"]),
+                                         int(self.env_info["n_actions"]),
+                                         int(self.env_info["state_shape"]),
+                                         int(self.env_info["n_needs"]), float(p["grace_seconds"]))
+                     for w in self.worlds}
         cfg = self.state.algo
         # V-trace (the IVDAC / VDAC learner) corrects for acting with older policies; for the
         # other learners every episode must be on-policy
@@ -89,7 +96,7 @@ class CentralTrainer:
         if self.max_lag != int(p["max_policy_lag"]):
             self.log.info(f"central_trainer: learner {cfg.learner!r} does not correct for policy lag: "
                           "max_policy_lag 0 (on-policy episodes only)")
-        self.asm.min_version = self.actor.version - self.max_lag
+        self.set_min_version(self.actor.version - self.max_lag)
         self.busy_s = 0.0  # seconds spent in updates (not listening)
         self.batch: list[Episode] = []
         # arena episode-end events since the last update (bounded: a flood of forged events, or
@@ -109,6 +116,31 @@ class CentralTrainer:
         cfg = self.state.algo
         self.log.info(f"central_trainer: {cfg.name} ({cfg.learner}/{cfg.mixer}, needs {cfg.needs}) "
                       f"on {p['scenario']}, {source}, policy version {self.actor.version}")
+
+    def _worlds(self, arenas: str) -> list[str]:
+        """The ``arenas`` parameter as world names (['']: the one arena at the root)."""
+        try:
+            worlds = [tc.check_world(w) for w in arenas.split()] or [""]
+        except ValueError as e:
+            raise SystemExit(f"central_trainer: arenas: {e}") from None
+        if len(set(worlds)) != len(worlds) or ("" in worlds and len(worlds) > 1):
+            raise SystemExit(f"central_trainer: arenas {arenas!r}: each arena once, and the root "
+                             "('') only as the one arena")
+        return worlds
+
+    def set_min_version(self, version: int) -> None:
+        """Episodes with actions of older policies are dropped as stale, in every arena."""
+        for asm in self.asms.values():
+            asm.min_version = version
+
+    @property
+    def dropped(self) -> dict[str, int]:
+        """Dropped episodes by reason, over every arena."""
+        total: dict[str, int] = {}
+        for asm in self.asms.values():
+            for why, k in asm.dropped.items():
+                total[why] = total.get(why, 0) + k
+        return total
 
     def _training_state(self) -> tuple[TrainingState, str]:
         """Resume (``resume``), warm-start (``init_checkpoint``) or start fresh; -> (state, how)."""
@@ -153,28 +185,34 @@ class CentralTrainer:
         self.pub_metrics = self.node.create_publisher(String, tc.TRAINER_METRICS, qos.EVENTS_QOS)
 
     def _subscribe(self) -> None:
-        """Every robot's obs / action / needs / utility and the arena's topics -> assembler."""
+        """Every arena's robots' obs / action / needs / utility and arena topics -> its assembler."""
+        self.subs = []
+        for w in self.worlds:
+            self._subscribe_world(w, self.asms[w])
+
+    def _subscribe_world(self, w: str, asm: EpisodeAssembler) -> None:
         from std_msgs.msg import Float32MultiArray as F, Int32MultiArray as I, String
-        info, asm, step_qos = self.env_info, self.asm, qos.step_qos(self.p["mode"])
+        info, step_qos = self.env_info, qos.step_qos(self.p["mode"])
         d, A, K, S = (int(info["obs_shape"]), int(info["n_actions"]), int(info["n_needs"]),
                       int(info["state_shape"]))
         now = self.listening_time
-        self.subs = []
         for i, r in enumerate(self.names):
-            self._sub(F, tc.robot_topic(r, tc.OBS), step_qos,
+            self._sub(F, tc.robot_topic(r, tc.OBS, w), step_qos,
                       lambda m, i=i: asm.add_obs(i, tc.decode_obs(m, d, A), now()))
-            self._sub(I, tc.robot_topic(r, tc.ACTION), step_qos,
+            self._sub(I, tc.robot_topic(r, tc.ACTION, w), step_qos,
                       lambda m, i=i: asm.add_action(i, tc.decode_action(m), now()))
-            self._sub(F, tc.robot_topic(r, tc.NEEDS), step_qos,
+            self._sub(F, tc.robot_topic(r, tc.NEEDS, w), step_qos,
                       lambda m, i=i: asm.add_needs(i, tc.decode_needs(m, K), now()))
-            self._sub(F, tc.robot_topic(r, tc.UTILITY), step_qos,
+            self._sub(F, tc.robot_topic(r, tc.UTILITY, w), step_qos,
                       lambda m, i=i: asm.add_utility(i, tc.decode_utility(m, K), now()))
-        self._sub(F, tc.ARENA_STATE, step_qos,
+        at = lambda name: tc.world_topic(w, name)  # noqa: E731
+        self._sub(F, at(tc.ARENA_STATE), step_qos,
                   lambda m: asm.add_state(tc.decode_state(m, S), now()))
-        self._sub(F, tc.ARENA_STEP, step_qos,
+        self._sub(F, at(tc.ARENA_STEP), step_qos,
                   lambda m: asm.add_step(tc.decode_step(m, self.n), now()))
-        self._sub(String, tc.ARENA_EPISODE, qos.EVENTS_QOS, self.on_episode)
-        self._sub(String, tc.ARENA_INFO, qos.LATCHED_QOS, self.on_info)
+        self._sub(String, at(tc.ARENA_EPISODE), qos.EVENTS_QOS, self.on_episode)
+        self._sub(String, at(tc.ARENA_INFO), qos.LATCHED_QOS,
+                  lambda m: self.on_info(m, w))
 
     def _sub(self, msg_type, topic, profile, handler):
         def cb(msg):
@@ -187,9 +225,10 @@ class CentralTrainer:
             msg_type, topic, guarded(self.log, f"callback of {topic}", cb), profile))
 
     # -- inputs ------------------------------------------------------------------------------
-    def on_info(self, msg) -> None:
+    def on_info(self, msg, world: str = "") -> None:
         """The arena's env must be the trainer's: a mismatch stops training (see :meth:`spin`)."""
         info = tc.decode_json(msg, "arena info")
+        where = f"arena {world}" if world else "arena"
         arena_env = info.get("env_info", {})
         problems = [f"{k}: arena {arena_env.get(k)!r} vs trainer {self.env_info.get(k)!r}"
                     for k in ("n_agents", "obs_shape", "state_shape", "n_actions", "n_needs",
@@ -198,10 +237,10 @@ class CentralTrainer:
             problems.insert(0, f"scenario: arena {info.get('scenario')!r} vs trainer "
                                f"{self.p['scenario']!r}")
         if problems:
-            self.stop_training("arena does not match the trainer's env: " + "; ".join(problems))
+            self.stop_training(f"{where} does not match the trainer's env: " + "; ".join(problems))
             return
         if info.get("mode") != self.p["mode"]:
-            self.log.warn(f"arena mode {info.get('mode')!r}, trainer mode {self.p['mode']!r}")
+            self.log.warn(f"{where} mode {info.get('mode')!r}, trainer mode {self.p['mode']!r}")
 
     def stop_training(self, reason: str) -> None:
         """Log ``reason`` as an error and stop: no more updates, the node exits with an error."""
@@ -230,13 +269,16 @@ class CentralTrainer:
     def on_timer(self) -> None:
         if self.fatal is not None:
             return
-        episodes, drops = self.asm.poll(self.listening_time())
-        for e, why in drops:
-            self.log_drop(e, why)
-        for ep in episodes:
-            if self.dump_dir is not None:
-                self.dump(ep)
-            self.batch.append(ep)
+        now = self.listening_time()
+        for w, asm in self.asms.items():
+            episodes, drops = asm.poll(now)
+            for e, why in drops:
+                self.log_drop(e, why, w)
+            for ep in episodes:
+                ep.world = w
+                if self.dump_dir is not None:
+                    self.dump(ep)
+                self.batch.append(ep)
         n, limit = int(self.p["batch_episodes"]), int(self.p["max_updates"])
         if len(self.batch) >= n and (limit <= 0 or self.state.counters.updates < limit):
             t0 = time.monotonic()
@@ -244,9 +286,10 @@ class CentralTrainer:
             self.update(used)
             self.busy_s += time.monotonic() - t0
 
-    def log_drop(self, episode: int, why: str) -> None:
+    def log_drop(self, episode: int, why: str, world: str = "") -> None:
         """Every dropped episode is logged once, with its reason and the counts so far."""
-        self.log.warn(f"dropped episode {episode} ({why}); dropped so far: {dict(self.asm.dropped)}")
+        which = f"{world} episode" if world else "episode"
+        self.log.warn(f"dropped {which} {episode} ({why}); dropped so far: {self.dropped}")
 
     def listening_time(self) -> float:
         """The assembler's clock: monotonic time minus the time spent in updates, so records
@@ -255,7 +298,8 @@ class CentralTrainer:
 
     def dump(self, ep) -> None:
         """Write an assembled episode as .npz (atomically: readers never see a partial file)."""
-        path = self.dump_dir / f"episode_{ep.episode:06d}.npz"
+        prefix = ep.world.strip("/").replace("/", "_") + "_" if ep.world else ""
+        path = self.dump_dir / f"{prefix}episode_{ep.episode:06d}.npz"
         tmp = path.with_name(f".{path.name}.tmp")
         with open(tmp, "wb") as f:
             np.savez(f, obs=ep.obs, state=ep.state, avail=ep.avail, actions=ep.actions,
@@ -274,16 +318,16 @@ class CentralTrainer:
         counters.add_update(b.env_steps, len(episodes))
         # what was acted more than max_policy_lag versions ago is now stale (counted like every drop)
         oldest = self.actor.version - self.max_lag
-        self.asm.min_version = oldest
+        self.set_min_version(oldest)
         keep = []
         for ep in self.batch:
             acted = int(ep.versions[ep.versions >= 0].min(initial=self.actor.version))
             if acted >= oldest:
                 keep.append(ep)
             else:
-                self.asm.dropped["stale"] += 1
+                self.asms[ep.world].dropped["stale"] += 1
                 self.log_drop(ep.episode, f"stale: acted with policy version {acted} < {oldest}, "
-                                          "waiting for the update")
+                                          "waiting for the update", ep.world)
         self.batch = keep
         if counters.updates % max(1, int(self.p["checkpoint_every"])) == 0:
             self.save()
@@ -301,7 +345,8 @@ class CentralTrainer:
             "arena_episodes": len(self.recent),  # every episode the arena ended since the last update
             "arena_win_rate": (float(np.mean([bool(e.get("battle_won")) for e in self.recent]))
                                if self.recent else None),
-            "dropped": dict(self.asm.dropped), "bad_input": self.bad_input,
+            "dropped": self.dropped, "bad_input": self.bad_input,
+            "episodes_by_arena": {w or "/": sum(ep.world == w for ep in episodes) for w in self.worlds},
             "policy_lag": float(np.mean([self.actor.version - 1 - int(ep.versions[ep.versions >= 0].min(
                 initial=self.actor.version - 1)) for ep in episodes])),
             "update_seconds": dt, "time": time.time(),
@@ -309,7 +354,7 @@ class CentralTrainer:
         self.pub_metrics.publish(tc.encode_json(metrics))
         self.log.info(f"update {counters.updates}: policy version {self.actor.version}, "
                       f"win rate {metrics['win_rate']:.2f}, loss {losses.get('loss', 0):.3f}, "
-                      f"dropped {dict(self.asm.dropped)}")
+                      f"dropped {self.dropped}")
         self.recent.clear()
 
     def save(self) -> None:

@@ -64,9 +64,38 @@ INT32_MAX = 2 ** 31 - 1
 VALUE_BOUND = 1e6
 
 
-def robot_topic(robot: str, name: str) -> str:
-    """Absolute name of a robot's topic, e.g. ``robot_topic('ugv_0', OBS) == '/ugv_0/obs'``."""
-    return f"/{robot}/{name}"
+def robot_topic(robot: str, name: str, world: str = "") -> str:
+    """Absolute name of a robot's topic, e.g. ``robot_topic('ugv_0', OBS) == '/ugv_0/obs'``;
+    in arena world ``'/arena_1'``: ``'/arena_1/ugv_0/obs'``."""
+    return f"{world}/{robot}/{name}"
+
+
+# Several arenas on one graph: each arena_node runs in its own namespace, its *world* (e.g.
+# /arena_0), with its robots' agent_nodes below it (/arena_0/ugv_0). Every arena and robot topic
+# then carries the world as a prefix (/arena_0/arena/step, /arena_0/ugv_0/obs, /arena_0/clock);
+# the trainer's topics stay shared (/trainer/...). The world '' is the one-arena layout above.
+def world_topic(world: str, name: str) -> str:
+    """An arena topic of world ``world``: ``world_topic('/arena_0', ARENA_STEP) ==
+    '/arena_0/arena/step'``; ``world_topic('', ARENA_STEP) == ARENA_STEP``."""
+    return f"{world}{name}"
+
+
+def check_world(world: str) -> str:
+    """A world name as topics use it: '' (the root) or '/a[/b...]' without a trailing '/'
+    (a node namespace, e.g. '/arena_0'). Raises ValueError for anything else."""
+    w = "/" + world.strip("/") if world.strip("/") else ""
+    if w and not all(part and (part[0].isalpha() or part[0] == "_") and
+                     all(c.isalnum() or c == "_" for c in part) for part in w[1:].split("/")):
+        raise ValueError(f"world {world!r} is not a ROS namespace (letters, digits, '_' "
+                         "between '/', not starting with a digit)")
+    return w
+
+
+def split_robot_namespace(namespace: str) -> tuple[str, str]:
+    """An agent's node namespace -> (world, robot): '/arena_0/ugv_0' -> ('/arena_0', 'ugv_0'),
+    '/ugv_0' -> ('', 'ugv_0')."""
+    parts = namespace.strip("/").split("/")
+    return check_world("/".join(parts[:-1])), parts[-1]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -19,6 +19,7 @@ import re
 import sys
 import time
 from pathlib import Path
+from typing import Sequence
 
 from ivrl_ros.nodes import contract as tc, qos
 from ivrl_ros.nodes.bag import BagError, BagWriter
@@ -30,20 +31,25 @@ F32, I32, U8, STRING = ("std_msgs/msg/Float32MultiArray", "std_msgs/msg/Int32Mul
                         "std_msgs/msg/UInt8MultiArray", "std_msgs/msg/String")
 
 
-def team_topics(robots: list[str], mode: str) -> list[tuple[str, str, object]]:
-    """(topic, type, QoS its publisher offers) of every topic a team publishes."""
+def team_topics(robots: list[str], mode: str, worlds: Sequence[str] = ("",)
+                ) -> list[tuple[str, str, object]]:
+    """(topic, type, QoS its publisher offers) of every topic a team publishes (with several
+    arenas: every world's arena and robot topics, the trainer's once)."""
     step = qos.step_qos(mode)
     out = []
-    for r in robots:
-        out += [(tc.robot_topic(r, tc.OBS), F32, step), (tc.robot_topic(r, tc.ACTION), I32, step),
-                (tc.robot_topic(r, tc.NEEDS), F32, step), (tc.robot_topic(r, tc.UTILITY), F32, step),
-                (tc.robot_topic(r, tc.CMD_VEL), "geometry_msgs/msg/Twist", qos.VIZ_QOS),
-                (tc.robot_topic(r, tc.ODOM), "nav_msgs/msg/Odometry", qos.VIZ_QOS)]
+    for w in worlds:
+        for r in robots:
+            t = lambda name: tc.robot_topic(r, name, w)  # noqa: E731
+            out += [(t(tc.OBS), F32, step), (t(tc.ACTION), I32, step), (t(tc.NEEDS), F32, step),
+                    (t(tc.UTILITY), F32, step),
+                    (t(tc.CMD_VEL), "geometry_msgs/msg/Twist", qos.VIZ_QOS),
+                    (t(tc.ODOM), "nav_msgs/msg/Odometry", qos.VIZ_QOS)]
+        at = lambda name: tc.world_topic(w, name)  # noqa: E731
+        out += [(at(tc.ARENA_INFO), STRING, qos.LATCHED_QOS), (at(tc.ARENA_STATE), F32, step),
+                (at(tc.ARENA_STEP), F32, step), (at(tc.ARENA_EPISODE), STRING, qos.EVENTS_QOS),
+                (at(tc.ARENA_MARKERS), "visualization_msgs/msg/MarkerArray", qos.VIZ_QOS),
+                (at(tc.CLOCK), "rosgraph_msgs/msg/Clock", qos.VIZ_QOS)]
     return out + [
-        (tc.ARENA_INFO, STRING, qos.LATCHED_QOS), (tc.ARENA_STATE, F32, step),
-        (tc.ARENA_STEP, F32, step), (tc.ARENA_EPISODE, STRING, qos.EVENTS_QOS),
-        (tc.ARENA_MARKERS, "visualization_msgs/msg/MarkerArray", qos.VIZ_QOS),
-        (tc.CLOCK, "rosgraph_msgs/msg/Clock", qos.VIZ_QOS),
         (tc.TRAINER_WEIGHTS, U8, qos.LATCHED_QOS), (tc.TRAINER_ACTOR_SPEC, STRING, qos.LATCHED_QOS),
         (tc.TRAINER_POLICY_ONNX, U8, qos.LATCHED_QOS), (tc.TRAINER_METRICS, STRING, qos.EVENTS_QOS)]
 
@@ -87,7 +93,11 @@ class Recorder:
             env = sim.make_env(a.scenario, seed=0)
             robots = list(env.get_env_info()["agent_names"])
             env.close()
-            for topic, type_name, profile in team_topics(robots, a.mode):
+            try:
+                worlds = [tc.check_world(w) for w in a.worlds.split()] or [""]
+            except ValueError as e:
+                raise SystemExit(f"ivrl_record: --worlds: {e}") from None
+            for topic, type_name, profile in team_topics(robots, a.mode, worlds):
                 if self.wanted(topic):  # a deep reader of what the publisher offers
                     offered = [qos.to_bag_dict(profile)]
                     self.subscribe(topic, type_name, reader_qos(offered), offered)
@@ -145,6 +155,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                    "from the start (docs/topics.md)")
     ap.add_argument("--mode", default="lockstep", choices=tc.MODES,
                     help="the team's per-step QoS (with --scenario)")
+    ap.add_argument("--worlds", default="", help="with --scenario: the arenas' worlds, "
+                                                 "space-separated ('/arena_0 /arena_1'; "
+                                                 "default: the one arena at the root)")
     return ap
 
 

@@ -1,6 +1,7 @@
 """team: bring up a whole team on loopback (arena_node + one agent_node per robot + central_trainer).
 
     python -m ivrl_ros.nodes.team --scenario heterogeneous_melee --duration 120
+    python -m ivrl_ros.nodes.team --arenas 2   # two arenas, each with its robots, one trainer
 
 Starts every node as its own process group (ROS 2 ``launch`` is not available here), supervises
 them (a crashed agent is restarted and rejoins with the latched weights; a crashed trainer is
@@ -104,6 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
     for f in FORWARDED:
         add_param_option(nodes, f.param(),
                          also="-> " + ", ".join(NODES[n].executable for n in f.nodes))
+    ap.add_argument("--arenas", type=int, default=1,
+                    help="arenas feeding the one trainer: 1 = the root layout (/arena/..., "
+                         "/ugv_0/...); N > 1 = worlds /arena_0 ... /arena_<N-1>, each with its "
+                         "own robots; arena k runs seed + k")
     ap.add_argument("--duration", type=float, default=60.0, help="stop after this many seconds")
     ap.add_argument("--episodes", type=int, default=0, help="stop after this many episodes (0: no limit)")
     ap.add_argument("--run-dir", default="runs/team", help="logs, checkpoint, plot and GIF go here")
@@ -135,6 +140,16 @@ class Team:
         self.env_info = env.get_env_info()
         env.close()
         self.names = list(self.env_info["agent_names"])
+        if a.arenas < 1:
+            raise SystemExit(f"team: --arenas must be >= 1, got {a.arenas}")
+        # the worlds (contract): '' = the one arena at the root, else /arena_0 ... /arena_<N-1>
+        self.worlds = [""] if a.arenas == 1 else [f"/arena_{k}" for k in range(a.arenas)]
+        # node name (its log file's name) -> (kind, world, robot)
+        self.nodes: dict[str, tuple[str, str, str]] = {"trainer": ("trainer", "", "")}
+        for w in self.worlds:
+            label = w.strip("/") + "." if w else ""
+            self.nodes.update({f"{label}{r}": ("agent", w, r) for r in self.names})
+            self.nodes[f"{label}arena"] = ("arena", w, "")
         if a.domain_id is None:
             a.domain_id = int(os.environ.get("ROS_DOMAIN_ID") or procs.unique_domain_id())
         self.env = procs.ros_env(a.domain_id)
@@ -144,7 +159,7 @@ class Team:
         self.procs: dict[str, object] = {}
         self.recorder = None  # ivrl_record's process (--record); not supervised, stopped last
         self.restarts: dict[str, int] = {}
-        self.last_episode = -1
+        self.last_episode = {w: -1 for w in self.worlds}  # per arena: a restart continues
         self.episodes: list[dict] = []
         self.metrics: list[dict] = []
         self.stop_requested = False
@@ -157,17 +172,23 @@ class Team:
         return ["--params-file", str(f)] if f.exists() else []
 
     def cmd(self, name: str, resume: bool = False) -> list[str]:
-        """The command line of node ``name`` ("arena", "trainer" or a robot's agent)."""
-        kind = name if name in ("arena", "trainer") else "agent"
+        """The command line of node ``name`` (a key of ``self.nodes``: "trainer", an arena's
+        "arena" / "arena_k.arena" or a robot's agent "ugv_0" / "arena_k.ugv_0")."""
+        kind, world, robot = self.nodes[name]
         values = dict(vars(self.a), resume=resume)  # a restarted trainer always resumes
+        if kind == "arena":
+            values["seed"] = self.a.seed + self.worlds.index(world)
         params = [f"{f.name}:={ros_value(values[f.name])}" for f in FORWARDED
                   if kind in f.nodes and values[f.name] != ""]  # "" = leave the YAML's value
         if kind == "arena":
-            params += [f"first_episode:={self.last_episode + 1}",
+            params += [f"first_episode:={self.last_episode[world] + 1}",
                        f"wait_for_trainer:={ros_value(not self.a.no_trainer)}"]
         elif kind == "trainer":
             params += [f"checkpoint_path:={self.ckpt}"]
-        ns = ["-r", f"__ns:=/{name}"] if kind == "agent" else []
+            if world or len(self.worlds) > 1:
+                params += [f"arenas:={' '.join(self.worlds)}"]
+        ns = (["-r", f"__ns:={world}/{robot}"] if kind == "agent" else
+              ["-r", f"__ns:={world}"] if world else [])
         return procs.module_cmd(NODES[kind].executable, "--ros-args", *ns,
                                 *self._params_file(NODES[kind].params_file),
                                 *[arg for q in params for arg in ("-p", q)])
@@ -185,10 +206,10 @@ class Team:
         starts (waits until its reader of /arena/step is in the graph)."""
         bag = self.run / "bag"
         self.recorder = procs.spawn(procs.module_cmd(
-            "recorder", "-o", str(bag), "--scenario", self.a.scenario, "--mode", self.a.mode),
-            self.env, self.run / "logs" / "recorder.log")
+            "recorder", "-o", str(bag), "--scenario", self.a.scenario, "--mode", self.a.mode,
+            "--worlds", " ".join(self.worlds)), self.env, self.run / "logs" / "recorder.log")
         deadline = time.monotonic() + 60.0
-        while probe.node.count_subscribers(tc.ARENA_STEP) == 0:
+        while probe.node.count_subscribers(tc.world_topic(self.worlds[-1], tc.ARENA_STEP)) == 0:
             if self.recorder.poll() is not None or time.monotonic() > deadline:
                 raise SystemExit(f"team: ivrl_record did not start (log "
                                  f"{self.run / 'logs' / 'recorder.log'})")
@@ -196,12 +217,15 @@ class Team:
         print(f"[team] recording every team topic to {bag}", flush=True)
 
     def start_all(self) -> None:
-        """Trainer first (it latches the weights), then the agents, then the arena."""
+        """Trainer first (it latches the weights), then each arena's agents, then the arena."""
         if not self.a.no_trainer:
             self.start("trainer", resume=self.a.resume)
-        for r in self.names:
-            self.start(r)
-        self.start("arena")
+        for name, (kind, _, _) in self.nodes.items():
+            if kind == "agent":
+                self.start(name)
+        for name, (kind, _, _) in self.nodes.items():
+            if kind == "arena":
+                self.start(name)
 
     def supervise(self) -> None:
         """Restart nodes that exited (the trainer with resume), up to ``--max-restarts``."""
@@ -209,7 +233,8 @@ class Team:
             rc = p.poll()
             if rc is None or self.stop_requested:
                 continue
-            if name == "arena" and self.a.episodes and len(self.episodes) >= self.a.episodes:
+            if (self.nodes[name][0] == "arena" and self.a.episodes
+                    and len(self.episodes) >= self.a.episodes):
                 continue
             self.restarts[name] = self.restarts.get(name, 0) + 1
             if self.restarts[name] > self.a.max_restarts:
@@ -225,15 +250,16 @@ class Team:
             self.start(name, resume=(name == "trainer"))
 
     # -- progress ----------------------------------------------------------------------------
-    def on_episode(self, msg) -> None:
-        """An arena episode event: keep the ends, follow the episode numbers."""
+    def on_episode(self, msg, world: str = "") -> None:
+        """An arena episode event: keep the ends, follow each arena's episode numbers."""
         ev = tc.decode_json(msg, "episode event")
         if ev.get("event") == "end":
             ev["t"] = time.monotonic() - self.t0
+            ev["arena"] = world
             self.episodes.append(ev)
-            self.last_episode = max(self.last_episode, int(ev["episode"]))
+            self.last_episode[world] = max(self.last_episode[world], int(ev["episode"]))
         elif ev.get("event") == "start":
-            self.last_episode = max(self.last_episode, int(ev["episode"]) - 1)
+            self.last_episode[world] = max(self.last_episode[world], int(ev["episode"]) - 1)
 
     def on_metrics(self, msg) -> None:
         """A trainer metrics line, stamped with the team's clock and episode count."""
@@ -271,11 +297,15 @@ class Team:
         signal.signal(signal.SIGINT, on_sigint)
         signal.signal(signal.SIGTERM, on_sigint)
 
-        print(f"[team] {self.a.scenario}: {len(self.names)} robots ({', '.join(self.names)}), "
-              f"mode {self.a.mode}, ROS_DOMAIN_ID={self.a.domain_id}, run dir {self.run}",
-              flush=True)
+        arenas = (f"{len(self.worlds)} arenas ({', '.join(self.worlds)}) of "
+                  if len(self.worlds) > 1 else "")
+        print(f"[team] {self.a.scenario}: {arenas}{len(self.names)} robots "
+              f"({', '.join(self.names)}), mode {self.a.mode}, ROS_DOMAIN_ID={self.a.domain_id}, "
+              f"run dir {self.run}", flush=True)
         probe = Probe("team")
-        probe.listen(tc.ARENA_EPISODE, String, qos.EVENTS_QOS, self.on_episode)
+        for w in self.worlds:
+            probe.listen(tc.world_topic(w, tc.ARENA_EPISODE), String, qos.EVENTS_QOS,
+                         lambda m, w=w: self.on_episode(m, w))
         probe.listen(tc.TRAINER_METRICS, String, qos.EVENTS_QOS, self.on_metrics)
         if self.a.record:
             self.start_recorder(probe)
