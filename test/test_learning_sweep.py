@@ -34,6 +34,13 @@ def read_rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def write_rows(path: Path, rows: list[dict]) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(sw.RESULT_FIELDS))
+        w.writeheader()
+        w.writerows(rows)
+
+
 def deterministic(rows):
     return [{k: r[k] for k in sw.DETERMINISTIC_FIELDS} for r in rows]
 
@@ -70,10 +77,37 @@ def test_local_pool_runs_grid_then_skips_finished_and_resumes_unfinished(local_g
     run_dir = runs / "tiny" / table[0]["run"]
     (run_dir / "row.json").unlink()
     logs.clear()
+    sw.sweep(cfg, results, parallel=2, runs_dir=runs, log=logs.append)
+    assert "8 finished, 0 to run" in logs[0]    # its row in the results table counts
+    write_rows(results, table[1:])
+    logs.clear()
     rows = sw.sweep(cfg, results, parallel=2, runs_dir=runs, log=logs.append)
     assert "7 finished, 1 to run" in logs[0] and len(rows) == 8
     assert (run_dir / "provenance_resume.json").exists()      # resumed from its checkpoint
     assert deterministic(read_rows(results)) == deterministic(table)
+
+
+def test_results_table_alone_carries_a_sweep_to_another_machine(local_grid, tmp_path):
+    """No run folders (a fresh clone): the committed table's rows are finished runs, unless the
+    sweep now asks for a bigger budget or another re-evaluation."""
+    grid, results, _, _ = local_grid
+    copy = tmp_path / "copy.csv"
+    copy.write_bytes(results.read_bytes())
+    sw.curves_path(copy).write_bytes(sw.curves_path(results).read_bytes())
+    fresh = tmp_path / "fresh_runs"
+    logs: list[str] = []
+    rows = sw.sweep(sw.load_sweep(grid), copy, parallel=2, runs_dir=fresh, log=logs.append)
+    assert "8 finished, 0 to run" in logs[0] and not fresh.exists()
+    by_run = lambda rs: sorted(deterministic(rs), key=lambda r: r["run"])  # noqa: E731
+    assert by_run(rows) == by_run(read_rows(results))
+    assert read_rows(sw.curves_path(copy)) == read_rows(sw.curves_path(results))
+    specs = sw.plan(sw.load_sweep(write_grid(tmp_path, reeval_episodes=7)), fresh)
+    table, _ = sw.tabled_rows(copy)
+    assert all(sw.tabled_row(s, table) is None for s in specs)
+    bigger = sw.plan(sw.load_sweep(write_grid(
+        tmp_path, scenarios={"homogeneous_long_range": 5000, "outnumbered_long_range": 1200})), fresh)
+    assert [s.scenario for s in bigger if sw.tabled_row(s, table) is None] == \
+        ["homogeneous_long_range"] * 4
 
 
 def test_typos_fail_before_any_run(tmp_path):

@@ -4,8 +4,9 @@
 
 Every run is one fast-trainer run (``train.Trainer``) followed by a greedy re-evaluation of its
 final policy (``evaluate``, ``reeval_episodes`` fresh episodes). A finished run leaves
-``row.json`` in its folder and is skipped next time; an unfinished one resumes from its
-checkpoint. After every finished run the driver rewrites the results table (one row per run) and
+``row.json`` in its folder and is skipped next time, and so is a run whose row is already in the
+results table (with the same budget and re-evaluation: the committed table carries a campaign
+across machines and sessions); an unfinished one resumes from its checkpoint. After every finished run the driver rewrites the results table (one row per run) and
 the curves table (the run's greedy evaluations against env steps), which is all ``ivrl_report``
 needs. Runs go to a local pool of worker processes (fresh interpreter per run, niced, one torch
 thread) or, with ``--ray``, to a Ray cluster as tasks with ``cpus_per_run`` CPUs each.
@@ -138,6 +139,30 @@ def finished_row(spec: RunSpec) -> dict[str, Any] | None:
     return data
 
 
+def tabled_rows(results: Path) -> tuple[dict[str, dict], dict[str, list[dict]]]:
+    """The rows (by run) and curve rows (by run) of an existing results table and its curves
+    table; empty when there is none. Values stay as the CSV's text."""
+    rows: dict[str, dict] = {}
+    curves: dict[str, list[dict]] = {}
+    if results.exists():
+        with open(results, newline="") as f:
+            rows = {r["run"]: r for r in csv.DictReader(f)}
+    if curves_path(results).exists():
+        with open(curves_path(results), newline="") as f:
+            for r in csv.DictReader(f):
+                curves.setdefault(r["run"], []).append(r)
+    return rows, curves
+
+
+def tabled_row(spec: RunSpec, rows: dict[str, dict]) -> dict[str, Any] | None:
+    """The results-table row of a run finished with this budget and re-evaluation, else None."""
+    r = rows.get(spec.run)
+    if r is None or int(r["env_steps"]) < spec.env_steps:
+        return None
+    want = spec.reeval_episodes or None  # 0: the run's own last evaluation (any episode count)
+    return r if want is None or int(r["eval_episodes"]) == want else None
+
+
 def execute(spec_dict: dict[str, Any]) -> dict[str, Any]:
     """Run (or resume, or skip) one run; returns {"row": results row, "curve": curve rows}.
     Runs in a worker process or a Ray task: one torch thread, nothing shared but files."""
@@ -262,13 +287,16 @@ def sweep(cfg: SweepConfig, results: Path, parallel: int = 2, ray_address: str |
     specs = plan(cfg, runs_dir)
     rows: dict[str, dict] = {}
     curves: dict[str, list[dict]] = {}
+    table_rows, table_curves = tabled_rows(results)
     todo = []
     for s in specs:
         done = finished_row(s)
-        if done is None:
-            todo.append(s)
-        else:
+        if done is not None:
             rows[s.run], curves[s.run] = done["row"], done["curve"]
+        elif tabled_row(s, table_rows) is not None:
+            rows[s.run], curves[s.run] = table_rows[s.run], table_curves.get(s.run, [])
+        else:
+            todo.append(s)
     log(f"[sweep {cfg.name}] {len(specs)} runs: {len(rows)} finished, {len(todo)} to run"
         + (f" on Ray ({ray_address})" if ray_address else f", {parallel} at a time"))
     t0 = time.time()
@@ -326,8 +354,10 @@ def main(argv=None) -> int:
     # relative to the working directory, like runs_dir (the repo root in the README's commands)
     results = Path(a.results) if a.results else Path("docs") / "results" / f"{cfg.name}.csv"
     if a.dry_run:
+        table_rows, _ = tabled_rows(results)
         for s in specs:
             state = ("finished" if finished_row(s) else
+                     "finished (results table)" if tabled_row(s, table_rows) else
                      "resume" if (Path(s.run_dir) / "checkpoint.pt").exists() else "new")
             print(f"{s.run:60s} {s.env_steps:8d} steps  {state}")
         return 0
