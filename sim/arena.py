@@ -89,7 +89,7 @@ class Arena:
         self._vel_native = np.zeros((self._n_rec, 2), dtype=np.float64)
         self._vel_flat = self._vel_native.reshape(-1)       # a view
         self._vel_buf.set_float_buf(self._vel_native)       # bound once; written in place
-        self._enabled = np.ones(self.n, dtype=bool)
+        self._enabled = [True] * self.n  # a list: per-body reads on the hot path
         self._fast = False
         self._init_fast_path()
 
@@ -146,6 +146,11 @@ class Arena:
                 _lib.cpShapeSetFilter(self.shapes[i]._shape, f)
             else:                           # pragma: no cover
                 self.shapes[i].filter = f
+
+    def enable_all(self) -> None:
+        """Every robot enabled again (an episode start): only the disabled ones are touched."""
+        for i in [i for i, on in enumerate(self._enabled) if not on]:
+            self.set_enabled(i, True)
 
     def step(self, vel: np.ndarray, dt: float) -> np.ndarray:
         """Command velocities (n, 2) m/s (an array or n (vx, vy) pairs) for ``dt`` seconds;

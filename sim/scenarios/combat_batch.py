@@ -262,8 +262,7 @@ class CombatBatch:
         vel = np.concatenate([self._act_vel[np.arange(A), actions], vel_o], axis=1)   # [M, N, 2]
         vel[killed] = 0.0
         # physics: each env's own pymunk space
-        for k, i in zip(*np.nonzero(killed)):
-            self.envs[rows[k]].arena.set_enabled(int(i), False)
+        self._disable(rows, killed)
         pos = self._physics(rows, vel)
         hp = hp1
         if len(self._kz):
@@ -358,9 +357,15 @@ class CombatBatch:
         hp[:, :A] = np.maximum(hp[:, :A] - splash, 0.0)
         hp[:, kz] = np.where(boom, 0.0, hp[:, kz])
         dead = alive & (hp <= 0.0)
-        for k, i in zip(*np.nonzero(dead)):
-            self.envs[rows[k]].arena.set_enabled(int(i), False)
+        self._disable(rows, dead)
         return hp, alive & ~dead
+
+    def _disable(self, rows: np.ndarray, dead: np.ndarray) -> None:
+        """Bodies ``dead`` [M, N] of the envs ``rows`` collide with nothing from now on."""
+        k, i = np.nonzero(dead)
+        envs = self.envs
+        for e, b in zip(np.asarray(rows)[k].tolist(), i.tolist()):
+            envs[e].arena.set_enabled(b, False)
 
     # ------------------------------------------------------------------ views
     def views(self, rows: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
