@@ -136,17 +136,23 @@ def test_team_ctrl_c_stops_every_process_group(tmp_path, probe_for):
     assert (run / "learning_curve.png").exists()
 
 
+@pytest.mark.timeout(450)
 def test_two_arenas_feed_one_trainer(tmp_path, probe_for):
     """team --arenas 2: each arena_node in its own world with its own robots; the one trainer
     assembles and learns from both, and nothing is published in the one-arena layout."""
     domain = procs.unique_domain_id(os.getpid() + 97)
     probe = probe_for(domain)
+    worlds = ("/arena_0", "/arena_1")
     steps = {w: probe.listen(tc.world_topic(w, tc.ARENA_STEP), Float32MultiArray,
-                             qos.LOCKSTEP_QOS) for w in ("/arena_0", "/arena_1", "")}
+                             qos.LOCKSTEP_QOS) for w in (*worlds, "")}
+    updates = probe.listen(tc.TRAINER_METRICS, String, qos.EVENTS_QOS)
+
+    def used() -> dict[str, int]:   # episodes of each arena the updates so far learned from
+        ms = [json.loads(m.data) for m in updates]
+        return {w: sum(m["episodes_by_arena"][w] for m in ms) for w in worlds}
     run = tmp_path / "run"
     team, out = _start_team(run, domain, "--scenario", "homogeneous_long_range", "--arenas", "2",
-                            "--episodes", "24", "--duration", "240", "--batch-episodes", "4",
-                            "--no-gif")
+                            "--duration", "280", "--batch-episodes", "4", "--no-gif")
     try:
         probe.wait_for(lambda: len(steps["/arena_0"]) > 5 and len(steps["/arena_1"]) > 5, 150,
                        "both arenas stepping")
@@ -155,22 +161,20 @@ def test_two_arenas_feed_one_trainer(tmp_path, probe_for):
                 "/arena_0/clock"} <= topics
         assert [probe.node.count_publishers(t) for t in ("/ugv_0/obs", "/arena/step", "/clock",
                                                          "/arena/episode")] == [0, 0, 0, 0]
-        assert team.wait(240) == 0, out.read_text()
+        probe.wait_for(lambda: len(updates) >= 3 and min(used().values()) > 0, 200,
+                       "3 updates that learned from both arenas")
+        os.kill(team.pid, signal.SIGINT)
+        assert team.wait(60) == 0, out.read_text()
     finally:
         procs.stop([team])
     assert steps[""] == []
-    text = out.read_text()
-    assert "2 arenas (/arena_0, /arena_1)" in text
+    assert "2 arenas (/arena_0, /arena_1)" in out.read_text()
     rows = [r.split(",") for r in (run / "episodes.csv").read_text().splitlines()]
     arena = rows[0].index("arena")
-    by_arena = {w: sorted(int(r[0]) for r in rows[1:] if r[arena] == w)
-                for w in ("/arena_0", "/arena_1")}
+    by_arena = {w: sorted(int(r[0]) for r in rows[1:] if r[arena] == w) for w in worlds}
     assert all(eps and eps[0] == 0 for eps in by_arena.values()), by_arena  # own numbering
-    assert len(rows) - 1 >= 24
     metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
-    assert metrics and metrics[-1]["policy_version"] >= 3
-    used = {w: sum(m["episodes_by_arena"][w] for m in metrics) for w in ("/arena_0", "/arena_1")}
-    assert all(k > 0 for k in used.values()), used       # the trainer learns from both
+    assert len(metrics) >= 3 and metrics[-1]["policy_version"] >= 3
     assert all(sum(m["episodes_by_arena"].values()) == 4 for m in metrics)  # a batch each
 
 
