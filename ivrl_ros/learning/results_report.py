@@ -234,7 +234,8 @@ def report(results: Path, md: Path, img_dir: Path, title: str = "") -> str:
     md.parent.mkdir(parents=True, exist_ok=True)
     md.write_text("\n".join(body) + "\n")
     cells = [len(g) for g in by(rows, "scenario", "algorithm").values()]
-    return "\n".join([f"{len(rows)} runs so far ({min(cells)}-{max(cells)} seeds per algorithm and "
+    seeds = f"{min(cells)}" if min(cells) == max(cells) else f"{min(cells)}-{max(cells)}"
+    return "\n".join([f"{len(rows)} runs ({seeds} seeds per algorithm and "
                       "scenario). The paper's ordering per scenario (final win rate, mean over "
                       f"seeds; full report with intervals: [{md.as_posix()}]({md.as_posix()})):",
                       "", *ordering(stats)])
