@@ -249,8 +249,9 @@ def test_8_observations_lost_in_a_burst_are_counted_and_logged(rig, tmp_path):
         fresh.wait_subscribed(topic, 1, 20)
         fresh.wait_publishers(tc.robot_topic(robot, tc.ACTION), 1, 20)
         fresh.publish(topic, tc.encode_obs(n_ep, 0, False, obs, avail))
-        fresh.wait_for(lambda: len(answers) > 0, 20, "an answer to a fresh stream")
-        assert tc.decode_action(answers[0]).episode == n_ep
+        # answers to the burst's backlog may still arrive on the action topic first
+        fresh.wait_for(lambda: any(tc.decode_action(m).episode == n_ep for m in answers), 20,
+                       "an answer to a fresh stream")
     finally:
         fresh.close()
     assert rig.nodes.procs[robot].poll() is None
