@@ -6,7 +6,8 @@ Every run is one fast-trainer run (``train.Trainer``) followed by a greedy re-ev
 final policy (``evaluate``, ``reeval_episodes`` fresh episodes). A finished run leaves
 ``row.json`` in its folder and is skipped next time, and so is a run whose row is already in the
 results table (with the same budget and re-evaluation: the committed table carries a campaign
-across machines and sessions); an unfinished one resumes from its checkpoint. After every finished run the driver rewrites the results table (one row per run) and
+across machines and sessions); an unfinished one resumes from its checkpoint. After every
+finished run the driver rewrites the results table (one row per run) and
 the curves table (the run's greedy evaluations against env steps), which is all ``ivrl_report``
 needs. Runs go to a local pool of worker processes (fresh interpreter per run, niced, one torch
 thread) or, with ``--ray``, to a Ray cluster as tasks with ``cpus_per_run`` CPUs each.
@@ -290,11 +291,11 @@ def sweep(cfg: SweepConfig, results: Path, parallel: int = 2, ray_address: str |
     table_rows, table_curves = tabled_rows(results)
     todo = []
     for s in specs:
-        done = finished_row(s)
+        done, tabled = finished_row(s), tabled_row(s, table_rows)
         if done is not None:
             rows[s.run], curves[s.run] = done["row"], done["curve"]
-        elif tabled_row(s, table_rows) is not None:
-            rows[s.run], curves[s.run] = table_rows[s.run], table_curves.get(s.run, [])
+        elif tabled is not None:
+            rows[s.run], curves[s.run] = tabled, table_curves.get(s.run, [])
         else:
             todo.append(s)
     log(f"[sweep {cfg.name}] {len(specs)} runs: {len(rows)} finished, {len(todo)} to run"

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections import deque
+from collections import Counter, deque
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -81,7 +81,10 @@ class CentralTrainer:
         self.env_info = self.state.env_info
         self.names = list(self.env_info["agent_names"])
         self.n = int(self.env_info["n_agents"])
-        self.worlds = self._worlds(str(p["arenas"]))
+        try:
+            self.worlds = tc.parse_worlds(str(p["arenas"]))
+        except ValueError as e:
+            raise SystemExit(f"central_trainer: arenas: {e}") from None
         # one assembler per arena: each arena numbers its own episodes
         self.asms = {w: EpisodeAssembler(self.n, int(self.env_info["obs_shape"]),
                                          int(self.env_info["n_actions"]),
@@ -117,17 +120,6 @@ class CentralTrainer:
         self.log.info(f"central_trainer: {cfg.name} ({cfg.learner}/{cfg.mixer}, needs {cfg.needs}) "
                       f"on {p['scenario']}, {source}, policy version {self.actor.version}")
 
-    def _worlds(self, arenas: str) -> list[str]:
-        """The ``arenas`` parameter as world names (['']: the one arena at the root)."""
-        try:
-            worlds = [tc.check_world(w) for w in arenas.split()] or [""]
-        except ValueError as e:
-            raise SystemExit(f"central_trainer: arenas: {e}") from None
-        if len(set(worlds)) != len(worlds) or ("" in worlds and len(worlds) > 1):
-            raise SystemExit(f"central_trainer: arenas {arenas!r}: each arena once, and the root "
-                             "('') only as the one arena")
-        return worlds
-
     def set_min_version(self, version: int) -> None:
         """Episodes with actions of older policies are dropped as stale, in every arena."""
         for asm in self.asms.values():
@@ -136,11 +128,7 @@ class CentralTrainer:
     @property
     def dropped(self) -> dict[str, int]:
         """Dropped episodes by reason, over every arena."""
-        total: dict[str, int] = {}
-        for asm in self.asms.values():
-            for why, k in asm.dropped.items():
-                total[why] = total.get(why, 0) + k
-        return total
+        return dict(sum((asm.dropped for asm in self.asms.values()), Counter()))
 
     def _training_state(self) -> tuple[TrainingState, str]:
         """Resume (``resume``), warm-start (``init_checkpoint``) or start fresh; -> (state, how)."""
@@ -346,7 +334,8 @@ class CentralTrainer:
             "arena_win_rate": (float(np.mean([bool(e.get("battle_won")) for e in self.recent]))
                                if self.recent else None),
             "dropped": self.dropped, "bad_input": self.bad_input,
-            "episodes_by_arena": {w or "/": sum(ep.world == w for ep in episodes) for w in self.worlds},
+            "episodes_by_arena": {w or "/": sum(ep.world == w for ep in episodes)
+                                  for w in self.worlds},
             "policy_lag": float(np.mean([self.actor.version - 1 - int(ep.versions[ep.versions >= 0].min(
                 initial=self.actor.version - 1)) for ep in episodes])),
             "update_seconds": dt, "time": time.time(),

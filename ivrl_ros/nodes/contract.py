@@ -91,6 +91,15 @@ def check_world(world: str) -> str:
     return w
 
 
+def parse_worlds(text: str) -> list[str]:
+    """Space-separated worlds ('/arena_0 /arena_1') as world names; empty text is the one arena
+    at the root (['']). Raises ValueError for a bad name, a repeat, or the root beside others."""
+    worlds = [check_world(w) for w in text.split()] or [""]
+    if len(set(worlds)) != len(worlds) or ("" in worlds and len(worlds) > 1):
+        raise ValueError(f"{text!r}: each arena once, and the root ('') only as the one arena")
+    return worlds
+
+
 def split_robot_namespace(namespace: str) -> tuple[str, str]:
     """An agent's node namespace -> (world, robot): '/arena_0/ugv_0' -> ('/arena_0', 'ugv_0'),
     '/ugv_0' -> ('', 'ugv_0')."""

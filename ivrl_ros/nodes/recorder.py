@@ -94,7 +94,7 @@ class Recorder:
             robots = list(env.get_env_info()["agent_names"])
             env.close()
             try:
-                worlds = [tc.check_world(w) for w in a.worlds.split()] or [""]
+                worlds = tc.parse_worlds(a.worlds)
             except ValueError as e:
                 raise SystemExit(f"ivrl_record: --worlds: {e}") from None
             for topic, type_name, profile in team_topics(robots, a.mode, worlds):

@@ -185,7 +185,7 @@ class Team:
                        f"wait_for_trainer:={ros_value(not self.a.no_trainer)}"]
         elif kind == "trainer":
             params += [f"checkpoint_path:={self.ckpt}"]
-            if world or len(self.worlds) > 1:
+            if len(self.worlds) > 1:
                 params += [f"arenas:={' '.join(self.worlds)}"]
         ns = (["-r", f"__ns:={world}/{robot}"] if kind == "agent" else
               ["-r", f"__ns:={world}"] if world else [])
