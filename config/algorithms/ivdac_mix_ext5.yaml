@@ -1,0 +1,6 @@
+# The IVDAC-mix default with the extrinsic team reward weighted 5x in the policy's reward
+# (r = w . u + 5 r_ex, LIIR's proxy reward r_ex + λ r_in with λ = 1/5): the innate reward is in
+# utility units, ~5x the extrinsic scale, so this weighs the two alike. A candidate of the
+# stable-needs study's mission follow-up (docs/results/README.md).
+base: ivdac_mix
+beta_extrinsic: 5.0
