@@ -110,3 +110,61 @@ def test_meta_needs_loss_reaches_only_the_needs_network_and_ext_critic_only_its_
     assert touched(L["policy"], mods) == {"policy"}
     m = learner.update(runner.run()[0])
     assert np.isfinite(m["needs"]) and np.isfinite(m["ext_critic"])
+
+
+def test_mirror_meta_routes_the_meta_gradient_to_the_prior_and_the_mirror_loss_to_the_needs_net():
+    from test_learning_learner import touched
+    actor, learner, runner = setup(needs_grad="mirror_meta", needs_kl_coef=0.01,
+                                   needs_prior_lr_scale=20.0, needs_lr_scale=0.1)
+    b = runner.run()[0]
+    prior = learner.critic["needs_prior"]
+    with torch.no_grad():
+        prior.logits.add_(torch.tensor([[0.3, -0.3]]))   # off the character, so its KL has a gradient
+    L = learner.losses(b)
+    mods = {"policy": actor.policy, "needs": actor.needs, "prior": prior,
+            "ext": learner.critic["ext_value"], "value": learner.critic["value"]}
+    assert touched(L["needs"], mods) == {"needs"}
+    assert touched(L["needs_prior"], mods) == {"prior"}
+    assert touched(L["needs_kl"], mods) == {"prior"}
+    # the weights the meta-gradient differentiates are the needs network's, value for value
+    z = actor.sequence_outputs(b.obs)[1][:, :b.actions.shape[1]]
+    from ivrl_ros.learning.networks import needs_mean
+    torch.testing.assert_close(learner.meta_weights(z), needs_mean(z, "softmax"))
+    # the prior learns at lr x needs_prior_lr_scale, the needs network at lr x needs_lr_scale
+    lrs = {id(p): g["lr"] for g in learner.optimizer.param_groups for p in g["params"]}
+    assert lrs[id(prior.logits)] == pytest.approx(learner.cfg.lr * 20.0)
+    assert all(lrs[id(p)] == pytest.approx(learner.cfg.lr * 0.1) for p in actor.needs.parameters())
+    assert lrs[id(next(actor.policy.parameters()))] == pytest.approx(learner.cfg.lr)
+    # and it is part of the learner's state (checkpoints)
+    assert "needs_prior.logits" in learner.state_dict()
+
+
+def _toy_with_team_against_category_b(**cfg_kw):
+    from ivrl_ros.learning.acting import Actor
+    from ivrl_ros.learning.config import AlgoConfig
+    from toy_env import ToyNeedsEnv
+    torch.manual_seed(0)
+    cfg = AlgoConfig(gamma=0.0, **cfg_kw)
+    mk = lambda s: ToyNeedsEnv(seed=s, pay=(0, 1), good=(2, 3), extrinsic_sign=(1.0, -1.0))
+    info = mk(0).get_env_info()
+    actor = Actor(cfg, info, None)
+    actor.seed(0)
+    learner = make_learner(actor, info, cfg)
+    return actor, learner, EpisodeRunner(InprocArenas(mk, 8, 0), actor, info)
+
+
+def test_learned_prior_moves_the_mean_weights_to_what_the_team_reward_pays():
+    # category b pays the robot but costs the team: the extrinsic meta-gradient lowers its mean
+    # weight; the mirror objective alone keeps the mean at the (uniform) prior by construction
+    kw = dict(needs_grad="mirror_meta", needs_kl_coef=0.01, needs_prior_lr_scale=20.0)
+    actor, learner, runner = _toy_with_team_against_category_b(**kw)
+    for _ in range(60):
+        learner.update(runner.run()[0])
+    prior = learner.critic["needs_prior"].weights().detach().numpy()[0]
+    assert prior[0] > 0.65, prior
+    mean_w = _needs_weights(actor).mean(0)
+    assert mean_w[0] > 0.6, mean_w
+    actor, learner, runner = _toy_with_team_against_category_b(needs_grad="mirror")
+    for _ in range(60):
+        learner.update(runner.run()[0])
+    assert abs(_needs_weights(actor).mean(0)[0] - 0.5) < 0.1

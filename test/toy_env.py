@@ -16,10 +16,13 @@ class ToyNeedsEnv:
     """Two states, two need categories; each state pays one category for one action."""
 
     def __init__(self, n_agents: int = 2, episode_limit: int = 8, seed: int = 0,
-                 pay=(0, 0), good=(2, 3), terminal_at: int | None = None, n_actions: int = 4):
+                 pay=(0, 0), good=(2, 3), terminal_at: int | None = None, n_actions: int = 4,
+                 extrinsic_sign=(1.0, 1.0)):
         self.n_agents, self.episode_limit, self.n_actions = n_agents, episode_limit, n_actions
         self.n_needs = 2
         self.pay, self.good, self.terminal_at = tuple(pay), tuple(good), terminal_at
+        # the team reward counts each category's utility with this sign (default: both alike)
+        self.extrinsic_sign = np.asarray(extrinsic_sign, np.float32)
         self.rng = np.random.default_rng(seed)
         self.t, self.s = 0, 0
         self._u = np.zeros((n_agents, 2), np.float32)
@@ -59,7 +62,7 @@ class ToyNeedsEnv:
         u = np.zeros((self.n_agents, 2), np.float32)
         u[actions == self.good[self.s], self.pay[self.s]] = 1.0
         self._u = u
-        reward = float(u.sum() / self.n_agents)
+        reward = float((u * self.extrinsic_sign).sum() / self.n_agents)
         self.t += 1
         self.s = int(self.rng.integers(2))
         ended_terminal = self.terminal_at is not None and self.t >= self.terminal_at

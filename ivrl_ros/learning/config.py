@@ -62,17 +62,21 @@ class AlgoConfig:
     """needs weights: learned needs network, a fixed character preset, or none (extrinsic reward)"""
     needs_dist: Literal["softmax", "dirichlet"] = "softmax"
     """learned needs: deterministic softmax weights, or Dirichlet-sampled weights"""
-    needs_grad: Literal["advantage", "score", "mirror", "meta"] = "advantage"
+    needs_grad: Literal["advantage", "score", "mirror", "meta", "mirror_meta"] = "advantage"
     """needs loss: -(w . A_vec) with per-category advantage (the paper's / reference IVRL form),
     the score-function form -log omega(w|o) A (needs a Dirichlet), or 'mirror': KL(w* || w) to
     the mirror-descent target w* ∝ p · exp(Â / needs_temperature), Â the per-category advantages
     standardised over live agent-steps, p the needs_init prior (bounded, interior optimum), or
     'meta': the extrinsic-anchored meta-gradient (LIIR / LIRPG): the needs weights move the
-    innate advantage where the policy step it causes raises an extrinsic team critic's objective"""
+    innate advantage where the policy step it causes raises an extrinsic team critic's objective,
+    or 'mirror_meta': the mirror target around a learned prior per robot kind (the mean weights)
+    that the meta-gradient moves (needs_kl_coef: its KL to needs_init)"""
     needs_temperature: float = 1.0
     """needs_grad 'mirror': temperature λ of the target tilt exp(Â / λ) (larger: closer to p)"""
     needs_lr_scale: float = 1.0
     """the needs network's learning rate is lr * needs_lr_scale (its own optimiser group if != 1)"""
+    needs_prior_lr_scale: float = 1.0
+    """needs_grad 'mirror_meta': the learned prior's learning rate is lr * needs_prior_lr_scale"""
     needs_warmup_steps: int = 0
     """needs loss off until the learner has trained on this many env steps (critic warm-up)"""
     needs_init: str | list[float] = "uniform"
@@ -168,8 +172,9 @@ class AlgoConfig:
         if self.needs_kl_coef < 0 or self.needs_lr_anneal_steps < 0 or self.needs_warmup_steps < 0:
             raise ConfigError("algo.needs_kl_coef, algo.needs_lr_anneal_steps and "
                               "algo.needs_warmup_steps must be >= 0")
-        if self.needs_temperature <= 0 or self.needs_lr_scale <= 0:
-            raise ConfigError("algo.needs_temperature and algo.needs_lr_scale must be > 0")
+        if self.needs_temperature <= 0 or self.needs_lr_scale <= 0 or self.needs_prior_lr_scale <= 0:
+            raise ConfigError("algo.needs_temperature, algo.needs_lr_scale and "
+                              "algo.needs_prior_lr_scale must be > 0")
         if not 0.0 <= self.epsilon_finish <= self.epsilon_start <= 1.0:
             raise ConfigError("algo.epsilon_*: need 0 <= epsilon_finish <= epsilon_start <= 1, got "
                               f"{self.epsilon_finish}, {self.epsilon_start}")

@@ -13,6 +13,8 @@ w_i the needs weights, u_i the utilities and s the global state:
     L_w    = -(w_i . A_i^vec),  A_i^vec = y_i^vec - V_i^vec  (detached) # Eq. (needs_grd)
              or, sampled weights, -log omega(w_i|o_i) A_t
     L_kl   = KL(w_i || p)  (optional, needs_kl_coef): keeps the weights near a character prior p
+    'mirror_meta': L_w = KL(w* || w_i), w* ∝ softmax(phi_k) · exp(Â), the prior phi_k of robot
+             kind k learned by the extrinsic meta-gradient (+ KL(softmax(phi_k) || p))
     L_cat  = (y_i^vec - V_i^vec)^2   per-category regression of per-category utility returns
 
 VDAC baselines (needs='none'): one value per agent (K = 1), extrinsic team reward.
@@ -72,27 +74,11 @@ class IVDACLearner:
             "value": build_trunks(actor.in_dim, self.n_value, actor.n_groups, cfg.model),
             "mixer": make_mixer(cfg.mixer, n, S, cfg.mixer_cfg),
         })
-        self.meta_needs = cfg.needs == "learned" and cfg.needs_grad == "meta"
+        self.meta_needs = cfg.needs == "learned" and cfg.needs_grad in ("meta", "mirror_meta")
         if self.meta_needs:
             # an extrinsic team critic (VDAC-style) whose advantage anchors the needs network
             self.critic["ext_value"] = build_trunks(actor.in_dim, 1, actor.n_groups, cfg.model)
             self.critic["ext_mixer"] = make_mixer(cfg.mixer, n, S, cfg.mixer_cfg)
-        params = list(actor.parameters()) + list(self.critic.parameters())
-        groups = params
-        self.own_needs_lr = actor.needs is not None and (cfg.needs_lr_anneal_steps > 0
-                                                         or cfg.needs_lr_scale != 1.0)
-        if self.own_needs_lr:
-            # the needs network in its own parameter group so that its lr can be set alone
-            # (RMSprop / Adam are invariant to the loss scale, so a smaller needs_coef would not
-            # slow the needs network down; its learning rate does)
-            needs_ids = {id(p) for p in actor.needs.parameters()}
-            groups = [{"params": [p for p in params if id(p) not in needs_ids]},
-                      {"params": [p for p in params if id(p) in needs_ids]}]
-        self.optimizer = make_optimizer(groups, cfg)
-        self.params = params
-        # env steps seen by update(): the clock of the needs-lr schedule and warm-up (restored
-        # from the training state's counters on resume)
-        self.env_steps = 0
         if cfg.needs == "learned":
             # the character prior p: the needs_init preset, or uniform (= Neutral)
             p = (torch.full((actor.n_needs,), 1.0 / actor.n_needs) if actor.needs_preset is None
@@ -100,6 +86,34 @@ class IVDACLearner:
             self.needs_prior = p / p.sum()
         else:
             self.needs_prior = None
+        self.need_names = list(env_info.get("need_names") or [])
+        self.learned_prior = cfg.needs == "learned" and cfg.needs_grad == "mirror_meta"
+        if self.learned_prior:
+            # the mean weights of each robot kind (logits, starting at the character prior)
+            self.critic["needs_prior"] = LearnedPrior(actor.n_kinds, self.needs_prior)
+        # env steps seen by update(): the clock of the needs-lr schedule and warm-up (restored
+        # from the training state's counters on resume)
+        self.env_steps = 0
+        params = list(actor.parameters()) + list(self.critic.parameters())
+        self.own_needs_lr = actor.needs is not None and (cfg.needs_lr_anneal_steps > 0
+                                                         or cfg.needs_lr_scale != 1.0)
+        # the needs network and the learned prior in parameter groups of their own so that their
+        # lr can be set alone (RMSprop / Adam are invariant to the loss scale, so a smaller
+        # needs_coef would not slow the needs network down; its learning rate does)
+        own = {}
+        if self.own_needs_lr:
+            own["needs"] = {id(p) for p in actor.needs.parameters()}
+        if self.learned_prior:
+            own["prior"] = {id(p) for p in self.critic["needs_prior"].parameters()}
+        taken = set().union(*own.values()) if own else set()
+        groups = [{"params": [p for p in params if id(p) not in taken]}]
+        self.group_index = {}
+        lr = {"needs": self.needs_lr(), "prior": cfg.lr * cfg.needs_prior_lr_scale}
+        for name, ids in own.items():
+            self.group_index[name] = len(groups)
+            groups.append({"params": [p for p in params if id(p) in ids], "lr": lr[name]})
+        self.optimizer = make_optimizer(groups if own else params, cfg)
+        self.params = params
 
     # ------------------------------------------------------------------ pieces
     def utility_values(self, obs: torch.Tensor, head: str = "value",
@@ -199,7 +213,8 @@ class IVDACLearner:
                                              b.state)                    # [B, T+1]
             td_ext = self.targets(b.extrinsic, v_ext.detach(), b) - v_ext[:, :T]
             out["ext_critic"] = masked_mean(td_ext ** 2, b.mask)
-            meta = self.meta_needs_loss(b, logp, td_ext.detach(), z[:, :T], v_tot.detach(), live)
+            meta = self.meta_needs_loss(b, logp, td_ext.detach(), self.meta_weights(z[:, :T]),
+                                        v_tot.detach(), live)
         if c.needs == "learned":
             out.update(self.needs_losses(z[:, :T], adv_vec, adv, b, live, meta))
         else:
@@ -219,8 +234,10 @@ class IVDACLearner:
         w = needs_mean(zt, c.needs_dist)
         if c.needs_grad == "advantage":
             needs = -masked_mean((w * adv_vec).sum(-1), live)               # Eq. (needs_grd)
-        elif c.needs_grad == "mirror":
-            target = mirror_target(adv_vec, live, self.needs_prior, c.needs_temperature)
+        elif c.needs_grad in ("mirror", "mirror_meta"):
+            prior = (self.needs_prior if not self.learned_prior
+                     else self.critic["needs_prior"].weights()[self.actor.agent_kind].detach())
+            target = mirror_target(adv_vec, live, prior, c.needs_temperature)
             needs = masked_mean(kl_divergence(target, w), live)
         elif c.needs_grad == "meta":
             needs = meta
@@ -233,12 +250,31 @@ class IVDACLearner:
         else:
             ent = -(w * torch.log(w.clamp_min(1e-8))).sum(-1)
         out = {"needs": needs, "needs_entropy": masked_mean(ent, live)}
-        if c.needs_kl_coef > 0:
+        if self.learned_prior:
+            # the prior moves by the meta-gradient; its KL to the character keeps it interior
+            out["needs_prior"] = meta
+            prior_w = self.critic["needs_prior"].weights()                 # [kinds, K]
+            if c.needs_kl_coef > 0:
+                out["needs_kl"] = kl_divergence(prior_w, self.needs_prior).mean()
+            names = self.need_names or [str(k) for k in range(prior_w.shape[-1])]
+            for name, v in zip(names, prior_w.detach().mean(0)):
+                out[f"needs_prior_{name}"] = v                           # mean over robot kinds
+        elif c.needs_kl_coef > 0:
             out["needs_kl"] = needs_kl(w, self.needs_prior, live)
         return out
 
+    def meta_weights(self, zt: torch.Tensor) -> torch.Tensor:
+        """The needs weights the meta-gradient differentiates: the needs network's (needs_grad
+        'meta'), or, for 'mirror_meta', their values with the gradient routed to the learned
+        prior: softmax(phi_k + log w - phi_k (detached)) = w, d/dphi_k the softmax Jacobian."""
+        w = needs_mean(zt, self.cfg.needs_dist)
+        if not self.learned_prior:
+            return w
+        phi = self.critic["needs_prior"].logits[self.actor.agent_kind]     # [n, K]
+        return torch.softmax(phi + (torch.log(w.detach().clamp_min(1e-8)) - phi.detach()), -1)
+
     def meta_needs_loss(self, b: Batch, logp: torch.Tensor, adv_ext: torch.Tensor,
-                        zt: torch.Tensor, v_tot: torch.Tensor, live: torch.Tensor) -> torch.Tensor:
+                        w: torch.Tensor, v_tot: torch.Tensor, live: torch.Tensor) -> torch.Tensor:
         """Extrinsic-anchored needs objective (a first-order LIIR / LIRPG meta-gradient).
 
         The policy step theta' = theta - alpha grad L_pi(theta; w) depends on the needs weights
@@ -247,14 +283,14 @@ class IVDACLearner:
         c_{t,i} = grad_theta log pi(a_{t,i}) . grad_theta L_ex (a directional derivative, taken by
         central differences). So the needs loss is mean_{t,i} c_{t,i} y_t(w): the innate return
         y_t(w) (targets from r_t = sum_i w_i . u_i, V_tot detached) rises where the step it
-        causes helps the extrinsic team critic, and the needs network cannot inflate it."""
+        causes helps the extrinsic team critic, and the needs network cannot inflate it.
+        w [B, T, n, K]: the weights to differentiate (:meth:`meta_weights`)."""
         c = self.cfg
         L_ex = -masked_mean(logp * adv_ext.unsqueeze(-1), live)
         params = list(self.actor.policy.parameters())
         h = torch.autograd.grad(L_ex, params, retain_graph=True)
         coef = directional_logp(self.actor, b, h) * live                   # [B, T, n]
         coef = coef / coef.pow(2).sum().div(live.sum().clamp_min(1.0)).sqrt().clamp_min(1e-12)
-        w = needs_mean(zt, c.needs_dist)
         r = ((w * b.utilities).sum(-1).sum(-1) + c.beta_extrinsic * b.extrinsic) * c.reward_scale
         y = self.targets(r, v_tot, b)                                       # [B, T], a function of w
         return masked_mean(coef * y.unsqueeze(-1), live)
@@ -265,7 +301,8 @@ class IVDACLearner:
         return (L["policy"] - c.entropy_coef * L["entropy"] + c.critic_coef * L["critic"]
                 + c.critic_coef * L.get("ext_critic", 0.0)
                 + c.category_coef * L["category"]
-                + needs_on * (c.needs_coef * L["needs"] - c.needs_entropy_coef * L["needs_entropy"]
+                + needs_on * (c.needs_coef * (L["needs"] + L.get("needs_prior", 0.0))
+                              - c.needs_entropy_coef * L["needs_entropy"]
                               + (c.needs_kl_coef * L["needs_kl"] if "needs_kl" in L else 0.0)))
 
     def needs_lr(self) -> float:
@@ -282,7 +319,7 @@ class IVDACLearner:
         L = self.losses(b)
         loss = self.total_loss(L)
         if self.own_needs_lr:
-            self.optimizer.param_groups[1]["lr"] = self.needs_lr()
+            self.optimizer.param_groups[self.group_index["needs"]]["lr"] = self.needs_lr()
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         gn = torch.nn.utils.clip_grad_norm_(self.params, self.cfg.grad_clip)
@@ -293,7 +330,7 @@ class IVDACLearner:
         out["grad_norm"] = float(gn.item())
         self.env_steps += b.env_steps
         if self.own_needs_lr:
-            out["needs_lr"] = self.optimizer.param_groups[1]["lr"]
+            out["needs_lr"] = self.optimizer.param_groups[self.group_index["needs"]]["lr"]
         return out
 
     # ------------------------------------------------------------------ state
@@ -302,6 +339,17 @@ class IVDACLearner:
 
     def load_state_dict(self, sd: dict[str, Any]) -> None:
         self.critic.load_state_dict(sd)
+
+
+class LearnedPrior(nn.Module):
+    """Learned mean needs weights per robot kind: softmax of logits that start at the prior p."""
+
+    def __init__(self, n_kinds: int, prior: torch.Tensor):
+        super().__init__()
+        self.logits = nn.Parameter(torch.log(prior).repeat(n_kinds, 1))     # [kinds, K]
+
+    def weights(self) -> torch.Tensor:
+        return torch.softmax(self.logits, -1)
 
 
 def kl_divergence(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
