@@ -31,10 +31,15 @@ def test_precedence_flags_and_overrides():
     ("algo.needs_grad=score", "dirichlet"),
     ("algo.td_lambda=1.5", "td_lambda"),
     ("algo.n_step=0", "n_step"),
+    ("ray_workers=0", "ray_workers"),
+    ("max_policy_lag=-1", "max_policy_lag"),
+    ("ray_sync=true", "ray_sync"),                   # 2 workers share a batch of 1 episode
+    ("algo.needs_prior_lr_scale=0", "needs_prior_lr_scale"),
 ])
 def test_bad_keys_and_values_rejected(override, match):
     with pytest.raises(ConfigError, match=match):
-        build_train_config(CONFIG_DIR / "train.yaml", overrides=[override])
+        build_train_config(CONFIG_DIR / "train.yaml", overrides=[override]
+                           + (["batch_episodes=1"] if override.startswith("ray_sync") else []))
 
 
 def test_unknown_algorithm():

@@ -76,6 +76,18 @@ def test_minibatches_split_a_batch_exactly():
         assert torch.equal(p.actions[0], batch.actions[b, :T])
 
 
+def test_concat_of_minibatches_is_the_batch():
+    _, batch, _ = _collect(InprocArenas(EnvFactory(SCENARIO), 3, 0))   # 47, 39, 59 steps
+    batch.behaviour_logp = torch.randn(batch.actions.shape) * batch.mask[..., None]  # 0 on padding
+    parts = batch.minibatches(1)
+    assert len({p.actions.shape[1] for p in parts}) > 1     # different lengths: padding is exercised
+    joined = type(batch).concat(parts)
+    for f, v in vars(batch).items():
+        assert torch.equal(getattr(joined, f), v), f
+    parts[0].behaviour_logp = None                          # kept only if every part has it
+    assert type(batch).concat(parts).behaviour_logp is None
+
+
 def test_minibatch_config_is_checked(tmp_path):
     with pytest.raises(ConfigError, match="minibatch_episodes"):
         build_train_config(None, "ivdac_mix", SCENARIO, 0, ["batch_episodes=8", "minibatch_episodes=3"])

@@ -1,5 +1,6 @@
 """ivrl_train --ray: two rollout workers on a local Ray head feed the learner, which corrects
-their policy lag with V-trace; a short run learns (beats random play) and logs the lags."""
+their policy lag with V-trace (or, --ray-sync, share each batch on-policy); a short run learns
+(beats random play) and logs the lags."""
 from __future__ import annotations
 
 import csv
@@ -14,16 +15,17 @@ from test_learning_slow import random_policy_metrics
 pytestmark = pytest.mark.timeout(600)
 
 
-def test_two_ray_workers_learn_homogeneous_long_range(tmp_path):
+@pytest.mark.parametrize("sync", [False, True], ids=["async", "sync"])
+def test_two_ray_workers_learn_homogeneous_long_range(tmp_path, sync):
     pytest.importorskip("ray")
     run = tmp_path / "run"
     with local_ray_head(num_cpus=2) as (address, env):
-        out = subprocess.run([sys.executable, "-m", "ivrl_ros.learning.train", "--algo", "vdac_mix",
-                              "--scenario", "homogeneous_long_range", "--ray", address,
-                              "--workers", "2", "--run-dir", str(run),
-                              "--set", "total_env_steps=20000", "--set", "eval_every=1000000",
-                              "--set", "log_every=1000", "--set", "tensorboard=false",
-                              "--set", "progress=false"],
+        cmd = [sys.executable, "-m", "ivrl_ros.learning.train", "--algo", "vdac_mix",
+               "--scenario", "homogeneous_long_range", "--ray", address, "--workers", "2",
+               "--run-dir", str(run), "--set", "total_env_steps=20000",
+               "--set", "eval_every=1000000", "--set", "log_every=1000",
+               "--set", "tensorboard=false", "--set", "progress=false"]
+        out = subprocess.run(cmd + (["--ray-sync"] if sync else []),
                              env=env, capture_output=True, text=True, timeout=500)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     with open(run / "eval.csv") as f:
@@ -33,6 +35,11 @@ def test_two_ray_workers_learn_homogeneous_long_range(tmp_path):
     rand_win, _ = random_policy_metrics()
     assert float(final["win_rate"]) >= rand_win + 0.3, final
     lags = [float(r["policy_lag"]) for r in rows]
+    if sync:
+        # every update is on one whole batch (8 episodes, 4 from each worker) of the newest policy
+        assert max(lags) == 0.0
+        assert [int(r["episodes"]) for r in rows][-1] == 8 * int(rows[-1]["updates"])
+        return
     assert max(lags) >= 0.5          # the workers did act with older policies (the corrected case)
     # batches beyond max_policy_lag (4) are dropped: rare with 2 workers (2-3 of ~130 under load)
     dropped, updates = float(rows[-1]["dropped_batches"]), float(rows[-1]["updates"])

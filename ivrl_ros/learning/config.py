@@ -254,7 +254,12 @@ class TrainConfig:
     """collect episodes with rollout workers on this Ray cluster ('auto' or host:port; None: in
     this process); see learning.ray_rollouts"""
     ray_workers: int = 2
-    """rollout workers on Ray (each holds batch_episodes arenas and asks for one CPU)"""
+    """rollout workers on Ray (each holds batch_episodes arenas, or its share of them with
+    ray_sync, and asks for one CPU)"""
+    ray_sync: bool = False
+    """Ray rollouts: split each batch across the workers, all acting with the newest weights, and
+    update on the joined batch (on-policy, the single-process algorithm; workers wait for the
+    update), instead of workers that never wait and act a version or two behind (V-trace)"""
     max_policy_lag: int = 4
     """Ray rollouts: batches acted by policies more than this many versions old are dropped
     (younger ones are corrected by V-trace)"""
@@ -265,12 +270,13 @@ class TrainConfig:
     def __post_init__(self):
         if self.ray_workers < 1 or self.max_policy_lag < 0:
             raise ConfigError("ray_workers must be >= 1 and max_policy_lag >= 0")
+        if self.ray_sync and self.ray_workers > self.batch_episodes:
+            raise ConfigError(f"ray_sync splits each batch across the workers: ray_workers "
+                              f"({self.ray_workers}) must be <= batch_episodes ({self.batch_episodes})")
         if self.ray_address and self.algo.learner != "ivdac":
             raise ConfigError(f"Ray rollouts act with policies a few versions old; learner "
                               f"{self.algo.learner!r} does not correct for that (V-trace is in "
                               "the IVDAC / VDAC learner): train it in one process")
-
-    def __post_init__(self):
         k, n = self.minibatch_episodes, self.batch_episodes
         if n < 1:
             raise ConfigError(f"batch_episodes: must be >= 1, got {n}")

@@ -51,6 +51,21 @@ class Batch:
         return Batch(**{f.name: getattr(self, f.name)[idx, :steps.get(f.name, T)]
                         for f in fields(Batch) if getattr(self, f.name) is not None})
 
+    @classmethod
+    def concat(cls, parts: Sequence["Batch"]) -> "Batch":
+        """Several batches as one, each zero-padded to the longest episode (the padding a
+        :class:`BatchBuffer` leaves); behaviour_logp is kept only if every part has it."""
+        T = max(int(p.actions.shape[1]) for p in parts)
+        out = {}
+        for f in fields(cls):
+            xs = [getattr(p, f.name) for p in parts]
+            if any(x is None for x in xs):
+                continue
+            L = T + 1 if f.name in ("obs", "state", "avail") else T
+            out[f.name] = torch.cat([torch.nn.functional.pad(x, [0, 0] * (x.dim() - 2)
+                                                             + [0, L - x.shape[1]]) for x in xs])
+        return cls(**out)
+
     def minibatches(self, k: int, by_length: bool = False) -> list["Batch"]:
         """Split into B / k batches of ``k`` episodes in collection order, or grouped by length
         (shortest first: least padding, but every split then gets one kind of episode, e.g. all

@@ -8,6 +8,12 @@ learner never makes a worker wait for an update: as soon as a batch arrives, tha
 its next episodes together with the newest weights the learner has, then the learner updates on
 the batch it got, with V-trace correcting for the versions it lags by (``learner.targets``).
 Batches more than ``max_policy_lag`` versions old are dropped and counted.
+
+``sync=True`` (``ray_sync``) is the synchronous alternative (A2C-style data parallelism): each
+batch is split across the workers, all of them act with the newest weights, and the learner
+updates on the joined batch. Every batch is on-policy (lag 0) and the same size as in one
+process, so learning per env step is the single-process algorithm's; only collection runs in
+parallel, and the workers wait while the learner updates.
 """
 from __future__ import annotations
 
@@ -64,29 +70,40 @@ class RayRollouts:
 
     def __init__(self, address: str, workers: int, spec: dict[str, Any], scenario: str,
                  env_overrides: dict[str, Any], batch_episodes: int, seed: int,
-                 max_policy_lag: int, first_episode: int, weights: bytes):
+                 max_policy_lag: int, first_episode: int, weights: bytes, sync: bool = False):
         import ray
 
         self.owns_ray = not ray.is_initialized()
         if self.owns_ray:
             ray.init(address=address, log_to_driver=False,
                      runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}})
-        self.ray, self.seed, self.n = ray, seed, batch_episodes
+        self.ray, self.seed, self.n, self.sync = ray, seed, batch_episodes, sync
         self.max_lag = max_policy_lag
+        # sync: worker i plays share[i] of each batch's episodes (the batch split as evenly as
+        # possible); async: every worker plays whole batches
+        self.share = ([batch_episodes // workers + (i < batch_episodes % workers) for i in range(workers)]
+                      if sync else [batch_episodes] * workers)
+        if min(self.share) < 1:
+            raise ValueError(f"ray_sync splits a batch of {batch_episodes} episodes across "
+                             f"{workers} workers: use at most {batch_episodes} workers")
         remote = ray.remote(num_cpus=1)(RolloutWorker)
-        self.workers = [remote.remote(spec, scenario, dict(env_overrides), batch_episodes, seed, i)
+        self.workers = [remote.remote(spec, scenario, dict(env_overrides), self.share[i], seed, i)
                         for i in range(workers)]
         self.next_episode = first_episode
         self.blob: Any = ray.put(weights)  # ray object ref of the newest weights
         self.pending: dict[Any, int] = {}  # job ref -> worker index
         self.dropped = 0
-        for i in range(workers):
-            self._dispatch(i)
+        if not sync:
+            for i in range(workers):
+                self._dispatch(i)
 
-    def _dispatch(self, i: int) -> None:
-        seeds = [sim.episode_seed(self.seed, self.next_episode + e) for e in range(self.n)]
-        self.next_episode += self.n
-        self.pending[self.workers[i].collect.remote(seeds, self.blob)] = i
+    def _dispatch(self, i: int) -> Any:
+        k = self.share[i]
+        seeds = [sim.episode_seed(self.seed, self.next_episode + e) for e in range(k)]
+        self.next_episode += k
+        ref = self.workers[i].collect.remote(seeds, self.blob)
+        self.pending[ref] = i
+        return ref
 
     def publish(self, blob: bytes) -> None:
         """The learner's new weights: every job dispatched from now on carries them."""
@@ -94,7 +111,18 @@ class RayRollouts:
 
     def next(self, learner_version: int) -> tuple[Batch, EpisodeStats, int]:
         """The next batch that is at most ``max_policy_lag`` versions old, its statistics and its
-        lag; the worker that sent it is given its next episodes first."""
+        lag; the worker that sent it is given its next episodes first. Sync: the next batch,
+        collected by all the workers with the newest weights (lag 0)."""
+        if self.sync:
+            refs = [self._dispatch(i) for i in range(len(self.workers))]
+            outs = self.ray.get(refs)
+            for ref in refs:
+                del self.pending[ref]
+            batches = [Batch(**{k: torch.from_numpy(np.array(v)) for k, v in o["batch"].items()})
+                       for o in outs]
+            batch = Batch.concat(batches)
+            batch.behaviour_logp = None   # acted by the learner's current policy: on-policy
+            return batch, EpisodeStats.concat([o["stats"] for o in outs]), 0
         while True:
             (ref,), _ = self.ray.wait(list(self.pending), num_returns=1)
             i = self.pending.pop(ref)

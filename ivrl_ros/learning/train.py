@@ -82,7 +82,7 @@ class Trainer:
             self.rollouts = RayRollouts(cfg.ray_address, cfg.ray_workers, actor_spec(self.actor),
                                         cfg.scenario, cfg.env_overrides, cfg.batch_episodes,
                                         cfg.seed, cfg.max_policy_lag, self.counters.episodes,
-                                        self.actor.weights_blob())
+                                        self.actor.weights_blob(), sync=cfg.ray_sync)
         with open(self.run_dir / "config.yaml", "w") as f:
             yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
         with open(self.run_dir / ("provenance_resume.json" if resume else "provenance.json"), "w") as f:
@@ -293,6 +293,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--ray", default=None, metavar="auto|ADDRESS",
                    help="collect episodes with rollout workers on a Ray cluster (ray_address)")
     p.add_argument("--workers", type=int, default=None, help="Ray rollout workers (ray_workers)")
+    p.add_argument("--ray-sync", action="store_true",
+                   help="Ray workers share each batch and act with the newest weights (ray_sync)")
     return p.parse_args(argv)
 
 
@@ -310,7 +312,8 @@ def main(argv=None) -> int:
             if args.env and args.scenario:
                 raise ConfigError("give --scenario or --env, not both")
             ray_over = ([f"ray_address={args.ray}"] if args.ray else []) + (
-                [f"ray_workers={args.workers}"] if args.workers else [])
+                [f"ray_workers={args.workers}"] if args.workers else []) + (
+                ["ray_sync=true"] if args.ray_sync else [])
             cfg = build_train_config(args.config, args.algo, args.env or args.scenario, args.seed,
                                      ray_over + args.overrides)
             trainer = Trainer(cfg, run_dir=args.run_dir)
