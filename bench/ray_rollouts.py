@@ -4,10 +4,13 @@
         [--workers 1 2]
 
 In one run: the same training (vdac_mix, batch 8, seed 0) for ``--steps`` env steps in this
-process and with 1, 2, ... rollout workers on a local Ray instance (one CPU each). Prints end-to-end
-env steps/s and the ratio to the single process, the learner's update time per batch, each
-worker's collection rate, the mean policy lag and the dropped batches, and a scaling estimate:
-the learner keeps up with N workers while N x (worker rate) < (batch env steps) / (update time).
+process and with 1, 2, ... rollout workers on a local Ray instance (one CPU each), first
+asynchronous (workers never wait, V-trace), then synchronous (``ray_sync``: the workers share each
+batch, on-policy). Prints end-to-end env steps/s and the ratio to the single process, the
+learner's update time per batch, each worker's collection rate, the mean policy lag and the
+dropped batches, and scaling estimates: asynchronous workers keep the learner busy while
+N x (worker rate) < (batch env steps) / (update time); synchronous ones are bounded by Amdahl's
+law, (batch env steps) / (collection time / N + update time).
 """
 from __future__ import annotations
 
@@ -27,12 +30,14 @@ from ivrl_ros.learning.config import build_train_config  # noqa: E402
 from ivrl_ros.learning.train import Trainer  # noqa: E402
 
 
-def run(scenario: str, steps: int, tmp: Path, workers: int | None, address: str | None) -> dict:
+def run(scenario: str, steps: int, tmp: Path, workers: int | None, address: str | None,
+        sync: bool = False) -> dict:
+    name = "inproc" if workers is None else f"ray{workers}{'_sync' if sync else ''}"
     over = [f"total_env_steps={steps}", "eval_every=100000000", "eval_episodes=1",
             "tensorboard=false", "progress=false", "log_every=2000", f"runs_dir={tmp}",
-            f"run_name={'inproc' if workers is None else f'ray{workers}'}"]
+            f"run_name={name}"]
     if workers is not None:
-        over += [f"ray_address={address}", f"ray_workers={workers}"]
+        over += [f"ray_address={address}", f"ray_workers={workers}", f"ray_sync={str(sync).lower()}"]
     cfg = build_train_config(ROOT / "config" / "train.yaml", "vdac_mix", scenario, 0, over)
     trainer = Trainer(cfg)
     t0 = time.perf_counter()
@@ -67,17 +72,23 @@ def main(argv=None) -> int:
         base = run(a.scenario, a.steps, Path(tmp), None, None)
         worker_rate = base["batch_steps"] / base["collect_s"]
         print(f"{a.scenario}, vdac_mix, batch 8, {a.steps} env steps each")
-        print(f"  one process   {base['sps']:7.0f} env steps/s  (1.00x)  update {base['update_s'] * 1e3:.0f} ms "
+        print(f"  {'one process':<19} {base['sps']:7.0f} env steps/s  (1.00x)  update {base['update_s'] * 1e3:.0f} ms "
               f"per batch of {base['batch_steps']:.0f} steps, collection {worker_rate:.0f} steps/s")
-        for w in a.workers:
-            r = run(a.scenario, a.steps, Path(tmp), w, address)
-            print(f"  ray {w} worker{'s' if w > 1 else ' '} {r['sps']:7.0f} env steps/s  "
-                  f"({r['sps'] / base['sps']:.2f}x)  update {r['update_s'] * 1e3:.0f} ms, "
-                  f"mean policy lag {r['lag']:.2f}, dropped batches {r['dropped']}")
+        for sync in (False, True):
+            for w in a.workers:
+                r = run(a.scenario, a.steps, Path(tmp), w, address, sync)
+                label = f"ray {w} worker{'s' if w > 1 else ''}{', sync' if sync else ''}"
+                print(f"  {label:<19} {r['sps']:7.0f} env steps/s  "
+                      f"({r['sps'] / base['sps']:.2f}x)  update {r['update_s'] * 1e3:.0f} ms, "
+                      f"mean policy lag {r['lag']:.2f}, dropped batches {r['dropped']}")
         cap = base["batch_steps"] / base["update_s"]
-        print(f"  scaling estimate: the learner absorbs {cap:.0f} env steps/s (batch / update time); "
-              f"one worker collects ~{worker_rate:.0f}/s, so ~{cap / worker_rate:.0f} workers "
+        print(f"  scaling estimate, async: the learner absorbs {cap:.0f} env steps/s (batch / update "
+              f"time); one worker collects ~{worker_rate:.0f}/s, so ~{cap / worker_rate:.0f} workers "
               "saturate it (beyond that, raise batch_episodes or the learner's speed)")
+        sync_cap = ", ".join(f"{n} workers {base['batch_steps'] / (base['collect_s'] / n + base['update_s']):.0f}"
+                             for n in (2, 4, 8))
+        print(f"  scaling estimate, sync (collection / N + update per batch): {sync_cap} env steps/s, "
+              f"at most {cap:.0f}")
     ray.shutdown()
     return 0
 

@@ -95,6 +95,32 @@ def test_minibatch_config_is_checked(tmp_path):
         build_train_config(None, "ivdac_mix", SCENARIO, 0, ["vec_mode=batchd"])
 
 
+def test_minibatch_vtrace_corrects_the_later_updates_of_a_batch(tmp_path):
+    from ivrl_ros.learning.acting import behaviour_log_probs
+    from ivrl_ros.learning.train import Trainer
+    import sim
+
+    def after_one_batch(vtrace: bool, minibatch: int):
+        cfg = build_train_config(None, "ivdac_mix_ff", SCENARIO, 0, [
+            "vec_mode=batched", "batch_episodes=4", f"minibatch_episodes={minibatch}",
+            f"minibatch_vtrace={str(vtrace).lower()}", f"runs_dir={tmp_path}", "tensorboard=false",
+            "progress=false", "algo.needs_warmup_steps=0", f"run_name=v{vtrace}_{minibatch}"])
+        t = Trainer(cfg)
+        batch, _ = t.runner.run(greedy=False, seeds=[sim.episode_seed(0, e) for e in range(4)])
+        acted = behaviour_log_probs(t.actor, batch)
+        t.update(batch)
+        params = torch.cat([p.detach().flatten() for p in t.actor.parameters()])
+        return params, batch, acted
+
+    plain, b0, _ = after_one_batch(False, 2)
+    corrected, b1, acted = after_one_batch(True, 2)
+    assert b0.behaviour_logp is None
+    torch.testing.assert_close(b1.behaviour_logp, acted)       # the policy that collected
+    assert not torch.allclose(plain, corrected)                # the 2nd update saw rho != 1
+    # one update per batch is on-policy: the log-probabilities change nothing (rho = c = 1)
+    torch.testing.assert_close(after_one_batch(False, 4)[0], after_one_batch(True, 4)[0])
+
+
 def test_fast_setting_trains_end_to_end(tmp_path):
     run = tmp_path / "fast"
     assert main(["--algo", "ivdac_mix_ff", "--scenario", SCENARIO, "--run-dir", str(run),

@@ -395,3 +395,14 @@ def _gamma(alpha: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
     out = torch.where(todo, d, out)
     u = torch.rand(a.shape, generator=gen)
     return torch.where(boost, out * u.clamp_min(1e-30) ** (1.0 / alpha), out)
+
+
+def behaviour_log_probs(actor: "Actor", batch) -> torch.Tensor:
+    """log pi(a_i,t | o_i,t) [B, T, n] of a Batch's actions under ``actor`` (whole episodes from
+    their first step, so the recurrent state is the one that acted): what V-trace divides by
+    when the batch is learned from by a later policy version."""
+    T = batch.actions.shape[1]
+    with torch.no_grad():
+        lg = masked_logits(actor.sequence_logits(batch.obs)[:, :T], batch.avail[:, :T])
+        logp = torch.log_softmax(lg, -1)
+        return logp.gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1)

@@ -220,6 +220,10 @@ class TrainConfig:
     """episodes per gradient step: 0 = the whole batch (one update per batch); k > 0 splits each
     batch into batch_episodes / k updates of k episodes (in collection order), so many arenas
     collect at once while the updates per env step stay those of batches of k"""
+    minibatch_vtrace: bool = False
+    """minibatch_episodes: record the collecting policy's log-probabilities so that V-trace
+    corrects the later updates of a batch, whose episodes an older version acted (IVDAC / VDAC
+    learners with off_policy vtrace); False: every split is learned from as if on-policy"""
     vec_mode: Literal["inproc", "subproc", "batched"] = "inproc"
     """arenas stepped one by one in this process, in worker processes, or as one sim.VecEnv
     (batched rules; the same episodes as inproc, faster)"""

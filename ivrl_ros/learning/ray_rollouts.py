@@ -25,17 +25,8 @@ import torch
 
 import sim
 
+from .acting import behaviour_log_probs
 from .episodes import Batch, EpisodeStats
-from .baselines.common import masked_log_probs
-
-
-def behaviour_log_probs(actor, batch: Batch) -> torch.Tensor:
-    """log pi(a_i,t | o_i,t) [B, T, n] of the batch's actions under ``actor`` (whole episodes
-    from their first step, so the recurrent state is the one that acted)."""
-    T = batch.actions.shape[1]
-    with torch.no_grad():
-        logp = masked_log_probs(actor.sequence_logits(batch.obs)[:, :T], batch.avail[:, :T])
-        return logp.gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1)
 
 
 class RolloutWorker:

@@ -29,6 +29,7 @@ import sim
 from sim.config import ConfigError, from_dict
 
 from . import checkpoint as ckpt, envs
+from .acting import behaviour_log_probs
 from .config import CONFIG_DIR, REPO_ROOT, TrainConfig, build_train_config, to_dict
 from .episodes import EpisodeStats
 from .metrics import CSVLog, TBLog, plot_run
@@ -225,10 +226,13 @@ class Trainer:
 
     def update(self, batch) -> dict[str, float]:
         """One learner update on the batch, or one per minibatch of ``minibatch_episodes``
-        episodes (metrics averaged over them)."""
+        episodes (metrics averaged over them; ``minibatch_vtrace``: V-trace-corrected)."""
         k = self.cfg.minibatch_episodes
         if not k or k >= len(batch.mask):
             return self.learner.update(batch)
+        if self.cfg.minibatch_vtrace and batch.behaviour_logp is None:
+            # the policy that acted; every update after the first learns from an older one's data
+            batch.behaviour_logp = behaviour_log_probs(self.actor, batch)
         parts = [self.learner.update(mb) for mb in batch.minibatches(k)]
         return {key: float(np.mean([p[key] for p in parts])) for key in parts[0]}
 
