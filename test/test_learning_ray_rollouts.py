@@ -44,3 +44,38 @@ def test_two_ray_workers_learn_homogeneous_long_range(tmp_path, sync):
     # batches beyond max_policy_lag (4) are dropped: rare with 2 workers (2-3 of ~130 under load)
     dropped, updates = float(rows[-1]["dropped_batches"]), float(rows[-1]["updates"])
     assert dropped <= 0.05 * (updates + dropped), (dropped, updates)
+
+
+def test_one_sync_worker_reproduces_the_single_process_run(tmp_path):
+    # ray_sync is the single-process algorithm with collection moved to workers: with one worker
+    # (sampling from the trainer's seed) every batch, update and weight is the same, up to float
+    # rounding (the batch arrives as fresh contiguous arrays, not views of the arenas' buffer)
+    pytest.importorskip("ray")
+    import torch
+    from ivrl_ros.learning.acting import Actor
+
+    base = [sys.executable, "-m", "ivrl_ros.learning.train", "--algo", "vdac_mix",
+            "--scenario", "homogeneous_long_range", "--set", "total_env_steps=3000",
+            "--set", "eval_every=1000000", "--set", "eval_episodes=4", "--set", "log_every=500",
+            "--set", "tensorboard=false", "--set", "progress=false"]
+    with local_ray_head(num_cpus=1) as (address, env):
+        runs = {}
+        for name, extra in (("inproc", []), ("sync", ["--ray", address, "--workers", "1", "--ray-sync"])):
+            runs[name] = tmp_path / name
+            out = subprocess.run(base + ["--run-dir", str(runs[name])] + extra, env=env,
+                                 capture_output=True, text=True, timeout=300)
+            assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    rows = {}
+    for name, run in runs.items():
+        with open(run / "train.csv") as f:
+            rows[name] = list(csv.DictReader(f))
+    learned = ("env_steps", "episodes", "updates", "loss", "policy", "critic", "entropy",
+               "train_win_rate")
+    assert len(rows["inproc"]) == len(rows["sync"]) > 3
+    for a, b in zip(rows["inproc"], rows["sync"]):
+        assert [a[k] for k in learned[:3]] == [b[k] for k in learned[:3]]   # the same episodes
+        assert [float(a[k]) for k in learned[3:]] == pytest.approx([float(b[k]) for k in learned[3:]],
+                                                                  rel=1e-4, abs=1e-5)
+    w = [Actor.from_checkpoint(run / "checkpoint.pt").state_dict() for run in runs.values()]
+    for k in w[0]:
+        torch.testing.assert_close(w[0][k], w[1][k], rtol=1e-4, atol=1e-5)

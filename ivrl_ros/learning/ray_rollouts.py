@@ -39,7 +39,9 @@ class RolloutWorker:
         from .training_state import actor_from_spec
 
         self.actor = actor_from_spec(spec)
-        self.actor.seed(seed + 7919 * (index + 1))
+        # worker 0 samples like the single-process trainer (which does not sample with Ray): one
+        # sync worker reproduces the single-process run exactly
+        self.actor.seed(seed + 7919 * index)
         self.arenas = InprocArenas(EnvFactory(scenario, env_overrides), n_envs, seed)
         self.runner = EpisodeRunner(self.arenas, self.actor, self.actor.env_info)
 
