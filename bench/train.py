@@ -7,7 +7,8 @@ Settings (each measured with its own arena-only rate at the same number of arena
   default  today's trainer: ivdac_mix (GRU), 8 arenas stepped one by one, one update per 8 episodes
   fast     ivdac_mix_ff (feed-forward), one sim.VecEnv of 32 arenas, 4 updates of 8 episodes per
            collection (the updates per env step of the default)
-  fast64   the same with 64 arenas, 8 updates of 8 episodes per collection
+  fast_vtrace  fast, its later minibatch updates corrected by V-trace (minibatch_vtrace)
+  fast64   fast with 64 arenas, 8 updates of 8 episodes per collection
   fast_gru ivdac_mix (GRU) on fast64's collection (64 arenas, 8 updates of 8)
   fast_big ivdac_mix_ff, 64 arenas, one update per 64 episodes (the cheapest update per step)
 arena-only = random available actions through the same arenas (the floor of collection);
@@ -38,6 +39,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = {   # name: (algorithm, --set overrides)
     "default": ("ivdac_mix", ["batch_episodes=8", "vec_mode=inproc"]),
     "fast": ("ivdac_mix_ff", ["batch_episodes=32", "vec_mode=batched", "minibatch_episodes=8"]),
+    "fast_vtrace": ("ivdac_mix_ff", ["batch_episodes=32", "vec_mode=batched", "minibatch_episodes=8",
+                                     "minibatch_vtrace=true"]),
     "fast64": ("ivdac_mix_ff", ["batch_episodes=64", "vec_mode=batched", "minibatch_episodes=8"]),
     "fast_gru": ("ivdac_mix", ["batch_episodes=64", "vec_mode=batched", "minibatch_episodes=8"]),
     "fast_big": ("ivdac_mix_ff", ["batch_episodes=64", "vec_mode=batched"]),
