@@ -10,7 +10,8 @@ batch, on-policy). Prints end-to-end env steps/s and the ratio to the single pro
 learner's update time per batch, each worker's collection rate, the mean policy lag and the
 dropped batches, and scaling estimates: asynchronous workers keep the learner busy while
 N x (worker rate) < (batch env steps) / (update time); synchronous ones are bounded by Amdahl's
-law, (batch env steps) / (collection time / N + update time).
+law, (batch env steps) / (collection time / N + update time + the per-batch overhead measured
+with the fewest workers).
 """
 from __future__ import annotations
 
@@ -74,9 +75,10 @@ def main(argv=None) -> int:
         print(f"{a.scenario}, vdac_mix, batch 8, {a.steps} env steps each")
         print(f"  {'one process':<19} {base['sps']:7.0f} env steps/s  (1.00x)  update {base['update_s'] * 1e3:.0f} ms "
               f"per batch of {base['batch_steps']:.0f} steps, collection {worker_rate:.0f} steps/s")
+        measured = {}
         for sync in (False, True):
             for w in a.workers:
-                r = run(a.scenario, a.steps, Path(tmp), w, address, sync)
+                r = measured[w, sync] = run(a.scenario, a.steps, Path(tmp), w, address, sync)
                 label = f"ray {w} worker{'s' if w > 1 else ''}{', sync' if sync else ''}"
                 print(f"  {label:<19} {r['sps']:7.0f} env steps/s  "
                       f"({r['sps'] / base['sps']:.2f}x)  update {r['update_s'] * 1e3:.0f} ms, "
@@ -85,10 +87,16 @@ def main(argv=None) -> int:
         print(f"  scaling estimate, async: the learner absorbs {cap:.0f} env steps/s (batch / update "
               f"time); one worker collects ~{worker_rate:.0f}/s, so ~{cap / worker_rate:.0f} workers "
               "saturate it (beyond that, raise batch_episodes or the learner's speed)")
-        sync_cap = ", ".join(f"{n} workers {base['batch_steps'] / (base['collect_s'] / n + base['update_s']):.0f}"
-                             for n in (2, 4, 8))
-        print(f"  scaling estimate, sync (collection / N + update per batch): {sync_cap} env steps/s, "
-              f"at most {cap:.0f}")
+        # the per-batch cost a sync worker adds (dispatch, weights, transfer, waiting), measured
+        # with the fewest workers: the batch time beyond collection / N + update
+        w0 = min(a.workers)
+        extra = (base["batch_steps"] / measured[w0, True]["sps"]
+                 - base["collect_s"] / w0 - measured[w0, True]["update_s"])
+        sync_cap = ", ".join(
+            f"{n} workers {base['batch_steps'] / (base['collect_s'] / n + base['update_s'] + max(extra, 0.0)):.0f}"
+            for n in (2, 4, 8))
+        print(f"  scaling estimate, sync (collection / N + update + {extra * 1e3:.0f} ms measured "
+              f"overhead per batch): {sync_cap} env steps/s, at most {cap:.0f}")
     ray.shutdown()
     return 0
 

@@ -45,13 +45,16 @@ class RolloutWorker:
         self.arenas = InprocArenas(EnvFactory(scenario, env_overrides), n_envs, seed)
         self.runner = EpisodeRunner(self.arenas, self.actor, self.actor.env_info)
 
-    def collect(self, seeds: Sequence[int], blob: bytes | None) -> dict[str, Any]:
-        """Load ``blob`` (if given), play one episode per seed; the batch as numpy arrays."""
+    def collect(self, seeds: Sequence[int], blob: bytes | None,
+                behaviour: bool = True) -> dict[str, Any]:
+        """Load ``blob`` (if given), play one episode per seed; the batch as numpy arrays, with
+        the behaviour log-probabilities unless ``behaviour`` is False (sync: on-policy)."""
         if blob is not None:
             self.actor.load_weights_blob(blob)
         t0 = time.time()
         batch, stats = self.runner.run(greedy=False, seeds=list(seeds))
-        batch.behaviour_logp = behaviour_log_probs(self.actor, batch)
+        if behaviour:
+            batch.behaviour_logp = behaviour_log_probs(self.actor, batch)
         arrays = {k: v.numpy().copy() for k, v in vars(batch).items() if v is not None}
         return {"batch": arrays, "stats": stats, "version": self.actor.version,
                 "collect_s": time.time() - t0}
@@ -94,7 +97,7 @@ class RayRollouts:
         k = self.share[i]
         seeds = [sim.episode_seed(self.seed, self.next_episode + e) for e in range(k)]
         self.next_episode += k
-        ref = self.workers[i].collect.remote(seeds, self.blob)
+        ref = self.workers[i].collect.remote(seeds, self.blob, not self.sync)
         self.pending[ref] = i
         return ref
 
@@ -113,8 +116,7 @@ class RayRollouts:
                 del self.pending[ref]
             batches = [Batch(**{k: torch.from_numpy(np.array(v)) for k, v in o["batch"].items()})
                        for o in outs]
-            batch = Batch.concat(batches)
-            batch.behaviour_logp = None   # acted by the learner's current policy: on-policy
+            batch = Batch.concat(batches)   # acted by the learner's current policy: on-policy
             return batch, EpisodeStats.concat([o["stats"] for o in outs]), 0
         while True:
             (ref,), _ = self.ray.wait(list(self.pending), num_returns=1)
