@@ -10,11 +10,11 @@ from ivrl_ros.learning.runner import EpisodeRunner, InprocArenas
 from toy_env import ToyNeedsEnv
 
 
-def setup(n_envs=4, **cfg_kw):
+def setup(n_envs=4, env_kw=None, **cfg_kw):
     torch.manual_seed(0)
     model = cfg_kw.pop("model", ModelConfig())
     cfg = AlgoConfig(model=model, **cfg_kw)
-    mk = lambda s: ToyNeedsEnv(seed=s, pay=(0, 1), good=(2, 3))
+    mk = lambda s: ToyNeedsEnv(seed=s, pay=(0, 1), good=(2, 3), **(env_kw or {}))
     info = mk(0).get_env_info()
     preset = [0.7, 0.3] if cfg.needs == "fixed" else None
     actor = Actor(cfg, info, preset)

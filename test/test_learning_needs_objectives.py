@@ -140,17 +140,7 @@ def test_mirror_meta_routes_the_meta_gradient_to_the_prior_and_the_mirror_loss_t
 
 
 def _toy_with_team_against_category_b(**cfg_kw):
-    from ivrl_ros.learning.acting import Actor
-    from ivrl_ros.learning.config import AlgoConfig
-    from toy_env import ToyNeedsEnv
-    torch.manual_seed(0)
-    cfg = AlgoConfig(gamma=0.0, **cfg_kw)
-    mk = lambda s: ToyNeedsEnv(seed=s, pay=(0, 1), good=(2, 3), extrinsic_sign=(1.0, -1.0))
-    info = mk(0).get_env_info()
-    actor = Actor(cfg, info, None)
-    actor.seed(0)
-    learner = make_learner(actor, info, cfg)
-    return actor, learner, EpisodeRunner(InprocArenas(mk, 8, 0), actor, info)
+    return setup(n_envs=8, env_kw={"extrinsic_sign": (1.0, -1.0)}, gamma=0.0, **cfg_kw)
 
 
 def test_learned_prior_moves_the_mean_weights_to_what_the_team_reward_pays():

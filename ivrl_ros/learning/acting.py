@@ -24,8 +24,8 @@ import torch.nn as nn
 
 from . import checkpoint as ckpt
 from .config import AlgoConfig, algo_from_dict, to_dict
-from .networks import (build_needs, build_trunks, dirichlet_concentration, masked_logits,
-                       needs_mean)
+from .networks import (build_needs, build_trunks, dirichlet_concentration, masked_log_probs,
+                       masked_logits, needs_mean)
 from .selection import PolicyOutputError, StepOutputs
 from .selection import check_outputs as check_step_outputs
 
@@ -403,6 +403,5 @@ def behaviour_log_probs(actor: "Actor", batch) -> torch.Tensor:
     when the batch is learned from by a later policy version."""
     T = batch.actions.shape[1]
     with torch.no_grad():
-        lg = masked_logits(actor.sequence_logits(batch.obs)[:, :T], batch.avail[:, :T])
-        logp = torch.log_softmax(lg, -1)
+        logp = masked_log_probs(actor.sequence_logits(batch.obs)[:, :T], batch.avail[:, :T])
         return logp.gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1)

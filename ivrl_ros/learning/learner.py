@@ -105,14 +105,14 @@ class IVDACLearner:
             own["needs"] = {id(p) for p in actor.needs.parameters()}
         if self.learned_prior:
             own["prior"] = {id(p) for p in self.critic["needs_prior"].parameters()}
-        taken = set().union(*own.values()) if own else set()
+        taken = set().union(*own.values())
         groups = [{"params": [p for p in params if id(p) not in taken]}]
         self.group_index = {}
         lr = {"needs": self.needs_lr(), "prior": cfg.lr * cfg.needs_prior_lr_scale}
         for name, ids in own.items():
             self.group_index[name] = len(groups)
             groups.append({"params": [p for p in params if id(p) in ids], "lr": lr[name]})
-        self.optimizer = make_optimizer(groups if own else params, cfg)
+        self.optimizer = make_optimizer(groups, cfg)
         self.params = params
 
     # ------------------------------------------------------------------ pieces

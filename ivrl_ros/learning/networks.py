@@ -124,6 +124,11 @@ def masked_logits(logits: torch.Tensor, avail: torch.Tensor) -> torch.Tensor:
     return logits.masked_fill(avail <= 0, -1e10)
 
 
+def masked_log_probs(logits: torch.Tensor, avail: torch.Tensor) -> torch.Tensor:
+    """log pi over the available actions (unavailable ones get ~ -inf)."""
+    return torch.log_softmax(masked_logits(logits, avail), -1)
+
+
 def dirichlet_concentration(z: torch.Tensor) -> torch.Tensor:
     """Needs-head output -> Dirichlet concentrations (> 0; mean = softmax-like weights)."""
     return F.softplus(z) + 1e-3

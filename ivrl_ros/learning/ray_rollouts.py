@@ -60,6 +60,11 @@ class RolloutWorker:
                 "collect_s": time.time() - t0}
 
 
+def _batch_of(out: dict[str, Any]) -> Batch:
+    """A worker's reply as a Batch (writable copies of the arrays Ray hands back read-only)."""
+    return Batch(**{k: torch.from_numpy(np.array(v)) for k, v in out["batch"].items()})
+
+
 class RayRollouts:
     """The learner's side: ``workers`` RolloutWorkers kept busy, batches handed out in arrival
     order (``next``), new weights passed along with each worker's next job (``publish``)."""
@@ -79,9 +84,6 @@ class RayRollouts:
         # possible); async: every worker plays whole batches
         self.share = ([batch_episodes // workers + (i < batch_episodes % workers) for i in range(workers)]
                       if sync else [batch_episodes] * workers)
-        if min(self.share) < 1:
-            raise ValueError(f"ray_sync splits a batch of {batch_episodes} episodes across "
-                             f"{workers} workers: use at most {batch_episodes} workers")
         remote = ray.remote(num_cpus=1)(RolloutWorker)
         self.workers = [remote.remote(spec, scenario, dict(env_overrides), self.share[i], seed, i)
                         for i in range(workers)]
@@ -91,15 +93,14 @@ class RayRollouts:
         self.dropped = 0
         if not sync:
             for i in range(workers):
-                self._dispatch(i)
+                self.pending[self._dispatch(i)] = i
 
     def _dispatch(self, i: int) -> Any:
+        """Worker ``i``'s next episodes with the newest weights; the job's ref."""
         k = self.share[i]
         seeds = [sim.episode_seed(self.seed, self.next_episode + e) for e in range(k)]
         self.next_episode += k
-        ref = self.workers[i].collect.remote(seeds, self.blob, not self.sync)
-        self.pending[ref] = i
-        return ref
+        return self.workers[i].collect.remote(seeds, self.blob, not self.sync)
 
     def publish(self, blob: bytes) -> None:
         """The learner's new weights: every job dispatched from now on carries them."""
@@ -110,26 +111,19 @@ class RayRollouts:
         lag; the worker that sent it is given its next episodes first. Sync: the next batch,
         collected by all the workers with the newest weights (lag 0)."""
         if self.sync:
-            refs = [self._dispatch(i) for i in range(len(self.workers))]
-            outs = self.ray.get(refs)
-            for ref in refs:
-                del self.pending[ref]
-            batches = [Batch(**{k: torch.from_numpy(np.array(v)) for k, v in o["batch"].items()})
-                       for o in outs]
-            batch = Batch.concat(batches)   # acted by the learner's current policy: on-policy
+            outs = self.ray.get([self._dispatch(i) for i in range(len(self.workers))])
+            batch = Batch.concat([_batch_of(o) for o in outs])   # the current policy's: on-policy
             return batch, EpisodeStats.concat([o["stats"] for o in outs]), 0
         while True:
             (ref,), _ = self.ray.wait(list(self.pending), num_returns=1)
             i = self.pending.pop(ref)
             out = self.ray.get(ref)
-            self._dispatch(i)
+            self.pending[self._dispatch(i)] = i
             lag = learner_version - int(out["version"])
             if lag > self.max_lag:
                 self.dropped += 1
                 continue
-            arrays = out["batch"]
-            batch = Batch(**{k: torch.from_numpy(np.array(v)) for k, v in arrays.items()})  # writable
-            return batch, out["stats"], lag
+            return _batch_of(out), out["stats"], lag
 
     def close(self) -> None:
         for w in self.workers:

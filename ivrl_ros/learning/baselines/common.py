@@ -11,7 +11,7 @@ import torch.nn as nn
 from ..acting import Actor
 from ..config import AlgoConfig
 from ..learner import make_optimizer
-from ..networks import masked_logits
+from ..networks import masked_log_probs  # noqa: F401 (the baselines import it from here)
 
 
 class BaselineLearner:
@@ -66,6 +66,3 @@ def alive_mask(avail: torch.Tensor) -> torch.Tensor:
     return (avail[..., 1:].sum(-1) > 0).to(torch.float32)
 
 
-def masked_log_probs(logits: torch.Tensor, avail: torch.Tensor) -> torch.Tensor:
-    """log pi over the available actions (unavailable ones get ~ -inf)."""
-    return torch.log_softmax(masked_logits(logits, avail), -1)
