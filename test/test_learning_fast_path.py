@@ -62,6 +62,54 @@ def test_feed_forward_losses_on_live_rows_equal_the_full_computation():
     torch.testing.assert_close(v_p[alive], learner.utility_values(batch.obs)[alive])
 
 
+def test_truncated_bptt_keeps_the_outputs_and_cuts_the_gradient():
+    from ivrl_ros.learning.networks import Trunk
+    torch.manual_seed(0)
+    full = Trunk(6, 16, 3, "gru")
+    cut = Trunk(6, 16, 3, "gru", bptt_window=4)
+    cut.load_state_dict(full.state_dict())
+    x = torch.randn(5, 11, 6, requires_grad=True)          # 11 steps: windows 4 + 4 + 3
+    y_full, h_full = full(x)
+    y_cut, h_cut = cut(x)
+    torch.testing.assert_close(y_cut, y_full)              # same forward values
+    torch.testing.assert_close(h_cut, h_full)
+    # the gradient of the last output reaches the inputs of its own window only
+    g_cut, = torch.autograd.grad(y_cut[:, -1].sum(), x)
+    g_full, = torch.autograd.grad(y_full[:, -1].sum(), x)
+    assert g_cut[:, :8].abs().sum() == 0 and g_full[:, :8].abs().sum() > 0
+    torch.testing.assert_close(g_cut[:, 10], g_full[:, 10])
+    # a window as long as the sequence is plain BPTT
+    whole = Trunk(6, 16, 3, "gru", bptt_window=11)
+    whole.load_state_dict(full.state_dict())
+    g_whole, = torch.autograd.grad(whole(x)[0][:, -1].sum(), x)
+    torch.testing.assert_close(g_whole, g_full)
+
+
+def test_truncated_bptt_skips_the_windows_no_loss_reads():
+    actor, batch, _ = _collect(VecArenas(SCENARIO, 3, 0, {"episode_limit": 40}))
+    cut = Actor(AlgoConfig(model=ModelConfig(bptt_window=4)), actor.env_info)
+    cut.load_state_dict(actor.state_dict())
+    alive = batch.avail[..., 1:].sum(-1) > 0
+    assert 0 < alive.float().mean() < 1
+    window_rows = []
+    for net in cut.policy.nets:                            # rows of the windowed GRU calls
+        net.rnn.register_forward_hook(
+            lambda m, inp, out: window_rows.append(inp[0].shape[0]) if torch.is_grad_enabled() else None)
+    logits_f, _ = actor.sequence_outputs(batch.obs)
+    logits_c, _ = cut.sequence_outputs(batch.obs, alive)
+    torch.testing.assert_close(logits_c[alive], logits_f[alive])
+    # only the windows with a live step ran: dead robots' windows and padding were skipped
+    rows = alive.permute(0, 2, 1).reshape(-1, alive.shape[1])
+    padded = torch.cat([rows, rows.new_zeros(rows.shape[0], -rows.shape[1] % 4)], 1)
+    n_read = int(padded.reshape(rows.shape[0], -1, 4).any(-1).sum())
+    assert sum(window_rows) == n_read < padded.numel() // 4
+
+
+def test_bptt_window_is_checked():
+    with pytest.raises(ConfigError, match="bptt_window"):
+        ModelConfig(bptt_window=-1)
+
+
 def test_minibatches_split_a_batch_exactly():
     _, batch, _ = _collect(InprocArenas(EnvFactory(SCENARIO, {"episode_limit": 25}), 3, 0))
     grouped = batch.minibatches(1, by_length=True)

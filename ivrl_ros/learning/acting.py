@@ -280,7 +280,7 @@ class Actor(nn.Module):
             z = None if self.needs is None else self.packed_rows(self.needs, obs, live)
             return logits, z
         xr, group = self._sequence_rows(obs)
-        logits = self.sequence_logits(obs, rows=(xr, group))
+        logits = self.sequence_logits(obs, rows=(xr, group), live=live)
         z = None
         if self.needs is not None:
             B, T, n, _ = obs.shape
@@ -289,12 +289,14 @@ class Actor(nn.Module):
         return logits, z
 
     def sequence_logits(self, obs: torch.Tensor, policy: nn.Module | None = None,
-                        rows: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+                        rows: tuple[torch.Tensor, torch.Tensor] | None = None,
+                        live: torch.Tensor | None = None) -> torch.Tensor:
         """Policy logits (B, T, n, A) of whole episodes; ``policy`` replaces this actor's policy
-        networks (e.g. a perturbed copy, for the meta-gradient of the needs)."""
+        networks (e.g. a perturbed copy, for the meta-gradient of the needs); ``live`` (B, T, n)
+        the rows a loss reads (a truncated-BPTT GRU may skip the others: see Trunk.forward)."""
         B, T, n, _ = obs.shape
         xr, group = rows if rows is not None else self._sequence_rows(obs)
-        logits, _ = (policy or self.policy).rows(xr, group)
+        logits, _ = (policy or self.policy).rows(xr, group, live=sequence_live_rows(live))
         return logits.reshape(B, n, T, -1).permute(0, 2, 1, 3)
 
     def packed_rows(self, net: nn.Module, obs: torch.Tensor, live: torch.Tensor) -> torch.Tensor:
@@ -395,6 +397,11 @@ def _gamma(alpha: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
     out = torch.where(todo, d, out)
     u = torch.rand(a.shape, generator=gen)
     return torch.where(boost, out * u.clamp_min(1e-30) ** (1.0 / alpha), out)
+
+
+def sequence_live_rows(live: torch.Tensor | None) -> torch.Tensor | None:
+    """live (B, T, n) -> (B*n, T) in the row order of Actor._sequence_rows."""
+    return None if live is None else live.permute(0, 2, 1).reshape(-1, live.shape[1])
 
 
 def behaviour_log_probs(actor: "Actor", batch) -> torch.Tensor:

@@ -36,6 +36,13 @@ class ModelConfig:
     """append the agent-id one-hot to the observation (inside Actor)"""
     kind_onehot: bool = True
     """append the robot-kind one-hot to the observation (inside Actor)"""
+    bptt_window: int = 0
+    """GRU trunks: backpropagate at most this many steps (truncated BPTT; the forward values stay
+    those of the whole episode); 0: through whole episodes"""
+
+    def __post_init__(self):
+        if self.bptt_window < 0:
+            raise ConfigError(f"model.bptt_window: must be >= 0, got {self.bptt_window}")
 
 
 @dataclass

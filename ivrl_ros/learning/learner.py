@@ -31,7 +31,7 @@ from typing import Any, Callable, Sequence
 import torch
 import torch.nn as nn
 
-from .acting import Actor
+from .acting import Actor, sequence_live_rows
 from .config import AlgoConfig
 from .episodes import Batch
 from .mixers import make_mixer
@@ -119,14 +119,15 @@ class IVDACLearner:
     def utility_values(self, obs: torch.Tensor, head: str = "value",
                        live: torch.Tensor | None = None) -> torch.Tensor:
         """obs (B, T, n, d) -> V_i^vec (B, T, n, K) (``head`` 'ext_value': extrinsic, K = 1);
-        a feed-forward critic computes only the ``live`` rows (B, T, n) (others 0)."""
+        a feed-forward critic (or a truncated-BPTT GRU, in windows) computes only the ``live``
+        rows (B, T, n) (others 0)."""
         B, T, n, _ = obs.shape
         a = self.actor
         if live is not None and not a.recurrent:
             return a.packed_rows(self.critic[head], obs, live)
         x = a.preprocess(obs, torch.arange(n).expand(B, T, n))
         xr = x.permute(0, 2, 1, 3).reshape(B * n, T, -1)
-        v, _ = self.critic[head].rows(xr, a.agent_group.repeat(B))
+        v, _ = self.critic[head].rows(xr, a.agent_group.repeat(B), live=sequence_live_rows(live))
         return v.reshape(B, n, T, -1).permute(0, 2, 1, 3)
 
     def value_weights(self, z: torch.Tensor | None, like: torch.Tensor) -> torch.Tensor:
