@@ -11,6 +11,8 @@ Settings (each measured with its own arena-only rate at the same number of arena
   fast64   fast with 64 arenas, 8 updates of 8 episodes per collection
   fast_gru ivdac_mix (GRU) on fast64's collection (64 arenas, 8 updates of 8)
   fast_big ivdac_mix_ff, 64 arenas, one update per 64 episodes (the cheapest update per step)
+  fast_frames  fast_vtrace with frame stacking (the networks see the last 3 observations)
+  fast_tbptt   ivdac_mix (GRU) on fast_vtrace's collection, truncated BPTT over 8-step windows
 arena-only = random available actions through the same arenas (the floor of collection);
 end-to-end = collection with the policy + the updates. Also the peak resident memory
 (ru_maxrss) of this process and the end-to-end ratio to the default setting measured here.
@@ -44,6 +46,8 @@ SETTINGS = {   # name: (algorithm, --set overrides)
     "fast64": ("ivdac_mix_ff", ["batch_episodes=64", "vec_mode=batched", "minibatch_episodes=8"]),
     "fast_gru": ("ivdac_mix", ["batch_episodes=64", "vec_mode=batched", "minibatch_episodes=8"]),
     "fast_big": ("ivdac_mix_ff", ["batch_episodes=64", "vec_mode=batched"]),
+    "fast_frames": ("ivdac_mix_ff", ["batch_episodes=32", "vec_mode=batched", "minibatch_episodes=8",
+                                     "minibatch_vtrace=true", "algo.model.frames=3"]),
     "fast_tbptt": ("ivdac_mix", ["batch_episodes=32", "vec_mode=batched", "minibatch_episodes=8",
                                  "minibatch_vtrace=true", "algo.model.bptt_window=8"]),
     "subproc": ("ivdac_mix", ["batch_episodes=8", "vec_mode=subproc", "n_workers=2"]),

@@ -105,9 +105,13 @@ def test_truncated_bptt_skips_the_windows_no_loss_reads():
     assert sum(window_rows) == n_read < padded.numel() // 4
 
 
-def test_bptt_window_is_checked():
+def test_bptt_window_and_frames_are_checked():
     with pytest.raises(ConfigError, match="bptt_window"):
         ModelConfig(bptt_window=-1)
+    with pytest.raises(ConfigError, match="frames"):
+        ModelConfig(arch="mlp", frames=0)
+    with pytest.raises(ConfigError, match="GRU has its own memory"):
+        ModelConfig(frames=2)
 
 
 def test_minibatches_split_a_batch_exactly():

@@ -6,6 +6,7 @@ import torch
 from ivrl_ros.learning.acting import Actor
 from ivrl_ros.learning.config import AlgoConfig, ModelConfig
 from ivrl_ros.learning.learner import LEARNERS, make_learner
+from ivrl_ros.learning.networks import masked_logits
 from ivrl_ros.learning.runner import EpisodeRunner, InprocArenas
 from toy_env import ToyNeedsEnv
 
@@ -107,17 +108,23 @@ def test_update_bumps_version_and_changes_weights():
     assert any(not torch.equal(a, b) for a, b in zip(before, actor.parameters()))
 
 
-def test_sequence_outputs_match_step_acting():
-    # learner recomputes the policy over whole episodes: same logits as step-wise acting
-    actor, learner, runner = setup(n_envs=2)
+@pytest.mark.parametrize("model", [ModelConfig(), ModelConfig(arch="mlp"), ModelConfig(arch="mlp", frames=3)],
+                         ids=["gru", "mlp", "mlp_frames3"])
+def test_sequence_outputs_match_step_acting(model):
+    # learner recomputes the policy over whole episodes: the step-wise acting's probabilities,
+    # its carried state (GRU hidden, earlier frames) included
+    actor, learner, runner = setup(n_envs=2, model=model)
     batch, _ = runner.run()
+    T = batch.actions.shape[1]
+    assert T > 3
     logits, _ = actor.sequence_outputs(batch.obs)
     h = actor.initial_hidden(2 * 2)
     ids = torch.arange(2).repeat(2)
-    for t in range(3):
-        x = actor.preprocess(batch.obs[:, t].reshape(4, -1), ids).unsqueeze(1)
-        lg, h = actor.policy.rows(x, actor.agent_group[ids], h)
-        torch.testing.assert_close(lg.squeeze(1), logits[:, t].reshape(4, -1), atol=1e-5, rtol=1e-4)
+    for t in range(T):
+        avail = batch.avail[:, t].reshape(4, -1)
+        _, probs, _, _, h = actor.step_tensors(batch.obs[:, t].reshape(4, -1), avail, ids, h)
+        want = torch.softmax(masked_logits(logits[:, t].reshape(4, -1), avail), -1)
+        torch.testing.assert_close(probs, want, atol=1e-5, rtol=1e-4)
 
 
 def _needs_weights(actor):

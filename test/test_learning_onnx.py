@@ -19,6 +19,7 @@ VARIANTS = {  # the default (GRU, learned softmax needs), Dirichlet needs, MLP, 
     "ivdac_mix": ("ivdac_mix", []),
     "dirichlet": ("ivdac_mix", ["needs_dist=dirichlet"]),
     "mlp": ("ivdac_mix", ["model.arch=mlp"]),
+    "mlp_frames": ("ivdac_mix", ["model.arch=mlp", "model.frames=3"]),
     "vdac_mix": ("vdac_mix", []),
 }
 

@@ -105,7 +105,8 @@ class Actor(nn.Module):
         self.register_buffer("agent_kind", torch.tensor(kind_idx, dtype=torch.long), persistent=False)
         self.register_buffer("agent_group", torch.tensor(kind_idx if self.n_groups > 1 else [0] * self.n_agents,
                                                          dtype=torch.long), persistent=False)
-        self.in_dim = (self.obs_dim + (self.n_agents if m.agent_id_onehot else 0)
+        self.frames = m.frames
+        self.in_dim = (self.obs_dim * self.frames + (self.n_agents if m.agent_id_onehot else 0)
                        + (self.n_kinds if m.kind_onehot else 0))
         feats = ([torch.eye(self.n_agents)] if m.agent_id_onehot else []) + \
             ([torch.eye(self.n_kinds)[self.agent_kind]] if m.kind_onehot else [])
@@ -153,10 +154,14 @@ class Actor(nn.Module):
 
     @property
     def hidden_dim(self) -> int:
-        return self.config.model.hidden if self.recurrent else 0
+        """Width of the state carried from step to step: the GRU's hidden state, the earlier
+        observations of a frame-stacking MLP ((frames - 1) * obs_dim), else 0."""
+        if self.recurrent:
+            return self.config.model.hidden
+        return (self.frames - 1) * self.obs_dim
 
     def initial_hidden(self, n: int) -> torch.Tensor:
-        """Zero hidden state for n agents: (n, hidden) (hidden = 0 for the MLP policy)."""
+        """The state at an episode's start for n agents: zeros (n, hidden_dim)."""
         return torch.zeros(n, self.hidden_dim)
 
     # ------------------------------------------------------------------ preprocessing
@@ -168,6 +173,16 @@ class Actor(nn.Module):
         # rows of a per-agent table of the one-hot inputs (F.one_hot checks its input's range
         # on every call: ~10x slower on the trainer's hot path)
         return torch.cat([obs, self._agent_feats.to(obs.dtype)[agent_ids]], -1)
+
+    def stack_frames(self, obs: torch.Tensor) -> torch.Tensor:
+        """obs (B, T, n, obs_dim) of whole episodes -> (B, T, n, frames * obs_dim): each step's
+        observation and the ``frames - 1`` before it, newest first (zeros before step 0), the
+        sequence form of what :meth:`step_tensors` carries in its state."""
+        if self.frames == 1:
+            return obs
+        T = obs.shape[1]
+        pad = torch.cat([obs.new_zeros(obs.shape[0], self.frames - 1, *obs.shape[2:]), obs], 1)
+        return torch.cat([pad[:, self.frames - 1 - j:self.frames - 1 - j + T] for j in range(self.frames)], -1)
 
     # ------------------------------------------------------------------ acting
     def act(self, obs, avail, agent_ids, h=None, greedy: bool = False):
@@ -199,7 +214,7 @@ class Actor(nn.Module):
             raise ValueError("a row of avail has no available action")
         if h is None:
             h = self.initial_hidden(n)
-        elif self.recurrent and tuple(h.shape) != (n, self.hidden_dim):
+        elif self.hidden_dim and tuple(h.shape) != (n, self.hidden_dim):
             raise ValueError(f"hidden shape {tuple(h.shape)}, expected ({n}, {self.hidden_dim})")
         a, w, h2 = self.act_torch(obs_t, avail_t, ids_t, h, greedy)
         check_outputs(a, w, avail_t)
@@ -211,7 +226,10 @@ class Actor(nn.Module):
         """The network step (unchecked, batched; exported to ONNX by ``onnx_export``):
         obs (n, obs_dim), avail (n, A), agent_ids (n,) long, h (n, H)
         -> masked logits (n, A), probs (n, A), needs mean (n, K), Dirichlet concentrations
-        (n, K) | None, new hidden (n, H)."""
+        (n, K) | None, new hidden (n, H) (a frame-stacking MLP: the newest frames - 1 observations)."""
+        if self.frames > 1:
+            obs = torch.cat([obs, h], -1)                                  # [n, frames * obs_dim]
+            h = obs[:, :self.hidden_dim]
         x = self.preprocess(obs, agent_ids).unsqueeze(1)                  # [n, 1, in]
         group = self.agent_group[agent_ids]
         logits, h2 = self.policy.rows(x, group, h if self.recurrent else None)
@@ -279,7 +297,7 @@ class Actor(nn.Module):
             logits = self.packed_rows(self.policy, obs, live)
             z = None if self.needs is None else self.packed_rows(self.needs, obs, live)
             return logits, z
-        xr, group = self._sequence_rows(obs)
+        xr, group = self.sequence_rows(obs)
         logits = self.sequence_logits(obs, rows=(xr, group), live=live)
         z = None
         if self.needs is not None:
@@ -295,7 +313,7 @@ class Actor(nn.Module):
         networks (e.g. a perturbed copy, for the meta-gradient of the needs); ``live`` (B, T, n)
         the rows a loss reads (a truncated-BPTT GRU may skip the others: see Trunk.forward)."""
         B, T, n, _ = obs.shape
-        xr, group = rows if rows is not None else self._sequence_rows(obs)
+        xr, group = rows if rows is not None else self.sequence_rows(obs)
         logits, _ = (policy or self.policy).rows(xr, group, live=sequence_live_rows(live))
         return logits.reshape(B, n, T, -1).permute(0, 2, 1, 3)
 
@@ -303,15 +321,15 @@ class Actor(nn.Module):
         """A feed-forward network (KindShared) on the ``live`` rows (B, T, n) of obs
         (B, T, n, d) only -> outputs (B, T, n, o), zeros elsewhere."""
         b, t, i = live.nonzero(as_tuple=True)
-        x = self.preprocess(obs[b, t, i], i)                               # [M, in]
+        x = self.preprocess(self.stack_frames(obs)[b, t, i], i)            # [M, in]
         out, _ = net.rows(x.unsqueeze(1), self.agent_group[i])             # [M, 1, o]
         full = obs.new_zeros(*obs.shape[:3], out.shape[-1])
         return full.index_put((b, t, i), out[:, 0])
 
-    def _sequence_rows(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def sequence_rows(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """obs (B, T, n, d) -> network input rows (B*n, T, in) and their parameter groups."""
         B, T, n, _ = obs.shape
-        x = self.preprocess(obs, torch.arange(n).expand(B, T, n))         # [B, T, n, in]
+        x = self.preprocess(self.stack_frames(obs), torch.arange(n).expand(B, T, n))   # [B, T, n, in]
         xr = x.permute(0, 2, 1, 3).reshape(B * n, T, -1)                   # [B*n, T, in]
         return xr, self.agent_group.repeat(B)                              # row b*n+i -> agent i
 
@@ -400,7 +418,7 @@ def _gamma(alpha: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
 
 
 def sequence_live_rows(live: torch.Tensor | None) -> torch.Tensor | None:
-    """live (B, T, n) -> (B*n, T) in the row order of Actor._sequence_rows."""
+    """live (B, T, n) -> (B*n, T) in the row order of Actor.sequence_rows."""
     return None if live is None else live.permute(0, 2, 1).reshape(-1, live.shape[1])
 
 

@@ -40,9 +40,17 @@ class ModelConfig:
     """GRU trunks: backpropagate at most this many steps (truncated BPTT; the forward values stay
     those of the whole episode); 0: through whole episodes"""
 
+    frames: int = 1
+    """MLP trunks: the networks see the last ``frames`` observations, newest first (frame
+    stacking: the feed-forward arch's memory; zeros before an episode's first step)"""
+
     def __post_init__(self):
         if self.bptt_window < 0:
             raise ConfigError(f"model.bptt_window: must be >= 0, got {self.bptt_window}")
+        if self.frames < 1:
+            raise ConfigError(f"model.frames: must be >= 1, got {self.frames}")
+        if self.frames > 1 and self.arch != "mlp":
+            raise ConfigError("model.frames stacks observations for arch 'mlp'; the GRU has its own memory")
 
 
 @dataclass

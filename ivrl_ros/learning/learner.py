@@ -125,9 +125,8 @@ class IVDACLearner:
         a = self.actor
         if live is not None and not a.recurrent:
             return a.packed_rows(self.critic[head], obs, live)
-        x = a.preprocess(obs, torch.arange(n).expand(B, T, n))
-        xr = x.permute(0, 2, 1, 3).reshape(B * n, T, -1)
-        v, _ = self.critic[head].rows(xr, a.agent_group.repeat(B), live=sequence_live_rows(live))
+        xr, group = a.sequence_rows(obs)
+        v, _ = self.critic[head].rows(xr, group, live=sequence_live_rows(live))
         return v.reshape(B, n, T, -1).permute(0, 2, 1, 3)
 
     def value_weights(self, z: torch.Tensor | None, like: torch.Tensor) -> torch.Tensor:

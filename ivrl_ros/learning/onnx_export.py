@@ -6,9 +6,9 @@ update; ``torch.onnx.export`` takes seconds and needs onnxscript). A test holds 
 1e-5 on recorded observations.
 
     inputs   obs float32 [n, obs_dim], avail float32 [n, n_actions] (1 = available),
-             agent_id int64 [n], h float32 [n, hidden] (GRU policies only)
+             agent_id int64 [n], h float32 [n, hidden] (GRU policies and frame-stacking MLPs only)
     outputs  logits [n, n_actions] (masked), probs [n, n_actions], needs_mean [n, n_needs],
-             needs_concentration [n, n_needs] (Dirichlet needs only), h_out [n, hidden] (GRU only)
+             needs_concentration [n, n_needs] (Dirichlet needs only), h_out [n, hidden] (as h)
 
 Agent ids route each row to its parameter group (robot kind) and its one-hot inputs, as in
 training; every group's trunk runs on every row and ``Where`` picks the row's own (the groups
@@ -101,15 +101,21 @@ def export_actor(actor) -> bytes:
     n_ag, d, A, K, H = actor.n_agents, actor.obs_dim, actor.n_actions, actor.n_needs, actor.hidden_dim
     m, recurrent = actor.config.model, actor.recurrent
     g = _Graph()
-    # preprocessing (Actor.preprocess): obs, agent-id one-hot, kind one-hot
-    parts = ["obs"]
+    # preprocessing (Actor.preprocess): obs (a frame-stacking MLP: then the earlier frames, its
+    # state h), agent-id one-hot, kind one-hot
+    frames = "obs"
+    if actor.frames > 1:
+        frames = g.op("Concat", ["obs", "h"], "frames", axis=1)
+        g.op("Slice", [frames, g.const([0], "s", np.int64), g.const([H], "e", np.int64),
+                       g.const([1], "axes", np.int64)], out=["h_out"])
+    parts = [frames]
     if m.agent_id_onehot:
         parts.append(g.op("Gather", [g.const(np.eye(n_ag), "id_onehot"), "agent_id"], axis=0))
     kinds = actor.agent_kind.numpy()
     if m.kind_onehot:
         parts.append(g.op("Gather", [g.const(np.eye(actor.n_kinds)[kinds], "kind_onehot"),
                                      "agent_id"], axis=0))
-    x = g.op("Concat", parts, "x", axis=1) if len(parts) > 1 else "obs"
+    x = g.op("Concat", parts, "x", axis=1) if len(parts) > 1 else frames
     group = g.op("Unsqueeze", [g.op("Gather", [g.const(actor.agent_group.numpy(), "group",
                                                        np.int64), "agent_id"], axis=0),
                                g.const([1], "axes", np.int64)])
@@ -166,6 +172,7 @@ def export_actor(actor) -> bytes:
               helper.make_tensor_value_info("agent_id", TensorProto.INT64, ["n"])]
     if recurrent:
         g.op("Identity", [_pick(g, h_g, is_group)], out=["h_out"])
+    if H:
         inputs.append(helper.make_tensor_value_info("h", TensorProto.FLOAT, ["n", H]))
         outputs.append(("h_out", H))
     graph = helper.make_graph(

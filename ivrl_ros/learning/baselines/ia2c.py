@@ -37,7 +37,7 @@ class IA2CLearner(BaselineLearner):
 
     def agent_values(self, obs: torch.Tensor) -> torch.Tensor:
         """obs (B, T, n, d) -> V_i(o_i) (B, T, n), each from its own observation only."""
-        xr, group = self.actor._sequence_rows(obs)
+        xr, group = self.actor.sequence_rows(obs)
         B, T, n, _ = obs.shape
         v, _ = self.critic["value"].rows(xr, group)
         return v.reshape(B, n, T).permute(0, 2, 1)
