@@ -48,6 +48,8 @@ SETTINGS = {   # name: (algorithm, --set overrides)
     "fast_big": ("ivdac_mix_ff", ["batch_episodes=64", "vec_mode=batched"]),
     "fast_frames": ("ivdac_mix_ff", ["batch_episodes=32", "vec_mode=batched", "minibatch_episodes=8",
                                      "minibatch_vtrace=true", "algo.model.frames=3"]),
+    "fast16_frames": ("ivdac_mix_ff", ["batch_episodes=16", "vec_mode=batched", "minibatch_episodes=8",
+                                       "minibatch_vtrace=true", "algo.model.frames=3"]),
     "fast_tbptt": ("ivdac_mix", ["batch_episodes=32", "vec_mode=batched", "minibatch_episodes=8",
                                  "minibatch_vtrace=true", "algo.model.bptt_window=8"]),
     "subproc": ("ivdac_mix", ["batch_episodes=8", "vec_mode=subproc", "n_workers=2"]),

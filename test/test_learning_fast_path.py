@@ -18,10 +18,10 @@ pytestmark = pytest.mark.timeout(300)
 SCENARIO = "heterogeneous_melee"
 
 
-def _collect(arenas, arch="gru", seed=0):
+def _collect(arenas, arch="gru", seed=0, frames=1):
     info = arenas_info()
     torch.manual_seed(seed)
-    actor = Actor(AlgoConfig(model=ModelConfig(arch=arch)), info)
+    actor = Actor(AlgoConfig(model=ModelConfig(arch=arch, frames=frames)), info)
     actor.seed(seed)
     batch, stats = EpisodeRunner(arenas, actor, info).run(seeds=[101, 102, 103])
     return actor, batch, stats
@@ -48,8 +48,9 @@ def test_vec_arenas_reject_a_wrong_live_set():
         arenas.step([1], np.ones((1, 5), dtype=np.int64))
 
 
-def test_feed_forward_losses_on_live_rows_equal_the_full_computation():
-    actor, batch, _ = _collect(VecArenas(SCENARIO, 3, 0, {"episode_limit": 40}), arch="mlp")
+@pytest.mark.parametrize("frames", [1, 3])
+def test_feed_forward_losses_on_live_rows_equal_the_full_computation(frames):
+    actor, batch, _ = _collect(VecArenas(SCENARIO, 3, 0, {"episode_limit": 40}), arch="mlp", frames=frames)
     learner = make_learner(actor, actor.env_info, actor.config)
     alive = batch.avail[..., 1:].sum(-1) > 0
     assert 0 < alive.float().mean() < 1                     # dead robots / padding are skipped

@@ -312,6 +312,8 @@ class Actor(nn.Module):
         """Policy logits (B, T, n, A) of whole episodes; ``policy`` replaces this actor's policy
         networks (e.g. a perturbed copy, for the meta-gradient of the needs); ``live`` (B, T, n)
         the rows a loss reads (a truncated-BPTT GRU may skip the others: see Trunk.forward)."""
+        if live is not None and rows is None and not self.recurrent:
+            return self.packed_rows(policy or self.policy, obs, live)
         B, T, n, _ = obs.shape
         xr, group = rows if rows is not None else self.sequence_rows(obs)
         logits, _ = (policy or self.policy).rows(xr, group, live=sequence_live_rows(live))
@@ -321,7 +323,12 @@ class Actor(nn.Module):
         """A feed-forward network (KindShared) on the ``live`` rows (B, T, n) of obs
         (B, T, n, d) only -> outputs (B, T, n, o), zeros elsewhere."""
         b, t, i = live.nonzero(as_tuple=True)
-        x = self.preprocess(self.stack_frames(obs)[b, t, i], i)            # [M, in]
+        if self.frames == 1:
+            rows = obs[b, t, i]
+        else:                                      # stack_frames(obs)[b, t, i], for these rows only
+            rows = torch.cat([torch.where((t >= j).unsqueeze(-1), obs[b, (t - j).clamp_min(0), i], 0.0)
+                              for j in range(self.frames)], -1)
+        x = self.preprocess(rows, i)                                       # [M, in]
         out, _ = net.rows(x.unsqueeze(1), self.agent_group[i])             # [M, 1, o]
         full = obs.new_zeros(*obs.shape[:3], out.shape[-1])
         return full.index_put((b, t, i), out[:, 0])
@@ -427,6 +434,7 @@ def behaviour_log_probs(actor: "Actor", batch) -> torch.Tensor:
     their first step, so the recurrent state is the one that acted): what V-trace divides by
     when the batch is learned from by a later policy version."""
     T = batch.actions.shape[1]
+    live = batch.avail[..., 1:].sum(-1) > 0               # a feed-forward policy: live rows only
     with torch.no_grad():
-        logp = masked_log_probs(actor.sequence_logits(batch.obs)[:, :T], batch.avail[:, :T])
+        logp = masked_log_probs(actor.sequence_logits(batch.obs, live=live)[:, :T], batch.avail[:, :T])
         return logp.gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1)

@@ -107,11 +107,13 @@ def vtrace_returns(rewards: torch.Tensor, values: torch.Tensor, terminated: torc
     ratio = _expand(torch.exp(log_rho), rewards)
     rho = torch.clamp(ratio, max=rho_bar)
     c = lam * torch.clamp(ratio, max=c_bar)
-    out = torch.empty_like(rewards)
+    cont = gamma * (1.0 - term)
+    d = rewards + cont * values[:, 1:T + 1] - values[:, :T]          # every step at once
+    # the recursion diff_t = a_t + b_t diff_{t+1}, only its two products left in the loop
+    a, b = m * rho * d, m * cont * c
+    diffs = torch.empty_like(rewards)
     diff = torch.zeros_like(values[:, T])                  # v_{t+1} - V_{t+1} beyond the data
     for t in range(T - 1, -1, -1):
-        cont = gamma * (1.0 - term[:, t])
-        d = rewards[:, t] + cont * values[:, t + 1] - values[:, t]
-        diff = m[:, t] * (rho[:, t] * d + cont * c[:, t] * diff)
-        out[:, t] = values[:, t] + diff
-    return out, rho.expand_as(rewards)
+        diff = a[:, t] + b[:, t] * diff
+        diffs[:, t] = diff
+    return values[:, :T] + diffs, rho.expand_as(rewards)
