@@ -35,6 +35,7 @@ def main(argv=None) -> int:
     p.add_argument("--parallel", type=int, default=2)
     p.add_argument("--tag", default="compare")
     p.add_argument("--set", dest="overrides", action="append", default=[])
+    p.add_argument("--config", default=None, help="training YAML for every run (default: config/train.yaml)")
     p.add_argument("--results-name", default=None, help="basename of the docs/results and docs/img files")
     p.add_argument("--report-only", action="store_true")
     p.add_argument("--reeval", type=int, default=0, metavar="EPISODES",
@@ -59,6 +60,8 @@ def main(argv=None) -> int:
             cmd = [sys.executable, "-m", "ivrl_ros.learning.train", "--algo", algo, "--scenario", a.scenario,
                    "--seed", str(seed), "--set", f"total_env_steps={a.steps}",
                    "--set", f"runs_dir={runs_dir}", "--set", f"run_name={name}"]
+            if a.config:
+                cmd += ["--config", a.config]
             for o in a.overrides:
                 cmd += ["--set", o]
             if (run / "checkpoint.pt").exists():
