@@ -5,13 +5,15 @@
 
 Settings (each measured with its own arena-only rate at the same number of arenas E):
   default  today's trainer: ivdac_mix (GRU), 8 arenas stepped one by one, one update per 8 episodes
+  default_tbptt  the default with truncated BPTT over 8-step windows (model.bptt_window=8)
   fast     ivdac_mix_ff (feed-forward), one sim.VecEnv of 32 arenas, 4 updates of 8 episodes per
            collection (the updates per env step of the default)
   fast_vtrace  fast, its later minibatch updates corrected by V-trace (minibatch_vtrace)
   fast64   fast with 64 arenas, 8 updates of 8 episodes per collection
   fast_gru ivdac_mix (GRU) on fast64's collection (64 arenas, 8 updates of 8)
   fast_big ivdac_mix_ff, 64 arenas, one update per 64 episodes (the cheapest update per step)
-  fast_frames  fast_vtrace with frame stacking (the networks see the last 3 observations)
+  fast_frames  config/train_fast.yaml: fast_vtrace with frame stacking (ivdac_mix_fast: the networks
+           see the last 3 observations)
   fast_tbptt   ivdac_mix (GRU) on fast_vtrace's collection, truncated BPTT over 8-step windows
 arena-only = random available actions through the same arenas (the floor of collection);
 end-to-end = collection with the policy + the updates. Also the peak resident memory
@@ -38,18 +40,16 @@ from ivrl_ros.learning.config import build_train_config  # noqa: E402
 from ivrl_ros.learning.train import Trainer  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-SETTINGS = {   # name: (algorithm, --set overrides)
+SETTINGS = {   # name: (algorithm, --set overrides[, training YAML in config/, default train.yaml])
     "default": ("ivdac_mix", ["batch_episodes=8", "vec_mode=inproc"]),
+    "default_tbptt": ("ivdac_mix", ["batch_episodes=8", "vec_mode=inproc", "algo.model.bptt_window=8"]),
     "fast": ("ivdac_mix_ff", ["batch_episodes=32", "vec_mode=batched", "minibatch_episodes=8"]),
     "fast_vtrace": ("ivdac_mix_ff", ["batch_episodes=32", "vec_mode=batched", "minibatch_episodes=8",
                                      "minibatch_vtrace=true"]),
     "fast64": ("ivdac_mix_ff", ["batch_episodes=64", "vec_mode=batched", "minibatch_episodes=8"]),
     "fast_gru": ("ivdac_mix", ["batch_episodes=64", "vec_mode=batched", "minibatch_episodes=8"]),
     "fast_big": ("ivdac_mix_ff", ["batch_episodes=64", "vec_mode=batched"]),
-    "fast_frames": ("ivdac_mix_ff", ["batch_episodes=32", "vec_mode=batched", "minibatch_episodes=8",
-                                     "minibatch_vtrace=true", "algo.model.frames=3"]),
-    "fast16_frames": ("ivdac_mix_ff", ["batch_episodes=16", "vec_mode=batched", "minibatch_episodes=8",
-                                       "minibatch_vtrace=true", "algo.model.frames=3"]),
+    "fast_frames": (None, [], "train_fast.yaml"),     # its algorithm, ivdac_mix_fast, comes with it
     "fast_tbptt": ("ivdac_mix", ["batch_episodes=32", "vec_mode=batched", "minibatch_episodes=8",
                                  "minibatch_vtrace=true", "algo.model.bptt_window=8"]),
     "subproc": ("ivdac_mix", ["batch_episodes=8", "vec_mode=subproc", "n_workers=2"]),
@@ -74,8 +74,8 @@ def arena_only(arenas, seconds: float) -> float:
 
 
 def train_rate(scenario: str, setting: str, seconds: float, tmp: Path) -> dict[str, float]:
-    algo, sets = SETTINGS[setting]
-    cfg = build_train_config(ROOT / "config" / "train.yaml", algo, scenario, 0,
+    algo, sets, *yaml = SETTINGS[setting]
+    cfg = build_train_config(ROOT / "config" / (yaml or ["train.yaml"])[0], algo, scenario, 0,
                              sets + ["tensorboard=false", "progress=false", f"runs_dir={tmp}",
                                      f"run_name=bench_{setting}"])
     tr = Trainer(cfg)

@@ -186,3 +186,16 @@ def test_fast_setting_trains_end_to_end(tmp_path):
     assert s["updates"] == 2 * (s["episodes"] // 8)
     actor = Actor.from_checkpoint(run / "checkpoint.pt")
     assert actor.config.model.arch == "mlp" and actor.version == s["updates"]
+
+
+def test_train_fast_yaml_is_the_fast_setting(tmp_path):
+    from ivrl_ros.learning.config import CONFIG_DIR
+    run = tmp_path / "fast_yaml"
+    assert main(["--config", str(CONFIG_DIR / "train_fast.yaml"), "--scenario", SCENARIO, "--run-dir", str(run),
+                 "--set", "total_env_steps=1000", "--set", "eval_every=1000", "--set", "eval_episodes=2",
+                 "--set", "tensorboard=false", "--set", "progress=false"]) == 0
+    s = json.loads((run / "summary.json").read_text())
+    assert s["updates"] == 4 * (s["episodes"] // 32) >= 4        # 4 updates of 8 per 32 episodes
+    actor = Actor.from_checkpoint(run / "checkpoint.pt")
+    assert actor.config.name == "ivdac_mix_fast"
+    assert (actor.config.model.arch, actor.frames, actor.hidden_dim) == ("mlp", 3, 2 * actor.obs_dim)
