@@ -113,14 +113,15 @@ def main(argv=None) -> int:
     tmp = Path(os.environ.get("TMPDIR", "/tmp")) / "ivrl_bench_train"
     print(f"scenario {a.scenario}, {a.seconds:.0f} s per measurement, torch threads {a.threads}, "
           f"cpus {os.cpu_count()}, load {os.getloadavg()[0]:.2f}")
-    print(f"  {'setting':<11} {'E':>4} {'arena-only/s':>12} {'end-to-end/s':>12} {'e2e/arena':>9} "
+    w = max(11, *map(len, names))
+    print(f"  {'setting':<{w}} {'E':>4} {'arena-only/s':>12} {'end-to-end/s':>12} {'e2e/arena':>9} "
           f"{'collect/s':>9} {'update us/step':>14} {'x default':>9}")
     base = None
     for name in names:
         r = train_rate(a.scenario, name, a.seconds, tmp)
         base = r["sps"] if name == "default" else base
         x = f"{r['sps'] / base:>9.2f}" if base else f"{'-':>9}"
-        print(f"  {name:<11} {r['E']:>4} {r['floor']:>12,.0f} {r['sps']:>12,.0f} {r['sps'] / r['floor']:>9.2f} "
+        print(f"  {name:<{w}} {r['E']:>4} {r['floor']:>12,.0f} {r['sps']:>12,.0f} {r['sps'] / r['floor']:>9.2f} "
               f"{r['collect_sps']:>9,.0f} {r['update_us']:>14.0f} {x}", flush=True)
     me = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     line = f"  peak RSS: this process {me:.0f} MiB (the largest of the settings)"
