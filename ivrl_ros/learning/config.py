@@ -77,7 +77,7 @@ class AlgoConfig:
     """needs weights: learned needs network, a fixed character preset, or none (extrinsic reward)"""
     needs_dist: Literal["softmax", "dirichlet"] = "softmax"
     """learned needs: deterministic softmax weights, or Dirichlet-sampled weights"""
-    needs_grad: Literal["advantage", "score", "mirror", "meta", "mirror_meta"] = "advantage"
+    needs_grad: Literal["advantage", "score", "mirror", "meta", "mirror_meta", "mirror_team"] = "advantage"
     """needs loss: -(w . A_vec) with per-category advantage (the paper's / reference IVRL form),
     the score-function form -log omega(w|o) A (needs a Dirichlet), or 'mirror': KL(w* || w) to
     the mirror-descent target w* ∝ p · exp(Â / needs_temperature), Â the per-category advantages
@@ -85,7 +85,14 @@ class AlgoConfig:
     'meta': the extrinsic-anchored meta-gradient (LIIR / LIRPG): the needs weights move the
     innate advantage where the policy step it causes raises an extrinsic team critic's objective,
     or 'mirror_meta': the mirror target around a learned prior per robot kind (the mean weights)
-    that the meta-gradient moves (needs_kl_coef: its KL to needs_init)"""
+    that the meta-gradient moves (needs_kl_coef: its KL to needs_init), or 'mirror_team': the
+    mirror target around p · exp(rho_k / needs_anchor_temperature), rho_k the running correlation
+    of category k's standardised advantage with an extrinsic team critic's advantage (per robot
+    kind): categories whose advantage goes with the team's outcome gain mean weight, bounded"""
+    needs_anchor_temperature: float = 0.25
+    """needs_grad 'mirror_team': temperature of the prior's tilt exp(rho / T) (rho in [-1, 1])"""
+    needs_anchor_rate: float = 0.05
+    """needs_grad 'mirror_team': the running correlation's update rate per learner update"""
     needs_temperature: float = 1.0
     """needs_grad 'mirror': temperature λ of the target tilt exp(Â / λ) (larger: closer to p)"""
     needs_lr_scale: float = 1.0
@@ -187,6 +194,8 @@ class AlgoConfig:
         if self.needs_kl_coef < 0 or self.needs_lr_anneal_steps < 0 or self.needs_warmup_steps < 0:
             raise ConfigError("algo.needs_kl_coef, algo.needs_lr_anneal_steps and "
                               "algo.needs_warmup_steps must be >= 0")
+        if not 0.0 < self.needs_anchor_rate <= 1.0 or self.needs_anchor_temperature <= 0:
+            raise ConfigError("algo.needs_anchor_rate must be in (0, 1] and algo.needs_anchor_temperature > 0")
         if self.needs_temperature <= 0 or self.needs_lr_scale <= 0 or self.needs_prior_lr_scale <= 0:
             raise ConfigError("algo.needs_temperature, algo.needs_lr_scale and "
                               "algo.needs_prior_lr_scale must be > 0")

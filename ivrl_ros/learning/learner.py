@@ -14,7 +14,9 @@ w_i the needs weights, u_i the utilities and s the global state:
              or, sampled weights, -log omega(w_i|o_i) A_t
     L_kl   = KL(w_i || p)  (optional, needs_kl_coef): keeps the weights near a character prior p
     'mirror_meta': L_w = KL(w* || w_i), w* ∝ softmax(phi_k) · exp(Â), the prior phi_k of robot
-             kind k learned by the extrinsic meta-gradient (+ KL(softmax(phi_k) || p))
+             kind k learned by the extrinsic meta-gradient (+ KL(softmax(phi_k) || p));
+             'mirror_team': the same target around p · exp(rho_k / T), rho_k the running
+             correlation of Â_k with an extrinsic team critic's advantage (robot kind k)
     L_cat  = (y_i^vec - V_i^vec)^2   per-category regression of per-category utility returns
 
 VDAC baselines (needs='none'): one value per agent (K = 1), extrinsic team reward.
@@ -75,7 +77,8 @@ class IVDACLearner:
             "mixer": make_mixer(cfg.mixer, n, S, cfg.mixer_cfg),
         })
         self.meta_needs = cfg.needs == "learned" and cfg.needs_grad in ("meta", "mirror_meta")
-        if self.meta_needs:
+        self.team_anchor = cfg.needs == "learned" and cfg.needs_grad == "mirror_team"
+        if self.meta_needs or self.team_anchor:
             # an extrinsic team critic (VDAC-style) whose advantage anchors the needs network
             self.critic["ext_value"] = build_trunks(actor.in_dim, 1, actor.n_groups, cfg.model)
             self.critic["ext_mixer"] = make_mixer(cfg.mixer, n, S, cfg.mixer_cfg)
@@ -88,12 +91,16 @@ class IVDACLearner:
             self.needs_prior = None
         self.need_names = list(env_info.get("need_names") or [])
         self.learned_prior = cfg.needs == "learned" and cfg.needs_grad == "mirror_meta"
+        if self.team_anchor:
+            self.critic["needs_anchor"] = TeamAnchor(actor.n_kinds, actor.n_needs)
         if self.learned_prior:
             # the mean weights of each robot kind (logits, starting at the character prior)
             self.critic["needs_prior"] = LearnedPrior(actor.n_kinds, self.needs_prior)
         # env steps seen by update(): the clock of the needs-lr schedule and warm-up (restored
         # from the training state's counters on resume)
         self.env_steps = 0
+        # losses() called by update() (not by a diagnostic): the team anchor may observe the batch
+        self.training_step = False
         params = list(actor.parameters()) + list(self.critic.parameters())
         self.own_needs_lr = actor.needs is not None and (cfg.needs_lr_anneal_steps > 0
                                                          or cfg.needs_lr_scale != 1.0)
@@ -208,13 +215,17 @@ class IVDACLearner:
         else:
             out["category"] = v_tot.new_zeros(())
         meta = None
-        if self.meta_needs:
+        if self.meta_needs or self.team_anchor:
             v_ext = self.critic["ext_mixer"](self.utility_values(b.obs, "ext_value", alive_b)[..., 0] * alive,
                                              b.state)                    # [B, T+1]
             td_ext = self.targets(b.extrinsic, v_ext.detach(), b) - v_ext[:, :T]
             out["ext_critic"] = masked_mean(td_ext ** 2, b.mask)
-            meta = self.meta_needs_loss(b, logp, td_ext.detach(), self.meta_weights(z[:, :T]),
-                                        v_tot.detach(), live)
+            if self.meta_needs:
+                meta = self.meta_needs_loss(b, logp, td_ext.detach(), self.meta_weights(z[:, :T]),
+                                            v_tot.detach(), live)
+            elif self.training_step:
+                self.critic["needs_anchor"].observe(adv_vec, td_ext.detach(), live, self.actor.agent_kind,
+                                                    c.needs_anchor_rate)
         if c.needs == "learned":
             out.update(self.needs_losses(z[:, :T], adv_vec, adv, b, live, meta))
         else:
@@ -234,9 +245,14 @@ class IVDACLearner:
         w = needs_mean(zt, c.needs_dist)
         if c.needs_grad == "advantage":
             needs = -masked_mean((w * adv_vec).sum(-1), live)               # Eq. (needs_grd)
-        elif c.needs_grad in ("mirror", "mirror_meta"):
-            prior = (self.needs_prior if not self.learned_prior
-                     else self.critic["needs_prior"].weights()[self.actor.agent_kind].detach())
+        elif c.needs_grad in ("mirror", "mirror_meta", "mirror_team"):
+            if self.learned_prior:
+                prior = self.critic["needs_prior"].weights()[self.actor.agent_kind].detach()
+            elif self.team_anchor:
+                prior = self.critic["needs_anchor"].prior(self.needs_prior, c.needs_anchor_temperature)
+                prior = prior[self.actor.agent_kind]                        # [n, K]
+            else:
+                prior = self.needs_prior
             target = mirror_target(adv_vec, live, prior, c.needs_temperature)
             needs = masked_mean(kl_divergence(target, w), live)
         elif c.needs_grad == "meta":
@@ -261,6 +277,10 @@ class IVDACLearner:
                 out[f"needs_prior_{name}"] = v                           # mean over robot kinds
         elif c.needs_kl_coef > 0:
             out["needs_kl"] = needs_kl(w, self.needs_prior, live)
+        if self.team_anchor:
+            names = self.need_names or [str(k) for k in range(w.shape[-1])]
+            for name, v in zip(names, self.critic["needs_anchor"].rho.mean(0)):
+                out[f"needs_anchor_{name}"] = v                           # rho, mean over robot kinds
         return out
 
     def meta_weights(self, zt: torch.Tensor) -> torch.Tensor:
@@ -316,7 +336,11 @@ class IVDACLearner:
 
     def update(self, b: Batch) -> dict[str, float]:
         """One gradient step on the batch; bumps the actor's policy version."""
-        L = self.losses(b)
+        self.training_step = True
+        try:
+            L = self.losses(b)
+        finally:
+            self.training_step = False
         loss = self.total_loss(L)
         if self.own_needs_lr:
             self.optimizer.param_groups[self.group_index["needs"]]["lr"] = self.needs_lr()
@@ -350,6 +374,38 @@ class LearnedPrior(nn.Module):
 
     def weights(self) -> torch.Tensor:
         return torch.softmax(self.logits, -1)
+
+
+class TeamAnchor(nn.Module):
+    """'mirror_team': rho [kinds, K], the running correlation of each category's standardised
+    advantage with the extrinsic team critic's advantage, over live agent-steps of each robot
+    kind; the prior of the mirror target is p · exp(rho / T), normalised (bounded by e^(2 / T)
+    between categories, so the optimum stays interior)."""
+
+    def __init__(self, n_kinds: int, n_needs: int):
+        super().__init__()
+        self.register_buffer("rho", torch.zeros(n_kinds, n_needs))
+
+    @torch.no_grad()
+    def observe(self, adv_vec: torch.Tensor, adv_ext: torch.Tensor, live: torch.Tensor,
+                kind: torch.Tensor, rate: float) -> None:
+        """adv_vec [B, T, n, K], adv_ext [B, T] (the team's, shared by its robots), live [B, T, n],
+        kind [n] robot kind of each agent: rho <- (1 - rate) rho + rate corr (kinds seen only)."""
+        for k in range(self.rho.shape[0]):
+            m = live[..., kind == k].unsqueeze(-1)                          # [B, T, n_k, 1]
+            count = m.sum()
+            if count < 2:
+                continue
+            a = adv_vec[..., kind == k, :]
+            e = adv_ext.unsqueeze(-1).unsqueeze(-1).expand_as(a)
+            da = (a - (a * m).sum((0, 1, 2)) / count) * m
+            de = (e - (e * m).sum((0, 1, 2)) / count) * m
+            corr = (da * de).sum((0, 1, 2)) / ((da.pow(2).sum((0, 1, 2)) * de.pow(2).sum((0, 1, 2))).sqrt() + 1e-8)
+            self.rho[k] = (1 - rate) * self.rho[k] + rate * corr
+
+    def prior(self, p: torch.Tensor, temperature: float) -> torch.Tensor:
+        """The mirror target's prior per kind [kinds, K]."""
+        return torch.softmax(torch.log(p.to(self.rho)) + self.rho / temperature, -1)
 
 
 def kl_divergence(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
