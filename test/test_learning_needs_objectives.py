@@ -158,3 +158,42 @@ def test_learned_prior_moves_the_mean_weights_to_what_the_team_reward_pays():
     for _ in range(60):
         learner.update(runner.run()[0])
     assert abs(_needs_weights(actor).mean(0)[0] - 0.5) < 0.1
+
+
+def test_team_anchor_is_the_running_correlation_with_the_team_advantage():
+    from ivrl_ros.learning.learner import TeamAnchor
+    g = torch.Generator().manual_seed(0)
+    adv_ext = torch.randn(4, 6, generator=g)
+    noise = torch.randn(4, 6, 2, generator=g)
+    adv_vec = torch.stack([adv_ext.unsqueeze(-1).expand(4, 6, 2) * 3.0,         # goes with the team
+                           -adv_ext.unsqueeze(-1).expand(4, 6, 2)], -1)          # against it
+    adv_vec[..., 1, :] = noise.unsqueeze(-1).expand(4, 6, 2, 2)[..., 0, :]       # agent 1: unrelated noise
+    live = torch.ones(4, 6, 2)
+    anchor = TeamAnchor(n_kinds=2, n_needs=2)
+    anchor.observe(adv_vec, adv_ext, live, torch.tensor([0, 1]), rate=0.5)
+    torch.testing.assert_close(anchor.rho[0], torch.tensor([0.5, -0.5]))         # scale-free, signed
+    assert anchor.rho[1].abs().max() < 0.5                                       # the other kind its own
+    p = anchor.prior(torch.tensor([0.5, 0.5]), temperature=0.25)
+    assert p[0, 0] > 0.98 and abs(float(p[1].sum()) - 1) < 1e-6
+    # rows that no loss reads do not count
+    dead = live.clone()
+    dead[:, :, 0] = 0
+    before = anchor.rho.clone()
+    anchor.observe(adv_vec, adv_ext, dead, torch.tensor([0, 1]), rate=0.5)
+    torch.testing.assert_close(anchor.rho[0], before[0])
+
+
+def test_mirror_team_raises_the_mean_weight_of_what_the_team_reward_pays():
+    # category b pays the robot but costs the team: its advantage goes against the extrinsic
+    # critic's, so its prior weight falls, within the bound of the tilt
+    actor, learner, runner = _toy_with_team_against_category_b(needs_grad="mirror_team", needs_lr_scale=1.0)
+    for _ in range(60):
+        learner.update(runner.run()[0])
+    rho = learner.critic["needs_anchor"].rho[0]
+    assert rho[0] > 0 > -0.2 > rho[1], rho
+    assert _needs_weights(actor).mean(0)[0] > 0.6
+    assert "needs_anchor.rho" in learner.state_dict()
+    # a diagnostic call of losses() observes nothing
+    rho = rho.clone()
+    learner.losses(runner.run()[0])
+    torch.testing.assert_close(learner.critic["needs_anchor"].rho[0], rho)
