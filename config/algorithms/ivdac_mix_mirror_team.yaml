@@ -4,7 +4,11 @@
 # team critic's advantage, per robot kind. Extrinsic-anchored like the meta-gradient (LIIR /
 # LIRPG), but closed-form and immediate, and bounded (rho in [-1, 1]: at most e^8 between two
 # categories' prior weights), so the optimum stays interior.
+# The needs network learns at the critic's rate (needs_lr_scale 1, the default's 0.1 lags the
+# prior it tracks). Tuning, cooperative_mission seeds 3-4, 300k, 200-episode re-evaluations:
+# 0.820 / 0.530 (median 0.675); at needs_lr_scale 0.1 0.605 / 0.710 (0.658); VDAC-mix 0.745.
 base: ivdac_mix
 needs_grad: mirror_team
+needs_lr_scale: 1.0
 needs_anchor_temperature: 0.25
 needs_anchor_rate: 0.05
