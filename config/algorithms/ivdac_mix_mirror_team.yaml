@@ -1,3 +1,5 @@
+# Rejected candidate (issue 8; cooperative_mission seeds 0-2: 0.510 / 0.810 / 0.520 against VDAC-mix's
+# 0.815 / 0.620 / 0.875; heterogeneous_melee seeds 0-1: 1.000 / 0.880; docs/results/README.md).
 # Issue 8 candidate: the default's mirror target around a prior tilted towards the categories
 # whose advantage goes with the team's outcome: p · exp(rho_k / 0.25), rho_k the running
 # correlation (rate 0.05 per update) of category k's standardised advantage with an extrinsic
