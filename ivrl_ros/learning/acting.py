@@ -24,8 +24,8 @@ import torch.nn as nn
 
 from . import checkpoint as ckpt
 from .config import AlgoConfig, algo_from_dict, to_dict
-from .networks import (build_needs, build_trunks, dirichlet_concentration, masked_log_probs,
-                       masked_logits, needs_mean)
+from .networks import (alive_rows, build_needs, build_trunks, dirichlet_concentration,
+                       masked_log_probs, masked_logits, needs_mean)
 from .selection import PolicyOutputError, StepOutputs
 from .selection import check_outputs as check_step_outputs
 
@@ -434,7 +434,7 @@ def behaviour_log_probs(actor: "Actor", batch) -> torch.Tensor:
     their first step, so the recurrent state is the one that acted): what V-trace divides by
     when the batch is learned from by a later policy version."""
     T = batch.actions.shape[1]
-    live = batch.avail[..., 1:].sum(-1) > 0               # a feed-forward policy: live rows only
+    live = alive_rows(batch.avail)                         # a feed-forward policy: live rows only
     with torch.no_grad():
         logp = masked_log_probs(actor.sequence_logits(batch.obs, live=live)[:, :T], batch.avail[:, :T])
         return logp.gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1)

@@ -37,7 +37,7 @@ from .acting import Actor, sequence_live_rows
 from .config import AlgoConfig
 from .episodes import Batch
 from .mixers import make_mixer
-from .networks import build_trunks, dirichlet_concentration, masked_logits, needs_mean
+from .networks import alive_rows, build_trunks, dirichlet_concentration, masked_logits, needs_mean
 from .targets import compute_targets, masked_mean, vtrace_returns
 
 LEARNERS: dict[str, Callable[..., "IVDACLearner"]] = {}
@@ -179,7 +179,7 @@ class IVDACLearner:
         T = b.actions.shape[1]
         # a dead robot's values are 0 (its utilities are 0 from its death on): it adds nothing
         # to V_tot or to a bootstrap, so its outputs reach no loss (only the no-op is left to it)
-        alive_b = b.avail[..., 1:].sum(-1) > 0                           # [B, T+1, n]
+        alive_b = alive_rows(b.avail)                                    # [B, T+1, n]
         alive = alive_b.to(b.obs.dtype)
         logits, z = self.actor.sequence_outputs(b.obs, alive_b)          # [B, T+1, n, A], [B, T+1, n, K]
         v_vec = self.utility_values(b.obs, live=alive_b) * alive.unsqueeze(-1)   # [B, T+1, n, Kv]
@@ -266,19 +266,18 @@ class IVDACLearner:
         else:
             ent = -(w * torch.log(w.clamp_min(1e-8))).sum(-1)
         out = {"needs": needs, "needs_entropy": masked_mean(ent, live)}
+        names = self.need_names or [str(k) for k in range(w.shape[-1])]
         if self.learned_prior:
             # the prior moves by the meta-gradient; its KL to the character keeps it interior
             out["needs_prior"] = meta
             prior_w = self.critic["needs_prior"].weights()                 # [kinds, K]
             if c.needs_kl_coef > 0:
                 out["needs_kl"] = kl_divergence(prior_w, self.needs_prior).mean()
-            names = self.need_names or [str(k) for k in range(prior_w.shape[-1])]
             for name, v in zip(names, prior_w.detach().mean(0)):
                 out[f"needs_prior_{name}"] = v                           # mean over robot kinds
         elif c.needs_kl_coef > 0:
             out["needs_kl"] = needs_kl(w, self.needs_prior, live)
         if self.team_anchor:
-            names = self.need_names or [str(k) for k in range(w.shape[-1])]
             for name, v in zip(names, self.critic["needs_anchor"].rho.mean(0)):
                 out[f"needs_anchor_{name}"] = v                           # rho, mean over robot kinds
         return out

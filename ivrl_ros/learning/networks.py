@@ -164,6 +164,12 @@ def masked_logits(logits: torch.Tensor, avail: torch.Tensor) -> torch.Tensor:
     return logits.masked_fill(avail <= 0, -1e10)
 
 
+def alive_rows(avail: torch.Tensor) -> torch.Tensor:
+    """avail (..., A) -> bool (...): the robot has an action besides the no-op (action 0), so it
+    is alive (a dead robot has only the no-op)."""
+    return avail[..., 1:].sum(-1) > 0
+
+
 def masked_log_probs(logits: torch.Tensor, avail: torch.Tensor) -> torch.Tensor:
     """log pi over the available actions (unavailable ones get ~ -inf)."""
     return torch.log_softmax(masked_logits(logits, avail), -1)

@@ -11,7 +11,7 @@ import torch.nn as nn
 from ..acting import Actor
 from ..config import AlgoConfig
 from ..learner import make_optimizer
-from ..networks import masked_log_probs  # noqa: F401 (the baselines import it from here)
+from ..networks import alive_rows, masked_log_probs  # noqa: F401 (the baselines import masked_log_probs from here)
 
 
 class BaselineLearner:
@@ -63,6 +63,6 @@ def frozen_copy(module: nn.Module) -> nn.Module:
 
 def alive_mask(avail: torch.Tensor) -> torch.Tensor:
     """1 where a robot is alive (it has an action besides the no-op): avail (..., A) -> (...)."""
-    return (avail[..., 1:].sum(-1) > 0).to(torch.float32)
+    return alive_rows(avail).to(torch.float32)
 
 
