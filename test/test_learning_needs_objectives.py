@@ -28,7 +28,7 @@ def _melee_batch_with_deaths(algo: str):
 
 
 def test_changing_a_dead_robots_outputs_changes_no_loss():
-    for algo in ("ivdac_mix", "vdac_mix", "ivdac_mix_mirror", "ivdac_mix_meta"):
+    for algo in ("ivdac_mix", "vdac_mix", "ivdac_mix_mirror", "ivdac_mix_meta", "ivdac_mix_extvalue"):
         actor, learner, batch = _melee_batch_with_deaths(algo)
         base = {k: v.item() for k, v in learner.losses(batch).items()}
         dead = batch.avail[..., 1:].sum(-1) == 0                      # [B, T+1, n] incl. padding
@@ -197,3 +197,44 @@ def test_mirror_team_raises_the_mean_weight_of_what_the_team_reward_pays():
     rho = rho.clone()
     learner.losses(runner.run()[0])
     torch.testing.assert_close(learner.critic["needs_anchor"].rho[0], rho)
+
+
+def test_extrinsic_shares_split_the_extrinsic_term_among_the_live_robots():
+    actor, learner, batch = _melee_batch_with_deaths("ivdac_mix_extvalue")
+    c = learner.cfg
+    live = live_agent_steps(batch.avail, batch.mask)                         # [B, T, n]
+    shares = learner.extrinsic_shares(batch, live)
+    assert learner.n_value == actor.n_needs + 1
+    assert (shares[live == 0] == 0).all()                                    # dead rows and padding
+    some = live.sum(-1) > 0
+    torch.testing.assert_close(shares.sum(-1)[some],
+                               (c.beta_extrinsic * c.reward_scale * batch.extrinsic)[some])
+    # where a robot is dead the others' shares grow: equal shares of the live robots only
+    step = ((live.sum(-1) < live.shape[-1]) & some & (batch.extrinsic != 0)).nonzero()
+    if len(step):
+        b, t = step[0].tolist()
+        row = shares[b, t][live[b, t] > 0]
+        torch.testing.assert_close(row, row.new_full(row.shape, float(row.mean())))
+
+
+def test_extrinsic_value_adds_the_extrinsic_head_to_each_local_value():
+    # with the sum mixer V_tot = sum_i (w_i . V_i^vec + V_i^ext) exactly
+    actor, learner, runner = setup(mixer="sum", beta_extrinsic=1.0, extrinsic_value=True)
+    batch, _ = runner.run()
+    _, z = actor.sequence_outputs(batch.obs)
+    v_all = learner.utility_values(batch.obs)
+    assert v_all.shape[-1] == actor.n_needs + 1
+    w = torch.softmax(z, -1)
+    v_tot = ((w * v_all[..., :-1]).sum(-1) + v_all[..., -1]).sum(-1)        # [B, T+1]
+    T = batch.actions.shape[1]
+    expect = (v_tot[:, :T] * batch.mask).sum() / batch.mask.sum()
+    torch.testing.assert_close(learner.losses(batch)["v_tot"], expect)
+
+
+@pytest.mark.parametrize("kw", [{"extrinsic_value": True},
+                                {"extrinsic_value": True, "beta_extrinsic": 1.0, "needs": "none"}])
+def test_extrinsic_value_needs_an_extrinsic_term_and_an_innate_reward(kw):
+    from ivrl_ros.learning.config import AlgoConfig
+    from sim.config import ConfigError
+    with pytest.raises(ConfigError, match="extrinsic_value"):
+        AlgoConfig(**kw)

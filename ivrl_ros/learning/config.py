@@ -109,6 +109,11 @@ class AlgoConfig:
     scenarios) or the weights themselves (one per need, any env)"""
     beta_extrinsic: float = 0.0
     """team reward r_t = sum_i w_i . u_i + beta * extrinsic reward"""
+    extrinsic_value: bool = False
+    """with beta_extrinsic > 0: the utility-value network gets one more output, V_i^ext, the value
+    of each live robot's equal share of beta * the extrinsic reward, and V_i = w . V_i^vec +
+    V_i^ext, so that the local values carry the whole reward r_t (off: V_i = w . V_i^vec carries
+    the innate part only and the mixer must make up the extrinsic return from it)"""
     reward_scale: float = 1.0
     """multiply the team reward (and utilities) by this before learning"""
     gamma: float = 0.99
@@ -189,6 +194,9 @@ class AlgoConfig:
             raise ConfigError(f"algo.td_lambda: must be in [0, 1], got {self.td_lambda}")
         if self.n_step < 1:
             raise ConfigError(f"algo.n_step: must be >= 1, got {self.n_step}")
+        if self.extrinsic_value and (self.beta_extrinsic <= 0 or self.needs == "none"):
+            raise ConfigError("algo.extrinsic_value: needs an innate reward (needs 'learned' or "
+                              "'fixed') and algo.beta_extrinsic > 0")
         if self.lr <= 0 or self.grad_clip <= 0 or self.reward_scale <= 0:
             raise ConfigError("algo.lr, algo.grad_clip and algo.reward_scale must be > 0")
         if self.needs_kl_coef < 0 or self.needs_lr_anneal_steps < 0 or self.needs_warmup_steps < 0:

@@ -70,7 +70,8 @@ class IVDACLearner:
     def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
         self.actor, self.cfg = actor, cfg
         n = int(env_info["n_agents"])
-        self.n_value = actor.n_needs if cfg.needs != "none" else 1
+        # one value per need category, + V_i^ext (extrinsic_value) after them
+        self.n_value = actor.n_needs + int(cfg.extrinsic_value) if cfg.needs != "none" else 1
         S = int(env_info["state_shape"])
         self.critic = nn.ModuleDict({
             "value": build_trunks(actor.in_dim, self.n_value, actor.n_groups, cfg.model),
@@ -153,6 +154,13 @@ class IVDACLearner:
         r_i = (b.needs_w * b.utilities).sum(-1)                          # [B, T, n]
         return (r_i.sum(-1) + c.beta_extrinsic * b.extrinsic) * c.reward_scale
 
+    def extrinsic_shares(self, b: Batch, live: torch.Tensor) -> torch.Tensor:
+        """(B, T, n): each live robot's equal share of beta * the extrinsic reward (scaled as
+        r_t), the reward V_i^ext values; the shares of a step sum to its extrinsic term of r_t."""
+        c = self.cfg
+        n_live = live.sum(-1, keepdim=True).clamp_min(1.0)
+        return (c.beta_extrinsic * c.reward_scale) * b.extrinsic.unsqueeze(-1) * live / n_live
+
     def targets(self, rewards, values, b: Batch, log_rho: torch.Tensor | None = None) -> torch.Tensor:
         """Critic targets y_t (Eq. y_t); for episodes acted by older policies (``log_rho`` the
         joint log-ratio pi / mu per step) the V-trace targets, which equal TD(lambda) on-policy."""
@@ -182,9 +190,12 @@ class IVDACLearner:
         alive_b = alive_rows(b.avail)                                    # [B, T+1, n]
         alive = alive_b.to(b.obs.dtype)
         logits, z = self.actor.sequence_outputs(b.obs, alive_b)          # [B, T+1, n, A], [B, T+1, n, K]
-        v_vec = self.utility_values(b.obs, live=alive_b) * alive.unsqueeze(-1)   # [B, T+1, n, Kv]
-        w_val = self.value_weights(z, v_vec)                             # [B, T+1, n, Kv]
+        v_all = self.utility_values(b.obs, live=alive_b) * alive.unsqueeze(-1)   # [B, T+1, n, Kv]
+        v_vec = v_all[..., :self.n_value - int(c.extrinsic_value)]       # [B, T+1, n, K]
+        w_val = self.value_weights(z, v_vec)                             # [B, T+1, n, K]
         v_i = (w_val * v_vec).sum(-1)                                    # [B, T+1, n]  Eq. (state_value_net)
+        if c.extrinsic_value:
+            v_i = v_i + v_all[..., -1]                                   # + V_i^ext: V_i values all of r_t
         v_tot = self.critic["mixer"](v_i, b.state)                       # [B, T+1]     Eq. (ivdac_mix_loss)
 
         # every per-agent term counts live robots on real steps only: a dead robot has only the
@@ -208,10 +219,12 @@ class IVDACLearner:
 
         if c.needs != "none":
             u = b.utilities * c.reward_scale
-            y_vec = self.targets(u, v_vec.detach(), b, log_rho)          # [B, T, n, K]
-            err = y_vec - v_vec[:, :T]
+            if c.extrinsic_value:
+                u = torch.cat([u, self.extrinsic_shares(b, live).unsqueeze(-1)], -1)
+            y_vec = self.targets(u, v_all.detach(), b, log_rho)          # [B, T, n, Kv]
+            err = y_vec - v_all[:, :T]
             out["category"] = masked_mean(err ** 2, live)
-            adv_vec = err.detach()
+            adv_vec = err[..., :v_vec.shape[-1]].detach()                # the need categories'
         else:
             out["category"] = v_tot.new_zeros(())
         meta = None
