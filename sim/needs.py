@@ -28,6 +28,11 @@ class NeedsProfileConfig:
     """character name -> weight per category (non-negative, sums to 1)"""
     death_penalty: float = 1.0
     """extra raw 'safety' loss on the step a robot dies (fraction of a full health bar)"""
+    energy_reserve: float = 1.0
+    """'energy' (mission): the battery level below which the need is felt. The raw energy
+    quantity is the reduction of the homeostatic drive D(b) = max(0, energy_reserve - b)
+    (Keramati & Gutkin 2014): D(b_t) - D(b_t+1). 1.0 makes it the plain battery change
+    b_t+1 - b_t; below 1 a robot above its reserve feels no cost in using its battery."""
 
 
 @dataclass
@@ -46,6 +51,7 @@ class Needs:
     units: np.ndarray                      # float32 (K,), in category order
     characters: dict[str, np.ndarray] = field(default_factory=dict)  # name -> float32 (K,)
     death_penalty: float = 1.0
+    energy_reserve: float = 1.0
 
     @property
     def n_needs(self) -> int:
@@ -70,7 +76,9 @@ def _build(name: str, cfg: NeedsProfileConfig) -> Needs:
         if np.any(vec < 0) or abs(float(vec.sum()) - 1.0) > 1e-4:
             raise ConfigError(f"needs profile {name}: character {cname} weights must be >= 0 and sum to 1")
         chars[cname] = vec
-    return Needs(name, cats, units, chars, float(cfg.death_penalty))
+    if not 0.0 < cfg.energy_reserve <= 1.0:
+        raise ConfigError(f"needs profile {name}: energy_reserve must be in (0, 1], got {cfg.energy_reserve}")
+    return Needs(name, cats, units, chars, float(cfg.death_penalty), float(cfg.energy_reserve))
 
 
 @lru_cache(maxsize=None)

@@ -231,15 +231,21 @@ class CooperativeMission(ArenaEnv):
     def _team_utilities(self, reward: float, alive0: list, alive1: list, bat0: list, bat1: list,
                         progress: list) -> np.ndarray:
         """Raw need utilities (A, n_needs): team share, safety (death penalty when the battery
-        runs flat), energy (battery change), progress; agents dead before the step get zeros."""
+        runs flat), energy (the reduction of the battery drive max(0, reserve - b); reserve 1:
+        the battery change), progress; agents dead before the step get zeros."""
         A, K = self.n_agents, self.n_needs
         share = reward / A
         dp = -self.needs.death_penalty
+        res = self.needs.energy_reserve
         pad = [0.0] * (K - 4)
         util = []
         for i in range(A):
             if alive0[i]:
-                util += (share, dp * (0.0 if alive1[i] else 1.0), bat1[i] - bat0[i], progress[i])
+                if res >= 1.0:
+                    energy = bat1[i] - bat0[i]     # == D(b0) - D(b1) for D(b) = 1 - b, bit for bit
+                else:
+                    energy = max(0.0, res - bat0[i]) - max(0.0, res - bat1[i])
+                util += (share, dp * (0.0 if alive1[i] else 1.0), energy, progress[i])
                 util += pad
             else:
                 util += [0.0] * K
