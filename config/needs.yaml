@@ -5,7 +5,10 @@
 #              the step the robot dies (mission: dies = battery depleted)
 #   damage   : damage this agent dealt, as a fraction of the victims' max health
 #   kills    : enemies this agent killed (shared fractionally between co-attackers)
-#   energy   : battery change, fraction of capacity (charging > 0, draining < 0)
+#   energy   : reduction of the battery drive D(b) = max(0, energy_reserve - b), fraction of
+#              capacity (Keramati & Gutkin 2014): charging back towards the reserve > 0, draining
+#              below it < 0, 0 above it; energy_reserve 1.0 = the plain battery change (the form
+#              before 2026-12-17, which costs the team: docs/results "The energy need")
 #   progress : this agent's task credit: 1 per target it discovered + 1 per target it rescued,
 #              divided by the number of targets
 profiles:
@@ -21,6 +24,7 @@ profiles:
     categories: [team, safety, energy, progress]
     units: {team: 0.2, safety: 0.1, energy: 0.05, progress: 0.25}
     death_penalty: 1.0
+    energy_reserve: 0.3        # ~ the battery a robot needs to drive back to the station
     characters:
       coward:   {team: 0.2, safety: 0.4, energy: 0.3, progress: 0.1}
       neutral:  {team: 0.25, safety: 0.25, energy: 0.25, progress: 0.25}
