@@ -242,7 +242,7 @@ class CooperativeMission(ArenaEnv):
         for i in range(A):
             if alive0[i]:
                 if res >= 1.0:
-                    energy = bat1[i] - bat0[i]     # == D(b0) - D(b1) for D(b) = 1 - b, bit for bit
+                    energy = bat1[i] - bat0[i]     # D(b0) - D(b1) for D(b) = 1 - b, as the old floats
                 else:
                     energy = max(0.0, res - bat0[i]) - max(0.0, res - bat1[i])
                 util += (share, dp * (0.0 if alive1[i] else 1.0), energy, progress[i])
