@@ -292,7 +292,8 @@ class CentralTrainer:
         with open(tmp, "wb") as f:
             np.savez(f, obs=ep.obs, state=ep.state, avail=ep.avail, actions=ep.actions,
                      needs_w=ep.needs_w, utilities=ep.utilities, extrinsic=ep.extrinsic,
-                     terminated=ep.terminated, versions=ep.versions)
+                     terminated=ep.terminated, versions=ep.versions,
+                     **({} if ep.behaviour_logp is None else {"behaviour_logp": ep.behaviour_logp}))
         os.replace(tmp, path)
 
     def update(self, episodes: list[Episode]) -> None:
