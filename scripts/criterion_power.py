@@ -58,6 +58,10 @@ def main() -> None:
     print(f"seeds {seeds}")
     print(f"{a.new}: mean {new.mean():.3f} median {np.median(new):.3f} sd {new.std(ddof=1):.3f}")
     print(f"{a.ref}: mean {ref.mean():.3f} median {np.median(ref):.3f} sd {ref.std(ddof=1):.3f}")
+    diff = new - ref
+    boot = np.random.default_rng(1).choice(diff, (20000, len(diff))).mean(1)
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    print(f"paired mean difference {diff.mean():+.3f} (95% bootstrap {lo:+.3f} .. {hi:+.3f})")
     print(f"P({a.k}-seed median criterion holds): {paired:.2f} as measured, "
           f"{same:.2f} for two algorithms of the pooled distribution")
 
