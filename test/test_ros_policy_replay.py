@@ -7,8 +7,6 @@ agent carries from step to step is the memory the learner reconstructs, and V-tr
 on an episode the current policy acted. Real central_trainer, arena_node and five agent_nodes."""
 from __future__ import annotations
 
-import os
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -18,23 +16,17 @@ from std_msgs.msg import String, UInt8MultiArray
 import sim
 from ivrl_ros.learning.acting import Actor, behaviour_log_probs
 from ivrl_ros.learning.episodes import batch_from_episodes
-from ivrl_ros.nodes import contract as tc, procs, qos
-from ivrl_ros.nodes.probe import Probe
+from ivrl_ros.nodes import contract as tc, qos
+from test_ros_arena import make_rig
 
 pytestmark = pytest.mark.timeout(300)
 SCENARIO = "heterogeneous_melee"
-REPO = Path(__file__).resolve().parents[1]
 INFO = sim.make_env(SCENARIO).get_env_info()
 
 
-@pytest.mark.parametrize("algorithm, offset", [("ivdac_mix", 83), ("ivdac_mix_fast", 89)])
+@pytest.mark.parametrize("algorithm, offset", [("ivdac_mix", 101), ("ivdac_mix_fast", 103)])
 def test_reported_log_probs_equal_the_learners_sequence_pass(tmp_path, algorithm, offset):
-    domain = procs.unique_domain_id(os.getpid() + offset)
-    env = procs.ros_env(domain)
-    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    nodes = procs.NodeGroup(env, tmp_path / "logs", cwd=str(REPO))
-    probe = Probe("replay_test", domain_id=domain)
+    nodes, probe = make_rig(tmp_path, offset)
     dump = tmp_path / "episodes"
     try:
         weights = probe.listen(tc.TRAINER_WEIGHTS, UInt8MultiArray, qos.LATCHED_QOS)
