@@ -65,8 +65,12 @@ def test_the_needs_study_names_resolve_to_the_default_and_the_paper_form():
     default = build_train_config(None, algorithm="ivdac_mix").algo
     study = build_train_config(None, algorithm="ivdac_mix_mirror_ext").algo
     paper = build_train_config(None, algorithm="ivdac_mix_paper").algo
-    assert (default.needs_grad, default.beta_extrinsic) == ("mirror", 1.0)
-    assert {**vars(study), "name": "ivdac_mix"} == vars(default)
+    ext5 = build_train_config(None, algorithm="ivdac_mix_ext5").algo
+    assert (default.needs_grad, default.beta_extrinsic) == ("mirror", 5.0)
+    assert {**vars(ext5), "name": "ivdac_mix"} == vars(default)
+    # the study's default of 2026-12-10 .. 2026-12-17: the extrinsic reward at weight 1
+    assert {**vars(study), "name": "ivdac_mix", "beta_extrinsic": 5.0} == vars(default)
+    assert study.beta_extrinsic == 1.0
     assert (paper.needs_grad, paper.beta_extrinsic, paper.needs_lr_scale, paper.needs_warmup_steps) == (
         "advantage", 0.0, 1.0, 0)
 

@@ -17,7 +17,12 @@ needs_warmup_steps: 10000
 # extrinsic scale; rescale so the entropy bonus weighs as in VDAC (measured: without it the policy
 # entropy collapsed and seed 0 plateaued at ~0.7 win rate; with it 0.9 at 30k env steps).
 reward_scale: 0.2
-# + the extrinsic team reward in the policy's reward (LIIR's proxy reward r_ex + r_in): the win
+# + the extrinsic team reward in the policy's reward (LIIR's proxy reward r_ex + λ r_in): the win
 # bonus that the innate categories do not carry (measured: without it seed 0 of heterogeneous_melee
 # oscillates between finished fights and time-limit draws, runs/needs eval.csv ep_len 55 vs 80).
-beta_extrinsic: 1.0
+# Weighted 5x (λ = 1/5): the innate reward is in utility units, ~5x the extrinsic scale, so this
+# weighs the two alike (issue 8, 2026-12-17, docs/results/README.md "The extrinsic weight 5"):
+# cooperative_mission 15 seeds mean 0.749 against 0.659 with weight 1 (VDAC-mix 0.691),
+# close_quarters_swarm median 0.865 against 0.545; melee and long range level.
+# The weight-1 default of the study is ivdac_mix_mirror_ext.
+beta_extrinsic: 5.0

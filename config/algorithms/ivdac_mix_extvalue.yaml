@@ -8,3 +8,5 @@
 # categories that it cannot unmix.
 base: ivdac_mix
 extrinsic_value: true
+# Measured on the default of its day (extrinsic weight 1); pinned so that its tables resolve.
+beta_extrinsic: 1.0

@@ -8,3 +8,5 @@ base: ivdac_mix
 needs_grad: mirror_meta
 needs_kl_coef: 0.01
 needs_prior_lr_scale: 20.0
+# Measured on the default of its day (extrinsic weight 1); pinned so that its tables resolve.
+beta_extrinsic: 1.0

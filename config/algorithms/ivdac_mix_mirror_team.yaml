@@ -14,3 +14,5 @@ needs_grad: mirror_team
 needs_lr_scale: 1.0
 needs_anchor_temperature: 0.25
 needs_anchor_rate: 0.05
+# Measured on the default of its day (extrinsic weight 1); pinned so that its tables resolve.
+beta_extrinsic: 1.0
