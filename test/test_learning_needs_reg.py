@@ -74,3 +74,21 @@ def test_needs_lr_anneals_to_zero_and_freezes_only_the_needs_network():
     assert all(torch.equal(a, p) for a, p in zip(needs0, actor.needs.parameters()))
     assert not all(torch.equal(a, p) for a, p in zip(pol0, actor.policy.parameters()))
     assert learner.optimizer.param_groups[0]["lr"] == learner.cfg.lr
+
+
+def test_lr_anneal_scales_every_group_and_freezes_the_whole_learner_at_its_end():
+    # lr_anneal_steps composes with the needs network's own rate (needs_lr_scale 0.1 here)
+    actor, learner, runner = setup(n_envs=8, gamma=0.0, lr_anneal_steps=100, needs_lr_scale=0.1)
+    assert len(learner.optimizer.param_groups) == 2
+    lrs = []
+    while learner.env_steps < 100:
+        m = learner.update(runner.run()[0])
+        lrs.append((m["lr"], m["needs_lr"]))
+    lr = learner.cfg.lr
+    assert lrs[0] == (lr, 0.1 * lr)
+    assert all(a >= c and b >= d for (a, b), (c, d) in zip(lrs, lrs[1:])) and lrs[-1][0] < lr
+    assert all(abs(b - 0.1 * a) < 1e-12 for a, b in lrs)
+    frozen = [p.detach().clone() for p in learner.params]
+    m = learner.update(runner.run()[0])
+    assert (m["lr"], m["needs_lr"]) == (0.0, 0.0)
+    assert all(torch.equal(a, p) for a, p in zip(frozen, learner.params))

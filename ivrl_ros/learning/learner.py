@@ -121,6 +121,8 @@ class IVDACLearner:
             self.group_index[name] = len(groups)
             groups.append({"params": [p for p in params if id(p) in ids], "lr": lr[name]})
         self.optimizer = make_optimizer(groups, cfg)
+        for g in self.optimizer.param_groups:  # the unannealed lr of each group
+            g["base_lr"] = g["lr"]
         self.params = params
 
     # ------------------------------------------------------------------ pieces
@@ -346,6 +348,12 @@ class IVDACLearner:
             lr *= max(0.0, 1.0 - self.env_steps / c.needs_lr_anneal_steps)
         return lr
 
+    def lr_factor(self) -> float:
+        """The factor of every learning rate: 1 - env_steps / lr_anneal_steps (at least 0) when
+        lr_anneal_steps is set, else 1."""
+        T = self.cfg.lr_anneal_steps
+        return max(0.0, 1.0 - self.env_steps / T) if T > 0 else 1.0
+
     def update(self, b: Batch) -> dict[str, float]:
         """One gradient step on the batch; bumps the actor's policy version."""
         self.training_step = True
@@ -355,7 +363,10 @@ class IVDACLearner:
             self.training_step = False
         loss = self.total_loss(L)
         if self.own_needs_lr:
-            self.optimizer.param_groups[self.group_index["needs"]]["lr"] = self.needs_lr()
+            self.optimizer.param_groups[self.group_index["needs"]]["base_lr"] = self.needs_lr()
+        factor = self.lr_factor()
+        for g in self.optimizer.param_groups:  # (a checkpoint of before the anneal has no base_lr)
+            g["lr"] = g.setdefault("base_lr", g["lr"]) * factor
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         gn = torch.nn.utils.clip_grad_norm_(self.params, self.cfg.grad_clip)
@@ -367,6 +378,8 @@ class IVDACLearner:
         self.env_steps += b.env_steps
         if self.own_needs_lr:
             out["needs_lr"] = self.optimizer.param_groups[self.group_index["needs"]]["lr"]
+        if self.cfg.lr_anneal_steps > 0:
+            out["lr"] = self.optimizer.param_groups[0]["lr"]
         return out
 
     # ------------------------------------------------------------------ state
