@@ -137,10 +137,15 @@ class Actor(nn.Module):
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
-    def from_checkpoint(cls, path: str | Path) -> "Actor":
+    def from_checkpoint(cls, path: str | Path, weights: str = "deployed") -> "Actor":
+        """The policy a checkpoint deploys (``weights='deployed'``: its averaged weights when the
+        run kept an average, algo.policy_average_rate) or the learner's own (``'learner'``)."""
+        if weights not in ("deployed", "learner"):
+            raise ValueError(f"weights: 'deployed' or 'learner', got {weights!r}")
         data = ckpt.load_checkpoint(path)
         actor = cls(data["algo"], data["env_info"], data.get("needs_preset"))
-        actor.load_state_dict(data["actor"])
+        average = data.get("actor_average") if weights == "deployed" else None
+        actor.load_state_dict(average if average is not None else data["actor"])
         actor.version = int(data.get("policy_version", 0))
         return actor
 

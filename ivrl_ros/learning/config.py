@@ -151,6 +151,10 @@ class AlgoConfig:
     lr_anneal_steps: int = 0
     """anneal every learning rate (policy, critics, needs) linearly to 0 over this many env steps,
     then hold it at 0 (the policy-gradient schedule of PPO / A2C baselines); 0: off"""
+    policy_average_rate: float = 0.0
+    """the deployed policy is an exponential moving average of the actor's weights, moved this
+    fraction towards them after every update (learning/averaging.py); the learner's own weights
+    act while training; 0: off (the deployed policy is the learner's)"""
     off_policy: Literal["vtrace", "none"] = "vtrace"
     """episodes acted by an older policy (a batch with behaviour log-probabilities): V-trace
     targets and ratio-weighted advantages (Espeholt et al. 2018; on-policy data: exactly the
@@ -206,6 +210,11 @@ class AlgoConfig:
                self.lr_anneal_steps) < 0:
             raise ConfigError("algo.needs_kl_coef, algo.needs_lr_anneal_steps, "
                               "algo.needs_warmup_steps and algo.lr_anneal_steps must be >= 0")
+        if not 0.0 <= self.policy_average_rate <= 1.0:
+            raise ConfigError(f"algo.policy_average_rate: must be in [0, 1], got {self.policy_average_rate}")
+        if self.learner != "ivdac" and (self.policy_average_rate > 0 or self.lr_anneal_steps > 0):
+            raise ConfigError(f"algo.policy_average_rate and algo.lr_anneal_steps: only the 'ivdac' "
+                              f"learner has them, not {self.learner!r}")
         if not 0.0 < self.needs_anchor_rate <= 1.0 or self.needs_anchor_temperature <= 0:
             raise ConfigError("algo.needs_anchor_rate must be in (0, 1] and algo.needs_anchor_temperature > 0")
         if self.needs_temperature <= 0 or self.needs_lr_scale <= 0 or self.needs_prior_lr_scale <= 0:

@@ -34,6 +34,7 @@ import torch
 import torch.nn as nn
 
 from .acting import Actor, sequence_live_rows
+from .averaging import PolicyAverage
 from .config import AlgoConfig
 from .episodes import Batch
 from .mixers import make_mixer
@@ -121,6 +122,8 @@ class IVDACLearner:
             self.group_index[name] = len(groups)
             groups.append({"params": [p for p in params if id(p) in ids], "lr": lr[name]})
         self.optimizer = make_optimizer(groups, cfg)
+        # the deployed policy (an average of the actor's weights) when policy_average_rate is set
+        self.policy_average = PolicyAverage(cfg.policy_average_rate) if cfg.policy_average_rate > 0 else None
         for g in self.optimizer.param_groups:  # the unannealed lr of each group
             g["base_lr"] = g["lr"]
         self.params = params
@@ -372,6 +375,8 @@ class IVDACLearner:
         gn = torch.nn.utils.clip_grad_norm_(self.params, self.cfg.grad_clip)
         self.optimizer.step()
         self.actor.version += 1
+        if self.policy_average is not None:
+            self.policy_average.update(self.actor)
         out = {k: float(v.item()) for k, v in L.items()}
         out["loss"] = float(loss.item())
         out["grad_norm"] = float(gn.item())

@@ -8,7 +8,9 @@ Checkpoint schema (written atomically by :func:`checkpoint.save_checkpoint`, for
     algo            dict         AlgoConfig as a dict
     env_info        dict         sim env_info + 'scenario' (JSON-able)
     needs_preset    list | None  fixed / initial needs weights resolved at training time
-    actor           dict         Actor state_dict (policy + needs networks)
+    actor           dict         Actor state_dict (policy + needs networks): the learner's weights
+    actor_average   dict | None  the deployed policy's averaged Actor state_dict
+                                 (algo.policy_average_rate; absent or None: deploy ``actor``)
     learner         dict | None  learner state_dict (utility value networks + mixer)
     optimizer       dict | None  optimiser state
     train_state     dict         TrainingCounters fields, torch_rng, numpy_rng, then the
@@ -21,9 +23,10 @@ from __future__ import annotations
 
 import copy
 import json
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 import torch
@@ -155,6 +158,21 @@ class TrainingState:
         n = self.actor.n_needs
         return list(self.actor.env_info.get("need_names") or [f"need{k}" for k in range(n)])
 
+    @property
+    def policy_average(self):
+        """The learner's PolicyAverage (the deployed policy), or None."""
+        return getattr(self.learner, "policy_average", None)
+
+    @contextmanager
+    def deployed(self) -> Iterator[Actor]:
+        """Within the block the actor holds the deployed policy's weights (the average when
+        algo.policy_average_rate is set, else its own); its own weights are back afterwards."""
+        if self.policy_average is None:
+            yield self.actor
+            return
+        with self.policy_average.applied(self.actor):
+            yield self.actor
+
     # ------------------------------------------------------------------ building
     @classmethod
     def fresh(cls, scenario: str, algo: AlgoConfig | Mapping[str, Any] | str, seed: int = 0,
@@ -187,6 +205,7 @@ class TrainingState:
             "policy_version": self.actor.version, "algo": to_dict(self.algo),
             "env_info": jsonable(self.env_info), "needs_preset": self.actor.needs_preset,
             "actor": self.actor.state_dict(), "learner": learner.state_dict(),
+            "actor_average": average.state_dict() if (average := self.policy_average) else None,
             "optimizer": learner.optimizer.state_dict(),
             "train_state": {**asdict(self.counters), "torch_rng": torch.get_rng_state(),
                             "numpy_rng": json.dumps(_numpy_rng_state()), **self.meta, **meta},
@@ -209,6 +228,9 @@ class TrainingState:
                 self.learner.load_state_dict(data["learner"])
             if data.get("optimizer") is not None:
                 self.learner.optimizer.load_state_dict(data["optimizer"])
+            if self.policy_average is not None:
+                # a warm start from a run without an average starts its own from the next update
+                self.policy_average.load_state_dict(data.get("actor_average") if resume else None)
         except (RuntimeError, ValueError, KeyError) as e:
             raise ckpt.CheckpointError(f"checkpoint does not fit the {self.algo.name} networks on "
                                        f"{self.env_info.get('scenario')}: {e}") from None
