@@ -38,16 +38,7 @@ class Arena:
         self.kinds = np.asarray(kinds, dtype=np.int64)
         self.radii = np.asarray(radii, dtype=np.float64)
         self.n = len(self.kinds)
-        self._build_space()
 
-    def restart(self) -> None:
-        """A fresh physics space (an episode start): chipmunk keeps state across steps (cached
-        contact pairs and their impulses, the spatial index's tree), so teleporting the bodies of
-        the old space would make an episode depend, at ~1e-5 m, on the episodes before it (and
-        evaluations would change the training after them). Every robot enabled; ~0.2 ms."""
-        self._build_space()
-
-    def _build_space(self) -> None:
         space = pymunk.Space()
         space.iterations = 4
         # commanded velocities are re-imposed every step: resolve overlaps almost fully per
@@ -155,6 +146,11 @@ class Arena:
                 _lib.cpShapeSetFilter(self.shapes[i]._shape, f)
             else:                           # pragma: no cover
                 self.shapes[i].filter = f
+
+    def enable_all(self) -> None:
+        """Every robot enabled again (an episode start): only the disabled ones are touched."""
+        for i in [i for i, on in enumerate(self._enabled) if not on]:
+            self.set_enabled(i, True)
 
     def step(self, vel: np.ndarray, dt: float) -> np.ndarray:
         """Command velocities (n, 2) m/s (an array or n (vx, vy) pairs) for ``dt`` seconds;

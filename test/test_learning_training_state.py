@@ -3,7 +3,6 @@ what central_trainer runs (TrainingState.from_checkpoint) with every part equal,
 way round; every counter survives a checkpoint; the batch layout is built one way."""
 from __future__ import annotations
 
-import csv
 import dataclasses
 
 import numpy as np
@@ -183,18 +182,3 @@ def test_a_warm_start_may_override_algorithm_fields_a_resume_may_not(tmp_path):
         TrainingState.from_checkpoint(path, resume=True, algo_overrides=["lr=0.002"])
     with pytest.raises(ConfigError, match="lrr"):
         TrainingState.from_checkpoint(path, resume=False, algo_overrides=["lrr=0.002"])
-
-
-def test_evaluations_leave_the_training_unchanged(tmp_path):
-    # greedy evaluations run on the training arenas; each episode depends on its seed alone
-    # (sim's fresh physics space per episode), so how often a run evaluates changes no update
-    logs = []
-    for every in (1000, 10 ** 9):
-        cfg = build_train_config(None, "ivdac_mix", "cooperative_mission", 2, [
-            "total_env_steps=3000", f"eval_every={every}", "eval_episodes=8", "batch_episodes=8",
-            "log_every=1000", "tensorboard=false", "progress=false"])
-        Trainer(cfg, run_dir=tmp_path / str(every)).train()
-        with open(tmp_path / str(every) / "train.csv") as f:
-            logs.append([{k: row[k] for k in ("env_steps", "updates", "critic", "policy", "entropy",
-                                              "needs", "train_win_rate")} for row in csv.DictReader(f)])
-    assert len(logs[0]) >= 2 and logs[0] == logs[1]

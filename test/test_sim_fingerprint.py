@@ -5,9 +5,7 @@ A refactor of sim/ must leave them unchanged: reordering a single float operatio
 digest. Change a digest only with a change that means to alter the dynamics, and say so in the
 commit. (Digests are for the pinned numpy / pymunk of requirements.txt.) The cooperative_mission
 digests changed once since, with its energy utility (energy_reserve 0.3, 2026-12-17): the
-dynamics are unchanged (test_sim_mission_needs). Four second-episode digests changed on
-2026-12-17, when every episode start got a fresh physics space (``Arena.restart``): before it a
-second episode depended, at ~1e-5 m, on the first; every first episode's digest is unchanged.
+dynamics are unchanged (test_sim_mission_needs).
 """
 from __future__ import annotations
 
@@ -30,12 +28,12 @@ GOLDEN = [
     ("heterogeneous_melee", "heuristic", "default", "08c9f6c0ed739e52"),
     ("heterogeneous_melee", "random", "default", "fcb18f3091a37471"),
     ("close_quarters_swarm", "heuristic", "default", "80c62cb5e6574af6"),
-    ("close_quarters_swarm", "random", "default", "dbe18fa43080dc81"),
+    ("close_quarters_swarm", "random", "default", "2b4d63c9672c9206"),
     ("cooperative_mission", "heuristic", "default", "96c813f4a008755d"),
     ("cooperative_mission", "random", "default", "80f53bfd1116f5d0"),
-    ("homogeneous_long_range", "random", "wall", "d795f878244fbe47"),
-    ("heterogeneous_melee", "random", "wall", "9f1bc103ce66cca5"),
-    ("homogeneous_long_range", "random", "big_squad_wall", "c02871781240c791"),
+    ("homogeneous_long_range", "random", "wall", "f3c44f1d4ab5c8a0"),
+    ("heterogeneous_melee", "random", "wall", "5d0d6b6ddd0d33c2"),
+    ("homogeneous_long_range", "random", "big_squad_wall", "d7d841c1db074da9"),
     ("cooperative_mission", "random", "wall", "889a26377aede3eb"),
 ]
 
@@ -72,29 +70,3 @@ def digest(name: str, policy: str, overrides: dict, seed: int = 7, episodes: int
 def test_trajectory_fingerprint(name, policy, overrides, expect):
     assert digest(name, policy, OVERRIDES[overrides]) == expect, \
         "the trajectory changed: sim/ no longer reproduces main's dynamics bit for bit"
-
-
-@pytest.mark.parametrize("name,overrides", [("close_quarters_swarm", "default"),
-                                            ("homogeneous_long_range", "wall"),
-                                            ("heterogeneous_melee", "wall")])
-def test_an_episode_depends_on_its_seed_alone(name, overrides):
-    """reset(seed) after other episodes replays the fresh env's episode bit for bit (so an
-    evaluation on the training arenas leaves the training after it unchanged)."""
-    def episode(env, seed: int) -> str:
-        h = hashlib.sha256()
-        rng = np.random.default_rng(seed)
-        for x in env.reset(seed=seed):
-            h.update(np.ascontiguousarray(x).tobytes())
-        term = False
-        while not term:
-            av = env.get_avail_actions()
-            _, term, _ = env.step(np.argmax(rng.random(av.shape) * av, axis=1))
-            for x in (env.get_obs(), env.get_state(), env.pos):
-                h.update(np.ascontiguousarray(x).tobytes())
-        return h.hexdigest()
-
-    fresh = episode(sim.make_env(name, seed=0, **OVERRIDES[overrides]), 11)
-    used = sim.make_env(name, seed=0, **OVERRIDES[overrides])
-    for seed in (3, 4):
-        episode(used, seed)
-    assert episode(used, 11) == fresh

@@ -283,7 +283,7 @@ class ArenaEnv:
         pos = np.clip(pos, r, np.array([self.arena.width, self.arena.height]) - r)
         self.hp = self.units.health.copy()
         self._alive = np.ones(self.n_bodies, dtype=bool)
-        self.arena.restart()  # a fresh space: the episode depends on its seed alone
+        self.arena.enable_all()
         self.arena.set_positions(pos)
         self.pos = pos
         self.last_actions = np.zeros(self.n_agents, dtype=np.int64)
