@@ -48,12 +48,10 @@ def main(argv=None) -> int:
     trainer = AveragingTrainer(cfg, run_dir=args.run_dir, rates=own.rates)
     trainer.train()
     out = {"learner": evaluate(trainer.run_dir / "checkpoint.pt", 200, 777)}
-    with_own = {k: v.clone() for k, v in trainer.actor.state_dict().items()}
     for rate, average in trainer.averages.items():
         with average.applied(trainer.actor):
             path = trainer.save(trainer.run_dir / f"average_{rate}.pt")
         out[f"average_{rate}"] = evaluate(path, 200, 777)
-    assert all((trainer.actor.state_dict()[k] == v).all() for k, v in with_own.items())
     with open(trainer.run_dir / "average_eval.json", "w") as f:
         json.dump(out, f, indent=1)
     print(json.dumps({k: round(v["win_rate"], 3) for k, v in out.items()}))

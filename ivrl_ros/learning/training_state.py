@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import copy
 import json
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
@@ -167,10 +167,8 @@ class TrainingState:
     def deployed(self) -> Iterator[Actor]:
         """Within the block the actor holds the deployed policy's weights (the average when
         algo.policy_average_rate is set, else its own); its own weights are back afterwards."""
-        if self.policy_average is None:
-            yield self.actor
-            return
-        with self.policy_average.applied(self.actor):
+        average = self.policy_average
+        with average.applied(self.actor) if average is not None else nullcontext():
             yield self.actor
 
     # ------------------------------------------------------------------ building
