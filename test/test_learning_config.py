@@ -35,6 +35,7 @@ def test_precedence_flags_and_overrides():
     ("max_policy_lag=-1", "max_policy_lag"),
     ("ray_sync=true", "ray_sync"),                   # 2 workers share a batch of 1 episode
     ("algo.needs_prior_lr_scale=0", "needs_prior_lr_scale"),
+    ("eval_envs=-1", "eval_envs"),
 ])
 def test_bad_keys_and_values_rejected(override, match):
     with pytest.raises(ConfigError, match=match):

@@ -54,3 +54,19 @@ def test_bad_config_is_a_clear_error(tmp_path, capsys):
     assert main(["--run-dir", str(tmp_path / "r"), "--set", "algo.lrr=1"]) == 2
     assert "lrr" in capsys.readouterr().err
     assert main(["--resume", str(tmp_path / "nothing")]) == 2
+
+
+def test_training_does_not_depend_on_how_often_it_is_evaluated(tmp_path):
+    # an arena's physics carries contact state from one episode to the next; the greedy
+    # evaluations run in arenas of their own, so the training episodes never see them
+    def final_weights(eval_every: int, name: str) -> dict:
+        run = tmp_path / name
+        args = ["--scenario", "cooperative_mission", "--seed", "2", "--run-dir", str(run), *TINY,
+                "--set", "total_env_steps=1500", "--set", f"eval_every={eval_every}"]
+        assert main(args) == 0
+        return ckpt.load_checkpoint(run / "checkpoint.pt")["actor"]
+
+    often, once = final_weights(300, "often"), final_weights(10**6, "once")
+    assert often.keys() == once.keys()
+    for k in often:
+        assert np.array_equal(often[k].numpy(), once[k].numpy()), k

@@ -280,9 +280,12 @@ class TrainConfig:
     """greedy evaluation every this many env steps"""
     eval_episodes: int = 32
     """episodes per greedy evaluation"""
-    eval_envs: int = 0
-    """arenas of the greedy evaluations: 0 = reuse the training arenas (batch_episodes env copies
-    in all), k > 0 = k arenas of their own (faster evaluations, more env copies)"""
+    eval_envs: Optional[int] = None
+    """arenas of the greedy evaluations. None: arenas of their own, min(eval_episodes,
+    batch_episodes) of them (32 with Ray), so that how often a run is evaluated does not change
+    its training; k > 0: k arenas of their own; 0: reuse the training arenas (fewer env copies,
+    for a heavy env of your own; an evaluation then changes the training after it, since a
+    pymunk arena carries contact state from one episode to the next; runs before 2026-12-17)"""
     checkpoint_every: int = 50_000
     """atomic checkpoint every this many env steps (and at the end)"""
     log_every: int = 5_000
@@ -326,6 +329,8 @@ class TrainConfig:
             raise ConfigError(f"Ray rollouts act with policies a few versions old; learner "
                               f"{self.algo.learner!r} does not correct for that (V-trace is in "
                               "the IVDAC / VDAC learner): train it in one process")
+        if self.eval_envs is not None and self.eval_envs < 0:
+            raise ConfigError(f"eval_envs: must be None or >= 0, got {self.eval_envs}")
         k, n = self.minibatch_episodes, self.batch_episodes
         if n < 1:
             raise ConfigError(f"batch_episodes: must be >= 1, got {n}")

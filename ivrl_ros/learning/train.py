@@ -63,9 +63,13 @@ class Trainer:
         # every episode is reset with sim.episode_seed(seed, its index): resumed runs go on with
         # fresh episodes; evaluations replay the same held-out episodes each time
         self.arenas = self._arenas(0 if cfg.ray_address else cfg.batch_episodes)
-        # greedy evaluations reuse the training arenas (the fewest env copies in this process: a
-        # third-party env may be heavy) unless eval_envs asks for arenas of their own
-        own = cfg.eval_envs or (min(cfg.eval_episodes, 32) if cfg.ray_address else 0)
+        # greedy evaluations run in arenas of their own by default: an arena's physics carries
+        # contact state across episodes, so shared arenas would make the training depend on how
+        # often it is evaluated; eval_envs=0 shares them (the fewest env copies) unless Ray
+        # collects the training episodes (then this process has no arenas to share)
+        own = min(cfg.eval_episodes, 32 if cfg.ray_address else cfg.batch_episodes)
+        if cfg.eval_envs is not None and (cfg.eval_envs or not cfg.ray_address):
+            own = cfg.eval_envs
         self.eval_n = own or cfg.batch_episodes
         self.eval_arenas = self._arenas(own) if own else self.arenas
         self.runner = EpisodeRunner(self.arenas, self.actor, self.env_info)
