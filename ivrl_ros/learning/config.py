@@ -285,7 +285,8 @@ class TrainConfig:
     batch_episodes) of them (32 with Ray), so that how often a run is evaluated does not change
     its training; k > 0: k arenas of their own; 0: reuse the training arenas (fewer env copies,
     for a heavy env of your own; an evaluation then changes the training after it, since a
-    pymunk arena carries contact state from one episode to the next; runs before 2026-12-17)"""
+    pymunk arena carries contact state from one episode to the next; the runs made from 45e83cf
+    to efd5de5, 2026-12-15 to 2026-12-17)"""
     checkpoint_every: int = 50_000
     """atomic checkpoint every this many env steps (and at the end)"""
     log_every: int = 5_000
