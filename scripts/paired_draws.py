@@ -53,7 +53,8 @@ def main() -> None:
         d = b_ - a_
         noise = d.std(ddof=1) / np.sqrt(2) if len(ks) > 1 else float("nan")
         between = np.concatenate([a_, b_]).std(ddof=1) if len(ks) > 1 else float("nan")
-        corr = float(np.corrcoef(a_, b_)[0, 1]) if len(ks) > 2 else float("nan")
+        varied = len(ks) > 2 and a_.std() > 0 and b_.std() > 0
+        corr = float(np.corrcoef(a_, b_)[0, 1]) if varied else float("nan")
         print(f"{group[0]} on {group[1]}: {len(ks)} seeds, mean A {a_.mean():.3f} B {b_.mean():.3f}, "
               f"mean |B - A| {np.abs(d).mean():.3f}, draw noise sd {noise:.3f} against sd over "
               f"all runs {between:.3f}, correlation of the draws {corr:+.2f}")
