@@ -23,6 +23,8 @@ reward_scale: 0.2
 # Weighted 5x (λ = 1/5): the innate reward is in utility units, ~5x the extrinsic scale, so this
 # weighs the two alike (issue 8, 2026-12-17, docs/results/README.md "The extrinsic weight 5"):
 # cooperative_mission 15 seeds mean 0.749 against 0.659 with weight 1 (VDAC-mix 0.691),
-# close_quarters_swarm median 0.865 against 0.545; melee and long range level.
+# close_quarters_swarm median 0.865 against 0.545 (seeds 0-2); melee and long range level. Over 15
+# seeds on the current code the swarm's finals trail VDAC-mix's (mean 0.500 against 0.621) while
+# its best evaluations lead (0.96 against 0.92): docs/results, "The criteria on the current code".
 # The weight-1 default of the study is ivdac_mix_mirror_ext.
 beta_extrinsic: 5.0
