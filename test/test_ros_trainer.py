@@ -177,7 +177,11 @@ def test_central_trainer_resumes_a_fast_trainer_run(rig, tmp_path):
             return ckpt.load_checkpoint(rig.ck)["train_state"].get("source") == "central_trainer"
         except ckpt.CheckpointError:
             return False
-    p.wait_for(resumed_checkpoint, 150, "a checkpoint written after resuming")
+    try:
+        p.wait_for(resumed_checkpoint, 150, "a checkpoint written after resuming")
+    except TimeoutError as e:  # say why: seen once in a full-suite run (2026-12-17), not alone
+        raise TimeoutError(f"{e}\n--- trainer4 log ---\n{rig.nodes.log('trainer4')[-4000:]}"
+                           f"\n--- arena log ---\n{rig.nodes.log('arena')[-2000:]}") from None
     data = ckpt.load_checkpoint(rig.ck)
     ts = data["train_state"]
     assert data["policy_version"] > v
