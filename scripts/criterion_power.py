@@ -19,13 +19,26 @@ import csv
 import numpy as np
 
 
-def final_wins(paths: list[str], column: str) -> dict[str, dict[int, float]]:
-    """{algo: {seed: value}} from the result CSVs, later files overriding earlier ones."""
-    out: dict[str, dict[int, float]] = {}
+def result_values(paths: list[str], column: str,
+                  alias: dict[str, str] | None = None) -> dict[tuple[str, str, int], float]:
+    """{(algo, scenario, seed): value} from train_compare result CSVs, later files overriding
+    earlier ones; rows without a value are skipped, algorithm names renamed by ``alias``."""
+    alias = alias or {}
+    out: dict[tuple[str, str, int], float] = {}
     for path in paths:
         with open(path) as f:
             for row in csv.DictReader(f):
-                out.setdefault(row["algo"], {})[int(row["seed"])] = float(row[column])
+                if row.get(column) not in ("", None):
+                    algo = alias.get(row["algo"], row["algo"])
+                    out[(algo, row["scenario"], int(row["seed"]))] = float(row[column])
+    return out
+
+
+def final_wins(paths: list[str], column: str) -> dict[str, dict[int, float]]:
+    """{algo: {seed: value}} from the result CSVs (one scenario), later files overriding earlier ones."""
+    out: dict[str, dict[int, float]] = {}
+    for (algo, _, seed), value in result_values(paths, column).items():
+        out.setdefault(algo, {})[seed] = value
     return out
 
 

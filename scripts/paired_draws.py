@@ -7,28 +7,16 @@ physics). If a seed's final win rate were a property of the seed, the two draws 
 spread of their differences measures the draw noise of one run, sd(A - B) / sqrt(2), to set
 beside the spread between seeds.
 
-    python scripts/paired_draws.py --a docs/results/cooperative_mission_needs_ext5.csv \\
-        --b docs/results/cooperative_mission_evalown.csv --alias ivdac_mix_ext5=ivdac_mix
+    python scripts/paired_draws.py --a docs/results/close_quarters_swarm_ext5.csv \\
+        --b docs/results/close_quarters_swarm_evalown.csv --alias ivdac_mix_ext5=ivdac_mix
 """
 from __future__ import annotations
 
 import argparse
-import csv
 
 import numpy as np
 
-
-def rows(paths: list[str], column: str, alias: dict[str, str]) -> dict[tuple, float]:
-    """{(algo, scenario, seed): value} from train_compare CSVs, later files overriding earlier."""
-    out: dict[tuple, float] = {}
-    for path in paths:
-        with open(path) as f:
-            for r in csv.DictReader(f):
-                if r.get(column, "") in ("", None):
-                    continue
-                algo = alias.get(r["algo"], r["algo"])
-                out[(algo, r["scenario"], int(r["seed"]))] = float(r[column])
-    return out
+from criterion_power import result_values  # scripts/ is on sys.path when run as a script
 
 
 def main() -> None:
@@ -39,7 +27,7 @@ def main() -> None:
     ap.add_argument("--column", default="final_win_200")
     a = ap.parse_args()
     alias = dict(s.split("=", 1) for s in a.alias)
-    A, B = rows(a.a, a.column, alias), rows(a.b, a.column, alias)
+    A, B = result_values(a.a, a.column, alias), result_values(a.b, a.column, alias)
     keys = sorted(set(A) & set(B))
     if not keys:
         raise SystemExit("no (algo, scenario, seed) is in both draws")

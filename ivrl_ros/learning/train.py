@@ -67,8 +67,9 @@ class Trainer:
         # contact state across episodes, so shared arenas would make the training depend on how
         # often it is evaluated; eval_envs=0 shares them (the fewest env copies) unless Ray
         # collects the training episodes (then this process has no arenas to share)
-        own = min(cfg.eval_episodes, 32 if cfg.ray_address else cfg.batch_episodes)
-        if cfg.eval_envs is not None and (cfg.eval_envs or not cfg.ray_address):
+        if cfg.eval_envs is None or (cfg.eval_envs == 0 and cfg.ray_address):
+            own = min(cfg.eval_episodes, 32 if cfg.ray_address else cfg.batch_episodes)
+        else:
             own = cfg.eval_envs
         self.eval_n = own or cfg.batch_episodes
         self.eval_arenas = self._arenas(own) if own else self.arenas
