@@ -17,7 +17,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
 import sim
-from ivrl_ros.nodes import bag, procs, qos
+from ivrl_ros.nodes import bag, contract as tc, procs, qos
 from ivrl_ros.nodes.probe import Probe
 from ivrl_ros.nodes.recorder import message_class, team_topics
 
@@ -55,6 +55,9 @@ def test_rosbags_reads_the_recording_topics_types_counts_and_messages(recorded):
     first: dict[str, object] = {}      # type -> its first message
     on_topic: dict[str, object] = {}   # topic -> its first message
     versions = set()
+    events = []                          # /arena/episode, in order
+    steps: dict[str, set] = {}           # per-step topic of the arena -> its (episode, step) keys
+    per_step = ["/arena/step", *(f"/{r}/utility" for r in ROBOTS)]
     with Reader(recorded / "bag") as reader:
         topics = {c.topic: c for c in reader.connections}
         assert {t: c.msgtype for t, c in topics.items()} == expected
@@ -67,11 +70,25 @@ def test_rosbags_reads_the_recording_topics_types_counts_and_messages(recorded):
             on_topic.setdefault(conn.topic, msg)
             if conn.topic == "/ugv_0/action":
                 versions.add(int(msg.data[3]))
+            elif conn.topic == "/arena/episode":
+                events.append(json.loads(msg.data))
+            elif conn.topic in per_step:
+                steps.setdefault(conn.topic, set()).add((int(msg.data[0]), int(msg.data[1])))
         assert counts == {t: c.msgcount for t, c in topics.items()}
         assert reader.message_count == sum(counts.values())
     assert sum(counts[f"/{r}/action"] for r in ROBOTS) > 100
     assert counts["/arena/step"] > 100 and counts["/trainer/metrics"] >= 1
     assert counts["/trainer/policy_onnx"] == counts["/trainer/weights"] >= 2
+    # the whole run is in the bag (the arena waited for the recorder): the first episode's start,
+    # and every step of every episode that ended, on the arena's step and every robot's utility
+    assert events[0] == {**events[0], "event": "start", "episode": 0}, events[0]
+    ended = {e["episode"]: e["steps"] for e in events if e["event"] == "end"}
+    assert len(ended) >= 6
+    for topic in per_step:
+        got = steps[topic]
+        for episode, n in ended.items():
+            missing = {(episode, t) for t in range(n)} - got
+            assert not missing, (topic, sorted(missing)[:5], len(missing))
     # the ONNX agents acted with the trainer's updated models, not only the first one
     assert max(versions) >= 1, versions
     by_type = first
@@ -120,6 +137,8 @@ def test_replay_into_a_fresh_graph_gives_the_same_counts(recorded):
             reader_qos.depth = 1000  # a test reader that keeps every message
             probe.listen(t, message_class(info.type), reader_qos)
         rate = 4.0
+        stamps = [m.stamp_ns for m in bag.read_messages(recorded / "bag")]
+        recorded_s = (max(stamps) - min(stamps)) / 1e9
         t0 = time.monotonic()
         replay = subprocess.Popen([sys.executable, "-m", "ivrl_ros.nodes.replay",
                                    str(recorded / "bag"), "--rate", str(rate),
@@ -129,7 +148,15 @@ def test_replay_into_a_fresh_graph_gives_the_same_counts(recorded):
         try:
             want = {t: info.count for t, info in topics.items()}
             got = lambda: {t: len(probe.received[t]) for t in topics}  # noqa: E731
-            probe.wait_for(lambda: got() == want, 120, f"replayed counts {want}")
+            try:  # the replay takes recorded_s / rate, after its start-up and discovery
+                probe.wait_for(lambda: got() == want, 90 + 2 * recorded_s / rate, "the counts")
+            except TimeoutError:
+                short = {t: (got()[t], n) for t, n in want.items() if got()[t] != n}
+                if replay.poll() is None:
+                    replay.kill()
+                raise AssertionError(f"replayed (received, recorded) differ on {short} after "
+                                     f"{time.monotonic() - t0:.0f} s (recorded {recorded_s:.0f} s);"
+                                     f" ivrl_replay said: {replay.stdout.read()[-2000:]}") from None
             probe.wait_for(lambda: replay.poll() is not None, 30, "ivrl_replay to exit")
         finally:
             if replay.poll() is None:
@@ -137,11 +164,39 @@ def test_replay_into_a_fresh_graph_gives_the_same_counts(recorded):
         out = replay.stdout.read()
         assert replay.returncode == 0, out
         assert f"published {sum(want.values())} messages on {len(want)} topics" in out
-        recorded_s = (max(bag.read_messages(recorded / "bag"), key=lambda m: m.stamp_ns).stamp_ns
-                      - min(m.stamp_ns for m in bag.read_messages(recorded / "bag"))) / 1e9
         assert time.monotonic() - t0 >= 0.9 * recorded_s / rate  # it kept the recorded timing
         assert got() == want  # and nothing beyond
     finally:
+        probe.close()
+
+
+def test_recorder_is_ready_only_once_every_team_topic_has_matched_its_publisher(tmp_path):
+    """``ivrl_record --scenario`` latches /recorder/ready (what ``wait_for_recorder`` waits for)
+    only after each team topic has a matched publisher: with one missing it stays silent."""
+    from std_msgs.msg import String
+    domain = procs.unique_domain_id(os.getpid() + 77)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    probe = Probe("ready_test", domain_id=domain)
+    group = procs.NodeGroup(_env(domain), tmp_path / "logs", cwd=str(REPO))
+    try:
+        ready = probe.listen(tc.RECORDER_READY, String, qos.LATCHED_QOS)
+        group.start("recorder", "recorder", "-o", str(tmp_path / "bag"), "--scenario", SCENARIO)
+        team = team_topics(ROBOTS, "lockstep")
+        types = {t: type_name for t, type_name, _ in team}
+        last = "/arena/step"
+        pubs = {t: probe.publisher(t, message_class(type_name), profile)
+                for t, type_name, profile in team if t != last}
+        probe.wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()), 60,
+                       "the recorder matched on every topic but the last")
+        with pytest.raises(TimeoutError):  # a bounded look: nothing may come while one is missing
+            probe.wait_for(lambda: ready, 3.0, "no ready yet")
+        probe.publisher(last, message_class(types[last]), qos.step_qos("lockstep"))
+        probe.wait_for(lambda: ready, 60, f"{tc.RECORDER_READY} after the last publisher")
+        said = json.loads(ready[0].data)
+        assert said["node"] == "/ivrl_record" and sorted(said["topics"]) == sorted(types)
+        assert "has matched its publisher" in group.log("recorder")
+    finally:
+        group.stop_all()
         probe.close()
 
 

@@ -13,6 +13,7 @@
     episodes: 0                # 0: run until shut down
     wait_for_agents: 30.0      # seconds to wait for every robot's agent before the first episode
     wait_for_trainer: false    # also wait for a trainer on /arena/step
+    wait_for_recorder: false   # also wait for ivrl_record's /recorder/ready (team --record)
     step_seconds: 0.0          # sim seconds per step for /clock (0: the env's dt)
     viz_every: 1               # odom + markers every N steps (0: never)
     first_episode: 0

@@ -43,6 +43,8 @@ PARAMS = (
     Param("episodes", 0, "stop after this many episodes (0 = run until shut down)"),
     Param("wait_for_agents", 30.0, "seconds to wait for every robot's agent before starting"),
     Param("wait_for_trainer", False, "also wait for a subscriber on /arena/step before starting"),
+    Param("wait_for_recorder", False, "also wait until ivrl_record reads every team topic "
+                                      "(/recorder/ready) and this arena's topics (team --record)"),
     Param("step_seconds", 0.0, "sim time per env step for /clock and odometry (0: the env's dt)"),
     Param("first_episode", 0, "number of the first episode (a restarted arena continues)"),
     Param("viz_every", 1, "publish odom + markers every N steps (0 = never)"),
@@ -98,6 +100,10 @@ class ArenaNode:
             step_qos) for i, r in enumerate(self.names)]
         self.action_publishers = [1] * self.n  # publishers seen on each robot's action topic
         self.needs_subs: list | None = None  # made once someone reads /arena/markers
+        self.recorder_ready: dict | None = None  # ivrl_record's /recorder/ready, once latched
+        if p["wait_for_recorder"]:
+            node.create_subscription(String, tc.RECORDER_READY, guarded(
+                self.log, "recorder ready", self.on_recorder_ready), qos.LATCHED_QOS)
         self.graph_timer = node.create_timer(1.0, guarded(self.log, "graph check",
                                                           self.check_publishers))
 
@@ -160,6 +166,24 @@ class ArenaNode:
             self.log.error(f"rejected action from {self.names[i]}: {e}")
 
     # -- start-up ----------------------------------------------------------------------------
+    def on_recorder_ready(self, msg) -> None:
+        self.recorder_ready = tc.decode_json(msg, "recorder ready")
+
+    def recorder_reads_arena_topics(self) -> bool:
+        """ivrl_record has said it is ready, and this arena's own publishers know its readers
+        (the writer's side of the match, which decides what a volatile reader gets)."""
+        ready = self.recorder_ready
+        if not ready:
+            return False
+        recorder = ready.get("node", "")
+        mine = {pub.topic_name for pub in self.node.publishers}
+        for topic in set(ready.get("topics", ())) & mine:
+            readers = self.node.get_subscriptions_info_by_topic(topic)
+            if not any(f"{r.node_namespace.rstrip('/')}/{r.node_name}" == recorder
+                       for r in readers):
+                return False
+        return True
+
     def agents_present(self) -> np.ndarray:
         """Robots whose agent is subscribed to its observations and publishes actions."""
         return np.array([self.pub_obs[i].get_subscription_count() > 0
@@ -172,7 +196,8 @@ class ArenaNode:
         while limit > 0 and time.monotonic() < end and running():
             trainer_ok = (not self.p["wait_for_trainer"]
                           or self.pub_step.get_subscription_count() > 0)
-            if self.agents_present().all() and trainer_ok:
+            recorder_ok = not self.p["wait_for_recorder"] or self.recorder_reads_arena_topics()
+            if self.agents_present().all() and trainer_ok and recorder_ok:
                 break
             executor.spin_once(timeout_sec=0.05)
         missing = [self.names[i] for i in np.flatnonzero(~self.agents_present())]
@@ -181,6 +206,12 @@ class ArenaNode:
                            "(no agent on their obs/action topics); they get the fallback action")
         if self.p["wait_for_trainer"] and self.pub_step.get_subscription_count() == 0:
             self.log.error("no trainer subscribed to /arena/step; starting anyway")
+        if self.p["wait_for_recorder"] and not self.recorder_reads_arena_topics():
+            self.log.error(f"ivrl_record not ready after {limit:.0f}s (no {tc.RECORDER_READY}, "
+                           "or it reads none of this arena's topics yet); starting anyway: the "
+                           "bag misses the start")
+        elif self.p["wait_for_recorder"]:
+            self.log.info("ivrl_record reads every team topic; starting")
 
     # -- stepping ----------------------------------------------------------------------------
     def begin_episode(self) -> None:

@@ -49,6 +49,7 @@ TRAINER_WEIGHTS = "/trainer/weights"  # UInt8MultiArray weight blob, latched
 TRAINER_METRICS = "/trainer/metrics"  # String JSON per update
 TRAINER_ACTOR_SPEC = "/trainer/actor_spec"  # String JSON, latched: algo, env_info, needs_preset
 TRAINER_POLICY_ONNX = "/trainer/policy_onnx"  # UInt8MultiArray ONNX policy blob, latched
+RECORDER_READY = "/recorder/ready"  # String JSON, latched: ivrl_record reads every team topic
 
 MODES = ("lockstep", "free")
 

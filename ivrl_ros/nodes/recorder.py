@@ -7,9 +7,12 @@ Every topic in the graph that matches ``--topics`` and not ``--exclude`` is subs
 publisher offers it (discovery is polled every 0.2 s), with the QoS rosbag2 would pick (reliable /
 transient_local only if every publisher offers it); messages are written as the serialized CDR
 bytes DDS delivered (``raw``), stamped with their receive time. With ``--scenario`` the team's
-topics (docs/topics.md) are subscribed from the start with the contract's QoS, so nothing the
-team publishes right after start-up is missed (``team --record`` passes it). SIGINT / SIGTERM
-close the bag (MCAP summary and ``metadata.yaml``).
+topics (docs/topics.md) are subscribed from the start with the contract's QoS (``team --record``
+passes it), and once every one of them has matched its publisher the recorder latches
+``/recorder/ready``: an arena started with ``wait_for_recorder:=true`` holds its first episode
+until then, so a slow discovery (seconds on a loaded machine) does not cost the start of the run.
+``--ready-without REGEX`` names team topics not to wait for (``team --no-trainer``: the trainer's).
+SIGINT / SIGTERM close the bag (MCAP summary and ``metadata.yaml``).
 """
 from __future__ import annotations
 
@@ -54,12 +57,17 @@ def team_topics(robots: list[str], mode: str, worlds: Sequence[str] = ("",)
         (tc.TRAINER_POLICY_ONNX, U8, qos.LATCHED_QOS), (tc.TRAINER_METRICS, STRING, qos.EVENTS_QOS)]
 
 
-def topic_filters(include: str, exclude: str, prog: str) -> tuple[re.Pattern, re.Pattern]:
-    """``--topics`` / ``--exclude`` compiled; a bad regular expression is a clear error."""
+def topic_regex(pattern: str, prog: str) -> re.Pattern:
+    """A topic regular expression compiled; a bad one is a clear error."""
     try:
-        return re.compile(include), re.compile(exclude)
+        return re.compile(pattern)
     except re.error as e:
         raise SystemExit(f"{prog}: bad topic regular expression {e.pattern!r}: {e}") from None
+
+
+def topic_filters(include: str, exclude: str, prog: str) -> tuple[re.Pattern, re.Pattern]:
+    """``--topics`` / ``--exclude`` compiled."""
+    return topic_regex(include, prog), topic_regex(exclude, prog)
 
 
 def reader_qos(offered: list[dict]):
@@ -87,7 +95,9 @@ class Recorder:
         except (BagError, OSError) as e:
             raise SystemExit(f"ivrl_record: {e}") from None
         self.subs: dict[str, object] = {}
-        self.skipped: set[str] = set()
+        self.skipped: set[str] = {tc.RECORDER_READY}  # its own signal is not a team topic
+        self.awaited: list[str] = []  # team topics whose publisher must match before "ready"
+        self.ready_pub = None
         if a.scenario:
             import sim
             env = sim.make_env(a.scenario, seed=0)
@@ -97,10 +107,16 @@ class Recorder:
                 worlds = tc.parse_worlds(a.worlds)
             except ValueError as e:
                 raise SystemExit(f"ivrl_record: --worlds: {e}") from None
+            ready_without = topic_regex(a.ready_without, "ivrl_record") if a.ready_without else None
             for topic, type_name, profile in team_topics(robots, a.mode, worlds):
                 if self.wanted(topic):  # a deep reader of what the publisher offers
                     offered = [qos.to_bag_dict(profile)]
                     self.subscribe(topic, type_name, reader_qos(offered), offered)
+                    if topic in self.subs and not (ready_without and ready_without.search(topic)):
+                        self.awaited.append(topic)
+            from std_msgs.msg import String
+            self.ready_pub = node.create_publisher(String, tc.RECORDER_READY, qos.LATCHED_QOS)
+            self.ready_timer = node.create_timer(0.05, self.announce_when_matched)
         self.timer = node.create_timer(0.2, self.discover)
         self.discover()
         self.log.info(f"ivrl_record: recording to {self.bag.folder / self.bag.file_name}")
@@ -121,6 +137,19 @@ class Recorder:
                        for i in self.node.get_publishers_info_by_topic(topic)]
             if offered:
                 self.subscribe(topic, types[0], reader_qos(offered), offered)
+
+    def announce_when_matched(self) -> None:
+        """Latch ``/recorder/ready`` once every awaited team topic has matched a publisher
+        (checked from the reader's side: ``get_publisher_count`` counts matched writers)."""
+        waiting = [t for t in self.awaited if self.subs[t].get_publisher_count() == 0]
+        if waiting:
+            return
+        self.ready_timer.cancel()
+        self.ready_pub.publish(tc.encode_json({
+            "node": self.node.get_fully_qualified_name(), "topics": self.awaited,
+            "time": time.time()}))
+        self.log.info(f"ivrl_record: every awaited team topic ({len(self.awaited)}) has matched "
+                      f"its publisher; latched {tc.RECORDER_READY}")
 
     def subscribe(self, topic: str, type_name: str, profile, offered: list[dict]) -> None:
         try:
@@ -158,6 +187,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--worlds", default="", help="with --scenario: the arenas' worlds, "
                                                  "space-separated ('/arena_0 /arena_1'; "
                                                  "default: the one arena at the root)")
+    ap.add_argument("--ready-without", default="", help="with --scenario: team topics (a regex) "
+                                                        "not to wait for before latching "
+                                                        f"{tc.RECORDER_READY}")
     return ap
 
 

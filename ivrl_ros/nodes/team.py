@@ -182,7 +182,8 @@ class Team:
                   if kind in f.nodes and values[f.name] != ""]  # "" = leave the YAML's value
         if kind == "arena":
             params += [f"first_episode:={self.last_episode[world] + 1}",
-                       f"wait_for_trainer:={ros_value(not self.a.no_trainer)}"]
+                       f"wait_for_trainer:={ros_value(not self.a.no_trainer)}",
+                       f"wait_for_recorder:={ros_value(bool(self.a.record))}"]
         elif kind == "trainer":
             params += [f"checkpoint_path:={self.ckpt}"]
             if len(self.worlds) > 1:
@@ -203,11 +204,14 @@ class Team:
 
     def start_recorder(self, probe) -> None:
         """``ivrl_record`` into <run-dir>/bag, subscribed to the team's topics before any node
-        starts (waits until its reader of /arena/step is in the graph)."""
+        starts (waits until its reader of /arena/step is in the graph); the arenas then wait
+        for its ``/recorder/ready`` (``wait_for_recorder``) before their first episode."""
         bag = self.run / "bag"
+        without_trainer = ["--ready-without", "^/trainer/"] if self.a.no_trainer else []
         self.recorder = procs.spawn(procs.module_cmd(
             "recorder", "-o", str(bag), "--scenario", self.a.scenario, "--mode", self.a.mode,
-            "--worlds", " ".join(self.worlds)), self.env, self.run / "logs" / "recorder.log")
+            "--worlds", " ".join(self.worlds), *without_trainer), self.env,
+            self.run / "logs" / "recorder.log")
         deadline = time.monotonic() + 60.0
         while probe.node.count_subscribers(tc.world_topic(self.worlds[-1], tc.ARENA_STEP)) == 0:
             if self.recorder.poll() is not None or time.monotonic() > deadline:
