@@ -92,3 +92,22 @@ def test_lr_anneal_scales_every_group_and_freezes_the_whole_learner_at_its_end()
     m = learner.update(runner.run()[0])
     assert (m["lr"], m["needs_lr"]) == (0.0, 0.0)
     assert all(torch.equal(a, p) for a, p in zip(frozen, learner.params))
+
+
+def test_entropy_bonus_anneals_to_zero_in_the_loss():
+    actor, learner, runner = setup(n_envs=8, gamma=0.0, entropy_anneal_steps=100)
+
+    def bonus_in_loss() -> float:  # what one more nat of policy entropy takes off the loss
+        L = learner.losses(runner.run()[0])
+        more = dict(L, entropy=L["entropy"] + 1.0)
+        return float(learner.total_loss(L) - learner.total_loss(more))
+
+    assert abs(bonus_in_loss() - learner.cfg.entropy_coef) < 1e-6
+    coefs = []
+    while learner.env_steps < 100:
+        learner.update(runner.run()[0])
+        coefs.append(learner.entropy_coef())
+        assert abs(bonus_in_loss() - coefs[-1]) < 1e-6
+    assert all(a >= b for a, b in zip(coefs, coefs[1:])) and 0 < coefs[0] < learner.cfg.entropy_coef
+    assert coefs[-1] == 0.0 and bonus_in_loss() == 0.0
+    assert setup()[1].entropy_coef() == AlgoConfig().entropy_coef  # off by default

@@ -148,6 +148,10 @@ class AlgoConfig:
     """weight of KL(w(o) || prior) on the learned needs weights, prior = needs_init preset or uniform (= Neutral); 0: off"""
     needs_lr_anneal_steps: int = 0
     """anneal the needs network's learning rate linearly from lr to 0 over this many env steps; 0: off"""
+    entropy_anneal_steps: int = 0
+    """anneal the policy entropy bonus linearly from entropy_coef to 0 over this many env steps,
+    then hold it at 0, so the policy that trains late is the near-deterministic one a greedy
+    evaluation runs; 0: off"""
     lr_anneal_steps: int = 0
     """anneal every learning rate (policy, critics, needs) linearly to 0 over this many env steps,
     then hold it at 0 (the policy-gradient schedule of PPO / A2C baselines); 0: off"""
@@ -207,14 +211,17 @@ class AlgoConfig:
         if self.lr <= 0 or self.grad_clip <= 0 or self.reward_scale <= 0:
             raise ConfigError("algo.lr, algo.grad_clip and algo.reward_scale must be > 0")
         if min(self.needs_kl_coef, self.needs_lr_anneal_steps, self.needs_warmup_steps,
-               self.lr_anneal_steps) < 0:
+               self.lr_anneal_steps, self.entropy_anneal_steps) < 0:
             raise ConfigError("algo.needs_kl_coef, algo.needs_lr_anneal_steps, "
-                              "algo.needs_warmup_steps and algo.lr_anneal_steps must be >= 0")
+                              "algo.needs_warmup_steps, algo.lr_anneal_steps and "
+                              "algo.entropy_anneal_steps must be >= 0")
         if not 0.0 <= self.policy_average_rate <= 1.0:
             raise ConfigError(f"algo.policy_average_rate: must be in [0, 1], got {self.policy_average_rate}")
-        if self.learner != "ivdac" and (self.policy_average_rate > 0 or self.lr_anneal_steps > 0):
-            raise ConfigError(f"algo.policy_average_rate and algo.lr_anneal_steps: only the 'ivdac' "
-                              f"learner has them, not {self.learner!r}")
+        if self.learner != "ivdac" and (self.policy_average_rate > 0 or self.lr_anneal_steps > 0
+                                        or self.entropy_anneal_steps > 0):
+            raise ConfigError(f"algo.policy_average_rate, algo.lr_anneal_steps and "
+                              f"algo.entropy_anneal_steps: only the 'ivdac' learner has them, "
+                              f"not {self.learner!r}")
         if not 0.0 < self.needs_anchor_rate <= 1.0 or self.needs_anchor_temperature <= 0:
             raise ConfigError("algo.needs_anchor_rate must be in (0, 1] and algo.needs_anchor_temperature > 0")
         if self.needs_temperature <= 0 or self.needs_lr_scale <= 0 or self.needs_prior_lr_scale <= 0:

@@ -335,12 +335,19 @@ class IVDACLearner:
     def total_loss(self, L: dict[str, torch.Tensor]) -> torch.Tensor:
         c = self.cfg
         needs_on = float(self.env_steps >= c.needs_warmup_steps)  # critic warm-up
-        return (L["policy"] - c.entropy_coef * L["entropy"] + c.critic_coef * L["critic"]
+        return (L["policy"] - self.entropy_coef() * L["entropy"] + c.critic_coef * L["critic"]
                 + c.critic_coef * L.get("ext_critic", 0.0)
                 + c.category_coef * L["category"]
                 + needs_on * (c.needs_coef * (L["needs"] + L.get("needs_prior", 0.0))
                               - c.needs_entropy_coef * L["needs_entropy"]
                               + (c.needs_kl_coef * L["needs_kl"] if "needs_kl" in L else 0.0)))
+
+    def entropy_coef(self) -> float:
+        """The policy entropy bonus now: entropy_coef, annealed linearly to 0 over
+        entropy_anneal_steps env steps when that is set."""
+        c = self.cfg
+        T = c.entropy_anneal_steps
+        return c.entropy_coef * (max(0.0, 1.0 - self.env_steps / T) if T > 0 else 1.0)
 
     def needs_lr(self) -> float:
         """Current learning rate of the needs network: lr * needs_lr_scale, annealed linearly
