@@ -81,6 +81,8 @@ def test_rosbags_reads_the_recording_topics_types_counts_and_messages(recorded):
     assert counts["/trainer/policy_onnx"] == counts["/trainer/weights"] >= 2
     # the whole run is in the bag (the arena waited for the recorder): the first episode's start,
     # and every step of every episode that ended, on the arena's step and every robot's utility
+    assert "ivrl_record reads every team topic; starting" in (recorded / "logs" / "arena.log"
+                                                             ).read_text()
     assert events[0] == {**events[0], "event": "start", "episode": 0}, events[0]
     ended = {e["episode"]: e["steps"] for e in events if e["event"] == "end"}
     assert len(ended) >= 6
