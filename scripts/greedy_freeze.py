@@ -24,7 +24,7 @@ from ivrl_ros.learning.selection import select
 STOP = 1  # sim action ids: 0 no-op (dead), 1 stop, 2-5 moves, 6+ engage
 
 
-def play(actor: Actor, episodes: int, seed: int, greedy: bool, last: int) -> dict[str, float]:
+def play(actor: Actor, episodes: int, seed: int, greedy: bool, last: int) -> dict[str, object]:
     """Win rate and the stop share late in the lost episodes, over ``episodes`` episodes."""
     info = actor.env_info
     env = sim.make_env(info["scenario"], seed=seed)
@@ -52,7 +52,8 @@ def play(actor: Actor, episodes: int, seed: int, greedy: bool, last: int) -> dic
             late_stop += int(((actions == STOP) & alive).sum())
             late_all += int(alive.sum())
     env.close()
-    return {"win_rate": wins / episodes, "late_stop_share": late_stop / max(late_all, 1)}
+    return {"win_rate": wins / episodes,
+            "late_stop_share": f"{late_stop / late_all:.2f}" if late_all else "-"}  # - : none lost
 
 
 def main(argv=None) -> int:
@@ -70,7 +71,7 @@ def main(argv=None) -> int:
         g = play(actor, a.episodes, a.seed, True, a.last)
         s = play(actor, a.episodes, a.seed, False, a.last)
         print(f"| {path} | {g['win_rate']:.3f} | {s['win_rate']:.3f} | "
-              f"{g['late_stop_share']:.2f} | {s['late_stop_share']:.2f} |", flush=True)
+              f"{g['late_stop_share']} | {s['late_stop_share']} |", flush=True)
     return 0
 
 
