@@ -107,7 +107,11 @@ def test_late_onnx_agent_adopts_the_latched_model(rig, tmp_path):
     _publish_onnx(rig, latest)
     (tmp_path / "key").write_bytes(KEY)
     rig.add_robot("uav_3", "backend:=onnx", f"weights_key_file:={tmp_path / 'key'}")
-    assert rig.probe.logs("agent", None, "uav_3: policy version 7 from /trainer/policy_onnx")
+    # the agent subscribes to its observations once it has the model; its log line comes over
+    # /rosout on its own path, so wait for it (an assert here failed once in a loaded CI run)
+    rig.probe.wait_for(lambda: rig.probe.logs("agent", None,
+                                              "uav_3: policy version 7 from /trainer/policy_onnx"),
+                       30, "uav_3's log of the latched model")
     assert rig.act(robot="uav_3")[0].policy_version == 7
 
 
