@@ -12,6 +12,7 @@ prints one row per checkpoint: greedy and sampled win rate, and for each the sha
 from __future__ import annotations
 
 import argparse
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +37,7 @@ def play(actor: Actor, episodes: int, seed: int, greedy: bool, last: int) -> dic
     for e in range(episodes):
         env.reset(seed=sim.episode_seed(seed, e))
         h = np.asarray(actor.initial_hidden(n))
-        tail: list[tuple[np.ndarray, np.ndarray]] = []   # (actions, alive) of the last steps
+        tail: deque = deque(maxlen=last)   # (actions, alive) of the last steps
         done, info_step = False, {}
         while not done:
             out = actor.step(env.get_obs(), env.get_avail_actions(), ids, h)
@@ -44,7 +45,7 @@ def play(actor: Actor, episodes: int, seed: int, greedy: bool, last: int) -> dic
             h = out.hidden
             alive = np.asarray(env.alive[:n], bool).copy()
             _, done, info_step = env.step(actions)
-            tail = (tail + [(actions, alive)])[-last:]
+            tail.append((actions, alive))
         if info_step.get("battle_won", False):
             wins += 1
             continue

@@ -329,3 +329,13 @@ def test_gate_repeated_answer_after_the_step_is_not_an_error():
     with pytest.raises(LateAction):
         g.offer(1, 0, 4, 2)  # a different late answer is still an error
     assert not g.answered.any()
+
+
+def test_recorder_ready_round_trips_and_malformed_ones_are_refused():
+    from std_msgs.msg import String
+    msg = tc.encode_recorder_ready("/ivrl_record", ["/arena/step", "/ugv_0/obs"])
+    assert tc.decode_recorder_ready(msg) == ("/ivrl_record", ["/arena/step", "/ugv_0/obs"])
+    for data in ('{"node": "/r", "topics": 5}', '{"topics": ["/a"]}',
+                 '{"node": "/r", "topics": ["/a", 3]}', '["/a"]', 'not json'):
+        with pytest.raises(tc.ContractError, match="recorder ready"):
+            tc.decode_recorder_ready(String(data=data))

@@ -100,7 +100,7 @@ class ArenaNode:
             step_qos) for i, r in enumerate(self.names)]
         self.action_publishers = [1] * self.n  # publishers seen on each robot's action topic
         self.needs_subs: list | None = None  # made once someone reads /arena/markers
-        self.recorder_ready: dict | None = None  # ivrl_record's /recorder/ready, once latched
+        self.recorder_ready: tuple[str, list[str]] | None = None  # (node, topics), once latched
         if p["wait_for_recorder"]:
             node.create_subscription(String, tc.RECORDER_READY, guarded(
                 self.log, "recorder ready", self.on_recorder_ready), qos.LATCHED_QOS)
@@ -167,17 +167,19 @@ class ArenaNode:
 
     # -- start-up ----------------------------------------------------------------------------
     def on_recorder_ready(self, msg) -> None:
-        self.recorder_ready = tc.decode_json(msg, "recorder ready")
+        try:
+            self.recorder_ready = tc.decode_recorder_ready(msg)
+        except tc.ContractError as e:
+            self.log.error(f"rejected {tc.RECORDER_READY}: {e}")
 
     def recorder_reads_arena_topics(self) -> bool:
         """ivrl_record has said it is ready, and this arena's own publishers know its readers
         (the writer's side of the match, which decides what a volatile reader gets)."""
-        ready = self.recorder_ready
-        if not ready:
+        if self.recorder_ready is None:
             return False
-        recorder = ready.get("node", "")
+        recorder, topics = self.recorder_ready
         mine = {pub.topic_name for pub in self.node.publishers}
-        for topic in set(ready.get("topics", ())) & mine:
+        for topic in set(topics) & mine:
             readers = self.node.get_subscriptions_info_by_topic(topic)
             if not any(f"{r.node_namespace.rstrip('/')}/{r.node_name}" == recorder
                        for r in readers):

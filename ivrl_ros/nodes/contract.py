@@ -22,6 +22,7 @@ import array
 import hashlib
 import hmac
 import json
+import time
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -384,6 +385,22 @@ def decode_json(msg: String, what: str) -> dict:
     if not isinstance(obj, dict):
         raise ContractError(f"{what}: expected a JSON object, got {type(obj).__name__}")
     return obj
+
+
+def encode_recorder_ready(node: str, topics: Sequence[str]) -> String:
+    """/recorder/ready: the recorder's fully qualified node name and the topics it waited for."""
+    return encode_json({"node": node, "topics": list(topics), "time": time.time()})
+
+
+def decode_recorder_ready(msg: String) -> tuple[str, list[str]]:
+    """(recorder node, topics) of a /recorder/ready message; :class:`ContractError` if malformed."""
+    obj = decode_json(msg, "recorder ready")
+    node, topics = obj.get("node"), obj.get("topics")
+    if not isinstance(node, str) or not isinstance(topics, list) \
+            or not all(isinstance(t, str) for t in topics):
+        raise ContractError("recorder ready: expected 'node' (string) and 'topics' (list of "
+                            f"strings), got {sorted(obj)}")
+    return node, topics
 
 
 # ---------------------------------------------------------------------------------------------

@@ -145,11 +145,11 @@ class Recorder:
         if waiting:
             return
         self.ready_timer.cancel()
-        self.ready_pub.publish(tc.encode_json({
-            "node": self.node.get_fully_qualified_name(), "topics": self.awaited,
-            "time": time.time()}))
+        # logged first, so whoever gets the message finds the line in the log
         self.log.info(f"ivrl_record: every awaited team topic ({len(self.awaited)}) has matched "
-                      f"its publisher; latched {tc.RECORDER_READY}")
+                      f"its publisher; latching {tc.RECORDER_READY}")
+        self.ready_pub.publish(tc.encode_recorder_ready(self.node.get_fully_qualified_name(),
+                                                        self.awaited))
 
     def subscribe(self, topic: str, type_name: str, profile, offered: list[dict]) -> None:
         try:
