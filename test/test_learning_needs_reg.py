@@ -1,8 +1,9 @@
 """Needs-weight regularisers: KL to a character prior (needs_kl_coef) and the needs-network
 learning-rate anneal (needs_lr_anneal_steps). Both off by default."""
+import pytest
 import torch
 
-from ivrl_ros.learning.config import AlgoConfig
+from ivrl_ros.learning.config import AlgoConfig, ConfigError
 from ivrl_ros.learning.learner import needs_kl
 
 from test_learning_learner import _needs_weights, setup
@@ -111,3 +112,24 @@ def test_entropy_bonus_anneals_to_zero_in_the_loss():
     assert all(a >= b for a, b in zip(coefs, coefs[1:])) and 0 < coefs[0] < learner.cfg.entropy_coef
     assert coefs[-1] == 0.0 and bonus_in_loss() == 0.0
     assert setup()[1].entropy_coef() == AlgoConfig().entropy_coef  # off by default
+
+
+def test_entropy_anneal_ends_at_its_final_fraction_and_holds_it():
+    actor, learner, runner = setup(n_envs=8, gamma=0.0, entropy_anneal_steps=100,
+                                   entropy_anneal_final=0.3)
+    c0 = learner.cfg.entropy_coef
+    coefs = []
+    while learner.env_steps < 200:
+        learner.update(runner.run()[0])
+        coefs.append(learner.entropy_coef())
+    assert all(a >= b for a, b in zip(coefs, coefs[1:])) and coefs[0] < c0
+    assert abs(coefs[-1] - 0.3 * c0) < 1e-12 and min(coefs) >= 0.3 * c0 - 1e-12
+    L = learner.losses(runner.run()[0])
+    more = dict(L, entropy=L["entropy"] + 1.0)
+    assert abs(float(learner.total_loss(L) - learner.total_loss(more)) - 0.3 * c0) < 1e-6
+
+
+def test_entropy_anneal_final_outside_0_1_is_a_config_error():
+    for bad in (-0.1, 1.5):
+        with pytest.raises(ConfigError, match="entropy_anneal_final"):
+            AlgoConfig(entropy_anneal_final=bad)

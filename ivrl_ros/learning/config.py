@@ -152,6 +152,9 @@ class AlgoConfig:
     """anneal the policy entropy bonus linearly from entropy_coef to 0 over this many env steps,
     then hold it at 0, so the policy that trains late is the near-deterministic one a greedy
     evaluation runs; 0: off"""
+    entropy_anneal_final: float = 0.0
+    """the fraction of entropy_coef the entropy anneal ends at and then holds (0: the bonus ends
+    at 0; 1: no anneal)"""
     lr_anneal_steps: int = 0
     """anneal every learning rate (policy, critics, needs) linearly to 0 over this many env steps,
     then hold it at 0 (the policy-gradient schedule of PPO / A2C baselines); 0: off"""
@@ -215,6 +218,8 @@ class AlgoConfig:
             raise ConfigError("algo.needs_kl_coef, algo.needs_lr_anneal_steps, "
                               "algo.needs_warmup_steps, algo.lr_anneal_steps and "
                               "algo.entropy_anneal_steps must be >= 0")
+        if not 0.0 <= self.entropy_anneal_final <= 1.0:
+            raise ConfigError(f"algo.entropy_anneal_final: must be in [0, 1], got {self.entropy_anneal_final}")
         if not 0.0 <= self.policy_average_rate <= 1.0:
             raise ConfigError(f"algo.policy_average_rate: must be in [0, 1], got {self.policy_average_rate}")
         if self.learner != "ivdac" and (self.policy_average_rate > 0 or self.lr_anneal_steps > 0

@@ -343,11 +343,14 @@ class IVDACLearner:
                               + (c.needs_kl_coef * L["needs_kl"] if "needs_kl" in L else 0.0)))
 
     def entropy_coef(self) -> float:
-        """The policy entropy bonus now: entropy_coef, annealed linearly to 0 over
-        entropy_anneal_steps env steps when that is set."""
+        """The policy entropy bonus now: entropy_coef, annealed linearly to
+        entropy_anneal_final x entropy_coef over entropy_anneal_steps env steps when that is set."""
         c = self.cfg
         T = c.entropy_anneal_steps
-        return c.entropy_coef * (max(0.0, 1.0 - self.env_steps / T) if T > 0 else 1.0)
+        if T <= 0:
+            return c.entropy_coef
+        left = max(0.0, 1.0 - self.env_steps / T)  # 1 at the start, 0 from T on
+        return c.entropy_coef * (c.entropy_anneal_final + (1.0 - c.entropy_anneal_final) * left)
 
     def needs_lr(self) -> float:
         """Current learning rate of the needs network: lr * needs_lr_scale, annealed linearly
