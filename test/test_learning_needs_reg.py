@@ -1,5 +1,6 @@
 """Needs-weight regularisers: KL to a character prior (needs_kl_coef) and the needs-network
-learning-rate anneal (needs_lr_anneal_steps). Both off by default."""
+learning-rate anneal (needs_lr_anneal_steps); the whole-learner lr anneal and the policy entropy
+anneal (entropy_anneal_steps, entropy_anneal_final). All off by default."""
 import pytest
 import torch
 
@@ -95,13 +96,18 @@ def test_lr_anneal_scales_every_group_and_freezes_the_whole_learner_at_its_end()
     assert all(torch.equal(a, p) for a, p in zip(frozen, learner.params))
 
 
+def _entropy_bonus_in_loss(learner, runner) -> float:
+    """What one more nat of policy entropy takes off the loss, on a fresh batch."""
+    L = learner.losses(runner.run()[0])
+    more = dict(L, entropy=L["entropy"] + 1.0)
+    return float(learner.total_loss(L) - learner.total_loss(more))
+
+
 def test_entropy_bonus_anneals_to_zero_in_the_loss():
     actor, learner, runner = setup(n_envs=8, gamma=0.0, entropy_anneal_steps=100)
 
-    def bonus_in_loss() -> float:  # what one more nat of policy entropy takes off the loss
-        L = learner.losses(runner.run()[0])
-        more = dict(L, entropy=L["entropy"] + 1.0)
-        return float(learner.total_loss(L) - learner.total_loss(more))
+    def bonus_in_loss() -> float:
+        return _entropy_bonus_in_loss(learner, runner)
 
     assert abs(bonus_in_loss() - learner.cfg.entropy_coef) < 1e-6
     coefs = []
@@ -124,9 +130,7 @@ def test_entropy_anneal_ends_at_its_final_fraction_and_holds_it():
         coefs.append(learner.entropy_coef())
     assert all(a >= b for a, b in zip(coefs, coefs[1:])) and coefs[0] < c0
     assert abs(coefs[-1] - 0.3 * c0) < 1e-12 and min(coefs) >= 0.3 * c0 - 1e-12
-    L = learner.losses(runner.run()[0])
-    more = dict(L, entropy=L["entropy"] + 1.0)
-    assert abs(float(learner.total_loss(L) - learner.total_loss(more)) - 0.3 * c0) < 1e-6
+    assert abs(_entropy_bonus_in_loss(learner, runner) - 0.3 * c0) < 1e-6
 
 
 def test_entropy_anneal_final_outside_0_1_is_a_config_error():

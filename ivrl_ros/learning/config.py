@@ -149,9 +149,9 @@ class AlgoConfig:
     needs_lr_anneal_steps: int = 0
     """anneal the needs network's learning rate linearly from lr to 0 over this many env steps; 0: off"""
     entropy_anneal_steps: int = 0
-    """anneal the policy entropy bonus linearly from entropy_coef to 0 over this many env steps,
-    then hold it at 0, so the policy that trains late is the near-deterministic one a greedy
-    evaluation runs; 0: off"""
+    """anneal the policy entropy bonus linearly from entropy_coef to entropy_anneal_final x
+    entropy_coef (default 0) over this many env steps, then hold it there, so the policy that
+    trains late is the near-deterministic one a greedy evaluation runs; 0: off"""
     entropy_anneal_final: float = 0.0
     """the fraction of entropy_coef the entropy anneal ends at and then holds (0: the bonus ends
     at 0; 1: no anneal)"""
