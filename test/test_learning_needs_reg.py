@@ -136,4 +136,10 @@ def test_entropy_anneal_ends_at_its_final_fraction_and_holds_it():
 def test_entropy_anneal_final_outside_0_1_is_a_config_error():
     for bad in (-0.1, 1.5):
         with pytest.raises(ConfigError, match="entropy_anneal_final"):
-            AlgoConfig(entropy_anneal_final=bad)
+            AlgoConfig(entropy_anneal_steps=100, entropy_anneal_final=bad)
+
+
+def test_entropy_anneal_final_without_the_anneal_is_a_config_error():
+    with pytest.raises(ConfigError, match="without algo.entropy_anneal_steps"):
+        AlgoConfig(entropy_anneal_final=0.3)
+    AlgoConfig(entropy_anneal_steps=100, entropy_anneal_final=0.3)  # with it: valid

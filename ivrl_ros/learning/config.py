@@ -220,6 +220,9 @@ class AlgoConfig:
                               "algo.entropy_anneal_steps must be >= 0")
         if not 0.0 <= self.entropy_anneal_final <= 1.0:
             raise ConfigError(f"algo.entropy_anneal_final: must be in [0, 1], got {self.entropy_anneal_final}")
+        if self.entropy_anneal_final > 0 and self.entropy_anneal_steps == 0:
+            raise ConfigError("algo.entropy_anneal_final: has no effect without "
+                              "algo.entropy_anneal_steps > 0 (the anneal it ends)")
         if not 0.0 <= self.policy_average_rate <= 1.0:
             raise ConfigError(f"algo.policy_average_rate: must be in [0, 1], got {self.policy_average_rate}")
         if self.learner != "ivdac" and (self.policy_average_rate > 0 or self.lr_anneal_steps > 0
