@@ -24,6 +24,8 @@ def test_train_resume_and_checkpoint_for_agents(tmp_path, algo):
         assert (run / f).exists(), f
     s1 = json.loads((run / "summary.json").read_text())
     assert s1["env_steps"] >= 400
+    prov = json.loads((run / "provenance.json").read_text())  # which code and which machine
+    assert len(prov["commit"]) in (0, 40) and prov["cpu"] and prov["cpu_capability"]
     ev = read_csv(run / "eval.csv")
     assert {"win_rate", "kills_per_unit", "ext_return", "w_team", "w_safety"} <= set(ev[0])
     best = ckpt.load_checkpoint(run / "best.pt")

@@ -267,8 +267,24 @@ def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+def _cpu_model() -> str:
+    """The CPU's model name (Linux /proc/cpuinfo), or the platform's processor string."""
+    import platform
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
 def provenance() -> dict[str, Any]:
-    """Which code produced a run: git commit, and whether sim/ or config/ had local changes."""
+    """Which code and machine produced a run: git commit, whether sim/ or config/ had local
+    changes, and the CPU with the vector unit torch dispatches to. The same seed and code give
+    the same run bit for bit on one machine, but float rounding can differ between CPUs, so a
+    run that does not replicate elsewhere can be told apart from a code change."""
     import platform
     import subprocess
 
@@ -281,6 +297,7 @@ def provenance() -> dict[str, Any]:
     return {"commit": git("rev-parse", "HEAD"), "dirty": git("status", "--porcelain", "sim", "config",
                                                               "ivrl_ros/learning").splitlines(),
             "argv": sys.argv, "python": platform.python_version(), "torch": torch.__version__,
+            "cpu": _cpu_model(), "cpu_capability": torch.backends.cpu.get_cpu_capability(),
             "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
 
 
