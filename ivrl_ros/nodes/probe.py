@@ -97,14 +97,22 @@ class Probe:
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
 
-    def wait_for(self, predicate: Callable[[], bool], timeout: float, what: str = "") -> bool:
-        """Spin until ``predicate()`` holds; raise ``TimeoutError`` after ``timeout`` s."""
+    def wait_for(self, predicate: Callable[[], bool], timeout: float, what: str = "",
+                 poll: float = 0.05) -> bool:
+        """Spin until ``predicate()`` holds; raise ``TimeoutError`` after ``timeout`` s.
+
+        The predicate is evaluated at most once per ``poll`` seconds, and in between every
+        callback that comes due is served. Evaluated after each single callback, an expensive
+        predicate (loading a checkpoint, scanning the recorded log) starved the callbacks it
+        waited on: under load a test's scripted team fell 20 s behind the arena it answered."""
         end = time.monotonic() + timeout
         while not predicate():
-            left = end - time.monotonic()
-            if left <= 0:
+            now = time.monotonic()
+            if now >= end:
                 raise TimeoutError(f"timed out after {timeout:.1f}s waiting for {what or predicate}")
-            self.executor.spin_once(timeout_sec=min(0.05, left))
+            slice_end = min(now + poll, end)
+            while (left := slice_end - time.monotonic()) > 0:
+                self.executor.spin_once(timeout_sec=left)  # serves one callback, or times out
         return True
 
     def wait_subscribed(self, topic: str, n: int = 1, timeout: float = 20.0) -> None:
