@@ -50,10 +50,11 @@ def test_markers_show_needs_targets_station_and_a_legend(tmp_path):
         def bars(m: MarkerArray) -> list[Marker]:
             return [x for x in m.markers if x.ns == "needs"]
         # every live robot's K bars (a robot's first needs record reaches the arena after the
-        # step it belongs to, so the bars appear from the next frame on)
-        probe.wait_for(lambda: markers and len(bars(markers[-1])) == K * len(NAMES), 60,
-                       "needs bars of every robot")
-        assert steps
+        # step it belongs to, so the bars appear from the next frame on), and a step record:
+        # the arena publishes a topic only once it has a reader, and the two topics' readers
+        # are discovered in no fixed order (once, under load, the bars came first)
+        probe.wait_for(lambda: steps and markers and len(bars(markers[-1])) == K * len(NAMES),
+                       60, "needs bars of every robot and a step record")
         last = markers[-1]
         assert last.markers[0].action == Marker.DELETEALL  # nothing stale lingers
         assert all(m.header.frame_id == world.FRAME for m in last.markers)
