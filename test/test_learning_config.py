@@ -67,13 +67,21 @@ def test_the_needs_study_names_resolve_to_the_default_and_the_paper_form():
     study = build_train_config(None, algorithm="ivdac_mix_mirror_ext").algo
     paper = build_train_config(None, algorithm="ivdac_mix_paper").algo
     ext5 = build_train_config(None, algorithm="ivdac_mix_ext5").algo
+    noanneal = build_train_config(None, algorithm="ivdac_mix_noanneal").algo
+    entanneal = build_train_config(None, algorithm="ivdac_mix_entanneal").algo
     assert (default.needs_grad, default.beta_extrinsic) == ("mirror", 5.0)
-    assert {**vars(ext5), "name": "ivdac_mix"} == vars(default)
+    assert (default.entropy_anneal_steps, default.entropy_anneal_final) == (250_000, 0.0)
+    # the study's name for the anneal is the default since 2026-12-19
+    assert {**vars(entanneal), "name": "ivdac_mix"} == vars(default)
+    # the default of 2026-12-17 .. 2026-12-19: the same, without the entropy anneal
+    unannealed = {**vars(default), "entropy_anneal_steps": 0}
+    assert {**vars(noanneal), "name": "ivdac_mix"} == unannealed
+    assert {**vars(ext5), "name": "ivdac_mix"} == unannealed
     # the study's default of 2026-12-10 .. 2026-12-17: the extrinsic reward at weight 1
-    assert {**vars(study), "name": "ivdac_mix", "beta_extrinsic": 5.0} == vars(default)
+    assert {**vars(study), "name": "ivdac_mix", "beta_extrinsic": 5.0} == unannealed
     assert study.beta_extrinsic == 1.0
-    assert (paper.needs_grad, paper.beta_extrinsic, paper.needs_lr_scale, paper.needs_warmup_steps) == (
-        "advantage", 0.0, 1.0, 0)
+    assert (paper.needs_grad, paper.beta_extrinsic, paper.needs_lr_scale, paper.needs_warmup_steps,
+            paper.entropy_anneal_steps) == ("advantage", 0.0, 1.0, 0, 0)
 
 
 def test_algo_with_overrides_is_typed_and_rejects_typos():

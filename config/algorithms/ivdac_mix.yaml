@@ -28,3 +28,11 @@ reward_scale: 0.2
 # its best evaluations lead (0.96 against 0.92): docs/results, "The criteria on the current code".
 # The weight-1 default of the study is ivdac_mix_mirror_ext.
 beta_extrinsic: 5.0
+# The policy entropy bonus annealed linearly to 0 over 250k env steps (issue 8, 2026-12-19;
+# docs/results/README.md "The anneal and the default paired on one machine"). On
+# close_quarters_swarm the greedy policy froze where the sampled one won ('stop' repeated once the
+# last enemies are out of sight); annealed, the policy that trains late is the one greedy runs:
+# swarm 15 seeds +0.299 (95% +0.148 .. +0.454) paired against the unannealed default; mission 15
+# seeds, all 30 runs on one machine, +0.012 (-0.086 .. +0.111); melee and long range hold. Set
+# once (250k) before any run, not tuned. Without it: ivdac_mix_noanneal.
+entropy_anneal_steps: 250000

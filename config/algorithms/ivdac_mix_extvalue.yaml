@@ -10,3 +10,5 @@ base: ivdac_mix
 extrinsic_value: true
 # Measured on the default of its day (extrinsic weight 1); pinned so that its tables resolve.
 beta_extrinsic: 1.0
+# measured before the default's entropy anneal (2026-12-19), and kept so
+entropy_anneal_steps: 0

@@ -4,3 +4,5 @@
 # extrinsic reward 5x.
 base: ivdac_mix
 beta_extrinsic: 1.0
+# measured before the default's entropy anneal (2026-12-19), and kept so
+entropy_anneal_steps: 0

@@ -6,3 +6,5 @@ needs_grad: advantage
 needs_lr_scale: 1.0
 needs_warmup_steps: 0
 beta_extrinsic: 0.0
+# measured before the default's entropy anneal (2026-12-19), and kept so
+entropy_anneal_steps: 0

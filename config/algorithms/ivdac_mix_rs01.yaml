@@ -5,3 +5,5 @@
 # entropy ends lower (1.02 against 1.22). 0.1 restores the swarm's balance.
 base: ivdac_mix
 reward_scale: 0.1
+# measured before the default's entropy anneal (2026-12-19), and kept so
+entropy_anneal_steps: 0
