@@ -1,4 +1,5 @@
 """ament_python package definition for ivrl_ros (installed colcon-style by scripts/setup.sh)."""
+
 from glob import glob
 
 from setuptools import find_packages, setup

@@ -14,6 +14,7 @@ calls per env step, on the scenario's own spaces (the physical floor). Rates are
 this process's CPU time (the machine is shared; wall-clock rates are printed too); torch uses
 one thread.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -25,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import sim  # noqa: E402
+import sim
 
 
 def _rate(step, n_per_call: int, seconds: float) -> tuple[float, float]:
@@ -37,7 +38,9 @@ def _rate(step, n_per_call: int, seconds: float) -> tuple[float, float]:
         for _ in range(10):
             step()
         calls += 10
-    return calls * n_per_call / (time.process_time() - c0), calls * n_per_call / (time.perf_counter() - t0)
+    return calls * n_per_call / (time.process_time() - c0), calls * n_per_call / (
+        time.perf_counter() - t0
+    )
 
 
 def bench_vec(name: str, n_envs: int, seconds: float) -> tuple[float, float]:
@@ -48,6 +51,7 @@ def bench_vec(name: str, n_envs: int, seconds: float) -> tuple[float, float]:
         av = venv.get_avail_actions()
         venv.step(np.argmax(rng.random(av.shape) * av, axis=2))
         venv.get_obs(), venv.get_state(), venv.get_utilities()
+
     return _rate(step, n_envs, seconds)
 
 
@@ -61,14 +65,15 @@ def bench_single(name: str, seconds: float) -> tuple[float, float]:
         env.get_obs(), env.get_state(), env.get_avail_actions(), env.get_utilities()
         if done:
             env.reset()
+
     return _rate(step, 1, seconds)
 
 
 def bench_raw(name: str, n_envs: int, seconds: float) -> tuple[float, float]:
-    envs = [sim.make_env(name, seed=e) for e in range(min(n_envs, 64))]   # the floor is per env
+    envs = [sim.make_env(name, seed=e) for e in range(min(n_envs, 64))]  # the floor is per env
     rng = np.random.default_rng(0)
     for env in envs:
-        for b in env.arena.bodies:                     # moving bodies, like in an episode
+        for b in env.arena.bodies:  # moving bodies, like in an episode
             b.velocity = tuple(rng.uniform(-1.0, 1.0, 2))
     spaces = [env.arena.space for env in envs]
     sub = envs[0].arena.substeps
@@ -78,14 +83,22 @@ def bench_raw(name: str, n_envs: int, seconds: float) -> tuple[float, float]:
         for space in spaces:
             for _ in range(sub):
                 space.step(dt)
+
     return _rate(step, len(spaces), seconds)
 
 
 def bench_vmas(n_envs: int, seconds: float, n_agents: int = 5) -> tuple[float, float]:
     import torch
     import vmas
-    env = vmas.make_env("navigation", num_envs=n_envs, device="cpu", continuous_actions=False,
-                        seed=0, n_agents=n_agents)
+
+    env = vmas.make_env(
+        "navigation",
+        num_envs=n_envs,
+        device="cpu",
+        continuous_actions=False,
+        seed=0,
+        n_agents=n_agents,
+    )
     env.reset()
     count = [0]
 
@@ -94,6 +107,7 @@ def bench_vmas(n_envs: int, seconds: float, n_agents: int = 5) -> tuple[float, f
         count[0] += 1
         if count[0] % 80 == 0:
             env.reset()
+
     return _rate(step, n_envs, seconds)
 
 
@@ -102,35 +116,50 @@ def main() -> None:
     ap.add_argument("--envs", default="1,8,64,512", help="batch sizes E")
     ap.add_argument("--seconds", type=float, default=1.5, help="CPU seconds per measurement")
     ap.add_argument("--scenarios", default=",".join(sim.SCENARIOS))
-    ap.add_argument("--no-vmas", action="store_true", help="skip VMAS (not installed: bash bench/setup.sh)")
+    ap.add_argument(
+        "--no-vmas", action="store_true", help="skip VMAS (not installed: bash bench/setup.sh)"
+    )
     args = ap.parse_args()
     sizes = [int(x) for x in args.envs.split(",")]
     vmas_rate = {}
     if not args.no_vmas:
         import torch
+
         torch.set_num_threads(1)
         try:
             import vmas  # noqa: F401
         except ImportError:
-            sys.exit("bench/arena.py: vmas is not installed; run `bash bench/setup.sh` or pass --no-vmas")
+            sys.exit(
+                "bench/arena.py: vmas is not installed; run `bash bench/setup.sh` or pass --no-vmas"
+            )
         vmas_rate = {E: bench_vmas(E, args.seconds) for E in sizes}
-    print("env steps/s per CPU second of this process (wall-clock in brackets); "
-          "ratio = VecEnv / VMAS navigation (5 agents) at the same E, measured in this run")
+    print(
+        "env steps/s per CPU second of this process (wall-clock in brackets); "
+        "ratio = VecEnv / VMAS navigation (5 agents) at the same E, measured in this run"
+    )
     if vmas_rate:
-        print("VMAS navigation (5 agents): " + ", ".join(
-            f"E={E} {vmas_rate[E][0]:,.0f}/s ({vmas_rate[E][1]:,.0f})" for E in sizes))
+        print(
+            "VMAS navigation (5 agents): "
+            + ", ".join(f"E={E} {vmas_rate[E][0]:,.0f}/s ({vmas_rate[E][1]:,.0f})" for E in sizes)
+        )
     for name in args.scenarios.split(","):
         env = sim.make_env(name)
         single = bench_single(name, args.seconds)
         raw = bench_raw(name, max(sizes), args.seconds)
-        print(f"\n{name}: {env.n_agents} agents, {env.n_bodies} bodies; single env "
-              f"{single[0]:,.0f}/s ({single[1]:,.0f}); raw pymunk {raw[0]:,.0f}/s ({raw[1]:,.0f})")
-        print(f"  {'E':>5} {'VecEnv cpu/s':>13} {'(wall/s)':>10} {'x VMAS':>7} {'x single':>8} {'/ pymunk':>8}")
+        print(
+            f"\n{name}: {env.n_agents} agents, {env.n_bodies} bodies; single env "
+            f"{single[0]:,.0f}/s ({single[1]:,.0f}); raw pymunk {raw[0]:,.0f}/s ({raw[1]:,.0f})"
+        )
+        print(
+            f"  {'E':>5} {'VecEnv cpu/s':>13} {'(wall/s)':>10} {'x VMAS':>7} {'x single':>8} {'/ pymunk':>8}"
+        )
         for E in sizes:
             cpu, wall = bench_vec(name, E, args.seconds)
             vm = f"{cpu / vmas_rate[E][0]:>7.2f}" if vmas_rate else f"{'-':>7}"
-            print(f"  {E:>5} {cpu:>13,.0f} {wall:>10,.0f} {vm} {cpu / single[0]:>8.2f} {cpu / raw[0]:>8.3f}",
-                  flush=True)
+            print(
+                f"  {E:>5} {cpu:>13,.0f} {wall:>10,.0f} {vm} {cpu / single[0]:>8.2f} {cpu / raw[0]:>8.3f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

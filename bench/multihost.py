@@ -13,6 +13,7 @@ rate over the last 100 episodes, dropped episodes by reason, updates and the las
 version, fallback actions, and whether every robot hot-swapped to the trainer's versions. The
 namespaces are deleted at the end (also on error).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,17 +38,22 @@ def watch(out: Path, duration: float) -> int:
     line to ``out`` (JSON lines) for ``duration`` seconds."""
     from std_msgs.msg import String
 
-    from ivrl_ros.nodes import contract as tc, qos
+    from ivrl_ros.nodes import contract as tc
+    from ivrl_ros.nodes import qos
     from ivrl_ros.nodes.probe import Probe
+
     probe = Probe("multihost_watch")
     with open(out, "a") as f:
+
         def keep(kind):
             def cb(m):
                 d = json.loads(m.data)
                 if kind == "metrics" or d.get("event") == "end":
                     f.write(json.dumps({"kind": kind, "t": time.monotonic(), **d}) + "\n")
                     f.flush()
+
             return cb
+
         probe.listen(tc.ARENA_EPISODE, String, qos.EVENTS_QOS, keep("episode"))
         probe.listen(tc.TRAINER_METRICS, String, qos.EVENTS_QOS, keep("metrics"))
         end = time.monotonic() + duration
@@ -61,8 +67,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=180.0)
     ap.add_argument("--scenario", default=sim.DEFAULT_SCENARIO)
-    ap.add_argument("--multicast", action="store_true",
-                    help="multicast discovery (default: a switch that drops multicast + static peers)")
+    ap.add_argument(
+        "--multicast",
+        action="store_true",
+        help="multicast discovery (default: a switch that drops multicast + static peers)",
+    )
     ap.add_argument("--algo-overrides", default="lr=0.001", help="as scripts/demo.sh")
     ap.add_argument("--batch-episodes", type=int, default=4, help="as scripts/demo.sh")
     ap.add_argument("--watch", nargs=2, metavar=("OUT", "SECONDS"), help=argparse.SUPPRESS)
@@ -71,6 +80,7 @@ def main(argv=None) -> int:
         return watch(Path(a.watch[0]), float(a.watch[1]))
 
     from netns_lab import NetnsLab, netns_unavailable, node_env
+
     reason = netns_unavailable()
     if reason:
         raise SystemExit(f"bench/multihost: {reason}")
@@ -84,25 +94,60 @@ def main(argv=None) -> int:
     logs.mkdir()
 
     def start(name: str, host: str, cmd: list[str]) -> None:
-        started[name] = procs.spawn(lab.exec_prefix(host) + cmd, env, logs / f"{name}.log",
-                                    cwd=str(ROOT))
+        started[name] = procs.spawn(
+            lab.exec_prefix(host) + cmd, env, logs / f"{name}.log", cwd=str(ROOT)
+        )
 
     variant = "multicast" if a.multicast else "multicast dropped, ROS_STATIC_PEERS"
-    print(f"main job across 3 hosts ({variant}): {a.scenario}, {len(names)} robots, "
-          f"{a.duration:.0f} s, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}",
-          flush=True)
+    print(
+        f"main job across 3 hosts ({variant}): {a.scenario}, {len(names)} robots, "
+        f"{a.duration:.0f} s, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}",
+        flush=True,
+    )
     try:
-        start("watch", "trainer", [sys.executable, str(Path(__file__).resolve()), "--watch",
-                                   str(events), str(a.duration + 60)])
-        start("trainer", "trainer", procs.module_cmd(
-            "central_trainer", "--ros-args", "-p", f"scenario:={a.scenario}",
-            "-p", f"checkpoint_path:={tmp / 'checkpoint.pt'}",
-            "-p", f"algo_overrides:={a.algo_overrides}", "-p", f"batch_episodes:={a.batch_episodes}"))
+        start(
+            "watch",
+            "trainer",
+            [
+                sys.executable,
+                str(Path(__file__).resolve()),
+                "--watch",
+                str(events),
+                str(a.duration + 60),
+            ],
+        )
+        start(
+            "trainer",
+            "trainer",
+            procs.module_cmd(
+                "central_trainer",
+                "--ros-args",
+                "-p",
+                f"scenario:={a.scenario}",
+                "-p",
+                f"checkpoint_path:={tmp / 'checkpoint.pt'}",
+                "-p",
+                f"algo_overrides:={a.algo_overrides}",
+                "-p",
+                f"batch_episodes:={a.batch_episodes}",
+            ),
+        )
         for r in names:
             start(r, "robots", procs.module_cmd("agent_node", "--ros-args", "-r", f"__ns:=/{r}"))
-        start("arena", "arena", procs.module_cmd(
-            "arena_node", "--ros-args", "-p", f"scenario:={a.scenario}",
-            "-p", "wait_for_trainer:=true", "-p", "wait_for_agents:=60.0"))
+        start(
+            "arena",
+            "arena",
+            procs.module_cmd(
+                "arena_node",
+                "--ros-args",
+                "-p",
+                f"scenario:={a.scenario}",
+                "-p",
+                "wait_for_trainer:=true",
+                "-p",
+                "wait_for_agents:=60.0",
+            ),
+        )
         t0 = time.monotonic()
         while time.monotonic() - t0 < a.duration:
             dead = {n: p.returncode for n, p in started.items() if p.poll() is not None}
@@ -121,19 +166,30 @@ def main(argv=None) -> int:
     last = eps[-100:]
     m = mets[-1] if mets else {}
     dropped = m.get("dropped", {})
-    swapped = [r for r in names if "hot-swapped to policy version" in (logs / f"{r}.log").read_text()]
-    print(f"  episodes {len(eps)} ({(len(eps) - 1) / span:.2f}/s after the first), "
-          f"env steps {sum(e['steps'] for e in eps)}, first episode end "
-          f"{eps[0]['t'] - t0:.0f} s after start", flush=True)
-    print(f"  win rate over the last {len(last)} episodes "
-          f"{sum(bool(e['battle_won']) for e in last) / len(last):.2f} "
-          f"(all: {sum(bool(e['battle_won']) for e in eps) / len(eps):.2f})")
-    print(f"  updates {m.get('updates', 0)}, last policy version {m.get('policy_version', 0)}, "
-          f"episodes used {m.get('episodes_used', 0)}, dropped {dropped} "
-          f"({sum(dropped.values()) / len(eps):.1%} of the arena's episodes), "
-          f"mean policy lag {sum(x.get('policy_lag', 0) for x in mets) / max(len(mets), 1):.2f}")
-    print(f"  fallback actions {sum(e['fallbacks'] for e in eps)}, robots that hot-swapped to "
-          f"the trainer's versions: {len(swapped)}/{len(names)}; logs {logs}")
+    swapped = [
+        r for r in names if "hot-swapped to policy version" in (logs / f"{r}.log").read_text()
+    ]
+    print(
+        f"  episodes {len(eps)} ({(len(eps) - 1) / span:.2f}/s after the first), "
+        f"env steps {sum(e['steps'] for e in eps)}, first episode end "
+        f"{eps[0]['t'] - t0:.0f} s after start",
+        flush=True,
+    )
+    print(
+        f"  win rate over the last {len(last)} episodes "
+        f"{sum(bool(e['battle_won']) for e in last) / len(last):.2f} "
+        f"(all: {sum(bool(e['battle_won']) for e in eps) / len(eps):.2f})"
+    )
+    print(
+        f"  updates {m.get('updates', 0)}, last policy version {m.get('policy_version', 0)}, "
+        f"episodes used {m.get('episodes_used', 0)}, dropped {dropped} "
+        f"({sum(dropped.values()) / len(eps):.1%} of the arena's episodes), "
+        f"mean policy lag {sum(x.get('policy_lag', 0) for x in mets) / max(len(mets), 1):.2f}"
+    )
+    print(
+        f"  fallback actions {sum(e['fallbacks'] for e in eps)}, robots that hot-swapped to "
+        f"the trainer's versions: {len(swapped)}/{len(names)}; logs {logs}"
+    )
     return 0
 
 

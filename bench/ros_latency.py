@@ -16,6 +16,7 @@ same size (an echo node in another process: Float32MultiArray in, Int32MultiArra
 4. the same team learning: + central_trainer (agents take its latched weights or ONNX model;
    updates every 8 episodes, during which it keeps collecting).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,7 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ivrl_ros.nodes import contract as tc, procs, qos
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import procs, qos
 from ivrl_ros.nodes.probe import Probe
 
 REPO = Path(__file__).resolve().parents[1]
@@ -37,11 +39,14 @@ REPO = Path(__file__).resolve().parents[1]
 def echo_main() -> int:
     """The raw floor: a minimal rclpy node answering each Float32MultiArray with 4 int32."""
     import array
+
     import rclpy
     from rclpy.executors import ExternalShutdownException
-    from ivrl_ros.nodes.cli import make_executor
     from rclpy.node import Node
     from std_msgs.msg import Float32MultiArray, Int32MultiArray
+
+    from ivrl_ros.nodes.cli import make_executor
+
     rclpy.init()
     node = Node("echo")
     pub = node.create_publisher(Int32MultiArray, "/bench/reply", qos.LOCKSTEP_QOS)
@@ -50,6 +55,7 @@ def echo_main() -> int:
         out = Int32MultiArray()
         out.data = array.array("i", [int(msg.data[0]), int(msg.data[1]), 1, 0])
         pub.publish(out)
+
     node.create_subscription(Float32MultiArray, "/bench/request", on_msg, qos.LOCKSTEP_QOS)
     ex = make_executor()  # the same executor the nodes spin
     ex.add_node(node)
@@ -65,6 +71,7 @@ def make_checkpoint(path: Path, scenario: str) -> None:
     """A fresh policy's checkpoint for the agents to act from, and its ONNX export beside it."""
     from ivrl_ros.learning.onnx_export import export_checkpoint
     from ivrl_ros.learning.training_state import TrainingState, new_actor
+
     TrainingState(new_actor(scenario)).save(path)
     export_checkpoint(path, path.with_suffix(".onnx"))
 
@@ -110,8 +117,11 @@ def round_trips(probe, pub_topic, reply_topic, make_msg, n, key):
         msg = make_msg(k)
         t0 = time.perf_counter()
         probe.publish(pub_topic, msg)
-        probe.wait_for(lambda: len(replies) > before and key(replies[-1]) == k, 10.0,
-                       f"reply {k} on {reply_topic}")
+        probe.wait_for(
+            lambda before=before, k=k: len(replies) > before and key(replies[-1]) == k,
+            10.0,
+            f"reply {k} on {reply_topic}",
+        )
         out.append(probe.stamps[reply_topic][-1] - t0)
     return out
 
@@ -119,13 +129,14 @@ def round_trips(probe, pub_topic, reply_topic, make_msg, n, key):
 @dataclass
 class Bench:
     """What every measurement shares: the probe, node environment, scenario and checkpoint."""
+
     probe: Probe
     env_vars: dict
     tmp: Path
     scenario: str
     info: dict
-    obs: np.ndarray     # (n_agents, obs_dim) a first observation
-    avail: np.ndarray   # (n_agents, n_actions)
+    obs: np.ndarray  # (n_agents, obs_dim) a first observation
+    avail: np.ndarray  # (n_agents, n_actions)
     ck: Path
 
     def spawn(self, running: list, log: str, cmd: list[str]) -> None:
@@ -138,28 +149,40 @@ class Bench:
         if policy:
             ck = self.ck.with_suffix(".onnx") if backend == "onnx" else self.ck
             params = (f"checkpoint:={ck}", *params)
-        return procs.module_cmd("agent_node", "--ros-args", "-r", f"__ns:=/{robot}",
-                                *[a for q in (f"backend:={backend}", *params)
-                                  for a in ("-p", q)])
+        return procs.module_cmd(
+            "agent_node",
+            "--ros-args",
+            "-r",
+            f"__ns:=/{robot}",
+            *[a for q in (f"backend:={backend}", *params) for a in ("-p", q)],
+        )
 
 
 def measure_raw(b: Bench, running: list, n: int) -> list[float]:
     """1. raw rclpy round trip (echo process), an observation-sized message."""
     from std_msgs.msg import Float32MultiArray, Int32MultiArray
+
     b.spawn(running, "echo", [sys.executable, str(Path(__file__).resolve()), "--echo"])
     b.probe.publisher("/bench/request", Float32MultiArray, qos.LOCKSTEP_QOS)
     b.probe.listen("/bench/reply", Int32MultiArray, qos.LOCKSTEP_QOS)
     b.probe.wait_subscribed("/bench/request", 1, 60)
     b.probe.wait_publishers("/bench/reply", 1, 60)
-    mk = lambda k: tc.encode_obs(k, k, False, b.obs[0], b.avail[0])  # noqa: E731
+    mk = lambda k: tc.encode_obs(k, k, False, b.obs[0], b.avail[0])
     round_trips(b.probe, "/bench/request", "/bench/reply", mk, 50, lambda m: int(m.data[0]))
-    return round_trips(b.probe, "/bench/request", "/bench/reply", lambda k: mk(k + 1000), n,
-                       lambda m: int(m.data[0]) - 1000)
+    return round_trips(
+        b.probe,
+        "/bench/request",
+        "/bench/reply",
+        lambda k: mk(k + 1000),
+        n,
+        lambda m: int(m.data[0]) - 1000,
+    )
 
 
 def measure_agent(b: Bench, running: list, n: int, backend: str) -> tuple[list[float], float]:
     """2. agent_node observation -> action, acting from the checkpoint: (seconds, RSS MB)."""
     from std_msgs.msg import Float32MultiArray, Int32MultiArray
+
     robot = b.info["agent_names"][0]
     b.spawn(running, f"agent_{backend}", b.agent_cmd(robot, backend, "seed:=0"))
     obs_t, act_t = tc.robot_topic(robot, tc.OBS), tc.robot_topic(robot, tc.ACTION)
@@ -167,18 +190,20 @@ def measure_agent(b: Bench, running: list, n: int, backend: str) -> tuple[list[f
     b.probe.listen(act_t, Int32MultiArray, qos.LOCKSTEP_QOS)
     b.probe.wait_subscribed(obs_t, 1, 60)
     # request g is step g % 64 of episode g // 64 (an agent refuses steps past the episode limit)
-    mk = lambda g: tc.encode_obs(g // 64, g % 64, False, b.obs[0], b.avail[0])  # noqa: E731
-    index = lambda m: int(m.data[0]) * 64 + int(m.data[1])  # noqa: E731
+    mk = lambda g: tc.encode_obs(g // 64, g % 64, False, b.obs[0], b.avail[0])
+    index = lambda m: int(m.data[0]) * 64 + int(m.data[1])
     round_trips(b.probe, obs_t, act_t, mk, 50, index)
     times = round_trips(b.probe, obs_t, act_t, lambda k: mk(k + 50), n, lambda m: index(m) - 50)
     return times, rss_mb(running[-1])
 
 
-def steps_per_second(b: Bench, running: list, seconds: float, what: str,
-                     part: list | None = None) -> tuple[float, float, list, float]:
+def steps_per_second(
+    b: Bench, running: list, seconds: float, what: str, part: list | None = None
+) -> tuple[float, float, list, float]:
     """Count ``/arena/step`` over ``seconds`` after a 2 s warm-up: (steps/s, node CPU ms per
     step, every step message received, CPU ms per step of the processes in ``part``)."""
     from std_msgs.msg import Float32MultiArray
+
     steps = b.probe.listen(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
     steps.clear()
     b.probe.wait_for(lambda: len(steps) > 0, 120, what)
@@ -192,19 +217,32 @@ def steps_per_second(b: Bench, running: list, seconds: float, what: str,
     return rate, cpu_ms, list(steps), 1e3 * (cpu_seconds(part) - p0) / n
 
 
-def measure_lockstep(b: Bench, running: list, seconds: float,
-                     backend: str) -> tuple[float, float, int, float, float]:
+def measure_lockstep(
+    b: Bench, running: list, seconds: float, backend: str
+) -> tuple[float, float, int, float, float]:
     """3. lockstep team steps/s, agents acting from the checkpoint, no trainer:
     (steps/s, node CPU ms per step, fallback actions seen, mean agent RSS MB, agents' CPU ms
     per step)."""
     for r in b.info["agent_names"]:
         b.spawn(running, f"{r}_{backend}", b.agent_cmd(r, backend))
     agents = list(running)
-    b.spawn(running, "arena", procs.module_cmd(
-        "arena_node", "--ros-args", "-p", f"scenario:={b.scenario}", "-p", "mode:=lockstep",
-        "-p", "wait_for_agents:=120.0"))
-    rate, cpu_ms, steps, agents_ms = steps_per_second(b, running, seconds,
-                                                      "the first lockstep step", agents)
+    b.spawn(
+        running,
+        "arena",
+        procs.module_cmd(
+            "arena_node",
+            "--ros-args",
+            "-p",
+            f"scenario:={b.scenario}",
+            "-p",
+            "mode:=lockstep",
+            "-p",
+            "wait_for_agents:=120.0",
+        ),
+    )
+    rate, cpu_ms, steps, agents_ms = steps_per_second(
+        b, running, seconds, "the first lockstep step", agents
+    )
     n = len(b.info["agent_names"])
     fallbacks = int(sum(np.frombuffer(m.data, np.float32)[-n:].sum() for m in steps))
     return rate, cpu_ms, fallbacks, float(np.mean([rss_mb(p) for p in agents])), agents_ms
@@ -213,14 +251,36 @@ def measure_lockstep(b: Bench, running: list, seconds: float,
 def measure_learning(b: Bench, running: list, seconds: float, backend: str) -> tuple[float, float]:
     """4. the same team learning: + central_trainer (subscribes to every topic, updates every 8
     episodes while it keeps collecting); the agents take its latched weights."""
-    b.spawn(running, "trainer", procs.module_cmd(
-        "central_trainer", "--ros-args", "-p", f"scenario:={b.scenario}",
-        "-p", f"checkpoint_path:={b.tmp / 'trainer.pt'}"))
+    b.spawn(
+        running,
+        "trainer",
+        procs.module_cmd(
+            "central_trainer",
+            "--ros-args",
+            "-p",
+            f"scenario:={b.scenario}",
+            "-p",
+            f"checkpoint_path:={b.tmp / 'trainer.pt'}",
+        ),
+    )
     for r in b.info["agent_names"]:
         b.spawn(running, f"{r}_learn_{backend}", b.agent_cmd(r, backend, policy=False))
-    b.spawn(running, "arena_learn", procs.module_cmd(
-        "arena_node", "--ros-args", "-p", f"scenario:={b.scenario}",
-        "-p", "wait_for_agents:=120.0", "-p", "wait_for_trainer:=true", "-p", "seed:=1"))
+    b.spawn(
+        running,
+        "arena_learn",
+        procs.module_cmd(
+            "arena_node",
+            "--ros-args",
+            "-p",
+            f"scenario:={b.scenario}",
+            "-p",
+            "wait_for_agents:=120.0",
+            "-p",
+            "wait_for_trainer:=true",
+            "-p",
+            "seed:=1",
+        ),
+    )
     rate, cpu_ms, _, _ = steps_per_second(b, running, seconds, "the first learning step")
     return rate, cpu_ms
 
@@ -234,14 +294,22 @@ def stopped(running: list) -> None:
 def parse_args(argv=None) -> argparse.Namespace:
     """Command-line options (``--echo`` runs the echo process itself)."""
     import sim
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=500, help="round trips per latency measurement")
     ap.add_argument("--seconds", type=float, default=15.0, help="lockstep measurement window")
     ap.add_argument("--scenario", default=sim.DEFAULT_SCENARIO)
-    ap.add_argument("--backends", default="torch,onnx",
-                    help="agent backends to measure, comma-separated (torch, onnx)")
-    ap.add_argument("--no-trainer", dest="with_trainer", action="store_false",
-                    help="skip the lockstep measurement with central_trainer learning")
+    ap.add_argument(
+        "--backends",
+        default="torch,onnx",
+        help="agent backends to measure, comma-separated (torch, onnx)",
+    )
+    ap.add_argument(
+        "--no-trainer",
+        dest="with_trainer",
+        action="store_false",
+        help="skip the lockstep measurement with central_trainer learning",
+    )
     ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
     return ap.parse_args(argv)
 
@@ -249,6 +317,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 def make_bench(scenario: str) -> Bench:
     """Isolated ROS environment, a first observation, a checkpoint, the probe."""
     import sim
+
     env_vars = procs.ros_env(procs.unique_domain_id())
     os.environ.update(env_vars)
     env_vars["PYTHONPATH"] = str(REPO) + os.pathsep + env_vars.get("PYTHONPATH", "")
@@ -257,8 +326,16 @@ def make_bench(scenario: str) -> Bench:
     obs, _ = env.reset(seed=0)
     tmp = Path(tempfile.mkdtemp(prefix="ros_bench_"))
     make_checkpoint(tmp / "checkpoint.pt", scenario)
-    return Bench(Probe("bench"), env_vars, tmp, scenario, info, obs, env.get_avail_actions(),
-                 tmp / "checkpoint.pt")
+    return Bench(
+        Probe("bench"),
+        env_vars,
+        tmp,
+        scenario,
+        info,
+        obs,
+        env.get_avail_actions(),
+        tmp / "checkpoint.pt",
+    )
 
 
 def main(argv=None) -> int:
@@ -292,23 +369,33 @@ def main(argv=None) -> int:
 
     n_agents, A = len(b.info["agent_names"]), int(b.info["n_actions"])
     raw_p50, raw_p99 = np.percentile(raw, 50), np.percentile(raw, 99)
-    print(f"ROS latency benchmark ({a.scenario}, {os.cpu_count()} CPUs, load average "
-          f"{load_avg()}, {len(b.obs[0]) + A + 3} float32 observation message)")
+    print(
+        f"ROS latency benchmark ({a.scenario}, {os.cpu_count()} CPUs, load average "
+        f"{load_avg()}, {len(b.obs[0]) + A + 3} float32 observation message)"
+    )
     print(f"  raw rclpy round trip (echo process)   {percentiles(raw)}")
     for backend, (times, rss) in agent.items():
-        print(f"  agent_node obs -> action, {backend:<5}      {percentiles(times)}  "
-              f"= {np.percentile(times, 50) / raw_p50:.2f}x / {np.percentile(times, 99) / raw_p99:.2f}x raw;"
-              f"  RSS {rss:.0f} MB")
+        print(
+            f"  agent_node obs -> action, {backend:<5}      {percentiles(times)}  "
+            f"= {np.percentile(times, 50) / raw_p50:.2f}x / {np.percentile(times, 99) / raw_p99:.2f}x raw;"
+            f"  RSS {rss:.0f} MB"
+        )
     for backend, (rate, cpu_ms, fallbacks, rss, agents_ms) in team.items():
-        print(f"  lockstep team, {n_agents} {backend} agents      {rate:8.1f} steps/s "
-              f"(fallback actions: {fallbacks}; floor 1/raw p50 = {1 / raw_p50:.0f}/s; "
-              f"agent RSS {rss:.0f} MB)")
-        print(f"      node CPU per lockstep step          {cpu_ms:8.2f} ms (arena + agents, all threads;"
-              f" {os.cpu_count()} idle cores would allow ~{os.cpu_count() * 1e3 / cpu_ms:.0f} steps/s;"
-              f" agents {agents_ms:.2f} ms = {agents_ms / n_agents:.2f} ms each)")
+        print(
+            f"  lockstep team, {n_agents} {backend} agents      {rate:8.1f} steps/s "
+            f"(fallback actions: {fallbacks}; floor 1/raw p50 = {1 / raw_p50:.0f}/s; "
+            f"agent RSS {rss:.0f} MB)"
+        )
+        print(
+            f"      node CPU per lockstep step          {cpu_ms:8.2f} ms (arena + agents, all threads;"
+            f" {os.cpu_count()} idle cores would allow ~{os.cpu_count() * 1e3 / cpu_ms:.0f} steps/s;"
+            f" agents {agents_ms:.2f} ms = {agents_ms / n_agents:.2f} ms each)"
+        )
     for backend, (rate, cpu_ms) in learn.items():
-        print(f"  ... + central_trainer (learning), {backend:<5} {rate:8.1f} steps/s "
-              f"({cpu_ms:.2f} ms node CPU per step)")
+        print(
+            f"  ... + central_trainer (learning), {backend:<5} {rate:8.1f} steps/s "
+            f"({cpu_ms:.2f} ms node CPU per step)"
+        )
     return 0
 
 

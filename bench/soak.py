@@ -10,6 +10,7 @@ log and the most frequent error texts; the arena's episode count, fallbacks and 
 trainer's updates and dropped episodes by reason (``metrics.jsonl``). Issue 9 asks for memory
 growth <= 5% and no unexplained drops. Writes ``soak.json`` (all samples) to the run dir.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -53,8 +54,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--every", type=float, default=30.0, help="seconds between RSS samples")
-    ap.add_argument("--warmup", type=float, default=60.0,
-                    help="seconds before the baseline RSS sample (imports, first updates)")
+    ap.add_argument(
+        "--warmup",
+        type=float,
+        default=60.0,
+        help="seconds before the baseline RSS sample (imports, first updates)",
+    )
     ap.add_argument("--run-dir", default="runs/soak")
     ap.add_argument("--batch-episodes", type=int, default=8)
     a = ap.parse_args(argv)
@@ -62,12 +67,30 @@ def main(argv=None) -> int:
     run.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    cmd = [sys.executable, "-m", "ivrl_ros.nodes.team", "--duration", str(a.minutes * 60),
-           "--run-dir", str(run), "--no-gif", "--no-plot", "--batch-episodes",
-           str(a.batch_episodes), "--progress-every", "60"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ivrl_ros.nodes.team",
+        "--duration",
+        str(a.minutes * 60),
+        "--run-dir",
+        str(run),
+        "--no-gif",
+        "--no-plot",
+        "--batch-episodes",
+        str(a.batch_episodes),
+        "--progress-every",
+        "60",
+    ]
     t0 = time.monotonic()
-    team = subprocess.Popen(cmd, env=env, cwd=str(REPO), stdout=open(run / "team.out", "w"),
-                            stderr=subprocess.STDOUT, start_new_session=True)
+    team = subprocess.Popen(
+        cmd,
+        env=env,
+        cwd=str(REPO),
+        stdout=open(run / "team.out", "w"),
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     samples: list[dict] = []
     while team.poll() is None:
         time.sleep(min(a.every, 5.0) if not samples else a.every)
@@ -78,8 +101,11 @@ def main(argv=None) -> int:
         s = {"t": round(time.monotonic() - t0, 1)}
         s.update({name: rss_mb(pid) for name, pid in pids.items()})
         samples.append(s)
-        print(f"[soak] t={s['t']:.0f}s " + " ".join(f"{k}={v:.0f}MB" for k, v in s.items()
-                                                    if k != "t" and v is not None), flush=True)
+        print(
+            f"[soak] t={s['t']:.0f}s "
+            + " ".join(f"{k}={v:.0f}MB" for k, v in s.items() if k != "t" and v is not None),
+            flush=True,
+        )
     (run / "soak.json").write_text(json.dumps(samples))
 
     names = sorted({k for s in samples for k in s if k != "t"})
@@ -95,13 +121,25 @@ def main(argv=None) -> int:
         all_texts.update(texts)
         grow = f"{100 * (e - b) / b:+.1f}%" if b and e else "n/a"
         print(f"| {n} | {b or 0:.0f} | {e or 0:.0f} | {grow} | {err} | {warn} |")
-    metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()
-               if line.strip()] if (run / "metrics.jsonl").exists() else []
+    metrics = (
+        [
+            json.loads(line)
+            for line in (run / "metrics.jsonl").read_text().splitlines()
+            if line.strip()
+        ]
+        if (run / "metrics.jsonl").exists()
+        else []
+    )
     m = metrics[-1] if metrics else {}
-    episodes = max(0, len((run / "episodes.csv").read_text().splitlines()) - 1) \
-        if (run / "episodes.csv").exists() else 0
-    print(f"\narena episodes: {episodes}; trainer updates: {m.get('updates')}, episodes used: "
-          f"{m.get('episodes_used')}, dropped: {m.get('dropped')}, bad input: {m.get('bad_input')}")
+    episodes = (
+        max(0, len((run / "episodes.csv").read_text().splitlines()) - 1)
+        if (run / "episodes.csv").exists()
+        else 0
+    )
+    print(
+        f"\narena episodes: {episodes}; trainer updates: {m.get('updates')}, episodes used: "
+        f"{m.get('episodes_used')}, dropped: {m.get('dropped')}, bad input: {m.get('bad_input')}"
+    )
     for text, k in all_texts.most_common(6):
         print(f"  {k:6d} x {text}")
     return team.returncode or 0

@@ -12,6 +12,7 @@ categorical) and a centralised critic over all robots' observations, clipped PPO
 The project's own trainer (``ivrl_train --algo mappo``) is the faster way to train on the arena;
 this script shows the integration, and prints env steps per second and the greedy win rate.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,9 +31,15 @@ GROUP = "agents"
 
 
 def make_env(scenario: str, seed: int) -> PettingZooWrapper:
-    return PettingZooWrapper(env=sim.parallel_env(scenario, seed=seed, keep_dead_agents=True),
-                             group_map=MarlGroupMapType.ALL_IN_ONE_GROUP, return_state=True,
-                             use_mask=True, categorical_actions=True, done_on_any=False, seed=seed)
+    return PettingZooWrapper(
+        env=sim.parallel_env(scenario, seed=seed, keep_dead_agents=True),
+        group_map=MarlGroupMapType.ALL_IN_ONE_GROUP,
+        return_state=True,
+        use_mask=True,
+        categorical_actions=True,
+        done_on_any=False,
+        seed=seed,
+    )
 
 
 def make_agents(env: PettingZooWrapper, hidden: int = 64):
@@ -40,16 +47,39 @@ def make_agents(env: PettingZooWrapper, hidden: int = 64):
     n = len(env.group_map[GROUP])
     obs_dim = env.observation_spec[GROUP, "observation"].shape[-1]
     n_actions = env.full_action_spec[GROUP, "action"].space.n
-    net = MultiAgentMLP(obs_dim, n_actions, n, centralized=False, share_params=True, depth=2,
-                        num_cells=hidden, activation_class=torch.nn.ReLU)
+    net = MultiAgentMLP(
+        obs_dim,
+        n_actions,
+        n,
+        centralized=False,
+        share_params=True,
+        depth=2,
+        num_cells=hidden,
+        activation_class=torch.nn.ReLU,
+    )
     logits = TensorDictModule(net, in_keys=[(GROUP, "observation")], out_keys=[(GROUP, "logits")])
-    policy = ProbabilisticActor(logits, spec=env.full_action_spec[GROUP, "action"],
-                                in_keys={"logits": (GROUP, "logits"), "mask": (GROUP, "action_mask")},
-                                out_keys=[(GROUP, "action")], distribution_class=MaskedCategorical,
-                                return_log_prob=True, log_prob_key=(GROUP, "sample_log_prob"))
-    value = MultiAgentMLP(obs_dim, 1, n, centralized=True, share_params=True, depth=2,
-                          num_cells=hidden, activation_class=torch.nn.ReLU)
-    critic = TensorDictModule(value, in_keys=[(GROUP, "observation")], out_keys=[(GROUP, "state_value")])
+    policy = ProbabilisticActor(
+        logits,
+        spec=env.full_action_spec[GROUP, "action"],
+        in_keys={"logits": (GROUP, "logits"), "mask": (GROUP, "action_mask")},
+        out_keys=[(GROUP, "action")],
+        distribution_class=MaskedCategorical,
+        return_log_prob=True,
+        log_prob_key=(GROUP, "sample_log_prob"),
+    )
+    value = MultiAgentMLP(
+        obs_dim,
+        1,
+        n,
+        centralized=True,
+        share_params=True,
+        depth=2,
+        num_cells=hidden,
+        activation_class=torch.nn.ReLU,
+    )
+    critic = TensorDictModule(
+        value, in_keys=[(GROUP, "observation")], out_keys=[(GROUP, "state_value")]
+    )
     return policy, critic
 
 
@@ -78,10 +108,17 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     env = make_env(a.scenario, a.seed)
     policy, critic = make_agents(env)
-    loss = ClipPPOLoss(policy, critic, clip_epsilon=0.2, entropy_coeff=0.01, normalize_advantage=True)
-    loss.set_keys(reward=(GROUP, "reward"), action=(GROUP, "action"), value=(GROUP, "state_value"),
-                  sample_log_prob=(GROUP, "sample_log_prob"), done=(GROUP, "done"),
-                  terminated=(GROUP, "terminated"))
+    loss = ClipPPOLoss(
+        policy, critic, clip_epsilon=0.2, entropy_coeff=0.01, normalize_advantage=True
+    )
+    loss.set_keys(
+        reward=(GROUP, "reward"),
+        action=(GROUP, "action"),
+        value=(GROUP, "state_value"),
+        sample_log_prob=(GROUP, "sample_log_prob"),
+        done=(GROUP, "done"),
+        terminated=(GROUP, "terminated"),
+    )
     loss.make_value_estimator(ValueEstimators.GAE, gamma=0.99, lmbda=0.95)
     optim = torch.optim.Adam(loss.parameters(), a.lr)
     frames, t0 = 0, time.time()
@@ -90,10 +127,14 @@ def main(argv=None) -> int:
             batch = env.rollout(a.frames_per_batch, policy, break_when_any_done=False)
             # the team-level done flags, per robot (what GAE reads beside the per-robot reward)
             for key in ("done", "terminated"):
-                batch["next", GROUP, key] = batch["next", key].unsqueeze(-2).expand(
-                    batch["next", GROUP, "reward"].shape)
-            loss.value_estimator(batch, params=loss.critic_network_params,
-                                 target_params=loss.target_critic_network_params)
+                batch["next", GROUP, key] = (
+                    batch["next", key].unsqueeze(-2).expand(batch["next", GROUP, "reward"].shape)
+                )
+            loss.value_estimator(
+                batch,
+                params=loss.critic_network_params,
+                target_params=loss.target_critic_network_params,
+            )
         frames += batch.numel()
         flat = batch.reshape(-1)
         for _ in range(a.epochs):
@@ -106,10 +147,15 @@ def main(argv=None) -> int:
                 optim.step()
         wins = batch["next", GROUP, "info", "battle_won"][batch["next", "done"].squeeze(-1)]
         won = float(wins.any(-1).float().mean()) if wins.numel() else float("nan")
-        print(f"{frames:8d} env steps  {frames / (time.time() - t0):6.0f} steps/s  "
-              f"sampled win rate {won:.2f}", flush=True)
-    print(f"greedy win rate over {a.eval_episodes} episodes: "
-          f"{greedy_win_rate(env, policy, a.eval_episodes):.3f}")
+        print(
+            f"{frames:8d} env steps  {frames / (time.time() - t0):6.0f} steps/s  "
+            f"sampled win rate {won:.2f}",
+            flush=True,
+        )
+    print(
+        f"greedy win rate over {a.eval_episodes} episodes: "
+        f"{greedy_win_rate(env, policy, a.eval_episodes):.3f}"
+    )
     return 0
 
 

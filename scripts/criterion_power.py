@@ -11,6 +11,7 @@ one of the same algo and seed).
         docs/results/cooperative_mission_needs_reserve.csv \\
         docs/results/cooperative_mission_needs_reserve_confirm.csv docs/results/mission_reserve03.csv
 """
+
 from __future__ import annotations
 
 import argparse
@@ -19,8 +20,9 @@ import csv
 import numpy as np
 
 
-def result_values(paths: list[str], column: str,
-                  alias: dict[str, str] | None = None) -> dict[tuple[str, str, int], float]:
+def result_values(
+    paths: list[str], column: str, alias: dict[str, str] | None = None
+) -> dict[tuple[str, str, int], float]:
     """{(algo, scenario, seed): value} from train_compare result CSVs, later files overriding
     earlier ones; rows without a value are skipped, algorithm names renamed by ``alias``."""
     alias = alias or {}
@@ -42,8 +44,9 @@ def final_wins(paths: list[str], column: str) -> dict[str, dict[int, float]]:
     return out
 
 
-def pass_rates(new: np.ndarray, ref: np.ndarray, k: int, margin: float, draws: int,
-               seed: int = 0) -> tuple[float, float]:
+def pass_rates(
+    new: np.ndarray, ref: np.ndarray, k: int, margin: float, draws: int, seed: int = 0
+) -> tuple[float, float]:
     """P(median of k new >= median of k ref - margin): paired seeds, and both from the pool."""
     rng = np.random.default_rng(seed)
     idx = rng.integers(0, len(new), (draws, k))
@@ -75,8 +78,10 @@ def main() -> None:
     boot = np.random.default_rng(1).choice(diff, (20000, len(diff))).mean(1)
     lo, hi = np.percentile(boot, [2.5, 97.5])
     print(f"paired mean difference {diff.mean():+.3f} (95% bootstrap {lo:+.3f} .. {hi:+.3f})")
-    print(f"P({a.k}-seed median criterion holds): {paired:.2f} as measured, "
-          f"{same:.2f} for two algorithms of the pooled distribution")
+    print(
+        f"P({a.k}-seed median criterion holds): {paired:.2f} as measured, "
+        f"{same:.2f} for two algorithms of the pooled distribution"
+    )
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ a greedy policy can freeze where a sampled one walks on).
 prints one row per checkpoint: greedy and sampled win rate, and for each the share of 'stop'
 (action 1) among the live robots' actions over the last ``--last`` steps of the lost episodes.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,7 +38,7 @@ def play(actor: Actor, episodes: int, seed: int, greedy: bool, last: int) -> dic
     for e in range(episodes):
         env.reset(seed=sim.episode_seed(seed, e))
         h = np.asarray(actor.initial_hidden(n))
-        tail: deque = deque(maxlen=last)   # (actions, alive) of the last steps
+        tail: deque = deque(maxlen=last)  # (actions, alive) of the last steps
         done, info_step = False, {}
         while not done:
             out = actor.step(env.get_obs(), env.get_avail_actions(), ids, h)
@@ -53,8 +54,10 @@ def play(actor: Actor, episodes: int, seed: int, greedy: bool, last: int) -> dic
             late_stop += int(((actions == STOP) & alive).sum())
             late_all += int(alive.sum())
     env.close()
-    return {"win_rate": wins / episodes,
-            "late_stop_share": f"{late_stop / late_all:.2f}" if late_all else "-"}  # - : none lost
+    return {
+        "win_rate": wins / episodes,
+        "late_stop_share": f"{late_stop / late_all:.2f}" if late_all else "-",
+    }  # - : none lost
 
 
 def main(argv=None) -> int:
@@ -65,14 +68,19 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=777)
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
-    print("| checkpoint | greedy win | sampled win | 'stop' share, last steps of lost episodes: "
-          "greedy | sampled |\n|---|---|---|---|---|")
+    print(
+        "| checkpoint | greedy win | sampled win | 'stop' share, last steps of lost episodes: "
+        "greedy | sampled |\n|---|---|---|---|---|"
+    )
     for path in a.checkpoints:
         actor = Actor.from_checkpoint(path)
         g = play(actor, a.episodes, a.seed, True, a.last)
         s = play(actor, a.episodes, a.seed, False, a.last)
-        print(f"| {path} | {g['win_rate']:.3f} | {s['win_rate']:.3f} | "
-              f"{g['late_stop_share']} | {s['late_stop_share']} |", flush=True)
+        print(
+            f"| {path} | {g['win_rate']:.3f} | {s['win_rate']:.3f} | "
+            f"{g['late_stop_share']} | {s['late_stop_share']} |",
+            flush=True,
+        )
     return 0
 
 

@@ -11,6 +11,7 @@ step in one number), the final win rate, and wall time. Writes docs/results/<nam
 every evaluation point in docs/results/<name>_curves.csv, and docs/img/<name>_win_rate.png (mean
 over seeds on a common grid of env steps, band min..max).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,9 +33,14 @@ def load_runs(folder: Path) -> list[dict]:
         if not rows:
             continue
         summ = ev.parent / "summary.json"
-        out.append({"dir": ev.parent, "steps": np.array([float(r["env_steps"]) for r in rows]),
-                    "win": np.array([float(r["win_rate"]) for r in rows]),
-                    "summary": json.loads(summ.read_text()) if summ.exists() else {}})
+        out.append(
+            {
+                "dir": ev.parent,
+                "steps": np.array([float(r["env_steps"]) for r in rows]),
+                "win": np.array([float(r["win_rate"]) for r in rows]),
+                "summary": json.loads(summ.read_text()) if summ.exists() else {},
+            }
+        )
     return out
 
 
@@ -43,10 +49,17 @@ def stats(run: dict, budget: int) -> dict:
     s, w = run["steps"][keep], run["win"][keep]
     first = next((int(x) for x, y in zip(s, w) if y >= 0.8), None)
     summ = run["summary"]
-    return {"seed": summ.get("seed", run["dir"].name.rsplit("_s", 1)[-1]), "points": len(s),
-            "first_80": first, "mean_win": float(w.mean()), "final_win": float(w[-1]),
-            "env_steps": int(s[-1]), "wall_s": summ.get("wall_s", ""),
-            "peak_rss_mib": summ.get("peak_rss_mib", ""), "finished": bool(summ)}
+    return {
+        "seed": summ.get("seed", run["dir"].name.rsplit("_s", 1)[-1]),
+        "points": len(s),
+        "first_80": first,
+        "mean_win": float(w.mean()),
+        "final_win": float(w[-1]),
+        "env_steps": int(s[-1]),
+        "wall_s": summ.get("wall_s", ""),
+        "peak_rss_mib": summ.get("peak_rss_mib", ""),
+        "finished": bool(summ),
+    }
 
 
 def main(argv=None) -> int:
@@ -54,8 +67,13 @@ def main(argv=None) -> int:
     p.add_argument("--name", required=True)
     p.add_argument("--setting", action="append", required=True, metavar="LABEL=FOLDER")
     p.add_argument("--budget", type=int, default=150_000)
-    p.add_argument("--note", action="append", default=[], metavar="LABEL=TEXT",
-                   help="what a setting is (its command line)")
+    p.add_argument(
+        "--note",
+        action="append",
+        default=[],
+        metavar="LABEL=TEXT",
+        help="what a setting is (its command line)",
+    )
     a = p.parse_args(argv)
     notes = dict(n.split("=", 1) for n in a.note)
     settings = []
@@ -69,14 +87,19 @@ def main(argv=None) -> int:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    lines = [f"# {a.name}: learning per env step", "",
-             f"Budget {a.budget:,} env steps per run; greedy evaluation of 32 episodes every 10k env steps.",
-             "`mean win` = mean greedy win rate over the evaluation points up to the budget (area under",
-             "the learning curve). Reproduce: `PYTHONPATH=. python scripts/learning_compare.py "
-             + " ".join(f"--setting \"{s}\"" for s in a.setting) + f" --name {a.name}`.", "",
-             "| setting | seeds | first >= 0.8 at (per seed) | median first >= 0.8 | mean win (per seed) | mean of mean win | final win (per seed) | wall s (per seed) | peak RSS MiB |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for label, folder, runs, ss in settings:
+    lines = [
+        f"# {a.name}: learning per env step",
+        "",
+        f"Budget {a.budget:,} env steps per run; greedy evaluation of 32 episodes every 10k env steps.",
+        "`mean win` = mean greedy win rate over the evaluation points up to the budget (area under",
+        "the learning curve). Reproduce: `PYTHONPATH=. python scripts/learning_compare.py "
+        + " ".join(f'--setting "{s}"' for s in a.setting)
+        + f" --name {a.name}`.",
+        "",
+        "| setting | seeds | first >= 0.8 at (per seed) | median first >= 0.8 | mean win (per seed) | mean of mean win | final win (per seed) | wall s (per seed) | peak RSS MiB |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for label, _folder, _runs, ss in settings:
         if not ss:
             continue
         firsts = [s["first_80"] for s in ss]
@@ -88,7 +111,8 @@ def main(argv=None) -> int:
             f"{' / '.join(format(s['mean_win'], '.2f') for s in ss)} | {np.mean([s['mean_win'] for s in ss]):.2f} | "
             f"{' / '.join(format(s['final_win'], '.2f') for s in ss)} | "
             f"{' / '.join(str(s['wall_s']) for s in ss)} | "
-            f"{max((s['peak_rss_mib'] for s in ss if s['peak_rss_mib'] != ''), default='-')} |")
+            f"{max((s['peak_rss_mib'] for s in ss if s['peak_rss_mib'] != ''), default='-')} |"
+        )
     base_label, _, _, base_ss = settings[0]
     rng = np.random.default_rng(0)
     for label, _, _, ss in settings[1:]:
@@ -98,8 +122,11 @@ def main(argv=None) -> int:
         y = np.array([s["mean_win"] for s in base_ss])
         boot = [rng.choice(x, len(x)).mean() - rng.choice(y, len(y)).mean() for _ in range(10_000)]
         lo, hi = np.percentile(boot, [2.5, 97.5])
-        lines += ["", f"Mean win of `{label}` minus `{base_label}`: {x.mean() - y.mean():+.3f} "
-                      f"(bootstrap 95% interval over seeds {lo:+.3f} .. {hi:+.3f}, 10,000 resamples)."]
+        lines += [
+            "",
+            f"Mean win of `{label}` minus `{base_label}`: {x.mean() - y.mean():+.3f} "
+            f"(bootstrap 95% interval over seeds {lo:+.3f} .. {hi:+.3f}, 10,000 resamples).",
+        ]
     if notes:
         lines += [""] + [f"- `{k}`: {v}" for k, v in notes.items()]
     with open(ROOT / "docs" / "results" / f"{a.name}_curves.csv", "w", newline="") as f:
@@ -111,8 +138,10 @@ def main(argv=None) -> int:
     out_md = ROOT / "docs" / "results" / f"{a.name}.md"
     out_md.write_text("\n".join(lines) + "\n")
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     grid = np.arange(0, a.budget + 1, 10_000)
     fig, ax = plt.subplots(figsize=(7, 4))
     for label, _, runs, _ in settings:

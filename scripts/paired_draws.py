@@ -10,12 +10,12 @@ beside the spread between seeds.
     python scripts/paired_draws.py --a docs/results/close_quarters_swarm_ext5.csv \\
         --b docs/results/close_quarters_swarm_evalown.csv --alias ivdac_mix_ext5=ivdac_mix
 """
+
 from __future__ import annotations
 
 import argparse
 
 import numpy as np
-
 from criterion_power import result_values  # scripts/ is on sys.path when run as a script
 
 
@@ -43,9 +43,11 @@ def main() -> None:
         between = np.concatenate([a_, b_]).std(ddof=1) if len(ks) > 1 else float("nan")
         varied = len(ks) > 2 and a_.std() > 0 and b_.std() > 0
         corr = float(np.corrcoef(a_, b_)[0, 1]) if varied else float("nan")
-        print(f"{group[0]} on {group[1]}: {len(ks)} seeds, mean A {a_.mean():.3f} B {b_.mean():.3f}, "
-              f"mean |B - A| {np.abs(d).mean():.3f}, draw noise sd {noise:.3f} against sd over "
-              f"all runs {between:.3f}, correlation of the draws {corr:+.2f}")
+        print(
+            f"{group[0]} on {group[1]}: {len(ks)} seeds, mean A {a_.mean():.3f} B {b_.mean():.3f}, "
+            f"mean |B - A| {np.abs(d).mean():.3f}, draw noise sd {noise:.3f} against sd over "
+            f"all runs {between:.3f}, correlation of the draws {corr:+.2f}"
+        )
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ every rate, since averaging does not change training.
 
 writes RUN_DIR/average_eval.json ({"learner": ..., "average_0.1": ...}) and prints the win rates.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,7 +45,9 @@ def main(argv=None) -> int:
     args = parse_args(rest)
     cfg = build_train_config(args.config, args.algo, args.scenario, args.seed, args.overrides)
     if cfg.minibatch_episodes:
-        raise SystemExit("policy_average_study: one update per collection only (no minibatch_episodes)")
+        raise SystemExit(
+            "policy_average_study: one update per collection only (no minibatch_episodes)"
+        )
     trainer = AveragingTrainer(cfg, run_dir=args.run_dir, rates=own.rates)
     trainer.train()
     out = {"learner": evaluate(trainer.run_dir / "checkpoint.pt", 200, 777)}

@@ -1,4 +1,5 @@
 """Discrete action ids shared by every scenario (docs/interfaces.md)."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -5,9 +5,10 @@ all velocities at once and reads all positions back with ``pymunk.batch`` (one C
 then the space is stepped ``substeps`` times. Line of sight is pure numpy (slab test of every
 segment against every obstacle box), so sensing for all pairs costs a handful of array ops.
 """
+
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pymunk
@@ -15,9 +16,10 @@ import pymunk.batch as pb
 
 from sim import robots
 
-try:                                    # the cffi handles pymunk.batch itself calls through
-    from pymunk._chipmunk_cffi import ffi as _ffi, lib as _lib
-except ImportError:                     # pragma: no cover - other pymunk layouts: public API only
+try:  # the cffi handles pymunk.batch itself calls through
+    from pymunk._chipmunk_cffi import ffi as _ffi
+    from pymunk._chipmunk_cffi import lib as _lib
+except ImportError:  # pragma: no cover - other pymunk layouts: public API only
     _ffi = _lib = None
 
 _WALL_RADIUS = 1.0
@@ -29,12 +31,20 @@ class Arena:
     ``obstacles``: sequence of boxes ``(x, y, w, h)`` (lower-left corner, size), in metres.
     """
 
-    def __init__(self, width: float, height: float, obstacles: Sequence[Sequence[float]],
-                 kinds: np.ndarray, radii: np.ndarray, substeps: int = 2) -> None:
+    def __init__(
+        self,
+        width: float,
+        height: float,
+        obstacles: Sequence[Sequence[float]],
+        kinds: np.ndarray,
+        radii: np.ndarray,
+        substeps: int = 2,
+    ) -> None:
         self.width, self.height = float(width), float(height)
         self.substeps = int(substeps)
-        self.boxes = np.array([(x, y, x + w, y + h) for x, y, w, h in obstacles],
-                              dtype=np.float64).reshape(-1, 4)  # (B, 4): xmin, ymin, xmax, ymax
+        self.boxes = np.array(
+            [(x, y, x + w, y + h) for x, y, w, h in obstacles], dtype=np.float64
+        ).reshape(-1, 4)  # (B, 4): xmin, ymin, xmax, ymax
         self.kinds = np.asarray(kinds, dtype=np.int64)
         self.radii = np.asarray(radii, dtype=np.float64)
         self.n = len(self.kinds)
@@ -48,8 +58,12 @@ class Arena:
         static = space.static_body
         r = _WALL_RADIUS
         w, h = self.width, self.height
-        for a, b in (((-r, -r), (w + r, -r)), ((w + r, -r), (w + r, h + r)),
-                     ((w + r, h + r), (-r, h + r)), ((-r, h + r), (-r, -r))):
+        for a, b in (
+            ((-r, -r), (w + r, -r)),
+            ((w + r, -r), (w + r, h + r)),
+            ((w + r, h + r), (-r, h + r)),
+            ((-r, h + r), (-r, -r)),
+        ):
             seg = pymunk.Segment(static, a, b, r)
             seg.filter = robots.STATIC_WALL_FILTER
             seg.friction = 0.0
@@ -79,16 +93,18 @@ class Arena:
         native_ids = np.frombuffer(buf.int_buf(), dtype=np.int64)
         index_of = {b.id: i for i, b in enumerate(self.bodies)}
         rec = np.array([index_of.get(int(x), -1) for x in native_ids], dtype=np.int64)
-        self._rec_robot = np.nonzero(rec >= 0)[0]           # record slots that hold robots
-        self._rec_index = rec[self._rec_robot]              # ... and which robot each holds
+        self._rec_robot = np.nonzero(rec >= 0)[0]  # record slots that hold robots
+        self._rec_index = rec[self._rec_robot]  # ... and which robot each holds
         self._n_rec = len(rec)
-        self._prefix = bool(np.all(self._rec_robot == np.arange(self.n))
-                            and np.all(self._rec_index == np.arange(self.n)))
+        self._prefix = bool(
+            np.all(self._rec_robot == np.arange(self.n))
+            and np.all(self._rec_index == np.arange(self.n))
+        )
         self._vel_buf = pb.Buffer()
         self._pos_buf = pb.Buffer()
         self._vel_native = np.zeros((self._n_rec, 2), dtype=np.float64)
-        self._vel_flat = self._vel_native.reshape(-1)       # a view
-        self._vel_buf.set_float_buf(self._vel_native)       # bound once; written in place
+        self._vel_flat = self._vel_native.reshape(-1)  # a view
+        self._vel_buf.set_float_buf(self._vel_native)  # bound once; written in place
         self._enabled = [True] * self.n  # a list: per-body reads on the hot path
         self._fast = False
         self._init_fast_path()
@@ -115,10 +131,15 @@ class Arena:
             set_it = _ffi.addressof(_lib, "pmSpaceBodySetIteratorFuncBatched")
             get_it = _ffi.addressof(_lib, "pmSpaceBodyGetIteratorFuncBatched")
             step_fn, each_fn = _lib.cpSpaceStep, _lib.cpSpaceEachBody
-        except Exception:               # pragma: no cover
+        except Exception:  # pragma: no cover
             return
         self._cp_space, self._cp_step, self._cp_each = cp_space, step_fn, each_fn
-        self._set_data, self._get_data, self._set_it, self._get_it = set_data, get_data, set_it, get_it
+        self._set_data, self._get_data, self._set_it, self._get_it = (
+            set_data,
+            get_data,
+            set_it,
+            get_it,
+        )
         self._pos_farr = self._pos_buf._float_arr
         self._pos_ptr = None
         self._pos_view = None
@@ -127,7 +148,7 @@ class Arena:
     # ------------------------------------------------------------------ bodies
     def set_positions(self, pos: np.ndarray) -> None:
         """Teleport every robot (n, 2) and zero its velocity."""
-        if _lib is not None:                # Body.position / .velocity's own C calls, minus their hooks
+        if _lib is not None:  # Body.position / .velocity's own C calls, minus their hooks
             set_pos, set_vel = _lib.cpBodySetPosition, _lib.cpBodySetVelocity
             for body, xy in zip(self.bodies, np.asarray(pos, dtype=np.float64).tolist()):
                 set_pos(body._body, xy)
@@ -142,9 +163,9 @@ class Arena:
         if self._enabled[i] != enabled:
             self._enabled[i] = enabled
             f = robots.KIND_FILTERS[self.kinds[i]] if enabled else robots.DEAD_FILTER
-            if _lib is not None:            # Shape.filter's own C call, minus its attribute hooks
+            if _lib is not None:  # Shape.filter's own C call, minus its attribute hooks
                 _lib.cpShapeSetFilter(self.shapes[i]._shape, f)
-            else:                           # pragma: no cover
+            else:  # pragma: no cover
                 self.shapes[i].filter = f
 
     def enable_all(self) -> None:
@@ -156,7 +177,7 @@ class Arena:
         """Command velocities (n, 2) m/s (an array or n (vx, vy) pairs) for ``dt`` seconds;
         return the new positions (n, 2)."""
         if self._prefix:
-            if type(vel) is list:               # (vx, vy) pairs: numpy parses a flat list ~2x faster
+            if type(vel) is list:  # (vx, vy) pairs: numpy parses a flat list ~2x faster
                 self._vel_flat[: 2 * self.n] = [c for v in vel for c in v]
             else:
                 self._vel_native[: self.n] = vel
@@ -168,7 +189,7 @@ class Arena:
             for _ in range(self.substeps):
                 self.space.step(sub)
             return self.positions()
-        self._vel_buf._float_arr.num = 0        # what set_space_bodies does around its C call
+        self._vel_buf._float_arr.num = 0  # what set_space_bodies does around its C call
         self._cp_each(self._cp_space, self._set_it, self._set_data)
         step, cp_space = self._cp_step, self._cp_space
         for _ in range(self.substeps):
@@ -180,11 +201,13 @@ class Arena:
         buf = self._pos_buf
         if self._fast:
             fa = self._pos_farr
-            fa.num = 0                              # Buffer.clear() + get_space_bodies
+            fa.num = 0  # Buffer.clear() + get_space_bodies
             self._cp_each(self._cp_space, self._get_it, self._get_data)
-            if fa.arr != self._pos_ptr:             # (re)allocated by the C side: new view
+            if fa.arr != self._pos_ptr:  # (re)allocated by the C side: new view
                 self._pos_ptr = fa.arr
-                self._pos_view = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(self._n_rec, 2)
+                self._pos_view = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(
+                    self._n_rec, 2
+                )
             p = self._pos_view
         else:
             buf.clear()
@@ -212,8 +235,13 @@ class Arena:
         self._vel_buf.set_float_buf(vel_row)
         self._pos_buf.set_float_buf(pos_row)
         self._pos_ptr = None
-        return (self._cp_space, self._vel_buf._float_arr, self._pos_farr, self._set_data,
-                self._get_data)
+        return (
+            self._cp_space,
+            self._vel_buf._float_arr,
+            self._pos_farr,
+            self._set_data,
+            self._get_data,
+        )
 
     def record_slots(self) -> tuple[np.ndarray, np.ndarray, bool]:
         """(record slots holding robots, the robot in each, whether records 0..n-1 are robots
@@ -244,13 +272,19 @@ class Arena:
         """True where points (..., 2) are inside the walls and outside every obstacle (inflated by
         ``margin``, broadcastable to pts[..., 0])."""
         x, y = pts[..., 0], pts[..., 1]
-        inside = (x >= margin) & (x <= self.width - margin) & (y >= margin) & (y <= self.height - margin)
+        inside = (
+            (x >= margin) & (x <= self.width - margin) & (y >= margin) & (y <= self.height - margin)
+        )
         if len(self.boxes) == 0:
             return inside
         m = np.asarray(margin)[..., None] if np.ndim(margin) else margin
         b = self.boxes
-        inb = ((x[..., None] > b[:, 0] - m) & (x[..., None] < b[:, 2] + m)
-               & (y[..., None] > b[:, 1] - m) & (y[..., None] < b[:, 3] + m))
+        inb = (
+            (x[..., None] > b[:, 0] - m)
+            & (x[..., None] < b[:, 2] + m)
+            & (y[..., None] > b[:, 1] - m)
+            & (y[..., None] < b[:, 3] + m)
+        )
         return inside & ~inb.any(axis=-1)
 
     # ------------------------------------------------------------------ occupancy grids
@@ -266,10 +300,14 @@ class Arena:
         xs = (np.arange(int(np.ceil((self.width + 2 * pad) / c))) + 0.5) * c - pad
         ys = (np.arange(int(np.ceil((self.height + 2 * pad) / c))) + 0.5) * c - pad
         X, Y = np.meshgrid(xs, ys, indexing="ij")
-        free = (X >= margin) & (X <= self.width - margin) & (Y >= margin) & (Y <= self.height - margin)
+        free = (
+            (X >= margin) & (X <= self.width - margin) & (Y >= margin) & (Y <= self.height - margin)
+        )
         if obstacles:
             for x0, y0, x1, y1 in self.boxes:
-                free &= ~((X > x0 - margin) & (X < x1 + margin) & (Y > y0 - margin) & (Y < y1 + margin))
+                free &= ~(
+                    (X > x0 - margin) & (X < x1 + margin) & (Y > y0 - margin) & (Y < y1 + margin)
+                )
         return free
 
     def cells(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -4,6 +4,7 @@
 
 The default is the heterogeneous melee scenario (2 UAVs + 3 UGVs vs the same, scripted).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,9 +29,15 @@ def run_episode(env, policy, record: bool = False) -> tuple[dict, list[np.ndarra
         utilities += info["utilities"].sum(axis=0)
         if record:
             frames.append(env.render_frame())
-    stats = {"won": bool(info["battle_won"]), "return": ret, "steps": steps,
-             "enemies_killed": int(info["enemies_killed"]), "n_enemies": int(info["n_enemies"]),
-             "allies_dead": int(info["allies_dead"]), "utilities": utilities}
+    stats = {
+        "won": bool(info["battle_won"]),
+        "return": ret,
+        "steps": steps,
+        "enemies_killed": int(info["enemies_killed"]),
+        "n_enemies": int(info["n_enemies"]),
+        "allies_dead": int(info["allies_dead"]),
+        "utilities": utilities,
+    }
     return stats, frames
 
 
@@ -47,9 +54,11 @@ def main(argv: list[str] | None = None) -> int:
     env = sim.make_env(args.scenario, seed=args.seed)
     policy = sim.heuristic_policy(args.scenario)
     info = env.get_env_info()
-    print(f"scenario {args.scenario}: agents {info['agent_names']}, obs {info['obs_shape']}, "
-          f"state {info['state_shape']}, actions {info['n_actions']}, "
-          f"needs {info['need_names']}, episode limit {info['episode_limit']}")
+    print(
+        f"scenario {args.scenario}: agents {info['agent_names']}, obs {info['obs_shape']}, "
+        f"state {info['state_shape']}, actions {info['n_actions']}, "
+        f"needs {info['need_names']}, episode limit {info['episode_limit']}"
+    )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = []
@@ -59,17 +68,23 @@ def main(argv: list[str] | None = None) -> int:
         if frames:
             save_gif(frames, out / f"{args.scenario}_episode0.gif")
             save_png(frames[len(frames) // 2], out / f"{args.scenario}_frame.png")
-        print(f"episode {episode:3d}: {'won ' if stats['won'] else 'lost'} return {stats['return']:6.2f} "
-              f"steps {stats['steps']:3d} killed {stats['enemies_killed']}/{stats['n_enemies']} "
-              f"lost {stats['allies_dead']}")
+        print(
+            f"episode {episode:3d}: {'won ' if stats['won'] else 'lost'} return {stats['return']:6.2f} "
+            f"steps {stats['steps']:3d} killed {stats['enemies_killed']}/{stats['n_enemies']} "
+            f"lost {stats['allies_dead']}"
+        )
     won = np.mean([r["won"] for r in results])
     kills = np.mean([r["enemies_killed"] for r in results]) / env.n_agents
     util = np.mean([r["utilities"] for r in results], axis=0)
-    print(f"\nheuristic team on {args.scenario}: win rate {won:.0%} over {args.episodes} episodes "
-          f"(seed {args.seed}), enemies killed per unit {kills:.2f}, mean return "
-          f"{np.mean([r['return'] for r in results]):.2f}")
-    print("mean episode utility per category: "
-          + ", ".join(f"{n} {u:+.2f}" for n, u in zip(info["need_names"], util)))
+    print(
+        f"\nheuristic team on {args.scenario}: win rate {won:.0%} over {args.episodes} episodes "
+        f"(seed {args.seed}), enemies killed per unit {kills:.2f}, mean return "
+        f"{np.mean([r['return'] for r in results]):.2f}"
+    )
+    print(
+        "mean episode utility per category: "
+        + ", ".join(f"{n} {u:+.2f}" for n, u in zip(info["need_names"], util))
+    )
     print(f"rendered episode: {out / (args.scenario + '_episode0.gif')}")
     env.close()
     return 0

@@ -1,4 +1,5 @@
 """Errors raised by the arena."""
+
 from __future__ import annotations
 
 

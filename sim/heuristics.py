@@ -13,11 +13,13 @@ remembers things between steps keeps its memory itself (per env, per episode), n
   top up their batteries, go to the nearest known unclaimed target, and return to recharge when
   the battery would not bring them back.
 """
+
 from __future__ import annotations
 
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,8 +31,9 @@ if TYPE_CHECKING:
     from sim.scenarios.base import ArenaEnv
 
 
-def _move_towards(avail: np.ndarray, pos: np.ndarray, goal: np.ndarray, tol: float = 0.3,
-                  step: float = 1.0) -> int:
+def _move_towards(
+    avail: np.ndarray, pos: np.ndarray, goal: np.ndarray, tol: float = 0.3, step: float = 1.0
+) -> int:
     """Available compass move that brings ``pos`` closest to ``goal`` (a move of ``step`` m);
     stop when within ``tol`` or when no move gets closer."""
     d = goal - pos
@@ -118,7 +121,7 @@ def swarm_spread(env: ArenaEnv) -> np.ndarray:
             continue
         eng = avail[i, N_BASIC_ACTIONS:] > 0
         if eng.any():
-            acts[i] = N_BASIC_ACTIONS + int(np.argmax(eng))   # slots are nearest-first
+            acts[i] = N_BASIC_ACTIONS + int(np.argmax(eng))  # slots are nearest-first
         else:
             acts[i] = _move_towards(avail[i], s.pos[i], goal[i], tol=0.6)
     return acts
@@ -147,8 +150,9 @@ class MissionScoutRescue:
     def _recall(self, env: ArenaEnv, episode: int, n_agents: int) -> _MissionMemory:
         mem = self._memory.get(env)
         if mem is None or mem.episode != episode:
-            mem = _MissionMemory(episode, {i: 0 for i in range(n_agents)},
-                                 {i: True for i in range(n_agents)})
+            mem = _MissionMemory(
+                episode, {i: 0 for i in range(n_agents)}, {i: True for i in range(n_agents)}
+            )
             self._memory[env] = mem
         return mem
 
@@ -163,7 +167,7 @@ class MissionScoutRescue:
         x0, y0, x1, y1 = m.target_region
         uavs = [i for i in range(A) if s.kind[i] == robots.UAV]
         band = np.linspace(y0, y1, 4 * max(len(uavs), 1) + 1)[1::2]
-        lanes = band.reshape(-1, 2)                            # two sweep lanes per UAV
+        lanes = band.reshape(-1, 2)  # two sweep lanes per UAV
         mem = self._recall(env, s.episode, A)
         pending = s.target_known & ~s.target_rescued
         claimed: set[int] = set()
@@ -182,14 +186,22 @@ class MissionScoutRescue:
                 if at_station and s.battery[i] >= 0.97:
                     mem.charging[i] = False
                 else:
-                    acts[i] = ACTION_STOP if at_station else _go_home(env, s, i, avail[i], station,
-                                                                      step_len)
+                    acts[i] = (
+                        ACTION_STOP
+                        if at_station
+                        else _go_home(env, s, i, avail[i], station, step_len)
+                    )
                     continue
             if s.kind[i] == robots.UAV:
                 # boustrophedon over this UAV's band of the search region, then home
                 l1, l2 = lanes[uavs.index(i)]
-                wps = [np.array([x0 + 1.0, l1]), np.array([x1 - 1.0, l1]),
-                       np.array([x1 - 1.0, l2]), np.array([x0 + 1.0, l2]), station]
+                wps = [
+                    np.array([x0 + 1.0, l1]),
+                    np.array([x1 - 1.0, l1]),
+                    np.array([x1 - 1.0, l2]),
+                    np.array([x0 + 1.0, l2]),
+                    station,
+                ]
                 k = mem.waypoint[i]
                 if k < len(wps) - 1 and np.hypot(*(pos - wps[k])) < step_len:
                     mem.waypoint[i] = k = k + 1
@@ -198,17 +210,24 @@ class MissionScoutRescue:
             cand = [j for j in np.nonzero(pending)[0] if j not in claimed]
             if cand:
                 d = s.targets - pos
-                tdist = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)          # as the env computes it
+                tdist = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)  # as the env computes it
                 j = min(cand, key=lambda j: tdist[j])
                 claimed.add(j)
                 acts[i] = N_BASIC_ACTIONS + int(j)
             else:
-                acts[i] = _move_towards(avail[i], pos, np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0]),
-                                        tol=2.0, step=step_len)
+                acts[i] = _move_towards(
+                    avail[i],
+                    pos,
+                    np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0]),
+                    tol=2.0,
+                    step=step_len,
+                )
         return acts
 
 
-def _go_home(env: ArenaEnv, s: Snapshot, i: int, avail: np.ndarray, station: np.ndarray, step: float) -> int:
+def _go_home(
+    env: ArenaEnv, s: Snapshot, i: int, avail: np.ndarray, station: np.ndarray, step: float
+) -> int:
     """Move of robot ``i`` toward the station (ground robots round the obstacle in front of it)."""
     pos = s.pos[i]
     if s.kind[i] == robots.UGV and not env.arena.segments_clear(pos, station)[()]:

@@ -4,10 +4,11 @@ A scenario's env emits per agent per step raw need quantities (e.g. fraction of 
 dividing by the category's *unit* gives the utility u_i,t[k] (so ~1 means "one unit of that need
 this step"). A character is a fixed weight vector over the categories (on the simplex).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +49,7 @@ class Needs:
 
     profile: str
     categories: tuple[str, ...]
-    units: np.ndarray                      # float32 (K,), in category order
+    units: np.ndarray  # float32 (K,), in category order
     characters: dict[str, np.ndarray] = field(default_factory=dict)  # name -> float32 (K,)
     death_penalty: float = 1.0
     energy_reserve: float = 1.0
@@ -63,7 +64,9 @@ def _build(name: str, cfg: NeedsProfileConfig) -> Needs:
     if len(set(cats)) != len(cats) or not cats:
         raise ConfigError(f"needs profile {name}: categories must be unique and non-empty")
     if set(cfg.units) != set(cats):
-        raise ConfigError(f"needs profile {name}: units keys {sorted(cfg.units)} != categories {list(cats)}")
+        raise ConfigError(
+            f"needs profile {name}: units keys {sorted(cfg.units)} != categories {list(cats)}"
+        )
     units = np.array([cfg.units[c] for c in cats], dtype=np.float32)
     if np.any(units <= 0):
         raise ConfigError(f"needs profile {name}: units must be > 0")
@@ -71,17 +74,23 @@ def _build(name: str, cfg: NeedsProfileConfig) -> Needs:
     for cname, w in cfg.characters.items():
         unknown = sorted(set(w) - set(cats))
         if unknown:
-            raise ConfigError(f"needs profile {name}: character {cname}: unknown categories {unknown}")
+            raise ConfigError(
+                f"needs profile {name}: character {cname}: unknown categories {unknown}"
+            )
         vec = np.array([w.get(c, 0.0) for c in cats], dtype=np.float32)
         if np.any(vec < 0) or abs(float(vec.sum()) - 1.0) > 1e-4:
-            raise ConfigError(f"needs profile {name}: character {cname} weights must be >= 0 and sum to 1")
+            raise ConfigError(
+                f"needs profile {name}: character {cname} weights must be >= 0 and sum to 1"
+            )
         chars[cname] = vec
     if not 0.0 < cfg.energy_reserve <= 1.0:
-        raise ConfigError(f"needs profile {name}: energy_reserve must be in (0, 1], got {cfg.energy_reserve}")
+        raise ConfigError(
+            f"needs profile {name}: energy_reserve must be in (0, 1], got {cfg.energy_reserve}"
+        )
     return Needs(name, cats, units, chars, float(cfg.death_penalty), float(cfg.energy_reserve))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _load_file(path: str) -> tuple[dict[str, Needs], dict[str, str]]:
     cfg = from_dict(NeedsFileConfig, load_yaml(path), "needs")
     profiles = {k: _build(k, v) for k, v in cfg.profiles.items()}

@@ -4,6 +4,7 @@ Order: ``$IVRL_ROS_CONFIG`` if set; the source tree's ``config/`` (``<repo>/conf
 ``sim/``); the ament install's ``<prefix>/share/ivrl_ros/config`` (this file then lives in
 ``<prefix>/lib/pythonX.Y/site-packages/sim/``).
 """
+
 from __future__ import annotations
 
 import os

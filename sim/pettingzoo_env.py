@@ -18,6 +18,7 @@
   unmasked) and actions for robots that already died are ignored; ``strict=True`` raises
   ``sim.ActionError`` for both. Names that are not robots of this env always raise.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -33,8 +34,13 @@ from sim.errors import ActionError
 class ArenaParallelEnv(ParallelEnv):
     metadata = {"name": "ivrl_arena_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
 
-    def __init__(self, env, strict: bool = False, render_mode: str | None = None,
-                 keep_dead_agents: bool = False) -> None:
+    def __init__(
+        self,
+        env,
+        strict: bool = False,
+        render_mode: str | None = None,
+        keep_dead_agents: bool = False,
+    ) -> None:
         self.env = env
         self.strict = strict
         self.keep_dead_agents = keep_dead_agents
@@ -43,7 +49,9 @@ class ArenaParallelEnv(ParallelEnv):
         self.possible_agents = list(info["agent_names"])
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         obs_dim, n_act = info["obs_shape"], info["n_actions"]
-        self._obs_space = {a: spaces.Box(-1.0, 1.0, (obs_dim,), np.float32) for a in self.possible_agents}
+        self._obs_space = {
+            a: spaces.Box(-1.0, 1.0, (obs_dim,), np.float32) for a in self.possible_agents
+        }
         self._act_space = {a: spaces.Discrete(n_act) for a in self.possible_agents}
         self.state_space = spaces.Box(-1.0, 1.0, (info["state_shape"],), np.float32)
         self.agents: list[str] = []
@@ -66,9 +74,15 @@ class ArenaParallelEnv(ParallelEnv):
     def _infos(self, agents: list[str], battle_won: bool, enemies_killed: int) -> dict[str, dict]:
         av = self.env.get_avail_actions()
         u = self.env.get_utilities()
-        return {a: {"action_mask": av[self._index[a]].copy(), "utilities": u[self._index[a]].copy(),
-                    "battle_won": bool(battle_won), "enemies_killed": int(enemies_killed)}
-                for a in agents}
+        return {
+            a: {
+                "action_mask": av[self._index[a]].copy(),
+                "utilities": u[self._index[a]].copy(),
+                "battle_won": bool(battle_won),
+                "enemies_killed": int(enemies_killed),
+            }
+            for a in agents
+        }
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         self.env.reset(seed=seed)
@@ -82,8 +96,11 @@ class ArenaParallelEnv(ParallelEnv):
         if unknown:
             raise ActionError(f"actions for agents this env does not have: {unknown}")
         alive = self.env.alive
-        gone = sorted(a for a in actions if a not in self.agents
-                      or (self.keep_dead_agents and not alive[self._index[a]]))
+        gone = sorted(
+            a
+            for a in actions
+            if a not in self.agents or (self.keep_dead_agents and not alive[self._index[a]])
+        )
         if gone and self.strict:
             raise ActionError(f"actions for robots no longer in play: {gone}")
         av = self.env.get_avail_actions()
@@ -91,7 +108,7 @@ class ArenaParallelEnv(ParallelEnv):
         for name, act in actions.items():
             i = self._index[name]
             if not alive[i]:
-                continue                                      # a dead robot's action: ignored
+                continue  # a dead robot's action: ignored
             act = int(act)
             if not (0 <= act < av.shape[1]) or not av[i, act]:
                 if self.strict:
@@ -106,7 +123,9 @@ class ArenaParallelEnv(ParallelEnv):
         if self.keep_dead_agents:
             terms = {ag: bool(done and not timeout) for ag in in_play}
         else:
-            terms = {ag: bool((done and not timeout) or not alive[self._index[ag]]) for ag in in_play}
+            terms = {
+                ag: bool((done and not timeout) or not alive[self._index[ag]]) for ag in in_play
+            }
         truncs = {ag: timeout for ag in in_play}
         obs = self._obs(in_play)
         infos = self._infos(in_play, info["battle_won"], info["enemies_killed"])

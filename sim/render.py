@@ -7,10 +7,12 @@ weights), a bar chart under every live robot (one bar per need category, height 
 :data:`NEED_COLOURS`) and a legend band below the arena naming the categories (and, in the
 mission, the target and station symbols). ``ivrl_ros.nodes.world`` draws the same in RViz markers.
 """
+
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,16 +24,31 @@ if TYPE_CHECKING:
 _BG = np.array([245, 245, 240], np.uint8)
 _OBST = np.array([90, 90, 90], np.uint8)
 _WALL = np.array([40, 40, 40], np.uint8)
-_TEAM = {robots.UGV: np.array([30, 90, 200], np.uint8), robots.UAV: np.array([110, 170, 255], np.uint8)}
-_OPP = {robots.UGV: np.array([200, 40, 40], np.uint8), robots.UAV: np.array([255, 130, 110], np.uint8)}
+_TEAM = {
+    robots.UGV: np.array([30, 90, 200], np.uint8),
+    robots.UAV: np.array([110, 170, 255], np.uint8),
+}
+_OPP = {
+    robots.UGV: np.array([200, 40, 40], np.uint8),
+    robots.UAV: np.array([255, 130, 110], np.uint8),
+}
 _DEAD = np.array([170, 170, 170], np.uint8)
 #: one colour per need category, in the env's ``need_names`` order (cycled beyond 6): shared with
 #: the RViz markers (``ivrl_ros.nodes.world``), so a category looks the same everywhere
-NEED_COLOURS = ((0.12, 0.47, 0.71), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16), (0.58, 0.40, 0.74),
-                (1.00, 0.50, 0.05), (0.55, 0.34, 0.29))
+NEED_COLOURS = (
+    (0.12, 0.47, 0.71),
+    (0.17, 0.63, 0.17),
+    (0.84, 0.15, 0.16),
+    (0.58, 0.40, 0.74),
+    (1.00, 0.50, 0.05),
+    (0.55, 0.34, 0.29),
+)
 #: mission symbols (RGB 0..1): target unknown / discovered / rescued, charging station
-TARGET_COLOURS = {"unknown": (0.62, 0.58, 0.45), "discovered": (0.92, 0.75, 0.08),
-                  "rescued": (0.16, 0.67, 0.24)}
+TARGET_COLOURS = {
+    "unknown": (0.62, 0.58, 0.45),
+    "discovered": (0.92, 0.75, 0.08),
+    "rescued": (0.16, 0.67, 0.24),
+}
 STATION_COLOUR = (0.0, 0.67, 0.75)
 
 
@@ -44,7 +61,9 @@ def _rgb8(c: tuple[float, float, float]) -> np.ndarray:
     return np.array([round(255 * x) for x in c], np.uint8)
 
 
-def _disc(img: np.ndarray, cx: float, cy: float, r: float, colour: np.ndarray, ring: float = 0.0) -> None:
+def _disc(
+    img: np.ndarray, cx: float, cy: float, r: float, colour: np.ndarray, ring: float = 0.0
+) -> None:
     h, w, _ = img.shape
     x0, x1 = max(int(cx - r - 1), 0), min(int(cx + r + 2), w)
     y0, y1 = max(int(cy - r - 1), 0), min(int(cy + r + 2), h)
@@ -77,7 +96,7 @@ def render_env(env: ArenaEnv, size: int = 384, needs: np.ndarray | None = None) 
     for x0, y0, x1, y1 in s.boxes:
         c0, r0 = px(x0, y1)
         c1, r1 = px(x1, y0)
-        view[max(int(r0), 0):int(np.ceil(r1)), max(int(c0), 0):int(np.ceil(c1))] = _OBST
+        view[max(int(r0), 0) : int(np.ceil(r1)), max(int(c0), 0) : int(np.ceil(c1))] = _OBST
     mission = getattr(env, "mission", None) is not None
     if mission:
         m = env.mission
@@ -93,7 +112,7 @@ def render_env(env: ArenaEnv, size: int = 384, needs: np.ndarray | None = None) 
                 _disc(view, cx, cy, 0.6 * scale, _rgb8(TARGET_COLOURS["unknown"]), ring=1.5)
     A = s.n_agents
     kinds = s.kind
-    order = np.argsort(kinds, kind="stable")          # ground first, aerial drawn on top
+    order = np.argsort(kinds, kind="stable")  # ground first, aerial drawn on top
     for i in order:
         cx, cy = px(*s.pos[i])
         r = s.radius[i] * scale
@@ -110,9 +129,9 @@ def render_env(env: ArenaEnv, size: int = 384, needs: np.ndarray | None = None) 
         bx, by = int(cx - bw / 2), int(cy - r - 4)
         if 0 <= by < view.shape[0]:
             xa, xb = max(bx, 0), min(bx + bw, view.shape[1])
-            view[by:by + 2, xa:xb] = (60, 60, 60)
+            view[by : by + 2, xa:xb] = (60, 60, 60)
             xf = min(bx + int(round(bw * float(hp))), view.shape[1])
-            view[by:by + 2, xa:max(xf, xa)] = (40, 200, 60)
+            view[by : by + 2, xa : max(xf, xa)] = (40, 200, 60)
         if needs is not None and i < A:
             _needs_bars(view, cx, cy + r + 2, np.asarray(needs[i], float))
     if needs is None:
@@ -132,19 +151,22 @@ def _needs_bars(view: np.ndarray, cx: float, top: float, w: np.ndarray, height: 
         y1 = min(y0 + height, view.shape[0])
         if xa >= xb or y0 >= y1:
             continue
-        view[y0:y1, xa:xb] = (225, 225, 220)                      # the bar's full-scale slot
-        view[y1 - min(h, y1 - y0):y1, xa:xb] = _rgb8(need_colour(k))
+        view[y0:y1, xa:xb] = (225, 225, 220)  # the bar's full-scale slot
+        view[y1 - min(h, y1 - y0) : y1, xa:xb] = _rgb8(need_colour(k))
 
 
 def _with_legend(img: np.ndarray, names: list[str], mission: bool) -> np.ndarray:
     """``img`` above a legend band: the need categories' colours (and the mission's symbols)."""
     from PIL import Image, ImageDraw
+
     items = [(f"need {n}", need_colour(k)) for k, n in enumerate(names)]
     if mission:
-        items += [("target unknown (ring)", TARGET_COLOURS["unknown"]),
-                  ("target discovered", TARGET_COLOURS["discovered"]),
-                  ("target rescued", TARGET_COLOURS["rescued"]),
-                  ("charging station (ring)", STATION_COLOUR)]
+        items += [
+            ("target unknown (ring)", TARGET_COLOURS["unknown"]),
+            ("target discovered", TARGET_COLOURS["discovered"]),
+            ("target rescued", TARGET_COLOURS["rescued"]),
+            ("charging station (ring)", STATION_COLOUR),
+        ]
     per_row = 3
     rows = (len(items) + per_row - 1) // per_row
     band = Image.new("RGB", (img.shape[1], 14 * rows + 4), tuple(int(v) for v in _BG))
@@ -160,12 +182,14 @@ def _with_legend(img: np.ndarray, names: list[str], mission: bool) -> np.ndarray
 def save_png(frame: np.ndarray, path: str | Path) -> None:
     """Write an RGB frame as a PNG."""
     from PIL import Image
+
     Image.fromarray(np.asarray(frame, np.uint8)).save(str(path))
 
 
 def save_gif(frames: Sequence[np.ndarray], path: str | Path, fps: int = 8) -> None:
     """Write RGB frames as a looping GIF at ``fps`` frames per second."""
     from PIL import Image
+
     if not frames:
         raise ValueError("save_gif: no frames")
     ims = [Image.fromarray(np.asarray(f, np.uint8)) for f in frames]

@@ -5,6 +5,7 @@ aerial robots fly over them) and whether obstacles block its line of sight. A *u
 kind plus mission stats (health, speed, sensing, weapon), declared per scenario in
 ``config/scenarios/<name>.yaml``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -66,8 +67,15 @@ class UnitType:
         for name in ("health", "speed", "sight", "radius"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"unit type: {name} must be > 0, got {getattr(self, name)}")
-        if self.weapon_range < 0 or self.damage < 0 or self.splash_radius < 0 or self.battery_drain < 0:
-            raise ConfigError("unit type: weapon_range, damage, splash_radius, battery_drain must be >= 0")
+        if (
+            self.weapon_range < 0
+            or self.damage < 0
+            or self.splash_radius < 0
+            or self.battery_drain < 0
+        ):
+            raise ConfigError(
+                "unit type: weapon_range, damage, splash_radius, battery_drain must be >= 0"
+            )
         if self.weapon == "kamikaze" and self.splash_radius <= 0:
             raise ConfigError("unit type: a kamikaze unit needs splash_radius > 0")
 

@@ -5,9 +5,12 @@
 Episodes from :data:`HELD_OUT_EPISODE` on are held out for evaluation: a training run never
 reaches them, so greedy evaluations never replay a training episode of the same run.
 """
+
 from __future__ import annotations
 
-EPISODE_SEED_STRIDE = 1_000_000_000  # episodes per run seed (runs of different seeds never share one)
+EPISODE_SEED_STRIDE = (
+    1_000_000_000  # episodes per run seed (runs of different seeds never share one)
+)
 HELD_OUT_EPISODE = EPISODE_SEED_STRIDE // 2
 
 

@@ -5,6 +5,7 @@ node's odometry and markers, scripted team policies. Built on demand only (a ste
 it); every array is a copy (or a view of a per-env constant) with ``writeable = False``, so
 holding a snapshot while the env steps on is safe. Body index order: agents first, then opponents.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

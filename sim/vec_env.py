@@ -18,19 +18,27 @@ then holds that episode's last views in ``final_obs`` / ``final_state`` / ``fina
 (rows where ``done``), and ``get_obs()`` etc. show the new episodes. With ``autoreset=False`` a
 finished env stays finished (its actions are ignored, its reward is 0) until ``reset``.
 """
+
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from sim.actions import ACTION_NOOP, action_name
 from sim.errors import ActionError
-from sim.scenarios import REGISTRY, ArenaEnv, CombatEnv
+from sim.scenarios import ArenaEnv, CombatEnv
 from sim.scenarios.combat_batch import CombatBatch
 
-INFO_DTYPES = {"battle_won": bool, "extrinsic_reward": np.float64, "enemies_killed": np.int64,
-               "n_enemies": np.int64, "allies_dead": np.int64, "episode_limit": bool}
+INFO_DTYPES = {
+    "battle_won": bool,
+    "extrinsic_reward": np.float64,
+    "enemies_killed": np.int64,
+    "n_enemies": np.int64,
+    "allies_dead": np.int64,
+    "episode_limit": bool,
+}
 """the per-env info arrays of ``VecEnv.step`` (the single env's info keys)"""
 
 
@@ -50,17 +58,34 @@ class _LoopBatch:
         for k, e in enumerate(rows.tolist()):
             env = self.envs[e]
             reward, _, info = env.step(actions[k])
-            out.append((reward, env.done and not info["episode_limit"], info["battle_won"],
-                        info["utilities"], info["enemies_killed"], info["allies_dead"]))
+            out.append(
+                (
+                    reward,
+                    env.done and not info["episode_limit"],
+                    info["battle_won"],
+                    info["utilities"],
+                    info["enemies_killed"],
+                    info["allies_dead"],
+                )
+            )
         self.t[rows] += 1
         r, outcome, won, util, killed, dead = zip(*out)
-        return (np.array(r), np.array(outcome), np.array(won), np.stack(util), np.array(killed),
-                np.array(dead))
+        return (
+            np.array(r),
+            np.array(outcome),
+            np.array(won),
+            np.stack(util),
+            np.array(killed),
+            np.array(dead),
+        )
 
     def views(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         envs = [self.envs[e] for e in rows.tolist()]
-        return (np.stack([env.get_obs() for env in envs]), np.stack([env.get_state() for env in envs]),
-                np.stack([env.get_avail_actions() for env in envs]))
+        return (
+            np.stack([env.get_obs() for env in envs]),
+            np.stack([env.get_state() for env in envs]),
+            np.stack([env.get_avail_actions() for env in envs]),
+        )
 
     @property
     def alive(self) -> np.ndarray:
@@ -71,9 +96,17 @@ class VecEnv:
     """E envs of scenario ``name`` (same ``overrides``), env e seeded ``seeds[e]``
     (default ``seed + e``)."""
 
-    def __init__(self, name: str, n_envs: int = 8, seed: int = 0, seeds: Sequence[int] | None = None,
-                 autoreset: bool = True, **overrides: Any) -> None:
+    def __init__(
+        self,
+        name: str,
+        n_envs: int = 8,
+        seed: int = 0,
+        seeds: Sequence[int] | None = None,
+        autoreset: bool = True,
+        **overrides: Any,
+    ) -> None:
         from sim import _scenario_class
+
         cls = _scenario_class(name)
         if n_envs < 1:
             raise ValueError(f"n_envs must be >= 1, got {n_envs}")
@@ -118,7 +151,9 @@ class VecEnv:
         self._obs, self._state, self._avail = self._core.views(self._all)
         return self._obs, self._state
 
-    def step(self, actions: np.ndarray | Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    def step(
+        self, actions: np.ndarray | Sequence[Sequence[int]]
+    ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
         """Actions [E, n] (validated like ``ArenaEnv.step``: a bad one raises before any env
         changes) -> reward [E] float64, done [E] bool, info (arrays [E], ``utilities`` [E, n, K];
         ``final_*`` views of the episodes that ended, with ``autoreset``)."""
@@ -142,24 +177,38 @@ class VecEnv:
         info["allies_dead"][rows] = dead_r
         info["episode_limit"][rows] = timeout_r
         util = np.zeros((E, A, self.n_needs), dtype=np.float32)
-        util[rows] = np.multiply(raw_u, self._inv_units, dtype=np.float32) if self.batched else raw_u
+        util[rows] = (
+            np.multiply(raw_u, self._inv_units, dtype=np.float32) if self.batched else raw_u
+        )
         self._utilities = util
         info["utilities"] = util
         obs, state, avail = self._core.views(rows)
         if len(rows) == E:
             self._obs, self._state, self._avail = obs, state, avail
         else:
-            self._obs, self._state, self._avail = self._obs.copy(), self._state.copy(), self._avail.copy()
+            self._obs, self._state, self._avail = (
+                self._obs.copy(),
+                self._state.copy(),
+                self._avail.copy(),
+            )
             self._obs[rows], self._state[rows], self._avail[rows] = obs, state, avail
         ended = np.flatnonzero(done)
         if self.autoreset and len(ended):
-            info["final_obs"], info["final_state"], info["final_avail"] = self._obs, self._state, self._avail
+            info["final_obs"], info["final_state"], info["final_avail"] = (
+                self._obs,
+                self._state,
+                self._avail,
+            )
             for e in ended.tolist():
                 self.envs[e].begin_episode()
                 self.episode[e] = self.envs[e].episode
             self._core.load(ended)
             o, s, av = self._core.views(ended)
-            self._obs, self._state, self._avail = self._obs.copy(), self._state.copy(), self._avail.copy()
+            self._obs, self._state, self._avail = (
+                self._obs.copy(),
+                self._state.copy(),
+                self._avail.copy(),
+            )
             self._obs[ended], self._state[ended], self._avail[ended] = o, s, av
         else:
             self.done |= done
@@ -184,7 +233,7 @@ class VecEnv:
     @property
     def alive(self) -> np.ndarray:
         """bool [E, n]: which team robots are alive (a copy)."""
-        return self._core.alive[:, :self.n_agents].copy()
+        return self._core.alive[:, : self.n_agents].copy()
 
     def get_env_info(self) -> dict[str, Any]:
         """The single env's ``get_env_info()`` plus ``n_envs``."""
@@ -199,14 +248,16 @@ class VecEnv:
         a = np.asarray(actions)
         E, A = self.n_envs, self.n_agents
         if a.shape != (E, A):
-            raise ActionError(f"expected actions of shape {(E, A)} (one per env and agent), got {a.shape}")
+            raise ActionError(
+                f"expected actions of shape {(E, A)} (one per env and agent), got {a.shape}"
+            )
         if a.dtype.kind not in "iu":
             if a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
                 a = a.astype(np.int64)
             else:
                 raise ActionError(f"actions must be integers, got dtype {a.dtype}")
         a = a.astype(np.int64, copy=False)
-        if len(rows) < E:                 # a finished env's actions are ignored: make them valid
+        if len(rows) < E:  # a finished env's actions are ignored: make them valid
             a = a.copy()
             a[self.done] = ACTION_NOOP
         n = self.n_actions
@@ -220,7 +271,9 @@ class VecEnv:
             x = int(a[e, i])
             name = self.agent_names[i]
             if x < 0 or x >= n:
-                raise ActionError(f"env {e}, agent {i} ({name}): unknown action id {x} (valid 0..{n - 1})")
+                raise ActionError(
+                    f"env {e}, agent {i} ({name}): unknown action id {x} (valid 0..{n - 1})"
+                )
             alive = bool(self._avail[e, i, 0] == 0)
             if not alive:
                 why = "the robot is dead: only no-op (0) is available"
@@ -228,6 +281,8 @@ class VecEnv:
                 why = "no-op is only for dead robots"
             else:
                 why = "it is masked out by get_avail_actions()"
-            raise ActionError(f"env {e}, agent {i} ({name}): action {x} ({action_name(x)}) is not "
-                              f"available: {why}")
+            raise ActionError(
+                f"env {e}, agent {i} ({name}): action {x} ({action_name(x)}) is not "
+                f"available: {why}"
+            )
         return a

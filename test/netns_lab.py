@@ -1,6 +1,7 @@
 """Test hosts as Linux network namespaces: a switch namespace with a bridge and one namespace per
 host on a veth pair, each with its own address in 10.213.<net>.0/24 (nothing outside them is
 ever addressed). Used by test_ros_multihost.py and bench/multihost.py; needs root and `ip`."""
+
 from __future__ import annotations
 
 import os
@@ -32,7 +33,17 @@ class NetnsLab:
             sh("ip", "-n", self.switch, "link", "set", "br0", "up")
             for i, (h, ns) in enumerate(self.ns.items()):
                 sh("ip", "netns", "add", ns)
-                sh("ip", "link", "add", f"ivrl{tag}p{i}", "type", "veth", "peer", "name", f"ivrl{tag}q{i}")
+                sh(
+                    "ip",
+                    "link",
+                    "add",
+                    f"ivrl{tag}p{i}",
+                    "type",
+                    "veth",
+                    "peer",
+                    "name",
+                    f"ivrl{tag}q{i}",
+                )
                 sh("ip", "link", "set", f"ivrl{tag}p{i}", "netns", ns)
                 sh("ip", "link", "set", f"ivrl{tag}q{i}", "netns", self.switch)
                 sh("ip", "-n", self.switch, "link", "set", f"ivrl{tag}q{i}", "master", "br0", "up")
@@ -42,9 +53,19 @@ class NetnsLab:
                 sh("ip", "-n", ns, "link", "set", "lo", "up")
                 if multicast:
                     sh("ip", "-n", ns, "route", "add", "224.0.0.0/4", "dev", "eth0")
-                else:   # the switch drops multicast (like many Wi-Fi and robot networks)
-                    sh("ip", "-n", self.switch, "link", "set", f"ivrl{tag}q{i}", "type",
-                       "bridge_slave", "mcast_flood", "off")
+                else:  # the switch drops multicast (like many Wi-Fi and robot networks)
+                    sh(
+                        "ip",
+                        "-n",
+                        self.switch,
+                        "link",
+                        "set",
+                        f"ivrl{tag}q{i}",
+                        "type",
+                        "bridge_slave",
+                        "mcast_flood",
+                        "off",
+                    )
         except BaseException:
             self.close()
             raise
@@ -71,7 +92,7 @@ def netns_unavailable() -> str | None:
 def node_env(domain: int, discovery: str, peers: list[str]) -> dict[str, str]:
     env = procs.ros_env(domain)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"        # real network traffic, no shared memory
+    env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"  # real network traffic, no shared memory
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery
     if peers:
         env["ROS_STATIC_PEERS"] = ";".join(peers)

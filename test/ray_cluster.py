@@ -3,13 +3,14 @@
 Only this head's processes are stopped: ``ray stop`` would end every Ray instance on the machine
 (a researcher's cluster, a campaign's local instances), so the head's own processes are found by
 its private temp folder in their command lines."""
+
 from __future__ import annotations
 
 import contextlib
 import os
 import shutil
-import socket
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -27,18 +28,31 @@ def _free_port() -> int:
 def local_ray_head(num_cpus: int = 2):
     """-> (address 'host:port', env for subprocesses); the head is stopped on exit."""
     ray_cli = shutil.which("ray") or str(Path(sys.executable).with_name("ray"))
-    tmp = Path(tempfile.mkdtemp(prefix="ivrl_ray_", dir="/tmp"))   # Ray's socket paths: keep short
+    tmp = Path(tempfile.mkdtemp(prefix="ivrl_ray_", dir="/tmp"))  # Ray's socket paths: keep short
     # a throwaway loopback cluster: no usage stats, no token authentication (a token file left in
     # ~/.ray by another Ray instance made the drivers' connections fail)
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", RAY_AUTH_MODE="disabled")
     port = _free_port()
     # its own process group: the head's daemons (some without the temp folder in their command
     # line, e.g. the client server and agents) keep it after `ray start` exits
-    start = subprocess.Popen([ray_cli, "start", "--head", "--node-ip-address=127.0.0.1",
-                              f"--port={port}", f"--num-cpus={num_cpus}", "--include-dashboard=false",
-                              f"--temp-dir={tmp / 'r'}", "--disable-usage-stats"],
-                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             start_new_session=True)
+    start = subprocess.Popen(
+        [
+            ray_cli,
+            "start",
+            "--head",
+            "--node-ip-address=127.0.0.1",
+            f"--port={port}",
+            f"--num-cpus={num_cpus}",
+            "--include-dashboard=false",
+            f"--temp-dir={tmp / 'r'}",
+            "--disable-usage-stats",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     try:
         output, _ = start.communicate(timeout=180)
         if start.returncode != 0:

@@ -4,12 +4,14 @@
 needs weights), so arena_node and central_trainer can be tested without agents. Imported by the
 ROS tests as ``from scripted_team import ScriptedTeam`` (pytest puts ``test/`` on the path).
 """
+
 from __future__ import annotations
 
 import numpy as np
 from std_msgs.msg import Float32MultiArray, Int32MultiArray
 
-from ivrl_ros.nodes import contract as tc, qos
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.probe import Probe
 
 
@@ -17,8 +19,16 @@ class ScriptedTeam:
     """Plays every robot from the test node: answers each observation with a random available
     action (and uniform needs weights) tagged ``version``, unless the robot is ``silent``."""
 
-    def __init__(self, probe: Probe, obs_dim: int, n_actions: int, n_needs: int,
-                 mode: str = "lockstep", seed: int = 0, needs: bool = True):
+    def __init__(
+        self,
+        probe: Probe,
+        obs_dim: int,
+        n_actions: int,
+        n_needs: int,
+        mode: str = "lockstep",
+        seed: int = 0,
+        needs: bool = True,
+    ):
         self.probe = probe
         self.d, self.A, self.K = obs_dim, n_actions, n_needs
         self.qos = qos.step_qos(mode)
@@ -53,6 +63,11 @@ class ScriptedTeam:
             a = self.answers[key]
             self.probe.publish(act_topic, tc.encode_action(rec.episode, rec.step, a, self.version))
             if self.needs:
-                self.probe.publish(needs_topic, tc.encode_needs(
-                    rec.episode, rec.step, self.version, self.weights.get(robot, w)))
+                self.probe.publish(
+                    needs_topic,
+                    tc.encode_needs(
+                        rec.episode, rec.step, self.version, self.weights.get(robot, w)
+                    ),
+                )
+
         self.probe.listen(tc.robot_topic(robot, tc.OBS), Float32MultiArray, self.qos, on_obs)

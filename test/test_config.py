@@ -1,8 +1,9 @@
 """The strict config loader: typos and wrong types are errors that name the offending key."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal, Optional
+from typing import Literal
 
 import pytest
 
@@ -12,7 +13,7 @@ from sim.config import ConfigError, apply_overrides, from_dict
 @dataclass
 class Inner:
     lr: float = 5e-4
-    clip: Optional[float] = 10.0
+    clip: float | None = 10.0
 
 
 @dataclass

@@ -2,13 +2,13 @@
 terminal step result received" when a ~2 s update let more than 8 episodes open at once, and
 ``EpisodeAssembler.closed`` grew without bound. Replayed here with the order in which the
 trainer's executor drains its per-topic queues after an update."""
+
 from __future__ import annotations
 
 import dataclasses
 from collections import defaultdict
 
 import pytest
-
 from test_ros_contract import _asm, _play
 
 TOPIC_ORDER = ("obs", "action", "needs", "utility", "state", "step")  # /arena/step drained last

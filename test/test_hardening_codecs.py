@@ -1,5 +1,6 @@
 """Hardening (issue 9) without ROS processes: value bounds, int32 ids and versions, policy
 output checks, the weight blob's header digest, size cap and HMAC, signed actor specs."""
+
 from __future__ import annotations
 
 import hashlib
@@ -51,14 +52,17 @@ def test_needs_records_carry_the_behaviour_log_probability():
     rec = tc.decode_needs(tc.encode_needs(3, 7, 2, w, -1.25), 4)
     assert (rec.episode, rec.step, rec.extra, rec.behaviour_logp) == (3, 7, 2, -1.25)
     for bad in (0.5, float("nan"), float("inf")):
-        with pytest.raises(tc.ContractError, match="behaviour_logp must be a finite log-probability"):
+        with pytest.raises(
+            tc.ContractError, match="behaviour_logp must be a finite log-probability"
+        ):
             tc.decode_needs(tc.encode_needs(3, 7, 2, w, bad), 4)
 
 
 def _blown_up(actor, factor):
     big = new_actor(SCENARIO, seed=0, version=6)
-    big.load_state_dict({k: v * factor if v.is_floating_point() else v
-                         for k, v in actor.state_dict().items()})
+    big.load_state_dict(
+        {k: v * factor if v.is_floating_point() else v for k, v in actor.state_dict().items()}
+    )
     return big
 
 
@@ -81,10 +85,12 @@ def test_policy_outputs_from_huge_weights_are_caught_not_sampled(actor):
 def test_check_outputs_rejects_unavailable_actions_and_off_simplex_needs():
     avail = torch.tensor([[0.0, 1.0, 0.0]])
     check_outputs(torch.tensor([1]), torch.tensor([[0.25, 0.75]]), avail)
-    for a, w in ((torch.tensor([0]), torch.tensor([[0.5, 0.5]])),
-                 (torch.tensor([7]), torch.tensor([[0.5, 0.5]])),
-                 (torch.tensor([1]), torch.tensor([[0.9, 0.9]])),
-                 (torch.tensor([1]), torch.tensor([[float("nan"), 0.5]]))):
+    for a, w in (
+        (torch.tensor([0]), torch.tensor([[0.5, 0.5]])),
+        (torch.tensor([7]), torch.tensor([[0.5, 0.5]])),
+        (torch.tensor([1]), torch.tensor([[0.9, 0.9]])),
+        (torch.tensor([1]), torch.tensor([[float("nan"), 0.5]])),
+    ):
         with pytest.raises(PolicyOutputError):
             check_outputs(a, w, avail)
 
@@ -100,13 +106,24 @@ def test_blob_with_huge_weights_is_rejected(actor):
 def _forge(blob: bytes, version: int) -> bytes:
     """``blob`` relabelled with ``version`` and a *recomputed* sha256 (what anyone can do)."""
     magic, fmt, flags, _, length, _, mac = struct.unpack_from(">8sHHQQ32s32s", blob)
-    body = blob[ckpt.HEADER_SIZE:]
+    body = blob[ckpt.HEADER_SIZE :]
     covered = struct.pack(">8sHHQQ", magic, fmt, flags, version, length) + body
-    return struct.pack(">8sHHQQ32s32s", magic, fmt, flags, version, length,
-                       hashlib.sha256(covered).digest(), mac) + body
+    return (
+        struct.pack(
+            ">8sHHQQ32s32s",
+            magic,
+            fmt,
+            flags,
+            version,
+            length,
+            hashlib.sha256(covered).digest(),
+            mac,
+        )
+        + body
+    )
 
 
-@pytest.mark.parametrize("version", [2 ** 31, 2 ** 31 - 1, 2 ** 24, 2 ** 64 - 1])
+@pytest.mark.parametrize("version", [2**31, 2**31 - 1, 2**24, 2**64 - 1])
 def test_blob_version_beyond_the_contract_is_rejected(actor, version):
     with pytest.raises(ckpt.WeightBlobError, match="out of range"):
         new_actor(SCENARIO, version=0).load_weights_blob(_forge(actor.weights_blob(), version))
@@ -135,9 +152,9 @@ def test_relabelled_version_is_a_checksum_mismatch(actor):
 
 def test_action_codec_keeps_ids_within_the_contract():
     with pytest.raises(tc.ContractError, match="int32"):
-        tc.encode_action(0, 1, 2, 2 ** 31)  # was an OverflowError out of array.array
+        tc.encode_action(0, 1, 2, 2**31)  # was an OverflowError out of array.array
     with pytest.raises(tc.ContractError, match="beyond"):
-        tc.decode_action(tc.pack_i32(tc.ACTION_LABEL, (0, 1, 2, 2 ** 31 - 1)))
+        tc.decode_action(tc.pack_i32(tc.ACTION_LABEL, (0, 1, 2, 2**31 - 1)))
 
 
 # -- finding 5: size cap ----------------------------------------------------------------------

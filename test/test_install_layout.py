@@ -3,6 +3,7 @@
 `ros2 run pkg exe` = get_package_prefix(pkg), then the executable file named exe under
 <prefix>/lib/pkg/, run with the remaining arguments. We do exactly that here.
 """
+
 from __future__ import annotations
 
 import os
@@ -12,8 +13,17 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-EXECUTABLES = ["agent_node", "arena_node", "central_trainer", "team", "ivrl_train", "ivrl_arena_demo",
-               "ivrl_export", "ivrl_record", "ivrl_replay"]
+EXECUTABLES = [
+    "agent_node",
+    "arena_node",
+    "central_trainer",
+    "team",
+    "ivrl_train",
+    "ivrl_arena_demo",
+    "ivrl_export",
+    "ivrl_record",
+    "ivrl_replay",
+]
 
 
 def ros2_run_path(package: str, executable: str) -> Path:

@@ -1,20 +1,32 @@
 """Actor: the one acting code path (obs -> action + needs weights + hidden)."""
+
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ivrl_ros.learning.acting import Actor
 from ivrl_ros.learning.config import AlgoConfig, ModelConfig
 
-INFO = {"state_shape": 12, "obs_shape": 6, "n_actions": 7, "n_agents": 3, "episode_limit": 10,
-        "n_needs": 4, "need_names": ["team", "safety", "damage", "kills"],
-        "agent_names": ["ugv_0", "ugv_1", "uav_2"], "agent_kinds": ["ugv", "ugv", "uav"],
-        "kind_names": ["ugv", "uav"]}
+INFO = {
+    "state_shape": 12,
+    "obs_shape": 6,
+    "n_actions": 7,
+    "n_agents": 3,
+    "episode_limit": 10,
+    "n_needs": 4,
+    "need_names": ["team", "safety", "damage", "kills"],
+    "agent_names": ["ugv_0", "ugv_1", "uav_2"],
+    "agent_kinds": ["ugv", "ugv", "uav"],
+    "kind_names": ["ugv", "uav"],
+}
 
 
 def make(needs="learned", arch="gru", dist="softmax", sharing="kind", preset=None):
-    cfg = AlgoConfig(needs=needs, needs_dist=dist, model=ModelConfig(arch=arch, param_sharing=sharing))
+    cfg = AlgoConfig(
+        needs=needs, needs_dist=dist, model=ModelConfig(arch=arch, param_sharing=sharing)
+    )
     torch.manual_seed(0)
     a = Actor(cfg, INFO, preset)
     a.seed(1)
@@ -50,7 +62,7 @@ def test_batched_equals_single_agent_calls():
     h = a.initial_hidden(3)
     acts, ws, hs = a.act(obs, avail_all(), [0, 1, 2], h, greedy=True)
     for i in range(3):
-        ai, wi, hi = a.act(obs[i:i + 1], avail_all(1), [i], a.initial_hidden(1), greedy=True)
+        ai, wi, hi = a.act(obs[i : i + 1], avail_all(1), [i], a.initial_hidden(1), greedy=True)
         assert ai[0] == acts[i]
         np.testing.assert_allclose(wi[0], ws[i], atol=1e-6)
         torch.testing.assert_close(hi[0], hs[i], atol=1e-6, rtol=1e-5)
@@ -86,11 +98,18 @@ def test_dead_robot_gets_noop():
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.integers(0, 10_000), st.sampled_from(["learned-softmax", "learned-dirichlet", "fixed", "none"]),
-       st.booleans())
+@given(
+    st.integers(0, 10_000),
+    st.sampled_from(["learned-softmax", "learned-dirichlet", "fixed", "none"]),
+    st.booleans(),
+)
 def test_needs_weights_on_simplex(seed, mode, greedy):
     needs, _, dist = mode.partition("-")
-    a = make(needs=needs, dist=dist or "softmax", preset=[0.2, 0.6, 0.1, 0.1] if needs == "fixed" else None)
+    a = make(
+        needs=needs,
+        dist=dist or "softmax",
+        preset=[0.2, 0.6, 0.1, 0.1] if needs == "fixed" else None,
+    )
     obs = np.random.default_rng(seed).normal(size=(3, 6)).astype(np.float32) * 10
     _, w, _ = a.act(obs, avail_all(), [0, 1, 2], None, greedy=greedy)
     assert (w >= 0).all()
@@ -118,15 +137,18 @@ def test_seeded_sampling_reproducible():
     assert runs[0] == runs[1]
 
 
-@pytest.mark.parametrize("bad, match", [
-    (dict(obs=np.zeros((3, 5), np.float32)), "obs shape"),
-    (dict(obs=np.full((3, 6), np.nan, np.float32)), "NaN"),
-    (dict(avail=np.ones((3, 6))), "avail shape"),
-    (dict(ids=[0, 1, 3]), "agent id out of range"),
-    (dict(ids=[0, 1]), "agent_ids shape"),
-    (dict(avail=np.zeros((3, 7))), "no available action"),
-    (dict(h=torch.zeros(3, 5)), "hidden shape"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (dict(obs=np.zeros((3, 5), np.float32)), "obs shape"),
+        (dict(obs=np.full((3, 6), np.nan, np.float32)), "NaN"),
+        (dict(avail=np.ones((3, 6))), "avail shape"),
+        (dict(ids=[0, 1, 3]), "agent id out of range"),
+        (dict(ids=[0, 1]), "agent_ids shape"),
+        (dict(avail=np.zeros((3, 7))), "no available action"),
+        (dict(h=torch.zeros(3, 5)), "hidden shape"),
+    ],
+)
 def test_bad_input_raises(bad, match):
     a = make()
     kw = dict(obs=np.zeros((3, 6), np.float32), avail=avail_all(), ids=[0, 1, 2], h=None)

@@ -1,6 +1,7 @@
 """Your own SMAC-style env (learning.envs): the example env trains with a VDAC and an IVDAC
 algorithm and its checkpoints re-evaluate; envs without utilities, with SMAC's info keys or
 without episode_limit in their infos follow the documented contract; errors say what is missing."""
+
 from __future__ import annotations
 
 import warnings
@@ -25,11 +26,17 @@ class NoUtilitiesSmac:
         self.limit, self.t = limit, 0
 
     def get_env_info(self):
-        return {"n_agents": 2, "obs_shape": 3, "state_shape": 4, "n_actions": 3,
-                "episode_limit": self.limit, "n_enemies": 4}
+        return {
+            "n_agents": 2,
+            "obs_shape": 3,
+            "state_shape": 4,
+            "n_actions": 3,
+            "episode_limit": self.limit,
+            "n_enemies": 4,
+        }
 
     def reset(self, seed=None):
-        self.t = 0                                   # returns nothing, like older SMAC
+        self.t = 0  # returns nothing, like older SMAC
 
     def get_obs(self):
         return np.ones((2, 3), np.float32) * self.t
@@ -50,15 +57,31 @@ def no_utilities_env(seed=0, **kw):
 
 
 def cfg_for(tmp_path, algo, steps, *extra):
-    return build_train_config(CONFIG_DIR / "train.yaml", algo, EXAMPLE, 0,
-                              [f"total_env_steps={steps}", "eval_every=1000000", "eval_episodes=16",
-                               "tensorboard=false", "progress=false", f"runs_dir={tmp_path}", *extra])
+    return build_train_config(
+        CONFIG_DIR / "train.yaml",
+        algo,
+        EXAMPLE,
+        0,
+        [
+            f"total_env_steps={steps}",
+            "eval_every=1000000",
+            "eval_episodes=16",
+            "tensorboard=false",
+            "progress=false",
+            f"runs_dir={tmp_path}",
+            *extra,
+        ],
+    )
 
 
 def test_contract_env_translates_smac_keys_and_infers_time_limit_truncations():
     env = envs.ContractEnv(NoUtilitiesSmac(limit=2), "test")
     info = env.get_env_info()
-    assert info["n_needs"] == 1 and info["need_names"] == [envs.NO_NEEDS] and not info["reports_utilities"]
+    assert (
+        info["n_needs"] == 1
+        and info["need_names"] == [envs.NO_NEEDS]
+        and not info["reports_utilities"]
+    )
     obs, state = env.reset(seed=1)
     assert obs.shape == (2, 3) and state.shape == (4,)
     _, done, step_info = env.step([1, 1])
@@ -72,14 +95,28 @@ def test_contract_env_translates_smac_keys_and_infers_time_limit_truncations():
 def test_example_env_trains_a_run_that_evaluates_from_its_checkpoint(tmp_path):
     summary = Trainer(cfg_for(tmp_path, "ivdac_mix", 1500)).train()
     assert summary["env_steps"] >= 1500 and summary["scenario"] == EXAMPLE
-    ev = evaluate(tmp_path / f"ivdac_mix_{EXAMPLE.replace(':', '-')}_s0" / "checkpoint.pt", episodes=8)
+    ev = evaluate(
+        tmp_path / f"ivdac_mix_{EXAMPLE.replace(':', '-')}_s0" / "checkpoint.pt", episodes=8
+    )
     assert ev["episodes"] == 8 and 0.0 <= ev["win_rate"] <= 1.0
 
 
 def test_vdac_trains_without_utilities_ivdac_refuses_with_the_reason(tmp_path, capsys):
     spec = f"{__name__}:no_utilities_env"
-    common = ["--set", "total_env_steps=200", "--set", "eval_every=1000000", "--set", "eval_episodes=2",
-              "--set", "tensorboard=false", "--set", "progress=false", "--set", f"runs_dir={tmp_path}"]
+    common = [
+        "--set",
+        "total_env_steps=200",
+        "--set",
+        "eval_every=1000000",
+        "--set",
+        "eval_episodes=2",
+        "--set",
+        "tensorboard=false",
+        "--set",
+        "progress=false",
+        "--set",
+        f"runs_dir={tmp_path}",
+    ]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         assert main(["--env", spec, "--algo", "vdac_mix", *common]) == 0
@@ -89,12 +126,36 @@ def test_vdac_trains_without_utilities_ivdac_refuses_with_the_reason(tmp_path, c
 
 
 def test_presets_by_name_only_for_project_scenarios_explicit_weights_anywhere(tmp_path, capsys):
-    common = ["--set", "total_env_steps=100", "--set", "eval_every=1000000", "--set", "eval_episodes=2",
-              "--set", "tensorboard=false", "--set", "progress=false", "--set", f"runs_dir={tmp_path}"]
+    common = [
+        "--set",
+        "total_env_steps=100",
+        "--set",
+        "eval_every=1000000",
+        "--set",
+        "eval_episodes=2",
+        "--set",
+        "tensorboard=false",
+        "--set",
+        "progress=false",
+        "--set",
+        f"runs_dir={tmp_path}",
+    ]
     assert main(["--env", EXAMPLE, "--algo", "ivrl_neutral", *common]) == 2
     assert "give the weights, one per need ['team', 'progress']" in capsys.readouterr().err
-    assert main(["--env", EXAMPLE, "--algo", "ivrl_neutral", "--set", "algo.character=[0.3, 0.7]",
-                 *common]) == 0
+    assert (
+        main(
+            [
+                "--env",
+                EXAMPLE,
+                "--algo",
+                "ivrl_neutral",
+                "--set",
+                "algo.character=[0.3, 0.7]",
+                *common,
+            ]
+        )
+        == 0
+    )
 
 
 def test_unknown_factories_and_both_flags_are_errors(capsys):

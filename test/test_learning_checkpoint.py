@@ -1,4 +1,5 @@
 """Checkpoints (atomic, complete for an agent node) and weight blobs (WeightBlobError cases)."""
+
 import hashlib
 import os
 import struct
@@ -12,10 +13,19 @@ from ivrl_ros.learning.acting import Actor
 from ivrl_ros.learning.checkpoint import WeightBlobError
 from ivrl_ros.learning.config import AlgoConfig, ModelConfig, to_dict
 
-INFO = {"state_shape": 12, "obs_shape": 6, "n_actions": 7, "n_agents": 3, "episode_limit": 10,
-        "n_needs": 4, "need_names": ["team", "safety", "damage", "kills"],
-        "agent_names": ["ugv_0", "ugv_1", "ugv_2"], "agent_kinds": ["ugv"] * 3, "kind_names": ["ugv"],
-        "scenario": "homogeneous_long_range"}
+INFO = {
+    "state_shape": 12,
+    "obs_shape": 6,
+    "n_actions": 7,
+    "n_agents": 3,
+    "episode_limit": 10,
+    "n_needs": 4,
+    "need_names": ["team", "safety", "damage", "kills"],
+    "agent_names": ["ugv_0", "ugv_1", "ugv_2"],
+    "agent_kinds": ["ugv"] * 3,
+    "kind_names": ["ugv"],
+    "scenario": "homogeneous_long_range",
+}
 
 
 def actor(seed=0, **model):
@@ -36,8 +46,14 @@ def avail():
 def test_checkpoint_round_trip(tmp_path):
     a = actor(1)
     a.version = 17
-    data = {"policy_version": a.version, "algo": to_dict(a.config), "env_info": INFO,
-            "needs_preset": None, "actor": a.state_dict(), "optimizer": {"x": torch.ones(2)}}
+    data = {
+        "policy_version": a.version,
+        "algo": to_dict(a.config),
+        "env_info": INFO,
+        "needs_preset": None,
+        "actor": a.state_dict(),
+        "optimizer": {"x": torch.ones(2)},
+    }
     p = ckpt.save_checkpoint(tmp_path / "c" / "checkpoint.pt", data)
     assert p.exists() and not [f for f in os.listdir(p.parent) if ".tmp" in f]
     b = Actor.from_checkpoint(p)
@@ -57,6 +73,7 @@ def test_checkpoint_overwrite_is_atomic(tmp_path, monkeypatch):
 
     def boom(*a, **k):
         raise KeyboardInterrupt("killed mid-write")
+
     monkeypatch.setattr(os, "replace", boom)
     with pytest.raises(KeyboardInterrupt):
         ckpt.save_checkpoint(p, {"policy_version": 2, "v": 2})
@@ -92,20 +109,34 @@ def _rehash(blob, body):
     """``body`` under ``blob``'s header with a valid sha256 (of header fields + payload)."""
     magic, fmt, flags, ver, _, _, mac = struct.unpack_from(">8sHHQQ32s32s", blob)
     covered = struct.pack(">8sHHQQ", magic, fmt, flags, ver, len(body)) + body
-    return struct.pack(">8sHHQQ32s32s", magic, fmt, flags, ver, len(body),
-                       hashlib.sha256(covered).digest(), mac) + body
+    return (
+        struct.pack(
+            ">8sHHQQ32s32s",
+            magic,
+            fmt,
+            flags,
+            ver,
+            len(body),
+            hashlib.sha256(covered).digest(),
+            mac,
+        )
+        + body
+    )
 
 
-@pytest.mark.parametrize("mutate, match", [
-    (lambda b: b"XXXXXXXX" + b[8:], "magic"),
-    (lambda b: b[:-10], "truncated"),
-    (lambda b: b[:20], "truncated"),
-    (lambda b: b + b"junk", "trailing"),
-    (lambda b: b[:-1] + bytes([b[-1] ^ 0xFF]), "checksum"),
-    (lambda b: b[:8] + struct.pack(">H", 99) + b[10:], "format"),
-    (lambda b: _rehash(b, b"garbage payload"), "unreadable"),
-    (lambda b: "a string", "must be bytes"),
-])
+@pytest.mark.parametrize(
+    "mutate, match",
+    [
+        (lambda b: b"XXXXXXXX" + b[8:], "magic"),
+        (lambda b: b[:-10], "truncated"),
+        (lambda b: b[:20], "truncated"),
+        (lambda b: b + b"junk", "trailing"),
+        (lambda b: b[:-1] + bytes([b[-1] ^ 0xFF]), "checksum"),
+        (lambda b: b[:8] + struct.pack(">H", 99) + b[10:], "format"),
+        (lambda b: _rehash(b, b"garbage payload"), "unreadable"),
+        (lambda b: "a string", "must be bytes"),
+    ],
+)
 def test_blob_malformed(mutate, match):
     a, b = actor(1), actor(2)
     before = {k: v.clone() for k, v in b.state_dict().items()}

@@ -1,14 +1,15 @@
 """IVDAC learner: each loss reaches exactly its own parameters; the needs network learns."""
+
 import numpy as np
 import pytest
 import torch
+from toy_env import ToyNeedsEnv
 
 from ivrl_ros.learning.acting import Actor
 from ivrl_ros.learning.config import AlgoConfig, ModelConfig
 from ivrl_ros.learning.learner import LEARNERS, make_learner
 from ivrl_ros.learning.networks import masked_logits
 from ivrl_ros.learning.runner import EpisodeRunner, InprocArenas
-from toy_env import ToyNeedsEnv
 
 
 def setup(n_envs=4, env_kw=None, **cfg_kw):
@@ -32,7 +33,7 @@ def touched(loss, modules):
     grads = torch.autograd.grad(loss, allp, allow_unused=True, retain_graph=True)
     out, i = set(), 0
     for name, ps in params.items():
-        g = grads[i:i + len(ps)]
+        g = grads[i : i + len(ps)]
         i += len(ps)
         if any(x is not None and x.abs().sum() > 0 for x in g):
             out.add(name)
@@ -45,14 +46,18 @@ def test_each_loss_touches_only_its_parameters(mixer, arch):
     actor, learner, runner = setup(mixer=mixer, model=ModelConfig(arch=arch))
     batch, _ = runner.run()
     L = learner.losses(batch)
-    mods = {"policy": actor.policy, "needs": actor.needs, "value": learner.critic["value"],
-            "mixer": learner.critic["mixer"]}
+    mods = {
+        "policy": actor.policy,
+        "needs": actor.needs,
+        "value": learner.critic["value"],
+        "mixer": learner.critic["mixer"],
+    }
     critic_side = {"value", "mixer"} if mixer == "qmix" else {"value"}
-    assert touched(L["policy"], mods) == {"policy"}          # actor loss: not critic / mixer / needs
+    assert touched(L["policy"], mods) == {"policy"}  # actor loss: not critic / mixer / needs
     assert touched(L["entropy"], mods) == {"policy"}
-    assert touched(L["critic"], mods) == critic_side         # critic loss: not policy / needs
+    assert touched(L["critic"], mods) == critic_side  # critic loss: not policy / needs
     assert touched(L["category"], mods) == {"value"}
-    assert touched(L["needs"], mods) == {"needs"}             # needs loss: only the needs network
+    assert touched(L["needs"], mods) == {"needs"}  # needs loss: only the needs network
     assert touched(L["needs_entropy"], mods) == {"needs"}
 
 
@@ -60,8 +65,12 @@ def test_dirichlet_score_needs_loss_touches_only_needs():
     actor, learner, runner = setup(needs_dist="dirichlet", needs_grad="score")
     batch, _ = runner.run()
     L = learner.losses(batch)
-    mods = {"policy": actor.policy, "needs": actor.needs, "value": learner.critic["value"],
-            "mixer": learner.critic["mixer"]}
+    mods = {
+        "policy": actor.policy,
+        "needs": actor.needs,
+        "value": learner.critic["value"],
+        "mixer": learner.critic["mixer"],
+    }
     assert touched(L["needs"], mods) == {"needs"}
     assert touched(L["policy"], mods) == {"policy"}
 
@@ -74,9 +83,9 @@ def test_baselines_have_no_needs_network(needs):
     L = learner.losses(batch)
     assert L["needs"].item() == 0.0
     r = learner.team_reward(batch)
-    if needs == "none":   # VDAC: extrinsic reward
+    if needs == "none":  # VDAC: extrinsic reward
         torch.testing.assert_close(r, batch.extrinsic)
-    else:                 # Eq. (reward) with the fixed character weights
+    else:  # Eq. (reward) with the fixed character weights
         torch.testing.assert_close(r, (batch.utilities @ torch.tensor([0.7, 0.3])).sum(-1))
     assert learner.n_value == (1 if needs == "none" else 2)
 
@@ -108,8 +117,11 @@ def test_update_bumps_version_and_changes_weights():
     assert any(not torch.equal(a, b) for a, b in zip(before, actor.parameters()))
 
 
-@pytest.mark.parametrize("model", [ModelConfig(), ModelConfig(arch="mlp"), ModelConfig(arch="mlp", frames=3)],
-                         ids=["gru", "mlp", "mlp_frames3"])
+@pytest.mark.parametrize(
+    "model",
+    [ModelConfig(), ModelConfig(arch="mlp"), ModelConfig(arch="mlp", frames=3)],
+    ids=["gru", "mlp", "mlp_frames3"],
+)
 def test_sequence_outputs_match_step_acting(model):
     # learner recomputes the policy over whole episodes: the step-wise acting's probabilities,
     # its carried state (GRU hidden, earlier frames) included
@@ -134,8 +146,10 @@ def _needs_weights(actor):
         return actor.needs_weights(x, torch.zeros(2, dtype=torch.long)).numpy()
 
 
-@pytest.mark.parametrize("dist, grad, iters, thresh", [("softmax", "advantage", 60, 0.85),
-                                                        ("dirichlet", "score", 120, 0.6)])
+@pytest.mark.parametrize(
+    "dist, grad, iters, thresh",
+    [("softmax", "advantage", 60, 0.85), ("dirichlet", "score", 120, 0.6)],
+)
 def test_needs_network_learns_paying_category(dist, grad, iters, thresh):
     # toy two-state task: in state 0 only category 0 pays, in state 1 only category 1
     actor, learner, runner = setup(n_envs=8, gamma=0.0, needs_dist=dist, needs_grad=grad)
@@ -157,17 +171,21 @@ def test_vtrace_with_the_acting_policy_equals_on_policy_losses_and_corrects_an_o
     import dataclasses
 
     from ivrl_ros.learning.networks import masked_logits as ml
+
     actor, learner, runner = setup(target="td_lambda")
     batch, _ = runner.run()
     T = batch.actions.shape[1]
     with torch.no_grad():
         logits, _ = actor.sequence_outputs(batch.obs)
-        logp = torch.log_softmax(ml(logits[:, :T], batch.avail[:, :T]), -1).gather(
-            -1, batch.actions.unsqueeze(-1)).squeeze(-1)
+        logp = (
+            torch.log_softmax(ml(logits[:, :T], batch.avail[:, :T]), -1)
+            .gather(-1, batch.actions.unsqueeze(-1))
+            .squeeze(-1)
+        )
     on = learner.losses(batch)
-    same = learner.losses(dataclasses.replace(batch, behaviour_logp=logp))   # mu = pi: lag 0
+    same = learner.losses(dataclasses.replace(batch, behaviour_logp=logp))  # mu = pi: lag 0
     for k in ("critic", "policy", "category", "needs"):
         assert torch.allclose(on[k], same[k], atol=1e-6), k
     older = learner.losses(dataclasses.replace(batch, behaviour_logp=logp + 0.3))  # mu > pi
     assert not torch.allclose(on["critic"], older["critic"])
-    assert older["adv_abs"] < on["adv_abs"]                               # rho < 1 shrinks them
+    assert older["adv_abs"] < on["adv_abs"]  # rho < 1 shrinks them

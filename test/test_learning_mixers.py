@@ -1,4 +1,5 @@
 """Mixers: monotonic in every local value (Eq. local_values); the sum mixer is IVDAC-sum."""
+
 import pytest
 import torch
 

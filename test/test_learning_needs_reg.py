@@ -1,13 +1,13 @@
 """Needs-weight regularisers: KL to a character prior (needs_kl_coef) and the needs-network
 learning-rate anneal (needs_lr_anneal_steps); the whole-learner lr anneal and the policy entropy
 anneal (entropy_anneal_steps, entropy_anneal_final). All off by default."""
+
 import pytest
 import torch
+from test_learning_learner import _needs_weights, setup
 
 from ivrl_ros.learning.config import AlgoConfig, ConfigError
 from ivrl_ros.learning.learner import needs_kl
-
-from test_learning_learner import _needs_weights, setup
 
 
 def test_kl_regularised_linear_objective_has_tilted_prior_optimum():
@@ -35,7 +35,7 @@ def test_defaults_are_off():
     c = AlgoConfig()
     assert c.needs_kl_coef == 0.0 and c.needs_lr_anneal_steps == 0
     actor, learner, runner = setup()
-    assert len(learner.optimizer.param_groups) == 1   # same optimiser as before the options
+    assert len(learner.optimizer.param_groups) == 1  # same optimiser as before the options
     L = learner.losses(runner.run()[0])
     assert "needs_kl" not in L
     assert "needs_lr" not in learner.update(runner.run()[0])
@@ -46,7 +46,7 @@ def test_kl_keeps_learned_weights_near_prior():
     # with a strong KL to the uniform prior they must stay close to 0.5
     free = setup(n_envs=8, gamma=0.0)
     reg = setup(n_envs=8, gamma=0.0, needs_kl_coef=1.0)
-    for actor, learner, runner in (free, reg):
+    for _actor, learner, runner in (free, reg):
         for _ in range(60):
             m = learner.update(runner.run()[0])
     assert "needs_kl" in m
@@ -121,8 +121,9 @@ def test_entropy_bonus_anneals_to_zero_in_the_loss():
 
 
 def test_entropy_anneal_ends_at_its_final_fraction_and_holds_it():
-    actor, learner, runner = setup(n_envs=8, gamma=0.0, entropy_anneal_steps=100,
-                                   entropy_anneal_final=0.3)
+    actor, learner, runner = setup(
+        n_envs=8, gamma=0.0, entropy_anneal_steps=100, entropy_anneal_final=0.3
+    )
     c0 = learner.cfg.entropy_coef
     coefs = []
     while learner.env_steps < 200:

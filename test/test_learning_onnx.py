@@ -1,5 +1,6 @@
 """The ONNX export of the Actor's network step against the torch Actor, the shared selection
 code, and the ONNX policy blob (no ROS)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -47,8 +48,9 @@ def _recorded_observations(actor, n_steps: int = 1000):
             obs = np.asarray(env.get_obs(), np.float32)
             avail = np.asarray(env.get_avail_actions(), np.float32)
             ids = np.arange(env.n_agents)
-            a, _, h = actor.act_torch(torch.from_numpy(obs), torch.from_numpy(avail),
-                                      torch.from_numpy(ids), h)
+            a, _, h = actor.act_torch(
+                torch.from_numpy(obs), torch.from_numpy(avail), torch.from_numpy(ids), h
+            )
             for i in ids:
                 if avail[i, 1:].any() and len(rows) < n_steps:
                     rows.append((obs[i], avail[i], int(i), first))
@@ -64,8 +66,12 @@ def _rollout(policy, rows):
     for obs, avail, i, first in rows:
         if first:
             h = {}
-        out = policy.step(obs[None], avail[None], np.array([i]),
-                          h.get(i, np.zeros((1, policy.hidden_dim), np.float32)))
+        out = policy.step(
+            obs[None],
+            avail[None],
+            np.array([i]),
+            h.get(i, np.zeros((1, policy.hidden_dim), np.float32)),
+        )
         h[i] = out.hidden
         outs.append(out)
     return outs
@@ -76,7 +82,10 @@ def test_onnx_step_matches_torch_on_1000_recorded_observations(variant):
     actor = _actor(variant)
     onnx_policy = OnnxPolicy(export_actor(actor))
     assert (onnx_policy.version, onnx_policy.obs_dim, onnx_policy.hidden_dim) == (
-        3, actor.obs_dim, actor.hidden_dim)
+        3,
+        actor.obs_dim,
+        actor.hidden_dim,
+    )
     rows = _recorded_observations(actor)
     torch_out, onnx_out = _rollout(actor, rows), _rollout(onnx_policy, rows)
     rng = np.random.default_rng(0)
@@ -114,15 +123,20 @@ def test_sampling_draws_the_same_actions_from_both_backends():
 def test_selection_samples_from_probs_and_the_dirichlet():
     probs = np.array([[0.1, 0.0, 0.6, 0.3]], np.float32)
     conc = np.array([[2.0, 6.0]], np.float32)
-    out = StepOutputs(np.log(np.maximum(probs, 1e-30)), probs, conc / conc.sum(), conc,
-                      np.zeros((1, 0), np.float32))
+    out = StepOutputs(
+        np.log(np.maximum(probs, 1e-30)),
+        probs,
+        conc / conc.sum(),
+        conc,
+        np.zeros((1, 0), np.float32),
+    )
     rng = np.random.default_rng(0)
     draws = [select(out, False, rng) for _ in range(20000)]
     freq = np.bincount([int(a[0]) for a, _ in draws], minlength=4) / len(draws)
     assert freq[1] == 0 and np.abs(freq - probs[0]).max() < 0.015
     w = np.stack([w[0] for _, w in draws])
     assert np.abs(w.mean(0) - [0.25, 0.75]).max() < 0.01  # Dirichlet(2, 6) mean
-    assert abs(w[:, 0].var() - 2 * 6 / (8 ** 2 * 9)) < 0.003  # and its variance
+    assert abs(w[:, 0].var() - 2 * 6 / (8**2 * 9)) < 0.003  # and its variance
     a, w = select(out, True, rng)
     assert int(a[0]) == 2 and np.allclose(w, [[0.25, 0.75]])
 
@@ -130,11 +144,13 @@ def test_selection_samples_from_probs_and_the_dirichlet():
 def test_check_outputs_names_what_is_wrong():
     avail = np.array([[1, 0, 1]])
     check_outputs(np.array([2]), np.array([[0.5, 0.5]]), avail, np.zeros((1, 4)))
-    for a, w, h, says in ((np.array([1]), [[0.5, 0.5]], None, "unavailable"),
-                          (np.array([3]), [[0.5, 0.5]], None, "unavailable"),
-                          (np.array([0]), [[0.9, 0.5]], None, "simplex"),
-                          (np.array([0]), [[np.nan, 1.0]], None, "not finite"),
-                          (np.array([0]), [[0.5, 0.5]], np.array([[np.inf]]), "hidden")):
+    for a, w, h, says in (
+        (np.array([1]), [[0.5, 0.5]], None, "unavailable"),
+        (np.array([3]), [[0.5, 0.5]], None, "unavailable"),
+        (np.array([0]), [[0.9, 0.5]], None, "simplex"),
+        (np.array([0]), [[np.nan, 1.0]], None, "not finite"),
+        (np.array([0]), [[0.5, 0.5]], np.array([[np.inf]]), "hidden"),
+    ):
         with pytest.raises(PolicyOutputError, match=says):
             check_outputs(a, np.array(w), avail, h)
 
@@ -148,8 +164,9 @@ def test_onnx_blob_is_framed_signed_and_refused_when_wrong():
     with pytest.raises(blobs.WeightBlobError, match="signature mismatch"):
         blobs.decode_frame(blob, b"x" * 32, blobs.ONNX_MAGIC)
     with pytest.raises(blobs.WeightBlobError, match="unsigned"):
-        blobs.decode_frame(blobs.encode_frame(model, 3, None, blobs.ONNX_MAGIC), key,
-                           blobs.ONNX_MAGIC)
+        blobs.decode_frame(
+            blobs.encode_frame(model, 3, None, blobs.ONNX_MAGIC), key, blobs.ONNX_MAGIC
+        )
     with pytest.raises(blobs.WeightBlobError, match="a weight blob"):
         blobs.decode_frame(actor.weights_blob(), None, blobs.ONNX_MAGIC)
     flipped = bytearray(blob)
@@ -162,6 +179,7 @@ def test_onnx_policy_refuses_models_it_cannot_act_with():
     with pytest.raises(OnnxModelError, match="not loadable"):
         OnnxPolicy(b"\x08\x01garbage")
     import onnx
+
     model = onnx.load_from_string(export_actor(_actor("ivdac_mix")))
     del model.metadata_props[:]
     with pytest.raises(OnnxModelError, match="no 'ivrl_ros' metadata"):
@@ -176,6 +194,7 @@ def test_onnx_policy_refuses_models_it_cannot_act_with():
 def test_ivrl_export_writes_a_model_the_onnx_backend_loads(tmp_path, capsys):
     from ivrl_ros.learning import onnx_export
     from ivrl_ros.learning.training_state import TrainingState
+
     actor = _actor("ivdac_mix")
     TrainingState(actor).save(tmp_path / "run" / "checkpoint.pt")
     assert onnx_export.main([str(tmp_path / "run"), "-o", str(tmp_path / "policy.onnx")]) == 0
@@ -203,17 +222,20 @@ def test_value_learner_explores_epsilon_greedily_on_both_backends():
         best = int(out.logits[0].argmax())
         a, _ = select(out, greedy=False, rng=np.random.default_rng(0))
         freq = np.bincount(a, minlength=actor.n_actions) / n
-        assert freq[best] == pytest.approx(0.7 + 0.1, abs=0.015)       # argmax + its uniform share
+        assert freq[best] == pytest.approx(0.7 + 0.1, abs=0.015)  # argmax + its uniform share
         assert freq[[k for k in (1, 2, 3) if k != best]] == pytest.approx([0.1, 0.1], abs=0.015)
-        assert freq.sum() == pytest.approx(freq[[1, 2, 3]].sum())       # only available actions
+        assert freq.sum() == pytest.approx(freq[[1, 2, 3]].sum())  # only available actions
 
 
 def test_behaviour_log_prob_is_the_log_of_what_select_drew_from():
     from ivrl_ros.learning.selection import behaviour_log_prob
+
     logits = np.array([[-1e10, 0.0, 1.0, 2.0]], np.float32)
     probs = np.exp(logits - logits.max()) * (logits > -1e9)
     probs = (probs / probs.sum()).astype(np.float32)
-    out = StepOutputs(logits, probs, np.ones((1, 1), np.float32), None, np.zeros((1, 0), np.float32))
+    out = StepOutputs(
+        logits, probs, np.ones((1, 1), np.float32), None, np.zeros((1, 0), np.float32)
+    )
     a = np.array([2])
     assert behaviour_log_prob(out, a, greedy=False)[0] == pytest.approx(np.log(probs[0, 2]))
     assert behaviour_log_prob(out, a, greedy=True)[0] == 0.0

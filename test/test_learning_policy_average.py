@@ -1,10 +1,12 @@
 """The deployed policy as an average of the actor's weights (algo.policy_average_rate,
 learning/averaging.py): it is the exponential moving average of the weights after each update, it
 does not change training, a checkpoint deploys it and a resumed run continues it."""
+
 from __future__ import annotations
 
 import pytest
 import torch
+from test_learning_learner import setup
 
 from ivrl_ros.learning.acting import Actor
 from ivrl_ros.learning.config import AlgoConfig, build_train_config
@@ -12,8 +14,6 @@ from ivrl_ros.learning.evaluate import evaluate
 from ivrl_ros.learning.train import Trainer
 from ivrl_ros.learning.training_state import TrainingState
 from sim.config import ConfigError
-
-from test_learning_learner import setup
 
 
 def test_average_is_the_ema_of_the_weights_after_each_update_and_leaves_training_alone():
@@ -44,10 +44,23 @@ def test_config_checks_the_rate_and_the_learner():
 
 
 def test_a_run_evaluates_checkpoints_and_resumes_the_average(tmp_path):
-    cfg = build_train_config(None, "ivdac_mix", "heterogeneous_melee", 0, [
-        "total_env_steps=300", "eval_every=100000", "eval_episodes=2", "batch_episodes=2",
-        "log_every=100", "checkpoint_every=100000", "tensorboard=false", "progress=false",
-        "algo.policy_average_rate=0.2"])
+    cfg = build_train_config(
+        None,
+        "ivdac_mix",
+        "heterogeneous_melee",
+        0,
+        [
+            "total_env_steps=300",
+            "eval_every=100000",
+            "eval_episodes=2",
+            "batch_episodes=2",
+            "log_every=100",
+            "checkpoint_every=100000",
+            "tensorboard=false",
+            "progress=false",
+            "algo.policy_average_rate=0.2",
+        ],
+    )
     tr = Trainer(cfg, run_dir=tmp_path / "run")
     tr.train()
     path = tmp_path / "run" / "checkpoint.pt"

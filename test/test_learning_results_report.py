@@ -1,4 +1,5 @@
 """ivrl_report: tables, intervals, the ordering verdicts and the README block from a results CSV."""
+
 from __future__ import annotations
 
 import csv
@@ -11,7 +12,11 @@ from ivrl_ros.learning import results_report as rr
 from ivrl_ros.learning.sweep import CURVE_FIELDS, RESULT_FIELDS, curves_path, write_tables
 
 WINS = {  # scenario -> algorithm -> final win rate per seed
-    "alpha": {"ivdac_mix": [0.9, 0.95, 1.0], "ivdac_sum": [0.4, 0.5, 0.45], "coma": [0.1, 0.0, 0.2]},
+    "alpha": {
+        "ivdac_mix": [0.9, 0.95, 1.0],
+        "ivdac_sum": [0.4, 0.5, 0.45],
+        "coma": [0.1, 0.0, 0.2],
+    },
     "beta": {"ivdac_mix": [0.3, 0.5, 0.7], "ivdac_sum": [0.6, 0.4, 0.8], "coma": [0.5, 0.5, 0.5]},
 }
 
@@ -22,14 +27,38 @@ def make_results(tmp: Path) -> Path:
         for algo, wins in algos.items():
             for seed, w in enumerate(wins):
                 run = f"{algo}_{scen}_s{seed}"
-                key = {"run": run, "algorithm": algo, "variant": "default", "scenario": scen, "seed": seed}
-                rows.append({**key, "env_steps": 20000, "final_win_rate": w,
-                             "final_kills_per_unit": 2 * w, "final_allies_lost": 1.0,
-                             "final_ep_len": 30.0, "eval_episodes": 200, "last_eval_win_rate": w,
-                             "best_win_rate": w, "steps_to_80": 10000 if w >= 0.8 else "",
-                             "policy_version": 10, "wall_s": 5.0})
-                curves += [{**key, "env_steps": s + seed, "win_rate": w * s / 20000,
-                            "kills_per_unit": 2 * w * s / 20000} for s in (0, 10000, 20000)]
+                key = {
+                    "run": run,
+                    "algorithm": algo,
+                    "variant": "default",
+                    "scenario": scen,
+                    "seed": seed,
+                }
+                rows.append(
+                    {
+                        **key,
+                        "env_steps": 20000,
+                        "final_win_rate": w,
+                        "final_kills_per_unit": 2 * w,
+                        "final_allies_lost": 1.0,
+                        "final_ep_len": 30.0,
+                        "eval_episodes": 200,
+                        "last_eval_win_rate": w,
+                        "best_win_rate": w,
+                        "steps_to_80": 10000 if w >= 0.8 else "",
+                        "policy_version": 10,
+                        "wall_s": 5.0,
+                    }
+                )
+                curves += [
+                    {
+                        **key,
+                        "env_steps": s + seed,
+                        "win_rate": w * s / 20000,
+                        "kills_per_unit": 2 * w * s / 20000,
+                    }
+                    for s in (0, 10000, 20000)
+                ]
     results = tmp / "study.csv"
     write_tables(rows, curves, results)
     return results
@@ -38,15 +67,22 @@ def make_results(tmp: Path) -> Path:
 def test_report_tables_intervals_ordering_and_readme_block(tmp_path):
     results = make_results(tmp_path)
     readme = tmp_path / "README.md"
-    readme.write_text("intro\n<!-- ivrl_report:study:start -->\nold\n<!-- ivrl_report:study:end -->\nrest\n")
+    readme.write_text(
+        "intro\n<!-- ivrl_report:study:start -->\nold\n<!-- ivrl_report:study:end -->\nrest\n"
+    )
     assert rr.main([str(results), "--img-dir", str(tmp_path / "img"), "--readme", str(readme)]) == 0
     md = (tmp_path / "study.md").read_text()
     # alpha: ivdac_mix mean 0.95, its CI inside the seeds' range; ordering holds with the CIs apart
-    line = next(l for l in md.splitlines() if l.startswith("| ivdac_mix | 3 |"))
-    point, lo, hi = [float(x) for x in line.split("|")[4].replace("[", "").replace("]", "").replace(",", "").split()]
+    line = next(row for row in md.splitlines() if row.startswith("| ivdac_mix | 3 |"))
+    point, lo, hi = [
+        float(x)
+        for x in line.split("|")[4].replace("[", "").replace("]", "").replace(",", "").split()
+    ]
     assert point == pytest.approx(0.95, abs=0.005) and 0.9 <= lo <= point <= hi <= 1.0
-    assert "`alpha`: ivdac_mix 0.95 vs ivdac_sum 0.45: holds, intervals apart; " \
-           "ivdac_sum 0.45 vs coma 0.10: holds, intervals apart" in md
+    assert (
+        "`alpha`: ivdac_mix 0.95 vs ivdac_sum 0.45: holds, intervals apart; "
+        "ivdac_sum 0.45 vs coma 0.10: holds, intervals apart" in md
+    )
     # beta: ivdac_mix 0.50 < ivdac_sum 0.60 with overlapping intervals
     assert "ivdac_mix 0.50 vs ivdac_sum 0.60: reversed in the mean, intervals overlap" in md
     assert "### All scenarios (2: alpha, beta), seeds [0, 1, 2]" in md
@@ -67,7 +103,7 @@ def test_one_seed_gives_no_interval_verdict(tmp_path):
 
 def test_iqm_is_the_interquartile_mean():
     scores = np.array([[0.0], [0.1], [0.2], [0.3], [0.4], [0.5], [0.6], [10.0]])
-    assert rr.iqm(scores) == pytest.approx(np.mean([0.2, 0.3, 0.4, 0.5]))   # the middle half
+    assert rr.iqm(scores) == pytest.approx(np.mean([0.2, 0.3, 0.4, 0.5]))  # the middle half
 
 
 def test_no_aggregate_without_a_common_seed(tmp_path):

@@ -1,18 +1,21 @@
 """Episode collection: padded batch layout, terminal vs time-limit flags, in-process == workers."""
+
 import numpy as np
 import torch
+from toy_env import ToyNeedsEnv
 
 from ivrl_ros.learning.acting import Actor
 from ivrl_ros.learning.config import AlgoConfig
 from ivrl_ros.learning.runner import EpisodeRunner, InprocArenas, SubprocArenas
-from toy_env import ToyNeedsEnv
 
 
 class VarEnv(ToyNeedsEnv):
     """episode i of env with seed s: terminal after 3 + s steps if s is odd, else time limit 6."""
 
     def __init__(self, seed):
-        super().__init__(n_agents=2, episode_limit=6, seed=seed, terminal_at=(3 + seed) if seed % 2 else None)
+        super().__init__(
+            n_agents=2, episode_limit=6, seed=seed, terminal_at=(3 + seed) if seed % 2 else None
+        )
 
 
 def _runner(arenas_cls, n_envs=4, **kw):

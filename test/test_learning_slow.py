@@ -1,5 +1,6 @@
 """Slow learning checks (``-m slow``): a tiny IVDAC-mix budget, and each baseline's, clearly beats
 the random policy."""
+
 import csv
 from pathlib import Path
 
@@ -34,9 +35,20 @@ def random_policy_metrics(episodes=32, seed=123):
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_ivdac_mix_beats_random_on_homogeneous_long_range(tmp_path):
-    cfg = build_train_config(CONFIG_DIR / "train.yaml", "ivdac_mix", SCENARIO, 0,
-                             ["total_env_steps=30000", "eval_every=1000000", "eval_episodes=32",
-                              "tensorboard=false", "progress=false", f"runs_dir={tmp_path}"])
+    cfg = build_train_config(
+        CONFIG_DIR / "train.yaml",
+        "ivdac_mix",
+        SCENARIO,
+        0,
+        [
+            "total_env_steps=30000",
+            "eval_every=1000000",
+            "eval_episodes=32",
+            "tensorboard=false",
+            "progress=false",
+            f"runs_dir={tmp_path}",
+        ],
+    )
     summary = Trainer(cfg).train()
     ev = summary["final_eval"]
     rand_win, rand_kills = random_policy_metrics()
@@ -72,10 +84,20 @@ def last_rows_mean(run_dir, column, rows=2):
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("algo", sorted(BASELINE_BUDGETS))
 def test_baseline_beats_random_on_homogeneous_long_range(algo, tmp_path):
-    cfg = build_train_config(CONFIG_DIR / "train.yaml", algo, SCENARIO, 0,
-                             [f"total_env_steps={BASELINE_BUDGETS[algo]}", "eval_every=1000000",
-                              "eval_episodes=32", "tensorboard=false", "progress=false",
-                              f"runs_dir={tmp_path}"])
+    cfg = build_train_config(
+        CONFIG_DIR / "train.yaml",
+        algo,
+        SCENARIO,
+        0,
+        [
+            f"total_env_steps={BASELINE_BUDGETS[algo]}",
+            "eval_every=1000000",
+            "eval_episodes=32",
+            "tensorboard=false",
+            "progress=false",
+            f"runs_dir={tmp_path}",
+        ],
+    )
     summary = Trainer(cfg).train()
     rand_win, rand_kills = random_policy_metrics()
     if algo in SAMPLED_POLICY_CHECK:

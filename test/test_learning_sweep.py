@@ -1,5 +1,6 @@
 """ivrl_sweep: a grid of real (tiny) runs on the local pool and on a local Ray instance gives the
 same results rows; finished runs are skipped, an unfinished one resumes; typos fail up front."""
+
 from __future__ import annotations
 
 import csv
@@ -9,18 +10,27 @@ from pathlib import Path
 
 import pytest
 import yaml
+from ray_cluster import local_ray_head
 
 from ivrl_ros.learning import sweep as sw
-from ray_cluster import local_ray_head
 from sim.config import ConfigError
 
 pytestmark = pytest.mark.timeout(600)
 
-GRID = {"name": "tiny", "algorithms": ["vdac_sum", "qmix"],
-        "scenarios": {"homogeneous_long_range": 1200, "outnumbered_long_range": 1200},
-        "seeds": [0, 1], "reeval_episodes": 6,
-        "overrides": ["eval_every=600", "eval_episodes=4", "batch_episodes=4",
-                      "tensorboard=false", "algo.replay_batch=4"]}
+GRID = {
+    "name": "tiny",
+    "algorithms": ["vdac_sum", "qmix"],
+    "scenarios": {"homogeneous_long_range": 1200, "outnumbered_long_range": 1200},
+    "seeds": [0, 1],
+    "reeval_episodes": 6,
+    "overrides": [
+        "eval_every=600",
+        "eval_episodes=4",
+        "batch_episodes=4",
+        "tensorboard=false",
+        "algo.replay_batch=4",
+    ],
+}
 
 
 def write_grid(tmp: Path, **over) -> Path:
@@ -62,13 +72,14 @@ def test_local_pool_runs_grid_then_skips_finished_and_resumes_unfinished(local_g
     cfg = sw.load_sweep(grid)
     table = read_rows(results)
     assert {(r["algorithm"], r["scenario"], r["seed"]) for r in table} == {
-        (a, s, str(k)) for a in GRID["algorithms"] for s in GRID["scenarios"] for k in (0, 1)}
+        (a, s, str(k)) for a in GRID["algorithms"] for s in GRID["scenarios"] for k in (0, 1)
+    }
     for r in table:
         assert int(r["env_steps"]) >= 1200 and int(r["eval_episodes"]) == 6
         assert 0.0 <= float(r["final_win_rate"]) <= 1.0
     curves = read_rows(sw.curves_path(results))
     assert {r["run"] for r in curves} == {r["run"] for r in table}
-    assert sum(1 for line in first_logs if "] [" in line) == 8     # a progress line per run
+    assert sum(1 for line in first_logs if "] [" in line) == 8  # a progress line per run
 
     # rerun: nothing to do; then drop one run's result row: only that run is redone, resumed
     logs: list[str] = []
@@ -78,12 +89,12 @@ def test_local_pool_runs_grid_then_skips_finished_and_resumes_unfinished(local_g
     (run_dir / "row.json").unlink()
     logs.clear()
     sw.sweep(cfg, results, parallel=2, runs_dir=runs, log=logs.append)
-    assert "8 finished, 0 to run" in logs[0]    # its row in the results table counts
+    assert "8 finished, 0 to run" in logs[0]  # its row in the results table counts
     write_rows(results, table[1:])
     logs.clear()
     rows = sw.sweep(cfg, results, parallel=2, runs_dir=runs, log=logs.append)
     assert "7 finished, 1 to run" in logs[0] and len(rows) == 8
-    assert (run_dir / "provenance_resume.json").exists()      # resumed from its checkpoint
+    assert (run_dir / "provenance_resume.json").exists()  # resumed from its checkpoint
     assert deterministic(read_rows(results)) == deterministic(table)
 
 
@@ -98,16 +109,23 @@ def test_results_table_alone_carries_a_sweep_to_another_machine(local_grid, tmp_
     logs: list[str] = []
     rows = sw.sweep(sw.load_sweep(grid), copy, parallel=2, runs_dir=fresh, log=logs.append)
     assert "8 finished, 0 to run" in logs[0] and not fresh.exists()
-    by_run = lambda rs: sorted(deterministic(rs), key=lambda r: r["run"])  # noqa: E731
+    by_run = lambda rs: sorted(deterministic(rs), key=lambda r: r["run"])
     assert by_run(rows) == by_run(read_rows(results))
     assert read_rows(sw.curves_path(copy)) == read_rows(sw.curves_path(results))
     specs = sw.plan(sw.load_sweep(write_grid(tmp_path, reeval_episodes=7)), fresh)
     table, _ = sw.tabled_rows(copy)
     assert all(sw.tabled_row(s, table) is None for s in specs)
-    bigger = sw.plan(sw.load_sweep(write_grid(
-        tmp_path, scenarios={"homogeneous_long_range": 5000, "outnumbered_long_range": 1200})), fresh)
-    assert [s.scenario for s in bigger if sw.tabled_row(s, table) is None] == \
-        ["homogeneous_long_range"] * 4
+    bigger = sw.plan(
+        sw.load_sweep(
+            write_grid(
+                tmp_path, scenarios={"homogeneous_long_range": 5000, "outnumbered_long_range": 1200}
+            )
+        ),
+        fresh,
+    )
+    assert [s.scenario for s in bigger if sw.tabled_row(s, table) is None] == [
+        "homogeneous_long_range"
+    ] * 4
 
 
 def test_typos_fail_before_any_run(tmp_path):
@@ -124,10 +142,24 @@ def test_ray_cluster_gives_the_local_pools_rows(local_grid, tmp_path):
     pytest.importorskip("ray")
     grid, local_results, _, _ = local_grid
     with local_ray_head() as (address, env):
-        out = subprocess.run([sys.executable, "-m", "ivrl_ros.learning.sweep", str(grid),
-                              "--ray", address, "--results", str(tmp_path / "ray.csv"),
-                              "--runs-dir", str(tmp_path / "runs")],
-                             env=env, capture_output=True, text=True, timeout=400)
+        out = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "ivrl_ros.learning.sweep",
+                str(grid),
+                "--ray",
+                address,
+                "--results",
+                str(tmp_path / "ray.csv"),
+                "--runs-dir",
+                str(tmp_path / "runs"),
+            ],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=400,
+        )
     assert out.returncode == 0, out.stdout + out.stderr
     assert f"on Ray ({address})" in out.stdout
     assert deterministic(read_rows(tmp_path / "ray.csv")) == deterministic(read_rows(local_results))

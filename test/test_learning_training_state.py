@@ -1,6 +1,7 @@
 """One training state for both trainers: a checkpoint written by the fast trainer is resumed by
 what central_trainer runs (TrainingState.from_checkpoint) with every part equal, and the other
 way round; every counter survives a checkpoint; the batch layout is built one way."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -11,29 +12,54 @@ import torch
 
 from ivrl_ros.learning import checkpoint as ckpt
 from ivrl_ros.learning.config import build_train_config
-from sim.config import ConfigError
-from ivrl_ros.learning.episodes import (Batch, EpisodeStats, batch_from_episodes, live_agent_steps,
-                                        mean_needs_weight)
+from ivrl_ros.learning.episodes import (
+    Batch,
+    EpisodeStats,
+    batch_from_episodes,
+    live_agent_steps,
+    mean_needs_weight,
+)
 from ivrl_ros.learning.runner import EnvFactory, EpisodeRunner, InprocArenas
 from ivrl_ros.learning.train import Trainer
-from ivrl_ros.learning.training_state import (TrainingCounters, TrainingState, actor_from_spec,
-                                              actor_spec, new_actor)
+from ivrl_ros.learning.training_state import (
+    TrainingCounters,
+    TrainingState,
+    actor_from_spec,
+    actor_spec,
+    new_actor,
+)
+from sim.config import ConfigError
 
 SCENARIO = "heterogeneous_melee"
 
 
 def tiny_config(seed: int = 0, steps: int = 300):
-    return build_train_config(None, "ivdac_mix", SCENARIO, seed, [
-        f"total_env_steps={steps}", "eval_every=100000", "eval_episodes=2", "batch_episodes=2",
-        "log_every=100", "checkpoint_every=100000", "tensorboard=false", "progress=false"])
+    return build_train_config(
+        None,
+        "ivdac_mix",
+        SCENARIO,
+        seed,
+        [
+            f"total_env_steps={steps}",
+            "eval_every=100000",
+            "eval_episodes=2",
+            "batch_episodes=2",
+            "log_every=100",
+            "checkpoint_every=100000",
+            "tensorboard=false",
+            "progress=false",
+        ],
+    )
 
 
 def assert_same_state(a: TrainingState, b: TrainingState) -> None:
     """Weights, optimiser state, version and counters of two training states are equal."""
     assert a.actor.version == b.actor.version
     assert dataclasses.asdict(a.counters) == dataclasses.asdict(b.counters)
-    for sa, sb in ((a.actor.state_dict(), b.actor.state_dict()),
-                   (a.learner.state_dict(), b.learner.state_dict())):
+    for sa, sb in (
+        (a.actor.state_dict(), b.actor.state_dict()),
+        (a.learner.state_dict(), b.learner.state_dict()),
+    ):
         assert sa.keys() == sb.keys()
         for k in sa:
             assert torch.equal(sa[k], sb[k]), k
@@ -55,7 +81,7 @@ def test_fast_trainer_checkpoint_resumes_as_central_trainer_state(tmp_path):
     assert resumed.counters.episodes == summary["episodes"]
     assert resumed.counters.updates == summary["updates"]
     assert resumed.learner.env_steps == summary["env_steps"]  # the needs-lr anneal continues
-    assert resumed.meta["train_config"]["seed"] == 0          # the fast trainer's own metadata
+    assert resumed.meta["train_config"]["seed"] == 0  # the fast trainer's own metadata
     # a warm start takes the weights and the optimiser, not the counters
     warm = TrainingState.from_checkpoint(tmp_path / "fast" / "checkpoint.pt", resume=False)
     assert warm.actor.version == tr.actor.version and warm.counters == TrainingCounters()
@@ -88,10 +114,17 @@ def test_central_trainer_checkpoint_resumes_in_the_fast_trainer(tmp_path):
 
 def test_every_counter_survives_a_checkpoint(tmp_path):
     state = TrainingState(new_actor(SCENARIO, "vdac_mix"))
-    values = {"env_steps": 123, "episodes": 7, "updates": 5, "best_win": 0.75, "wall_s": 12.5,
-              "last_eval": {"win_rate": 0.5}}
-    assert set(values) == {f.name for f in dataclasses.fields(TrainingCounters)}, \
+    values = {
+        "env_steps": 123,
+        "episodes": 7,
+        "updates": 5,
+        "best_win": 0.75,
+        "wall_s": 12.5,
+        "last_eval": {"win_rate": 0.5},
+    }
+    assert set(values) == {f.name for f in dataclasses.fields(TrainingCounters)}, (
         "a new counter needs a value here"
+    )
     state.counters = TrainingCounters(**values)
     state.save(tmp_path / "c.pt")
     back = TrainingState.from_checkpoint(tmp_path / "c.pt")
@@ -119,7 +152,7 @@ class _Episode:
     def __init__(self, b: Batch, i: int):
         T = int(b.mask[i].sum())
         for f in ("obs", "state", "avail"):
-            setattr(self, f, getattr(b, f)[i, :T + 1].numpy())
+            setattr(self, f, getattr(b, f)[i, : T + 1].numpy())
         for f in ("actions", "needs_w", "utilities", "extrinsic", "terminated"):
             setattr(self, f, getattr(b, f)[i, :T].numpy())
 
@@ -132,7 +165,7 @@ def test_runner_batch_equals_padding_its_episodes():
     again = batch_from_episodes([_Episode(batch, i) for i in range(3)])
     for f in dataclasses.fields(Batch):
         mine, theirs = getattr(batch, f.name), getattr(again, f.name)
-        if mine is None or theirs is None:          # optional fields (behaviour_logp)
+        if mine is None or theirs is None:  # optional fields (behaviour_logp)
             assert mine is None and theirs is None, f.name
             continue
         assert torch.equal(mine, theirs), f.name
@@ -143,11 +176,11 @@ def test_runner_batch_equals_padding_its_episodes():
 
 def test_mean_needs_weight_counts_live_robots_only():
     avail = np.ones((1, 3, 2, 4), np.float32)
-    avail[0, :, 1, 1:] = 0.0                     # robot 1 is dead: only the no-op
+    avail[0, :, 1, 1:] = 0.0  # robot 1 is dead: only the no-op
     mask = np.array([[1.0, 1.0]], np.float32)
     needs_w = np.zeros((1, 2, 2, 2), np.float32)
     needs_w[0, :, 0] = [0.25, 0.75]
-    needs_w[0, :, 1] = [1.0, 0.0]                 # whatever a dead robot's weights are
+    needs_w[0, :, 1] = [1.0, 0.0]  # whatever a dead robot's weights are
     np.testing.assert_array_equal(live_agent_steps(avail, mask), [[[1, 0], [1, 0]]])
     np.testing.assert_allclose(mean_needs_weight(needs_w, avail, mask), [0.25, 0.75])
     live_t = live_agent_steps(torch.from_numpy(avail), torch.from_numpy(mask))
@@ -156,6 +189,7 @@ def test_mean_needs_weight_counts_live_robots_only():
 
 def test_fast_trainer_episodes_follow_the_one_episode_seed_scheme(tmp_path):
     import sim
+
     tr = Trainer(tiny_config(seed=2, steps=1), run_dir=tmp_path / "r")
     try:
         seeds = [sim.episode_seed(2, e) for e in range(2)]

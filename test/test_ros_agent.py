@@ -1,4 +1,5 @@
 """agent_node as a real process over DDS: acting, bad input, weights hot-swap and latching."""
+
 from __future__ import annotations
 
 import os
@@ -6,14 +7,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
 from geometry_msgs.msg import Twist
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from rcl_interfaces.msg import Log
 from std_msgs.msg import Float32MultiArray, Int32MultiArray, String, UInt8MultiArray
 
 import sim
-from ivrl_ros.nodes import contract as tc, procs, qos
 from ivrl_ros.learning.training_state import TrainingState, actor_spec, new_actor
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import procs, qos
 from ivrl_ros.nodes.probe import Probe
 
 pytestmark = pytest.mark.timeout(240)
@@ -36,13 +39,15 @@ class Rig:
         info = self.env.get_env_info()
         self.d, self.A, self.K = info["obs_shape"], info["n_actions"], info["n_needs"]
         self.episode, self.step = 0, 0
-        self.weights_pub = self.probe.publisher(tc.TRAINER_WEIGHTS, UInt8MultiArray,
-                                                qos.LATCHED_QOS)
+        self.weights_pub = self.probe.publisher(
+            tc.TRAINER_WEIGHTS, UInt8MultiArray, qos.LATCHED_QOS
+        )
         self.spec_pub = self.probe.publisher(tc.TRAINER_ACTOR_SPEC, String, qos.LATCHED_QOS)
         self.robots = {}
 
-    def add_robot(self, robot: str, *params: str, params_file: Path | None = None,
-                  wait: bool = True) -> None:
+    def add_robot(
+        self, robot: str, *params: str, params_file: Path | None = None, wait: bool = True
+    ) -> None:
         p = self.probe
         p.publisher(tc.robot_topic(robot, tc.OBS), Float32MultiArray, qos.LOCKSTEP_QOS)
         p.listen(tc.robot_topic(robot, tc.ACTION), Int32MultiArray, qos.LOCKSTEP_QOS)
@@ -76,17 +81,27 @@ class Rig:
         obs, avail = self.env.get_obs()[0], self.env.get_avail_actions()[0]
         n0 = len(self.actions(robot))
         self.send(tc.encode_obs(e, t, False, obs, avail), robot)
-        topic = lambda name: self.probe.received[tc.robot_topic(robot, name)]  # noqa: E731
-        self.probe.wait_for(lambda: len(topic(tc.ACTION)) > n0 and len(topic(tc.NEEDS)) > n0
-                            and len(topic(tc.CMD_VEL)) > n0, timeout, f"{robot} answer {e},{t}")
+        topic = lambda name: self.probe.received[tc.robot_topic(robot, name)]
+        self.probe.wait_for(
+            lambda: (
+                len(topic(tc.ACTION)) > n0
+                and len(topic(tc.NEEDS)) > n0
+                and len(topic(tc.CMD_VEL)) > n0
+            ),
+            timeout,
+            f"{robot} answer {e},{t}",
+        )
         a = tc.decode_action(topic(tc.ACTION)[n0])
         w = tc.decode_needs(topic(tc.NEEDS)[n0], self.K)
         assert (a.episode, a.step) == (e, t) and (w.episode, w.step) == (e, t)
         return a, w, topic(tc.CMD_VEL)[n0], avail
 
     def expect_error(self, contains: str, node: str, timeout=10.0) -> Log:
-        self.probe.wait_for(lambda: self.probe.logs(node, Log.ERROR, contains), timeout,
-                            f"error '{contains}' from {node}")
+        self.probe.wait_for(
+            lambda: self.probe.logs(node, Log.ERROR, contains),
+            timeout,
+            f"error '{contains}' from {node}",
+        )
         return self.probe.logs(node, Log.ERROR, contains)[-1]
 
     def publish_weights(self, actor) -> None:
@@ -152,8 +167,11 @@ def test_bad_observation_is_logged_not_answered_and_node_keeps_acting(rig, kind)
     rig.act()
 
 
-@settings(max_examples=12, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=12,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 @given(data=st.lists(st.floats(width=32, allow_nan=True, allow_infinity=True), max_size=100))
 def test_fuzzed_observations_never_break_the_node(rig, data):
     n0 = len(rig.actions())
@@ -169,8 +187,9 @@ def test_fuzzed_observations_never_break_the_node(rig, data):
 def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
     new = new_actor(SCENARIO, seed=1, version=5)
     rig.publish_weights(new)
-    rig.probe.wait_for(lambda: rig.probe.logs("agent", None, "hot-swapped to policy version 5"),
-                       20, "hot swap")
+    rig.probe.wait_for(
+        lambda: rig.probe.logs("agent", None, "hot-swapped to policy version 5"), 20, "hot swap"
+    )
     a, w, _, _ = rig.act()
     assert a.policy_version == 5 and w.extra == 5
 
@@ -180,7 +199,9 @@ def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
         "truncated": good[:20],
         "wrong magic": b"NOTABLOB" + good[8:],
         "weight blob format 1": good[:8] + (1).to_bytes(2, "big") + good[10:],
-        "does not fit this actor": new_actor("homogeneous_long_range", seed=0, version=9).weights_blob(),
+        "does not fit this actor": new_actor(
+            "homogeneous_long_range", seed=0, version=9
+        ).weights_blob(),
     }
     for error, blob in bad.items():
         rig.weights_pub.publish(tc.encode_blob(blob, 9))
@@ -190,8 +211,13 @@ def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
         assert a.policy_version == 5  # still the last good weights
     older = new_actor(SCENARIO, seed=2, version=3)
     rig.weights_pub.publish(tc.encode_blob(older.weights_blob(), 3))
-    rig.probe.wait_for(lambda: rig.probe.logs("agent", Log.WARN, "ignoring weights version 3, "
-                                              "older than the current 5"), 10, "older blob")
+    rig.probe.wait_for(
+        lambda: rig.probe.logs(
+            "agent", Log.WARN, "ignoring weights version 3, older than the current 5"
+        ),
+        10,
+        "older blob",
+    )
     assert rig.act()[0].policy_version == 5
     rig.publish_weights(new)  # leave a good latched blob behind
 
@@ -211,14 +237,19 @@ def test_spec_for_an_env_without_this_robot_is_logged_and_policies_are_kept(rig)
     running (a callback never exits the node), an acting one keeps answering with its version;
     the right spec + blob then reach the waiting one."""
     acting = rig.act()[0].policy_version
-    errors = lambda text: rig.probe.logs("agent", Log.ERROR, text)  # noqa: E731
+    errors = lambda text: rig.probe.logs("agent", Log.ERROR, text)
     n_misfit = len(errors("does not fit this actor"))
-    rig.publish_weights(new_actor("homogeneous_long_range", seed=0, version=acting + 10))  # ugv_0..2
+    rig.publish_weights(
+        new_actor("homogeneous_long_range", seed=0, version=acting + 10)
+    )  # ugv_0..2
     rig.add_robot("uav_4", wait=False)
     rig.probe.wait_for(lambda: errors("uav_4: rejected actor spec"), 90, "uav_4 rejecting the spec")
     assert "namespace /uav_4 is not one of the env's agents" in errors("uav_4: rejected")[-1].msg
-    rig.probe.wait_for(lambda: len(errors("does not fit this actor")) > n_misfit, 20,
-                       "the acting agents rejecting the blob")
+    rig.probe.wait_for(
+        lambda: len(errors("does not fit this actor")) > n_misfit,
+        20,
+        "the acting agents rejecting the blob",
+    )
     assert rig.act()[0].policy_version == acting  # still the last good weights
     assert rig.nodes.procs["uav_4"].poll() is None, rig.nodes.log("uav_4")
 
@@ -226,8 +257,11 @@ def test_spec_for_an_env_without_this_robot_is_logged_and_policies_are_kept(rig)
     rig.publish_weights(good)
     rig.probe.wait_subscribed(tc.robot_topic("uav_4", tc.OBS), 1, 60)
     assert rig.act(robot="uav_4")[0].policy_version == good.version
-    rig.probe.wait_for(lambda: rig.probe.logs("agent", None, f"hot-swapped to policy version "
-                                                             f"{good.version}"), 20, "hot swap")
+    rig.probe.wait_for(
+        lambda: rig.probe.logs("agent", None, f"hot-swapped to policy version {good.version}"),
+        20,
+        "hot swap",
+    )
     assert rig.act()[0].policy_version == good.version
 
 
@@ -236,14 +270,18 @@ def test_parameters_from_a_params_file(rig, tmp_path):
     # a version above every blob the rig has latched, so that ugv_2 keeps its checkpoint's policy
     TrainingState(new_actor(SCENARIO, seed=4, version=10_000)).save(ck)
     text = (REPO / "config" / "nodes" / "agent.yaml").read_text()
-    text = text.replace('checkpoint: ""', f'checkpoint: "{ck}"').replace("greedy: false",
-                                                                         "greedy: true")
+    text = text.replace('checkpoint: ""', f'checkpoint: "{ck}"').replace(
+        "greedy: false", "greedy: true"
+    )
     assert str(ck) in text and "greedy: true" in text
     f = tmp_path / "agent.yaml"
     f.write_text(text)
     rig.add_robot("ugv_2", params_file=f)
-    rig.probe.wait_for(lambda: rig.probe.logs("agent", None, f"ugv_2: policy version 10000 from "
-                                                             f"checkpoint {ck}"), 20, "ckpt log")
+    rig.probe.wait_for(
+        lambda: rig.probe.logs("agent", None, f"ugv_2: policy version 10000 from checkpoint {ck}"),
+        20,
+        "ckpt log",
+    )
     first = [rig.act(robot="ugv_2")[0].action for _ in range(3)]
     rig.env.reset(seed=1)
     # greedy: the same observation sequence from a new episode gives the same actions

@@ -1,5 +1,6 @@
 """arena_node as a real process: lockstep stepping, timeouts + fallback, bad actions, missing
 robots, free-running mode, /clock, odometry and markers. The test node plays every robot."""
+
 from __future__ import annotations
 
 import os
@@ -11,13 +12,14 @@ import pytest
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Log
 from rosgraph_msgs.msg import Clock
+from scripted_team import ScriptedTeam
 from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 import sim
-from ivrl_ros.nodes import contract as tc, procs, qos
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import procs, qos
 from ivrl_ros.nodes.probe import Probe
-from scripted_team import ScriptedTeam
 
 pytestmark = pytest.mark.timeout(240)
 SCENARIO = "heterogeneous_melee"
@@ -57,9 +59,21 @@ def rig(tmp_path_factory):
     for r in NAMES:
         probe.listen(tc.robot_topic(r, tc.ODOM), Odometry, qos.VIZ_QOS)
         probe.listen(tc.robot_topic(r, tc.UTILITY), Float32MultiArray, qos.LOCKSTEP_QOS)
-    nodes.start("arena", "arena_node", "--ros-args", "-p", f"scenario:={SCENARIO}",
-                "-p", "mode:=lockstep", "-p", "step_timeout:=0.3", "-p", "wait_for_agents:=4.0",
-                "-p", "seed:=3")
+    nodes.start(
+        "arena",
+        "arena_node",
+        "--ros-args",
+        "-p",
+        f"scenario:={SCENARIO}",
+        "-p",
+        "mode:=lockstep",
+        "-p",
+        "step_timeout:=0.3",
+        "-p",
+        "wait_for_agents:=4.0",
+        "-p",
+        "seed:=3",
+    )
     try:
         probe.wait_for(lambda: len(steps) > 0, 60, "the first step")
         yield nodes, probe, team, steps
@@ -81,8 +95,9 @@ def test_missing_robot_is_logged_then_joins(rig):
     assert recs[0].fallback[-1] and not recs[0].fallback[:-1].any()
     team.join(late)
     n0 = len(steps)
-    probe.wait_for(lambda: any(not r.fallback.any() for r in _steps(steps, n0)), 30,
-                   f"{late} answering")
+    probe.wait_for(
+        lambda: any(not r.fallback.any() for r in _steps(steps, n0)), 30, f"{late} answering"
+    )
 
 
 def test_lockstep_steps_advance_with_every_agent(rig):
@@ -116,13 +131,17 @@ def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(
     team.silent.add("ugv_1")
     n0 = len(steps)
     try:
-        probe.wait_for(lambda: sum(r.fallback[1] for r in _steps(steps, n0)) >= 3, 30,
-                       "three fallbacks for ugv_1")
+        probe.wait_for(
+            lambda: sum(r.fallback[1] for r in _steps(steps, n0)) >= 3,
+            30,
+            "three fallbacks for ugv_1",
+        )
     finally:
         team.silent.clear()
     timed_out = "timed out after 0.300s waiting for ugv_1"  # /rosout may lag /arena/step
-    probe.wait_for(lambda: len(probe.logs("arena", Log.ERROR, timed_out)) >= 3, 10,
-                   "three time-out logs")
+    probe.wait_for(
+        lambda: len(probe.logs("arena", Log.ERROR, timed_out)) >= 3, 10, "three time-out logs"
+    )
     logs = probe.logs("arena", Log.ERROR, timed_out)
     assert "fallback action stop" in logs[-1].msg
     counts = [int(m.msg.split("(")[-1].split()[0]) for m in logs]
@@ -135,21 +154,27 @@ def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(
     assert not any(r.fallback[1] for r in _steps(steps, n1 + 2))
 
 
-@pytest.mark.parametrize("bad, error", [
-    (lambda e, t: [e, t, 99, 0], "unknown action id 99"),
-    (lambda e, t: [e, t, 0, 0], "is not available to robot"),
-    (lambda e, t: [e + 5, t, 1, 0], "but the arena is at episode"),
-    (lambda e, t: [e, t + 3, 1, 0], "but the arena is at episode"),
-    (lambda e, t: [e, t], "expected 4 ints"),
-])
+@pytest.mark.parametrize(
+    "bad, error",
+    [
+        (lambda e, t: [e, t, 99, 0], "unknown action id 99"),
+        (lambda e, t: [e, t, 0, 0], "is not available to robot"),
+        (lambda e, t: [e + 5, t, 1, 0], "but the arena is at episode"),
+        (lambda e, t: [e, t + 3, 1, 0], "but the arena is at episode"),
+        (lambda e, t: [e, t], "expected 4 ints"),
+    ],
+)
 def test_bad_action_is_rejected_with_specific_error(rig, bad, error):
     nodes, probe, team, steps = rig
     robot = next(r for r in NAMES if team.last_obs[r].avail[1:].any())  # a live robot
     team.silent.add(robot)  # hold the step open: the arena waits for this robot
     try:
         t_key = team.last_obs[robot]
-        probe.wait_for(lambda: team.last_obs[robot] is not t_key
-                       and team.last_obs[robot].avail[1:].any(), 30, "a fresh step, alive")
+        probe.wait_for(
+            lambda: team.last_obs[robot] is not t_key and team.last_obs[robot].avail[1:].any(),
+            30,
+            "a fresh step, alive",
+        )
         rec = team.last_obs[robot]
         n_err = len(probe.logs("arena", Log.ERROR, error))
         msg = Int32MultiArray()
@@ -164,8 +189,13 @@ def test_bad_action_is_rejected_with_specific_error(rig, bad, error):
 
 def test_action_for_a_dead_robot_is_rejected(rig):
     nodes, probe, team, steps = rig
-    dead = lambda: [r for r in NAMES if r in team.last_obs and not team.last_obs[r].final  # noqa
-                    and not team.last_obs[r].avail[1:].any()]
+    dead = lambda: [
+        r
+        for r in NAMES
+        if r in team.last_obs
+        and not team.last_obs[r].final
+        and not team.last_obs[r].avail[1:].any()
+    ]
     probe.wait_for(lambda: dead() and len(dead()) < N, 120, "a dead robot in a live team")
     robot = dead()[0]
     team.silent.update(NAMES)  # hold the step open: the arena waits for the live robots
@@ -177,10 +207,13 @@ def test_action_for_a_dead_robot_is_rejected(rig):
             pytest.skip("the episode ended meanwhile")  # very rare: the next test run covers it
         expect = f"rejected action from {robot}: action 1 for dead robot {NAMES.index(robot)}"
         n0 = len(probe.logs("arena", Log.ERROR, expect))
-        probe.publish(tc.robot_topic(robot, tc.ACTION),
-                      tc.encode_action(rec.episode, rec.step, sim.ACTION_STOP, 0))
-        probe.wait_for(lambda: len(probe.logs("arena", Log.ERROR, expect)) > n0, 10,
-                       "dead-robot error")
+        probe.publish(
+            tc.robot_topic(robot, tc.ACTION),
+            tc.encode_action(rec.episode, rec.step, sim.ACTION_STOP, 0),
+        )
+        probe.wait_for(
+            lambda: len(probe.logs("arena", Log.ERROR, expect)) > n0, 10, "dead-robot error"
+        )
     finally:
         team.silent.clear()
 
@@ -195,8 +228,17 @@ def test_free_running_mode_steps_at_its_control_rate(rig, tmp_path):
             team2.join(r)
         team2.silent.add("uav_4")
         st2 = probe2.listen(tc.ARENA_STEP, Float32MultiArray, qos.step_qos("free"))
-        nodes2.start("arena", "arena_node", "--ros-args", "-p", "mode:=free",
-                     "-p", "control_rate:=40.0", "-p", "wait_for_agents:=10.0")
+        nodes2.start(
+            "arena",
+            "arena_node",
+            "--ros-args",
+            "-p",
+            "mode:=free",
+            "-p",
+            "control_rate:=40.0",
+            "-p",
+            "wait_for_agents:=10.0",
+        )
         probe2.wait_for(lambda: len(st2) > 0, 60, "free-running steps")
         n0, t0 = len(st2), time.monotonic()
         probe2.wait_for(lambda: len(st2) >= n0 + 60, 30, "60 free-running steps")
@@ -206,8 +248,11 @@ def test_free_running_mode_steps_at_its_control_rate(rig, tmp_path):
         used = np.mean([not r.fallback[:4].any() for r in recs])
         assert used > 0.8, used  # the answering robots' actions are applied
         assert all(r.fallback[4] or r.actions[4] == 0 for r in recs)  # silent: stop (or dead)
-        probe2.wait_for(lambda: probe2.logs("arena", Log.WARN, "no recent action from uav_4"),
-                        10, "free-running fallback warning")
+        probe2.wait_for(
+            lambda: probe2.logs("arena", Log.WARN, "no recent action from uav_4"),
+            10,
+            "free-running fallback warning",
+        )
     finally:
         nodes2.stop_all()
         probe2.close()

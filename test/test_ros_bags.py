@@ -1,6 +1,7 @@
 """Bags: ``team --backend onnx --record`` learns with ONNX agents and writes a rosbag2 MCAP bag that
 the independent ``rosbags`` library reads back (topics, types, counts, one decoded message of each
 type); ``ivrl_replay`` republishes it into a fresh, arena-free graph with the same counts."""
+
 from __future__ import annotations
 
 import json
@@ -14,10 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 import sim
-from ivrl_ros.nodes import bag, contract as tc, procs, qos
+from ivrl_ros.nodes import bag, procs, qos
+from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes.probe import Probe
 from ivrl_ros.nodes.recorder import message_class, team_topics
 
@@ -38,12 +40,36 @@ def recorded(tmp_path_factory):
     """A short learning run of the main job with ONNX agents, recorded."""
     run = tmp_path_factory.mktemp("bags") / "run"
     domain = procs.unique_domain_id(os.getpid() + 71)
-    out = subprocess.run([sys.executable, "-m", "ivrl_ros.nodes.team", "--scenario", SCENARIO,
-                          "--backend", "onnx", "--record", "--episodes", "6",
-                          "--batch-episodes", "2", "--step-timeout", "0.5", "--duration", "240",
-                          "--run-dir", str(run), "--domain-id", str(domain), "--no-gif"],
-                         env=_env(domain), cwd=str(REPO), capture_output=True, text=True,
-                         timeout=360)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ivrl_ros.nodes.team",
+            "--scenario",
+            SCENARIO,
+            "--backend",
+            "onnx",
+            "--record",
+            "--episodes",
+            "6",
+            "--batch-episodes",
+            "2",
+            "--step-timeout",
+            "0.5",
+            "--duration",
+            "240",
+            "--run-dir",
+            str(run),
+            "--domain-id",
+            str(domain),
+            "--no-gif",
+        ],
+        env=_env(domain),
+        cwd=str(REPO),
+        capture_output=True,
+        text=True,
+        timeout=360,
+    )
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     return run
 
@@ -52,11 +78,11 @@ def test_rosbags_reads_the_recording_topics_types_counts_and_messages(recorded):
     typestore = get_typestore(Stores.ROS2_JAZZY)
     expected = {t: type_name for t, type_name, _ in team_topics(ROBOTS, "lockstep")}
     counts: Counter = Counter()
-    first: dict[str, object] = {}      # type -> its first message
-    on_topic: dict[str, object] = {}   # topic -> its first message
+    first: dict[str, object] = {}  # type -> its first message
+    on_topic: dict[str, object] = {}  # topic -> its first message
     versions = set()
-    events = []                          # /arena/episode, in order
-    steps: dict[str, set] = {}           # per-step topic of the arena -> its (episode, step) keys
+    events = []  # /arena/episode, in order
+    steps: dict[str, set] = {}  # per-step topic of the arena -> its (episode, step) keys
     per_step = ["/arena/step", *(f"/{r}/utility" for r in ROBOTS)]
     with Reader(recorded / "bag") as reader:
         topics = {c.topic: c for c in reader.connections}
@@ -81,8 +107,10 @@ def test_rosbags_reads_the_recording_topics_types_counts_and_messages(recorded):
     assert counts["/trainer/policy_onnx"] == counts["/trainer/weights"] >= 2
     # the whole run is in the bag (the arena waited for the recorder): the first episode's start,
     # and every step of every episode that ended, on the arena's step and every robot's utility
-    assert "ivrl_record reads every team topic; starting" in (recorded / "logs" / "arena.log"
-                                                             ).read_text()
+    assert (
+        "ivrl_record reads every team topic; starting"
+        in (recorded / "logs" / "arena.log").read_text()
+    )
     assert events[0] == {**events[0], "event": "start", "episode": 0}, events[0]
     ended = {e["episode"]: e["steps"] for e in events if e["event"] == "end"}
     assert len(ended) >= 6
@@ -115,6 +143,7 @@ def test_foxglove_mcap_ros2_decoder_reads_every_channel(recorded):
     channel from the schemas in the file (what the Foxglove app does with an .mcap)."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     decoded = {}
     with open(bag.bag_file(recorded / "bag"), "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
@@ -142,23 +171,37 @@ def test_replay_into_a_fresh_graph_gives_the_same_counts(recorded):
         stamps = [m.stamp_ns for m in bag.read_messages(recorded / "bag")]
         recorded_s = (max(stamps) - min(stamps)) / 1e9
         t0 = time.monotonic()
-        replay = subprocess.Popen([sys.executable, "-m", "ivrl_ros.nodes.replay",
-                                   str(recorded / "bag"), "--rate", str(rate),
-                                   "--wait-subscribers", "1"],
-                                  env=_env(domain), cwd=str(REPO), stdout=subprocess.PIPE,
-                                  stderr=subprocess.STDOUT, text=True)
+        replay = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "ivrl_ros.nodes.replay",
+                str(recorded / "bag"),
+                "--rate",
+                str(rate),
+                "--wait-subscribers",
+                "1",
+            ],
+            env=_env(domain),
+            cwd=str(REPO),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
         try:
             want = {t: info.count for t, info in topics.items()}
-            got = lambda: {t: len(probe.received[t]) for t in topics}  # noqa: E731
+            got = lambda: {t: len(probe.received[t]) for t in topics}
             try:  # the replay takes recorded_s / rate, after its start-up and discovery
                 probe.wait_for(lambda: got() == want, 90 + 2 * recorded_s / rate, "the counts")
             except TimeoutError:
                 short = {t: (got()[t], n) for t, n in want.items() if got()[t] != n}
                 if replay.poll() is None:
                     replay.kill()
-                raise AssertionError(f"replayed (received, recorded) differ on {short} after "
-                                     f"{time.monotonic() - t0:.0f} s (recorded {recorded_s:.0f} s);"
-                                     f" ivrl_replay said: {replay.stdout.read()[-2000:]}") from None
+                raise AssertionError(
+                    f"replayed (received, recorded) differ on {short} after "
+                    f"{time.monotonic() - t0:.0f} s (recorded {recorded_s:.0f} s);"
+                    f" ivrl_replay said: {replay.stdout.read()[-2000:]}"
+                ) from None
             probe.wait_for(lambda: replay.poll() is not None, 30, "ivrl_replay to exit")
         finally:
             if replay.poll() is None:
@@ -176,6 +219,7 @@ def test_recorder_is_ready_only_once_every_team_topic_has_matched_its_publisher(
     """``ivrl_record --scenario`` latches /recorder/ready (what ``wait_for_recorder`` waits for)
     only after each team topic has a matched publisher: with one missing it stays silent."""
     from std_msgs.msg import String
+
     domain = procs.unique_domain_id(os.getpid() + 77)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     probe = Probe("ready_test", domain_id=domain)
@@ -186,10 +230,16 @@ def test_recorder_is_ready_only_once_every_team_topic_has_matched_its_publisher(
         team = team_topics(ROBOTS, "lockstep")
         types = {t: type_name for t, type_name, _ in team}
         last = "/arena/step"
-        pubs = {t: probe.publisher(t, message_class(type_name), profile)
-                for t, type_name, profile in team if t != last}
-        probe.wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()), 60,
-                       "the recorder matched on every topic but the last")
+        pubs = {
+            t: probe.publisher(t, message_class(type_name), profile)
+            for t, type_name, profile in team
+            if t != last
+        }
+        probe.wait_for(
+            lambda: all(p.get_subscription_count() for p in pubs.values()),
+            60,
+            "the recorder matched on every topic but the last",
+        )
         with pytest.raises(TimeoutError):  # a bounded look: nothing may come while one is missing
             probe.wait_for(lambda: ready, 3.0, "no ready yet")
         probe.publisher(last, message_class(types[last]), qos.step_qos("lockstep"))
@@ -214,13 +264,25 @@ def test_message_definitions_and_bag_errors(tmp_path):
         bag.BagWriter(tmp_path / "b")
     with pytest.raises(bag.BagError, match="no such bag folder"):
         bag.read_topics(tmp_path / "missing")
-    out = subprocess.run([sys.executable, "-m", "ivrl_ros.nodes.replay", str(tmp_path / "missing")],
-                         env=_env(procs.unique_domain_id(os.getpid() + 75)), cwd=str(REPO),
-                         capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-m", "ivrl_ros.nodes.replay", str(tmp_path / "missing")],
+        env=_env(procs.unique_domain_id(os.getpid() + 75)),
+        cwd=str(REPO),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 2 and "no such bag folder" in out.stderr
-    for args, says in ((["--topics", "(["], "bad topic regular expression '(['"),
-                       (["--rate", "-1"], "--rate must be >= 0")):
-        out = subprocess.run([sys.executable, "-m", "ivrl_ros.nodes.replay", str(tmp_path / "b"),
-                              *args], env=_env(procs.unique_domain_id(os.getpid() + 75)),
-                             cwd=str(REPO), capture_output=True, text=True, timeout=60)
+    for args, says in (
+        (["--topics", "(["], "bad topic regular expression '(['"),
+        (["--rate", "-1"], "--rate must be >= 0"),
+    ):
+        out = subprocess.run(
+            [sys.executable, "-m", "ivrl_ros.nodes.replay", str(tmp_path / "b"), *args],
+            env=_env(procs.unique_domain_id(os.getpid() + 75)),
+            cwd=str(REPO),
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert out.returncode != 0 and says in out.stderr, out.stderr

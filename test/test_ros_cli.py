@@ -1,4 +1,5 @@
 """Every node executable answers --help without starting ROS (entry points are module mains)."""
+
 from __future__ import annotations
 
 import os
@@ -11,18 +12,30 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("module, expect", [
-    ("agent_node", ["agent_index", "backend", "checkpoint", "greedy", "mode"]),
-    ("arena_node", ["scenario", "step_timeout", "control_rate", "wait_for_agents"]),
-    ("central_trainer", ["algorithm", "batch_episodes", "resume", "init_checkpoint", "--resume"]),
-    ("team", ["--duration", "--episodes", "--scenario", "--mode", "--backend", "--record"]),
-    ("recorder", ["--output", "--topics", "--exclude", "--scenario"]),
-    ("replay", ["--rate", "--topics", "--wait-subscribers"]),
-])
+@pytest.mark.parametrize(
+    "module, expect",
+    [
+        ("agent_node", ["agent_index", "backend", "checkpoint", "greedy", "mode"]),
+        ("arena_node", ["scenario", "step_timeout", "control_rate", "wait_for_agents"]),
+        (
+            "central_trainer",
+            ["algorithm", "batch_episodes", "resume", "init_checkpoint", "--resume"],
+        ),
+        ("team", ["--duration", "--episodes", "--scenario", "--mode", "--backend", "--record"]),
+        ("recorder", ["--output", "--topics", "--exclude", "--scenario"]),
+        ("replay", ["--rate", "--topics", "--wait-subscribers"]),
+    ],
+)
 def test_help_without_ros(module, expect):
     env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID="0")
-    out = subprocess.run([sys.executable, "-m", f"ivrl_ros.nodes.{module}", "--help"], env=env,
-                         capture_output=True, text=True, timeout=60, cwd=str(REPO))
+    out = subprocess.run(
+        [sys.executable, "-m", f"ivrl_ros.nodes.{module}", "--help"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=str(REPO),
+    )
     assert out.returncode == 0, out.stderr
     for word in expect:
         assert word in out.stdout, (word, out.stdout)
@@ -31,15 +44,20 @@ def test_help_without_ros(module, expect):
 
 def test_entry_points_are_module_mains():
     import importlib
+
     for module in ("agent_node", "arena_node", "central_trainer", "team"):
         assert callable(importlib.import_module(f"ivrl_ros.nodes.{module}").main)
 
 
-@pytest.mark.parametrize("module, name", [("agent_node", "agent"), ("arena_node", "arena"),
-                                          ("central_trainer", "central_trainer")])
+@pytest.mark.parametrize(
+    "module, name",
+    [("agent_node", "agent"), ("arena_node", "arena"), ("central_trainer", "central_trainer")],
+)
 def test_params_files_list_exactly_the_declared_parameters(module, name):
     import importlib
+
     import yaml
+
     data = yaml.safe_load((REPO / "config" / "nodes" / f"{name}.yaml").read_text())
     keys = set(data["/**"]["ros__parameters"])
     declared = {p.name for p in importlib.import_module(f"ivrl_ros.nodes.{module}").PARAMS}
@@ -47,11 +65,20 @@ def test_params_files_list_exactly_the_declared_parameters(module, name):
 
 
 def test_unknown_parameter_is_an_error():
-    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID="0",
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    out = subprocess.run([sys.executable, "-m", "ivrl_ros.nodes.arena_node", "--ros-args",
-                          "-p", "secnario:=x"], env=env, capture_output=True, text=True,
-                         timeout=60, cwd=str(REPO))
+    env = dict(
+        os.environ,
+        PYTHONPATH=str(REPO),
+        ROS_DOMAIN_ID="0",
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    )
+    out = subprocess.run(
+        [sys.executable, "-m", "ivrl_ros.nodes.arena_node", "--ros-args", "-p", "secnario:=x"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=str(REPO),
+    )
     assert out.returncode != 0
     assert "unknown parameter(s) secnario for arena" in out.stderr
 
@@ -62,6 +89,7 @@ NODE_MODULES = {"agent_node": "agent", "arena_node": "arena", "central_trainer":
 
 def _params(module: str):
     import importlib
+
     return importlib.import_module(f"ivrl_ros.nodes.{module}").PARAMS
 
 
@@ -69,6 +97,7 @@ def _params(module: str):
 def test_params_files_hold_the_declared_defaults(module, name):
     """The shipped params files are the declared defaults written out (PARAMS is the source)."""
     import yaml
+
     data = yaml.safe_load((REPO / "config" / "nodes" / f"{name}.yaml").read_text())
     values = data["/**"]["ros__parameters"]
     for p in _params(module):
@@ -78,21 +107,25 @@ def test_params_files_hold_the_declared_defaults(module, name):
 @pytest.mark.parametrize("module", sorted(NODE_MODULES))
 def test_docs_parameter_tables_are_rendered_from_params(module):
     from ivrl_ros.nodes.cli import param_table
+
     docs = (REPO / "docs" / "topics.md").read_text()
     section = docs.split(f"\n### {module}\n", 1)[1].split("\n### ", 1)[0]
     assert param_table(_params(module)) in section, (
         f"docs/topics.md '### {module}' table differs from {module}.PARAMS; paste:\n"
-        + param_table(_params(module)))
+        + param_table(_params(module))
+    )
 
 
 def test_team_options_mirror_node_params():
     """Every option team forwards to a node has that parameter's default and help, and every
     node that receives it declares the same default (else the team would change one silently)."""
     from ivrl_ros.nodes import team
+
     actions = {a.option_strings[0]: a for a in team.build_parser()._actions if a.option_strings}
     for f in team.FORWARDED:
-        declared = [next(p for p in _params(team.NODES[n].executable) if p.name == f.name)
-                    for n in f.nodes]
+        declared = [
+            next(p for p in _params(team.NODES[n].executable) if p.name == f.name) for n in f.nodes
+        ]
         assert len({repr(p.default) for p in declared}) == 1, (f.name, declared)
         a = actions[declared[0].flag]
         assert a.default == declared[0].default and a.help.startswith(declared[0].help)
@@ -105,11 +138,18 @@ def test_team_options_mirror_node_params():
 
 def test_team_help_shows_params_defaults_and_help():
     env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID="0")
-    out = subprocess.run([sys.executable, "-m", "ivrl_ros.nodes.team", "--help"], env=env,
-                         capture_output=True, text=True, timeout=60, cwd=str(REPO))
+    out = subprocess.run(
+        [sys.executable, "-m", "ivrl_ros.nodes.team", "--help"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=str(REPO),
+    )
     assert out.returncode == 0, out.stderr
     text = " ".join(out.stdout.split())  # argparse wraps lines
     from ivrl_ros.nodes import team
+
     for f in team.FORWARDED:
         p = f.param()
         assert f"{p.flag} " in text and " ".join(p.help.split()) in text, p.name
@@ -119,11 +159,28 @@ def test_team_help_shows_params_defaults_and_help():
 
 def test_team_passes_each_option_to_the_nodes_that_declare_it(tmp_path):
     from ivrl_ros.nodes import team
+
     saved = dict(os.environ)  # Team exports its ROS domain into this process
     try:
-        t = team.Team(team.build_parser().parse_args([
-            "--run-dir", str(tmp_path), "--domain-id", "7", "--seed", "3", "--mode", "free",
-            "--step-timeout", "0.25", "--greedy", "--batch-episodes", "2"]))
+        t = team.Team(
+            team.build_parser().parse_args(
+                [
+                    "--run-dir",
+                    str(tmp_path),
+                    "--domain-id",
+                    "7",
+                    "--seed",
+                    "3",
+                    "--mode",
+                    "free",
+                    "--step-timeout",
+                    "0.25",
+                    "--greedy",
+                    "--batch-episodes",
+                    "2",
+                ]
+            )
+        )
         arena, agent, trainer = t.cmd("arena"), t.cmd("ugv_0"), t.cmd("trainer", resume=True)
     finally:
         os.environ.clear()
@@ -136,10 +193,19 @@ def test_team_passes_each_option_to_the_nodes_that_declare_it(tmp_path):
 
 
 def test_a_value_outside_the_declared_choices_is_an_error():
-    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID="0",
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    out = subprocess.run([sys.executable, "-m", "ivrl_ros.nodes.arena_node", "--ros-args",
-                          "-p", "mode:=fast"], env=env, capture_output=True, text=True,
-                         timeout=60, cwd=str(REPO))
+    env = dict(
+        os.environ,
+        PYTHONPATH=str(REPO),
+        ROS_DOMAIN_ID="0",
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    )
+    out = subprocess.run(
+        [sys.executable, "-m", "ivrl_ros.nodes.arena_node", "--ros-args", "-p", "mode:=fast"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=str(REPO),
+    )
     assert out.returncode != 0
     assert "parameter mode must be one of ('lockstep', 'free'), got 'fast'" in out.stderr

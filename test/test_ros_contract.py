@@ -3,6 +3,7 @@
 The assembler test feeds it the records a real arena + agents would publish, shuffled, and checks
 the assembled episode against what was played.
 """
+
 from __future__ import annotations
 
 import array
@@ -12,12 +13,13 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from std_msgs.msg import Float32MultiArray, Int32MultiArray
 
 import sim
-from ivrl_ros.nodes import contract as tc
 from ivrl_ros.learning.episodes import batch_from_episodes
+from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes.assembler import EpisodeAssembler
 from ivrl_ros.nodes.lockstep import BadAction, LateAction, StepGate
 
@@ -37,16 +39,19 @@ def test_obs_roundtrip_and_layout_label():
     np.testing.assert_array_equal(rec.avail, avail)
 
 
-@pytest.mark.parametrize("mutate, error", [
-    (lambda d: d[:-1], "expected 14 floats, got 13"),
-    (lambda d: d + [0.0], "expected 14 floats, got 15"),
-    (lambda d: d[:4] + [float("nan")] + d[5:], "non-finite"),
-    (lambda d: [-1.0] + d[1:], "non-negative integers"),
-    (lambda d: [0.5] + d[1:], "non-negative integers"),
-    (lambda d: d[:2] + [2.0] + d[3:], "final flag"),
-    (lambda d: d[:-1] + [0.5], "avail mask must be 0/1"),
-    (lambda d: d[:-A] + [0.0] * A, "no available action"),
-])
+@pytest.mark.parametrize(
+    "mutate, error",
+    [
+        (lambda d: d[:-1], "expected 14 floats, got 13"),
+        (lambda d: d + [0.0], "expected 14 floats, got 15"),
+        (lambda d: d[:4] + [float("nan")] + d[5:], "non-finite"),
+        (lambda d: [-1.0] + d[1:], "non-negative integers"),
+        (lambda d: [0.5] + d[1:], "non-negative integers"),
+        (lambda d: d[:2] + [2.0] + d[3:], "final flag"),
+        (lambda d: d[:-1] + [0.5], "avail mask must be 0/1"),
+        (lambda d: d[:-A] + [0.0] * A, "no available action"),
+    ],
+)
 def test_obs_decode_rejects_with_specific_error(mutate, error):
     good = list(tc.encode_obs(1, 2, False, np.zeros(D, np.float32), np.ones(A, np.int8)).data)
     msg = Float32MultiArray(data=mutate(good))
@@ -69,11 +74,18 @@ def test_action_step_needs_blob_roundtrip():
     assert (a.episode, a.step, a.action, a.policy_version) == (4, 9, 6, 12)
     with pytest.raises(tc.ContractError, match="expected 4 ints"):
         tc.decode_action(Int32MultiArray(data=[1, 2, 3]))
-    r = tc.StepRecord(2, 5, 1.5, True, True, False, 3, 1, np.array([1, 2, 0]),
-                      np.array([False, True, False]))
+    r = tc.StepRecord(
+        2, 5, 1.5, True, True, False, 3, 1, np.array([1, 2, 0]), np.array([False, True, False])
+    )
     r2 = tc.decode_step(tc.encode_step(r), 3)
-    assert (r2.episode, r2.step, r2.reward, r2.done, r2.battle_won, r2.enemies_killed) == \
-        (2, 5, 1.5, True, True, 3)
+    assert (r2.episode, r2.step, r2.reward, r2.done, r2.battle_won, r2.enemies_killed) == (
+        2,
+        5,
+        1.5,
+        True,
+        True,
+        3,
+    )
     np.testing.assert_array_equal(r2.actions, [1, 2, 0])
     np.testing.assert_array_equal(r2.fallback, [False, True, False])
     w = np.array([0.1, 0.2, 0.7], np.float32)
@@ -100,7 +112,9 @@ def test_worlds_prefix_every_arena_and_robot_topic():
 
 def test_qos_by_mode():
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
     from ivrl_ros.nodes import qos
+
     assert qos.LATCHED_QOS.durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert qos.LATCHED_QOS.depth == 1
     assert qos.step_qos("lockstep").reliability == ReliabilityPolicy.RELIABLE
@@ -112,12 +126,13 @@ def test_qos_by_mode():
 def test_codecs_import_no_ros_client_library():
     """The layouts and codecs load without rclpy (a fresh interpreter, so nothing is cached);
     only the QoS profiles need it."""
-    code = ("import sys\n"
-            "import ivrl_ros.nodes.contract, ivrl_ros.nodes.lockstep\n"
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy')\n"
-            "print(bad); sys.exit(bool(bad))")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=120)
+    code = (
+        "import sys\n"
+        "import ivrl_ros.nodes.contract, ivrl_ros.nodes.lockstep\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy')\n"
+        "print(bad); sys.exit(bool(bad))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
 
 
@@ -125,8 +140,7 @@ def test_step_record_done_covers_time_limit_ends():
     """``done`` means the episode is over for any reason (``episode_limit`` says which); it is
     the wire label's name too."""
     assert "done" in tc.STEP_FIELDS and "terminated" not in tc.step_label(2)
-    r = tc.StepRecord(0, 9, 0.0, True, False, True, 0, 0, np.zeros(2, np.int64),
-                      np.zeros(2, bool))
+    r = tc.StepRecord(0, 9, 0.0, True, False, True, 0, 0, np.zeros(2, np.int64), np.zeros(2, bool))
     r2 = tc.decode_step(tc.encode_step(r), 2)
     assert r2.done and r2.episode_limit and not r2.battle_won
 
@@ -166,14 +180,17 @@ def test_gate_timeout_falls_back_to_stop():
     np.testing.assert_array_equal(res.fallback, [False, True, True])
 
 
-@pytest.mark.parametrize("args, error", [
-    ((0, 0, 4, 99), "unknown action id 99"),
-    ((0, 0, 5, 2), "arena is at episode 0 step 4"),
-    ((0, 1, 4, 2), "arena is at episode 0 step 4"),
-    ((1, 0, 4, 2), "for dead robot 1"),
-    ((0, 0, 4, 0), "not available"),
-    ((7, 0, 4, 2), "unknown robot index 7"),
-])
+@pytest.mark.parametrize(
+    "args, error",
+    [
+        ((0, 0, 4, 99), "unknown action id 99"),
+        ((0, 0, 5, 2), "arena is at episode 0 step 4"),
+        ((0, 1, 4, 2), "arena is at episode 0 step 4"),
+        ((1, 0, 4, 2), "for dead robot 1"),
+        ((0, 0, 4, 0), "not available"),
+        ((7, 0, 4, 2), "unknown robot index 7"),
+    ],
+)
 def test_gate_rejects_bad_actions(args, error):
     g = _gate((True, False, True))
     with pytest.raises(BadAction, match=error):
@@ -210,11 +227,25 @@ def _play(scenario="heterogeneous_melee", seed=5, fallback_at=None, version=0):
         obs, state, avail = env.get_obs(), env.get_state(), env.get_avail_actions()
         truth["obs"].append(obs.copy()), truth["state"].append(state.copy())
         truth["avail"].append(avail.copy())
-        recs.append(("state", None, tc.decode_state(tc.encode_state(0, t, done, state),
-                                                    info["state_shape"])))
+        recs.append(
+            (
+                "state",
+                None,
+                tc.decode_state(tc.encode_state(0, t, done, state), info["state_shape"]),
+            )
+        )
         for i in range(n):
-            recs.append(("obs", i, tc.decode_obs(tc.encode_obs(0, t, done, obs[i], avail[i]),
-                                                 info["obs_shape"], info["n_actions"])))
+            recs.append(
+                (
+                    "obs",
+                    i,
+                    tc.decode_obs(
+                        tc.encode_obs(0, t, done, obs[i], avail[i]),
+                        info["obs_shape"],
+                        info["n_actions"],
+                    ),
+                )
+            )
         if done:
             break
         acts = np.array([rng.choice(np.flatnonzero(avail[i])) for i in range(n)])
@@ -232,9 +263,24 @@ def _play(scenario="heterogeneous_melee", seed=5, fallback_at=None, version=0):
         truth["actions"].append(acts), truth["util"].append(u.copy()), truth["rew"].append(r)
         for i in range(n):
             recs.append(("utility", i, tc.VectorRecord(0, t, u[i].copy())))
-        recs.append(("step", None, tc.StepRecord(0, t, r, done, inf["battle_won"],
-                                                inf["episode_limit"], inf["enemies_killed"],
-                                                inf["allies_dead"], acts, fb)))
+        recs.append(
+            (
+                "step",
+                None,
+                tc.StepRecord(
+                    0,
+                    t,
+                    r,
+                    done,
+                    inf["battle_won"],
+                    inf["episode_limit"],
+                    inf["enemies_killed"],
+                    inf["allies_dead"],
+                    acts,
+                    fb,
+                ),
+            )
+        )
         t += 1
     return info, recs, truth
 
@@ -248,8 +294,14 @@ def _feed(asm, recs, now=0.0):
 
 
 def _asm(info, **kw):
-    return EpisodeAssembler(info["n_agents"], info["obs_shape"], info["n_actions"],
-                            info["state_shape"], info["n_needs"], **kw)
+    return EpisodeAssembler(
+        info["n_agents"],
+        info["obs_shape"],
+        info["n_actions"],
+        info["state_shape"],
+        info["n_needs"],
+        **kw,
+    )
 
 
 def test_assembler_joins_shuffled_records_exactly():
@@ -258,7 +310,7 @@ def test_assembler_joins_shuffled_records_exactly():
     asm = _asm(info)
     _feed(asm, recs[: len(recs) // 2])
     assert asm.poll(0.0) == ([], [])
-    _feed(asm, recs[len(recs) // 2:])
+    _feed(asm, recs[len(recs) // 2 :])
     eps, drops = asm.poll(0.0)
     assert drops == [] and len(eps) == 1
     ep = eps[0]
@@ -306,6 +358,7 @@ def test_assembled_episodes_feed_every_learner(algorithm):
     """The batch the trainer builds from topics is exactly the learner's Batch format."""
     from ivrl_ros.learning.learner import make_learner
     from ivrl_ros.learning.training_state import new_actor
+
     eps = []
     for seed in (5, 6):
         info, recs, _ = _play(seed=seed)
@@ -333,9 +386,15 @@ def test_gate_repeated_answer_after_the_step_is_not_an_error():
 
 def test_recorder_ready_round_trips_and_malformed_ones_are_refused():
     from std_msgs.msg import String
+
     msg = tc.encode_recorder_ready("/ivrl_record", ["/arena/step", "/ugv_0/obs"])
     assert tc.decode_recorder_ready(msg) == ("/ivrl_record", ["/arena/step", "/ugv_0/obs"])
-    for data in ('{"node": "/r", "topics": 5}', '{"topics": ["/a"]}',
-                 '{"node": "/r", "topics": ["/a", 3]}', '["/a"]', 'not json'):
+    for data in (
+        '{"node": "/r", "topics": 5}',
+        '{"topics": ["/a"]}',
+        '{"node": "/r", "topics": ["/a", 3]}',
+        '["/a"]',
+        "not json",
+    ):
         with pytest.raises(tc.ContractError, match="recorder ready"):
             tc.decode_recorder_ready(String(data=data))

@@ -1,4 +1,5 @@
 """The project's Fast DDS profile reaches every node process, and a user's own profile wins."""
+
 from pathlib import Path
 
 from ivrl_ros.nodes import procs
@@ -12,7 +13,8 @@ def test_node_environments_use_the_project_profile_unless_told_otherwise():
     text = Path(PROFILES_FILE).read_text()
     weights_reader = text.split('<data_reader profile_name="/trainer/weights">', 1)[1]
     assert weights_reader.split("</data_reader>")[0].strip() == (
-        "<historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>")      # the topic with large samples
+        "<historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>"
+    )  # the topic with large samples
     mine = use_project_profile({"FASTRTPS_DEFAULT_PROFILES_FILE": "/etc/my_profile.xml"})
     assert mine == {"FASTRTPS_DEFAULT_PROFILES_FILE": "/etc/my_profile.xml"}
     assert use_project_profile({"IVRL_DDS_PROFILE": "off"}) == {"IVRL_DDS_PROFILE": "off"}

@@ -3,6 +3,7 @@ node processes (issue 9): after each fuzzed message the node is alive, it answer
 message correctly, what it refused it logged with a specific error (never the callback guard's
 "unexpected error"), and its memory stays within a bound. Examples are few so the file runs in
 about two minutes."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -11,40 +12,64 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from rcl_interfaces.msg import Log
-from std_msgs.msg import (Float32MultiArray, Int32MultiArray, MultiArrayDimension, String,
-                          UInt8MultiArray)
+from scripted_team import ScriptedTeam
+from std_msgs.msg import (
+    Float32MultiArray,
+    Int32MultiArray,
+    MultiArrayDimension,
+    String,
+    UInt8MultiArray,
+)
+from test_ros_agent import SCENARIO, Rig
+from test_ros_hardening import rss_mb
 
 import sim
 from ivrl_ros.learning.training_state import TrainingState, new_actor
-from ivrl_ros.nodes import contract as tc, procs, qos
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import procs, qos
 from ivrl_ros.nodes.probe import Probe
-from scripted_team import ScriptedTeam
-from test_ros_agent import SCENARIO, Rig
-from test_ros_hardening import rss_mb
 
 pytestmark = pytest.mark.timeout(400)
 REPO = Path(__file__).resolve().parents[1]
 INFO = sim.make_env(SCENARIO).get_env_info()
-D, A, N, K, S = (INFO["obs_shape"], INFO["n_actions"], INFO["n_agents"], INFO["n_needs"],
-                 INFO["state_shape"])
-FUZZ = settings(max_examples=15, deadline=None, derandomize=True,
-                suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                       HealthCheck.too_slow, HealthCheck.data_too_large])
+D, A, N, K, S = (
+    INFO["obs_shape"],
+    INFO["n_actions"],
+    INFO["n_agents"],
+    INFO["n_needs"],
+    INFO["state_shape"],
+)
+FUZZ = settings(
+    max_examples=15,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[
+        HealthCheck.function_scoped_fixture,
+        HealthCheck.too_slow,
+        HealthCheck.data_too_large,
+    ],
+)
 RSS_GROWTH_MB = 60
 UNEXPECTED = "unexpected error"
 
 # -- strategies ---------------------------------------------------------------------------------
-nasty_float = st.one_of(st.floats(width=32), st.sampled_from([3.4e38, -3.4e38, 1e6, 1.5e6, 0.0,
-                                                              float("nan"), float("inf")]))
-nasty_int = st.one_of(st.integers(-2 ** 31, 2 ** 31 - 1),
-                      st.sampled_from([0, 1, -1, 2 ** 24 - 1, 2 ** 24, 2 ** 31 - 1, -2 ** 31]))
+nasty_float = st.one_of(
+    st.floats(width=32),
+    st.sampled_from([3.4e38, -3.4e38, 1e6, 1.5e6, 0.0, float("nan"), float("inf")]),
+)
+nasty_int = st.one_of(
+    st.integers(-(2**31), 2**31 - 1),
+    st.sampled_from([0, 1, -1, 2**24 - 1, 2**24, 2**31 - 1, -(2**31)]),
+)
 
 
 def f32_msg(values, label="fuzz") -> Float32MultiArray:
-    m = Float32MultiArray(data=[float(np.float32(v)) if np.isfinite(v) else float(v)
-                                for v in values])
+    m = Float32MultiArray(
+        data=[float(np.float32(v)) if np.isfinite(v) else float(v) for v in values]
+    )
     m.layout.dim = [MultiArrayDimension(label=label, size=len(values), stride=len(values))]
     return m
 
@@ -56,18 +81,22 @@ def record(draw, n: int):
         return draw(st.lists(nasty_float, max_size=2 * n + 5))
     vals = draw(st.lists(st.sampled_from([0.0, 1.0, 0.5]), min_size=n, max_size=n))
     for _ in range(draw(st.integers(1, 4))):
-        vals[draw(st.integers(0, n - 1))] = draw(st.one_of(nasty_float,
-                                                          nasty_int.map(float)))
+        vals[draw(st.integers(0, n - 1))] = draw(st.one_of(nasty_float, nasty_int.map(float)))
     return vals
 
 
 json_text = st.one_of(
     st.text(max_size=60),
-    st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False)
-                 | st.text(max_size=10),
-                 lambda c: st.lists(c, max_size=4) | st.dictionaries(st.text(max_size=8), c,
-                                                                      max_size=4),
-                 max_leaves=10).map(lambda o: __import__("json").dumps(o)))
+    st.recursive(
+        st.none()
+        | st.booleans()
+        | st.integers()
+        | st.floats(allow_nan=False)
+        | st.text(max_size=10),
+        lambda c: st.lists(c, max_size=4) | st.dictionaries(st.text(max_size=8), c, max_size=4),
+        max_leaves=10,
+    ).map(lambda o: __import__("json").dumps(o)),
+)
 
 
 # -- agent_node ---------------------------------------------------------------------------------
@@ -111,8 +140,11 @@ def test_agent_obs(agent, values):
         rec = tc.decode_action(m)
         agent.episode, agent.step = max((agent.episode, agent.step), (rec.episode, rec.step))
     if not answers:
-        agent.probe.wait_for(lambda: agent_logged_since(agent, n_logs), 10,
-                             "a specific error for the refused observation")
+        agent.probe.wait_for(
+            lambda: agent_logged_since(agent, n_logs),
+            10,
+            "a specific error for the refused observation",
+        )
     if agent.step >= 70 or agent.episode >= tc.FLOAT_INT_LIMIT - 2:
         agent.episode, agent.step = agent.episode + 1, -1
     if agent.episode >= tc.FLOAT_INT_LIMIT - 2:  # a fuzzed id at the top: the arena resets it
@@ -134,7 +166,7 @@ def blob_bytes(draw):
         b[off] = draw(st.integers(0, 255)) ^ (b[off] or 1)
         return bytes(b)
     if kind == "truncate":
-        return bytes(b[:draw(st.integers(0, len(b) - 1))])
+        return bytes(b[: draw(st.integers(0, len(b) - 1))])
     off = draw(st.integers(92, len(b) - 1))
     b[off] ^= 1 << draw(st.integers(0, 7))
     return bytes(b)
@@ -159,19 +191,30 @@ def test_agent_actor_spec(agent, text):
 
 
 @settings(FUZZ, max_examples=10)
-@given(event=st.one_of(json_text, st.builds(lambda e: __import__("json").dumps(
-    {"event": "start", "episode": e}), st.one_of(nasty_int, st.booleans(), st.floats(),
-                                                 st.text(max_size=3)))))
+@given(
+    event=st.one_of(
+        json_text,
+        st.builds(
+            lambda e: __import__("json").dumps({"event": "start", "episode": e}),
+            st.one_of(nasty_int, st.booleans(), st.floats(), st.text(max_size=3)),
+        ),
+    )
+)
 def test_agent_episode_events(agent, event):
     import json
+
     agent.episode_pub.publish(String(data=event))
     agent.probe.spin(0.1)
     try:
         ev = json.loads(event)
     except ValueError:
         ev = None
-    if (isinstance(ev, dict) and ev.get("event") == "start" and type(ev.get("episode")) is int
-            and 0 <= ev["episode"] < tc.FLOAT_INT_LIMIT):
+    if (
+        isinstance(ev, dict)
+        and ev.get("event") == "start"
+        and type(ev.get("episode")) is int
+        and 0 <= ev["episode"] < tc.FLOAT_INT_LIMIT
+    ):
         agent.episode, agent.step = ev["episode"], -1  # the agent follows the arena's clock
         if agent.episode >= tc.FLOAT_INT_LIMIT - 2:
             agent.episode_pub.publish(tc.encode_json({"event": "start", "episode": 0}))
@@ -194,13 +237,23 @@ def test_agent_memory_after_fuzzing(agent):
 @pytest.fixture(scope="module")
 def arena(tmp_path_factory):
     from test_ros_arena import make_rig
+
     nodes, probe = make_rig(tmp_path_factory.mktemp("fuzz_arena"), 57)
     team = ScriptedTeam(probe, D, A, K, needs=False)
     for r in INFO["agent_names"]:
         team.join(r)
     steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
-    nodes.start("arena", "arena_node", "--ros-args", "-p", f"scenario:={SCENARIO}",
-                "-p", "step_timeout:=0.3", "-p", "wait_for_agents:=20.0")
+    nodes.start(
+        "arena",
+        "arena_node",
+        "--ros-args",
+        "-p",
+        f"scenario:={SCENARIO}",
+        "-p",
+        "step_timeout:=0.3",
+        "-p",
+        "wait_for_agents:=20.0",
+    )
     try:
         probe.wait_for(lambda: len(steps) > 3, 90, "the first steps")
         nodes.rss0 = rss_mb(nodes.procs["arena"].pid)
@@ -211,9 +264,13 @@ def arena(tmp_path_factory):
 
 
 @FUZZ
-@given(robot=st.integers(0, N - 1), values=st.one_of(
-    st.lists(nasty_int, max_size=8),
-    st.tuples(st.integers(0, 3), st.integers(0, 90), nasty_int, nasty_int).map(list)))
+@given(
+    robot=st.integers(0, N - 1),
+    values=st.one_of(
+        st.lists(nasty_int, max_size=8),
+        st.tuples(st.integers(0, 3), st.integers(0, 90), nasty_int, nasty_int).map(list),
+    ),
+)
 def test_arena_actions(arena, robot, values):
     nodes, probe, team, steps = arena
     name = INFO["agent_names"][robot]
@@ -228,9 +285,16 @@ def test_arena_actions(arena, robot, values):
     e = tc.decode_step(steps[-1], N).episode
     fits = len(values) == 4 and values[0] == e
     if not fits:
-        probe.wait_for(lambda: len(probe.logs("arena", Log.ERROR)) > n_err
-                       or len(values) == 4 and min(values) >= 0 and values[2] == 0, 10,
-                       "the refusal")
+        probe.wait_for(
+            lambda: (
+                len(probe.logs("arena", Log.ERROR)) > n_err
+                or len(values) == 4
+                and min(values) >= 0
+                and values[2] == 0
+            ),
+            10,
+            "the refusal",
+        )
 
 
 def test_arena_memory_after_fuzzing(arena):
@@ -254,16 +318,32 @@ def trainer(tmp_path_factory):
     weights = probe.listen(tc.TRAINER_WEIGHTS, UInt8MultiArray, qos.LATCHED_QOS)
     topics = {}
     for r in INFO["agent_names"]:
-        for name, typ in ((tc.OBS, Float32MultiArray), (tc.ACTION, Int32MultiArray),
-                          (tc.NEEDS, Float32MultiArray), (tc.UTILITY, Float32MultiArray)):
+        for name, typ in (
+            (tc.OBS, Float32MultiArray),
+            (tc.ACTION, Int32MultiArray),
+            (tc.NEEDS, Float32MultiArray),
+            (tc.UTILITY, Float32MultiArray),
+        ):
             t = tc.robot_topic(r, name)
             topics[t] = probe.publisher(t, typ, qos.LOCKSTEP_QOS)
     for t in (tc.ARENA_STATE, tc.ARENA_STEP):
         topics[t] = probe.publisher(t, Float32MultiArray, qos.LOCKSTEP_QOS)
     topics[tc.ARENA_EPISODE] = probe.publisher(tc.ARENA_EPISODE, String, qos.EVENTS_QOS)
-    nodes.start("trainer", "central_trainer", "--ros-args", "-p", f"scenario:={SCENARIO}",
-                "-p", "batch_episodes:=1000", "-p", f"checkpoint_path:={tmp / 'ck.pt'}",
-                "-p", f"episode_dump_dir:={dump}", "-p", "grace_seconds:=1.0")
+    nodes.start(
+        "trainer",
+        "central_trainer",
+        "--ros-args",
+        "-p",
+        f"scenario:={SCENARIO}",
+        "-p",
+        "batch_episodes:=1000",
+        "-p",
+        f"checkpoint_path:={tmp / 'ck.pt'}",
+        "-p",
+        f"episode_dump_dir:={dump}",
+        "-p",
+        "grace_seconds:=1.0",
+    )
     try:
         probe.wait_for(lambda: weights, 120, "the trainer's weights")
         for t in topics:
@@ -275,8 +355,13 @@ def trainer(tmp_path_factory):
         probe.close()
 
 
-PER_STEP = [("obs", 3 + D + A), ("needs", 3 + K), ("utility", 2 + K), ("state", 3 + S),
-            ("step", 2 + len(tc.STEP_FIELDS) + 2 * N)]
+PER_STEP = [
+    ("obs", 3 + D + A),
+    ("needs", 3 + K),
+    ("utility", 2 + K),
+    ("state", 3 + S),
+    ("step", 2 + len(tc.STEP_FIELDS) + 2 * N),
+]
 
 
 def _topic(kind, robot):
@@ -284,8 +369,9 @@ def _topic(kind, robot):
         return tc.ARENA_STATE
     if kind == "step":
         return tc.ARENA_STEP
-    return tc.robot_topic(INFO["agent_names"][robot], {"obs": tc.OBS, "needs": tc.NEEDS,
-                                                       "utility": tc.UTILITY}[kind])
+    return tc.robot_topic(
+        INFO["agent_names"][robot], {"obs": tc.OBS, "needs": tc.NEEDS, "utility": tc.UTILITY}[kind]
+    )
 
 
 @FUZZ
@@ -309,19 +395,24 @@ def test_trainer_per_step_topics(trainer, data):
 def test_trainer_still_assembles_a_valid_episode_and_memory_is_bounded(trainer):
     """After the fuzzing, one valid episode sent record by record is assembled exactly."""
     from test_ros_contract import _play
+
     nodes, probe, dump = trainer
     _, recs, truth = _play(seed=1)
     e = 12_000_000
     for kind, i, r in recs:
         r = dataclasses.replace(r, episode=e)
         if kind == "obs":
-            probe.publish(_topic("obs", i), tc.encode_obs(e, r.step, r.final, r.obs,
-                                                          r.avail.astype(np.float32)))
+            probe.publish(
+                _topic("obs", i),
+                tc.encode_obs(e, r.step, r.final, r.obs, r.avail.astype(np.float32)),
+            )
         elif kind == "state":
             probe.publish(tc.ARENA_STATE, tc.encode_state(e, r.step, bool(r.extra), r.values))
         elif kind == "action":
-            probe.publish(tc.robot_topic(INFO["agent_names"][i], tc.ACTION),
-                          tc.encode_action(e, r.step, r.action, r.policy_version))
+            probe.publish(
+                tc.robot_topic(INFO["agent_names"][i], tc.ACTION),
+                tc.encode_action(e, r.step, r.action, r.policy_version),
+            )
         elif kind == "needs":
             probe.publish(_topic("needs", i), tc.encode_needs(e, r.step, 0, r.values))
         elif kind == "utility":

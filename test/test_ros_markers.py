@@ -1,6 +1,7 @@
 """Needs you can watch: /arena/markers of a real arena_node process carry each live robot's needs
 bar chart (the weights its agent published), the mission's targets and charging station, and a
 legend; the episode frames (sim.render, the GIF) draw the same."""
+
 from __future__ import annotations
 
 import os
@@ -8,13 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scripted_team import ScriptedTeam
 from std_msgs.msg import Float32MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
 import sim
-from ivrl_ros.nodes import contract as tc, procs, qos, world
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import procs, qos, world
 from ivrl_ros.nodes.probe import Probe
-from scripted_team import ScriptedTeam
 from sim.render import NEED_COLOURS, STATION_COLOUR, TARGET_COLOURS, need_colour, render_env
 
 pytestmark = pytest.mark.timeout(180)
@@ -44,23 +46,36 @@ def test_markers_show_needs_targets_station_and_a_legend(tmp_path):
             team.join(r)
         markers = probe.listen(tc.ARENA_MARKERS, MarkerArray, qos.VIZ_QOS)
         steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
-        nodes.start("arena", "arena_node", "--ros-args", "-p", f"scenario:={SCENARIO}",
-                    "-p", "wait_for_agents:=30.0", "-p", "step_timeout:=1.0")
+        nodes.start(
+            "arena",
+            "arena_node",
+            "--ros-args",
+            "-p",
+            f"scenario:={SCENARIO}",
+            "-p",
+            "wait_for_agents:=30.0",
+            "-p",
+            "step_timeout:=1.0",
+        )
 
         def bars(m: MarkerArray) -> list[Marker]:
             return [x for x in m.markers if x.ns == "needs"]
+
         # every live robot's K bars (a robot's first needs record reaches the arena after the
         # step it belongs to, so the bars appear from the next frame on), and a step record:
         # the arena publishes a topic only once it has a reader, and the two topics' readers
         # are discovered in no fixed order (once, under load, the bars came first)
-        probe.wait_for(lambda: steps and markers and len(bars(markers[-1])) == K * len(NAMES),
-                       60, "needs bars of every robot and a step record")
+        probe.wait_for(
+            lambda: steps and markers and len(bars(markers[-1])) == K * len(NAMES),
+            60,
+            "needs bars of every robot and a step record",
+        )
         last = markers[-1]
         assert last.markers[0].action == Marker.DELETEALL  # nothing stale lingers
         assert all(m.header.frame_id == world.FRAME for m in last.markers)
         chart = bars(last)
         for i in range(len(NAMES)):
-            robot_bars = chart[i * K:(i + 1) * K]
+            robot_bars = chart[i * K : (i + 1) * K]
             lengths = np.array([b.scale.y for b in robot_bars]) / world.BAR_LENGTH
             assert np.abs(lengths - _weights(i)).max() < 1e-5
             for k, b in enumerate(robot_bars):
@@ -68,16 +83,21 @@ def test_markers_show_needs_targets_station_and_a_legend(tmp_path):
         targets = [m for m in last.markers if m.ns == "targets"]
         assert len(targets) == sim.make_env(SCENARIO).mission.n_targets
         known = {tuple(round(c, 3) for c in v) for v in TARGET_COLOURS.values()}
-        assert {(round(t.color.r, 3), round(t.color.g, 3), round(t.color.b, 3))
-                for t in targets} <= known
+        assert {
+            (round(t.color.r, 3), round(t.color.g, 3), round(t.color.b, 3)) for t in targets
+        } <= known
         station = [m for m in last.markers if m.ns == "station"]
         assert len(station) == 1
-        assert (station[0].color.r, station[0].color.g, station[0].color.b) == \
-            pytest.approx(STATION_COLOUR)
+        assert (station[0].color.r, station[0].color.g, station[0].color.b) == pytest.approx(
+            STATION_COLOUR
+        )
         legend = {m.text for m in last.markers if m.ns == "legend"}
-        assert {f"need {n}" for n in INFO["need_names"]} | {"target unknown", "target discovered",
-                                                           "target rescued",
-                                                           "charging station"} <= legend
+        assert {f"need {n}" for n in INFO["need_names"]} | {
+            "target unknown",
+            "target discovered",
+            "target rescued",
+            "charging station",
+        } <= legend
     finally:
         nodes.stop_all()
         probe.close()
@@ -93,4 +113,4 @@ def test_frames_draw_the_needs_bars_and_the_legend():
     colours = {tuple(c) for c in frame.reshape(-1, 3).tolist()}
     for k in range(K):
         assert tuple(round(255 * x) for x in NEED_COLOURS[k]) in colours
-    assert (frame[:plain.shape[0]] != plain).any()  # the bars themselves, on the arena
+    assert (frame[: plain.shape[0]] != plain).any()  # the bars themselves, on the arena

@@ -1,21 +1,24 @@
 """agent_node backend:=onnx as a real process over DDS: no torch in the process, the torch
 backend's greedy actions and needs weights, hot swaps from /trainer/policy_onnx, bad blobs."""
+
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from rcl_interfaces.msg import Log
 from std_msgs.msg import UInt8MultiArray
+from test_ros_agent import ROBOT, SCENARIO, Rig
 
 from ivrl_ros.learning import blobs
 from ivrl_ros.learning.onnx_export import export_actor, export_checkpoint
 from ivrl_ros.learning.selection import select
 from ivrl_ros.learning.training_state import TrainingState, new_actor
-from ivrl_ros.nodes import contract as tc, qos
-from test_ros_agent import ROBOT, SCENARIO, Rig
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import qos
 
 pytestmark = pytest.mark.timeout(240)
 KEY = b"onnx-test-key-0123456789abcdef"
@@ -23,8 +26,11 @@ KEY = b"onnx-test-key-0123456789abcdef"
 
 def _mapped_libraries(pid: int) -> set[str]:
     """The shared objects a process has mapped (what it really imported, its children aside)."""
-    return {Path(line.split()[-1]).name for line in Path(f"/proc/{pid}/maps").read_text().splitlines()
-            if ".so" in line}
+    return {
+        Path(line.split()[-1]).name
+        for line in Path(f"/proc/{pid}/maps").read_text().splitlines()
+        if ".so" in line
+    }
 
 
 @pytest.fixture(scope="module")
@@ -38,17 +44,26 @@ def rig(tmp_path_factory):
     export_checkpoint(ck.parent, tmp / "policy.onnx")  # what ivrl_export writes
     (tmp / "key").write_bytes(KEY)
     try:
-        r.add_robot(ROBOT, "backend:=onnx", f"checkpoint:={tmp / 'policy.onnx'}", "greedy:=true",
-                    f"weights_key_file:={tmp / 'key'}")
+        r.add_robot(
+            ROBOT,
+            "backend:=onnx",
+            f"checkpoint:={tmp / 'policy.onnx'}",
+            "greedy:=true",
+            f"weights_key_file:={tmp / 'key'}",
+        )
         yield r
     finally:
         r.close()
 
 
 def _publish_onnx(rig, actor, key=KEY) -> None:
-    rig.onnx_pub.publish(tc.encode_blob(
-        blobs.encode_frame(export_actor(actor), actor.version, key, blobs.ONNX_MAGIC),
-        actor.version, "onnx_blob"))
+    rig.onnx_pub.publish(
+        tc.encode_blob(
+            blobs.encode_frame(export_actor(actor), actor.version, key, blobs.ONNX_MAGIC),
+            actor.version,
+            "onnx_blob",
+        )
+    )
 
 
 def test_onnx_agent_imports_no_torch_and_acts_like_the_torch_backend(rig):
@@ -65,8 +80,9 @@ def test_onnx_agent_imports_no_torch_and_acts_like_the_torch_backend(rig):
         others = [int(np.flatnonzero(av)[0]) for av in rig.env.get_avail_actions()[1:]]
         rig.env.step([a.action] + others)
     libs = _mapped_libraries(rig.nodes.procs[ROBOT].pid)
-    assert any(name.startswith("libonnxruntime") or name.startswith("onnxruntime_pybind")
-               for name in libs), sorted(libs)
+    assert any(
+        name.startswith("libonnxruntime") or name.startswith("onnxruntime_pybind") for name in libs
+    ), sorted(libs)
     assert not [name for name in libs if "torch" in name], sorted(libs)
     assert not rig.probe.logs("agent", Log.ERROR)
 
@@ -74,21 +90,29 @@ def test_onnx_agent_imports_no_torch_and_acts_like_the_torch_backend(rig):
 def test_onnx_hot_swap_and_refused_blobs_keep_the_last_good_policy(rig):
     new = new_actor(SCENARIO, seed=3, version=5)
     _publish_onnx(rig, new)
-    rig.probe.wait_for(lambda: rig.probe.logs("agent", None, "hot-swapped to policy version 5"),
-                       20, "ONNX hot swap")
+    rig.probe.wait_for(
+        lambda: rig.probe.logs("agent", None, "hot-swapped to policy version 5"),
+        20,
+        "ONNX hot swap",
+    )
     assert rig.act()[0].policy_version == 5
-    good = blobs.encode_frame(export_actor(new_actor(SCENARIO, seed=4, version=9)), 9, KEY,
-                              blobs.ONNX_MAGIC)
+    good = blobs.encode_frame(
+        export_actor(new_actor(SCENARIO, seed=4, version=9)), 9, KEY, blobs.ONNX_MAGIC
+    )
     other_env = new_actor("homogeneous_long_range", seed=0, version=9)
     bad = {
-        "signature mismatch": blobs.encode_frame(export_actor(new), 9, b"another-key-0123456789",
-                                                 blobs.ONNX_MAGIC),
-        "unsigned ONNX policy blob": blobs.encode_frame(export_actor(new), 9, None, blobs.ONNX_MAGIC),
+        "signature mismatch": blobs.encode_frame(
+            export_actor(new), 9, b"another-key-0123456789", blobs.ONNX_MAGIC
+        ),
+        "unsigned ONNX policy blob": blobs.encode_frame(
+            export_actor(new), 9, None, blobs.ONNX_MAGIC
+        ),
         "checksum mismatch": good[:-1] + bytes([good[-1] ^ 1]),
         "(a weight blob)": new.weights_blob(KEY),
         "not loadable": blobs.encode_frame(b"\x08\x07not an onnx model", 9, KEY, blobs.ONNX_MAGIC),
-        "does not fit the running policy": blobs.encode_frame(export_actor(other_env), 9, KEY,
-                                                              blobs.ONNX_MAGIC),
+        "does not fit the running policy": blobs.encode_frame(
+            export_actor(other_env), 9, KEY, blobs.ONNX_MAGIC
+        ),
     }
     for error, blob in bad.items():
         rig.onnx_pub.publish(tc.encode_blob(blob, 9, "onnx_blob"))
@@ -96,8 +120,11 @@ def test_onnx_hot_swap_and_refused_blobs_keep_the_last_good_policy(rig):
         assert "rejected ONNX policy blob" in log.msg, log.msg
         assert rig.act()[0].policy_version == 5  # still the last good model
     _publish_onnx(rig, new_actor(SCENARIO, seed=5, version=4))
-    rig.probe.wait_for(lambda: rig.probe.logs("agent", Log.WARN, "ignoring ONNX policy version 4"),
-                       10, "older model")
+    rig.probe.wait_for(
+        lambda: rig.probe.logs("agent", Log.WARN, "ignoring ONNX policy version 4"),
+        10,
+        "older model",
+    )
     assert rig.act()[0].policy_version == 5
     assert rig.nodes.procs[ROBOT].poll() is None
 
@@ -109,9 +136,11 @@ def test_late_onnx_agent_adopts_the_latched_model(rig, tmp_path):
     rig.add_robot("uav_3", "backend:=onnx", f"weights_key_file:={tmp_path / 'key'}")
     # the agent subscribes to its observations once it has the model; its log line comes over
     # /rosout on its own path, so wait for it (an assert here failed once in a loaded CI run)
-    rig.probe.wait_for(lambda: rig.probe.logs("agent", None,
-                                              "uav_3: policy version 7 from /trainer/policy_onnx"),
-                       30, "uav_3's log of the latched model")
+    rig.probe.wait_for(
+        lambda: rig.probe.logs("agent", None, "uav_3: policy version 7 from /trainer/policy_onnx"),
+        30,
+        "uav_3's log of the latched model",
+    )
     assert rig.act(robot="uav_3")[0].policy_version == 7
 
 
@@ -120,6 +149,7 @@ def test_the_onnx_code_path_imports_no_torch(rig, tmp_path):
     no torch afterwards (the node process itself is checked above through its mapped libraries)."""
     import subprocess
     import sys
+
     (tmp_path / "policy.onnx").write_bytes(export_actor(rig.actor))
     code = (
         "import sys, numpy as np\n"
@@ -130,9 +160,15 @@ def test_the_onnx_code_path_imports_no_torch(rig, tmp_path):
         "out = p.step(np.zeros((1, p.obs_dim), np.float32), np.ones((1, p.n_actions), np.float32),"
         " np.array([0]), p.initial_hidden(1))\n"
         "selection.select(out, False, np.random.default_rng(0))\n"
-        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'torch'))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                         cwd=str(Path(__file__).resolve().parents[1]))
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'torch'))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=str(Path(__file__).resolve().parents[1]),
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]", out.stdout
 
@@ -151,7 +187,7 @@ def onnx_blobs(draw, model: bytes, version: int):
         b[off] ^= draw(st.integers(1, 255))
         return bytes(b)
     if kind == "truncate":
-        return bytes(b[:draw(st.integers(0, len(b) - 1))])
+        return bytes(b[: draw(st.integers(0, len(b) - 1))])
     if kind == "flip":
         b[draw(st.integers(blobs.HEADER_SIZE, len(b) - 1))] ^= 1 << draw(st.integers(0, 7))
         return bytes(b)
@@ -160,22 +196,34 @@ def onnx_blobs(draw, model: bytes, version: int):
         for _ in range(draw(st.integers(1, 8))):
             m[draw(st.integers(0, len(m) - 1))] = draw(st.integers(0, 255))
     else:
-        m = m[:draw(st.integers(0, len(m) - 1))]
+        m = m[: draw(st.integers(0, len(m) - 1))]
     return blobs.encode_frame(bytes(m), version, KEY, blobs.ONNX_MAGIC)
 
 
-@settings(max_examples=15, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
-                                 HealthCheck.data_too_large])
+@settings(
+    max_examples=15,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[
+        HealthCheck.function_scoped_fixture,
+        HealthCheck.too_slow,
+        HealthCheck.data_too_large,
+    ],
+)
 @given(data=st.data())
 def test_fuzzed_onnx_blobs_never_break_the_onnx_agent(rig, data):
     """Whatever arrives on /trainer/policy_onnx: the node lives, says what it did with it (a
     specific refusal or a hot swap; never the callback guard's "unexpected error") and acts."""
     version = rig.act()[0].policy_version
-    blob = data.draw(onnx_blobs(export_actor(new_actor(SCENARIO, seed=8, version=version)),
-                                version))
-    said = lambda: [m for m in rig.probe.logs("agent") if "ugv_0" in m.msg  # noqa: E731
-                    and ("rejected" in m.msg or "hot-swapped" in m.msg or "ignoring" in m.msg)]
+    blob = data.draw(
+        onnx_blobs(export_actor(new_actor(SCENARIO, seed=8, version=version)), version)
+    )
+    said = lambda: [
+        m
+        for m in rig.probe.logs("agent")
+        if "ugv_0" in m.msg
+        and ("rejected" in m.msg or "hot-swapped" in m.msg or "ignoring" in m.msg)
+    ]
     n0 = len(said())
     rig.onnx_pub.publish(tc.encode_blob(blob, version, "onnx_blob"))
     rig.probe.wait_for(lambda: len(said()) > n0, 20, "the ONNX blob's refusal or hot swap")

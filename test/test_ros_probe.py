@@ -1,5 +1,6 @@
 """Probe.wait_for serves every callback that comes due between two evaluations of its predicate,
 so an expensive predicate cannot starve the messages it waits on."""
+
 from __future__ import annotations
 
 import os
@@ -25,6 +26,7 @@ def test_wait_for_evaluates_its_predicate_per_poll_not_per_callback():
         def all_arrived() -> bool:
             evaluations.append(len(got))
             return len(got) == N
+
         p.wait_for(all_arrived, 60, f"{N} messages")
         assert [m.data for m in got] == list(range(N))
         # one evaluation per callback would be >= N; per 50 ms poll it is a few dozen at most

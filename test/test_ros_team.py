@@ -1,5 +1,6 @@
 """team bring-up end to end: arena + 5 agent processes + trainer learn over DDS; a killed agent is
 restarted and rejoins with the latched weights; Ctrl-C stops every process group cleanly."""
+
 from __future__ import annotations
 
 import json
@@ -16,8 +17,9 @@ from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 
 import sim
 from ivrl_ros.learning import checkpoint as ckpt
-from ivrl_ros.nodes import contract as tc, procs, qos
 from ivrl_ros.learning.training_state import TrainingState, new_actor
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import procs, qos
 from ivrl_ros.nodes.probe import Probe
 
 pytestmark = pytest.mark.timeout(300)
@@ -38,11 +40,27 @@ def _start_team(run: Path, domain: int, *args: str):
     env = procs.ros_env(domain)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
     out = open(run.parent / f"{run.name}.out", "wb")
-    p = subprocess.Popen([sys.executable, "-m", "ivrl_ros.nodes.team", "--scenario", SCENARIO,
-                          "--run-dir", str(run), "--domain-id", str(domain),
-                          "--progress-every", "2", *args],
-                         env=env, cwd=str(REPO), stdout=out, stderr=subprocess.STDOUT,
-                         start_new_session=True)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ivrl_ros.nodes.team",
+            "--scenario",
+            SCENARIO,
+            "--run-dir",
+            str(run),
+            "--domain-id",
+            str(domain),
+            "--progress-every",
+            "2",
+            *args,
+        ],
+        env=env,
+        cwd=str(REPO),
+        stdout=out,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     return p, run.parent / f"{run.name}.out"
 
 
@@ -56,6 +74,7 @@ def probe_for():
         p.listen_rosout()
         made.append(p)
         return p
+
     yield make
     for p in made:
         p.close()
@@ -65,14 +84,28 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
     domain = procs.unique_domain_id(os.getpid() + 61)
     probe = probe_for(domain)
     ends = []
-    probe.listen(tc.ARENA_EPISODE, String, qos.EVENTS_QOS,
-                 lambda m: ends.append(json.loads(m.data)) if '"end"' in m.data else None)
+    probe.listen(
+        tc.ARENA_EPISODE,
+        String,
+        qos.EVENTS_QOS,
+        lambda m: ends.append(json.loads(m.data)) if '"end"' in m.data else None,
+    )
     weights = probe.listen(tc.TRAINER_WEIGHTS, UInt8MultiArray, qos.LATCHED_QOS)
     steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
-    version = lambda: ckpt.blob_version(tc.decode_blob(weights[-1])) if weights else -1  # noqa
+    version = lambda: ckpt.blob_version(tc.decode_blob(weights[-1])) if weights else -1
     run = tmp_path / "run"
-    team, out = _start_team(run, domain, "--episodes", "16", "--duration", "200",
-                            "--batch-episodes", "2", "--step-timeout", "0.5")
+    team, out = _start_team(
+        run,
+        domain,
+        "--episodes",
+        "16",
+        "--duration",
+        "200",
+        "--batch-episodes",
+        "2",
+        "--step-timeout",
+        "0.5",
+    )
     try:
         probe.wait_for(lambda: len(ends) >= 4 and version() >= 1, 150, "episodes and an update")
         errors = [f"{m.name}: {m.msg}" for m in probe.logs(level=Log.ERROR)]
@@ -86,14 +119,23 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
         # second "policy version" line is the restart's. /rosout alone proved racy here: the
         # probe sometimes missed one of the two lines although the node logged both.
         agent_log = run / "logs" / "ugv_1.log"
-        loads = lambda: [ln for ln in agent_log.read_text().splitlines()  # noqa: E731
-                         if "ugv_1: policy version" in ln]
-        probe.wait_for(lambda: len(loads()) >= 2, 90, "the restarted agent loading the latched weights")
+        loads = lambda: [
+            ln for ln in agent_log.read_text().splitlines() if "ugv_1: policy version" in ln
+        ]
+        probe.wait_for(
+            lambda: len(loads()) >= 2, 90, "the restarted agent loading the latched weights"
+        )
         joined = loads()[-1].split("]: ", 1)[1]
         assert "from /trainer/weights" in joined and int(joined.split()[3]) >= 1
         n0 = len(steps)
-        probe.wait_for(lambda: any(not tc.decode_step(m, 5).fallback.any() for m in steps[n0:])
-                       and len(steps) > n0 + 5, 60, "steps with ugv_1 acting again")
+        probe.wait_for(
+            lambda: (
+                any(not tc.decode_step(m, 5).fallback.any() for m in steps[n0:])
+                and len(steps) > n0 + 5
+            ),
+            60,
+            "steps with ugv_1 acting again",
+        )
         assert team.wait(200) == 0, out.read_text()
     finally:
         procs.stop([team])
@@ -101,7 +143,7 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
     assert "restarting" in text and "policy_version=" in text and "steps/s=" in text
     rows = (run / "episodes.csv").read_text().splitlines()
     assert len(rows) - 1 >= 16
-    won = [row.split(",")[3] == "True" for row in rows[1:]][-100:]     # the result line's figure
+    won = [row.split(",")[3] == "True" for row in rows[1:]][-100:]  # the result line's figure
     assert f"win rate over the last {len(won)} episodes {sum(won) / len(won):.2f}" in text
     metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert metrics and metrics[-1]["policy_version"] >= 1  # versions only go up (0 at start)
@@ -119,8 +161,9 @@ def test_team_ctrl_c_stops_every_process_group(tmp_path, probe_for):
     ck = tmp_path / "policy.pt"
     TrainingState(new_actor(SCENARIO, version=3)).save(ck)
     run = tmp_path / "run"
-    team, out = _start_team(run, domain, "--no-trainer", "--checkpoint", str(ck),
-                            "--duration", "300", "--no-gif")
+    team, out = _start_team(
+        run, domain, "--no-trainer", "--checkpoint", str(ck), "--duration", "300", "--no-gif"
+    )
     try:
         probe.wait_for(lambda: len(steps) > 20, 120, "the team stepping")
         recs = [tc.decode_step(m, INFO["n_agents"]) for m in steps[5:]]
@@ -143,26 +186,52 @@ def test_two_arenas_feed_one_trainer(tmp_path, probe_for):
     domain = procs.unique_domain_id(os.getpid() + 97)
     probe = probe_for(domain)
     worlds = ("/arena_0", "/arena_1")
-    steps = {w: probe.listen(tc.world_topic(w, tc.ARENA_STEP), Float32MultiArray,
-                             qos.LOCKSTEP_QOS) for w in (*worlds, "")}
+    steps = {
+        w: probe.listen(tc.world_topic(w, tc.ARENA_STEP), Float32MultiArray, qos.LOCKSTEP_QOS)
+        for w in (*worlds, "")
+    }
     updates = probe.listen(tc.TRAINER_METRICS, String, qos.EVENTS_QOS)
 
-    def used() -> dict[str, int]:   # episodes of each arena the updates so far learned from
+    def used() -> dict[str, int]:  # episodes of each arena the updates so far learned from
         ms = [json.loads(m.data) for m in updates]
         return {w: sum(m["episodes_by_arena"][w] for m in ms) for w in worlds}
+
     run = tmp_path / "run"
-    team, out = _start_team(run, domain, "--scenario", "homogeneous_long_range", "--arenas", "2",
-                            "--duration", "280", "--batch-episodes", "4", "--no-gif")
+    team, out = _start_team(
+        run,
+        domain,
+        "--scenario",
+        "homogeneous_long_range",
+        "--arenas",
+        "2",
+        "--duration",
+        "280",
+        "--batch-episodes",
+        "4",
+        "--no-gif",
+    )
     try:
-        probe.wait_for(lambda: len(steps["/arena_0"]) > 5 and len(steps["/arena_1"]) > 5, 150,
-                       "both arenas stepping")
+        probe.wait_for(
+            lambda: len(steps["/arena_0"]) > 5 and len(steps["/arena_1"]) > 5,
+            150,
+            "both arenas stepping",
+        )
         topics = {name for name, _ in probe.node.get_topic_names_and_types()}
-        assert {"/arena_0/ugv_0/obs", "/arena_1/ugv_2/action", "/arena_1/arena/info",
-                "/arena_0/clock"} <= topics
-        assert [probe.node.count_publishers(t) for t in ("/ugv_0/obs", "/arena/step", "/clock",
-                                                         "/arena/episode")] == [0, 0, 0, 0]
-        probe.wait_for(lambda: len(updates) >= 3 and min(used().values()) > 0, 200,
-                       "3 updates that learned from both arenas")
+        assert {
+            "/arena_0/ugv_0/obs",
+            "/arena_1/ugv_2/action",
+            "/arena_1/arena/info",
+            "/arena_0/clock",
+        } <= topics
+        assert [
+            probe.node.count_publishers(t)
+            for t in ("/ugv_0/obs", "/arena/step", "/clock", "/arena/episode")
+        ] == [0, 0, 0, 0]
+        probe.wait_for(
+            lambda: len(updates) >= 3 and min(used().values()) > 0,
+            200,
+            "3 updates that learned from both arenas",
+        )
         os.kill(team.pid, signal.SIGINT)
         assert team.wait(60) == 0, out.read_text()
     finally:
@@ -186,9 +255,21 @@ def test_free_running_team_trains_over_best_effort_topics(tmp_path, probe_for):
     domain = procs.unique_domain_id(os.getpid() + 83)
     probe_for(domain)
     run = tmp_path / "run"
-    team, out = _start_team(run, domain, "--mode", "free", "--control-rate", "25",
-                            "--batch-episodes", "2", "--episodes", "16", "--duration", "400",
-                            "--no-gif")
+    team, out = _start_team(
+        run,
+        domain,
+        "--mode",
+        "free",
+        "--control-rate",
+        "25",
+        "--batch-episodes",
+        "2",
+        "--episodes",
+        "16",
+        "--duration",
+        "400",
+        "--no-gif",
+    )
     try:
         assert team.wait(450) == 0, out.read_text()
     finally:

@@ -1,6 +1,7 @@
 """central_trainer as a real process: episodes assembled from topics alone equal a direct sim
 replay, updates publish higher versions, bad input is rejected, a killed trainer resumes, and a
 fast-trainer checkpoint warm-starts it. The test node plays the robots; arena_node is real."""
+
 from __future__ import annotations
 
 import os
@@ -9,14 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Log
+from scripted_team import ScriptedTeam
 from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 
 import sim
 from ivrl_ros.learning import checkpoint as ckpt
-from ivrl_ros.nodes import contract as tc, procs, qos
 from ivrl_ros.learning.training_state import TrainingState, new_actor
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import procs, qos
 from ivrl_ros.nodes.probe import Probe
-from scripted_team import ScriptedTeam
 
 pytestmark = pytest.mark.timeout(300)
 SCENARIO = "heterogeneous_melee"
@@ -38,8 +40,9 @@ class Rig:
         self.team = ScriptedTeam(p, INFO["obs_shape"], INFO["n_actions"], INFO["n_needs"])
         for r in INFO["agent_names"]:
             self.team.join(r)
-        self.weights = p.listen(tc.TRAINER_WEIGHTS, UInt8MultiArray, qos.LATCHED_QOS,
-                                self.on_weights)
+        self.weights = p.listen(
+            tc.TRAINER_WEIGHTS, UInt8MultiArray, qos.LATCHED_QOS, self.on_weights
+        )
         self.metrics = p.listen(tc.TRAINER_METRICS, String, qos.EVENTS_QOS)
         self.ck = tmp / "trainer.pt"
         self.dump = tmp / "episodes"
@@ -52,10 +55,22 @@ class Rig:
         return ckpt.blob_version(tc.decode_blob(self.weights[-1])) if self.weights else -1
 
     def start_trainer(self, name="trainer", *extra: str):
-        self.nodes.start(name, "central_trainer", *extra, "--ros-args",
-                         "-p", f"scenario:={SCENARIO}", "-p", "batch_episodes:=2",
-                         "-p", f"checkpoint_path:={self.ck}", "-p", f"episode_dump_dir:={self.dump}",
-                         "-p", "grace_seconds:=1.0")
+        self.nodes.start(
+            name,
+            "central_trainer",
+            *extra,
+            "--ros-args",
+            "-p",
+            f"scenario:={SCENARIO}",
+            "-p",
+            "batch_episodes:=2",
+            "-p",
+            f"checkpoint_path:={self.ck}",
+            "-p",
+            f"episode_dump_dir:={self.dump}",
+            "-p",
+            "grace_seconds:=1.0",
+        )
 
     def close(self):
         self.nodes.stop_all()
@@ -70,11 +85,21 @@ def rig(tmp_path_factory):
         try:
             r.probe.wait_for(lambda: r.weights, 90, "the trainer's initial weights")
         except TimeoutError as e:
-            raise TimeoutError(f"{e}\n--- trainer log ---\n{r.nodes.log('trainer')[-4000:]}")
+            raise TimeoutError(f"{e}\n--- trainer log ---\n{r.nodes.log('trainer')[-4000:]}") from e
         assert r.version == 0
-        r.nodes.start("arena", "arena_node", "--ros-args", "-p", f"scenario:={SCENARIO}",
-                      "-p", f"seed:={SEED}", "-p", "wait_for_trainer:=true",
-                      "-p", "step_timeout:=2.0")
+        r.nodes.start(
+            "arena",
+            "arena_node",
+            "--ros-args",
+            "-p",
+            f"scenario:={SCENARIO}",
+            "-p",
+            f"seed:={SEED}",
+            "-p",
+            "wait_for_trainer:=true",
+            "-p",
+            "step_timeout:=2.0",
+        )
         yield r
     finally:
         r.close()
@@ -125,9 +150,11 @@ def test_bad_input_is_rejected_and_training_continues(rig):
     p.publish(tc.ARENA_STEP, Float32MultiArray(data=[1.0, 2.0, 3.0]))
     bad_u = tc.encode_utility(0, 0, np.array([0.0, np.nan, 0.0, 0.0], np.float32))
     p.publish(tc.robot_topic("ugv_0", tc.UTILITY), bad_u)
-    for error in ("rejected message on /arena/step: step result: expected",
-                  "rejected message on /ugv_0/utility: utility: non-finite"):
-        p.wait_for(lambda: p.logs("central_trainer", Log.ERROR, error), 20, error)
+    for error in (
+        "rejected message on /arena/step: step result: expected",
+        "rejected message on /ugv_0/utility: utility: non-finite",
+    ):
+        p.wait_for(lambda error=error: p.logs("central_trainer", Log.ERROR, error), 20, error)
     v = rig.version
     p.wait_for(lambda: rig.version > v, 120, "another update after bad input")
 
@@ -150,8 +177,11 @@ def test_warm_start_from_a_fast_trainer_checkpoint(rig):
     TrainingState(new_actor(SCENARIO, seed=9, version=40)).save(warm)
     rig.start_trainer("trainer3", "--ros-args", "-p", f"init_checkpoint:={warm}")
     rig.probe.wait_for(lambda: rig.version >= 40, 90, "warm-started weights")
-    rig.probe.wait_for(lambda: rig.probe.logs("central_trainer", None, f"warm start {warm}"),
-                       20, "the warm-start log line")
+    rig.probe.wait_for(
+        lambda: rig.probe.logs("central_trainer", None, f"warm start {warm}"),
+        20,
+        "the warm-start log line",
+    )
 
 
 def test_central_trainer_resumes_a_fast_trainer_run(rig, tmp_path):
@@ -159,10 +189,22 @@ def test_central_trainer_resumes_a_fast_trainer_run(rig, tmp_path):
     trainer's own metadata carry on in the checkpoints central_trainer writes."""
     from ivrl_ros.learning.config import build_train_config
     from ivrl_ros.learning.train import Trainer
+
     rig.nodes.kill("trainer3")
-    cfg = build_train_config(None, "ivdac_mix", SCENARIO, 5, [
-        "total_env_steps=200", "eval_every=100000", "eval_episodes=2", "batch_episodes=2",
-        "tensorboard=false", "progress=false"])
+    cfg = build_train_config(
+        None,
+        "ivdac_mix",
+        SCENARIO,
+        5,
+        [
+            "total_env_steps=200",
+            "eval_every=100000",
+            "eval_episodes=2",
+            "batch_episodes=2",
+            "tensorboard=false",
+            "progress=false",
+        ],
+    )
     fast = Trainer(cfg, run_dir=tmp_path / "fast").train()
     rig.ck.write_bytes((tmp_path / "fast" / "checkpoint.pt").read_bytes())
     v = fast["updates"]
@@ -177,11 +219,14 @@ def test_central_trainer_resumes_a_fast_trainer_run(rig, tmp_path):
             return ckpt.load_checkpoint(rig.ck)["train_state"].get("source") == "central_trainer"
         except ckpt.CheckpointError:
             return False
+
     try:
         p.wait_for(resumed_checkpoint, 150, "a checkpoint written after resuming")
     except TimeoutError as e:  # say why: seen once in a full-suite run (2026-12-17), not alone
-        raise TimeoutError(f"{e}\n--- trainer4 log ---\n{rig.nodes.log('trainer4')[-4000:]}"
-                           f"\n--- arena log ---\n{rig.nodes.log('arena')[-2000:]}") from None
+        raise TimeoutError(
+            f"{e}\n--- trainer4 log ---\n{rig.nodes.log('trainer4')[-4000:]}"
+            f"\n--- arena log ---\n{rig.nodes.log('arena')[-2000:]}"
+        ) from None
     data = ckpt.load_checkpoint(rig.ck)
     ts = data["train_state"]
     assert data["policy_version"] > v
@@ -201,16 +246,30 @@ def _own_domain(tmp_path: Path, offset: int, name: str) -> tuple[procs.NodeGroup
 def test_an_arena_of_another_env_stops_the_trainer(tmp_path):
     nodes, probe = _own_domain(tmp_path, 53, "mismatch_test")
     try:
-        proc = nodes.start("trainer", "central_trainer", "--ros-args", "-p", f"scenario:={SCENARIO}",
-                           "-p", f"checkpoint_path:={tmp_path / 'c.pt'}")
+        proc = nodes.start(
+            "trainer",
+            "central_trainer",
+            "--ros-args",
+            "-p",
+            f"scenario:={SCENARIO}",
+            "-p",
+            f"checkpoint_path:={tmp_path / 'c.pt'}",
+        )
         other = sim.make_env("homogeneous_long_range").get_env_info()
         probe.publisher(tc.ARENA_INFO, String, qos.LATCHED_QOS)
-        probe.publish(tc.ARENA_INFO, tc.encode_json(
-            {"scenario": "homogeneous_long_range", "env_info": dict(other), "mode": "lockstep"}))
+        probe.publish(
+            tc.ARENA_INFO,
+            tc.encode_json(
+                {"scenario": "homogeneous_long_range", "env_info": dict(other), "mode": "lockstep"}
+            ),
+        )
         probe.wait_for(lambda: proc.poll() is not None, 90, "the trainer to stop")
         assert proc.returncode != 0
         log = nodes.log("trainer")
-        assert "arena does not match the trainer's env: scenario: arena 'homogeneous_long_range'" in log
+        assert (
+            "arena does not match the trainer's env: scenario: arena 'homogeneous_long_range'"
+            in log
+        )
         assert not (tmp_path / "c.pt").exists()  # no update ran
     finally:
         nodes.stop_all()
@@ -221,18 +280,37 @@ def test_algo_overrides_set_fields_of_fresh_weights_and_a_typo_stops_the_trainer
     nodes, probe = _own_domain(tmp_path, 59, "overrides_test")
     spec = probe.listen(tc.TRAINER_ACTOR_SPEC, String, qos.LATCHED_QOS)
     try:
-        typo = nodes.start("typo", "central_trainer", "--ros-args", "-p", f"scenario:={SCENARIO}",
-                           "-p", "algo_overrides:=lr=0.002 entropy_coeff=0.02",
-                           "-p", f"checkpoint_path:={tmp_path / 'typo.pt'}")
-        nodes.start("good", "central_trainer", "--ros-args", "-p", f"scenario:={SCENARIO}",
-                    "-p", "algo_overrides:=lr=0.002 model.hidden=32",
-                    "-p", f"checkpoint_path:={tmp_path / 'good.pt'}")
+        typo = nodes.start(
+            "typo",
+            "central_trainer",
+            "--ros-args",
+            "-p",
+            f"scenario:={SCENARIO}",
+            "-p",
+            "algo_overrides:=lr=0.002 entropy_coeff=0.02",
+            "-p",
+            f"checkpoint_path:={tmp_path / 'typo.pt'}",
+        )
+        nodes.start(
+            "good",
+            "central_trainer",
+            "--ros-args",
+            "-p",
+            f"scenario:={SCENARIO}",
+            "-p",
+            "algo_overrides:=lr=0.002 model.hidden=32",
+            "-p",
+            f"checkpoint_path:={tmp_path / 'good.pt'}",
+        )
         probe.wait_for(lambda: typo.poll() is not None and spec, 90, "the typo to stop, the spec")
         assert typo.returncode != 0 and "entropy_coeff" in nodes.log("typo")
         algo = tc.decode_json(spec[-1], "actor spec")["algo"]
         assert (algo["lr"], algo["model"]["hidden"], algo["name"]) == (0.002, 32, "ivdac_mix")
-        probe.wait_for(lambda: "fresh weights (lr=0.002 model.hidden=32)" in nodes.log("good"),
-                       30, "the trainer's start line")   # logged just after the spec is published
+        probe.wait_for(
+            lambda: "fresh weights (lr=0.002 model.hidden=32)" in nodes.log("good"),
+            30,
+            "the trainer's start line",
+        )  # logged just after the spec is published
     finally:
         nodes.stop_all()
         probe.close()

@@ -1,4 +1,5 @@
 """SMAC-style API contract of every scenario (docs/interfaces.md, "sim")."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -26,15 +27,26 @@ def _random_actions(env, rng):
 
 
 def _snapshot(env):
-    return (env.get_obs().copy(), env.get_state().copy(), env.get_avail_actions().copy(),
-            env.pos.copy(), env.hp.copy(), env.alive.copy(), env.t)
+    return (
+        env.get_obs().copy(),
+        env.get_state().copy(),
+        env.get_avail_actions().copy(),
+        env.pos.copy(),
+        env.hp.copy(),
+        env.alive.copy(),
+        env.t,
+    )
 
 
 def test_registry():
     assert sim.DEFAULT_SCENARIO == "heterogeneous_melee"
-    assert sim.SCENARIOS == ("homogeneous_long_range", "heterogeneous_melee",
-                             "close_quarters_swarm", "cooperative_mission",
-                             "outnumbered_long_range")
+    assert sim.SCENARIOS == (
+        "homogeneous_long_range",
+        "heterogeneous_melee",
+        "close_quarters_swarm",
+        "cooperative_mission",
+        "outnumbered_long_range",
+    )
 
 
 def test_shapes_match_env_info(env):
@@ -66,8 +78,15 @@ def test_shapes_match_env_info(env):
         u = env.get_utilities()
         assert u.shape == (A, info["n_needs"]) and u.dtype == np.float32 and np.all(np.isfinite(u))
         assert np.array_equal(inf["utilities"], u)
-        assert set(inf) >= {"battle_won", "utilities", "extrinsic_reward", "enemies_killed",
-                            "n_enemies", "allies_dead", "episode_limit"}
+        assert set(inf) >= {
+            "battle_won",
+            "utilities",
+            "extrinsic_reward",
+            "enemies_killed",
+            "n_enemies",
+            "allies_dead",
+            "episode_limit",
+        }
         assert inf["extrinsic_reward"] == pytest.approx(reward)
         assert 0 <= inf["enemies_killed"] <= inf["n_enemies"]
         assert 0 <= inf["allies_dead"] <= A
@@ -100,14 +119,19 @@ def test_bad_actions_raise_and_change_nothing(env):
     before = _snapshot(env)
     A, n = env.n_agents, env.n_actions
     good = np.ones(A, dtype=np.int64)
-    for bad, msg in [(good[:-1], "expected"), (np.ones(A + 1, dtype=np.int64), "expected"),
-                     (np.r_[good[:-1], n], "unknown action"), (np.r_[good[:-1], -1], "unknown action"),
-                     (np.r_[0, good[1:]], "not available"), (np.full(A, 1.5), "integers")]:
+    for bad, msg in [
+        (good[:-1], "expected"),
+        (np.ones(A + 1, dtype=np.int64), "expected"),
+        (np.r_[good[:-1], n], "unknown action"),
+        (np.r_[good[:-1], -1], "unknown action"),
+        (np.r_[0, good[1:]], "not available"),
+        (np.full(A, 1.5), "integers"),
+    ]:
         with pytest.raises(sim.ActionError, match=msg):
             env.step(bad)
     # an engage action that is masked out
     av = env.get_avail_actions()
-    masked = np.flatnonzero(av[0, sim.N_BASIC_ACTIONS:] == 0)
+    masked = np.flatnonzero(av[0, sim.N_BASIC_ACTIONS :] == 0)
     if len(masked):
         a = good.copy()
         a[0] = sim.N_BASIC_ACTIONS + masked[0]
@@ -116,7 +140,7 @@ def test_bad_actions_raise_and_change_nothing(env):
     after = _snapshot(env)
     for x, y in zip(before, after):
         assert np.array_equal(x, y)
-    env.step(good)           # still usable
+    env.step(good)  # still usable
     assert env.t == 1
 
 
@@ -128,8 +152,11 @@ def test_bad_actions_property(actions):
     before = _snapshot(env)
     av = env.get_avail_actions()
     a = np.array(actions, dtype=np.int64)
-    valid = len(a) == env.n_agents and np.all((a >= 0) & (a < env.n_actions)) \
+    valid = (
+        len(a) == env.n_agents
+        and np.all((a >= 0) & (a < env.n_actions))
         and bool(av[np.arange(env.n_agents), np.clip(a, 0, env.n_actions - 1)].all())
+    )
     if valid:
         env.step(a)
         return
@@ -148,7 +175,7 @@ def test_dead_robot_only_noop():
     p = np.array([[10.0, 16.0], [2.0, 2.0], [2.0, 30.0], [14.0, 16.0], [30.0, 30.0], [30.0, 2.0]])
     env.teleport(p)
     env.hp[0] = 1.0
-    env.opponents.target[0] = 0                  # enemy 0 has acquired agent 0
+    env.opponents.target[0] = 0  # enemy 0 has acquired agent 0
     _, term, info = env.step([1, 1, 1])
     assert not env.alive[0] and not term and info["allies_dead"] == 1
     n = env.needs
@@ -180,8 +207,13 @@ def test_unknown_scenario_and_config_keys():
 
 
 def test_overrides_apply():
-    env = sim.make_env("homogeneous_long_range", seed=0, episode_limit=7, world={"obstacles": []},
-                       unit_types={"ranged_ugv": {"health": 90.0}})
+    env = sim.make_env(
+        "homogeneous_long_range",
+        seed=0,
+        episode_limit=7,
+        world={"obstacles": []},
+        unit_types={"ranged_ugv": {"health": 90.0}},
+    )
     assert env.episode_limit == 7 and len(env.arena.boxes) == 0
     assert np.all(env.units.health == 90.0)
     term, n = False, 0
@@ -251,7 +283,7 @@ def test_extrinsic_reward_bounded_and_utilities(name):
             hurt |= bool((safety < 0).any())
         assert total <= 20.0 + 1e-6
         if info["battle_won"] and name != "close_quarters_swarm":
-            assert total == pytest.approx(20.0, abs=1e-5)   # every enemy / target credited
+            assert total == pytest.approx(20.0, abs=1e-5)  # every enemy / target credited
         if name != "cooperative_mission" and ep % 2 == 1:
             assert hurt
 
@@ -299,7 +331,10 @@ def test_move_actions_move_that_way():
 def test_sim_imports_no_ros_no_torch():
     import subprocess
     import sys
-    code = ("import sys, sim, sim.pettingzoo_env, sim.render, sim.heuristics; "
-            "bad = [m for m in ('rclpy', 'torch') if m in sys.modules]; print(bad); sys.exit(bool(bad))")
+
+    code = (
+        "import sys, sim, sim.pettingzoo_env, sim.render, sim.heuristics; "
+        "bad = [m for m in ('rclpy', 'torch') if m in sys.modules]; print(bad); sys.exit(bool(bad))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stdout + r.stderr

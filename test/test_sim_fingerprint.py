@@ -7,6 +7,7 @@ commit. (Digests are for the pinned numpy / pymunk of requirements.txt.) The coo
 digests changed once since, with its energy utility (energy_reserve 0.3, 2026-12-17): the
 dynamics are unchanged (test_sim_mission_needs).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -18,9 +19,9 @@ import sim
 
 pytestmark = pytest.mark.timeout(120)
 
-WALL = {"world": {"obstacles": [[15.0, 4.0, 2.0, 24.0]]}}      # ground robots must steer round it
+WALL = {"world": {"obstacles": [[15.0, 4.0, 2.0, 24.0]]}}  # ground robots must steer round it
 BIG = {"opponents": [{"type": "ranged_ugv", "count": 9}], "spawn": {"opponent_columns": 3}, **WALL}
-OVERRIDES = {"default": {}, "wall": WALL, "big_squad_wall": BIG}   # big squad: the numpy AI path
+OVERRIDES = {"default": {}, "wall": WALL, "big_squad_wall": BIG}  # big squad: the numpy AI path
 
 GOLDEN = [
     ("homogeneous_long_range", "heuristic", "default", "7196cd6b3789a655"),
@@ -60,13 +61,21 @@ def digest(name: str, policy: str, overrides: dict, seed: int = 7, episodes: int
                 av = env.get_avail_actions()
                 a = np.argmax(rng.random(av.shape) * av, axis=1)
             r, term, info = env.step(a)
-            feed(env.get_obs(), env.get_state(), env.get_avail_actions(), env.get_utilities(),
-                 np.array([r, info["enemies_killed"], info["allies_dead"]]), env.pos, env.hp,
-                 env.battery)
+            feed(
+                env.get_obs(),
+                env.get_state(),
+                env.get_avail_actions(),
+                env.get_utilities(),
+                np.array([r, info["enemies_killed"], info["allies_dead"]]),
+                env.pos,
+                env.hp,
+                env.battery,
+            )
     return h.hexdigest()[:16]
 
 
 @pytest.mark.parametrize("name,policy,overrides,expect", GOLDEN)
 def test_trajectory_fingerprint(name, policy, overrides, expect):
-    assert digest(name, policy, OVERRIDES[overrides]) == expect, \
+    assert digest(name, policy, OVERRIDES[overrides]) == expect, (
         "the trajectory changed: sim/ no longer reproduces main's dynamics bit for bit"
+    )

@@ -1,4 +1,5 @@
 """PettingZoo ParallelEnv wrapper and rendering."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -36,14 +37,15 @@ def test_reset_and_step_infos_have_the_same_keys_and_state_is_not_repeated():
 
 def test_keep_dead_agents_keeps_every_robot_until_the_end_with_zero_obs_and_noop_mask():
     pe = sim.parallel_env("homogeneous_long_range", seed=0, keep_dead_agents=True)
-    rng = np.random.default_rng(0)
     saw_dead, lengths = False, []
     for ep in range(6):
         obs, infos = pe.reset(seed=ep)
         t = 0
         while pe.agents:
-            assert pe.agents == pe.possible_agents            # nobody leaves before the end
-            acts = {a: pe.action_space(a).sample() for a in pe.agents}  # dead robots get actions too
+            assert pe.agents == pe.possible_agents  # nobody leaves before the end
+            acts = {
+                a: pe.action_space(a).sample() for a in pe.agents
+            }  # dead robots get actions too
             obs, rew, term, trunc, infos = pe.step(acts)
             t += 1
             for a in pe.possible_agents:
@@ -62,7 +64,7 @@ def test_actions_for_dead_robots_are_ignored_unless_strict():
     while len(pe.agents) == len(pe.possible_agents):
         obs, rew, term, trunc, infos = pe.step(random_actions(rng, infos, pe.agents))
     dead = sorted(set(pe.possible_agents) - set(pe.agents))[0]
-    pe.step({**random_actions(rng, infos, pe.agents), dead: 1})     # no error
+    pe.step({**random_actions(rng, infos, pe.agents), dead: 1})  # no error
     with pytest.raises(sim.ActionError, match="agents this env does not have"):
         pe.step({"ugv_9": 1})
     strict = sim.parallel_env("homogeneous_long_range", seed=0, strict=True)

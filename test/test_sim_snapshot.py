@@ -1,5 +1,6 @@
 """``env.snapshot()``: the public read-only view of the world, and scripted policies that keep
 their memory to themselves."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -10,8 +11,19 @@ from sim.snapshot import Snapshot
 
 pytestmark = pytest.mark.timeout(60)
 
-ARRAYS = ("pos", "kind", "radius", "health", "max_health", "alive", "battery", "targets",
-          "target_known", "target_rescued", "boxes")
+ARRAYS = (
+    "pos",
+    "kind",
+    "radius",
+    "health",
+    "max_health",
+    "alive",
+    "battery",
+    "targets",
+    "target_known",
+    "target_rescued",
+    "boxes",
+)
 
 
 def _run(env, steps, seed=0):
@@ -37,7 +49,9 @@ def test_snapshot_matches_env_and_is_read_only(name):
     assert s.alive.dtype == bool and s.alive.shape == (N,)
     assert np.array_equal(s.alive[:A], env.alive)
     assert s.battery.shape == (A,) and np.array_equal(s.battery, env.battery)
-    assert s.size == (env.arena.width, env.arena.height) and np.array_equal(s.boxes, env.arena.boxes)
+    assert s.size == (env.arena.width, env.arena.height) and np.array_equal(
+        s.boxes, env.arena.boxes
+    )
     if name == "cooperative_mission":
         assert np.array_equal(s.targets, env.targets)
         assert np.array_equal(s.target_known, env.known)
@@ -51,7 +65,7 @@ def test_snapshot_matches_env_and_is_read_only(name):
         with pytest.raises(ValueError):
             a[...] = 0
     with pytest.raises(AttributeError):
-        s.t = 3                                     # the dataclass is frozen too
+        s.t = 3  # the dataclass is frozen too
 
 
 @pytest.mark.parametrize("name", ["heterogeneous_melee", "cooperative_mission"])
@@ -69,7 +83,7 @@ def test_mission_policy_keeps_its_memory_out_of_the_env():
     name = "cooperative_mission"
     a, b = sim.make_env(name, seed=3), sim.make_env(name, seed=4)
     keys = set(vars(a))
-    shared = sim.heuristic_policy(name)                 # one policy driving two envs, interleaved
+    shared = sim.heuristic_policy(name)  # one policy driving two envs, interleaved
     own_a, own_b = sim.heuristic_policy(name), sim.heuristic_policy(name)
     a2, b2 = sim.make_env(name, seed=3), sim.make_env(name, seed=4)
     for _ in range(120):

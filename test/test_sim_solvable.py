@@ -4,6 +4,7 @@ some fights and loses others, so learned policies have room to separate.
 
 Run with ``-s`` to see the measured rates.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -48,8 +49,10 @@ def test_heuristic_wins_random_loses(name):
     episodes = 60 if name in ASYMMETRIC else EPISODES
     h, hk = win_rate(name, sim.heuristic_policy(name), episodes)
     r, rk = win_rate(name, None, episodes)
-    print(f"\n{name}: heuristic win {h:.0%} (kills {hk:.1f}), random win {r:.0%} (kills {rk:.1f}) "
-          f"over {episodes} episodes, seed {SEED}")
+    print(
+        f"\n{name}: heuristic win {h:.0%} (kills {hk:.1f}), random win {r:.0%} (kills {rk:.1f}) "
+        f"over {episodes} episodes, seed {SEED}"
+    )
     if name in ASYMMETRIC:
         assert 0.35 <= h <= 0.8
         assert r <= 0.05

@@ -1,6 +1,7 @@
 """sim.VecEnv: per env, bit-identical to sim.make_env with the same seed, on every scenario,
 across resets (auto-reset, explicit reseeding); the batch API's shapes, finished-env handling
 and bad input."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -16,7 +17,11 @@ def _same_views(venv, singles, where):
     for e, env in enumerate(singles):
         assert np.array_equal(venv.get_obs()[e], env.get_obs()), (where, e, "obs")
         assert np.array_equal(venv.get_state()[e], env.get_state()), (where, e, "state")
-        assert np.array_equal(venv.get_avail_actions()[e], env.get_avail_actions()), (where, e, "avail")
+        assert np.array_equal(venv.get_avail_actions()[e], env.get_avail_actions()), (
+            where,
+            e,
+            "avail",
+        )
         assert np.array_equal(venv.alive[e], env.alive), (where, e, "alive")
 
 
@@ -52,8 +57,9 @@ def test_bit_identical_to_single_envs_random_actions(name):
     def random_policy(singles, venv):
         av = venv.get_avail_actions()
         return np.argmax(rng.random(av.shape) * av, axis=2)
+
     episodes, _ = _lockstep(name, random_policy, steps=260)
-    assert episodes >= 4                        # the comparison went across auto-resets
+    assert episodes >= 4  # the comparison went across auto-resets
 
 
 @pytest.mark.parametrize("name", sim.SCENARIOS)
@@ -63,6 +69,7 @@ def test_bit_identical_to_single_envs_heuristic_team(name):
 
     def heuristic(singles, venv):
         return np.stack([p(env) for p, env in zip(pols, singles)])
+
     episodes, outcomes = _lockstep(name, heuristic, steps=220, n_envs=3)
     assert episodes >= 2 and outcomes >= 1
 
@@ -85,7 +92,7 @@ def test_explicit_reseeding_and_no_autoreset():
             if not env.done:
                 r1, d1, _ = env.step(a[e])
                 assert reward[e] == r1 and done[e] == d1
-            else:                               # a finished env stays finished: reward 0
+            else:  # a finished env stays finished: reward 0
                 assert reward[e] == 0.0 and not done[e]
         _same_views(venv, singles, t)
     assert venv.done.all() and "final_obs" not in info
@@ -104,7 +111,7 @@ def test_shapes_and_env_info():
     assert venv.get_state().shape == (E, info["state_shape"])
     assert venv.get_avail_actions().shape == (E, n, info["n_actions"])
     assert venv.get_utilities().shape == (E, n, info["n_needs"])
-    assert not sim.VecEnv("cooperative_mission", 2).batched      # stepped one by one
+    assert not sim.VecEnv("cooperative_mission", 2).batched  # stepped one by one
 
 
 def test_bad_input_is_rejected_before_any_env_changes():
@@ -119,7 +126,7 @@ def test_bad_input_is_rejected_before_any_env_changes():
     bad[1, 3] = 99
     with pytest.raises(ActionError, match=r"env 1, agent 3 .*unknown action id 99"):
         venv.step(bad)
-    bad[1, 3] = 0                               # no-op for a live robot
+    bad[1, 3] = 0  # no-op for a live robot
     with pytest.raises(ActionError, match=r"env 1, agent 3 .*no-op is only for dead robots"):
         venv.step(bad)
     assert np.array_equal(venv.get_obs(), before)

@@ -7,6 +7,7 @@ a bias feature) and picks an action; the utilities have two categories, and in s
 category ``pay[s]`` pays (+1 when the agent picks action ``good[s]``). Episodes last
 ``episode_limit`` steps (time-limit truncation) unless ``terminal_at`` ends them earlier.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,9 +16,17 @@ import numpy as np
 class ToyNeedsEnv:
     """Two states, two need categories; each state pays one category for one action."""
 
-    def __init__(self, n_agents: int = 2, episode_limit: int = 8, seed: int = 0,
-                 pay=(0, 0), good=(2, 3), terminal_at: int | None = None, n_actions: int = 4,
-                 extrinsic_sign=(1.0, 1.0)):
+    def __init__(
+        self,
+        n_agents: int = 2,
+        episode_limit: int = 8,
+        seed: int = 0,
+        pay=(0, 0),
+        good=(2, 3),
+        terminal_at: int | None = None,
+        n_actions: int = 4,
+        extrinsic_sign=(1.0, 1.0),
+    ):
         self.n_agents, self.episode_limit, self.n_actions = n_agents, episode_limit, n_actions
         self.n_needs = 2
         self.pay, self.good, self.terminal_at = tuple(pay), tuple(good), terminal_at
@@ -29,10 +38,18 @@ class ToyNeedsEnv:
         self.alive = np.ones(n_agents, bool)
 
     def get_env_info(self):
-        return {"state_shape": 3, "obs_shape": 3, "n_actions": self.n_actions, "n_agents": self.n_agents,
-                "episode_limit": self.episode_limit, "n_needs": 2, "need_names": ["a", "b"],
-                "agent_names": [f"ugv_{i}" for i in range(self.n_agents)],
-                "agent_kinds": ["ugv"] * self.n_agents, "kind_names": ["ugv"]}
+        return {
+            "state_shape": 3,
+            "obs_shape": 3,
+            "n_actions": self.n_actions,
+            "n_agents": self.n_agents,
+            "episode_limit": self.episode_limit,
+            "n_needs": 2,
+            "need_names": ["a", "b"],
+            "agent_names": [f"ugv_{i}" for i in range(self.n_agents)],
+            "agent_kinds": ["ugv"] * self.n_agents,
+            "kind_names": ["ugv"],
+        }
 
     def reset(self, seed=None):
         if seed is not None:
@@ -67,9 +84,15 @@ class ToyNeedsEnv:
         self.s = int(self.rng.integers(2))
         ended_terminal = self.terminal_at is not None and self.t >= self.terminal_at
         limit = self.t >= self.episode_limit
-        info = {"battle_won": bool(ended_terminal), "utilities": u, "extrinsic_reward": reward,
-                "enemies_killed": 0, "n_enemies": 1, "allies_dead": 0,
-                "episode_limit": bool(limit and not ended_terminal)}
+        info = {
+            "battle_won": bool(ended_terminal),
+            "utilities": u,
+            "extrinsic_reward": reward,
+            "enemies_killed": 0,
+            "n_enemies": 1,
+            "allies_dead": 0,
+            "episode_limit": bool(limit and not ended_terminal),
+        }
         return reward, bool(ended_terminal or limit), info
 
     def close(self):

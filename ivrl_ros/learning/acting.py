@@ -13,10 +13,12 @@ needs head) is what ``ivrl_ros.learning.onnx_export`` writes as an ONNX graph; a
 either backend evaluate it (:meth:`Actor.step` here) and select with the torch-free
 :mod:`ivrl_ros.learning.selection`.
 """
+
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -24,14 +26,22 @@ import torch.nn as nn
 
 from . import checkpoint as ckpt
 from .config import AlgoConfig, algo_from_dict, to_dict
-from .networks import (alive_rows, build_needs, build_trunks, dirichlet_concentration,
-                       masked_log_probs, masked_logits, needs_mean)
+from .networks import (
+    alive_rows,
+    build_needs,
+    build_trunks,
+    dirichlet_concentration,
+    masked_log_probs,
+    masked_logits,
+    needs_mean,
+)
 from .selection import PolicyOutputError, StepOutputs
 from .selection import check_outputs as check_step_outputs
 
 
-def resolve_needs_preset(scenario: str | None, name: str | Sequence[float],
-                         need_names: Sequence[str]) -> list[float]:
+def resolve_needs_preset(
+    scenario: str | None, name: str | Sequence[float], need_names: Sequence[str]
+) -> list[float]:
     """A character preset ordered like the env's ``need_names``: explicit weights (a list, one per
     need), or a name (Coward / Neutral / Reckless ...) from config/needs.yaml via sim.needs,
     which knows the project's scenarios only."""
@@ -39,9 +49,11 @@ def resolve_needs_preset(scenario: str | None, name: str | Sequence[float],
         import sim.needs  # local: only needed when a preset is used
 
         if scenario is not None and ":" in scenario:
-            raise ValueError(f"character {name!r}: named presets exist for the project's scenarios "
-                             f"only; for env {scenario!r} give the weights, one per need "
-                             f"{list(need_names)}, e.g. character: {[1.0] * len(need_names)}")
+            raise ValueError(
+                f"character {name!r}: named presets exist for the project's scenarios "
+                f"only; for env {scenario!r} give the weights, one per need "
+                f"{list(need_names)}, e.g. character: {[1.0] * len(need_names)}"
+            )
         chars = sim.needs.load_needs(scenario).characters
         match = {k.lower(): k for k in chars}
         if name.lower() not in match:
@@ -53,27 +65,34 @@ def resolve_needs_preset(scenario: str | None, name: str | Sequence[float],
         w = list(name)
     w = [float(x) for x in w]
     if len(w) != len(need_names):
-        raise ValueError(f"character {name!r} has {len(w)} weights, env has {len(need_names)} needs")
+        raise ValueError(
+            f"character {name!r} has {len(w)} weights, env has {len(need_names)} needs"
+        )
     s = sum(w)
     if s <= 0 or min(w) < 0:
-        raise ValueError(f"character {name!r} weights must be non-negative with a positive sum: {w}")
+        raise ValueError(
+            f"character {name!r} weights must be non-negative with a positive sum: {w}"
+        )
     return [x / s for x in w]
 
 
-def needs_preset_for(algo: AlgoConfig, scenario: str | None,
-                     need_names: Sequence[str]) -> list[float] | None:
+def needs_preset_for(
+    algo: AlgoConfig, scenario: str | None, need_names: Sequence[str]
+) -> list[float] | None:
     """The preset an Actor of ``algo`` needs: the character's weights (needs='fixed') or the
     initial needs weights (needs='learned' with a ``needs_init`` character); else None."""
     if algo.needs == "fixed":
         return resolve_needs_preset(scenario, algo.character, need_names)
-    if algo.needs == "learned" and not (isinstance(algo.needs_init, str)
-                                        and algo.needs_init in ("", "uniform")):
+    if algo.needs == "learned" and not (
+        isinstance(algo.needs_init, str) and algo.needs_init in ("", "uniform")
+    ):
         return resolve_needs_preset(scenario, algo.needs_init, need_names)
     return None
 
 
-def check_outputs(actions: torch.Tensor, needs_w: torch.Tensor, avail: torch.Tensor,
-                  tol: float = 1e-3) -> None:
+def check_outputs(
+    actions: torch.Tensor, needs_w: torch.Tensor, avail: torch.Tensor, tol: float = 1e-3
+) -> None:
     """Raise :class:`PolicyOutputError` unless every action is available and every needs-weights
     row is finite, non-negative and sums to 1 (within ``tol``). actions (n,), needs_w (n, K),
     avail (n, A); the checks are :func:`ivrl_ros.learning.selection.check_outputs`."""
@@ -87,8 +106,12 @@ class Actor(nn.Module):
     for needs='learned' (``needs_init``); resolved by the trainer so agents need no sim config.
     """
 
-    def __init__(self, config: AlgoConfig | Mapping[str, Any], env_info: Mapping[str, Any],
-                 needs_preset: Sequence[float] | None = None):
+    def __init__(
+        self,
+        config: AlgoConfig | Mapping[str, Any],
+        env_info: Mapping[str, Any],
+        needs_preset: Sequence[float] | None = None,
+    ):
         super().__init__()
         self.config = config if isinstance(config, AlgoConfig) else algo_from_dict(dict(config))
         self.env_info = dict(env_info)
@@ -102,21 +125,34 @@ class Actor(nn.Module):
         kind_idx = [self.kind_names.index(k) for k in kinds]
         self.n_kinds = len(self.kind_names)
         self.n_groups = self.n_kinds if m.param_sharing == "kind" else 1
-        self.register_buffer("agent_kind", torch.tensor(kind_idx, dtype=torch.long), persistent=False)
-        self.register_buffer("agent_group", torch.tensor(kind_idx if self.n_groups > 1 else [0] * self.n_agents,
-                                                         dtype=torch.long), persistent=False)
+        self.register_buffer(
+            "agent_kind", torch.tensor(kind_idx, dtype=torch.long), persistent=False
+        )
+        self.register_buffer(
+            "agent_group",
+            torch.tensor(kind_idx if self.n_groups > 1 else [0] * self.n_agents, dtype=torch.long),
+            persistent=False,
+        )
         self.frames = m.frames
-        self.in_dim = (self.obs_dim * self.frames + (self.n_agents if m.agent_id_onehot else 0)
-                       + (self.n_kinds if m.kind_onehot else 0))
-        feats = ([torch.eye(self.n_agents)] if m.agent_id_onehot else []) + \
-            ([torch.eye(self.n_kinds)[self.agent_kind]] if m.kind_onehot else [])
-        self.register_buffer("_agent_feats", torch.cat(feats, -1) if feats else torch.zeros(self.n_agents, 0),
-                             persistent=False)       # (n, id one-hot | kind one-hot)
+        self.in_dim = (
+            self.obs_dim * self.frames
+            + (self.n_agents if m.agent_id_onehot else 0)
+            + (self.n_kinds if m.kind_onehot else 0)
+        )
+        feats = ([torch.eye(self.n_agents)] if m.agent_id_onehot else []) + (
+            [torch.eye(self.n_kinds)[self.agent_kind]] if m.kind_onehot else []
+        )
+        self.register_buffer(
+            "_agent_feats",
+            torch.cat(feats, -1) if feats else torch.zeros(self.n_agents, 0),
+            persistent=False,
+        )  # (n, id one-hot | kind one-hot)
         self.policy = build_trunks(self.in_dim, self.n_actions, self.n_groups, m)
         self.needs_preset = None if needs_preset is None else [float(x) for x in needs_preset]
         if cfg.needs == "learned":
-            self.needs = build_needs(self.in_dim, self.n_needs, self.n_groups, m,
-                                     self.needs_preset, cfg.needs_dist)
+            self.needs = build_needs(
+                self.in_dim, self.n_needs, self.n_groups, m, self.needs_preset, cfg.needs_dist
+            )
         else:
             self.needs = None
         if cfg.needs == "fixed":
@@ -126,7 +162,9 @@ class Actor(nn.Module):
         else:
             fixed = torch.full((self.n_needs,), 1.0 / self.n_needs)
         if fixed.numel() != self.n_needs:
-            raise ValueError(f"needs preset has {fixed.numel()} weights, env has {self.n_needs} needs")
+            raise ValueError(
+                f"needs preset has {fixed.numel()} weights, env has {self.n_needs} needs"
+            )
         self.register_buffer("fixed_needs", fixed / fixed.sum())
         if cfg.action_selection == "epsilon_greedy":
             # the exploration rate travels with the weights (blob, checkpoint), so a robot node
@@ -137,7 +175,7 @@ class Actor(nn.Module):
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
-    def from_checkpoint(cls, path: str | Path, weights: str = "deployed") -> "Actor":
+    def from_checkpoint(cls, path: str | Path, weights: str = "deployed") -> Actor:
         """The policy a checkpoint deploys (``weights='deployed'``: its averaged weights when the
         run kept an average, algo.policy_average_rate) or the learner's own (``'learner'``)."""
         if weights not in ("deployed", "learner"):
@@ -187,7 +225,9 @@ class Actor(nn.Module):
             return obs
         T = obs.shape[1]
         pad = torch.cat([obs.new_zeros(obs.shape[0], self.frames - 1, *obs.shape[2:]), obs], 1)
-        return torch.cat([pad[:, self.frames - 1 - j:self.frames - 1 - j + T] for j in range(self.frames)], -1)
+        return torch.cat(
+            [pad[:, self.frames - 1 - j : self.frames - 1 - j + T] for j in range(self.frames)], -1
+        )
 
     # ------------------------------------------------------------------ acting
     def act(self, obs, avail, agent_ids, h=None, greedy: bool = False):
@@ -208,7 +248,9 @@ class Actor(nn.Module):
         if obs_t.shape != (n, self.obs_dim):
             raise ValueError(f"obs shape {tuple(obs_t.shape)}, expected (n, {self.obs_dim})")
         if avail_t.shape != (n, self.n_actions):
-            raise ValueError(f"avail shape {tuple(avail_t.shape)}, expected ({n}, {self.n_actions})")
+            raise ValueError(
+                f"avail shape {tuple(avail_t.shape)}, expected ({n}, {self.n_actions})"
+            )
         if ids_t.shape != (n,):
             raise ValueError(f"agent_ids shape {tuple(ids_t.shape)}, expected ({n},)")
         if not torch.isfinite(obs_t).all():
@@ -226,36 +268,40 @@ class Actor(nn.Module):
         return a.numpy(), w.numpy().astype(np.float32, copy=False), h2
 
     @torch.no_grad()
-    def step_tensors(self, obs: torch.Tensor, avail: torch.Tensor, agent_ids: torch.Tensor,
-                     h: torch.Tensor):
+    def step_tensors(
+        self, obs: torch.Tensor, avail: torch.Tensor, agent_ids: torch.Tensor, h: torch.Tensor
+    ):
         """The network step (unchecked, batched; exported to ONNX by ``onnx_export``):
         obs (n, obs_dim), avail (n, A), agent_ids (n,) long, h (n, H)
         -> masked logits (n, A), probs (n, A), needs mean (n, K), Dirichlet concentrations
         (n, K) | None, new hidden (n, H) (a frame-stacking MLP: the newest frames - 1 observations)."""
         if self.frames > 1:
-            obs = torch.cat([obs, h], -1)                                  # [n, frames * obs_dim]
-            h = obs[:, :self.hidden_dim]
-        x = self.preprocess(obs, agent_ids).unsqueeze(1)                  # [n, 1, in]
+            obs = torch.cat([obs, h], -1)  # [n, frames * obs_dim]
+            h = obs[:, : self.hidden_dim]
+        x = self.preprocess(obs, agent_ids).unsqueeze(1)  # [n, 1, in]
         group = self.agent_group[agent_ids]
         logits, h2 = self.policy.rows(x, group, h if self.recurrent else None)
-        logits = masked_logits(logits.squeeze(1), avail)                   # [n, A]
+        logits = masked_logits(logits.squeeze(1), avail)  # [n, A]
         if self.needs is None:
             mean, conc = self.fixed_needs.expand(x.shape[0], -1).clone(), None
         else:
-            z, _ = self.needs.rows(x.squeeze(1), group)                    # [n, K]
+            z, _ = self.needs.rows(x.squeeze(1), group)  # [n, K]
             mean = needs_mean(z, self.config.needs_dist)
             conc = dirichlet_concentration(z) if self.config.needs_dist == "dirichlet" else None
         return logits, torch.softmax(logits, -1), mean, conc, (h if h2 is None else h2)
 
-    def step(self, obs: np.ndarray, avail: np.ndarray, agent_ids: np.ndarray,
-             h: np.ndarray) -> StepOutputs:
+    def step(
+        self, obs: np.ndarray, avail: np.ndarray, agent_ids: np.ndarray, h: np.ndarray
+    ) -> StepOutputs:
         """The agent backend interface (the ONNX backend has the same): numpy in, numpy
         :class:`StepOutputs` out; selection is :func:`ivrl_ros.learning.selection.select`."""
         with torch.inference_mode():
-            out = self.step_tensors(torch.from_numpy(np.ascontiguousarray(obs, np.float32)),
-                                    torch.from_numpy(np.asarray(avail, np.float32)),
-                                    torch.from_numpy(np.asarray(agent_ids, np.int64)),
-                                    torch.from_numpy(np.asarray(h, np.float32)))
+            out = self.step_tensors(
+                torch.from_numpy(np.ascontiguousarray(obs, np.float32)),
+                torch.from_numpy(np.asarray(avail, np.float32)),
+                torch.from_numpy(np.asarray(agent_ids, np.int64)),
+                torch.from_numpy(np.asarray(h, np.float32)),
+            )
         logits, probs, mean, conc, h2 = (None if t is None else t.numpy() for t in out)
         return StepOutputs(logits, probs, mean, conc, h2, self.exploration_rate())
 
@@ -264,15 +310,21 @@ class Actor(nn.Module):
         return float(self.epsilon) if self.config.action_selection == "epsilon_greedy" else None
 
     @torch.no_grad()
-    def act_torch(self, obs: torch.Tensor, avail: torch.Tensor, agent_ids: torch.Tensor,
-                  h: torch.Tensor, greedy: bool = False):
+    def act_torch(
+        self,
+        obs: torch.Tensor,
+        avail: torch.Tensor,
+        agent_ids: torch.Tensor,
+        h: torch.Tensor,
+        greedy: bool = False,
+    ):
         """Unchecked batched acting on tensors (the trainer's hot path); same maths as act().
         Selection in torch with this actor's generator (the agents' numpy selection draws
         from the same distributions)."""
         logits, probs, mean, conc, h2 = self.step_tensors(obs, avail, agent_ids, h)
         if greedy:
             return logits.argmax(-1), mean, h2
-        if self.config.action_selection == "epsilon_greedy":   # value learners: logits are Q
+        if self.config.action_selection == "epsilon_greedy":  # value learners: logits are Q
             return epsilon_greedy(logits, avail, float(self.epsilon), self._gen), mean, h2
         if not torch.isfinite(probs).all():  # multinomial would raise an opaque RuntimeError
             raise PolicyOutputError("policy probabilities are not finite (NaN/inf)")
@@ -311,9 +363,13 @@ class Actor(nn.Module):
             z = z.reshape(B, n, T, -1).permute(0, 2, 1, 3)
         return logits, z
 
-    def sequence_logits(self, obs: torch.Tensor, policy: nn.Module | None = None,
-                        rows: tuple[torch.Tensor, torch.Tensor] | None = None,
-                        live: torch.Tensor | None = None) -> torch.Tensor:
+    def sequence_logits(
+        self,
+        obs: torch.Tensor,
+        policy: nn.Module | None = None,
+        rows: tuple[torch.Tensor, torch.Tensor] | None = None,
+        live: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """Policy logits (B, T, n, A) of whole episodes; ``policy`` replaces this actor's policy
         networks (e.g. a perturbed copy, for the meta-gradient of the needs); ``live`` (B, T, n)
         the rows a loss reads (a truncated-BPTT GRU may skip the others: see Trunk.forward)."""
@@ -330,36 +386,48 @@ class Actor(nn.Module):
         b, t, i = live.nonzero(as_tuple=True)
         if self.frames == 1:
             rows = obs[b, t, i]
-        else:                                      # stack_frames(obs)[b, t, i], for these rows only
-            rows = torch.cat([torch.where((t >= j).unsqueeze(-1), obs[b, (t - j).clamp_min(0), i], 0.0)
-                              for j in range(self.frames)], -1)
-        x = self.preprocess(rows, i)                                       # [M, in]
-        out, _ = net.rows(x.unsqueeze(1), self.agent_group[i])             # [M, 1, o]
+        else:  # stack_frames(obs)[b, t, i], for these rows only
+            rows = torch.cat(
+                [
+                    torch.where((t >= j).unsqueeze(-1), obs[b, (t - j).clamp_min(0), i], 0.0)
+                    for j in range(self.frames)
+                ],
+                -1,
+            )
+        x = self.preprocess(rows, i)  # [M, in]
+        out, _ = net.rows(x.unsqueeze(1), self.agent_group[i])  # [M, 1, o]
         full = obs.new_zeros(*obs.shape[:3], out.shape[-1])
         return full.index_put((b, t, i), out[:, 0])
 
     def sequence_rows(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """obs (B, T, n, d) -> network input rows (B*n, T, in) and their parameter groups."""
         B, T, n, _ = obs.shape
-        x = self.preprocess(self.stack_frames(obs), torch.arange(n).expand(B, T, n))   # [B, T, n, in]
-        xr = x.permute(0, 2, 1, 3).reshape(B * n, T, -1)                   # [B*n, T, in]
-        return xr, self.agent_group.repeat(B)                              # row b*n+i -> agent i
+        x = self.preprocess(
+            self.stack_frames(obs), torch.arange(n).expand(B, T, n)
+        )  # [B, T, n, in]
+        xr = x.permute(0, 2, 1, 3).reshape(B * n, T, -1)  # [B*n, T, in]
+        return xr, self.agent_group.repeat(B)  # row b*n+i -> agent i
 
     # ------------------------------------------------------------------ weights
     def arch_signature(self) -> dict[str, Any]:
         """What a weight blob must match: layout and every parameter's shape."""
         return {
-            "obs_dim": self.obs_dim, "n_actions": self.n_actions, "n_agents": self.n_agents,
-            "n_needs": self.n_needs, "kind_names": list(self.kind_names),
-            "needs": self.config.needs, "model": to_dict(self.config.model),
+            "obs_dim": self.obs_dim,
+            "n_actions": self.n_actions,
+            "n_agents": self.n_agents,
+            "n_needs": self.n_needs,
+            "kind_names": list(self.kind_names),
+            "needs": self.config.needs,
+            "model": to_dict(self.config.model),
             "shapes": {k: list(v.shape) for k, v in self.state_dict().items()},
         }
 
     def weights_blob(self, key: bytes | None = None) -> bytes:
         """Header (magic, format, flags, policy version, length, sha256, hmac) + payload, signed
         with ``key`` if given; see checkpoint."""
-        return ckpt.encode_blob({"arch": self.arch_signature(), "state": self.state_dict()},
-                                self.version, key)
+        return ckpt.encode_blob(
+            {"arch": self.arch_signature(), "state": self.state_dict()}, self.version, key
+        )
 
     def load_weights_blob(self, blob: bytes, key: bytes | None = None) -> int:
         """Load weights from a blob; raises checkpoint.WeightBlobError (and changes nothing) on a
@@ -374,29 +442,35 @@ class Actor(nn.Module):
         for key in ("obs_dim", "n_actions", "n_agents", "n_needs", "needs", "kind_names", "model"):
             if theirs.get(key) != mine[key]:
                 raise ckpt.WeightBlobError(
-                    f"weight blob does not fit this actor: {key} = {theirs.get(key)!r}, actor has {mine[key]!r}")
+                    f"weight blob does not fit this actor: {key} = {theirs.get(key)!r}, actor has {mine[key]!r}"
+                )
         state = payload["state"]
         if not isinstance(state, dict) or set(state) != set(mine["shapes"]):
             missing = sorted(set(mine["shapes"]) - set(state or {}))
             extra = sorted(set(state or {}) - set(mine["shapes"]))
-            raise ckpt.WeightBlobError(f"weight blob parameters differ: missing {missing}, unexpected {extra}")
+            raise ckpt.WeightBlobError(
+                f"weight blob parameters differ: missing {missing}, unexpected {extra}"
+            )
         for k, shape in mine["shapes"].items():
             v = state[k]
             if not isinstance(v, torch.Tensor) or list(v.shape) != shape:
                 raise ckpt.WeightBlobError(
-                    f"weight blob parameter {k}: shape {list(getattr(v, 'shape', []))}, actor has {shape}")
+                    f"weight blob parameter {k}: shape {list(getattr(v, 'shape', []))}, actor has {shape}"
+                )
             if v.is_floating_point() and not torch.isfinite(v).all():
                 raise ckpt.WeightBlobError(f"weight blob parameter {k} has NaN/inf")
             if v.is_floating_point() and v.numel() and float(v.abs().max()) > ckpt.MAX_ABS_WEIGHT:
-                raise ckpt.WeightBlobError(f"weight blob parameter {k} has values beyond "
-                                           f"+-{ckpt.MAX_ABS_WEIGHT:g}")
+                raise ckpt.WeightBlobError(
+                    f"weight blob parameter {k} has values beyond +-{ckpt.MAX_ABS_WEIGHT:g}"
+                )
         self.load_state_dict(state)
         self.version = version
         return version
 
 
-def epsilon_greedy(q: torch.Tensor, avail: torch.Tensor, epsilon: float,
-                   gen: torch.Generator | None = None) -> torch.Tensor:
+def epsilon_greedy(
+    q: torch.Tensor, avail: torch.Tensor, epsilon: float, gen: torch.Generator | None = None
+) -> torch.Tensor:
     """Actions (n,): with probability ``epsilon`` uniform over the available actions, else the
     argmax of the (masked) Q-values q (n, A)."""
     if not torch.isfinite(q).all():
@@ -418,7 +492,10 @@ def _gamma(alpha: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
         x = torch.randn(a.shape, generator=gen)
         v = (1 + c * x) ** 3
         u = torch.rand(a.shape, generator=gen)
-        ok = (v > 0) & (torch.log(u.clamp_min(1e-30)) < 0.5 * x * x + d - d * v + d * torch.log(v.clamp_min(1e-30)))
+        ok = (v > 0) & (
+            torch.log(u.clamp_min(1e-30))
+            < 0.5 * x * x + d - d * v + d * torch.log(v.clamp_min(1e-30))
+        )
         take = ok & todo
         out = torch.where(take, d * v, out)
         todo = todo & ~ok
@@ -434,12 +511,14 @@ def sequence_live_rows(live: torch.Tensor | None) -> torch.Tensor | None:
     return None if live is None else live.permute(0, 2, 1).reshape(-1, live.shape[1])
 
 
-def behaviour_log_probs(actor: "Actor", batch) -> torch.Tensor:
+def behaviour_log_probs(actor: Actor, batch) -> torch.Tensor:
     """log pi(a_i,t | o_i,t) [B, T, n] of a Batch's actions under ``actor`` (whole episodes from
     their first step, so the recurrent state is the one that acted): what V-trace divides by
     when the batch is learned from by a later policy version."""
     T = batch.actions.shape[1]
-    live = alive_rows(batch.avail)                         # a feed-forward policy: live rows only
+    live = alive_rows(batch.avail)  # a feed-forward policy: live rows only
     with torch.no_grad():
-        logp = masked_log_probs(actor.sequence_logits(batch.obs, live=live)[:, :T], batch.avail[:, :T])
+        logp = masked_log_probs(
+            actor.sequence_logits(batch.obs, live=live)[:, :T], batch.avail[:, :T]
+        )
         return logp.gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1)

@@ -7,10 +7,11 @@ unchanged); the average is what a run deploys: its evaluations, ``best.pt``, the
 re-evaluation, ONNX export and an agent node started from a checkpoint. A policy that oscillates
 from update to update around a good one is steadier averaged over the last ~1/rate updates.
 """
+
 from __future__ import annotations
 
+from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Iterator
 
 import torch
 
@@ -43,7 +44,9 @@ class PolicyAverage:
         return self.weights
 
     def load_state_dict(self, weights: dict[str, torch.Tensor] | None) -> None:
-        self.weights = None if weights is None else {k: v.detach().clone() for k, v in weights.items()}
+        self.weights = (
+            None if weights is None else {k: v.detach().clone() for k, v in weights.items()}
+        )
 
     @contextmanager
     def applied(self, actor: torch.nn.Module) -> Iterator[None]:

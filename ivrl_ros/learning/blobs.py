@@ -19,6 +19,7 @@ where a key is required, or of the wrong kind raises :class:`WeightBlobError`.
 
 Kept free of torch so that the ONNX agent backend checks its models with the same code.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -30,14 +31,14 @@ WEIGHTS_MAGIC = b"IVRLWB\x00\x01"
 ONNX_MAGIC = b"IVRLOX\x00\x01"
 _KINDS = {WEIGHTS_MAGIC: "weight blob", ONNX_MAGIC: "ONNX policy blob"}
 FRAME_FORMAT = 2
-_COVERED = struct.Struct(">8sHHQQ")      # magic, format, flags, version, length
+_COVERED = struct.Struct(">8sHHQQ")  # magic, format, flags, version, length
 _HEADER = struct.Struct(">8sHHQQ32s32s")  # ... + sha256 + hmac
 HEADER_SIZE = _HEADER.size
 FLAG_SIGNED = 1
 #: versions travel in int32 actions and float32 needs records (exact below 2**24)
-MAX_VERSION = 2 ** 24 - 1
+MAX_VERSION = 2**24 - 1
 #: largest payload accepted (the actors here are ~0.1-1 MB); larger frames are rejected unread
-MAX_PAYLOAD = 16 * 2 ** 20
+MAX_PAYLOAD = 16 * 2**20
 MAX_FRAME_BYTES = HEADER_SIZE + MAX_PAYLOAD
 
 
@@ -63,16 +64,27 @@ def sign(key: bytes, data: bytes) -> bytes:
     return hmac.new(key, data, hashlib.sha256).digest()
 
 
-def encode_frame(body: bytes, policy_version: int, key: bytes | None = None,
-                 magic: bytes = WEIGHTS_MAGIC) -> bytes:
+def encode_frame(
+    body: bytes, policy_version: int, key: bytes | None = None, magic: bytes = WEIGHTS_MAGIC
+) -> bytes:
     """``body`` -> header + body, signed with ``key`` if given."""
     if not 0 <= int(policy_version) <= MAX_VERSION:
         raise WeightBlobError(f"policy version {policy_version} out of range 0..{MAX_VERSION}")
     flags = FLAG_SIGNED if key else 0
     covered = _COVERED.pack(magic, FRAME_FORMAT, flags, int(policy_version), len(body)) + body
     mac = sign(key, covered) if key else bytes(32)
-    return _HEADER.pack(magic, FRAME_FORMAT, flags, int(policy_version), len(body),
-                        hashlib.sha256(covered).digest(), mac) + body
+    return (
+        _HEADER.pack(
+            magic,
+            FRAME_FORMAT,
+            flags,
+            int(policy_version),
+            len(body),
+            hashlib.sha256(covered).digest(),
+            mac,
+        )
+        + body
+    )
 
 
 def check_frame_header(blob: bytes, magic: bytes = WEIGHTS_MAGIC) -> int:
@@ -82,8 +94,9 @@ def check_frame_header(blob: bytes, magic: bytes = WEIGHTS_MAGIC) -> int:
     if not isinstance(blob, (bytes, bytearray, memoryview)):
         raise WeightBlobError(f"{what} must be bytes, got {type(blob).__name__}")
     if len(blob) > MAX_FRAME_BYTES:
-        raise WeightBlobError(f"{what} of {len(blob)} bytes exceeds the cap of "
-                              f"{MAX_FRAME_BYTES} bytes")
+        raise WeightBlobError(
+            f"{what} of {len(blob)} bytes exceeds the cap of {MAX_FRAME_BYTES} bytes"
+        )
     if len(blob) < HEADER_SIZE:
         raise WeightBlobError(f"{what} truncated: {len(blob)} bytes < header {HEADER_SIZE}")
     got, fmt, _, version, length, _, _ = _HEADER.unpack_from(blob)
@@ -96,13 +109,16 @@ def check_frame_header(blob: bytes, magic: bytes = WEIGHTS_MAGIC) -> int:
         raise WeightBlobError(f"{what} version {version} out of range 0..{MAX_VERSION}")
     body = len(blob) - HEADER_SIZE
     if body != length:
-        raise WeightBlobError(f"{what} payload is {body} bytes, header says {length} "
-                              f"({'truncated' if body < length else 'trailing bytes'})")
+        raise WeightBlobError(
+            f"{what} payload is {body} bytes, header says {length} "
+            f"({'truncated' if body < length else 'trailing bytes'})"
+        )
     return int(version)
 
 
-def decode_frame(blob: bytes, key: bytes | None = None,
-                 magic: bytes = WEIGHTS_MAGIC) -> tuple[int, bytes]:
+def decode_frame(
+    blob: bytes, key: bytes | None = None, magic: bytes = WEIGHTS_MAGIC
+) -> tuple[int, bytes]:
     """Check a frame -> (policy_version, payload bytes); raises WeightBlobError.
 
     With ``key`` the frame must carry a valid HMAC under it (unsigned or wrongly signed frames
@@ -111,17 +127,20 @@ def decode_frame(blob: bytes, key: bytes | None = None,
     version = check_frame_header(blob, magic)
     view = memoryview(blob)
     _, _, flags, _, _, digest, mac = _HEADER.unpack_from(view)
-    covered = bytes(view[:_COVERED.size]) + bytes(view[HEADER_SIZE:])
+    covered = bytes(view[: _COVERED.size]) + bytes(view[HEADER_SIZE:])
     if hashlib.sha256(covered).digest() != digest:
         raise WeightBlobError(f"{what} checksum mismatch (sha256 of header and payload)")
     if flags & ~FLAG_SIGNED or (not flags & FLAG_SIGNED and mac != bytes(32)):
-        raise WeightBlobError(f"{what} flags {flags:#x} / hmac field inconsistent "
-                              "(malformed header)")
+        raise WeightBlobError(
+            f"{what} flags {flags:#x} / hmac field inconsistent (malformed header)"
+        )
     if key is not None:
         if not flags & FLAG_SIGNED:
-            raise WeightBlobError(f"unsigned {what} (this node requires blobs signed with "
-                                  "its weights key)")
+            raise WeightBlobError(
+                f"unsigned {what} (this node requires blobs signed with its weights key)"
+            )
         if not hmac.compare_digest(sign(key, covered), mac):
-            raise WeightBlobError(f"{what} signature mismatch (HMAC-SHA256: another key, "
-                                  "or tampered)")
-    return version, covered[_COVERED.size:]
+            raise WeightBlobError(
+                f"{what} signature mismatch (HMAC-SHA256: another key, or tampered)"
+            )
+    return version, covered[_COVERED.size :]

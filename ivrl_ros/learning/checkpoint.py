@@ -11,6 +11,7 @@ magic ``WEIGHTS_MAGIC`` around a torch-saved ``{'arch': signature dict, 'state':
 state_dict}`` (header layout, digest and HMAC: see :mod:`ivrl_ros.learning.blobs`). Anything
 malformed, unsigned where a key is required, or mismatched raises :class:`WeightBlobError`.
 """
+
 from __future__ import annotations
 
 import io
@@ -20,9 +21,19 @@ from typing import Any
 
 import torch
 
-from .blobs import (FLAG_SIGNED, HEADER_SIZE, MAX_VERSION, WEIGHTS_MAGIC, WeightBlobError,  # noqa: F401
-                    check_frame_header, decode_frame, encode_frame, load_key, sign)
-from .blobs import FRAME_FORMAT as BLOB_FORMAT, MAX_FRAME_BYTES as MAX_BLOB_BYTES  # noqa: F401
+from .blobs import (  # noqa: F401
+    FLAG_SIGNED,
+    HEADER_SIZE,
+    MAX_VERSION,
+    WEIGHTS_MAGIC,
+    WeightBlobError,
+    check_frame_header,
+    decode_frame,
+    encode_frame,
+    load_key,
+    sign,
+)
+from .blobs import FRAME_FORMAT as BLOB_FORMAT  # noqa: F401
 from .blobs import MAX_PAYLOAD as MAX_BLOB_PAYLOAD  # noqa: F401
 
 CHECKPOINT_FORMAT = 1
@@ -79,8 +90,10 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     if not isinstance(data, dict) or data.get("kind") != CHECKPOINT_KIND:
         raise CheckpointError(f"{path}: not an ivrl_ros checkpoint")
     if data.get("format_version") != CHECKPOINT_FORMAT:
-        raise CheckpointError(f"{path}: checkpoint format {data.get('format_version')} "
-                              f"(this code reads {CHECKPOINT_FORMAT})")
+        raise CheckpointError(
+            f"{path}: checkpoint format {data.get('format_version')} "
+            f"(this code reads {CHECKPOINT_FORMAT})"
+        )
     return data
 
 

@@ -4,16 +4,16 @@ Loaded from YAML with ``sim.config.from_dict`` (unknown keys are errors). An alg
 ``config/algorithms/<name>.yaml`` (an :class:`AlgoConfig`); a training run in ``config/train.yaml``
 (a :class:`TrainConfig` that names its algorithm and may override single algorithm fields).
 """
+
 from __future__ import annotations
 
 import copy
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Optional
+from typing import Any, Literal
 
 from sim.config import ConfigError, apply_overrides, from_dict, load_yaml
-
 from sim.paths import CONFIG_DIR
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -50,7 +50,9 @@ class ModelConfig:
         if self.frames < 1:
             raise ConfigError(f"model.frames: must be >= 1, got {self.frames}")
         if self.frames > 1 and self.arch != "mlp":
-            raise ConfigError("model.frames stacks observations for arch 'mlp'; the GRU has its own memory")
+            raise ConfigError(
+                "model.frames stacks observations for arch 'mlp'; the GRU has its own memory"
+            )
 
 
 @dataclass
@@ -77,7 +79,9 @@ class AlgoConfig:
     """needs weights: learned needs network, a fixed character preset, or none (extrinsic reward)"""
     needs_dist: Literal["softmax", "dirichlet"] = "softmax"
     """learned needs: deterministic softmax weights, or Dirichlet-sampled weights"""
-    needs_grad: Literal["advantage", "score", "mirror", "meta", "mirror_meta", "mirror_team"] = "advantage"
+    needs_grad: Literal["advantage", "score", "mirror", "meta", "mirror_meta", "mirror_team"] = (
+        "advantage"
+    )
     """needs loss: -(w . A_vec) with per-category advantage (the paper's / reference IVRL form),
     the score-function form -log omega(w|o) A (needs a Dirichlet), or 'mirror': KL(w* || w) to
     the mirror-descent target w* ∝ p · exp(Â / needs_temperature), Â the per-category advantages
@@ -201,7 +205,9 @@ class AlgoConfig:
 
     def __post_init__(self):
         if self.needs_grad == "score" and self.needs_dist != "dirichlet":
-            raise ConfigError("algo.needs_grad: 'score' needs sampled weights (needs_dist: dirichlet)")
+            raise ConfigError(
+                "algo.needs_grad: 'score' needs sampled weights (needs_dist: dirichlet)"
+            )
         if not 0.0 <= self.gamma <= 1.0:
             raise ConfigError(f"algo.gamma: must be in [0, 1], got {self.gamma}")
         if not 0.0 <= self.td_lambda <= 1.0:
@@ -209,54 +215,104 @@ class AlgoConfig:
         if self.n_step < 1:
             raise ConfigError(f"algo.n_step: must be >= 1, got {self.n_step}")
         if self.extrinsic_value and (self.beta_extrinsic <= 0 or self.needs == "none"):
-            raise ConfigError("algo.extrinsic_value: needs an innate reward (needs 'learned' or "
-                              "'fixed') and algo.beta_extrinsic > 0")
+            raise ConfigError(
+                "algo.extrinsic_value: needs an innate reward (needs 'learned' or "
+                "'fixed') and algo.beta_extrinsic > 0"
+            )
         if self.lr <= 0 or self.grad_clip <= 0 or self.reward_scale <= 0:
             raise ConfigError("algo.lr, algo.grad_clip and algo.reward_scale must be > 0")
-        if min(self.needs_kl_coef, self.needs_lr_anneal_steps, self.needs_warmup_steps,
-               self.lr_anneal_steps, self.entropy_anneal_steps) < 0:
-            raise ConfigError("algo.needs_kl_coef, algo.needs_lr_anneal_steps, "
-                              "algo.needs_warmup_steps, algo.lr_anneal_steps and "
-                              "algo.entropy_anneal_steps must be >= 0")
+        if (
+            min(
+                self.needs_kl_coef,
+                self.needs_lr_anneal_steps,
+                self.needs_warmup_steps,
+                self.lr_anneal_steps,
+                self.entropy_anneal_steps,
+            )
+            < 0
+        ):
+            raise ConfigError(
+                "algo.needs_kl_coef, algo.needs_lr_anneal_steps, "
+                "algo.needs_warmup_steps, algo.lr_anneal_steps and "
+                "algo.entropy_anneal_steps must be >= 0"
+            )
         if not 0.0 <= self.entropy_anneal_final <= 1.0:
-            raise ConfigError(f"algo.entropy_anneal_final: must be in [0, 1], got {self.entropy_anneal_final}")
+            raise ConfigError(
+                f"algo.entropy_anneal_final: must be in [0, 1], got {self.entropy_anneal_final}"
+            )
         if self.entropy_anneal_final > 0 and self.entropy_anneal_steps == 0:
-            raise ConfigError("algo.entropy_anneal_final: has no effect without "
-                              "algo.entropy_anneal_steps > 0 (the anneal it ends)")
+            raise ConfigError(
+                "algo.entropy_anneal_final: has no effect without "
+                "algo.entropy_anneal_steps > 0 (the anneal it ends)"
+            )
         if not 0.0 <= self.policy_average_rate <= 1.0:
-            raise ConfigError(f"algo.policy_average_rate: must be in [0, 1], got {self.policy_average_rate}")
-        if self.learner != "ivdac" and (self.policy_average_rate > 0 or self.lr_anneal_steps > 0
-                                        or self.entropy_anneal_steps > 0):
-            raise ConfigError(f"algo.policy_average_rate, algo.lr_anneal_steps and "
-                              f"algo.entropy_anneal_steps: only the 'ivdac' learner has them, "
-                              f"not {self.learner!r}")
+            raise ConfigError(
+                f"algo.policy_average_rate: must be in [0, 1], got {self.policy_average_rate}"
+            )
+        if self.learner != "ivdac" and (
+            self.policy_average_rate > 0
+            or self.lr_anneal_steps > 0
+            or self.entropy_anneal_steps > 0
+        ):
+            raise ConfigError(
+                f"algo.policy_average_rate, algo.lr_anneal_steps and "
+                f"algo.entropy_anneal_steps: only the 'ivdac' learner has them, "
+                f"not {self.learner!r}"
+            )
         if not 0.0 < self.needs_anchor_rate <= 1.0 or self.needs_anchor_temperature <= 0:
-            raise ConfigError("algo.needs_anchor_rate must be in (0, 1] and algo.needs_anchor_temperature > 0")
-        if self.needs_temperature <= 0 or self.needs_lr_scale <= 0 or self.needs_prior_lr_scale <= 0:
-            raise ConfigError("algo.needs_temperature, algo.needs_lr_scale and "
-                              "algo.needs_prior_lr_scale must be > 0")
+            raise ConfigError(
+                "algo.needs_anchor_rate must be in (0, 1] and algo.needs_anchor_temperature > 0"
+            )
+        if (
+            self.needs_temperature <= 0
+            or self.needs_lr_scale <= 0
+            or self.needs_prior_lr_scale <= 0
+        ):
+            raise ConfigError(
+                "algo.needs_temperature, algo.needs_lr_scale and "
+                "algo.needs_prior_lr_scale must be > 0"
+            )
         if not 0.0 <= self.epsilon_finish <= self.epsilon_start <= 1.0:
-            raise ConfigError("algo.epsilon_*: need 0 <= epsilon_finish <= epsilon_start <= 1, got "
-                              f"{self.epsilon_finish}, {self.epsilon_start}")
-        if min(self.epsilon_anneal_steps, self.replay_episodes - 1, self.replay_batch - 1,
-               self.target_update_episodes - 1, self.ppo_epochs - 1, self.critic_hidden - 1) < 0:
-            raise ConfigError("algo.epsilon_anneal_steps must be >= 0 and algo.replay_episodes, "
-                              "replay_batch, target_update_episodes, ppo_epochs, critic_hidden >= 1")
+            raise ConfigError(
+                "algo.epsilon_*: need 0 <= epsilon_finish <= epsilon_start <= 1, got "
+                f"{self.epsilon_finish}, {self.epsilon_start}"
+            )
+        if (
+            min(
+                self.epsilon_anneal_steps,
+                self.replay_episodes - 1,
+                self.replay_batch - 1,
+                self.target_update_episodes - 1,
+                self.ppo_epochs - 1,
+                self.critic_hidden - 1,
+            )
+            < 0
+        ):
+            raise ConfigError(
+                "algo.epsilon_anneal_steps must be >= 0 and algo.replay_episodes, "
+                "replay_batch, target_update_episodes, ppo_epochs, critic_hidden >= 1"
+            )
         if self.replay_batch > self.replay_episodes:
-            raise ConfigError(f"algo.replay_batch ({self.replay_batch}) exceeds algo.replay_episodes "
-                              f"({self.replay_episodes})")
+            raise ConfigError(
+                f"algo.replay_batch ({self.replay_batch}) exceeds algo.replay_episodes "
+                f"({self.replay_episodes})"
+            )
         if self.vtrace_rho_bar <= 0 or self.vtrace_c_bar <= 0:
             raise ConfigError("algo.vtrace_rho_bar and algo.vtrace_c_bar must be > 0")
         if not 0.0 < self.ppo_clip < 1.0:
             raise ConfigError(f"algo.ppo_clip: must be in (0, 1), got {self.ppo_clip}")
         if self.learner != "ivdac" and self.needs != "none":
-            raise ConfigError(f"algo.learner {self.learner!r} learns from the extrinsic team reward: "
-                              f"it takes needs: none, got needs: {self.needs!r}")
+            raise ConfigError(
+                f"algo.learner {self.learner!r} learns from the extrinsic team reward: "
+                f"it takes needs: none, got needs: {self.needs!r}"
+            )
         value_learner = self.learner == "q"
         if value_learner != (self.action_selection == "epsilon_greedy"):
-            raise ConfigError("algo.action_selection: epsilon_greedy goes with the value learner "
-                              f"(learner: q) and only with it; got learner {self.learner!r} with "
-                              f"{self.action_selection!r}")
+            raise ConfigError(
+                "algo.action_selection: epsilon_greedy goes with the value learner "
+                f"(learner: q) and only with it; got learner {self.learner!r} with "
+                f"{self.action_selection!r}"
+            )
 
 
 @dataclass
@@ -295,7 +351,7 @@ class TrainConfig:
     """greedy evaluation every this many env steps"""
     eval_episodes: int = 32
     """episodes per greedy evaluation"""
-    eval_envs: Optional[int] = None
+    eval_envs: int | None = None
     """arenas of the greedy evaluations. None: arenas of their own, min(eval_episodes,
     batch_episodes) of them (32 with Ray), so that how often a run is evaluated does not change
     its training; k > 0: k arenas of their own; 0: reuse the training arenas (fewer env copies,
@@ -308,7 +364,7 @@ class TrainConfig:
     """training-metric CSV row every this many env steps"""
     runs_dir: str = "runs"
     """parent folder of run folders"""
-    run_name: Optional[str] = None
+    run_name: str | None = None
     """run folder name (default: <algo>_<scenario>_s<seed>)"""
     torch_threads: int = 1
     """torch intra-op threads (1 on the shared 2-core machine)"""
@@ -316,9 +372,9 @@ class TrainConfig:
     """also write TensorBoard events (if the tensorboard package is installed)"""
     progress: bool = True
     """print a progress line"""
-    stop_win_rate: Optional[float] = None
+    stop_win_rate: float | None = None
     """stop early once a greedy evaluation reaches this win rate (None: run the full budget)"""
-    ray_address: Optional[str] = None
+    ray_address: str | None = None
     """collect episodes with rollout workers on this Ray cluster ('auto' or host:port; None: in
     this process); see learning.ray_rollouts"""
     ray_workers: int = 2
@@ -331,7 +387,7 @@ class TrainConfig:
     max_policy_lag: int = 4
     """Ray rollouts: batches acted by policies more than this many versions old are dropped
     (younger ones are corrected by V-trace)"""
-    max_wall_minutes: Optional[float] = None
+    max_wall_minutes: float | None = None
     """stop (evaluated and checkpointed) once the run has trained this long, wall clock
     (a resumed run counts its earlier time; None: no limit)"""
 
@@ -339,19 +395,25 @@ class TrainConfig:
         if self.ray_workers < 1 or self.max_policy_lag < 0:
             raise ConfigError("ray_workers must be >= 1 and max_policy_lag >= 0")
         if self.ray_sync and self.ray_workers > self.batch_episodes:
-            raise ConfigError(f"ray_sync splits each batch across the workers: ray_workers "
-                              f"({self.ray_workers}) must be <= batch_episodes ({self.batch_episodes})")
+            raise ConfigError(
+                f"ray_sync splits each batch across the workers: ray_workers "
+                f"({self.ray_workers}) must be <= batch_episodes ({self.batch_episodes})"
+            )
         if self.ray_address and self.algo.learner != "ivdac":
-            raise ConfigError(f"Ray rollouts act with policies a few versions old; learner "
-                              f"{self.algo.learner!r} does not correct for that (V-trace is in "
-                              "the IVDAC / VDAC learner): train it in one process")
+            raise ConfigError(
+                f"Ray rollouts act with policies a few versions old; learner "
+                f"{self.algo.learner!r} does not correct for that (V-trace is in "
+                "the IVDAC / VDAC learner): train it in one process"
+            )
         if self.eval_envs is not None and self.eval_envs < 0:
             raise ConfigError(f"eval_envs: must be None or >= 0, got {self.eval_envs}")
         k, n = self.minibatch_episodes, self.batch_episodes
         if n < 1:
             raise ConfigError(f"batch_episodes: must be >= 1, got {n}")
         if k < 0 or (k and n % k):
-            raise ConfigError(f"minibatch_episodes: must be 0 or divide batch_episodes ({n}), got {k}")
+            raise ConfigError(
+                f"minibatch_episodes: must be 0 or divide batch_episodes ({n}), got {k}"
+            )
 
 
 def algo_from_dict(data: dict[str, Any]) -> AlgoConfig:
@@ -386,7 +448,7 @@ def load_algo(name_or_path: str, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
         merged = load_algo(target, _seen + (str(p.resolve()),))
     except ConfigError as e:
         raise ConfigError(f"{p.name}: base {base!r}: {e}") from None
-    merged["name"] = p.stem         # a variant is never named after its base (run names, plots)
+    merged["name"] = p.stem  # a variant is never named after its base (run names, plots)
     return merge_algo(merged, data)
 
 
@@ -419,9 +481,13 @@ def algo_with_overrides(name_or_path: str, overrides: list[str]) -> AlgoConfig:
     return apply_algo_overrides(load_algo(name_or_path), overrides)
 
 
-def build_train_config(path: str | Path | None = None, algorithm: str | None = None,
-                       scenario: str | None = None, seed: int | None = None,
-                       overrides: list[str] | None = None) -> TrainConfig:
+def build_train_config(
+    path: str | Path | None = None,
+    algorithm: str | None = None,
+    scenario: str | None = None,
+    seed: int | None = None,
+    overrides: list[str] | None = None,
+) -> TrainConfig:
     """train.yaml + its algorithm file + CLI flags + ``--set key=value`` overrides -> TrainConfig.
 
     Precedence (low -> high): dataclass defaults, algorithm file, train.yaml ``algo:`` block,

@@ -14,13 +14,15 @@ step infos into the keys the trainer reads, so the learning core needs nothing e
   truncation (bootstrapped), not a terminal state, with a warning the first time;
 * without ``agent_kinds`` every agent is one kind (parameter sharing across all), with a warning.
 """
+
 from __future__ import annotations
 
 import importlib
 import os
 import sys
 import warnings
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -61,25 +63,36 @@ def check_scenario(scenario: str) -> None:
     if is_factory_spec(scenario):
         load_factory(scenario)
     elif scenario not in sim.SCENARIOS:
-        raise ConfigError(f"scenario {scenario!r} is not one of {list(sim.SCENARIOS)} "
-                          "nor an env factory 'package.module:function'")
+        raise ConfigError(
+            f"scenario {scenario!r} is not one of {list(sim.SCENARIOS)} "
+            "nor an env factory 'package.module:function'"
+        )
 
 
 def normalise_env_info(info: Mapping[str, Any], where: str) -> dict[str, Any]:
     """A third-party env_info with the keys the learning core reads (see the module docstring)."""
     missing = [k for k in REQUIRED_INFO if k not in info]
     if missing:
-        raise EnvContractError(f"{where}: get_env_info() lacks {missing} (needs {list(REQUIRED_INFO)})")
+        raise EnvContractError(
+            f"{where}: get_env_info() lacks {missing} (needs {list(REQUIRED_INFO)})"
+        )
     out = dict(info)
     n = int(out["n_agents"])
     out.setdefault("agent_names", [f"agent_{i}" for i in range(n)])
     if "agent_kinds" not in out:
-        warnings.warn(f"{where}: env_info has no agent_kinds, so every agent is one kind and "
-                      "parameter sharing spans all agents", stacklevel=3)
+        warnings.warn(
+            f"{where}: env_info has no agent_kinds, so every agent is one kind and "
+            "parameter sharing spans all agents",
+            stacklevel=3,
+        )
     has_needs = "n_needs" in out or "need_names" in out
     if has_needs:
-        if not ("n_needs" in out and "need_names" in out) or len(out["need_names"]) != int(out["n_needs"]):
-            raise EnvContractError(f"{where}: env_info needs both n_needs and need_names, of equal length")
+        if not ("n_needs" in out and "need_names" in out) or len(out["need_names"]) != int(
+            out["n_needs"]
+        ):
+            raise EnvContractError(
+                f"{where}: env_info needs both n_needs and need_names, of equal length"
+            )
     else:
         out["n_needs"], out["need_names"] = 1, [NO_NEEDS]
     out["reports_utilities"] = has_needs
@@ -122,8 +135,10 @@ class ContractEnv:
         info = dict(info or {})
         if "utilities" not in info:
             if self.info["reports_utilities"]:
-                raise EnvContractError(f"{self.where}: step {self.t}: env_info declares n_needs but "
-                                       "info['utilities'] (n_agents, n_needs) is missing")
+                raise EnvContractError(
+                    f"{self.where}: step {self.t}: env_info declares n_needs but "
+                    "info['utilities'] (n_agents, n_needs) is missing"
+                )
             info["utilities"] = np.zeros((self.n_agents, self.n_needs), np.float32)
         info.setdefault("enemies_killed", info.get("dead_enemies", 0))
         info.setdefault("allies_dead", info.get("dead_allies", 0))
@@ -133,9 +148,12 @@ class ContractEnv:
             info["episode_limit"] = bool(terminated) and self.t >= self.limit
             if info["episode_limit"] and not self._warned_timeout:
                 self._warned_timeout = True
-                warnings.warn(f"{self.where}: an episode ended at episode_limit ({self.limit}) steps "
-                              "without info['episode_limit']: treated as a time-limit truncation "
-                              "(bootstrapped), not a terminal state", stacklevel=2)
+                warnings.warn(
+                    f"{self.where}: an episode ended at episode_limit ({self.limit}) steps "
+                    "without info['episode_limit']: treated as a time-limit truncation "
+                    "(bootstrapped), not a terminal state",
+                    stacklevel=2,
+                )
         return reward, terminated, info
 
     def close(self):
@@ -160,4 +178,5 @@ def require_utilities(env_info: Mapping[str, Any], algo_name: str, needs: str) -
             f"algorithm {algo_name!r} (needs: {needs}) learns from need utilities, but env "
             f"{env_info.get('scenario')!r} reports none: its get_env_info() needs n_needs and "
             "need_names and every step's info needs 'utilities' (n_agents, n_needs); "
-            "algorithms with needs: none (vdac_mix, qmix, mappo, ...) train without them")
+            "algorithms with needs: none (vdac_mix, qmix, mappo, ...) train without them"
+        )

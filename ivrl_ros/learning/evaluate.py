@@ -4,6 +4,7 @@
 
 ``--write`` stores the result as ``final_eval.json`` in the run folder (read by ``report``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,8 +22,9 @@ from .episodes import EpisodeStats
 from .runner import EnvFactory, EpisodeRunner, InprocArenas
 
 
-def evaluate(path: str | Path, episodes: int = 200, seed: int = 777, n_envs: int = 25,
-             greedy: bool = True) -> dict[str, float]:
+def evaluate(
+    path: str | Path, episodes: int = 200, seed: int = 777, n_envs: int = 25, greedy: bool = True
+) -> dict[str, float]:
     actor = Actor.from_checkpoint(path)
     info = actor.env_info
     n_envs = min(n_envs, episodes)
@@ -30,16 +32,23 @@ def evaluate(path: str | Path, episodes: int = 200, seed: int = 777, n_envs: int
     runner = EpisodeRunner(arenas, actor, info)
     actor.seed(seed)
     # the evaluation is a run of its own with seed ``seed`` (sim.episode_seed)
-    stats = [runner.run(greedy=greedy, seeds=[sim.episode_seed(seed, r * n_envs + e)
-                                              for e in range(n_envs)])[1]
-             for r in range(math.ceil(episodes / n_envs))]
+    stats = [
+        runner.run(
+            greedy=greedy, seeds=[sim.episode_seed(seed, r * n_envs + e) for e in range(n_envs)]
+        )[1]
+        for r in range(math.ceil(episodes / n_envs))
+    ]
     arenas.close()
     all_stats = EpisodeStats.concat(stats, limit=episodes)
     names = info.get("need_names") or [f"need{k}" for k in range(actor.n_needs)]
     out = all_stats.summary(actor.n_agents, names)
     n = len(all_stats.won)
-    out.update(episodes=n, seed=seed, policy_version=actor.version,
-               win_rate_stderr=float(np.sqrt(out["win_rate"] * (1 - out["win_rate"]) / n)))
+    out.update(
+        episodes=n,
+        seed=seed,
+        policy_version=actor.version,
+        win_rate_stderr=float(np.sqrt(out["win_rate"] * (1 - out["win_rate"]) / n)),
+    )
     return out
 
 

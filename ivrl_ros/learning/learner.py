@@ -25,10 +25,12 @@ The needs weights are detached everywhere except in L_w, so each loss reaches on
 The other learners (IA2C, COMA, the VDN / QMIX value learners, MAPPO: ``baselines``) register in
 :data:`LEARNERS` too.
 """
+
 from __future__ import annotations
 
 import copy
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import torch
 import torch.nn as nn
@@ -41,13 +43,14 @@ from .mixers import make_mixer
 from .networks import alive_rows, build_trunks, dirichlet_concentration, masked_logits, needs_mean
 from .targets import compute_targets, masked_mean, vtrace_returns
 
-LEARNERS: dict[str, Callable[..., "IVDACLearner"]] = {}
+LEARNERS: dict[str, Callable[..., IVDACLearner]] = {}
 
 
 def register_learner(name: str):
     def deco(cls):
         LEARNERS[name] = cls
         return cls
+
     return deco
 
 
@@ -74,10 +77,12 @@ class IVDACLearner:
         # one value per need category, + V_i^ext (extrinsic_value) after them
         self.n_value = actor.n_needs + int(cfg.extrinsic_value) if cfg.needs != "none" else 1
         S = int(env_info["state_shape"])
-        self.critic = nn.ModuleDict({
-            "value": build_trunks(actor.in_dim, self.n_value, actor.n_groups, cfg.model),
-            "mixer": make_mixer(cfg.mixer, n, S, cfg.mixer_cfg),
-        })
+        self.critic = nn.ModuleDict(
+            {
+                "value": build_trunks(actor.in_dim, self.n_value, actor.n_groups, cfg.model),
+                "mixer": make_mixer(cfg.mixer, n, S, cfg.mixer_cfg),
+            }
+        )
         self.meta_needs = cfg.needs == "learned" and cfg.needs_grad in ("meta", "mirror_meta")
         self.team_anchor = cfg.needs == "learned" and cfg.needs_grad == "mirror_team"
         if self.meta_needs or self.team_anchor:
@@ -86,8 +91,11 @@ class IVDACLearner:
             self.critic["ext_mixer"] = make_mixer(cfg.mixer, n, S, cfg.mixer_cfg)
         if cfg.needs == "learned":
             # the character prior p: the needs_init preset, or uniform (= Neutral)
-            p = (torch.full((actor.n_needs,), 1.0 / actor.n_needs) if actor.needs_preset is None
-                 else torch.as_tensor(actor.needs_preset, dtype=torch.float32).clamp_min(1e-3))
+            p = (
+                torch.full((actor.n_needs,), 1.0 / actor.n_needs)
+                if actor.needs_preset is None
+                else torch.as_tensor(actor.needs_preset, dtype=torch.float32).clamp_min(1e-3)
+            )
             self.needs_prior = p / p.sum()
         else:
             self.needs_prior = None
@@ -104,8 +112,9 @@ class IVDACLearner:
         # losses() called by update() (not by a diagnostic): the team anchor may observe the batch
         self.training_step = False
         params = list(actor.parameters()) + list(self.critic.parameters())
-        self.own_needs_lr = actor.needs is not None and (cfg.needs_lr_anneal_steps > 0
-                                                         or cfg.needs_lr_scale != 1.0)
+        self.own_needs_lr = actor.needs is not None and (
+            cfg.needs_lr_anneal_steps > 0 or cfg.needs_lr_scale != 1.0
+        )
         # the needs network and the learned prior in parameter groups of their own so that their
         # lr can be set alone (RMSprop / Adam are invariant to the loss scale, so a smaller
         # needs_coef would not slow the needs network down; its learning rate does)
@@ -123,14 +132,17 @@ class IVDACLearner:
             groups.append({"params": [p for p in params if id(p) in ids], "lr": lr[name]})
         self.optimizer = make_optimizer(groups, cfg)
         # the deployed policy (an average of the actor's weights) when policy_average_rate is set
-        self.policy_average = PolicyAverage(cfg.policy_average_rate) if cfg.policy_average_rate > 0 else None
+        self.policy_average = (
+            PolicyAverage(cfg.policy_average_rate) if cfg.policy_average_rate > 0 else None
+        )
         for g in self.optimizer.param_groups:  # the unannealed lr of each group
             g["base_lr"] = g["lr"]
         self.params = params
 
     # ------------------------------------------------------------------ pieces
-    def utility_values(self, obs: torch.Tensor, head: str = "value",
-                       live: torch.Tensor | None = None) -> torch.Tensor:
+    def utility_values(
+        self, obs: torch.Tensor, head: str = "value", live: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """obs (B, T, n, d) -> V_i^vec (B, T, n, K) (``head`` 'ext_value': extrinsic, K = 1);
         a feed-forward critic (or a truncated-BPTT GRU, in windows) computes only the ``live``
         rows (B, T, n) (others 0)."""
@@ -156,7 +168,7 @@ class IVDACLearner:
         c = self.cfg
         if c.needs == "none":
             return b.extrinsic * c.reward_scale
-        r_i = (b.needs_w * b.utilities).sum(-1)                          # [B, T, n]
+        r_i = (b.needs_w * b.utilities).sum(-1)  # [B, T, n]
         return (r_i.sum(-1) + c.beta_extrinsic * b.extrinsic) * c.reward_scale
 
     def extrinsic_shares(self, b: Batch, live: torch.Tensor) -> torch.Tensor:
@@ -166,17 +178,31 @@ class IVDACLearner:
         n_live = live.sum(-1, keepdim=True).clamp_min(1.0)
         return (c.beta_extrinsic * c.reward_scale) * b.extrinsic.unsqueeze(-1) * live / n_live
 
-    def targets(self, rewards, values, b: Batch, log_rho: torch.Tensor | None = None) -> torch.Tensor:
+    def targets(
+        self, rewards, values, b: Batch, log_rho: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Critic targets y_t (Eq. y_t); for episodes acted by older policies (``log_rho`` the
         joint log-ratio pi / mu per step) the V-trace targets, which equal TD(lambda) on-policy."""
         c = self.cfg
         if log_rho is not None:
-            return vtrace_returns(rewards, values, b.terminated, b.mask, c.gamma, c.td_lambda,
-                                  log_rho, c.vtrace_rho_bar, c.vtrace_c_bar)[0]
-        return compute_targets(c.target, rewards, values, b.terminated, b.mask, c.gamma, c.n_step, c.td_lambda)
+            return vtrace_returns(
+                rewards,
+                values,
+                b.terminated,
+                b.mask,
+                c.gamma,
+                c.td_lambda,
+                log_rho,
+                c.vtrace_rho_bar,
+                c.vtrace_c_bar,
+            )[0]
+        return compute_targets(
+            c.target, rewards, values, b.terminated, b.mask, c.gamma, c.n_step, c.td_lambda
+        )
 
-    def policy_lag_ratio(self, logp: torch.Tensor, b: Batch,
-                         live: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+    def policy_lag_ratio(
+        self, logp: torch.Tensor, b: Batch, live: torch.Tensor
+    ) -> tuple[torch.Tensor | None, torch.Tensor | None]:
         """(log_rho (B, T), clipped rho (B, T)) of the joint action of the live robots, pi over
         the behaviour policy mu that acted, when the batch says what mu was; else (None, None)."""
         mu = getattr(b, "behaviour_logp", None)
@@ -192,58 +218,61 @@ class IVDACLearner:
         T = b.actions.shape[1]
         # a dead robot's values are 0 (its utilities are 0 from its death on): it adds nothing
         # to V_tot or to a bootstrap, so its outputs reach no loss (only the no-op is left to it)
-        alive_b = alive_rows(b.avail)                                    # [B, T+1, n]
+        alive_b = alive_rows(b.avail)  # [B, T+1, n]
         alive = alive_b.to(b.obs.dtype)
-        logits, z = self.actor.sequence_outputs(b.obs, alive_b)          # [B, T+1, n, A], [B, T+1, n, K]
-        v_all = self.utility_values(b.obs, live=alive_b) * alive.unsqueeze(-1)   # [B, T+1, n, Kv]
-        v_vec = v_all[..., :self.n_value - int(c.extrinsic_value)]       # [B, T+1, n, K]
-        w_val = self.value_weights(z, v_vec)                             # [B, T+1, n, K]
-        v_i = (w_val * v_vec).sum(-1)                                    # [B, T+1, n]  Eq. (state_value_net)
+        logits, z = self.actor.sequence_outputs(b.obs, alive_b)  # [B, T+1, n, A], [B, T+1, n, K]
+        v_all = self.utility_values(b.obs, live=alive_b) * alive.unsqueeze(-1)  # [B, T+1, n, Kv]
+        v_vec = v_all[..., : self.n_value - int(c.extrinsic_value)]  # [B, T+1, n, K]
+        w_val = self.value_weights(z, v_vec)  # [B, T+1, n, K]
+        v_i = (w_val * v_vec).sum(-1)  # [B, T+1, n]  Eq. (state_value_net)
         if c.extrinsic_value:
-            v_i = v_i + v_all[..., -1]                                   # + V_i^ext: V_i values all of r_t
-        v_tot = self.critic["mixer"](v_i, b.state)                       # [B, T+1]     Eq. (ivdac_mix_loss)
+            v_i = v_i + v_all[..., -1]  # + V_i^ext: V_i values all of r_t
+        v_tot = self.critic["mixer"](v_i, b.state)  # [B, T+1]     Eq. (ivdac_mix_loss)
 
         # every per-agent term counts live robots on real steps only: a dead robot has only the
         # no-op, zero utilities and nothing to learn (a third of melee agent-steps)
-        live = alive[:, :T] * b.mask.unsqueeze(-1)                       # [B, T, n] (= live_agent_steps)
+        live = alive[:, :T] * b.mask.unsqueeze(-1)  # [B, T, n] (= live_agent_steps)
         lg = masked_logits(logits[:, :T], b.avail[:, :T])
         logp_all = torch.log_softmax(lg, -1)
         logp = logp_all.gather(-1, b.actions.unsqueeze(-1)).squeeze(-1)  # [B, T, n]
         log_rho, rho = self.policy_lag_ratio(logp, b, live)
 
-        r = self.team_reward(b)                                          # [B, T]
-        y = self.targets(r, v_tot.detach(), b, log_rho)                  # [B, T]       Eq. (y_t)
+        r = self.team_reward(b)  # [B, T]
+        y = self.targets(r, v_tot.detach(), b, log_rho)  # [B, T]       Eq. (y_t)
         td = y - v_tot[:, :T]
-        out: dict[str, torch.Tensor] = {"critic": masked_mean(td ** 2, b.mask)}
-        adv = td.detach() if rho is None else rho * td.detach()          # Eq. (adv), V-trace weighted
+        out: dict[str, torch.Tensor] = {"critic": masked_mean(td**2, b.mask)}
+        adv = td.detach() if rho is None else rho * td.detach()  # Eq. (adv), V-trace weighted
 
         # actor: -log pi(a_i|o_i) A_t, shared advantage          # Eq. (action_grd)
         out["policy"] = -masked_mean(logp * adv.unsqueeze(-1), live)
-        ent = -(logp_all.exp() * logp_all).sum(-1)                       # [B, T, n]
+        ent = -(logp_all.exp() * logp_all).sum(-1)  # [B, T, n]
         out["entropy"] = masked_mean(ent, live)
 
         if c.needs != "none":
             u = b.utilities * c.reward_scale
             if c.extrinsic_value:
                 u = torch.cat([u, self.extrinsic_shares(b, live).unsqueeze(-1)], -1)
-            y_vec = self.targets(u, v_all.detach(), b, log_rho)          # [B, T, n, Kv]
+            y_vec = self.targets(u, v_all.detach(), b, log_rho)  # [B, T, n, Kv]
             err = y_vec - v_all[:, :T]
-            out["category"] = masked_mean(err ** 2, live)
-            adv_vec = err[..., :v_vec.shape[-1]].detach()                # the need categories'
+            out["category"] = masked_mean(err**2, live)
+            adv_vec = err[..., : v_vec.shape[-1]].detach()  # the need categories'
         else:
             out["category"] = v_tot.new_zeros(())
         meta = None
         if self.meta_needs or self.team_anchor:
-            v_ext = self.critic["ext_mixer"](self.utility_values(b.obs, "ext_value", alive_b)[..., 0] * alive,
-                                             b.state)                    # [B, T+1]
+            v_ext = self.critic["ext_mixer"](
+                self.utility_values(b.obs, "ext_value", alive_b)[..., 0] * alive, b.state
+            )  # [B, T+1]
             td_ext = self.targets(b.extrinsic, v_ext.detach(), b) - v_ext[:, :T]
-            out["ext_critic"] = masked_mean(td_ext ** 2, b.mask)
+            out["ext_critic"] = masked_mean(td_ext**2, b.mask)
             if self.meta_needs:
-                meta = self.meta_needs_loss(b, logp, td_ext.detach(), self.meta_weights(z[:, :T]),
-                                            v_tot.detach(), live)
+                meta = self.meta_needs_loss(
+                    b, logp, td_ext.detach(), self.meta_weights(z[:, :T]), v_tot.detach(), live
+                )
             elif self.training_step:
-                self.critic["needs_anchor"].observe(adv_vec, td_ext.detach(), live, self.actor.agent_kind,
-                                                    c.needs_anchor_rate)
+                self.critic["needs_anchor"].observe(
+                    adv_vec, td_ext.detach(), live, self.actor.agent_kind, c.needs_anchor_rate
+                )
         if c.needs == "learned":
             out.update(self.needs_losses(z[:, :T], adv_vec, adv, b, live, meta))
         else:
@@ -254,21 +283,30 @@ class IVDACLearner:
         out["adv_abs"] = masked_mean(adv.abs(), b.mask)
         return out
 
-    def needs_losses(self, zt: torch.Tensor, adv_vec: torch.Tensor, adv: torch.Tensor, b: Batch,
-                     live: torch.Tensor, meta: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+    def needs_losses(
+        self,
+        zt: torch.Tensor,
+        adv_vec: torch.Tensor,
+        adv: torch.Tensor,
+        b: Batch,
+        live: torch.Tensor,
+        meta: torch.Tensor | None = None,
+    ) -> dict[str, torch.Tensor]:
         """The needs network's loss (Eq. needs_grd or a stable form, ``needs_grad``; 'meta' is
         given as ``meta``), the needs entropy and KL(w || p) to the character prior;
         zt [B, T, n, K] needs-head outputs."""
         c = self.cfg
         w = needs_mean(zt, c.needs_dist)
         if c.needs_grad == "advantage":
-            needs = -masked_mean((w * adv_vec).sum(-1), live)               # Eq. (needs_grd)
+            needs = -masked_mean((w * adv_vec).sum(-1), live)  # Eq. (needs_grd)
         elif c.needs_grad in ("mirror", "mirror_meta", "mirror_team"):
             if self.learned_prior:
                 prior = self.critic["needs_prior"].weights()[self.actor.agent_kind].detach()
             elif self.team_anchor:
-                prior = self.critic["needs_anchor"].prior(self.needs_prior, c.needs_anchor_temperature)
-                prior = prior[self.actor.agent_kind]                        # [n, K]
+                prior = self.critic["needs_anchor"].prior(
+                    self.needs_prior, c.needs_anchor_temperature
+                )
+                prior = prior[self.actor.agent_kind]  # [n, K]
             else:
                 prior = self.needs_prior
             target = mirror_target(adv_vec, live, prior, c.needs_temperature)
@@ -277,8 +315,10 @@ class IVDACLearner:
             needs = meta
         else:
             dist = torch.distributions.Dirichlet(dirichlet_concentration(zt))
-            lw = dist.log_prob(b.needs_w.clamp_min(1e-6) / b.needs_w.clamp_min(1e-6).sum(-1, keepdim=True))
-            needs = -masked_mean(lw * adv.unsqueeze(-1), live)              # Eq. (needs_grd), sampled w
+            lw = dist.log_prob(
+                b.needs_w.clamp_min(1e-6) / b.needs_w.clamp_min(1e-6).sum(-1, keepdim=True)
+            )
+            needs = -masked_mean(lw * adv.unsqueeze(-1), live)  # Eq. (needs_grd), sampled w
         if c.needs_dist == "dirichlet":
             ent = torch.distributions.Dirichlet(dirichlet_concentration(zt)).entropy()
         else:
@@ -288,16 +328,16 @@ class IVDACLearner:
         if self.learned_prior:
             # the prior moves by the meta-gradient; its KL to the character keeps it interior
             out["needs_prior"] = meta
-            prior_w = self.critic["needs_prior"].weights()                 # [kinds, K]
+            prior_w = self.critic["needs_prior"].weights()  # [kinds, K]
             if c.needs_kl_coef > 0:
                 out["needs_kl"] = kl_divergence(prior_w, self.needs_prior).mean()
             for name, v in zip(names, prior_w.detach().mean(0)):
-                out[f"needs_prior_{name}"] = v                           # mean over robot kinds
+                out[f"needs_prior_{name}"] = v  # mean over robot kinds
         elif c.needs_kl_coef > 0:
             out["needs_kl"] = needs_kl(w, self.needs_prior, live)
         if self.team_anchor:
             for name, v in zip(names, self.critic["needs_anchor"].rho.mean(0)):
-                out[f"needs_anchor_{name}"] = v                           # rho, mean over robot kinds
+                out[f"needs_anchor_{name}"] = v  # rho, mean over robot kinds
         return out
 
     def meta_weights(self, zt: torch.Tensor) -> torch.Tensor:
@@ -307,11 +347,18 @@ class IVDACLearner:
         w = needs_mean(zt, self.cfg.needs_dist)
         if not self.learned_prior:
             return w
-        phi = self.critic["needs_prior"].logits[self.actor.agent_kind]     # [n, K]
+        phi = self.critic["needs_prior"].logits[self.actor.agent_kind]  # [n, K]
         return torch.softmax(phi + (torch.log(w.detach().clamp_min(1e-8)) - phi.detach()), -1)
 
-    def meta_needs_loss(self, b: Batch, logp: torch.Tensor, adv_ext: torch.Tensor,
-                        w: torch.Tensor, v_tot: torch.Tensor, live: torch.Tensor) -> torch.Tensor:
+    def meta_needs_loss(
+        self,
+        b: Batch,
+        logp: torch.Tensor,
+        adv_ext: torch.Tensor,
+        w: torch.Tensor,
+        v_tot: torch.Tensor,
+        live: torch.Tensor,
+    ) -> torch.Tensor:
         """Extrinsic-anchored needs objective (a first-order LIIR / LIRPG meta-gradient).
 
         The policy step theta' = theta - alpha grad L_pi(theta; w) depends on the needs weights
@@ -326,21 +373,28 @@ class IVDACLearner:
         L_ex = -masked_mean(logp * adv_ext.unsqueeze(-1), live)
         params = list(self.actor.policy.parameters())
         h = torch.autograd.grad(L_ex, params, retain_graph=True)
-        coef = directional_logp(self.actor, b, h) * live                   # [B, T, n]
+        coef = directional_logp(self.actor, b, h) * live  # [B, T, n]
         coef = coef / coef.pow(2).sum().div(live.sum().clamp_min(1.0)).sqrt().clamp_min(1e-12)
         r = ((w * b.utilities).sum(-1).sum(-1) + c.beta_extrinsic * b.extrinsic) * c.reward_scale
-        y = self.targets(r, v_tot, b)                                       # [B, T], a function of w
+        y = self.targets(r, v_tot, b)  # [B, T], a function of w
         return masked_mean(coef * y.unsqueeze(-1), live)
 
     def total_loss(self, L: dict[str, torch.Tensor]) -> torch.Tensor:
         c = self.cfg
         needs_on = float(self.env_steps >= c.needs_warmup_steps)  # critic warm-up
-        return (L["policy"] - self.entropy_coef() * L["entropy"] + c.critic_coef * L["critic"]
-                + c.critic_coef * L.get("ext_critic", 0.0)
-                + c.category_coef * L["category"]
-                + needs_on * (c.needs_coef * (L["needs"] + L.get("needs_prior", 0.0))
-                              - c.needs_entropy_coef * L["needs_entropy"]
-                              + (c.needs_kl_coef * L["needs_kl"] if "needs_kl" in L else 0.0)))
+        return (
+            L["policy"]
+            - self.entropy_coef() * L["entropy"]
+            + c.critic_coef * L["critic"]
+            + c.critic_coef * L.get("ext_critic", 0.0)
+            + c.category_coef * L["category"]
+            + needs_on
+            * (
+                c.needs_coef * (L["needs"] + L.get("needs_prior", 0.0))
+                - c.needs_entropy_coef * L["needs_entropy"]
+                + (c.needs_kl_coef * L["needs_kl"] if "needs_kl" in L else 0.0)
+            )
+        )
 
     def entropy_coef(self) -> float:
         """The policy entropy bonus now: entropy_coef, annealed linearly to
@@ -410,7 +464,7 @@ class LearnedPrior(nn.Module):
 
     def __init__(self, n_kinds: int, prior: torch.Tensor):
         super().__init__()
-        self.logits = nn.Parameter(torch.log(prior).repeat(n_kinds, 1))     # [kinds, K]
+        self.logits = nn.Parameter(torch.log(prior).repeat(n_kinds, 1))  # [kinds, K]
 
     def weights(self) -> torch.Tensor:
         return torch.softmax(self.logits, -1)
@@ -427,12 +481,18 @@ class TeamAnchor(nn.Module):
         self.register_buffer("rho", torch.zeros(n_kinds, n_needs))
 
     @torch.no_grad()
-    def observe(self, adv_vec: torch.Tensor, adv_ext: torch.Tensor, live: torch.Tensor,
-                kind: torch.Tensor, rate: float) -> None:
+    def observe(
+        self,
+        adv_vec: torch.Tensor,
+        adv_ext: torch.Tensor,
+        live: torch.Tensor,
+        kind: torch.Tensor,
+        rate: float,
+    ) -> None:
         """adv_vec [B, T, n, K], adv_ext [B, T] (the team's, shared by its robots), live [B, T, n],
         kind [n] robot kind of each agent: rho <- (1 - rate) rho + rate corr (kinds seen only)."""
         for k in range(self.rho.shape[0]):
-            m = live[..., kind == k].unsqueeze(-1)                          # [B, T, n_k, 1]
+            m = live[..., kind == k].unsqueeze(-1)  # [B, T, n_k, 1]
             count = m.sum()
             if count < 2:
                 continue
@@ -440,7 +500,9 @@ class TeamAnchor(nn.Module):
             e = adv_ext.unsqueeze(-1).unsqueeze(-1).expand_as(a)
             da = (a - (a * m).sum((0, 1, 2)) / count) * m
             de = (e - (e * m).sum((0, 1, 2)) / count) * m
-            corr = (da * de).sum((0, 1, 2)) / ((da.pow(2).sum((0, 1, 2)) * de.pow(2).sum((0, 1, 2))).sqrt() + 1e-8)
+            corr = (da * de).sum((0, 1, 2)) / (
+                (da.pow(2).sum((0, 1, 2)) * de.pow(2).sum((0, 1, 2))).sqrt() + 1e-8
+            )
             self.rho[k] = (1 - rate) * self.rho[k] + rate * corr
 
     def prior(self, p: torch.Tensor, temperature: float) -> torch.Tensor:
@@ -455,8 +517,9 @@ def kl_divergence(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
 
 
 @torch.no_grad()
-def directional_logp(actor: Actor, b: Batch, direction: Sequence[torch.Tensor],
-                     step: float = 1e-2) -> torch.Tensor:
+def directional_logp(
+    actor: Actor, b: Batch, direction: Sequence[torch.Tensor], step: float = 1e-2
+) -> torch.Tensor:
     """d/de log pi_{theta + e d}(a_{t,i}) at e = 0 for every agent-step [B, T, n], by central
     differences with a parameter change of L2 norm ``step`` (policy networks only)."""
     T = b.actions.shape[1]
@@ -479,8 +542,9 @@ def needs_kl(w: torch.Tensor, prior: torch.Tensor, mask: torch.Tensor) -> torch.
     return masked_mean(kl_divergence(w, prior), mask)
 
 
-def mirror_target(adv_vec: torch.Tensor, live: torch.Tensor, prior: torch.Tensor,
-                  temperature: float) -> torch.Tensor:
+def mirror_target(
+    adv_vec: torch.Tensor, live: torch.Tensor, prior: torch.Tensor, temperature: float
+) -> torch.Tensor:
     """Mirror-descent needs target w* ∝ p · exp(Â / λ) (the maximiser of w . Â - λ KL(w || p)).
 
     adv_vec [B, T, n, K] per-category advantages (detached), standardised per category over live

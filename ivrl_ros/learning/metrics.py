@@ -1,11 +1,13 @@
 """Run logs: CSV files (always), TensorBoard events (when the package is installed) and plots."""
+
 from __future__ import annotations
 
 import csv
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 
 class CSVLog:
@@ -59,6 +61,7 @@ class TBLog:
         if enabled:
             try:
                 from torch.utils.tensorboard import SummaryWriter
+
                 self.w = SummaryWriter(str(logdir))
             except Exception:  # tensorboard not installed
                 self.w = None
@@ -84,6 +87,7 @@ def plot_run(run_dir: str | Path, title: str = "") -> list[Path]:
     """learning_curve.png (greedy win rate, kills/unit, return vs env steps) and
     needs_weights.png (mean needs weight per category vs env steps) from eval.csv."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -94,8 +98,11 @@ def plot_run(run_dir: str | Path, title: str = "") -> list[Path]:
     x = _col(rows, "env_steps")
     out = []
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.6))
-    for a, key, lab in zip(ax, ("win_rate", "kills_per_unit", "ext_return"),
-                           ("greedy win rate", "enemies killed per unit", "extrinsic return")):
+    for a, key, lab in zip(
+        ax,
+        ("win_rate", "kills_per_unit", "ext_return"),
+        ("greedy win rate", "enemies killed per unit", "extrinsic return"),
+    ):
         a.plot(x, _col(rows, key), marker="o", ms=3)
         a.set_xlabel("env steps")
         a.set_ylabel(lab)
@@ -126,10 +133,12 @@ def plot_run(run_dir: str | Path, title: str = "") -> list[Path]:
     return out
 
 
-def plot_compare(groups: dict[str, Sequence[str | Path]], out_path: str | Path, title: str,
-                 key: str = "win_rate") -> Path:
+def plot_compare(
+    groups: dict[str, Sequence[str | Path]], out_path: str | Path, title: str, key: str = "win_rate"
+) -> Path:
     """One line per algorithm: median over its runs' eval curves (band: min..max)."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
@@ -146,8 +155,10 @@ def plot_compare(groups: dict[str, Sequence[str | Path]], out_path: str | Path, 
         grid = np.unique(np.concatenate([c[0] for c in curves]))
         ys = np.stack([np.interp(grid, cx, cy, right=np.nan) for cx, cy in curves])
         med = np.nanmedian(ys, 0)
-        line, = ax.plot(grid, med, label=f"{name} (n={len(curves)})")
-        ax.fill_between(grid, np.nanmin(ys, 0), np.nanmax(ys, 0), color=line.get_color(), alpha=0.15)
+        (line,) = ax.plot(grid, med, label=f"{name} (n={len(curves)})")
+        ax.fill_between(
+            grid, np.nanmin(ys, 0), np.nanmax(ys, 0), color=line.get_color(), alpha=0.15
+        )
     ax.set_xlabel("env steps")
     ax.set_ylabel({"win_rate": "greedy win rate"}.get(key, key))
     if key == "win_rate":

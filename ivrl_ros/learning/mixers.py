@@ -6,9 +6,10 @@
 
 New mixers register themselves in :data:`MIXERS` (e.g. a VDN-style or attention mixer).
 """
+
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import torch
 import torch.nn as nn
@@ -23,6 +24,7 @@ def register_mixer(name: str):
     def deco(cls):
         MIXERS[name] = cls
         return cls
+
     return deco
 
 
@@ -58,19 +60,23 @@ class QMixer(nn.Module):
         cfg = cfg or MixerConfig()
         self.n_agents, self.embed = n_agents, cfg.embed
         he = cfg.hypernet_embed
-        self.hyper_w1 = nn.Sequential(nn.Linear(state_dim, he), nn.ReLU(), nn.Linear(he, n_agents * cfg.embed))
+        self.hyper_w1 = nn.Sequential(
+            nn.Linear(state_dim, he), nn.ReLU(), nn.Linear(he, n_agents * cfg.embed)
+        )
         self.hyper_w2 = nn.Sequential(nn.Linear(state_dim, he), nn.ReLU(), nn.Linear(he, cfg.embed))
         self.hyper_b1 = nn.Linear(state_dim, cfg.embed)
-        self.hyper_b2 = nn.Sequential(nn.Linear(state_dim, cfg.embed), nn.ReLU(), nn.Linear(cfg.embed, 1))
+        self.hyper_b2 = nn.Sequential(
+            nn.Linear(state_dim, cfg.embed), nn.ReLU(), nn.Linear(cfg.embed, 1)
+        )
 
     def forward(self, v: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
         """v (..., n_agents), state (..., state_dim) -> V_tot (...)"""
         lead = v.shape[:-1]
-        v = v.reshape(-1, 1, self.n_agents)                                     # [B, 1, n]
-        s = state.reshape(-1, state.shape[-1])                                  # [B, S]
-        w1 = torch.abs(self.hyper_w1(s)).view(-1, self.n_agents, self.embed)    # [B, n, E]
-        b1 = self.hyper_b1(s).view(-1, 1, self.embed)                           # [B, 1, E]
-        hidden = F.elu(torch.bmm(v, w1) + b1)                                   # [B, 1, E]
-        w2 = torch.abs(self.hyper_w2(s)).view(-1, self.embed, 1)                # [B, E, 1]
-        b2 = self.hyper_b2(s).view(-1, 1, 1)                                    # [B, 1, 1]
+        v = v.reshape(-1, 1, self.n_agents)  # [B, 1, n]
+        s = state.reshape(-1, state.shape[-1])  # [B, S]
+        w1 = torch.abs(self.hyper_w1(s)).view(-1, self.n_agents, self.embed)  # [B, n, E]
+        b1 = self.hyper_b1(s).view(-1, 1, self.embed)  # [B, 1, E]
+        hidden = F.elu(torch.bmm(v, w1) + b1)  # [B, 1, E]
+        w2 = torch.abs(self.hyper_w2(s)).view(-1, self.embed, 1)  # [B, E, 1]
+        b2 = self.hyper_b2(s).view(-1, 1, 1)  # [B, 1, 1]
         return (torch.bmm(hidden, w2) + b2).view(lead)

@@ -13,6 +13,7 @@ Statistics, pooled over live robot-steps: the Pearson correlation of each catego
 the robot's health fraction, its battery and the number of live enemies within its sight range;
 and each weight's mean by health band (so "does safety rise when a robot is hurt?" is a number).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -36,11 +37,13 @@ HEALTH_BANDS = ((0.0, 0.5), (0.5, 0.9), (0.9, 1.01))
 def enemies_in_sight(snap, sight: np.ndarray) -> np.ndarray:
     """(n_agents,) live opponents within each robot's sight range (distance only, no occlusion)."""
     n = snap.n_agents
-    d = np.linalg.norm(snap.pos[:n, None, :] - snap.pos[None, n:, :], axis=-1)   # [n, n_opp]
+    d = np.linalg.norm(snap.pos[:n, None, :] - snap.pos[None, n:, :], axis=-1)  # [n, n_opp]
     return ((d <= sight[:n, None]) & snap.alive[None, n:]).sum(1)
 
 
-def trace(path: str | Path, episodes: int = 50, seed: int = 777) -> tuple[list[dict[str, Any]], list[str]]:
+def trace(
+    path: str | Path, episodes: int = 50, seed: int = 777
+) -> tuple[list[dict[str, Any]], list[str]]:
     """Greedy episodes of the checkpoint at ``path``; -> (rows, need names), one row per live
     robot-step: episode, t, agent, kind, health (fraction), battery, enemies (in sight), w_<need>."""
     actor = Actor.from_checkpoint(path)
@@ -62,9 +65,15 @@ def trace(path: str | Path, episodes: int = 50, seed: int = 777) -> tuple[list[d
             a, w, h = actor.act_torch(obs, avail, ids, h, greedy=True)
             for i in range(actor.n_agents):
                 if snap.alive[i]:
-                    row = {"episode": ep, "t": t, "agent": i, "kind": env.agent_kinds[i],
-                           "health": float(snap.health[i] / snap.max_health[i]),
-                           "battery": float(snap.battery[i]), "enemies": int(seen[i])}
+                    row = {
+                        "episode": ep,
+                        "t": t,
+                        "agent": i,
+                        "kind": env.agent_kinds[i],
+                        "health": float(snap.health[i] / snap.max_health[i]),
+                        "battery": float(snap.battery[i]),
+                        "enemies": int(seen[i]),
+                    }
                     row.update({f"w_{k}": float(w[i, j]) for j, k in enumerate(names)})
                     rows.append(row)
             env.step(a.numpy())
@@ -76,15 +85,19 @@ def trace(path: str | Path, episodes: int = 50, seed: int = 777) -> tuple[list[d
 
 def _corr(x: np.ndarray, y: np.ndarray) -> float | None:
     if len(x) < 3 or x.std() == 0 or y.std() == 0:
-        return None                 # undefined (e.g. battery is constant in combat)
+        return None  # undefined (e.g. battery is constant in combat)
     return float(np.corrcoef(x, y)[0, 1])
 
 
 def statistics(rows: list[dict[str, Any]], names: list[str]) -> dict[str, Any]:
     """Correlations of each weight with health / battery / enemies in sight, and per-band means."""
     col = {k: np.array([r[k] for r in rows], float) for k in ("health", "battery", "enemies")}
-    out: dict[str, Any] = {"robot_steps": len(rows),
-                           "episodes": len({r["episode"] for r in rows}), "corr": {}, "by_health": {}}
+    out: dict[str, Any] = {
+        "robot_steps": len(rows),
+        "episodes": len({r["episode"] for r in rows}),
+        "corr": {},
+        "by_health": {},
+    }
     for k in names:
         w = np.array([r[f"w_{k}"] for r in rows], float)
         out["corr"][k] = {c: _corr(w, v) for c, v in col.items()}
@@ -92,26 +105,35 @@ def statistics(rows: list[dict[str, Any]], names: list[str]) -> dict[str, Any]:
         for lo, hi in HEALTH_BANDS:
             sel = (col["health"] >= lo) & (col["health"] < hi)
             out["by_health"][k][f"{lo:.1f}-{min(hi, 1.0):.1f}"] = (
-                {"mean": float(w[sel].mean()), "n": int(sel.sum())} if sel.any() else None)
+                {"mean": float(w[sel].mean()), "n": int(sel.sum())} if sel.any() else None
+            )
         out.setdefault("mean", {})[k] = float(w.mean())
         out.setdefault("std", {})[k] = float(w.std())
     return out
 
 
-def plot_episode(rows: list[dict[str, Any]], names: list[str], path: str | Path, title: str = "",
-                 episode: int = 0) -> None:
+def plot_episode(
+    rows: list[dict[str, Any]],
+    names: list[str],
+    path: str | Path,
+    title: str = "",
+    episode: int = 0,
+) -> None:
     """One panel per robot: its needs weights (left axis) beside health, battery and the enemies
     in sight / 10 (right axis) over the steps of ``episode``."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     ep = [r for r in rows if r["episode"] == episode]
     agents = sorted({r["agent"] for r in ep})
     # one weight scale for all panels, zoomed to the weights' range (they may stay near the prior)
     ws = [r[f"w_{k}"] for r in ep for k in names]
     lim = (max(0.0, min(ws) - 0.05), min(1.0, max(ws) + 0.05))
-    fig, axes = plt.subplots(len(agents), 1, figsize=(8, 1.9 * len(agents) + 0.6), sharex=True,
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        len(agents), 1, figsize=(8, 1.9 * len(agents) + 0.6), sharex=True, squeeze=False
+    )
     for ax, i in zip(axes[:, 0], agents):
         mine = [r for r in ep if r["agent"] == i]
         t = [r["t"] for r in mine]
@@ -123,14 +145,21 @@ def plot_episode(rows: list[dict[str, Any]], names: list[str], path: str | Path,
         ax2.plot(t, [r["health"] for r in mine], "k--", lw=1, label="health")
         if len({r["battery"] for r in mine}) > 1:
             ax2.plot(t, [r["battery"] for r in mine], ":", color="grey", label="battery")
-        ax2.step(t, [r["enemies"] / 10 for r in mine], where="post", color="tab:red", alpha=0.4,
-                 label="enemies in sight / 10")
+        ax2.step(
+            t,
+            [r["enemies"] / 10 for r in mine],
+            where="post",
+            color="tab:red",
+            alpha=0.4,
+            label="enemies in sight / 10",
+        )
         ax2.set_ylim(0, 1.05)
         if i == agents[0]:
             h1, l1 = ax.get_legend_handles_labels()
             h2, l2 = ax2.get_legend_handles_labels()
-            ax.legend(h1 + h2, l1 + l2, fontsize=7, ncol=4, loc="upper center",
-                      bbox_to_anchor=(0.5, 1.5))
+            ax.legend(
+                h1 + h2, l1 + l2, fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, 1.5)
+            )
     axes[-1, 0].set_xlabel("step")
     fig.suptitle(title, y=0.995, fontsize=9)
     fig.tight_layout(rect=(0, 0, 1, 0.96))
@@ -162,8 +191,12 @@ def main(argv=None) -> int:
     if a.json:
         Path(a.json).write_text(json.dumps(stats, indent=2))
     if a.plot:
-        plot_episode(rows, names, a.plot, f"needs weights, {a.path} (greedy, episode seed "
-                                          f"{sim.episode_seed(a.seed, 0)})")
+        plot_episode(
+            rows,
+            names,
+            a.plot,
+            f"needs weights, {a.path} (greedy, episode seed {sim.episode_seed(a.seed, 0)})",
+        )
     print(json.dumps(stats, indent=2))
     return 0
 

@@ -5,9 +5,10 @@ agents (``'all'``); the agent-id / kind one-hot inputs are appended by :mod:`act
 three networks has its own parameters, so the actor loss reaches only the policy, the needs loss
 only the needs network and the critic losses only the value network and the mixer.
 """
+
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 import torch.nn as nn
@@ -39,7 +40,9 @@ class Trunk(nn.Module):
             raise ValueError(f"unknown arch {arch!r}")
         self.head = nn.Linear(hidden, out_dim)
 
-    def forward(self, x: torch.Tensor, h: torch.Tensor | None = None, live: torch.Tensor | None = None):
+    def forward(
+        self, x: torch.Tensor, h: torch.Tensor | None = None, live: torch.Tensor | None = None
+    ):
         """x (N, T, in_dim), h (N, hidden) or None -> out (N, T, out_dim), h (N, hidden).
 
         ``live`` (N, T) bool, the steps any loss reads: with a ``bptt_window`` the windows
@@ -62,20 +65,22 @@ class Trunk(nn.Module):
         """GRU over z (N, T, H) from h (N, H) in windows of L steps -> (N, T, H), h_T (N, H)
         (h_T from the no-grad pass: no gradient)."""
         N, T, H = z.shape
-        C = -(-T // L)                                                    # windows per row
-        with torch.no_grad():                                             # the whole-sequence states
+        C = -(-T // L)  # windows per row
+        with torch.no_grad():  # the whole-sequence states
             if live is None:
                 seq, hn = self.rnn(z, h.unsqueeze(0))
-            else:                                                         # up to each row's last live step
+            else:  # up to each row's last live step
                 last = torch.where(live, torch.arange(1, T + 1), 0).amax(1).clamp_min(1)
-                packed = nn.utils.rnn.pack_padded_sequence(z, last, batch_first=True, enforce_sorted=False)
+                packed = nn.utils.rnn.pack_padded_sequence(
+                    z, last, batch_first=True, enforce_sorted=False
+                )
                 seq, hn = self.rnn(packed, h.unsqueeze(0))
                 seq = nn.utils.rnn.pad_packed_sequence(seq, batch_first=True, total_length=T)[0]
-        starts = torch.cat([h.unsqueeze(1), seq[:, L - 1:T - 1:L]], 1).reshape(N * C, H)
+        starts = torch.cat([h.unsqueeze(1), seq[:, L - 1 : T - 1 : L]], 1).reshape(N * C, H)
         zc = torch.cat([z, z.new_zeros(N, C * L - T, H)], 1).reshape(N * C, L, H)
         if live is None:
             out, _ = self.rnn(zc, starts.unsqueeze(0))
-        else:                                                             # only windows a loss reads
+        else:  # only windows a loss reads
             keep = torch.cat([live, live.new_zeros(N, C * L - T)], 1).reshape(N * C, L).any(1)
             idx = keep.nonzero(as_tuple=True)[0]
             o, _ = self.rnn(zc[idx], starts[idx].unsqueeze(0))
@@ -86,8 +91,15 @@ class Trunk(nn.Module):
 class NeedsMLP(nn.Module):
     """omega(w|o): logits (softmax) or Dirichlet concentrations over the K need categories."""
 
-    def __init__(self, in_dim: int, hidden: int, n_needs: int, init_weights: Sequence[float] | None,
-                 dist: str = "softmax", concentration: float = 20.0):
+    def __init__(
+        self,
+        in_dim: int,
+        hidden: int,
+        n_needs: int,
+        init_weights: Sequence[float] | None,
+        dist: str = "softmax",
+        concentration: float = 20.0,
+    ):
         super().__init__()
         self.fc1 = nn.Linear(in_dim, hidden)
         self.fc2 = nn.Linear(hidden, hidden)
@@ -95,8 +107,11 @@ class NeedsMLP(nn.Module):
         # start near a chosen prior p on the simplex: small output weights, and a bias that maps
         # to p (softmax: log p; Dirichlet: concentrations ``concentration * p``, mean p)
         nn.init.uniform_(self.head.weight, -1e-3, 1e-3)
-        p = (torch.full((n_needs,), 1.0 / n_needs) if init_weights is None
-             else torch.as_tensor(init_weights, dtype=torch.float32).clamp_min(1e-3))
+        p = (
+            torch.full((n_needs,), 1.0 / n_needs)
+            if init_weights is None
+            else torch.as_tensor(init_weights, dtype=torch.float32).clamp_min(1e-3)
+        )
         p = p / p.sum()
         with torch.no_grad():
             if dist == "softmax":
@@ -119,8 +134,13 @@ class KindShared(nn.Module):
         super().__init__()
         self.nets = nn.ModuleList([make() for _ in range(n_groups)])
 
-    def rows(self, x: torch.Tensor, group: torch.Tensor | None, h: torch.Tensor | None = None,
-             live: torch.Tensor | None = None):
+    def rows(
+        self,
+        x: torch.Tensor,
+        group: torch.Tensor | None,
+        h: torch.Tensor | None = None,
+        live: torch.Tensor | None = None,
+    ):
         """x (N, T, d), group (N,) long (None: all rows in group 0), h (N, H) | None, live (N, T)
         bool | None (see Trunk.forward) -> out (N, T, o), h (N, H) | None."""
         if len(self.nets) == 1 or group is None:
@@ -131,7 +151,9 @@ class KindShared(nn.Module):
             idx = (group == g).nonzero(as_tuple=True)[0]
             if idx.numel() == 0:
                 continue
-            o, hg = _call(net, x[idx], None if h is None else h[idx], None if live is None else live[idx])
+            o, hg = _call(
+                net, x[idx], None if h is None else h[idx], None if live is None else live[idx]
+            )
             if out is None:
                 out = x.new_zeros(x.shape[0], *o.shape[1:])
             out = out.index_put((idx,), o)
@@ -142,7 +164,9 @@ class KindShared(nn.Module):
         return out, h_out
 
 
-def _call(net: nn.Module, x: torch.Tensor, h: torch.Tensor | None, live: torch.Tensor | None = None):
+def _call(
+    net: nn.Module, x: torch.Tensor, h: torch.Tensor | None, live: torch.Tensor | None = None
+):
     if isinstance(net, Trunk):
         return net(x, h, live)
     return net(x), None
@@ -150,13 +174,23 @@ def _call(net: nn.Module, x: torch.Tensor, h: torch.Tensor | None, live: torch.T
 
 def build_trunks(in_dim: int, out_dim: int, n_groups: int, model: ModelConfig) -> KindShared:
     """Policy (out = n_actions) or utility value (out = K) trunks, one per parameter group."""
-    return KindShared(lambda: Trunk(in_dim, model.hidden, out_dim, model.arch, model.bptt_window), n_groups)
+    return KindShared(
+        lambda: Trunk(in_dim, model.hidden, out_dim, model.arch, model.bptt_window), n_groups
+    )
 
 
-def build_needs(in_dim: int, n_needs: int, n_groups: int, model: ModelConfig,
-                init_weights: Sequence[float] | None, dist: str) -> KindShared:
+def build_needs(
+    in_dim: int,
+    n_needs: int,
+    n_groups: int,
+    model: ModelConfig,
+    init_weights: Sequence[float] | None,
+    dist: str,
+) -> KindShared:
     """Needs networks omega(w|o), one per parameter group."""
-    return KindShared(lambda: NeedsMLP(in_dim, model.needs_hidden, n_needs, init_weights, dist), n_groups)
+    return KindShared(
+        lambda: NeedsMLP(in_dim, model.needs_hidden, n_needs, init_weights, dist), n_groups
+    )
 
 
 def masked_logits(logits: torch.Tensor, avail: torch.Tensor) -> torch.Tensor:
@@ -186,5 +220,3 @@ def needs_mean(z: torch.Tensor, dist: str) -> torch.Tensor:
         return torch.softmax(z, dim=-1)
     a = dirichlet_concentration(z)
     return a / a.sum(-1, keepdim=True)
-
-

@@ -15,10 +15,12 @@ updates on the joined batch. Every batch is on-policy (lag 0) and the same size 
 process, so learning per env step is the single-process algorithm's; only collection runs in
 parallel, and the workers wait while the learner updates.
 """
+
 from __future__ import annotations
 
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -32,8 +34,15 @@ from .episodes import Batch, EpisodeStats
 class RolloutWorker:
     """A Ray actor: arenas + Actor copy -> batches of whole episodes (see the module docstring)."""
 
-    def __init__(self, spec: dict[str, Any], scenario: str, env_overrides: dict[str, Any],
-                 n_envs: int, seed: int, index: int):
+    def __init__(
+        self,
+        spec: dict[str, Any],
+        scenario: str,
+        env_overrides: dict[str, Any],
+        n_envs: int,
+        seed: int,
+        index: int,
+    ):
         torch.set_num_threads(1)
         from .runner import EnvFactory, EpisodeRunner, InprocArenas
         from .training_state import actor_from_spec
@@ -45,8 +54,9 @@ class RolloutWorker:
         self.arenas = InprocArenas(EnvFactory(scenario, env_overrides), n_envs, seed)
         self.runner = EpisodeRunner(self.arenas, self.actor, self.actor.env_info)
 
-    def collect(self, seeds: Sequence[int], blob: bytes | None,
-                behaviour: bool = True) -> dict[str, Any]:
+    def collect(
+        self, seeds: Sequence[int], blob: bytes | None, behaviour: bool = True
+    ) -> dict[str, Any]:
         """Load ``blob`` (if given), play one episode per seed; the batch as numpy arrays, with
         the behaviour log-probabilities unless ``behaviour`` is False (sync: on-policy)."""
         if blob is not None:
@@ -56,8 +66,12 @@ class RolloutWorker:
         if behaviour:
             batch.behaviour_logp = behaviour_log_probs(self.actor, batch)
         arrays = {k: v.numpy().copy() for k, v in vars(batch).items() if v is not None}
-        return {"batch": arrays, "stats": stats, "version": self.actor.version,
-                "collect_s": time.time() - t0}
+        return {
+            "batch": arrays,
+            "stats": stats,
+            "version": self.actor.version,
+            "collect_s": time.time() - t0,
+        }
 
 
 def _batch_of(out: dict[str, Any]) -> Batch:
@@ -69,24 +83,43 @@ class RayRollouts:
     """The learner's side: ``workers`` RolloutWorkers kept busy, batches handed out in arrival
     order (``next``), new weights passed along with each worker's next job (``publish``)."""
 
-    def __init__(self, address: str, workers: int, spec: dict[str, Any], scenario: str,
-                 env_overrides: dict[str, Any], batch_episodes: int, seed: int,
-                 max_policy_lag: int, first_episode: int, weights: bytes, sync: bool = False):
+    def __init__(
+        self,
+        address: str,
+        workers: int,
+        spec: dict[str, Any],
+        scenario: str,
+        env_overrides: dict[str, Any],
+        batch_episodes: int,
+        seed: int,
+        max_policy_lag: int,
+        first_episode: int,
+        weights: bytes,
+        sync: bool = False,
+    ):
         import ray
 
         self.owns_ray = not ray.is_initialized()
         if self.owns_ray:
-            ray.init(address=address, log_to_driver=False,
-                     runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}})
+            ray.init(
+                address=address,
+                log_to_driver=False,
+                runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}},
+            )
         self.ray, self.seed, self.n, self.sync = ray, seed, batch_episodes, sync
         self.max_lag = max_policy_lag
         # sync: worker i plays share[i] of each batch's episodes (the batch split as evenly as
         # possible); async: every worker plays whole batches
-        self.share = ([batch_episodes // workers + (i < batch_episodes % workers) for i in range(workers)]
-                      if sync else [batch_episodes] * workers)
+        self.share = (
+            [batch_episodes // workers + (i < batch_episodes % workers) for i in range(workers)]
+            if sync
+            else [batch_episodes] * workers
+        )
         remote = ray.remote(num_cpus=1)(RolloutWorker)
-        self.workers = [remote.remote(spec, scenario, dict(env_overrides), self.share[i], seed, i)
-                        for i in range(workers)]
+        self.workers = [
+            remote.remote(spec, scenario, dict(env_overrides), self.share[i], seed, i)
+            for i in range(workers)
+        ]
         self.next_episode = first_episode
         self.blob: Any = ray.put(weights)  # ray object ref of the newest weights
         self.pending: dict[Any, int] = {}  # job ref -> worker index
@@ -112,7 +145,7 @@ class RayRollouts:
         collected by all the workers with the newest weights (lag 0)."""
         if self.sync:
             outs = self.ray.get([self._dispatch(i) for i in range(len(self.workers))])
-            batch = Batch.concat([_batch_of(o) for o in outs])   # the current policy's: on-policy
+            batch = Batch.concat([_batch_of(o) for o in outs])  # the current policy's: on-policy
             return batch, EpisodeStats.concat([o["stats"] for o in outs]), 0
         while True:
             (ref,), _ = self.ray.wait(list(self.pending), num_returns=1)

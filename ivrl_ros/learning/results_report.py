@@ -11,6 +11,7 @@ algorithm has on every scenario. The paper's ordering (IVDAC-mix > IVDAC-sum > C
 is checked scenario by scenario, saying where the intervals separate. ``--readme`` rewrites the
 block between ``<!-- ivrl_report:NAME:start -->`` and ``<!-- ivrl_report:NAME:end -->``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -20,8 +21,8 @@ import re
 import sys
 import warnings
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -45,8 +46,12 @@ def interval(scores: np.ndarray, func, seed: int = 0) -> tuple[float, float, flo
 
     with warnings.catch_warnings():  # arch deprecates RandomState seeding; rliable still uses it
         warnings.simplefilter("ignore", FutureWarning)
-        point, ci = rly.get_interval_estimates({"x": scores}, lambda s: np.array([func(s)]),
-                                               reps=REPS, random_state=np.random.RandomState(seed))
+        point, ci = rly.get_interval_estimates(
+            {"x": scores},
+            lambda s: np.array([func(s)]),
+            reps=REPS,
+            random_state=np.random.RandomState(seed),
+        )
     return float(point["x"][0]), float(ci["x"][0, 0]), float(ci["x"][1, 0])
 
 
@@ -84,23 +89,33 @@ def final_table(rows: list[dict]) -> tuple[list[str], dict[str, dict]]:
     """Per scenario, algorithm -> stats of the final re-evaluated policies; markdown lines."""
     lines, stats = [], {}
     for (scen,), rs in sorted(by(rows, "scenario").items()):
-        lines += [f"\n### `{scen}`\n",
-                  "| algorithm | seeds | env steps | final win rate: mean [95% CI] | IQM [95% CI] | "
-                  "kills / unit: mean [95% CI] | best eval win (mean) | first eval >= 0.8 (median) |",
-                  "|---|---|---|---|---|---|---|---|"]
+        lines += [
+            f"\n### `{scen}`\n",
+            "| algorithm | seeds | env steps | final win rate: mean [95% CI] | IQM [95% CI] | "
+            "kills / unit: mean [95% CI] | best eval win (mean) | first eval >= 0.8 (median) |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         groups = defaultdict(list)
         for r in rs:
             groups[label(r)].append(r)
         stats[scen] = {}
-        for algo, g in sorted(groups.items(), key=lambda kv: -np.mean([float(r["final_win_rate"]) for r in kv[1]])):
+        for algo, g in sorted(
+            groups.items(), key=lambda kv: -np.mean([float(r["final_win_rate"]) for r in kv[1]])
+        ):
             win = np.array([[float(r["final_win_rate"])] for r in g])
             kills = np.array([[float(r["final_kills_per_unit"])] for r in g])
             w, q, k = interval(win, mean), interval(win, iqm), interval(kills, mean)
             hit = [int(r["steps_to_80"]) for r in g if r["steps_to_80"] not in ("", None)]
-            first = f"{int(np.median(hit)) // 1000}k ({len(hit)}/{len(g)})" if hit else f"never (0/{len(g)})"
+            first = (
+                f"{int(np.median(hit)) // 1000}k ({len(hit)}/{len(g)})"
+                if hit
+                else f"never (0/{len(g)})"
+            )
             steps = sorted({int(r["env_steps"]) // 1000 for r in g})
-            lines.append(f"| {algo} | {len(g)} | {'/'.join(f'{s}k' for s in steps)} | {fmt(w)} | "
-                         f"{fmt(q)} | {fmt(k)} | {np.mean([float(r['best_win_rate']) for r in g]):.2f} | {first} |")
+            lines.append(
+                f"| {algo} | {len(g)} | {'/'.join(f'{s}k' for s in steps)} | {fmt(w)} | "
+                f"{fmt(q)} | {fmt(k)} | {np.mean([float(r['best_win_rate']) for r in g]):.2f} | {first} |"
+            )
             stats[scen][algo] = {"win": w, "kills": k, "n": len(g)}
     return lines, stats
 
@@ -118,12 +133,19 @@ def ordering(stats: dict[str, dict]) -> list[str]:
             (pa, la, ha), (pb, lb, hb) = s[a]["win"], s[b]["win"]
             n = min(s[a]["n"], s[b]["n"])
             if n < 3:  # a bootstrap over one or two seeds is no interval
-                verdict = (("holds" if pa > pb else "reversed")
-                           + f" in the mean ({n} seed{'s' if n > 1 else ''}: too few for an interval)")
+                verdict = (
+                    "holds" if pa > pb else "reversed"
+                ) + f" in the mean ({n} seed{'s' if n > 1 else ''}: too few for an interval)"
             elif pa > pb:
-                verdict = "holds, intervals apart" if la > hb else "holds in the mean, intervals overlap"
+                verdict = (
+                    "holds, intervals apart" if la > hb else "holds in the mean, intervals overlap"
+                )
             else:
-                verdict = "reversed, intervals apart" if lb > ha else "reversed in the mean, intervals overlap"
+                verdict = (
+                    "reversed, intervals apart"
+                    if lb > ha
+                    else "reversed in the mean, intervals overlap"
+                )
             parts.append(f"{a} {pa:.2f} vs {b} {pb:.2f}: {verdict}")
         lines.append(f"- `{scen}`: " + "; ".join(parts))
     return lines
@@ -143,20 +165,29 @@ def aggregate(rows: list[dict], img: Path | None) -> list[str]:
     scores = {a: np.array([[cell[(a, s, k)] for s in scenarios] for k in common]) for a in algos}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)
-        point, ci = rly.get_interval_estimates(scores, lambda x: np.array([iqm(x), mean(x)]),
-                                               reps=REPS, random_state=np.random.RandomState(0))
-    lines = [f"\n### All scenarios ({len(scenarios)}: {', '.join(scenarios)}), seeds {common}\n",
-             "| algorithm | IQM of final win rate [95% CI] | mean [95% CI] |", "|---|---|---|"]
+        point, ci = rly.get_interval_estimates(
+            scores,
+            lambda x: np.array([iqm(x), mean(x)]),
+            reps=REPS,
+            random_state=np.random.RandomState(0),
+        )
+    lines = [
+        f"\n### All scenarios ({len(scenarios)}: {', '.join(scenarios)}), seeds {common}\n",
+        "| algorithm | IQM of final win rate [95% CI] | mean [95% CI] |",
+        "|---|---|---|",
+    ]
     for a in sorted(algos, key=lambda a: -point[a][0]):
-        lines.append(f"| {a} | {fmt((point[a][0], ci[a][0, 0], ci[a][1, 0]))} | "
-                     f"{fmt((point[a][1], ci[a][0, 1], ci[a][1, 1]))} |")
+        lines.append(
+            f"| {a} | {fmt((point[a][0], ci[a][0, 0], ci[a][1, 0]))} | "
+            f"{fmt((point[a][1], ci[a][0, 1], ci[a][1, 1]))} |"
+        )
     if img is not None:
         taus = np.linspace(0.0, 1.0, 41)
         prof, prof_ci = rly.create_performance_profile(scores, taus, reps=2000)
         plt = _plt()
         fig, ax = plt.subplots(figsize=(6.5, 4))
         for a in sorted(algos):
-            line, = ax.plot(taus, prof[a], label=a)
+            (line,) = ax.plot(taus, prof[a], label=a)
             ax.fill_between(taus, prof_ci[a][0], prof_ci[a][1], color=line.get_color(), alpha=0.15)
         ax.set_xlabel("final win rate tau")
         ax.set_ylabel("fraction of runs with win rate > tau")
@@ -172,8 +203,10 @@ def aggregate(rows: list[dict], img: Path | None) -> list[str]:
 
 def _plt():
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     return plt
 
 
@@ -183,17 +216,33 @@ def plot_curves(curves: list[dict], scenario: str, out: Path) -> Path:
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     rng = np.random.default_rng(0)
-    for (algo,), rs in sorted(by([c for c in curves if c["scenario"] == scenario], "algorithm").items()):
+    for (algo,), rs in sorted(
+        by([c for c in curves if c["scenario"] == scenario], "algorithm").items()
+    ):
         runs = by(rs, "run")
         length = min(len(v) for v in runs.values())
         for ax, key in zip(axes, ("win_rate", "kills_per_unit")):
-            y = np.array([[float(r[key]) for r in sorted(v, key=lambda r: int(r["env_steps"]))[:length]]
-                          for v in runs.values()])                                  # [runs, k]
-            x = np.median([[int(r["env_steps"]) for r in sorted(v, key=lambda r: int(r["env_steps"]))[:length]]
-                           for v in runs.values()], 0)
-            boot = y[rng.integers(0, len(y), (1000, len(y)))].mean(1)               # [1000, k]
-            line, = ax.plot(x, y.mean(0), label=f"{algo} (n={len(y)})")
-            ax.fill_between(x, *np.percentile(boot, [2.5, 97.5], 0), color=line.get_color(), alpha=0.12)
+            y = np.array(
+                [
+                    [float(r[key]) for r in sorted(v, key=lambda r: int(r["env_steps"]))[:length]]
+                    for v in runs.values()
+                ]
+            )  # [runs, k]
+            x = np.median(
+                [
+                    [
+                        int(r["env_steps"])
+                        for r in sorted(v, key=lambda r: int(r["env_steps"]))[:length]
+                    ]
+                    for v in runs.values()
+                ],
+                0,
+            )
+            boot = y[rng.integers(0, len(y), (1000, len(y)))].mean(1)  # [1000, k]
+            (line,) = ax.plot(x, y.mean(0), label=f"{algo} (n={len(y)})")
+            ax.fill_between(
+                x, *np.percentile(boot, [2.5, 97.5], 0), color=line.get_color(), alpha=0.12
+            )
     for ax, name in zip(axes, ("greedy win rate", "enemies killed per unit")):
         ax.set_xlabel("env steps")
         ax.set_ylabel(name)
@@ -217,13 +266,17 @@ def report(results: Path, md: Path, img_dir: Path, title: str = "") -> str:
     img_dir.mkdir(parents=True, exist_ok=True)
     rel = lambda p: Path(os.path.relpath(p, md.parent)).as_posix()
     table, stats = final_table(rows)
-    body = [f"# {title or name}\n",
-            f"Regenerated by `ivrl_report {results.as_posix()}` from `{results.name}` and "
-            f"`{curves_path(results).name}` ({len(rows)} runs). Final win rate: the final policy "
-            "re-evaluated greedily on held-out episodes (`eval_episodes` column); intervals: 95% "
-            f"stratified bootstrap over seeds ({REPS} resamples, rliable); IQM: interquartile mean.\n",
-            "## The paper's ordering (IVDAC-mix > IVDAC-sum > COMA, VDN, IAL)\n", *ordering(stats),
-            "\n## Final performance", *table]
+    body = [
+        f"# {title or name}\n",
+        f"Regenerated by `ivrl_report {results.as_posix()}` from `{results.name}` and "
+        f"`{curves_path(results).name}` ({len(rows)} runs). Final win rate: the final policy "
+        "re-evaluated greedily on held-out episodes (`eval_episodes` column); intervals: 95% "
+        f"stratified bootstrap over seeds ({REPS} resamples, rliable); IQM: interquartile mean.\n",
+        "## The paper's ordering (IVDAC-mix > IVDAC-sum > COMA, VDN, IAL)\n",
+        *ordering(stats),
+        "\n## Final performance",
+        *table,
+    ]
     agg_img = img_dir / f"{name}_profiles.png"
     body += aggregate(rows, agg_img)
     body = [line.replace(f"]({agg_img.name})", f"]({rel(agg_img)})") for line in body]
@@ -235,10 +288,15 @@ def report(results: Path, md: Path, img_dir: Path, title: str = "") -> str:
     md.write_text("\n".join(body) + "\n")
     cells = [len(g) for g in by(rows, "scenario", "algorithm").values()]
     seeds = f"{min(cells)}" if min(cells) == max(cells) else f"{min(cells)}-{max(cells)}"
-    return "\n".join([f"{len(rows)} runs ({seeds} seeds per algorithm and "
-                      "scenario). The paper's ordering per scenario (final win rate, mean over "
-                      f"seeds; full report with intervals: [{md.as_posix()}]({md.as_posix()})):",
-                      "", *ordering(stats)])
+    return "\n".join(
+        [
+            f"{len(rows)} runs ({seeds} seeds per algorithm and "
+            "scenario). The paper's ordering per scenario (final win rate, mean over "
+            f"seeds; full report with intervals: [{md.as_posix()}]({md.as_posix()})):",
+            "",
+            *ordering(stats),
+        ]
+    )
 
 
 def replace_block(path: Path, name: str, block: str) -> bool:
@@ -253,8 +311,11 @@ def replace_block(path: Path, name: str, block: str) -> bool:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="ivrl_report", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="ivrl_report",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("results", help="results CSV of ivrl_sweep (its _curves.csv beside it)")
     p.add_argument("--md", default=None, help="markdown report (default: beside the CSV, .md)")
     p.add_argument("--img-dir", default="docs/img", help="where the plots go (default docs/img)")
@@ -268,7 +329,10 @@ def main(argv=None) -> int:
     md = Path(a.md) if a.md else results.with_suffix(".md")
     block = report(results, md, Path(a.img_dir), a.title)
     if a.readme and not replace_block(Path(a.readme), results.stem, block):
-        print(f"ivrl_report: error: {a.readme} has no ivrl_report:{results.stem} markers", file=sys.stderr)
+        print(
+            f"ivrl_report: error: {a.readme} has no ivrl_report:{results.stem} markers",
+            file=sys.stderr,
+        )
         return 2
     print(f"wrote {md}")
     return 0

@@ -10,6 +10,7 @@ checks) is this module, once, for both:
     actions, needs_w = select(out, greedy, rng)
     check_outputs(actions, needs_w, avail, out.hidden)
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -31,6 +32,7 @@ class StepOutputs:
     ``needs_concentration``: Dirichlet concentrations (n, K), None unless the needs weights are
     Dirichlet-distributed; ``hidden``: the new recurrent state (n, H) (H = 0 without a GRU).
     """
+
     logits: np.ndarray
     probs: np.ndarray
     needs_mean: np.ndarray
@@ -41,7 +43,9 @@ class StepOutputs:
     then being Q-values; None: sample ``probs``"""
 
 
-def select(out: StepOutputs, greedy: bool, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def select(
+    out: StepOutputs, greedy: bool, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
     """-> actions int64 (n,), needs weights float32 (n, K).
 
     Greedy: the argmax action and the mean needs weights. With ``epsilon`` (value learners):
@@ -52,17 +56,17 @@ def select(out: StepOutputs, greedy: bool, rng: np.random.Generator) -> tuple[np
     """
     if greedy:
         return out.logits.argmax(-1).astype(np.int64), out.needs_mean
-    if out.epsilon is not None:                       # epsilon-greedy over Q (value learners)
+    if out.epsilon is not None:  # epsilon-greedy over Q (value learners)
         if not np.isfinite(out.logits).all():
             raise PolicyOutputError("Q-values are not finite (NaN/inf)")
-        avail = out.logits > -1e9                                            # masked: -1e10
+        avail = out.logits > -1e9  # masked: -1e10
         uniform = np.argmax(rng.random(avail.shape) * avail, -1)
         explore = rng.random(avail.shape[0]) < out.epsilon
         return np.where(explore, uniform, out.logits.argmax(-1)).astype(np.int64), out.needs_mean
     if not np.isfinite(out.probs).all():
         raise PolicyOutputError("policy probabilities are not finite (NaN/inf)")
-    cdf = np.cumsum(out.probs, axis=-1, dtype=np.float64)                  # [n, A]
-    u = rng.random(cdf.shape[0]) * cdf[:, -1]                              # [n]
+    cdf = np.cumsum(out.probs, axis=-1, dtype=np.float64)  # [n, A]
+    u = rng.random(cdf.shape[0]) * cdf[:, -1]  # [n]
     actions = np.minimum((cdf <= u[:, None]).sum(-1), cdf.shape[1] - 1).astype(np.int64)
     if out.needs_concentration is None:
         return actions, out.needs_mean
@@ -86,8 +90,13 @@ def behaviour_log_prob(out: StepOutputs, actions: np.ndarray, greedy: bool) -> n
     return np.log(np.maximum(p, 1e-30)).astype(np.float32)
 
 
-def check_outputs(actions: np.ndarray, needs_w: np.ndarray, avail: np.ndarray,
-                  hidden: np.ndarray | None = None, tol: float = 1e-3) -> None:
+def check_outputs(
+    actions: np.ndarray,
+    needs_w: np.ndarray,
+    avail: np.ndarray,
+    hidden: np.ndarray | None = None,
+    tol: float = 1e-3,
+) -> None:
     """Raise :class:`PolicyOutputError` unless every action is available, every needs-weights
     row is finite, non-negative and sums to 1 (within ``tol``) and the hidden state (if given)
     is finite. actions (n,), needs_w (n, K), avail (n, A)."""
@@ -99,7 +108,8 @@ def check_outputs(actions: np.ndarray, needs_w: np.ndarray, avail: np.ndarray,
         raise PolicyOutputError(f"needs weights are off the simplex: {needs_w.tolist()}")
     in_range = bool(((actions >= 0) & (actions < avail.shape[-1])).all())
     if not in_range or not (avail[np.arange(actions.size), actions] > 0).all():
-        raise PolicyOutputError(f"policy chose unavailable actions {actions.tolist()} "
-                                "(non-finite logits)")
+        raise PolicyOutputError(
+            f"policy chose unavailable actions {actions.tolist()} (non-finite logits)"
+        )
     if hidden is not None and not np.isfinite(hidden).all():
         raise PolicyOutputError("hidden state is not finite (NaN/inf)")

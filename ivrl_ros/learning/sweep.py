@@ -12,6 +12,7 @@ the curves table (the run's greedy evaluations against env steps), which is all 
 needs. Runs go to a local pool of worker processes (fresh interpreter per run, niced, one torch
 thread) or, with ``--ray``, to a Ray cluster as tasks with ``cpus_per_run`` CPUs each.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -20,24 +21,48 @@ import json
 import os
 import sys
 import time
+from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 from sim.config import ConfigError, from_dict, load_yaml
 
 from .config import CONFIG_DIR, build_train_config
 
 SWEEP_DIR = CONFIG_DIR / "sweeps"
-RESULT_FIELDS = ("run", "algorithm", "variant", "scenario", "seed", "env_steps", "final_win_rate",
-                 "final_kills_per_unit", "final_allies_lost", "final_ep_len", "eval_episodes",
-                 "last_eval_win_rate", "best_win_rate", "steps_to_80", "policy_version", "wall_s")
+RESULT_FIELDS = (
+    "run",
+    "algorithm",
+    "variant",
+    "scenario",
+    "seed",
+    "env_steps",
+    "final_win_rate",
+    "final_kills_per_unit",
+    "final_allies_lost",
+    "final_ep_len",
+    "eval_episodes",
+    "last_eval_win_rate",
+    "best_win_rate",
+    "steps_to_80",
+    "policy_version",
+    "wall_s",
+)
 """columns of the results CSV: final_* are the re-evaluation of the final policy, last_eval /
 best the run's own periodic greedy evaluations (``eval_episodes`` of train.yaml each)"""
-CURVE_FIELDS = ("run", "algorithm", "variant", "scenario", "seed", "env_steps", "win_rate",
-                "kills_per_unit")
+CURVE_FIELDS = (
+    "run",
+    "algorithm",
+    "variant",
+    "scenario",
+    "seed",
+    "env_steps",
+    "win_rate",
+    "kills_per_unit",
+)
 DETERMINISTIC_FIELDS = tuple(f for f in RESULT_FIELDS if f != "wall_s")
 """what two executions of the same run must agree on (the same seed gives the same run)"""
 
@@ -69,8 +94,9 @@ class SweepConfig:
 
     def __post_init__(self) -> None:
         if not (self.algorithms and self.scenarios and self.seeds and self.variants):
-            raise ConfigError(f"sweep {self.name!r}: algorithms, scenarios, seeds and variants "
-                              "must not be empty")
+            raise ConfigError(
+                f"sweep {self.name!r}: algorithms, scenarios, seeds and variants must not be empty"
+            )
         bad = {s: n for s, n in self.scenarios.items() if n <= 0}
         if bad:
             raise ConfigError(f"sweep {self.name!r}: env-step budgets must be > 0: {bad}")
@@ -115,16 +141,35 @@ def plan(cfg: SweepConfig, runs_dir: str | Path | None = None) -> list[RunSpec]:
         for scenario, steps in cfg.scenarios.items():
             for variant, var_over in cfg.variants.items():
                 for algo in cfg.algorithms:
-                    name = f"{algo}_{scenario}_s{seed}" + ("" if variant == "default" else f"_{variant}")
-                    over = [*cfg.overrides, *var_over, f"total_env_steps={steps}",
-                            f"runs_dir={root}", f"run_name={name}", "progress=false"]
+                    name = f"{algo}_{scenario}_s{seed}" + (
+                        "" if variant == "default" else f"_{variant}"
+                    )
+                    over = [
+                        *cfg.overrides,
+                        *var_over,
+                        f"total_env_steps={steps}",
+                        f"runs_dir={root}",
+                        f"run_name={name}",
+                        "progress=false",
+                    ]
                     try:
                         build_train_config(CONFIG_DIR / "train.yaml", algo, scenario, seed, over)
                     except ConfigError as e:
                         raise ConfigError(f"sweep {cfg.name!r}, run {name}: {e}") from None
-                    specs.append(RunSpec(name, algo, variant, scenario, int(seed), int(steps),
-                                         str(root / name), over, cfg.reeval_episodes,
-                                         cfg.reeval_seed))
+                    specs.append(
+                        RunSpec(
+                            name,
+                            algo,
+                            variant,
+                            scenario,
+                            int(seed),
+                            int(steps),
+                            str(root / name),
+                            over,
+                            cfg.reeval_episodes,
+                            cfg.reeval_seed,
+                        )
+                    )
     return specs
 
 
@@ -135,7 +180,10 @@ def finished_row(spec: RunSpec) -> dict[str, Any] | None:
         return None
     data = json.loads(p.read_text())
     row = data.get("row", {})
-    if row.get("env_steps", 0) < spec.env_steps or data.get("reeval_episodes") != spec.reeval_episodes:
+    if (
+        row.get("env_steps", 0) < spec.env_steps
+        or data.get("reeval_episodes") != spec.reeval_episodes
+    ):
         return None
     return data
 
@@ -180,35 +228,52 @@ def execute(spec_dict: dict[str, Any]) -> dict[str, Any]:
         return {"row": done["row"], "curve": done["curve"], "skipped": True}
     torch.set_num_threads(1)
     run_dir = Path(spec.run_dir)
-    cfg = build_train_config(CONFIG_DIR / "train.yaml", spec.algorithm, spec.scenario, spec.seed,
-                             spec.overrides)
+    cfg = build_train_config(
+        CONFIG_DIR / "train.yaml", spec.algorithm, spec.scenario, spec.seed, spec.overrides
+    )
     resume = (run_dir / "checkpoint.pt").exists()
     if resume:
         try:
             ckpt.load_checkpoint(run_dir / "checkpoint.pt")
         except ckpt.CheckpointError:
-            resume = False          # a torn or foreign checkpoint: start the run again
+            resume = False  # a torn or foreign checkpoint: start the run again
     summary = Trainer(cfg, run_dir=run_dir, resume=resume).train()
     evals = read_csv(run_dir / "eval.csv")
     if spec.reeval_episodes:
         final = evaluate(run_dir / "checkpoint.pt", spec.reeval_episodes, spec.reeval_seed)
     else:
         final = dict(summary["final_eval"], episodes=cfg.eval_episodes)
-    key = {"run": spec.run, "algorithm": spec.algorithm, "variant": spec.variant,
-           "scenario": spec.scenario, "seed": spec.seed}
+    key = {
+        "run": spec.run,
+        "algorithm": spec.algorithm,
+        "variant": spec.variant,
+        "scenario": spec.scenario,
+        "seed": spec.seed,
+    }
     first80 = next((int(float(r["env_steps"])) for r in evals if float(r["win_rate"]) >= 0.8), "")
-    row = {**key, "env_steps": int(summary["env_steps"]),
-           "final_win_rate": round(float(final["win_rate"]), 5),
-           "final_kills_per_unit": round(float(final["kills_per_unit"]), 5),
-           "final_allies_lost": round(float(final["allies_lost"]), 5),
-           "final_ep_len": round(float(final["ep_len"]), 3),
-           "eval_episodes": int(final["episodes"]),
-           "last_eval_win_rate": round(float(evals[-1]["win_rate"]), 5),
-           "best_win_rate": round(max(float(r["win_rate"]) for r in evals), 5),
-           "steps_to_80": first80, "policy_version": int(summary["updates"]),
-           "wall_s": round(float(summary["wall_s"]), 1)}
-    curve = [{**key, "env_steps": int(float(r["env_steps"])), "win_rate": float(r["win_rate"]),
-              "kills_per_unit": float(r["kills_per_unit"])} for r in evals]
+    row = {
+        **key,
+        "env_steps": int(summary["env_steps"]),
+        "final_win_rate": round(float(final["win_rate"]), 5),
+        "final_kills_per_unit": round(float(final["kills_per_unit"]), 5),
+        "final_allies_lost": round(float(final["allies_lost"]), 5),
+        "final_ep_len": round(float(final["ep_len"]), 3),
+        "eval_episodes": int(final["episodes"]),
+        "last_eval_win_rate": round(float(evals[-1]["win_rate"]), 5),
+        "best_win_rate": round(max(float(r["win_rate"]) for r in evals), 5),
+        "steps_to_80": first80,
+        "policy_version": int(summary["updates"]),
+        "wall_s": round(float(summary["wall_s"]), 1),
+    }
+    curve = [
+        {
+            **key,
+            "env_steps": int(float(r["env_steps"])),
+            "win_rate": float(r["win_rate"]),
+            "kills_per_unit": float(r["kills_per_unit"]),
+        }
+        for r in evals
+    ]
     out = {"row": row, "curve": curve, "reeval_episodes": spec.reeval_episodes}
     tmp = run_dir / "row.json.tmp"
     tmp.write_text(json.dumps(out, indent=1))
@@ -226,8 +291,12 @@ OnResult = Callable[[RunSpec, "dict | BaseException"], None]
 
 def run_local(specs: list[RunSpec], parallel: int, on_result: OnResult) -> None:
     """Each run in a fresh spawned interpreter, ``parallel`` at a time."""
-    pool = ProcessPoolExecutor(max_workers=max(1, parallel), mp_context=get_context("spawn"),
-                               initializer=_local_worker_init, max_tasks_per_child=1)
+    pool = ProcessPoolExecutor(
+        max_workers=max(1, parallel),
+        mp_context=get_context("spawn"),
+        initializer=_local_worker_init,
+        max_tasks_per_child=1,
+    )
     with pool:
         pending = {pool.submit(execute, asdict(s)): s for s in specs}
         while pending:
@@ -236,7 +305,7 @@ def run_local(specs: list[RunSpec], parallel: int, on_result: OnResult) -> None:
                 spec = pending.pop(f)
                 try:
                     on_result(spec, f.result())
-                except Exception as e:  # noqa: BLE001 - one failed run must not end the sweep
+                except Exception as e:
                     on_result(spec, e)
 
 
@@ -245,8 +314,11 @@ def run_ray(specs: list[RunSpec], address: str, cpus_per_run: float, on_result: 
     ('auto': the one this machine belongs to, as ``ray start`` left it)."""
     import ray
 
-    ray.init(address=address, log_to_driver=False,
-             runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}})
+    ray.init(
+        address=address,
+        log_to_driver=False,
+        runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}},
+    )
     try:
         task = ray.remote(num_cpus=cpus_per_run, max_retries=1)(execute)
         pending = {task.remote(asdict(s)): s for s in specs}
@@ -256,7 +328,7 @@ def run_ray(specs: list[RunSpec], address: str, cpus_per_run: float, on_result: 
                 spec = pending.pop(ref)
                 try:
                     on_result(spec, ray.get(ref))
-                except Exception as e:  # noqa: BLE001 - a failed task (RayTaskError) is reported
+                except Exception as e:
                     on_result(spec, e)
     finally:
         ray.shutdown()
@@ -265,9 +337,14 @@ def run_ray(specs: list[RunSpec], address: str, cpus_per_run: float, on_result: 
 def write_tables(rows: Iterable[dict], curves: Iterable[dict], results: Path) -> None:
     """The results CSV (one row per run, sorted) and its curves CSV beside it, atomically."""
     order = lambda r: (r["scenario"], r["variant"], r["algorithm"], int(r["seed"]))
-    for path, fields, data in ((results, RESULT_FIELDS, sorted(rows, key=order)),
-                               (curves_path(results), CURVE_FIELDS,
-                                sorted(curves, key=lambda r: (*order(r), int(r["env_steps"]))))):
+    for path, fields, data in (
+        (results, RESULT_FIELDS, sorted(rows, key=order)),
+        (
+            curves_path(results),
+            CURVE_FIELDS,
+            sorted(curves, key=lambda r: (*order(r), int(r["env_steps"]))),
+        ),
+    ):
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp")
         with open(tmp, "w", newline="") as f:
@@ -282,8 +359,14 @@ def curves_path(results: Path) -> Path:
     return results.with_name(f"{results.stem}_curves.csv")
 
 
-def sweep(cfg: SweepConfig, results: Path, parallel: int = 2, ray_address: str | None = None,
-          runs_dir: str | Path | None = None, log: Callable[[str], None] = print) -> list[dict]:
+def sweep(
+    cfg: SweepConfig,
+    results: Path,
+    parallel: int = 2,
+    ray_address: str | None = None,
+    runs_dir: str | Path | None = None,
+    log: Callable[[str], None] = print,
+) -> list[dict]:
     """Run the grid (skipping finished runs) and keep ``results`` up to date; returns the rows."""
     specs = plan(cfg, runs_dir)
     rows: dict[str, dict] = {}
@@ -298,24 +381,30 @@ def sweep(cfg: SweepConfig, results: Path, parallel: int = 2, ray_address: str |
             rows[s.run], curves[s.run] = tabled, table_curves.get(s.run, [])
         else:
             todo.append(s)
-    log(f"[sweep {cfg.name}] {len(specs)} runs: {len(rows)} finished, {len(todo)} to run"
-        + (f" on Ray ({ray_address})" if ray_address else f", {parallel} at a time"))
+    log(
+        f"[sweep {cfg.name}] {len(specs)} runs: {len(rows)} finished, {len(todo)} to run"
+        + (f" on Ray ({ray_address})" if ray_address else f", {parallel} at a time")
+    )
     t0 = time.time()
     failed: list[str] = []
 
     def on_result(spec: RunSpec, res: dict | BaseException) -> None:
         if isinstance(res, BaseException):
             failed.append(spec.run)
-            log(f"[sweep {cfg.name}] FAILED {spec.run}: {type(res).__name__}: {res} "
-                f"(its log: {spec.run_dir}; rerun the sweep to retry it)")
+            log(
+                f"[sweep {cfg.name}] FAILED {spec.run}: {type(res).__name__}: {res} "
+                f"(its log: {spec.run_dir}; rerun the sweep to retry it)"
+            )
             return
         r = res["row"]
         rows[r["run"]], curves[r["run"]] = r, res["curve"]
         write_tables(rows.values(), [c for cs in curves.values() for c in cs], results)
-        log(f"[sweep {cfg.name}] [{len(rows)}/{len(specs)}] {r['run']}: {r['env_steps']} env steps, "
+        log(
+            f"[sweep {cfg.name}] [{len(rows)}/{len(specs)}] {r['run']}: {r['env_steps']} env steps, "
             f"final win {r['final_win_rate']:.3f} ({r['eval_episodes']} ep), best {r['best_win_rate']:.3f}, "
             f"kills/unit {r['final_kills_per_unit']:.2f}, {r['wall_s']:.0f} s run "
-            f"({time.time() - t0:.0f} s into the sweep)")
+            f"({time.time() - t0:.0f} s into the sweep)"
+        )
 
     if rows:
         write_tables(rows.values(), [c for cs in curves.values() for c in cs], results)
@@ -334,17 +423,31 @@ class SweepError(RuntimeError):
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="ivrl_sweep", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="ivrl_sweep",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("sweep", help="sweep file (config/sweeps/<name>.yaml) or its name")
     p.add_argument("--parallel", type=int, default=2, help="local runs at a time (default 2)")
-    p.add_argument("--ray", default=None, metavar="auto|ADDRESS",
-                   help="run on a Ray cluster instead: 'auto' (this machine's, after `ray start`) "
-                        "or the head's address host:port")
-    p.add_argument("--results", default=None,
-                   help="results CSV (default docs/results/<name>.csv; curves beside it)")
-    p.add_argument("--runs-dir", default=None, help="parent of the run folders (default: the sweep's)")
-    p.add_argument("--dry-run", action="store_true", help="list the runs and their state, run nothing")
+    p.add_argument(
+        "--ray",
+        default=None,
+        metavar="auto|ADDRESS",
+        help="run on a Ray cluster instead: 'auto' (this machine's, after `ray start`) "
+        "or the head's address host:port",
+    )
+    p.add_argument(
+        "--results",
+        default=None,
+        help="results CSV (default docs/results/<name>.csv; curves beside it)",
+    )
+    p.add_argument(
+        "--runs-dir", default=None, help="parent of the run folders (default: the sweep's)"
+    )
+    p.add_argument(
+        "--dry-run", action="store_true", help="list the runs and their state, run nothing"
+    )
     a = p.parse_args(argv)
     try:
         cfg = load_sweep(a.sweep)
@@ -357,9 +460,15 @@ def main(argv=None) -> int:
     if a.dry_run:
         table_rows, _ = tabled_rows(results)
         for s in specs:
-            state = ("finished" if finished_row(s) else
-                     "finished (results table)" if tabled_row(s, table_rows) else
-                     "resume" if (Path(s.run_dir) / "checkpoint.pt").exists() else "new")
+            state = (
+                "finished"
+                if finished_row(s)
+                else "finished (results table)"
+                if tabled_row(s, table_rows)
+                else "resume"
+                if (Path(s.run_dir) / "checkpoint.pt").exists()
+                else "new"
+            )
             print(f"{s.run:60s} {s.env_steps:8d} steps  {state}")
         return 0
     try:

@@ -14,6 +14,7 @@ An episode that ended by the time limit has ``terminated = 0`` on its last step,
 bootstraps from V(s_T_ep), the value of its final state. Targets of padded steps are just
 ``values[:, t]`` and must be masked out of every loss with :func:`masked_mean`.
 """
+
 from __future__ import annotations
 
 import torch
@@ -24,8 +25,14 @@ def _expand(x: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
     return x.reshape(x.shape + (1,) * (like.dim() - x.dim())).to(like.dtype)
 
 
-def td_lambda_returns(rewards: torch.Tensor, values: torch.Tensor, terminated: torch.Tensor,
-                      mask: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:
+def td_lambda_returns(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    terminated: torch.Tensor,
+    mask: torch.Tensor,
+    gamma: float,
+    lam: float,
+) -> torch.Tensor:
     """TD(lambda) returns G_t = r_t + gamma (1 - term_t) [(1 - lam) V_{t+1} + lam G_{t+1}].
 
     lam = 1 gives the Monte-Carlo return (bootstrapped only at a truncation); lam = 0 the 1-step
@@ -35,9 +42,9 @@ def td_lambda_returns(rewards: torch.Tensor, values: torch.Tensor, terminated: t
     term, m = _expand(terminated, rewards), _expand(mask, rewards)
     out = torch.empty_like(rewards)
     # the step-independent factors for all t at once (the same float operations as per step)
-    v_rest = (1.0 - lam) * values                                    # (1 - lam) V_{t+1}
-    disc = gamma * (1.0 - term)                                      # gamma (1 - term_t)
-    pad = (1.0 - m) * values[:, :T]                                  # padding keeps V_t
+    v_rest = (1.0 - lam) * values  # (1 - lam) V_{t+1}
+    disc = gamma * (1.0 - term)  # gamma (1 - term_t)
+    pad = (1.0 - m) * values[:, :T]  # padding keeps V_t
     g = values[:, T]
     for t in range(T - 1, -1, -1):
         g = m[:, t] * (rewards[:, t] + disc[:, t] * (v_rest[:, t + 1] + lam * g)) + pad[:, t]
@@ -45,8 +52,14 @@ def td_lambda_returns(rewards: torch.Tensor, values: torch.Tensor, terminated: t
     return out
 
 
-def nstep_returns(rewards: torch.Tensor, values: torch.Tensor, terminated: torch.Tensor,
-                  mask: torch.Tensor, gamma: float, n: int) -> torch.Tensor:
+def nstep_returns(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    terminated: torch.Tensor,
+    mask: torch.Tensor,
+    gamma: float,
+    n: int,
+) -> torch.Tensor:
     """n-step returns y_t = sum_{j<k} gamma^j r_{t+j} + gamma^k V(s_{t+k})  # Eq. (y_t)
 
     with k = min(n, steps left); no bootstrap when a terminal step comes first, bootstrap from the
@@ -60,23 +73,28 @@ def nstep_returns(rewards: torch.Tensor, values: torch.Tensor, terminated: torch
     r_p = torch.cat([rewards, zeros], 1)
     m_p = torch.cat([m, zeros], 1)
     t_p = torch.cat([term, zeros], 1)
-    v_p = torch.cat([values, rewards.new_zeros((B, n - 1) + rewards.shape[2:])], 1) if n > 1 else values
+    v_p = (
+        torch.cat([values, rewards.new_zeros((B, n - 1) + rewards.shape[2:])], 1)
+        if n > 1
+        else values
+    )
     acc = torch.zeros_like(rewards)
     active = torch.ones_like(rewards)
     disc = 1.0
     for j in range(n):
-        valid = m_p[:, j:j + T]
-        acc = acc + active * valid * disc * r_p[:, j:j + T]
+        valid = m_p[:, j : j + T]
+        acc = acc + active * valid * disc * r_p[:, j : j + T]
         # the episode ended (time limit / end of data) before t + j: bootstrap from V(s_{t+j})
-        acc = acc + active * (1.0 - valid) * disc * v_p[:, j:j + T]
-        active = active * valid * (1.0 - t_p[:, j:j + T])
+        acc = acc + active * (1.0 - valid) * disc * v_p[:, j : j + T]
+        active = active * valid * (1.0 - t_p[:, j : j + T])
         disc *= gamma
-    acc = acc + active * disc * v_p[:, n:n + T]
+    acc = acc + active * disc * v_p[:, n : n + T]
     return acc
 
 
-def compute_targets(kind: str, rewards, values, terminated, mask, gamma: float,
-                    n_step: int, lam: float) -> torch.Tensor:
+def compute_targets(
+    kind: str, rewards, values, terminated, mask, gamma: float, n_step: int, lam: float
+) -> torch.Tensor:
     if kind == "nstep":
         return nstep_returns(rewards, values, terminated, mask, gamma, n_step)
     if kind == "td_lambda":
@@ -90,9 +108,17 @@ def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return (x * m).sum() / m.sum().clamp_min(1.0)
 
 
-def vtrace_returns(rewards: torch.Tensor, values: torch.Tensor, terminated: torch.Tensor,
-                   mask: torch.Tensor, gamma: float, lam: float, log_rho: torch.Tensor,
-                   rho_bar: float = 1.0, c_bar: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
+def vtrace_returns(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    terminated: torch.Tensor,
+    mask: torch.Tensor,
+    gamma: float,
+    lam: float,
+    log_rho: torch.Tensor,
+    rho_bar: float = 1.0,
+    c_bar: float = 1.0,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """V-trace targets (Espeholt et al. 2018) for data acted by a behaviour policy mu:
 
         v_t - V_t = rho_t d_t + gamma (1 - term_t) c_t (v_{t+1} - V_{t+1}),
@@ -108,11 +134,11 @@ def vtrace_returns(rewards: torch.Tensor, values: torch.Tensor, terminated: torc
     rho = torch.clamp(ratio, max=rho_bar)
     c = lam * torch.clamp(ratio, max=c_bar)
     cont = gamma * (1.0 - term)
-    d = rewards + cont * values[:, 1:T + 1] - values[:, :T]          # every step at once
+    d = rewards + cont * values[:, 1 : T + 1] - values[:, :T]  # every step at once
     # the recursion diff_t = a_t + b_t diff_{t+1}, only its two products left in the loop
     a, b = m * rho * d, m * cont * c
     diffs = torch.empty_like(rewards)
-    diff = torch.zeros_like(values[:, T])                  # v_{t+1} - V_{t+1} beyond the data
+    diff = torch.zeros_like(values[:, T])  # v_{t+1} - V_{t+1} beyond the data
     for t in range(T - 1, -1, -1):
         diff = a[:, t] + b[:, t] * diff
         diffs[:, t] = diff

@@ -6,17 +6,28 @@ directory, ``episodes.csv``, ``metrics.jsonl``, ``learning_curve.png`` (win rate
 weights vs episodes) and ``episode.gif`` (one greedy episode of the final policy, with each
 robot's needs weights as a bar chart and a legend).
 """
+
 from __future__ import annotations
 
 import csv
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 #: columns of episodes.csv (keys of the arena's episode-end event, plus the team's clock ``t`` and
 #: the arena's world: '' for the one arena, /arena_k with ``team --arenas``)
-EPISODE_COLUMNS = ("episode", "steps", "return", "battle_won", "enemies_killed", "n_enemies",
-                   "allies_dead", "fallbacks", "arena", "t")
+EPISODE_COLUMNS = (
+    "episode",
+    "steps",
+    "return",
+    "battle_won",
+    "enemies_killed",
+    "n_enemies",
+    "allies_dead",
+    "fallbacks",
+    "arena",
+    "t",
+)
 
 
 def progress_line(episodes: list[dict], metrics: list[dict], t: float, restarts: int) -> str:
@@ -27,9 +38,11 @@ def progress_line(episodes: list[dict], metrics: list[dict], t: float, restarts:
     span = min(10.0, t)
     m = metrics[-1] if metrics else {}
     wtxt = " ".join(f"{k}={v:.2f}" for k, v in m.get("needs_w", {}).items()) or "-"
-    return (f"[team] t={t:5.0f}s episodes={len(episodes)} win_rate(last {len(last)})={win:.2f} "
-            f"policy_version={m.get('policy_version', 0)} steps/s={steps / max(span, 1e-9):.0f} "
-            f"needs_w[{wtxt}] dropped={m.get('dropped', {})} restarts={restarts}")
+    return (
+        f"[team] t={t:5.0f}s episodes={len(episodes)} win_rate(last {len(last)})={win:.2f} "
+        f"policy_version={m.get('policy_version', 0)} steps/s={steps / max(span, 1e-9):.0f} "
+        f"needs_w[{wtxt}] dropped={m.get('dropped', {})} restarts={restarts}"
+    )
 
 
 def summary_line(episodes: list[dict], metrics: list[dict], last: int = 100) -> str:
@@ -38,9 +51,11 @@ def summary_line(episodes: list[dict], metrics: list[dict], last: int = 100) -> 
     win = sum(e["battle_won"] for e in tail) / len(tail) if tail else float("nan")
     total = sum(e["battle_won"] for e in episodes) / len(episodes) if episodes else float("nan")
     m = metrics[-1] if metrics else {}
-    return (f"[team] result: win rate over the last {len(tail)} episodes {win:.2f} "
-            f"(all {len(episodes)}: {total:.2f}); trained on {m.get('env_steps', 0)} env steps, "
-            f"policy_version={m.get('policy_version', 0)}")
+    return (
+        f"[team] result: win rate over the last {len(tail)} episodes {win:.2f} "
+        f"(all {len(episodes)}: {total:.2f}); trained on {m.get('env_steps', 0)} env steps, "
+        f"policy_version={m.get('policy_version', 0)}"
+    )
 
 
 def write_episodes_csv(path: Path, episodes: list[dict]) -> None:
@@ -61,9 +76,11 @@ def write_metrics_jsonl(path: Path, metrics: list[dict]) -> None:
 def plot_curve(episodes: list[dict], metrics: list[dict], path: Path, title: str) -> Path:
     """Win rate (rolling 20) and extrinsic return, above the mean needs weights, vs episodes."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
+
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     if episodes:
         won = np.array([float(e["battle_won"]) for e in episodes])
@@ -91,16 +108,21 @@ def plot_curve(episodes: list[dict], metrics: list[dict], path: Path, title: str
     return path
 
 
-def render_gif(checkpoint: str, scenario: str, seed: int, path: Path, max_frames: int = 200) -> Path:
+def render_gif(
+    checkpoint: str, scenario: str, seed: int, path: Path, max_frames: int = 200
+) -> Path:
     """One greedy episode with the checkpoint's policy (heuristic team if none), as a GIF."""
     import numpy as np
+
     import sim
     from sim.render import save_gif
+
     env = sim.make_env(scenario, seed=seed)
     env.reset(seed=seed)
     actor = None
     if checkpoint and Path(checkpoint).exists():
         from ivrl_ros.learning.acting import Actor
+
         actor = Actor.from_checkpoint(checkpoint)
     policy = None if actor is not None else sim.heuristic_policy(scenario)
     n = env.n_agents
@@ -111,8 +133,9 @@ def render_gif(checkpoint: str, scenario: str, seed: int, path: Path, max_frames
     done = False
     while not done and len(frames) < max_frames:
         if actor is not None:
-            a, needs, h = actor.act(env.get_obs(), env.get_avail_actions(), np.arange(n), h,
-                                    greedy=True)
+            a, needs, h = actor.act(
+                env.get_obs(), env.get_avail_actions(), np.arange(n), h, greedy=True
+            )
         else:
             a = policy(env)
         _, done, _ = env.step(a)
@@ -121,9 +144,17 @@ def render_gif(checkpoint: str, scenario: str, seed: int, path: Path, max_frames
     return path
 
 
-def write_report(run: Path, episodes: list[dict], metrics: list[dict], scenario: str, seed: int,
-                 checkpoint: str, plot: bool = True, gif: bool = True,
-                 say: Callable[[str], None] = print) -> None:
+def write_report(
+    run: Path,
+    episodes: list[dict],
+    metrics: list[dict],
+    scenario: str,
+    seed: int,
+    checkpoint: str,
+    plot: bool = True,
+    gif: bool = True,
+    say: Callable[[str], None] = print,
+) -> None:
     """Everything a team run writes into ``run``; ``checkpoint`` is the policy the GIF plays.
 
     The plot and the GIF are reports, never a reason to fail the run: their errors are said,
@@ -134,11 +165,15 @@ def write_report(run: Path, episodes: list[dict], metrics: list[dict], scenario:
     say(summary_line(episodes, metrics))
     if plot:
         try:
-            say(f"[team] learning curve: {plot_curve(episodes, metrics, run / 'learning_curve.png', scenario)}")
-        except Exception as e:  # noqa: BLE001 (see the docstring)
+            say(
+                f"[team] learning curve: {plot_curve(episodes, metrics, run / 'learning_curve.png', scenario)}"
+            )
+        except Exception as e:
             say(f"[team] no learning curve: {type(e).__name__}: {e}")
     if gif:
         try:
-            say(f"[team] episode GIF: {render_gif(checkpoint, scenario, seed, run / 'episode.gif')}")
-        except Exception as e:  # noqa: BLE001
+            say(
+                f"[team] episode GIF: {render_gif(checkpoint, scenario, seed, run / 'episode.gif')}"
+            )
+        except Exception as e:
             say(f"[team] no episode GIF: {type(e).__name__}: {e}")

@@ -10,6 +10,7 @@ unit, extrinsic return, mean needs weight per category), ``checkpoint.pt`` (atom
 evaluation so far, same format), ``learning_curve.png``, ``needs_weights.png``,
 ``summary.json`` and TensorBoard events under ``tb/`` when tensorboard is installed.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,7 +29,8 @@ import yaml
 import sim
 from sim.config import ConfigError, from_dict
 
-from . import checkpoint as ckpt, envs
+from . import checkpoint as ckpt
+from . import envs
 from .acting import behaviour_log_probs
 from .config import CONFIG_DIR, REPO_ROOT, TrainConfig, build_train_config, to_dict
 from .episodes import EpisodeStats
@@ -44,7 +46,7 @@ class Trainer:
         self.cfg = cfg
         torch.set_num_threads(max(1, cfg.torch_threads))
         envs.check_scenario(cfg.scenario)
-        label = cfg.scenario.replace(":", "-")   # an env factory spec: a folder-name friendly form
+        label = cfg.scenario.replace(":", "-")  # an env factory spec: a folder-name friendly form
         name = cfg.run_name or f"{cfg.algo.name}_{label}_s{cfg.seed}"
         # runs_dir is relative to the working directory (the repo root in the README's commands)
         self.run_dir = Path(run_dir) if run_dir else Path(cfg.runs_dir) / name
@@ -85,13 +87,25 @@ class Trainer:
         if cfg.ray_address:
             from .ray_rollouts import RayRollouts
             from .training_state import actor_spec
-            self.rollouts = RayRollouts(cfg.ray_address, cfg.ray_workers, actor_spec(self.actor),
-                                        cfg.scenario, cfg.env_overrides, cfg.batch_episodes,
-                                        cfg.seed, cfg.max_policy_lag, self.counters.episodes,
-                                        self.actor.weights_blob(), sync=cfg.ray_sync)
+
+            self.rollouts = RayRollouts(
+                cfg.ray_address,
+                cfg.ray_workers,
+                actor_spec(self.actor),
+                cfg.scenario,
+                cfg.env_overrides,
+                cfg.batch_episodes,
+                cfg.seed,
+                cfg.max_policy_lag,
+                self.counters.episodes,
+                self.actor.weights_blob(),
+                sync=cfg.ray_sync,
+            )
         with open(self.run_dir / "config.yaml", "w") as f:
             yaml.safe_dump(to_dict(cfg), f, sort_keys=False)
-        with open(self.run_dir / ("provenance_resume.json" if resume else "provenance.json"), "w") as f:
+        with open(
+            self.run_dir / ("provenance_resume.json" if resume else "provenance.json"), "w"
+        ) as f:
             json.dump(provenance(), f, indent=2)
 
     def _arenas(self, n: int):
@@ -100,8 +114,10 @@ class Trainer:
             return SubprocArenas(factory, n, self.cfg.seed, self.cfg.n_workers)
         if self.cfg.vec_mode == "batched":
             if envs.is_factory_spec(self.cfg.scenario):
-                raise ConfigError("vec_mode batched is the project's scenarios' VecEnv; an env "
-                                  f"of your own ({self.cfg.scenario}) runs inproc or subproc")
+                raise ConfigError(
+                    "vec_mode batched is the project's scenarios' VecEnv; an env "
+                    f"of your own ({self.cfg.scenario}) runs inproc or subproc"
+                )
             return VecArenas(self.cfg.scenario, n, self.cfg.seed, self.cfg.env_overrides)
         return InprocArenas(factory, n, self.cfg.seed)
 
@@ -117,8 +133,9 @@ class Trainer:
     def save(self, path: Path | None = None, **meta: Any) -> Path:
         """Atomic checkpoint (TrainingState schema) with the train config as metadata."""
         self.counters.wall_s = self.wall_s()
-        return self.state.save(path or self.run_dir / "checkpoint.pt",
-                               train_config=to_dict(self.cfg), **meta)
+        return self.state.save(
+            path or self.run_dir / "checkpoint.pt", train_config=to_dict(self.cfg), **meta
+        )
 
     # ------------------------------------------------------------------ loop
     def wall_s(self) -> float:
@@ -128,19 +145,29 @@ class Trainer:
         rounds = math.ceil(self.cfg.eval_episodes / self.eval_n)
         n, seed = self.eval_n, self.cfg.seed
         with self.state.deployed():  # the policy the run deploys (algo.policy_average_rate)
-            stats = EpisodeStats.concat([
-                self.eval_runner.run(greedy=True, seeds=[sim.eval_episode_seed(seed, r * n + e)
-                                                         for e in range(n)])[1]
-                for r in range(rounds)], limit=self.cfg.eval_episodes)
+            stats = EpisodeStats.concat(
+                [
+                    self.eval_runner.run(
+                        greedy=True,
+                        seeds=[sim.eval_episode_seed(seed, r * n + e) for e in range(n)],
+                    )[1]
+                    for r in range(rounds)
+                ],
+                limit=self.cfg.eval_episodes,
+            )
         return stats.summary(self.actor.n_agents, self.need_names)
 
     def _eval_and_log(self) -> dict[str, float]:
         t = time.time()
         ev = self.evaluate()
-        row = {"env_steps": self.env_steps, "episodes": self.counters.episodes,
-               "updates": self.actor.version,
-               "wall_s": round(self.wall_s(), 1), **{k: round(v, 5) for k, v in ev.items()},
-               "eval_s": round(time.time() - t, 2)}
+        row = {
+            "env_steps": self.env_steps,
+            "episodes": self.counters.episodes,
+            "updates": self.actor.version,
+            "wall_s": round(self.wall_s(), 1),
+            **{k: round(v, 5) for k, v in ev.items()},
+            "eval_s": round(time.time() - t, 2),
+        }
         self.eval_log.write(row)
         self.tb.scalars(row, self.env_steps, "eval")
         self.counters.last_eval = ev
@@ -172,8 +199,12 @@ class Trainer:
             t_c = time.time()
             first = self.counters.episodes
             if self.rollouts is None:
-                batch, stats = self.runner.run(greedy=False, seeds=[
-                    sim.episode_seed(cfg.seed, first + e) for e in range(cfg.batch_episodes)])
+                batch, stats = self.runner.run(
+                    greedy=False,
+                    seeds=[
+                        sim.episode_seed(cfg.seed, first + e) for e in range(cfg.batch_episodes)
+                    ],
+                )
                 lag = 0
             else:
                 batch, stats, lag = self.rollouts.next(self.actor.version)
@@ -192,10 +223,14 @@ class Trainer:
                 acc.setdefault(k, []).append(v)
             if self.env_steps >= next_log:
                 sps = steps_window / max(time.time() - t_window, 1e-9)
-                row = {"env_steps": self.env_steps, "episodes": self.counters.episodes,
-                       "updates": self.actor.version,
-                       "wall_s": round(self.wall_s(), 1), "sps": round(sps, 1),
-                       **{k: round(float(np.mean(v)), 5) for k, v in acc.items()}}
+                row = {
+                    "env_steps": self.env_steps,
+                    "episodes": self.counters.episodes,
+                    "updates": self.actor.version,
+                    "wall_s": round(self.wall_s(), 1),
+                    "sps": round(sps, 1),
+                    **{k: round(float(np.mean(v)), 5) for k, v in acc.items()},
+                }
                 self.train_log.write(row)
                 self.tb.scalars(row, self.env_steps, "train")
                 acc.clear()
@@ -214,20 +249,30 @@ class Trainer:
             self._eval_and_log()  # the final policy is always evaluated
         self.save()
         plots = plot_run(self.run_dir, f"{cfg.algo.name} on {cfg.scenario}, seed {cfg.seed}")
-        summary = {"algo": cfg.algo.name, "scenario": cfg.scenario, "seed": cfg.seed,
-                   "env_steps": self.env_steps, "episodes": self.counters.episodes,
-                   "updates": self.actor.version, "wall_s": round(self.wall_s(), 1),
-                   "stopped": stopped, "final_eval": self.last_eval,
-                   "best_win_rate": self.counters.best_win,
-                   "peak_rss_mib": round(peak_rss_mib(), 1),
-                   "run_dir": str(self.run_dir), "plots": [str(p) for p in plots]}
+        summary = {
+            "algo": cfg.algo.name,
+            "scenario": cfg.scenario,
+            "seed": cfg.seed,
+            "env_steps": self.env_steps,
+            "episodes": self.counters.episodes,
+            "updates": self.actor.version,
+            "wall_s": round(self.wall_s(), 1),
+            "stopped": stopped,
+            "final_eval": self.last_eval,
+            "best_win_rate": self.counters.best_win,
+            "peak_rss_mib": round(peak_rss_mib(), 1),
+            "run_dir": str(self.run_dir),
+            "plots": [str(p) for p in plots],
+        }
         with open(self.run_dir / "summary.json", "w") as f:
             json.dump(summary, f, indent=2)
         self.close()
         if cfg.progress:
-            print(f"[{cfg.algo.name} {cfg.scenario} s{cfg.seed}] done: {self.env_steps} env steps, "
-                  f"{summary['wall_s']} s, final greedy win rate {self.last_eval.get('win_rate', float('nan')):.3f}",
-                  flush=True)
+            print(
+                f"[{cfg.algo.name} {cfg.scenario} s{cfg.seed}] done: {self.env_steps} env steps, "
+                f"{summary['wall_s']} s, final greedy win rate {self.last_eval.get('win_rate', float('nan')):.3f}",
+                flush=True,
+            )
         return summary
 
     def update(self, batch) -> dict[str, float]:
@@ -247,10 +292,13 @@ class Trainer:
         frac = self.env_steps / max(c.total_env_steps, 1)
         bar = "#" * int(20 * frac) + "." * (20 - int(20 * frac))
         ev = self.last_eval
-        print(f"[{c.algo.name} s{c.seed}] [{bar}] {self.env_steps / 1e3:.0f}k/{c.total_env_steps / 1e3:.0f}k "
-              f"{row['sps']:.0f} sps | train win {row.get('train_win_rate', 0):.2f} "
-              f"ret {row.get('train_ext_return', 0):.1f} | eval win {ev.get('win_rate', float('nan')):.2f} "
-              f"| ent {row.get('entropy', 0):.2f} critic {row.get('critic', 0):.3f}", flush=True)
+        print(
+            f"[{c.algo.name} s{c.seed}] [{bar}] {self.env_steps / 1e3:.0f}k/{c.total_env_steps / 1e3:.0f}k "
+            f"{row['sps']:.0f} sps | train win {row.get('train_win_rate', 0):.2f} "
+            f"ret {row.get('train_ext_return', 0):.1f} | eval win {ev.get('win_rate', float('nan')):.2f} "
+            f"| ent {row.get('entropy', 0):.2f} critic {row.get('critic', 0):.3f}",
+            flush=True,
+        )
 
     def close(self) -> None:
         self.tb.close()
@@ -264,12 +312,14 @@ class Trainer:
 def peak_rss_mib() -> float:
     """Peak resident memory of this process so far (MiB; Linux ru_maxrss is in KiB)."""
     import resource
+
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def _cpu_model() -> str:
     """The CPU's model name (Linux /proc/cpuinfo), or the platform's processor string."""
     import platform
+
     try:
         with open("/proc/cpuinfo") as f:
             for line in f:
@@ -290,38 +340,73 @@ def provenance() -> dict[str, Any]:
 
     def git(*a):
         try:
-            return subprocess.run(["git", *a], cwd=REPO_ROOT, capture_output=True, text=True,
-                                  timeout=10).stdout.strip()
+            return subprocess.run(
+                ["git", *a], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10
+            ).stdout.strip()
         except Exception:  # no git / not a checkout
             return ""
-    return {"commit": git("rev-parse", "HEAD"), "dirty": git("status", "--porcelain", "sim", "config",
-                                                              "ivrl_ros/learning").splitlines(),
-            "argv": sys.argv, "python": platform.python_version(), "torch": torch.__version__,
-            "cpu": _cpu_model(), "cpu_capability": torch.backends.cpu.get_cpu_capability(),
-            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+
+    return {
+        "commit": git("rev-parse", "HEAD"),
+        "dirty": git("status", "--porcelain", "sim", "config", "ivrl_ros/learning").splitlines(),
+        "argv": sys.argv,
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "cpu": _cpu_model(),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="ivrl_train", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--config", default=str(CONFIG_DIR / "train.yaml"), help="training YAML (TrainConfig)")
-    p.add_argument("--algo", default=None, help="algorithm file name in config/algorithms/ (e.g. ivdac_mix)")
+    p = argparse.ArgumentParser(
+        prog="ivrl_train",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--config", default=str(CONFIG_DIR / "train.yaml"), help="training YAML (TrainConfig)"
+    )
+    p.add_argument(
+        "--algo", default=None, help="algorithm file name in config/algorithms/ (e.g. ivdac_mix)"
+    )
     p.add_argument("--scenario", default=None, help=f"one of {list(sim.SCENARIOS)}")
-    p.add_argument("--env", default=None, metavar="MODULE:FUNCTION",
-                   help="train on your own SMAC-style env instead: FUNCTION(seed=..., **env_overrides) "
-                        "in MODULE returns it (docs/interfaces.md, 'Your own environment')")
+    p.add_argument(
+        "--env",
+        default=None,
+        metavar="MODULE:FUNCTION",
+        help="train on your own SMAC-style env instead: FUNCTION(seed=..., **env_overrides) "
+        "in MODULE returns it (docs/interfaces.md, 'Your own environment')",
+    )
     p.add_argument("--seed", type=int, default=None)
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config field, e.g. --set algo.lr=1e-3 --set total_env_steps=200000")
-    p.add_argument("--resume", default=None, metavar="RUN_DIR",
-                   help="continue the run in RUN_DIR from its checkpoint (its config.yaml; --set may "
-                        "raise total_env_steps)")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config field, e.g. --set algo.lr=1e-3 --set total_env_steps=200000",
+    )
+    p.add_argument(
+        "--resume",
+        default=None,
+        metavar="RUN_DIR",
+        help="continue the run in RUN_DIR from its checkpoint (its config.yaml; --set may "
+        "raise total_env_steps)",
+    )
     p.add_argument("--run-dir", default=None, help="explicit run folder")
-    p.add_argument("--ray", default=None, metavar="auto|ADDRESS",
-                   help="collect episodes with rollout workers on a Ray cluster (ray_address)")
+    p.add_argument(
+        "--ray",
+        default=None,
+        metavar="auto|ADDRESS",
+        help="collect episodes with rollout workers on a Ray cluster (ray_address)",
+    )
     p.add_argument("--workers", type=int, default=None, help="Ray rollout workers (ray_workers)")
-    p.add_argument("--ray-sync", action="store_true",
-                   help="Ray workers share each batch and act with the newest weights (ray_sync)")
+    p.add_argument(
+        "--ray-sync",
+        action="store_true",
+        help="Ray workers share each batch and act with the newest weights (ray_sync)",
+    )
     return p.parse_args(argv)
 
 
@@ -332,17 +417,25 @@ def main(argv=None) -> int:
             run_dir = Path(args.resume)
             data = yaml.safe_load(open(run_dir / "config.yaml"))
             from sim.config import apply_overrides
+
             apply_overrides(data, args.overrides)
             cfg = from_dict(TrainConfig, data)
             trainer = Trainer(cfg, run_dir=run_dir, resume=True)
         else:
             if args.env and args.scenario:
                 raise ConfigError("give --scenario or --env, not both")
-            ray_over = ([f"ray_address={args.ray}"] if args.ray else []) + (
-                [f"ray_workers={args.workers}"] if args.workers else []) + (
-                ["ray_sync=true"] if args.ray_sync else [])
-            cfg = build_train_config(args.config, args.algo, args.env or args.scenario, args.seed,
-                                     ray_over + args.overrides)
+            ray_over = (
+                ([f"ray_address={args.ray}"] if args.ray else [])
+                + ([f"ray_workers={args.workers}"] if args.workers else [])
+                + (["ray_sync=true"] if args.ray_sync else [])
+            )
+            cfg = build_train_config(
+                args.config,
+                args.algo,
+                args.env or args.scenario,
+                args.seed,
+                ray_over + args.overrides,
+            )
             trainer = Trainer(cfg, run_dir=args.run_dir)
     except (ConfigError, ValueError, ckpt.CheckpointError, FileNotFoundError) as e:
         print(f"ivrl_train: error: {e}", file=sys.stderr)

@@ -19,21 +19,24 @@ Checkpoint schema (written atomically by :func:`checkpoint.save_checkpoint`, for
 An actor spec (:func:`actor_spec`) is the checkpoint's header without tensors: what an agent
 needs to build an Actor skeleton before a weight blob arrives.
 """
+
 from __future__ import annotations
 
 import copy
 import json
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager, nullcontext
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch
 
 from sim.config import ConfigError
 
-from . import checkpoint as ckpt, envs
+from . import checkpoint as ckpt
+from . import envs
 from .acting import Actor, needs_preset_for
 from .config import AlgoConfig, algo_from_dict, apply_algo_overrides, load_algo, to_dict
 from .learner import make_learner
@@ -73,9 +76,13 @@ def algo_config(algo: AlgoConfig | Mapping[str, Any] | str) -> AlgoConfig:
     return algo_from_dict(dict(algo))
 
 
-def new_actor(scenario: str, algo: AlgoConfig | Mapping[str, Any] | str = "ivdac_mix",
-              seed: int = 0, version: int = 0,
-              env_overrides: Mapping[str, Any] | None = None) -> Actor:
+def new_actor(
+    scenario: str,
+    algo: AlgoConfig | Mapping[str, Any] | str = "ivdac_mix",
+    seed: int = 0,
+    version: int = 0,
+    env_overrides: Mapping[str, Any] | None = None,
+) -> Actor:
     """Fresh Actor weights (torch seeded with ``seed``) for ``scenario`` trained with ``algo``."""
     cfg = algo_config(algo)
     env_info = env_info_of(scenario, env_overrides)
@@ -88,8 +95,12 @@ def new_actor(scenario: str, algo: AlgoConfig | Mapping[str, Any] | str = "ivdac
 
 def actor_spec(actor: Actor) -> dict[str, Any]:
     """What an agent needs to build an Actor skeleton before it loads a weight blob."""
-    return {"algo": to_dict(actor.config), "env_info": jsonable(actor.env_info),
-            "needs_preset": actor.needs_preset, "policy_version": actor.version}
+    return {
+        "algo": to_dict(actor.config),
+        "env_info": jsonable(actor.env_info),
+        "needs_preset": actor.needs_preset,
+        "policy_version": actor.version,
+    }
 
 
 def actor_from_spec(spec: Mapping[str, Any]) -> Actor:
@@ -103,11 +114,11 @@ def actor_from_spec(spec: Mapping[str, Any]) -> Actor:
 class TrainingCounters:
     """Progress of a training run; checkpointed with the weights and restored on resume."""
 
-    env_steps: int = 0       # env steps the learner has trained on
-    episodes: int = 0        # episodes the learner has trained on
-    updates: int = 0         # learner updates in this run (policy_version also counts a warm start's)
-    best_win: float = 0.0    # best greedy evaluation win rate so far (fast trainer)
-    wall_s: float = 0.0      # training wall time up to the checkpoint
+    env_steps: int = 0  # env steps the learner has trained on
+    episodes: int = 0  # episodes the learner has trained on
+    updates: int = 0  # learner updates in this run (policy_version also counts a warm start's)
+    best_win: float = 0.0  # best greedy evaluation win rate so far (fast trainer)
+    wall_s: float = 0.0  # training wall time up to the checkpoint
     last_eval: dict[str, float] = field(default_factory=dict)  # latest greedy evaluation
 
     def add_update(self, env_steps: int, episodes: int) -> None:
@@ -117,14 +128,17 @@ class TrainingCounters:
         self.episodes += int(episodes)
 
     @classmethod
-    def from_train_state(cls, ts: Mapping[str, Any]) -> "TrainingCounters":
+    def from_train_state(cls, ts: Mapping[str, Any]) -> TrainingCounters:
         """The counters stored in a checkpoint's ``train_state`` (missing ones start at zero)."""
         out = cls()
         for f in fields(cls):
             if f.name in ts:
                 default = getattr(out, f.name)
-                setattr(out, f.name, dict(ts[f.name]) if isinstance(default, dict)
-                        else type(default)(ts[f.name]))
+                setattr(
+                    out,
+                    f.name,
+                    dict(ts[f.name]) if isinstance(default, dict) else type(default)(ts[f.name]),
+                )
         return out
 
 
@@ -173,14 +187,20 @@ class TrainingState:
 
     # ------------------------------------------------------------------ building
     @classmethod
-    def fresh(cls, scenario: str, algo: AlgoConfig | Mapping[str, Any] | str, seed: int = 0,
-              env_overrides: Mapping[str, Any] | None = None) -> "TrainingState":
+    def fresh(
+        cls,
+        scenario: str,
+        algo: AlgoConfig | Mapping[str, Any] | str,
+        seed: int = 0,
+        env_overrides: Mapping[str, Any] | None = None,
+    ) -> TrainingState:
         """New weights for actor and learner, torch seeded with ``seed`` first."""
         return cls(new_actor(scenario, algo, seed, 0, env_overrides))
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, resume: bool = True,
-                        algo_overrides: Sequence[str] = ()) -> "TrainingState":
+    def from_checkpoint(
+        cls, path: str | Path, resume: bool = True, algo_overrides: Sequence[str] = ()
+    ) -> TrainingState:
         """The run a checkpoint holds, built from its own algo and env_info (see :meth:`restore`).
         A warm start (``resume=False``) may override algorithm fields (``lr=0.001``); a resumed
         run keeps its algorithm."""
@@ -188,8 +208,10 @@ class TrainingState:
         algo = data["algo"]
         if algo_overrides:
             if resume:
-                raise ConfigError("algorithm overrides apply to fresh weights or a warm start; "
-                                  "a resumed run keeps the algorithm of its checkpoint")
+                raise ConfigError(
+                    "algorithm overrides apply to fresh weights or a warm start; "
+                    "a resumed run keeps the algorithm of its checkpoint"
+                )
             algo = apply_algo_overrides(copy.deepcopy(dict(algo)), list(algo_overrides))
         state = cls(Actor(algo, data["env_info"], data.get("needs_preset")))
         state.restore(data, resume=resume)
@@ -200,13 +222,21 @@ class TrainingState:
         """The checkpoint dict (schema above); ``meta`` is stored in ``train_state``."""
         learner = self.learner
         return {
-            "policy_version": self.actor.version, "algo": to_dict(self.algo),
-            "env_info": jsonable(self.env_info), "needs_preset": self.actor.needs_preset,
-            "actor": self.actor.state_dict(), "learner": learner.state_dict(),
+            "policy_version": self.actor.version,
+            "algo": to_dict(self.algo),
+            "env_info": jsonable(self.env_info),
+            "needs_preset": self.actor.needs_preset,
+            "actor": self.actor.state_dict(),
+            "learner": learner.state_dict(),
             "actor_average": average.state_dict() if (average := self.policy_average) else None,
             "optimizer": learner.optimizer.state_dict(),
-            "train_state": {**asdict(self.counters), "torch_rng": torch.get_rng_state(),
-                            "numpy_rng": json.dumps(_numpy_rng_state()), **self.meta, **meta},
+            "train_state": {
+                **asdict(self.counters),
+                "torch_rng": torch.get_rng_state(),
+                "numpy_rng": json.dumps(_numpy_rng_state()),
+                **self.meta,
+                **meta,
+            },
         }
 
     def save(self, path: str | Path, **meta: Any) -> Path:
@@ -230,8 +260,10 @@ class TrainingState:
                 # a warm start from a run without an average starts its own from the next update
                 self.policy_average.load_state_dict(data.get("actor_average") if resume else None)
         except (RuntimeError, ValueError, KeyError) as e:
-            raise ckpt.CheckpointError(f"checkpoint does not fit the {self.algo.name} networks on "
-                                       f"{self.env_info.get('scenario')}: {e}") from None
+            raise ckpt.CheckpointError(
+                f"checkpoint does not fit the {self.algo.name} networks on "
+                f"{self.env_info.get('scenario')}: {e}"
+            ) from None
         self.actor.version = int(data.get("policy_version", 0))
         if not resume:
             return

@@ -28,27 +28,42 @@ observations follow the arena's episode numbering (an ``/arena/episode`` start r
 sequence are counted and logged as lost observations; a second publisher on
 ``/trainer/weights`` is logged.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
-from ivrl_ros.nodes import contract as tc, qos
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.cli import Param, declare, guarded, key_from, main_for
 
 PARAMS = (
     Param("agent_index", -1, "index in the env's agent list (-1: from the namespace, e.g. /ugv_0)"),
-    Param("backend", "torch", "network evaluation: torch, or onnx (ONNX Runtime, no torch "
-                              "imported)", ("torch", "onnx")),
-    Param("checkpoint", "", "policy file to act from: a checkpoint .pt (backend torch) or an "
-                            "ivrl_export .onnx (backend onnx); empty: wait for the trainer's"),
+    Param(
+        "backend",
+        "torch",
+        "network evaluation: torch, or onnx (ONNX Runtime, no torch imported)",
+        ("torch", "onnx"),
+    ),
+    Param(
+        "checkpoint",
+        "",
+        "policy file to act from: a checkpoint .pt (backend torch) or an "
+        "ivrl_export .onnx (backend onnx); empty: wait for the trainer's",
+    ),
     Param("greedy", False, "argmax actions and mean needs weights instead of sampling"),
-    Param("mode", "lockstep", "lockstep (reliable per-step QoS) or free (sensor-data QoS)",
-          tc.MODES),
+    Param(
+        "mode", "lockstep", "lockstep (reliable per-step QoS) or free (sensor-data QoS)", tc.MODES
+    ),
     Param("max_speed", 1.0, "cmd_vel speed (m/s) of a move action"),
     Param("seed", -1, "seed of the action sampler (-1: unseeded)"),
     Param("accept_older_weights", False, "also load weight blobs older than the current version"),
-    Param("weights_key_file", "", "shared key file: accept only weights and actor specs signed "
-                                  "with it (empty: $IVRL_WEIGHTS_KEY_FILE, else unsigned)"),
+    Param(
+        "weights_key_file",
+        "",
+        "shared key file: accept only weights and actor specs signed "
+        "with it (empty: $IVRL_WEIGHTS_KEY_FILE, else unsigned)",
+    ),
 )
 
 
@@ -62,8 +77,10 @@ def agent_index(robot: str, names: list[str], n_agents: int, requested: int) -> 
     idx = requested
     if idx < 0:
         if robot not in names:
-            raise AgentIndexError(f"namespace /{robot} is not one of the env's agents {names}; "
-                                  "set agent_index or the namespace")
+            raise AgentIndexError(
+                f"namespace /{robot} is not one of the env's agents {names}; "
+                "set agent_index or the namespace"
+            )
         idx = names.index(robot)
     if not 0 <= idx < n_agents:
         raise AgentIndexError(f"agent_index {idx} out of range 0..{n_agents - 1}")
@@ -74,8 +91,8 @@ class AgentNode:
     """One robot's policy on ROS: decodes ``obs``, acts with the learning core's Actor, publishes."""
 
     def __init__(self, args=None):
-        from rclpy.node import Node
         from geometry_msgs.msg import Twist
+        from rclpy.node import Node
         from std_msgs.msg import Float32MultiArray, Int32MultiArray, String, UInt8MultiArray
 
         self.node = node = Node("agent")
@@ -94,12 +111,13 @@ class AgentNode:
         self.onnx = p["backend"] == "onnx"
         if not self.onnx:
             import torch
+
             torch.set_num_threads(1)  # one robot, one core: no intra-op thread pool fighting
         seed = int(p["seed"])
         self.rng = np.random.default_rng(seed if seed >= 0 else None)  # the action sampler
         self.arena_episode: int | None = None  # the arena's current episode (/arena/episode)
-        self.lost = 0                           # observations missing from a step sequence
-        self.lost_episodes = 0                  # episodes of which no observation arrived
+        self.lost = 0  # observations missing from a step sequence
+        self.lost_episodes = 0  # episodes of which no observation arrived
         self.lost_new, self.lost_report_ns = 0, 0
         self.weight_publishers = 1
         self.actor = None  # the policy acted with: an Actor (torch) or an OnnxPolicy
@@ -114,29 +132,43 @@ class AgentNode:
         self.answer = None  # the last (action, needs) messages + mask, re-sent for a repeat
         if p["checkpoint"]:
             (self.act_from_onnx_file if self.onnx else self.act_from_checkpoint)(p["checkpoint"])
-        g = lambda what, fn: guarded(self.log, f"{self.robot}: {what}", fn)  # noqa: E731
+        g = lambda what, fn: guarded(self.log, f"{self.robot}: {what}", fn)
         self.on_obs = g("observation callback", self.on_obs)
         if self.onnx:
             self.weights_topic = tc.TRAINER_POLICY_ONNX
-            self.sub_weights = node.create_subscription(UInt8MultiArray, tc.TRAINER_POLICY_ONNX,
-                                                        g("ONNX policy callback", self.on_onnx),
-                                                        qos.LATCHED_QOS)
+            self.sub_weights = node.create_subscription(
+                UInt8MultiArray,
+                tc.TRAINER_POLICY_ONNX,
+                g("ONNX policy callback", self.on_onnx),
+                qos.LATCHED_QOS,
+            )
         else:
             self.weights_topic = tc.TRAINER_WEIGHTS
-            self.sub_spec = node.create_subscription(String, tc.TRAINER_ACTOR_SPEC,
-                                                     g("actor spec callback", self.on_spec),
-                                                     qos.LATCHED_QOS)
-            self.sub_weights = node.create_subscription(UInt8MultiArray, tc.TRAINER_WEIGHTS,
-                                                        g("weights callback", self.on_weights),
-                                                        qos.LATCHED_QOS)
-        self.sub_episode = node.create_subscription(String,
-                                                    tc.world_topic(self.world_ns, tc.ARENA_EPISODE),
-                                                    g("episode callback", self.on_episode),
-                                                    qos.EVENTS_QOS)
+            self.sub_spec = node.create_subscription(
+                String,
+                tc.TRAINER_ACTOR_SPEC,
+                g("actor spec callback", self.on_spec),
+                qos.LATCHED_QOS,
+            )
+            self.sub_weights = node.create_subscription(
+                UInt8MultiArray,
+                tc.TRAINER_WEIGHTS,
+                g("weights callback", self.on_weights),
+                qos.LATCHED_QOS,
+            )
+        self.sub_episode = node.create_subscription(
+            String,
+            tc.world_topic(self.world_ns, tc.ARENA_EPISODE),
+            g("episode callback", self.on_episode),
+            qos.EVENTS_QOS,
+        )
         self.graph_timer = node.create_timer(2.0, g("graph check", self.check_publishers))
         if self.actor is None:
-            wanted = (tc.TRAINER_POLICY_ONNX if self.onnx
-                      else f"{tc.TRAINER_ACTOR_SPEC} and {tc.TRAINER_WEIGHTS}")
+            wanted = (
+                tc.TRAINER_POLICY_ONNX
+                if self.onnx
+                else f"{tc.TRAINER_ACTOR_SPEC} and {tc.TRAINER_WEIGHTS}"
+            )
             self.log.info(f"{self.robot}: no checkpoint; waiting for {wanted}")
 
     # -- policy ------------------------------------------------------------------------------
@@ -144,12 +176,14 @@ class AgentNode:
         """Start-up: a checkpoint this robot cannot act from is a configuration error (exit)."""
         from ivrl_ros.learning import checkpoint as ckpt
         from ivrl_ros.learning.acting import Actor
+
         try:
             actor = Actor.from_checkpoint(path)
             idx = self.index_in(actor)
             if not 0 <= actor.version <= ckpt.MAX_VERSION:
-                raise ckpt.CheckpointError(f"policy version {actor.version} out of range "
-                                           f"0..{ckpt.MAX_VERSION}")
+                raise ckpt.CheckpointError(
+                    f"policy version {actor.version} out of range 0..{ckpt.MAX_VERSION}"
+                )
         except (ckpt.CheckpointError, AgentIndexError) as e:
             self.log.error(f"{self.robot}: cannot act from checkpoint: {e}")
             raise SystemExit(f"agent: {e}") from None
@@ -159,6 +193,7 @@ class AgentNode:
         """Start-up (backend onnx): an ONNX file this robot cannot act from is a configuration
         error (exit)."""
         from ivrl_ros.learning.onnx_policy import OnnxModelError, OnnxPolicy
+
         try:
             with open(path, "rb") as f:
                 policy = OnnxPolicy(f.read())
@@ -173,8 +208,12 @@ class AgentNode:
     def index_in(self, actor) -> int:
         """This robot's index in ``actor``'s env (an Actor or an OnnxPolicy; raises
         :class:`AgentIndexError`)."""
-        return agent_index(self.robot, list(actor.env_info.get("agent_names") or []),
-                           actor.n_agents, int(self.p["agent_index"]))
+        return agent_index(
+            self.robot,
+            list(actor.env_info.get("agent_names") or []),
+            actor.n_agents,
+            int(self.p["agent_index"]),
+        )
 
     def set_actor(self, actor, idx: int, source: str) -> None:
         """Act with ``actor`` as agent ``idx`` from now on (warmed up), then join the team."""
@@ -185,10 +224,16 @@ class AgentNode:
         self.last = (-1, -1)
         # warm up (first calls allocate and dispatch slowly) before joining the team
         for _ in range(3):
-            actor.step(np.zeros((1, actor.obs_dim), np.float32),
-                       np.ones((1, actor.n_actions), np.float32), self.ids, self.h)
-        self.log.info(f"{self.robot}: policy version {actor.version} from {source} "
-                      f"(agent index {idx}, backend {self.p['backend']})")
+            actor.step(
+                np.zeros((1, actor.obs_dim), np.float32),
+                np.ones((1, actor.n_actions), np.float32),
+                self.ids,
+                self.h,
+            )
+        self.log.info(
+            f"{self.robot}: policy version {actor.version} from {source} "
+            f"(agent index {idx}, backend {self.p['backend']})"
+        )
         self.maybe_join()
 
     def zero_hidden(self) -> np.ndarray:
@@ -211,8 +256,9 @@ class AgentNode:
             self.join_timer.cancel()
             self.node.destroy_timer(self.join_timer)
             self.join_timer = None
-        self.sub_obs = self.node.create_subscription(self.Float32MultiArray, tc.OBS,
-                                                     self.on_obs, self.qos)
+        self.sub_obs = self.node.create_subscription(
+            self.Float32MultiArray, tc.OBS, self.on_obs, self.qos
+        )
         self.log.info(f"{self.robot}: acting on {self.node.resolve_topic_name(tc.OBS)}")
 
     def on_spec(self, msg) -> None:
@@ -220,6 +266,7 @@ class AgentNode:
         if self.actor is not None:
             return
         from ivrl_ros.learning.acting import Actor
+
         try:
             spec = tc.decode_json(msg, "actor spec")
             if self.key is not None:
@@ -235,6 +282,7 @@ class AgentNode:
     def on_weights(self, msg) -> None:
         """The trainer's latest weights: hot-swap them in, or adopt them with the spec's actor."""
         from ivrl_ros.learning import checkpoint as ckpt
+
         try:
             blob = tc.decode_blob(msg, ckpt.MAX_BLOB_BYTES)
         except tc.ContractError as e:  # refused before the bytes are copied
@@ -251,6 +299,7 @@ class AgentNode:
         """First policy from the trainer: ``blob`` into the spec's ``actor``. Anything wrong is
         logged and the node keeps waiting (a callback never exits the node)."""
         from ivrl_ros.learning import checkpoint as ckpt
+
         try:
             actor.load_weights_blob(blob, self.key)
             idx = self.index_in(actor)
@@ -265,12 +314,15 @@ class AgentNode:
     def hot_swap(self, blob: bytes) -> None:
         """New weights for the running policy; a bad or older blob is logged and ignored."""
         from ivrl_ros.learning import checkpoint as ckpt
+
         actor = self.actor
         try:
             version = ckpt.blob_version(blob)
             if version < actor.version and not self.p["accept_older_weights"]:
-                self.log.warn(f"{self.robot}: ignoring weights version {version}, older than the "
-                              f"current {actor.version}")
+                self.log.warn(
+                    f"{self.robot}: ignoring weights version {version}, older than the "
+                    f"current {actor.version}"
+                )
                 return
             actor.load_weights_blob(blob, self.key)
         except ckpt.WeightBlobError as e:
@@ -283,6 +335,7 @@ class AgentNode:
         bad, older or misfitting model is logged and the current policy stays."""
         from ivrl_ros.learning import blobs
         from ivrl_ros.learning.onnx_policy import OnnxModelError, OnnxPolicy
+
         try:
             blob = tc.decode_blob(msg, blobs.MAX_FRAME_BYTES)
         except tc.ContractError as e:  # refused before the bytes are copied
@@ -291,17 +344,23 @@ class AgentNode:
         current = self.actor
         try:
             version = blobs.check_frame_header(blob, blobs.ONNX_MAGIC)
-            if (current is not None and version < current.version
-                    and not self.p["accept_older_weights"]):
-                self.log.warn(f"{self.robot}: ignoring ONNX policy version {version}, older "
-                              f"than the current {current.version}")
+            if (
+                current is not None
+                and version < current.version
+                and not self.p["accept_older_weights"]
+            ):
+                self.log.warn(
+                    f"{self.robot}: ignoring ONNX policy version {version}, older "
+                    f"than the current {current.version}"
+                )
                 return
             policy = OnnxPolicy.from_blob(blob, self.key)
             idx = self.index_in(policy)
             bad = [] if current is None else policy.fit_problems(current)
             if current is not None and (bad or idx != self.agent_id):
-                raise OnnxModelError("does not fit the running policy: "
-                                     + ", ".join(bad or [f"agent index {idx}"]))
+                raise OnnxModelError(
+                    "does not fit the running policy: " + ", ".join(bad or [f"agent index {idx}"])
+                )
         except (blobs.WeightBlobError, OnnxModelError, AgentIndexError) as e:
             self.log.error(f"{self.robot}: rejected ONNX policy blob ({len(blob)} bytes): {e}")
             return
@@ -321,16 +380,19 @@ class AgentNode:
             if ev.get("event") != "start":
                 return
             if type(e) is not int or not 0 <= e < tc.FLOAT_INT_LIMIT:  # (a bool is no id)
-                raise tc.ContractError(f"episode event: episode {e!r} is not an integer in "
-                                       f"0..{tc.FLOAT_INT_LIMIT - 1}")
+                raise tc.ContractError(
+                    f"episode event: episode {e!r} is not an integer in 0..{tc.FLOAT_INT_LIMIT - 1}"
+                )
         except tc.ContractError as err:
             self.log.error(f"{self.robot}: rejected {err}")
             return
         self.arena_episode = e
         if self.last != (e, 0):
             if self.last[0] > e or self.last[1] > 0 and self.last[0] == e:
-                self.log.warn(f"{self.robot}: arena started episode {e}; resetting from "
-                              f"episode {self.last[0]} step {self.last[1]}")
+                self.log.warn(
+                    f"{self.robot}: arena started episode {e}; resetting from "
+                    f"episode {self.last[0]} step {self.last[1]}"
+                )
             self.last, self.answer, self.dead = (e, -1), None, False
             if self.actor is not None:
                 self.h = self.zero_hidden()
@@ -339,9 +401,11 @@ class AgentNode:
         """Log the observations lost since the last report (at most once a second; the graph
         timer flushes the rest), with the running totals."""
         if self.lost_new:
-            self.log.warn(f"{self.robot}: observations lost (a full queue or the network): "
-                          f"{self.lost} steps inside episodes and {self.lost_episodes} whole "
-                          f"episode(s) so far; last at episode {self.last[0]}")
+            self.log.warn(
+                f"{self.robot}: observations lost (a full queue or the network): "
+                f"{self.lost} steps inside episodes and {self.lost_episodes} whole "
+                f"episode(s) so far; last at episode {self.last[0]}"
+            )
         self.lost_new = 0
         self.lost_report_ns = self.node.get_clock().now().nanoseconds + 1_000_000_000
 
@@ -352,10 +416,14 @@ class AgentNode:
         self.report_lost()
         n = self.sub_weights.get_publisher_count()
         if n > 1 and n != self.weight_publishers:
-            who = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in
-                   self.node.get_publishers_info_by_topic(self.weights_topic)]
-            self.log.error(f"{self.robot}: {n} publishers on {self.weights_topic} ({', '.join(who)})"
-                           f"; {'only blobs signed with the key are loaded' if self.key else 'any of them is obeyed (no weights_key_file)'}")
+            who = [
+                f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                for i in self.node.get_publishers_info_by_topic(self.weights_topic)
+            ]
+            self.log.error(
+                f"{self.robot}: {n} publishers on {self.weights_topic} ({', '.join(who)})"
+                f"; {'only blobs signed with the key are loaded' if self.key else 'any of them is obeyed (no weights_key_file)'}"
+            )
         self.weight_publishers = n
 
     # -- acting ------------------------------------------------------------------------------
@@ -366,12 +434,16 @@ class AgentNode:
             rec = tc.decode_obs(msg, actor.obs_dim, actor.n_actions)
             limit = int(actor.env_info.get("episode_limit") or 0)
             if limit and rec.step > limit:
-                raise tc.ContractError(f"observation for episode {rec.episode} step {rec.step}: "
-                                       f"beyond the episode limit {limit}")
+                raise tc.ContractError(
+                    f"observation for episode {rec.episode} step {rec.step}: "
+                    f"beyond the episode limit {limit}"
+                )
             # (the next episode's first observation may overtake its start event)
             if self.arena_episode is not None and rec.episode > self.arena_episode + 1:
-                raise tc.ContractError(f"observation for episode {rec.episode} step {rec.step}: "
-                                       f"ahead of the arena's episode {self.arena_episode}")
+                raise tc.ContractError(
+                    f"observation for episode {rec.episode} step {rec.step}: "
+                    f"ahead of the arena's episode {self.arena_episode}"
+                )
         except tc.ContractError as e:
             self.log.error(f"{self.robot}: rejected {e}")
             return
@@ -381,19 +453,24 @@ class AgentNode:
         if key == self.last:
             # the arena re-sent this step (it did not get our answer): answer again, same action
             if self.answer is not None and not np.array_equal(self.answer[2], rec.avail):
-                self.log.error(f"{self.robot}: rejected observation for episode {rec.episode} "
-                               f"step {rec.step}: repeated with a different avail mask")
+                self.log.error(
+                    f"{self.robot}: rejected observation for episode {rec.episode} "
+                    f"step {rec.step}: repeated with a different avail mask"
+                )
                 return
             for pub, m in zip((self.pub_action, self.pub_needs), (self.answer or ())[:2]):
                 pub.publish(m)
             return
         if key <= self.last:
-            self.log.error(f"{self.robot}: rejected observation for episode {rec.episode} step "
-                           f"{rec.step}: not newer than episode {self.last[0]} step {self.last[1]}")
+            self.log.error(
+                f"{self.robot}: rejected observation for episode {rec.episode} step "
+                f"{rec.step}: not newer than episode {self.last[0]} step {self.last[1]}"
+            )
             return
         # lost observations: a gap in an episode's steps (from step 0 of the next episode)
-        first = ((rec.episode == self.last[0] + 1 and self.last[0] >= 0)
-                 or (rec.episode == self.last[0] and self.last[1] < 0))
+        first = (rec.episode == self.last[0] + 1 and self.last[0] >= 0) or (
+            rec.episode == self.last[0] and self.last[1] < 0
+        )
         gap = rec.step - (0 if first or rec.episode != self.last[0] else self.last[1] + 1)
         if gap > 0 and (first or rec.episode == self.last[0]):
             self.lost += gap
@@ -413,8 +490,13 @@ class AgentNode:
             return
         self.dead = False
         # the network step of either backend, then the one selection code for both
-        from ivrl_ros.learning.selection import (PolicyOutputError, behaviour_log_prob,
-                                                 check_outputs, select)
+        from ivrl_ros.learning.selection import (
+            PolicyOutputError,
+            behaviour_log_prob,
+            check_outputs,
+            select,
+        )
+
         avail = rec.avail[None].astype(np.float32)
         try:
             out = actor.step(rec.obs[None], avail, self.ids, self.h)
@@ -422,14 +504,19 @@ class AgentNode:
             check_outputs(a, w, avail, out.hidden)
             logp = float(behaviour_log_prob(out, a, bool(self.p["greedy"]))[0])
         except PolicyOutputError as e:
-            self.log.error(f"{self.robot}: policy output for episode {rec.episode} step "
-                           f"{rec.step} unusable: {e}; not answered")
+            self.log.error(
+                f"{self.robot}: policy output for episode {rec.episode} step "
+                f"{rec.step} unusable: {e}; not answered"
+            )
             return
         h = out.hidden
         self.h, self.last = h, key
         action = int(a[0])
-        self.answer = (tc.encode_action(rec.episode, rec.step, action, actor.version),
-                       tc.encode_needs(rec.episode, rec.step, actor.version, w[0], logp), rec.avail)
+        self.answer = (
+            tc.encode_action(rec.episode, rec.step, action, actor.version),
+            tc.encode_needs(rec.episode, rec.step, actor.version, w[0], logp),
+            rec.avail,
+        )
         self.pub_action.publish(self.answer[0])
         qos.publish_if_read(self.pub_needs, lambda: self.answer[1])
         qos.publish_if_read(self.pub_cmd, lambda: self.twist(action))
@@ -437,6 +524,7 @@ class AgentNode:
     def twist(self, action: int):
         """``cmd_vel`` of ``action``: ``max_speed`` along its compass direction, else zero."""
         import sim
+
         t = self.Twist()
         d = sim.move_direction(action)
         if d is not None:

@@ -19,6 +19,7 @@ Several arenas on one graph: start each in its own namespace (``-r __ns:=/arena_
 Episode ``e`` is ``env.reset(seed=sim.episode_seed(seed, e))`` (the one scheme of sim.seeding),
 so any episode can be replayed alone.
 """
+
 from __future__ import annotations
 
 import time
@@ -26,7 +27,8 @@ import time
 import numpy as np
 
 import sim
-from ivrl_ros.nodes import contract as tc, qos
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.cli import Param, declare, guarded, main_for, running
 from ivrl_ros.nodes.lockstep import BadAction, LateAction, StepGate
 
@@ -35,29 +37,45 @@ PARAMS = (
     Param("seed", 0, "run seed: episode e is reset with sim.episode_seed(seed, e)"),
     Param("mode", "lockstep", "lockstep (training) or free (fixed control rate)", tc.MODES),
     Param("step_timeout", 0.5, "lockstep: seconds to wait for every live robot's action"),
-    Param("first_step_timeout", 5.0, "lockstep: timeout of the very first step (agents warming up)"),
-    Param("resend_after", 0.1, "lockstep: re-send a step's observation to robots that have not "
-                               "answered after this many seconds (lost message repair; 0 = never)"),
+    Param(
+        "first_step_timeout", 5.0, "lockstep: timeout of the very first step (agents warming up)"
+    ),
+    Param(
+        "resend_after",
+        0.1,
+        "lockstep: re-send a step's observation to robots that have not "
+        "answered after this many seconds (lost message repair; 0 = never)",
+    ),
     Param("control_rate", 10.0, "free: arena steps per second"),
     Param("max_action_age", 2, "free: steps an older action stays usable"),
     Param("episodes", 0, "stop after this many episodes (0 = run until shut down)"),
     Param("wait_for_agents", 30.0, "seconds to wait for every robot's agent before starting"),
     Param("wait_for_trainer", False, "also wait for a subscriber on /arena/step before starting"),
-    Param("wait_for_recorder", False, "also wait until ivrl_record reads every team topic "
-                                      "(/recorder/ready) and this arena's topics (team --record)"),
+    Param(
+        "wait_for_recorder",
+        False,
+        "also wait until ivrl_record reads every team topic "
+        "(/recorder/ready) and this arena's topics (team --record)",
+    ),
     Param("step_seconds", 0.0, "sim time per env step for /clock and odometry (0: the env's dt)"),
     Param("first_episode", 0, "number of the first episode (a restarted arena continues)"),
     Param("viz_every", 1, "publish odom + markers every N steps (0 = never)"),
-    Param("exclusive_action_publisher", False, "refuse a robot's actions (it gets the fallback) "
-                                               "while more than one node publishes on its "
-                                               "action topic"),
+    Param(
+        "exclusive_action_publisher",
+        False,
+        "refuse a robot's actions (it gets the fallback) "
+        "while more than one node publishes on its "
+        "action topic",
+    ),
 )
+
 
 class ArenaNode:
     """Thin ROS wrapper: the env, its publishers, and the step gate. Built lazily by ``main``."""
 
     def __init__(self, args=None):
         from rclpy.node import Node
+
         from ivrl_ros.nodes import world
 
         self.node = node = Node("arena")
@@ -73,39 +91,58 @@ class ArenaNode:
         self.world = world.WorldView(self.env)
         step_qos = qos.step_qos(p["mode"])
         self.free = p["mode"] == "free"
-        self.gate = StepGate(self.n, self.n_actions, float(p["step_timeout"]),
-                             int(p["max_action_age"]))
+        self.gate = StepGate(
+            self.n, self.n_actions, float(p["step_timeout"]), int(p["max_action_age"])
+        )
 
-        from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
         from nav_msgs.msg import Odometry
-        from visualization_msgs.msg import MarkerArray
         from rosgraph_msgs.msg import Clock
-        at = lambda name: tc.world_topic(w, name)  # noqa: E731 - this arena's arena topics
-        self.pub_obs = [node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.OBS, w),
-                                             step_qos)
-                        for r in self.names]
-        self.pub_util = [node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.UTILITY, w),
-                                               step_qos) for r in self.names]
-        self.pub_odom = [node.create_publisher(Odometry, tc.robot_topic(r, tc.ODOM, w),
-                                               qos.VIZ_QOS) for r in self.names]
+        from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
+        from visualization_msgs.msg import MarkerArray
+
+        at = lambda name: tc.world_topic(w, name)
+        self.pub_obs = [
+            node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.OBS, w), step_qos)
+            for r in self.names
+        ]
+        self.pub_util = [
+            node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.UTILITY, w), step_qos)
+            for r in self.names
+        ]
+        self.pub_odom = [
+            node.create_publisher(Odometry, tc.robot_topic(r, tc.ODOM, w), qos.VIZ_QOS)
+            for r in self.names
+        ]
         self.pub_state = node.create_publisher(Float32MultiArray, at(tc.ARENA_STATE), step_qos)
         self.pub_step = node.create_publisher(Float32MultiArray, at(tc.ARENA_STEP), step_qos)
         self.pub_episode = node.create_publisher(String, at(tc.ARENA_EPISODE), qos.EVENTS_QOS)
         self.pub_info = node.create_publisher(String, at(tc.ARENA_INFO), qos.LATCHED_QOS)
         self.pub_markers = node.create_publisher(MarkerArray, at(tc.ARENA_MARKERS), qos.VIZ_QOS)
         self.pub_clock = node.create_publisher(Clock, at(tc.CLOCK), qos.VIZ_QOS)
-        self.subs = [node.create_subscription(
-            Int32MultiArray, tc.robot_topic(r, tc.ACTION, w),
-            guarded(self.log, f"action callback of {r}", lambda msg, i=i: self.on_action(i, msg)),
-            step_qos) for i, r in enumerate(self.names)]
+        self.subs = [
+            node.create_subscription(
+                Int32MultiArray,
+                tc.robot_topic(r, tc.ACTION, w),
+                guarded(
+                    self.log, f"action callback of {r}", lambda msg, i=i: self.on_action(i, msg)
+                ),
+                step_qos,
+            )
+            for i, r in enumerate(self.names)
+        ]
         self.action_publishers = [1] * self.n  # publishers seen on each robot's action topic
         self.needs_subs: list | None = None  # made once someone reads /arena/markers
         self.recorder_ready: tuple[str, list[str]] | None = None  # (node, topics), once latched
         if p["wait_for_recorder"]:
-            node.create_subscription(String, tc.RECORDER_READY, guarded(
-                self.log, "recorder ready", self.on_recorder_ready), qos.LATCHED_QOS)
-        self.graph_timer = node.create_timer(1.0, guarded(self.log, "graph check",
-                                                          self.check_publishers))
+            node.create_subscription(
+                String,
+                tc.RECORDER_READY,
+                guarded(self.log, "recorder ready", self.on_recorder_ready),
+                qos.LATCHED_QOS,
+            )
+        self.graph_timer = node.create_timer(
+            1.0, guarded(self.log, "graph check", self.check_publishers)
+        )
 
         self.episode = int(p["first_episode"]) - 1
         if float(p["step_seconds"]) <= 0:
@@ -113,7 +150,7 @@ class ArenaNode:
         self.step = 0
         self.sim_time = 0.0
         self.episodes_done = 0
-        self.fallbacks = 0            # total fallback actions applied
+        self.fallbacks = 0  # total fallback actions applied
         self.fallbacks_episode = 0
         self.bad_actions = 0
         self.resends = 0
@@ -123,13 +160,24 @@ class ArenaNode:
         self.episode_return = 0.0
         self.missing_logged: set[int] = set()
         self.steps_total = 0
-        self.pub_info.publish(tc.encode_json({
-            "scenario": p["scenario"], "seed": int(p["seed"]), "mode": p["mode"], "world": w,
-            "episode_seed_stride": sim.seeding.EPISODE_SEED_STRIDE,
-            "env_info": {k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                         for k, v in info.items()}}))
-        self.log.info(f"arena{' ' + w if w else ''}: scenario {p['scenario']} ({self.n} robots: "
-                      f"{', '.join(self.names)}), mode {p['mode']}")
+        self.pub_info.publish(
+            tc.encode_json(
+                {
+                    "scenario": p["scenario"],
+                    "seed": int(p["seed"]),
+                    "mode": p["mode"],
+                    "world": w,
+                    "episode_seed_stride": sim.seeding.EPISODE_SEED_STRIDE,
+                    "env_info": {
+                        k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in info.items()
+                    },
+                }
+            )
+        )
+        self.log.info(
+            f"arena{' ' + w if w else ''}: scenario {p['scenario']} ({self.n} robots: "
+            f"{', '.join(self.names)}), mode {p['mode']}"
+        )
 
     # -- input -------------------------------------------------------------------------------
     def check_publishers(self) -> None:
@@ -139,12 +187,19 @@ class ArenaNode:
             n = self.subs[i].get_publisher_count()
             if n > 1 and n != self.action_publishers[i]:
                 topic = tc.robot_topic(r, tc.ACTION, self.world_ns)
-                who = [f"{x.node_namespace.rstrip('/')}/{x.node_name}" for x in
-                       self.node.get_publishers_info_by_topic(topic)]
-                self.log.error(f"{n} publishers on {topic} ({', '.join(who)}): another node "
-                               f"answers for {r}" + ("; its actions are refused until one is left"
-                                                      if self.p["exclusive_action_publisher"]
-                                                      else ""))
+                who = [
+                    f"{x.node_namespace.rstrip('/')}/{x.node_name}"
+                    for x in self.node.get_publishers_info_by_topic(topic)
+                ]
+                self.log.error(
+                    f"{n} publishers on {topic} ({', '.join(who)}): another node "
+                    f"answers for {r}"
+                    + (
+                        "; its actions are refused until one is left"
+                        if self.p["exclusive_action_publisher"]
+                        else ""
+                    )
+                )
             self.action_publishers[i] = n
 
     def on_action(self, i: int, msg) -> None:
@@ -153,8 +208,9 @@ class ArenaNode:
             if self.p["exclusive_action_publisher"]:
                 n = self.subs[i].get_publisher_count()  # a graph query: no window for a newcomer
                 if n > 1:
-                    raise BadAction(f"{n} publishers on its action topic "
-                                    "(exclusive_action_publisher)")
+                    raise BadAction(
+                        f"{n} publishers on its action topic (exclusive_action_publisher)"
+                    )
             rec = tc.decode_action(msg)
             self.gate.offer(i, rec.episode, rec.step, rec.action)
         except LateAction as e:
@@ -181,37 +237,48 @@ class ArenaNode:
         mine = {pub.topic_name for pub in self.node.publishers}
         for topic in set(topics) & mine:
             readers = self.node.get_subscriptions_info_by_topic(topic)
-            if not any(f"{r.node_namespace.rstrip('/')}/{r.node_name}" == recorder
-                       for r in readers):
+            if not any(
+                f"{r.node_namespace.rstrip('/')}/{r.node_name}" == recorder for r in readers
+            ):
                 return False
         return True
 
     def agents_present(self) -> np.ndarray:
         """Robots whose agent is subscribed to its observations and publishes actions."""
-        return np.array([self.pub_obs[i].get_subscription_count() > 0
-                         and self.subs[i].get_publisher_count() > 0 for i in range(self.n)])
+        return np.array(
+            [
+                self.pub_obs[i].get_subscription_count() > 0
+                and self.subs[i].get_publisher_count() > 0
+                for i in range(self.n)
+            ]
+        )
 
     def wait_ready(self, executor) -> None:
         """Before the first episode: wait (spinning) for every agent, and the trainer if asked."""
         limit = float(self.p["wait_for_agents"])
         end = time.monotonic() + limit
         while limit > 0 and time.monotonic() < end and running():
-            trainer_ok = (not self.p["wait_for_trainer"]
-                          or self.pub_step.get_subscription_count() > 0)
+            trainer_ok = (
+                not self.p["wait_for_trainer"] or self.pub_step.get_subscription_count() > 0
+            )
             recorder_ok = not self.p["wait_for_recorder"] or self.recorder_reads_arena_topics()
             if self.agents_present().all() and trainer_ok and recorder_ok:
                 break
             executor.spin_once(timeout_sec=0.05)
         missing = [self.names[i] for i in np.flatnonzero(~self.agents_present())]
         if limit > 0 and missing:
-            self.log.error(f"missing robots after {limit:.0f}s: {', '.join(missing)} "
-                           "(no agent on their obs/action topics); they get the fallback action")
+            self.log.error(
+                f"missing robots after {limit:.0f}s: {', '.join(missing)} "
+                "(no agent on their obs/action topics); they get the fallback action"
+            )
         if self.p["wait_for_trainer"] and self.pub_step.get_subscription_count() == 0:
             self.log.error("no trainer subscribed to /arena/step; starting anyway")
         if self.p["wait_for_recorder"] and not self.recorder_reads_arena_topics():
-            self.log.error(f"ivrl_record not ready after {limit:.0f}s (no {tc.RECORDER_READY}, "
-                           "or it reads none of this arena's topics yet); starting anyway: the "
-                           "bag misses the start")
+            self.log.error(
+                f"ivrl_record not ready after {limit:.0f}s (no {tc.RECORDER_READY}, "
+                "or it reads none of this arena's topics yet); starting anyway: the "
+                "bag misses the start"
+            )
         elif self.p["wait_for_recorder"]:
             self.log.info("ivrl_record reads every team topic; starting")
 
@@ -225,8 +292,11 @@ class ArenaNode:
         seed = sim.episode_seed(int(self.p["seed"]), self.episode)  # the one scheme (sim.seeding)
         self.env.reset(seed=seed)
         self.world.reset()
-        self.pub_episode.publish(tc.encode_json({"event": "start", "episode": self.episode,
-                                                 "seed": seed, "time": time.time()}))
+        self.pub_episode.publish(
+            tc.encode_json(
+                {"event": "start", "episode": self.episode, "seed": seed, "time": time.time()}
+            )
+        )
         self.publish_step_inputs(final=False)
 
     def publish_step_inputs(self, final: bool) -> None:
@@ -245,8 +315,9 @@ class ArenaNode:
                 for i in np.flatnonzero(~self.agents_present()):
                     self.gate.excuse(i)  # nobody to wait for: fallback now, reported once
             if self.steps_total == 0:
-                self.gate.deadline += max(0.0, float(self.p["first_step_timeout"])
-                                          - self.gate.timeout_s)
+                self.gate.deadline += max(
+                    0.0, float(self.p["first_step_timeout"]) - self.gate.timeout_s
+                )
 
     def resend(self, now: float) -> None:
         """Lockstep repair: re-send this step's observation to live robots yet to answer (a
@@ -275,10 +346,23 @@ class ArenaNode:
         util = self.env.get_utilities()
         for i in range(self.n):
             qos.publish_if_read(self.pub_util[i], lambda i=i: tc.encode_utility(e, t, util[i]))
-        qos.publish_if_read(self.pub_step, lambda: tc.encode_step(tc.StepRecord(
-            e, t, float(reward), bool(done), bool(info.get("battle_won", False)),
-            bool(info.get("episode_limit", False)), int(info.get("enemies_killed", 0)),
-            int(info.get("allies_dead", 0)), res.actions, res.fallback)))
+        qos.publish_if_read(
+            self.pub_step,
+            lambda: tc.encode_step(
+                tc.StepRecord(
+                    e,
+                    t,
+                    float(reward),
+                    bool(done),
+                    bool(info.get("battle_won", False)),
+                    bool(info.get("episode_limit", False)),
+                    int(info.get("enemies_killed", 0)),
+                    int(info.get("allies_dead", 0)),
+                    res.actions,
+                    res.fallback,
+                )
+            ),
+        )
         self.publish_viz()
         if done:
             self.end_episode(e, info)
@@ -291,41 +375,58 @@ class ArenaNode:
         who = [self.names[i] for i in np.flatnonzero(fallback)]
         absent = ~self.agents_present()
         if self.free:
-            self.log.warn(f"episode {self.episode} step {self.step}: no recent action from "
-                          f"{', '.join(who)}; fallback stop ({self.fallbacks} so far)",
-                          throttle_duration_sec=2.0)
+            self.log.warn(
+                f"episode {self.episode} step {self.step}: no recent action from "
+                f"{', '.join(who)}; fallback stop ({self.fallbacks} so far)",
+                throttle_duration_sec=2.0,
+            )
         elif all(absent[i] for i in np.flatnonzero(fallback)):
             new = [i for i in np.flatnonzero(fallback) if i not in self.missing_logged]
             if new:
-                self.log.error(f"missing robots {', '.join(self.names[i] for i in new)}: "
-                               "no agent subscribed; using the fallback action (stop)")
+                self.log.error(
+                    f"missing robots {', '.join(self.names[i] for i in new)}: "
+                    "no agent subscribed; using the fallback action (stop)"
+                )
                 self.missing_logged.update(new)
         else:
-            self.log.error(f"episode {self.episode} step {self.step}: timed out after "
-                           f"{self.gate.timeout_s:.3f}s waiting for {', '.join(who)}; "
-                           f"fallback action stop ({self.fallbacks} fallbacks so far)")
+            self.log.error(
+                f"episode {self.episode} step {self.step}: timed out after "
+                f"{self.gate.timeout_s:.3f}s waiting for {', '.join(who)}; "
+                f"fallback action stop ({self.fallbacks} fallbacks so far)"
+            )
 
     def end_episode(self, e: int, info: dict) -> None:
         """Publish the final observations and the episode's end event; start the next one."""
         self.publish_step_inputs(final=True)
         self.episodes_done += 1
-        self.pub_episode.publish(tc.encode_json({
-            "event": "end", "episode": e, "steps": self.step,
-            "return": self.episode_return, "battle_won": bool(info.get("battle_won", False)),
-            "enemies_killed": int(info.get("enemies_killed", 0)),
-            "n_enemies": int(info.get("n_enemies", 0)),
-            "allies_dead": int(info.get("allies_dead", 0)),
-            "episode_limit": bool(info.get("episode_limit", False)),
-            "fallbacks": self.fallbacks_episode, "fallbacks_total": self.fallbacks,
-            "bad_actions_total": self.bad_actions, "resends_total": self.resends,
-            "time": time.time()}))
+        self.pub_episode.publish(
+            tc.encode_json(
+                {
+                    "event": "end",
+                    "episode": e,
+                    "steps": self.step,
+                    "return": self.episode_return,
+                    "battle_won": bool(info.get("battle_won", False)),
+                    "enemies_killed": int(info.get("enemies_killed", 0)),
+                    "n_enemies": int(info.get("n_enemies", 0)),
+                    "allies_dead": int(info.get("allies_dead", 0)),
+                    "episode_limit": bool(info.get("episode_limit", False)),
+                    "fallbacks": self.fallbacks_episode,
+                    "fallbacks_total": self.fallbacks,
+                    "bad_actions_total": self.bad_actions,
+                    "resends_total": self.resends,
+                    "time": time.time(),
+                }
+            )
+        )
         if not self.finished:
             self.begin_episode()
 
     def publish_viz(self) -> None:
         """``/clock`` every step; odometry and markers every ``viz_every`` steps, if read."""
-        from rosgraph_msgs.msg import Clock
         from builtin_interfaces.msg import Time
+        from rosgraph_msgs.msg import Clock
+
         sec = int(self.sim_time)
         stamp = Time(sec=sec, nanosec=int(round((self.sim_time - sec) * 1e9)) % 1_000_000_000)
         qos.publish_if_read(self.pub_clock, lambda: Clock(clock=stamp))
@@ -347,6 +448,7 @@ class ArenaNode:
         """Subscribe to every robot's ``needs`` (for the markers' bar charts; not before anyone
         views them, so a team nobody watches pays nothing)."""
         from std_msgs.msg import Float32MultiArray
+
         K = int(self.info["n_needs"])
 
         def on_needs(i: int, msg) -> None:
@@ -357,14 +459,21 @@ class ArenaNode:
                 return
             if rec.episode == self.episode:
                 self.world.set_needs(i, rec.values)
-        self.needs_subs = [self.node.create_subscription(
-            Float32MultiArray, tc.robot_topic(r, tc.NEEDS, self.world_ns),
-            guarded(self.log, f"needs callback of {r}", lambda m, i=i: on_needs(i, m)),
-            qos.step_qos(self.p["mode"])) for i, r in enumerate(self.names)]
+
+        self.needs_subs = [
+            self.node.create_subscription(
+                Float32MultiArray,
+                tc.robot_topic(r, tc.NEEDS, self.world_ns),
+                guarded(self.log, f"needs callback of {r}", lambda m, i=i: on_needs(i, m)),
+                qos.step_qos(self.p["mode"]),
+            )
+            for i, r in enumerate(self.names)
+        ]
 
     @staticmethod
     def stop_now() -> bool:
         from ivrl_ros.nodes.cli import STOP
+
         return STOP.is_set()
 
     @property
@@ -379,6 +488,7 @@ class ArenaNode:
 def spin(arena: ArenaNode, executor) -> None:
     """The arena's loop: step when the gate is ready (lockstep) or on the clock (free)."""
     import rclpy
+
     arena.wait_ready(executor)
     arena.begin_episode()
     period = 1.0 / float(arena.p["control_rate"]) if arena.free else 0.0

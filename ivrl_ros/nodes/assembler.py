@@ -20,6 +20,7 @@ returned to the caller for logging, when
 A dead robot (only the no-op available) whose agent message is missing gets the no-op the arena
 applied and zero needs weights.
 """
+
 from __future__ import annotations
 
 from collections import Counter
@@ -35,16 +36,17 @@ NOOP = 0
 @dataclass
 class Episode:
     """One assembled episode, T steps (learner layout, float32 unless noted)."""
+
     episode: int
-    obs: np.ndarray         # [T+1, n, obs_dim]
-    state: np.ndarray       # [T+1, S]
-    avail: np.ndarray       # [T+1, n, A]
-    actions: np.ndarray     # [T, n] int64
-    needs_w: np.ndarray     # [T, n, K]
-    utilities: np.ndarray   # [T, n, K]
-    extrinsic: np.ndarray   # [T]
+    obs: np.ndarray  # [T+1, n, obs_dim]
+    state: np.ndarray  # [T+1, S]
+    avail: np.ndarray  # [T+1, n, A]
+    actions: np.ndarray  # [T, n] int64
+    needs_w: np.ndarray  # [T, n, K]
+    utilities: np.ndarray  # [T, n, K]
+    extrinsic: np.ndarray  # [T]
     terminated: np.ndarray  # [T] 1 = terminal outcome (not a time-limit cut)
-    versions: np.ndarray    # [T, n] int64 policy version of each action (-1: substituted no-op)
+    versions: np.ndarray  # [T, n] int64 policy version of each action (-1: substituted no-op)
     battle_won: bool
     enemies_killed: int
     allies_dead: int
@@ -60,20 +62,29 @@ class Episode:
 @dataclass
 class _Partial:
     n: int
-    obs: dict = field(default_factory=dict)       # (t, i) -> ObsRecord
-    state: dict = field(default_factory=dict)     # t -> VectorRecord
-    action: dict = field(default_factory=dict)    # (t, i) -> ActionRecord
-    needs: dict = field(default_factory=dict)     # (t, i) -> VectorRecord
-    utility: dict = field(default_factory=dict)   # (t, i) -> VectorRecord
-    step: dict = field(default_factory=dict)      # t -> StepRecord
-    length: int | None = None                     # T, known from the terminal step result
-    ended_at: float | None = None                 # time the terminal step result arrived
+    obs: dict = field(default_factory=dict)  # (t, i) -> ObsRecord
+    state: dict = field(default_factory=dict)  # t -> VectorRecord
+    action: dict = field(default_factory=dict)  # (t, i) -> ActionRecord
+    needs: dict = field(default_factory=dict)  # (t, i) -> VectorRecord
+    utility: dict = field(default_factory=dict)  # (t, i) -> VectorRecord
+    step: dict = field(default_factory=dict)  # t -> StepRecord
+    length: int | None = None  # T, known from the terminal step result
+    ended_at: float | None = None  # time the terminal step result arrived
     last_seen: float = 0.0
 
 
 class EpisodeAssembler:
-    def __init__(self, n_agents: int, obs_dim: int, n_actions: int, state_dim: int, n_needs: int,
-                 grace_s: float = 2.0, max_open: int = 64, idle_s: float = 30.0):
+    def __init__(
+        self,
+        n_agents: int,
+        obs_dim: int,
+        n_actions: int,
+        state_dim: int,
+        n_needs: int,
+        grace_s: float = 2.0,
+        max_open: int = 64,
+        idle_s: float = 30.0,
+    ):
         self.n, self.d, self.A, self.S, self.K = n_agents, obs_dim, n_actions, state_dim, n_needs
         self.grace_s, self.max_open, self.idle_s = grace_s, max_open, idle_s
         self.open: dict[int, _Partial] = {}
@@ -107,8 +118,9 @@ class EpisodeAssembler:
 
     def _check_step(self, p: _Partial, step: int, final_ok: bool, what: str) -> None:
         if p.length is not None and (step > p.length or (step == p.length and not final_ok)):
-            raise tc.ContractError(f"{what} for step {step} after the episode ended at step "
-                                   f"{p.length}")
+            raise tc.ContractError(
+                f"{what} for step {step} after the episode ended at step {p.length}"
+            )
 
     def add_obs(self, i: int, rec: tc.ObsRecord, now: float) -> None:
         p = self._get(rec.episode, now)
@@ -191,8 +203,13 @@ class EpisodeAssembler:
             if p.length is None:
                 # never ended: given up only once nothing of it arrived for idle_s
                 if now - p.last_seen > self.idle_s:
-                    drops.append(self._drop(e, "incomplete", "no terminal step result; no "
-                                                             f"record for {self.idle_s:g}s"))
+                    drops.append(
+                        self._drop(
+                            e,
+                            "incomplete",
+                            f"no terminal step result; no record for {self.idle_s:g}s",
+                        )
+                    )
                 continue
             miss = self.missing(p)
             if miss:
@@ -244,17 +261,37 @@ class EpisodeAssembler:
                     actions[t, i] = int(s.actions[i])
                     continue
                 if a.action != int(s.actions[i]):
-                    return None, ("mismatch", f"step {t}: robot {i} sent action {a.action}, the "
-                                              f"arena applied {int(s.actions[i])}")
+                    return None, (
+                        "mismatch",
+                        f"step {t}: robot {i} sent action {a.action}, the "
+                        f"arena applied {int(s.actions[i])}",
+                    )
                 if a.policy_version < self.min_version:
-                    return None, ("stale", f"step {t}: robot {i} acted with policy version "
-                                           f"{a.policy_version} < {self.min_version}")
+                    return None, (
+                        "stale",
+                        f"step {t}: robot {i} acted with policy version "
+                        f"{a.policy_version} < {self.min_version}",
+                    )
                 actions[t, i], versions[t, i] = a.action, a.policy_version
                 nw = p.needs.get((t, i))
                 if nw is not None:
                     needs[t, i], logp[t, i] = nw.values, nw.behaviour_logp
         last = p.step[T - 1]
         term[T - 1] = 0.0 if last.episode_limit else 1.0
-        return Episode(e, obs, state, avail, actions, needs, util, ext, term, versions,
-                       last.battle_won, last.enemies_killed, last.allies_dead,
-                       last.episode_limit, logp), None
+        return Episode(
+            e,
+            obs,
+            state,
+            avail,
+            actions,
+            needs,
+            util,
+            ext,
+            term,
+            versions,
+            last.battle_won,
+            last.enemies_killed,
+            last.allies_dead,
+            last.episode_limit,
+            logp,
+        ), None

@@ -16,17 +16,34 @@ The MCAP file is complete once the writer is closed (``ivrl_record`` closes it o
 SIGTERM); ``metadata.yaml`` is written then too. Imports no rclpy: what holds QoS profiles is
 converted by the nodes (``recorder``, ``replay``).
 """
+
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import yaml
 
-PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
-              "int32", "uint32", "int64", "uint64", "string", "wstring"}
+PRIMITIVES = {
+    "bool",
+    "byte",
+    "char",
+    "float32",
+    "float64",
+    "int8",
+    "uint8",
+    "int16",
+    "uint16",
+    "int32",
+    "uint32",
+    "int64",
+    "uint64",
+    "string",
+    "wstring",
+}
 SEPARATOR = "=" * 80
 #: rmw's "infinite" duration as rosbag2 writes it
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
@@ -40,6 +57,7 @@ class BagError(ValueError):
 def _msg_file(type_name: str) -> Path:
     """``pkg/msg/Type`` -> its installed ``.msg`` file."""
     from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
     pkg, _, name = type_name.split("/")
     try:
         path = Path(get_package_share_directory(pkg)) / "msg" / f"{name}.msg"
@@ -79,6 +97,7 @@ def message_definition(type_name: str) -> str:
         seen[t] = text
         for dep in _field_types(text, t.split("/")[0]):
             visit(dep)
+
     visit(type_name)
     main, *deps = seen.items()
     parts = [main[1].rstrip("\n")]
@@ -91,6 +110,7 @@ def message_definition(type_name: str) -> str:
 @dataclass
 class TopicInfo:
     """A recorded topic: type, offered QoS (rosbag2 metadata dicts) and message count."""
+
     name: str
     type: str
     qos: list[dict[str, Any]]
@@ -101,11 +121,13 @@ class TopicInfo:
 @dataclass
 class BagWriter:
     """Writes one rosbag2 MCAP bag (``BAG/BAG_0.mcap`` + ``metadata.yaml`` on :meth:`close`)."""
+
     folder: Path
     topics: dict[str, TopicInfo] = field(default_factory=dict)
 
     def __post_init__(self):
         from mcap.writer import CompressionType, Writer
+
         self.folder = Path(self.folder)
         if (self.folder / "metadata.yaml").exists() or list(self.folder.glob("*.mcap")):
             raise BagError(f"{self.folder} already holds a bag (pick another --output)")
@@ -125,19 +147,27 @@ class BagWriter:
             return
         if type_name not in self.schemas:
             self.schemas[type_name] = self.writer.register_schema(
-                name=type_name, encoding="ros2msg",
-                data=message_definition(type_name).encode())
+                name=type_name, encoding="ros2msg", data=message_definition(type_name).encode()
+            )
         info = TopicInfo(name, type_name, qos)
         info.channel_id = self.writer.register_channel(
-            topic=name, message_encoding="cdr", schema_id=self.schemas[type_name],
-            metadata={"offered_qos_profiles": yaml.safe_dump(qos, sort_keys=False)})
+            topic=name,
+            message_encoding="cdr",
+            schema_id=self.schemas[type_name],
+            metadata={"offered_qos_profiles": yaml.safe_dump(qos, sort_keys=False)},
+        )
         self.topics[name] = info
 
     def write(self, topic: str, data: bytes, stamp_ns: int) -> None:
         """One serialized (CDR) message received at ``stamp_ns`` (ns since the epoch)."""
         info = self.topics[topic]
-        self.writer.add_message(channel_id=info.channel_id, log_time=stamp_ns, data=data,
-                                publish_time=stamp_ns, sequence=info.count)
+        self.writer.add_message(
+            channel_id=info.channel_id,
+            log_time=stamp_ns,
+            data=data,
+            publish_time=stamp_ns,
+            sequence=info.count,
+        )
         info.count += 1
         self.first_ns = stamp_ns if self.first_ns is None else min(self.first_ns, stamp_ns)
         self.last_ns = max(self.last_ns, stamp_ns)
@@ -147,20 +177,41 @@ class BagWriter:
         start = self.first_ns or 0
         duration = max(0, self.last_ns - start) if self.first_ns is not None else 0
         total = sum(t.count for t in self.topics.values())
-        return {"rosbag2_bagfile_information": {
-            "version": METADATA_VERSION, "storage_identifier": "mcap",
-            "duration": {"nanoseconds": duration},
-            "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": total,
-            "topics_with_message_count": [
-                {"topic_metadata": {"name": t.name, "type": t.type, "serialization_format": "cdr",
-                                    "offered_qos_profiles": t.qos, "type_description_hash": ""},
-                 "message_count": t.count} for t in self.topics.values()],
-            "compression_format": "", "compression_mode": "",
-            "relative_file_paths": [self.file_name],
-            "files": [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": start},
-                       "duration": {"nanoseconds": duration}, "message_count": total}],
-            "custom_data": {"recorded_by": "ivrl_ros ivrl_record"}, "ros_distro": "jazzy"}}
+        return {
+            "rosbag2_bagfile_information": {
+                "version": METADATA_VERSION,
+                "storage_identifier": "mcap",
+                "duration": {"nanoseconds": duration},
+                "starting_time": {"nanoseconds_since_epoch": start},
+                "message_count": total,
+                "topics_with_message_count": [
+                    {
+                        "topic_metadata": {
+                            "name": t.name,
+                            "type": t.type,
+                            "serialization_format": "cdr",
+                            "offered_qos_profiles": t.qos,
+                            "type_description_hash": "",
+                        },
+                        "message_count": t.count,
+                    }
+                    for t in self.topics.values()
+                ],
+                "compression_format": "",
+                "compression_mode": "",
+                "relative_file_paths": [self.file_name],
+                "files": [
+                    {
+                        "path": self.file_name,
+                        "starting_time": {"nanoseconds_since_epoch": start},
+                        "duration": {"nanoseconds": duration},
+                        "message_count": total,
+                    }
+                ],
+                "custom_data": {"recorded_by": "ivrl_ros ivrl_record"},
+                "ros_distro": "jazzy",
+            }
+        }
 
     def close(self) -> None:
         """Finish the MCAP file (summary, index) and write ``metadata.yaml``."""
@@ -177,6 +228,7 @@ class BagWriter:
 @dataclass(frozen=True)
 class BagMessage:
     """A recorded message: topic, type, receive time (ns since the epoch) and its CDR bytes."""
+
     topic: str
     type: str
     stamp_ns: int
@@ -199,24 +251,30 @@ def bag_file(folder: Path) -> Path:
 def read_topics(folder: Path) -> dict[str, TopicInfo]:
     """Each channel of a bag: topic, type, offered QoS and message count (from the summary)."""
     from mcap.reader import make_reader
+
     with open(bag_file(folder), "rb") as f:
         summary = make_reader(f).get_summary()
         if summary is None:
-            raise BagError(f"{bag_file(folder)}: no MCAP summary (was the recorder killed? "
-                           "`ros2 bag reindex` or `mcap recover` repair it)")
+            raise BagError(
+                f"{bag_file(folder)}: no MCAP summary (was the recorder killed? "
+                "`ros2 bag reindex` or `mcap recover` repair it)"
+            )
         counts = summary.statistics.channel_message_counts if summary.statistics else {}
         out = {}
         for cid, ch in summary.channels.items():
             qos = yaml.safe_load(ch.metadata.get("offered_qos_profiles", "") or "[]") or []
-            out[ch.topic] = TopicInfo(ch.topic, summary.schemas[ch.schema_id].name, qos, cid,
-                                      counts.get(cid, 0))
+            out[ch.topic] = TopicInfo(
+                ch.topic, summary.schemas[ch.schema_id].name, qos, cid, counts.get(cid, 0)
+            )
     return out
 
 
 def read_messages(folder: Path) -> Iterator[BagMessage]:
     """Every message of a bag, in receive-time order."""
     from mcap.reader import make_reader
+
     with open(bag_file(folder), "rb") as f:
         for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
-            yield BagMessage(channel.topic, schema.name if schema else "", message.log_time,
-                             message.data)
+            yield BagMessage(
+                channel.topic, schema.name if schema else "", message.log_time, message.data
+            )

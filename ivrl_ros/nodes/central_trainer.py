@@ -13,6 +13,7 @@ same policy exported to ONNX on ``/trainer/policy_onnx`` (same QoS, version and 
 agents with ``backend:=onnx``) and a JSON line on ``/trainer/metrics``. ``--resume`` (or ``resume:=true``) continues from
 ``checkpoint_path``; ``init_checkpoint`` warm-starts from a fast-trainer checkpoint.
 """
+
 from __future__ import annotations
 
 import os
@@ -24,7 +25,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 import sim
-from ivrl_ros.nodes import contract as tc, qos
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.assembler import Episode, EpisodeAssembler
 from ivrl_ros.nodes.cli import Param, declare, guarded, key_from, main_for, running
 from sim.config import ConfigError
@@ -35,28 +37,53 @@ if TYPE_CHECKING:
 # The learning core (torch) is imported where it is used, so that --help answers at once.
 
 PARAMS = (
-    Param("scenario", sim.DEFAULT_SCENARIO, "sim scenario the arena runs (checked against /arena/info)"),
-    Param("algorithm", "ivdac_mix", "config/algorithms/<name>.yaml or a path (ivdac_mix, ivdac_sum, vdac_mix, ...)"),
-    Param("algo_overrides", "", "algorithm fields of fresh or warm-started weights, 'lr=0.001 "
-                                "entropy_coef=0.02' (the fast trainer's --set algo.<field>=...)"),
-    Param("arenas", "", "worlds (namespaces) of the arenas to learn from, space-separated, "
-                        "e.g. '/arena_0 /arena_1' (empty: the one arena at the root)"),
+    Param(
+        "scenario",
+        sim.DEFAULT_SCENARIO,
+        "sim scenario the arena runs (checked against /arena/info)",
+    ),
+    Param(
+        "algorithm",
+        "ivdac_mix",
+        "config/algorithms/<name>.yaml or a path (ivdac_mix, ivdac_sum, vdac_mix, ...)",
+    ),
+    Param(
+        "algo_overrides",
+        "",
+        "algorithm fields of fresh or warm-started weights, 'lr=0.001 "
+        "entropy_coef=0.02' (the fast trainer's --set algo.<field>=...)",
+    ),
+    Param(
+        "arenas",
+        "",
+        "worlds (namespaces) of the arenas to learn from, space-separated, "
+        "e.g. '/arena_0 /arena_1' (empty: the one arena at the root)",
+    ),
     Param("batch_episodes", 8, "complete episodes per update"),
-    Param("max_policy_lag", 4, "use episodes acted by policies up to this many versions old "
-                               "(V-trace corrects them; older ones are dropped as stale)"),
+    Param(
+        "max_policy_lag",
+        4,
+        "use episodes acted by policies up to this many versions old "
+        "(V-trace corrects them; older ones are dropped as stale)",
+    ),
     Param("checkpoint_path", "runs/ros/checkpoint.pt", "atomic checkpoint written after updates"),
     Param("checkpoint_every", 1, "write the checkpoint every N updates"),
     Param("resume", False, "resume from checkpoint_path (weights, optimiser, version, counters)"),
     Param("init_checkpoint", "", "warm-start weights from this (e.g. fast-trainer) checkpoint"),
     Param("seed", 0, "torch seed of fresh weights"),
-    Param("mode", "lockstep", "lockstep (reliable per-step QoS) or free (sensor-data QoS)",
-          tc.MODES),
+    Param(
+        "mode", "lockstep", "lockstep (reliable per-step QoS) or free (sensor-data QoS)", tc.MODES
+    ),
     Param("grace_seconds", 3.0, "wait this long after an episode's end for its last records"),
     Param("max_updates", 0, "stop updating after this many updates (0 = unlimited)"),
     Param("episode_dump_dir", "", "write every assembled episode as .npz here (debugging/tests)"),
     Param("torch_threads", 1, "torch intra-op threads"),
-    Param("weights_key_file", "", "shared key file: sign weights and actor spec with it "
-                                  "(empty: $IVRL_WEIGHTS_KEY_FILE, else unsigned)"),
+    Param(
+        "weights_key_file",
+        "",
+        "shared key file: sign weights and actor spec with it "
+        "(empty: $IVRL_WEIGHTS_KEY_FILE, else unsigned)",
+    ),
 )
 
 
@@ -86,19 +113,28 @@ class CentralTrainer:
         except ValueError as e:
             raise SystemExit(f"central_trainer: arenas: {e}") from None
         # one assembler per arena: each arena numbers its own episodes
-        self.asms = {w: EpisodeAssembler(self.n, int(self.env_info["obs_shape"]),
-                                         int(self.env_info["n_actions"]),
-                                         int(self.env_info["state_shape"]),
-                                         int(self.env_info["n_needs"]), float(p["grace_seconds"]))
-                     for w in self.worlds}
+        self.asms = {
+            w: EpisodeAssembler(
+                self.n,
+                int(self.env_info["obs_shape"]),
+                int(self.env_info["n_actions"]),
+                int(self.env_info["state_shape"]),
+                int(self.env_info["n_needs"]),
+                float(p["grace_seconds"]),
+            )
+            for w in self.worlds
+        }
         cfg = self.state.algo
         # V-trace (the IVDAC / VDAC learner) corrects for acting with older policies; for the
         # other learners every episode must be on-policy
-        self.max_lag = (int(p["max_policy_lag"]) if cfg.learner == "ivdac" and cfg.off_policy == "vtrace"
-                        else 0)
+        self.max_lag = (
+            int(p["max_policy_lag"]) if cfg.learner == "ivdac" and cfg.off_policy == "vtrace" else 0
+        )
         if self.max_lag != int(p["max_policy_lag"]):
-            self.log.info(f"central_trainer: learner {cfg.learner!r} does not correct for policy lag: "
-                          "max_policy_lag 0 (on-policy episodes only)")
+            self.log.info(
+                f"central_trainer: learner {cfg.learner!r} does not correct for policy lag: "
+                "max_policy_lag 0 (on-policy episodes only)"
+            )
         self.set_min_version(self.actor.version - self.max_lag)
         self.busy_s = 0.0  # seconds spent in updates (not listening)
         self.batch: list[Episode] = []
@@ -117,8 +153,10 @@ class CentralTrainer:
         self.graph_timer = node.create_timer(2.0, self.check_publishers)
         self.publish_weights()
         cfg = self.state.algo
-        self.log.info(f"central_trainer: {cfg.name} ({cfg.learner}/{cfg.mixer}, needs {cfg.needs}) "
-                      f"on {p['scenario']}, {source}, policy version {self.actor.version}")
+        self.log.info(
+            f"central_trainer: {cfg.name} ({cfg.learner}/{cfg.mixer}, needs {cfg.needs}) "
+            f"on {p['scenario']}, {source}, policy version {self.actor.version}"
+        )
 
     def set_min_version(self, version: int) -> None:
         """Episodes with actions of older policies are dropped as stale, in every arena."""
@@ -133,43 +171,54 @@ class CentralTrainer:
     def _training_state(self) -> tuple[TrainingState, str]:
         """Resume (``resume``), warm-start (``init_checkpoint``) or start fresh; -> (state, how)."""
         from ivrl_ros.learning.checkpoint import CheckpointError
-        from ivrl_ros.learning.training_state import TrainingState
         from ivrl_ros.learning.config import algo_with_overrides
+        from ivrl_ros.learning.training_state import TrainingState
+
         p = self.p
         overrides = str(p["algo_overrides"]).split()
         try:
             if p["resume"] and self.ckpt_path.exists():
-                state = TrainingState.from_checkpoint(self.ckpt_path, resume=True,
-                                                      algo_overrides=overrides)
+                state = TrainingState.from_checkpoint(
+                    self.ckpt_path, resume=True, algo_overrides=overrides
+                )
                 how = f"resumed {self.ckpt_path}"
             elif p["init_checkpoint"]:
                 if p["resume"]:
                     self.log.warn(f"resume: no checkpoint at {self.ckpt_path}; warm start instead")
-                state = TrainingState.from_checkpoint(p["init_checkpoint"], resume=False,
-                                                      algo_overrides=overrides)
+                state = TrainingState.from_checkpoint(
+                    p["init_checkpoint"], resume=False, algo_overrides=overrides
+                )
                 how = f"warm start {p['init_checkpoint']}"
             else:
                 if p["resume"]:
                     self.log.warn(f"resume: no checkpoint at {self.ckpt_path}; starting fresh")
                 algo = algo_with_overrides(p["algorithm"], overrides)
-                state, how = TrainingState.fresh(p["scenario"], algo, int(p["seed"])), "fresh weights"
+                state, how = (
+                    TrainingState.fresh(p["scenario"], algo, int(p["seed"])),
+                    "fresh weights",
+                )
             if overrides:
                 how += f" ({' '.join(overrides)})"
         except (CheckpointError, ConfigError) as e:
             self.log.error(f"central_trainer: {e}")
             raise SystemExit(f"central_trainer: {e}") from None
         if state.scenario != p["scenario"]:
-            raise SystemExit(f"central_trainer: checkpoint is for scenario {state.scenario!r}, "
-                             f"parameter scenario is {p['scenario']!r}")
+            raise SystemExit(
+                f"central_trainer: checkpoint is for scenario {state.scenario!r}, "
+                f"parameter scenario is {p['scenario']!r}"
+            )
         return state, how
 
     def _make_publishers(self) -> None:
         from std_msgs.msg import String, UInt8MultiArray
-        self.pub_weights = self.node.create_publisher(UInt8MultiArray, tc.TRAINER_WEIGHTS,
-                                                      qos.LATCHED_QOS)
+
+        self.pub_weights = self.node.create_publisher(
+            UInt8MultiArray, tc.TRAINER_WEIGHTS, qos.LATCHED_QOS
+        )
         self.pub_spec = self.node.create_publisher(String, tc.TRAINER_ACTOR_SPEC, qos.LATCHED_QOS)
-        self.pub_onnx = self.node.create_publisher(UInt8MultiArray, tc.TRAINER_POLICY_ONNX,
-                                                   qos.LATCHED_QOS)
+        self.pub_onnx = self.node.create_publisher(
+            UInt8MultiArray, tc.TRAINER_POLICY_ONNX, qos.LATCHED_QOS
+        )
         self.pub_metrics = self.node.create_publisher(String, tc.TRAINER_METRICS, qos.EVENTS_QOS)
 
     def _subscribe(self) -> None:
@@ -179,28 +228,52 @@ class CentralTrainer:
             self._subscribe_world(w, self.asms[w])
 
     def _subscribe_world(self, w: str, asm: EpisodeAssembler) -> None:
-        from std_msgs.msg import Float32MultiArray as F, Int32MultiArray as I, String
+        from std_msgs.msg import Float32MultiArray as F
+        from std_msgs.msg import Int32MultiArray as I
+        from std_msgs.msg import String
+
         info, step_qos = self.env_info, qos.step_qos(self.p["mode"])
-        d, A, K, S = (int(info["obs_shape"]), int(info["n_actions"]), int(info["n_needs"]),
-                      int(info["state_shape"]))
+        d, A, K, S = (
+            int(info["obs_shape"]),
+            int(info["n_actions"]),
+            int(info["n_needs"]),
+            int(info["state_shape"]),
+        )
         now = self.listening_time
         for i, r in enumerate(self.names):
-            self._sub(F, tc.robot_topic(r, tc.OBS, w), step_qos,
-                      lambda m, i=i: asm.add_obs(i, tc.decode_obs(m, d, A), now()))
-            self._sub(I, tc.robot_topic(r, tc.ACTION, w), step_qos,
-                      lambda m, i=i: asm.add_action(i, tc.decode_action(m), now()))
-            self._sub(F, tc.robot_topic(r, tc.NEEDS, w), step_qos,
-                      lambda m, i=i: asm.add_needs(i, tc.decode_needs(m, K), now()))
-            self._sub(F, tc.robot_topic(r, tc.UTILITY, w), step_qos,
-                      lambda m, i=i: asm.add_utility(i, tc.decode_utility(m, K), now()))
-        at = lambda name: tc.world_topic(w, name)  # noqa: E731
-        self._sub(F, at(tc.ARENA_STATE), step_qos,
-                  lambda m: asm.add_state(tc.decode_state(m, S), now()))
-        self._sub(F, at(tc.ARENA_STEP), step_qos,
-                  lambda m: asm.add_step(tc.decode_step(m, self.n), now()))
+            self._sub(
+                F,
+                tc.robot_topic(r, tc.OBS, w),
+                step_qos,
+                lambda m, i=i: asm.add_obs(i, tc.decode_obs(m, d, A), now()),
+            )
+            self._sub(
+                I,
+                tc.robot_topic(r, tc.ACTION, w),
+                step_qos,
+                lambda m, i=i: asm.add_action(i, tc.decode_action(m), now()),
+            )
+            self._sub(
+                F,
+                tc.robot_topic(r, tc.NEEDS, w),
+                step_qos,
+                lambda m, i=i: asm.add_needs(i, tc.decode_needs(m, K), now()),
+            )
+            self._sub(
+                F,
+                tc.robot_topic(r, tc.UTILITY, w),
+                step_qos,
+                lambda m, i=i: asm.add_utility(i, tc.decode_utility(m, K), now()),
+            )
+        at = lambda name: tc.world_topic(w, name)
+        self._sub(
+            F, at(tc.ARENA_STATE), step_qos, lambda m: asm.add_state(tc.decode_state(m, S), now())
+        )
+        self._sub(
+            F, at(tc.ARENA_STEP), step_qos, lambda m: asm.add_step(tc.decode_step(m, self.n), now())
+        )
         self._sub(String, at(tc.ARENA_EPISODE), qos.EVENTS_QOS, self.on_episode)
-        self._sub(String, at(tc.ARENA_INFO), qos.LATCHED_QOS,
-                  lambda m: self.on_info(m, w))
+        self._sub(String, at(tc.ARENA_INFO), qos.LATCHED_QOS, lambda m: self.on_info(m, w))
 
     def _sub(self, msg_type, topic, profile, handler):
         def cb(msg):
@@ -209,8 +282,12 @@ class CentralTrainer:
             except tc.ContractError as e:
                 self.bad_input += 1
                 self.log.error(f"rejected message on {topic}: {e}")
-        self.subs.append(self.node.create_subscription(
-            msg_type, topic, guarded(self.log, f"callback of {topic}", cb), profile))
+
+        self.subs.append(
+            self.node.create_subscription(
+                msg_type, topic, guarded(self.log, f"callback of {topic}", cb), profile
+            )
+        )
 
     # -- inputs ------------------------------------------------------------------------------
     def on_info(self, msg, world: str = "") -> None:
@@ -218,12 +295,15 @@ class CentralTrainer:
         info = tc.decode_json(msg, "arena info")
         where = f"arena {world}" if world else "arena"
         arena_env = info.get("env_info", {})
-        problems = [f"{k}: arena {arena_env.get(k)!r} vs trainer {self.env_info.get(k)!r}"
-                    for k in ("n_agents", "obs_shape", "state_shape", "n_actions", "n_needs",
-                              "agent_names") if arena_env.get(k) != self.env_info.get(k)]
+        problems = [
+            f"{k}: arena {arena_env.get(k)!r} vs trainer {self.env_info.get(k)!r}"
+            for k in ("n_agents", "obs_shape", "state_shape", "n_actions", "n_needs", "agent_names")
+            if arena_env.get(k) != self.env_info.get(k)
+        ]
         if info.get("scenario") != self.p["scenario"]:
-            problems.insert(0, f"scenario: arena {info.get('scenario')!r} vs trainer "
-                               f"{self.p['scenario']!r}")
+            problems.insert(
+                0, f"scenario: arena {info.get('scenario')!r} vs trainer {self.p['scenario']!r}"
+            )
         if problems:
             self.stop_training(f"{where} does not match the trainer's env: " + "; ".join(problems))
             return
@@ -246,11 +326,14 @@ class CentralTrainer:
         unless they require signed blobs)."""
         n = self.node.count_publishers(tc.TRAINER_WEIGHTS)
         if n > 1 and n != self.weight_publishers:
-            who = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in
-                   self.node.get_publishers_info_by_topic(tc.TRAINER_WEIGHTS)]
-            self.log.error(f"{n} publishers on {tc.TRAINER_WEIGHTS} ({', '.join(who)}): another "
-                           "node publishes weights" + ("" if self.key else
-                                                       " and agents without a key obey it"))
+            who = [
+                f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                for i in self.node.get_publishers_info_by_topic(tc.TRAINER_WEIGHTS)
+            ]
+            self.log.error(
+                f"{n} publishers on {tc.TRAINER_WEIGHTS} ({', '.join(who)}): another "
+                "node publishes weights" + ("" if self.key else " and agents without a key obey it")
+            )
         self.weight_publishers = n
 
     # -- the loop ----------------------------------------------------------------------------
@@ -290,15 +373,25 @@ class CentralTrainer:
         path = self.dump_dir / f"{prefix}episode_{ep.episode:06d}.npz"
         tmp = path.with_name(f".{path.name}.tmp")
         with open(tmp, "wb") as f:
-            np.savez(f, obs=ep.obs, state=ep.state, avail=ep.avail, actions=ep.actions,
-                     needs_w=ep.needs_w, utilities=ep.utilities, extrinsic=ep.extrinsic,
-                     terminated=ep.terminated, versions=ep.versions,
-                     **({} if ep.behaviour_logp is None else {"behaviour_logp": ep.behaviour_logp}))
+            np.savez(
+                f,
+                obs=ep.obs,
+                state=ep.state,
+                avail=ep.avail,
+                actions=ep.actions,
+                needs_w=ep.needs_w,
+                utilities=ep.utilities,
+                extrinsic=ep.extrinsic,
+                terminated=ep.terminated,
+                versions=ep.versions,
+                **({} if ep.behaviour_logp is None else {"behaviour_logp": ep.behaviour_logp}),
+            )
         os.replace(tmp, path)
 
     def update(self, episodes: list[Episode]) -> None:
         """One learner update on ``episodes``, then checkpoint, new weights and metrics."""
         from ivrl_ros.learning.episodes import EpisodeStats, batch_from_episodes
+
         t0 = time.perf_counter()
         b = batch_from_episodes(episodes)
         losses = self.learner.update(b)
@@ -315,36 +408,64 @@ class CentralTrainer:
                 keep.append(ep)
             else:
                 self.asms[ep.world].dropped["stale"] += 1
-                self.log_drop(ep.episode, f"stale: acted with policy version {acted} < {oldest}, "
-                                          "waiting for the update", ep.world)
+                self.log_drop(
+                    ep.episode,
+                    f"stale: acted with policy version {acted} < {oldest}, waiting for the update",
+                    ep.world,
+                )
         self.batch = keep
         if counters.updates % max(1, int(self.p["checkpoint_every"])) == 0:
             self.save()
         self.publish_weights()
-        stats = EpisodeStats.of_batch(b, [ep.battle_won for ep in episodes],
-                                      [ep.enemies_killed for ep in episodes],
-                                      allies_dead=[ep.allies_dead for ep in episodes]
-                                      ).summary(self.n, self.state.need_names)
+        stats = EpisodeStats.of_batch(
+            b,
+            [ep.battle_won for ep in episodes],
+            [ep.enemies_killed for ep in episodes],
+            allies_dead=[ep.allies_dead for ep in episodes],
+        ).summary(self.n, self.state.need_names)
         metrics = {
-            "policy_version": self.actor.version, "updates": counters.updates,
-            "episodes_used": counters.episodes, "env_steps": counters.env_steps,
-            "win_rate": stats["win_rate"], "ext_return": stats["ext_return"],
-            "ep_len": stats["ep_len"], "kills_per_unit": stats["kills_per_unit"],
+            "policy_version": self.actor.version,
+            "updates": counters.updates,
+            "episodes_used": counters.episodes,
+            "env_steps": counters.env_steps,
+            "win_rate": stats["win_rate"],
+            "ext_return": stats["ext_return"],
+            "ep_len": stats["ep_len"],
+            "kills_per_unit": stats["kills_per_unit"],
             "needs_w": {k: stats[f"w_{k}"] for k in self.state.need_names},
-            "arena_episodes": len(self.recent),  # every episode the arena ended since the last update
-            "arena_win_rate": (float(np.mean([bool(e.get("battle_won")) for e in self.recent]))
-                               if self.recent else None),
-            "dropped": self.dropped, "bad_input": self.bad_input,
-            "episodes_by_arena": {w or "/": sum(ep.world == w for ep in episodes)
-                                  for w in self.worlds},
-            "policy_lag": float(np.mean([self.actor.version - 1 - int(ep.versions[ep.versions >= 0].min(
-                initial=self.actor.version - 1)) for ep in episodes])),
-            "update_seconds": dt, "time": time.time(),
-            **{f"loss_{k}": v for k, v in losses.items()}}
+            "arena_episodes": len(
+                self.recent
+            ),  # every episode the arena ended since the last update
+            "arena_win_rate": (
+                float(np.mean([bool(e.get("battle_won")) for e in self.recent]))
+                if self.recent
+                else None
+            ),
+            "dropped": self.dropped,
+            "bad_input": self.bad_input,
+            "episodes_by_arena": {
+                w or "/": sum(ep.world == w for ep in episodes) for w in self.worlds
+            },
+            "policy_lag": float(
+                np.mean(
+                    [
+                        self.actor.version
+                        - 1
+                        - int(ep.versions[ep.versions >= 0].min(initial=self.actor.version - 1))
+                        for ep in episodes
+                    ]
+                )
+            ),
+            "update_seconds": dt,
+            "time": time.time(),
+            **{f"loss_{k}": v for k, v in losses.items()},
+        }
         self.pub_metrics.publish(tc.encode_json(metrics))
-        self.log.info(f"update {counters.updates}: policy version {self.actor.version}, "
-                      f"win rate {metrics['win_rate']:.2f}, loss {losses.get('loss', 0):.3f}, "
-                      f"dropped {self.dropped}")
+        self.log.info(
+            f"update {counters.updates}: policy version {self.actor.version}, "
+            f"win rate {metrics['win_rate']:.2f}, loss {losses.get('loss', 0):.3f}, "
+            f"dropped {self.dropped}"
+        )
         self.recent.clear()
 
     def save(self) -> None:
@@ -352,12 +473,14 @@ class CentralTrainer:
 
     def publish_weights(self) -> None:
         from ivrl_ros.learning.training_state import actor_spec
+
         spec = actor_spec(self.actor)
         if self.key is not None:
             spec = tc.sign_json(spec, self.key)
         self.pub_spec.publish(tc.encode_json(spec))
-        self.pub_weights.publish(tc.encode_blob(self.actor.weights_blob(self.key),
-                                                self.actor.version))
+        self.pub_weights.publish(
+            tc.encode_blob(self.actor.weights_blob(self.key), self.actor.version)
+        )
         self.pub_onnx.publish(tc.encode_blob(self.onnx_blob(), self.actor.version, "onnx_blob"))
 
     def onnx_blob(self) -> bytes:
@@ -365,8 +488,10 @@ class CentralTrainer:
         blob's version and signature (``ivrl_ros.learning.blobs``)."""
         from ivrl_ros.learning import blobs
         from ivrl_ros.learning.onnx_export import export_actor
-        return blobs.encode_frame(export_actor(self.actor), self.actor.version, self.key,
-                                  blobs.ONNX_MAGIC)
+
+        return blobs.encode_frame(
+            export_actor(self.actor), self.actor.version, self.key, blobs.ONNX_MAGIC
+        )
 
     def spin(self, executor) -> None:
         """Spin until shutdown; exit with an error once training was stopped (a mismatch)."""
@@ -381,10 +506,21 @@ class CentralTrainer:
 
 def main(argv=None) -> int:
     def extra(parser):
-        parser.add_argument("--resume", action="store_true",
-                            help="resume from checkpoint_path (same as -p resume:=true)")
-    return main_for("central_trainer", __doc__.splitlines()[0], PARAMS, CentralTrainer, argv,
-                    extra=extra, spin=lambda trainer, executor: trainer.spin(executor))
+        parser.add_argument(
+            "--resume",
+            action="store_true",
+            help="resume from checkpoint_path (same as -p resume:=true)",
+        )
+
+    return main_for(
+        "central_trainer",
+        __doc__.splitlines()[0],
+        PARAMS,
+        CentralTrainer,
+        argv,
+        extra=extra,
+        spin=lambda trainer, executor: trainer.spin(executor),
+    )
 
 
 if __name__ == "__main__":

@@ -6,14 +6,16 @@ descriptors), prints ``--help`` before ROS starts, builds ``team``'s mirroring o
 (:func:`add_param_option`) and renders the tables in docs/topics.md (:func:`param_table`); tests
 hold the params YAML files under config/nodes to it.
 """
+
 from __future__ import annotations
 
 import argparse
 import signal
 import sys
 import threading
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any
 
 ROS_ARGS = "--ros-args"
 
@@ -36,12 +38,14 @@ def install_stop_signals() -> None:
 def running() -> bool:
     """rclpy is up and no SIGINT / SIGTERM arrived: spin loops go on while this holds."""
     import rclpy
+
     return rclpy.ok() and not STOP.is_set()
 
 
 @dataclass(frozen=True)
 class Param:
     """One declared node parameter; its type is the default's type."""
+
     name: str
     default: Any
     help: str
@@ -70,8 +74,13 @@ def add_param_option(parser: argparse.ArgumentParser, param: Param, *, also: str
             raise ValueError(f"{param.name}: a switch for a parameter that defaults to true")
         parser.add_argument(param.flag, action="store_true", help=text)
         return
-    parser.add_argument(param.flag, type=type(param.default), default=param.default,
-                        choices=param.choices, help=text)
+    parser.add_argument(
+        param.flag,
+        type=type(param.default),
+        default=param.default,
+        choices=param.choices,
+        help=text,
+    )
 
 
 def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -84,6 +93,7 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
     argv = list(argv)
     try:
         from rclpy.utilities import remove_ros_args
+
         own = list(remove_ros_args(["prog", *argv]))[1:]
     except Exception:  # e.g. an unreadable params file: rclpy.init reports it properly
         own = argv[: argv.index(ROS_ARGS)] if ROS_ARGS in argv else argv
@@ -92,21 +102,28 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
 
 def parser_for(prog: str, description: str, params: Sequence[Param]) -> argparse.ArgumentParser:
     """A node's ``--help`` parser: its own flags, its ROS parameters in the epilog."""
-    lines = ["ROS parameters (--ros-args -p name:=value, or --params-file config/nodes/<file>.yaml):"]
+    lines = [
+        "ROS parameters (--ros-args -p name:=value, or --params-file config/nodes/<file>.yaml):"
+    ]
     for p in params:
         choices = f", one of {', '.join(map(str, p.choices))}" if p.choices else ""
         lines.append(f"  {p.name:<22} {p.help} (default: {p.default!r}{choices})")
     lines.append("")
-    lines.append(f"example: python -m ivrl_ros.nodes.{prog} --ros-args -r __ns:=/ugv_0 "
-                 "-p name:=value")
-    return argparse.ArgumentParser(prog=prog, description=description,
-                                   epilog="\n".join(lines),
-                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    lines.append(
+        f"example: python -m ivrl_ros.nodes.{prog} --ros-args -r __ns:=/ugv_0 -p name:=value"
+    )
+    return argparse.ArgumentParser(
+        prog=prog,
+        description=description,
+        epilog="\n".join(lines),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
 
 
 def declare(node, params: Sequence[Param]) -> dict[str, Any]:
     """Declare ``params`` on ``node`` (with descriptions) and return their current values."""
     from rcl_interfaces.msg import ParameterDescriptor
+
     out = {}
     for p in params:
         node.declare_parameter(p.name, p.default, ParameterDescriptor(description=p.help))
@@ -128,11 +145,13 @@ def declare(node, params: Sequence[Param]) -> dict[str, Any]:
 def guarded(log, what: str, fn: Callable) -> Callable:
     """``fn`` as a callback that never takes the node down: an unexpected exception (a bug, or
     input no check foresaw) is logged as an error with ``what`` and the node keeps spinning."""
+
     def cb(*args):
         try:
             return fn(*args)
-        except Exception as e:  # noqa: BLE001 - a callback must never exit the node
+        except Exception as e:
             log.error(f"unexpected error in {what} ({type(e).__name__}: {e}); input ignored")
+
     return cb
 
 
@@ -141,7 +160,9 @@ def key_from(path: str) -> bytes | None:
     ``$IVRL_WEIGHTS_KEY_FILE``, else None (no authentication). Raises SystemExit when the file
     cannot be used: a node configured for a key never runs without it."""
     import os
+
     from ivrl_ros.learning.blobs import WeightBlobError, load_key  # torch-free
+
     path = path or os.environ.get(KEY_ENV, "")
     if not path:
         return None
@@ -160,14 +181,19 @@ def make_executor(context=None):
     than the Python SingleThreadedExecutor), driven by ``spin_once(timeout)`` loops because its
     ``spin()`` busy-waits in rclpy 7.1. ``IVRL_EXECUTOR=single`` selects the Python one."""
     import os
+
     if os.environ.get("IVRL_EXECUTOR", "events") == "single":
         from rclpy.executors import SingleThreadedExecutor
+
         return SingleThreadedExecutor(context=context)
     from rclpy.experimental import EventsExecutor
+
     return EventsExecutor(context=context)
 
 
-def run_node(make_node: Callable[[], Any], ros_args: list[str], spin: Callable | None = None) -> int:
+def run_node(
+    make_node: Callable[[], Any], ros_args: list[str], spin: Callable | None = None
+) -> int:
     """Init rclpy with ``ros_args``, build the node, spin until Ctrl-C / shutdown, exit cleanly.
 
     ``spin(node, executor)`` replaces the default loop (``spin_once`` with a timeout: the
@@ -175,10 +201,10 @@ def run_node(make_node: Callable[[], Any], ros_args: list[str], spin: Callable |
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
-
     from rclpy.signals import SignalHandlerOptions
 
     from ivrl_ros.nodes.dds_profile import use_project_profile
+
     use_project_profile()
     rclpy.init(args=["node"] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
     install_stop_signals()
@@ -205,9 +231,15 @@ def run_node(make_node: Callable[[], Any], ros_args: list[str], spin: Callable |
     return 0
 
 
-def main_for(prog: str, description: str, params: Sequence[Param], make_node: Callable[[], Any],
-             argv: Sequence[str] | None = None, extra: Callable | None = None,
-             spin: Callable | None = None) -> int:
+def main_for(
+    prog: str,
+    description: str,
+    params: Sequence[Param],
+    make_node: Callable[[], Any],
+    argv: Sequence[str] | None = None,
+    extra: Callable | None = None,
+    spin: Callable | None = None,
+) -> int:
     """A node's ``main``: parse own args (``--help`` exits before ROS starts), then run.
 
     ``extra(parser)`` adds CLI flags; ``make_node(args)`` receives the parsed namespace.

@@ -16,6 +16,7 @@ ROS client library. Standard message types only:
 Decoders raise :class:`ContractError` with a specific message; nodes log it and publish nothing.
 Arrays are filled through ``array.array`` (``frombytes``), ~100x faster than from numpy directly.
 """
+
 from __future__ import annotations
 
 import array
@@ -23,29 +24,36 @@ import hashlib
 import hmac
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
-from std_msgs.msg import (Float32MultiArray, Int32MultiArray, MultiArrayDimension, String,
-                          UInt8MultiArray)
+from std_msgs.msg import (
+    Float32MultiArray,
+    Int32MultiArray,
+    MultiArrayDimension,
+    String,
+    UInt8MultiArray,
+)
 
 # ---------------------------------------------------------------------------------------------
 # Names. Robot topics are relative (resolved under the node namespace, e.g. /ugv_0/obs).
 # ---------------------------------------------------------------------------------------------
-OBS = "obs"              # arena -> agent, trainer   Float32MultiArray  [episode, step, final, obs, avail]
-ACTION = "action"        # agent -> arena, trainer   Int32MultiArray    [episode, step, action, policy_version]
-NEEDS = "needs"          # agent -> trainer          Float32MultiArray  [episode, step, policy_version, w]
-CMD_VEL = "cmd_vel"      # agent -> (robot base)     geometry_msgs/Twist
-UTILITY = "utility"      # arena -> trainer          Float32MultiArray  [episode, step, u]
-ODOM = "odom"            # arena -> (viz)            nav_msgs/Odometry
+OBS = "obs"  # arena -> agent, trainer   Float32MultiArray  [episode, step, final, obs, avail]
+ACTION = (
+    "action"  # agent -> arena, trainer   Int32MultiArray    [episode, step, action, policy_version]
+)
+NEEDS = "needs"  # agent -> trainer          Float32MultiArray  [episode, step, policy_version, w]
+CMD_VEL = "cmd_vel"  # agent -> (robot base)     geometry_msgs/Twist
+UTILITY = "utility"  # arena -> trainer          Float32MultiArray  [episode, step, u]
+ODOM = "odom"  # arena -> (viz)            nav_msgs/Odometry
 
-ARENA_INFO = "/arena/info"        # String JSON, latched: scenario, env_info, mode, seed
-ARENA_STATE = "/arena/state"      # Float32MultiArray [episode, step, final, state]
-ARENA_STEP = "/arena/step"        # Float32MultiArray step result, see STEP_FIELDS
+ARENA_INFO = "/arena/info"  # String JSON, latched: scenario, env_info, mode, seed
+ARENA_STATE = "/arena/state"  # Float32MultiArray [episode, step, final, state]
+ARENA_STEP = "/arena/step"  # Float32MultiArray step result, see STEP_FIELDS
 ARENA_EPISODE = "/arena/episode"  # String JSON episode events (start / end)
 ARENA_MARKERS = "/arena/markers"  # visualization_msgs/MarkerArray
-CLOCK = "/clock"                  # rosgraph_msgs/Clock (sim time)
+CLOCK = "/clock"  # rosgraph_msgs/Clock (sim time)
 TRAINER_WEIGHTS = "/trainer/weights"  # UInt8MultiArray weight blob, latched
 TRAINER_METRICS = "/trainer/metrics"  # String JSON per update
 TRAINER_ACTOR_SPEC = "/trainer/actor_spec"  # String JSON, latched: algo, env_info, needs_preset
@@ -59,8 +67,8 @@ MODES = ("lockstep", "free")
 #: learner's ``Batch.terminated`` is ``done and not episode_limit``).
 STEP_FIELDS = ("reward", "done", "battle_won", "episode_limit", "enemies_killed", "allies_dead")
 
-FLOAT_INT_LIMIT = 2 ** 24  # integers stored in float32 records are exact below this
-INT32_MAX = 2 ** 31 - 1
+FLOAT_INT_LIMIT = 2**24  # integers stored in float32 records are exact below this
+INT32_MAX = 2**31 - 1
 #: |x| bound of every float value a node accepts (observations, state, utilities, rewards):
 #: finite float32 values near 3.4e38 overflow the networks to inf/NaN
 VALUE_BOUND = 1e6
@@ -86,10 +94,16 @@ def check_world(world: str) -> str:
     """A world name as topics use it: '' (the root) or '/a[/b...]' without a trailing '/'
     (a node namespace, e.g. '/arena_0'). Raises ValueError for anything else."""
     w = "/" + world.strip("/") if world.strip("/") else ""
-    if w and not all(part and (part[0].isalpha() or part[0] == "_") and
-                     all(c.isalnum() or c == "_" for c in part) for part in w[1:].split("/")):
-        raise ValueError(f"world {world!r} is not a ROS namespace (letters, digits, '_' "
-                         "between '/', not starting with a digit)")
+    if w and not all(
+        part
+        and (part[0].isalpha() or part[0] == "_")
+        and all(c.isalnum() or c == "_" for c in part)
+        for part in w[1:].split("/")
+    ):
+        raise ValueError(
+            f"world {world!r} is not a ROS namespace (letters, digits, '_' "
+            "between '/', not starting with a digit)"
+        )
     return w
 
 
@@ -123,8 +137,9 @@ def _layout_f32(msg, label: str, size: int) -> None:
 
 def pack_f32(label: str, header: Sequence[float], *parts: np.ndarray) -> Float32MultiArray:
     """A labelled 1-D Float32MultiArray: ``header`` scalars then each part flattened."""
-    flat = np.concatenate([np.asarray(header, np.float32)]
-                          + [np.asarray(p, np.float32).ravel() for p in parts])
+    flat = np.concatenate(
+        [np.asarray(header, np.float32)] + [np.asarray(p, np.float32).ravel() for p in parts]
+    )
     data = array.array("f")
     data.frombytes(flat.tobytes())
     msg = Float32MultiArray()
@@ -146,8 +161,11 @@ def pack_i32(label: str, values: Sequence[int]) -> Int32MultiArray:
 
 
 def _f32(msg: Float32MultiArray, expected: int, what: str) -> np.ndarray:
-    data = np.frombuffer(msg.data, np.float32) if isinstance(msg.data, array.array) \
+    data = (
+        np.frombuffer(msg.data, np.float32)
+        if isinstance(msg.data, array.array)
         else np.asarray(msg.data, np.float32)
+    )
     if data.size != expected:
         raise ContractError(f"{what}: expected {expected} floats, got {data.size}")
     return data
@@ -182,10 +200,11 @@ class ObsRecord:
     ``final`` marks the terminal observation (after the last step): the trainer keeps it for
     bootstrapping, agents do not act on it.
     """
+
     episode: int
     step: int
     final: bool
-    obs: np.ndarray    # float32 (obs_dim,)
+    obs: np.ndarray  # float32 (obs_dim,)
     avail: np.ndarray  # int8 (n_actions,)
 
 
@@ -194,8 +213,9 @@ def obs_label(obs_dim: int, n_actions: int) -> str:
     return f"episode,step,final,obs:{obs_dim},avail:{n_actions}"
 
 
-def encode_obs(episode: int, step: int, final: bool, obs: np.ndarray,
-               avail: np.ndarray) -> Float32MultiArray:
+def encode_obs(
+    episode: int, step: int, final: bool, obs: np.ndarray, avail: np.ndarray
+) -> Float32MultiArray:
     """``<robot>/obs``: ``[episode, step, final, obs, avail]``."""
     return pack_f32(obs_label(obs.size, avail.size), (episode, step, float(final)), obs, avail)
 
@@ -206,9 +226,11 @@ def decode_obs(msg: Float32MultiArray, obs_dim: int, n_actions: int) -> ObsRecor
     episode, step, final = _header(data, 3, "observation")
     if final not in (0, 1):
         raise ContractError(f"observation: final flag must be 0 or 1, got {final}")
-    obs = _finite(data[3:3 + obs_dim], f"observation (episode {episode}, step {step})")
-    avail_f = data[3 + obs_dim:]
-    avail = avail_f.astype(np.int8) if np.isfinite(avail_f.sum()) else np.full(n_actions, 2, np.int8)
+    obs = _finite(data[3 : 3 + obs_dim], f"observation (episode {episode}, step {step})")
+    avail_f = data[3 + obs_dim :]
+    avail = (
+        avail_f.astype(np.int8) if np.isfinite(avail_f.sum()) else np.full(n_actions, 2, np.int8)
+    )
     if avail.min() < 0 or avail.max() > 1 or not np.array_equal(avail, avail_f):
         raise ContractError(f"observation (episode {episode}, step {step}): avail mask must be 0/1")
     if not final and not avail.any():
@@ -219,6 +241,7 @@ def decode_obs(msg: Float32MultiArray, obs_dim: int, n_actions: int) -> ObsRecor
 @dataclass(frozen=True)
 class ActionRecord:
     """A robot's action for one (episode, step) and the policy version that chose it."""
+
     episode: int
     step: int
     action: int
@@ -237,8 +260,9 @@ def decode_action(msg: Int32MultiArray) -> ActionRecord:
     """Check and unpack ``<robot>/action``; raises :class:`ContractError`."""
     data = list(msg.data)
     if len(data) != 4:
-        raise ContractError(f"action: expected 4 ints [episode, step, action, policy_version], "
-                            f"got {len(data)}")
+        raise ContractError(
+            f"action: expected 4 ints [episode, step, action, policy_version], got {len(data)}"
+        )
     if min(data[0], data[1], data[3]) < 0:
         raise ContractError(f"action: negative episode/step/version in {data}")
     if max(data[0], data[1], data[3]) >= FLOAT_INT_LIMIT:
@@ -249,6 +273,7 @@ def decode_action(msg: Int32MultiArray) -> ActionRecord:
 @dataclass(frozen=True)
 class VectorRecord:
     """``[episode, step, (version,) values]``: needs weights, utilities, global state."""
+
     episode: int
     step: int
     values: np.ndarray
@@ -261,8 +286,9 @@ def needs_label(n_needs: int) -> str:
     return f"episode,step,policy_version,behaviour_logp,needs_w:{n_needs}"
 
 
-def encode_needs(episode: int, step: int, version: int, w: np.ndarray,
-                 behaviour_logp: float = 0.0) -> Float32MultiArray:
+def encode_needs(
+    episode: int, step: int, version: int, w: np.ndarray, behaviour_logp: float = 0.0
+) -> Float32MultiArray:
     """``<robot>/needs``: ``[episode, step, policy_version, behaviour_logp, w]`` (the
     log-probability of the action the robot took under the policy that chose it, for V-trace)."""
     return pack_f32(needs_label(w.size), (episode, step, version, behaviour_logp), w)
@@ -274,12 +300,16 @@ def decode_needs(msg: Float32MultiArray, n_needs: int) -> VectorRecord:
     episode, step, version = _header(data, 3, "needs")
     logp = float(data[3])
     if not np.isfinite(logp) or logp > 1e-4:
-        raise ContractError(f"needs (episode {episode}, step {step}): behaviour_logp must be a "
-                            f"finite log-probability (<= 0), got {logp}")
+        raise ContractError(
+            f"needs (episode {episode}, step {step}): behaviour_logp must be a "
+            f"finite log-probability (<= 0), got {logp}"
+        )
     w = _finite(data[4:], "needs")
     if w.min(initial=0.0) < 0 or abs(float(w.sum(dtype=np.float64)) - 1.0) > 1e-3:
-        raise ContractError(f"needs (episode {episode}, step {step}): weights must be "
-                            f"non-negative and sum to 1, got {w.tolist()}")
+        raise ContractError(
+            f"needs (episode {episode}, step {step}): weights must be "
+            f"non-negative and sum to 1, got {w.tolist()}"
+        )
     return VectorRecord(episode, step, w, version, min(logp, 0.0))
 
 
@@ -314,6 +344,7 @@ class StepRecord:
     ``done`` is true on the last step of an episode whatever ended it; ``episode_limit`` says
     whether that was the time limit (a truncation, not a terminal outcome).
     """
+
     episode: int
     step: int
     reward: float
@@ -322,7 +353,7 @@ class StepRecord:
     episode_limit: bool
     enemies_killed: int
     allies_dead: int
-    actions: np.ndarray   # int64 (n_agents,) the actions the arena applied
+    actions: np.ndarray  # int64 (n_agents,) the actions the arena applied
     fallback: np.ndarray  # bool (n_agents,) True where the arena used its fallback action
 
 
@@ -333,8 +364,16 @@ def step_label(n_agents: int) -> str:
 
 def encode_step(r: StepRecord) -> Float32MultiArray:
     """``/arena/step`` from a :class:`StepRecord`."""
-    head = (r.episode, r.step, r.reward, float(r.done), float(r.battle_won),
-            float(r.episode_limit), r.enemies_killed, r.allies_dead)
+    head = (
+        r.episode,
+        r.step,
+        r.reward,
+        float(r.done),
+        float(r.battle_won),
+        float(r.episode_limit),
+        r.enemies_killed,
+        r.allies_dead,
+    )
     return pack_f32(step_label(r.actions.size), head, r.actions, r.fallback)
 
 
@@ -343,10 +382,20 @@ def decode_step(msg: Float32MultiArray, n_agents: int) -> StepRecord:
     nf = len(STEP_FIELDS)
     data = _f32(msg, 2 + nf + 2 * n_agents, "step result")
     episode, step = _header(data, 2, "step result")
-    f = _finite(data[2:2 + nf], "step result")
-    acts = data[2 + nf:2 + nf + n_agents]
-    return StepRecord(episode, step, float(f[0]), bool(f[1]), bool(f[2]), bool(f[3]), int(f[4]),
-                      int(f[5]), acts.astype(np.int64), data[2 + nf + n_agents:] != 0)
+    f = _finite(data[2 : 2 + nf], "step result")
+    acts = data[2 + nf : 2 + nf + n_agents]
+    return StepRecord(
+        episode,
+        step,
+        float(f[0]),
+        bool(f[1]),
+        bool(f[2]),
+        bool(f[3]),
+        int(f[4]),
+        int(f[5]),
+        acts.astype(np.int64),
+        data[2 + nf + n_agents :] != 0,
+    )
 
 
 def encode_blob(blob: bytes, policy_version: int, label: str = "weights_blob") -> UInt8MultiArray:
@@ -355,8 +404,11 @@ def encode_blob(blob: bytes, policy_version: int, label: str = "weights_blob") -
     msg = UInt8MultiArray()
     data = array.array("B")
     data.frombytes(blob)
-    msg.layout.dim = [MultiArrayDimension(label=f"{label},policy_version:{policy_version}",
-                                          size=len(data), stride=len(data))]
+    msg.layout.dim = [
+        MultiArrayDimension(
+            label=f"{label},policy_version:{policy_version}", size=len(data), stride=len(data)
+        )
+    ]
     msg.data = data
     return msg
 
@@ -366,8 +418,9 @@ def decode_blob(msg: UInt8MultiArray, max_bytes: int | None = None) -> bytes:
     :class:`ContractError` above ``max_bytes`` before copying anything."""
     data = msg.data
     if max_bytes is not None and len(data) > max_bytes:
-        raise ContractError(f"weight blob of {len(data)} bytes exceeds the cap of "
-                            f"{max_bytes} bytes")
+        raise ContractError(
+            f"weight blob of {len(data)} bytes exceeds the cap of {max_bytes} bytes"
+        )
     return data.tobytes() if isinstance(data, array.array) else bytes(data)
 
 
@@ -396,10 +449,15 @@ def decode_recorder_ready(msg: String) -> tuple[str, list[str]]:
     """(recorder node, topics) of a /recorder/ready message; :class:`ContractError` if malformed."""
     obj = decode_json(msg, "recorder ready")
     node, topics = obj.get("node"), obj.get("topics")
-    if not isinstance(node, str) or not isinstance(topics, list) \
-            or not all(isinstance(t, str) for t in topics):
-        raise ContractError("recorder ready: expected 'node' (string) and 'topics' (list of "
-                            f"strings), got {sorted(obj)}")
+    if (
+        not isinstance(node, str)
+        or not isinstance(topics, list)
+        or not all(isinstance(t, str) for t in topics)
+    ):
+        raise ContractError(
+            "recorder ready: expected 'node' (string) and 'topics' (list of "
+            f"strings), got {sorted(obj)}"
+        )
     return node, topics
 
 
@@ -410,8 +468,9 @@ HMAC_FIELD = "hmac"
 
 
 def _canonical(obj: dict) -> bytes:
-    return json.dumps({k: v for k, v in obj.items() if k != HMAC_FIELD}, sort_keys=True,
-                      separators=(",", ":")).encode()
+    return json.dumps(
+        {k: v for k, v in obj.items() if k != HMAC_FIELD}, sort_keys=True, separators=(",", ":")
+    ).encode()
 
 
 def sign_json(obj: dict, key: bytes) -> dict:

@@ -6,10 +6,11 @@ Fast DDS reads the two variables when the first participant is created, so
 ``FASTRTPS_DEFAULT_PROFILES_FILE`` wins (and then ``RMW_FASTRTPS_USE_QOS_FROM_XML`` is the
 user's to set too); ``IVRL_DDS_PROFILE=off`` leaves rmw_fastrtps's defaults (for comparisons).
 """
+
 from __future__ import annotations
 
 import os
-from typing import MutableMapping
+from collections.abc import MutableMapping
 
 from sim.paths import CONFIG_DIR
 

@@ -7,6 +7,7 @@ the timeout passed; in free-running mode the arena steps on its own clock and ta
 valid action of each robot (answers to older observations within ``max_age`` steps count, if the
 action is still available). Missing answers get the fallback action (stop), and are counted.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -28,13 +29,15 @@ class LateAction(BadAction):
 @dataclass
 class GateResult:
     """What the arena applies for the step, and which robots got the fallback action."""
-    actions: np.ndarray    # int64 (n,) what the arena applies
-    fallback: np.ndarray   # bool (n,) robots that got the fallback action
+
+    actions: np.ndarray  # int64 (n,) what the arena applies
+    fallback: np.ndarray  # bool (n,) robots that got the fallback action
 
 
 @dataclass
 class StepGate:
     """Gathers one valid action per live robot for the open (episode, step)."""
+
     n_agents: int
     n_actions: int
     timeout_s: float = 0.5
@@ -55,8 +58,9 @@ class StepGate:
     def __post_init__(self) -> None:
         self.latest = [None] * self.n_agents
 
-    def open(self, episode: int, step: int, live: np.ndarray, avail: np.ndarray,
-             now: float) -> None:
+    def open(
+        self, episode: int, step: int, live: np.ndarray, avail: np.ndarray, now: float
+    ) -> None:
         """Start gathering for (episode, step); the lockstep deadline is ``now + timeout_s``."""
         self.episode, self.step = int(episode), int(step)
         self.live = np.asarray(live, bool).copy()
@@ -75,19 +79,23 @@ class StepGate:
         if action == NOOP and (episode, step) < (self.episode, self.step):
             return  # a dead robot's late no-op: nothing waits for it
         if episode != self.episode or step > self.step:
-            raise BadAction(f"action for episode {episode} step {step}, but the arena is at "
-                            f"episode {self.episode} step {self.step}")
+            raise BadAction(
+                f"action for episode {episode} step {step}, but the arena is at "
+                f"episode {self.episode} step {self.step}"
+            )
         if step < self.step:
             past = self.history.get((episode, step))
             if past is not None and not past[1][agent] and past[0][agent] == action:
                 return  # a repeated answer (to a re-sent observation) of a step already taken
             if step < self.step - self.max_age:
-                raise BadAction(f"stale action for episode {episode} step {step} "
-                                f"(arena at step {self.step})")
+                raise BadAction(
+                    f"stale action for episode {episode} step {step} (arena at step {self.step})"
+                )
             if self.avail[agent, action]:
                 self.latest[agent] = (episode, step, action)
-            raise LateAction(f"late action for episode {episode} step {step} "
-                             f"(arena at step {self.step})")
+            raise LateAction(
+                f"late action for episode {episode} step {step} (arena at step {self.step})"
+            )
         if not self.live[agent]:
             if action == NOOP:
                 return  # the dead robot's only action: expected, nothing to wait for
@@ -99,8 +107,10 @@ class StepGate:
         if self.answered[agent]:
             if self.actions[agent] == action:
                 return  # a repeated answer (to a re-sent observation): idempotent
-            raise BadAction(f"conflicting duplicate action {action} for episode {episode} step "
-                            f"{step} (already got {int(self.actions[agent])})")
+            raise BadAction(
+                f"conflicting duplicate action {action} for episode {episode} step "
+                f"{step} (already got {int(self.actions[agent])})"
+            )
         self.actions[agent] = action
         self.answered[agent] = True
         self.latest[agent] = (episode, step, action)

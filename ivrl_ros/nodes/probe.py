@@ -6,11 +6,13 @@ scripts may use it to watch or drive a running team.
 ``Probe`` records what arrives on chosen topics (and /rosout), publishes, and waits on
 conditions with deadlines while spinning (``wait_for``), never sleeping as synchronisation.
 """
+
 from __future__ import annotations
 
 import time
 from collections import defaultdict
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -26,10 +28,11 @@ ROSOUT_WARN = 30
 class Probe:
     """Owns an rclpy context + node; ``close()`` shuts both down."""
 
-    def __init__(self, name: str = "probe", args: list[str] | None = None,
-                 domain_id: int | None = None):
+    def __init__(
+        self, name: str = "probe", args: list[str] | None = None, domain_id: int | None = None
+    ):
         self.context = rclpy.Context()
-        use_project_profile()   # the same DDS profile as the nodes it talks to
+        use_project_profile()  # the same DDS profile as the nodes it talks to
         rclpy.init(args=args, context=self.context, domain_id=domain_id)
         self.node = Node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -41,8 +44,9 @@ class Probe:
         self.rosout: list = []
 
     # -- subscriptions -----------------------------------------------------------------------
-    def listen(self, topic: str, msg_type, qos: QoSProfile | int = 100,
-               callback: Callable | None = None) -> list:
+    def listen(
+        self, topic: str, msg_type, qos: QoSProfile | int = 100, callback: Callable | None = None
+    ) -> list:
         """Record every message on ``topic`` into ``self.received[topic]`` (returned)."""
         if topic in self._subs:
             return self.received[topic]
@@ -52,6 +56,7 @@ class Probe:
             self.received[topic].append(msg)
             if callback is not None:
                 callback(msg)
+
         self._subs[topic] = self.node.create_subscription(msg_type, topic, on_msg, qos)
         return self.received[topic]
 
@@ -59,18 +64,26 @@ class Probe:
         """Record every log line of every node (``/rosout``, latched back to start-up)."""
         from rcl_interfaces.msg import Log
         from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+        qos = QoSProfile(
+            depth=1000,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
         self.rosout = self.listen("/rosout", Log, qos)
         return self.rosout
 
-    def logs(self, node_name: str | None = None, level: int | None = None,
-             contains: str | None = None) -> list:
+    def logs(
+        self, node_name: str | None = None, level: int | None = None, contains: str | None = None
+    ) -> list:
         """Recorded ``/rosout`` lines, filtered by node name, minimum level and substring."""
         out = []
         for m in self.rosout:
-            if node_name is not None and m.name.split(".")[-1] != node_name \
-                    and not m.name.endswith(node_name):
+            if (
+                node_name is not None
+                and m.name.split(".")[-1] != node_name
+                and not m.name.endswith(node_name)
+            ):
                 continue
             if level is not None and m.level < level:
                 continue
@@ -97,8 +110,9 @@ class Probe:
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
 
-    def wait_for(self, predicate: Callable[[], bool], timeout: float, what: str = "",
-                 poll: float = 0.05) -> bool:
+    def wait_for(
+        self, predicate: Callable[[], bool], timeout: float, what: str = "", poll: float = 0.05
+    ) -> bool:
         """Spin until ``predicate()`` holds; raise ``TimeoutError`` after ``timeout`` s.
 
         The predicate is evaluated at most once per ``poll`` seconds, and in between every
@@ -109,7 +123,9 @@ class Probe:
         while not predicate():
             now = time.monotonic()
             if now >= end:
-                raise TimeoutError(f"timed out after {timeout:.1f}s waiting for {what or predicate}")
+                raise TimeoutError(
+                    f"timed out after {timeout:.1f}s waiting for {what or predicate}"
+                )
             slice_end = min(now + poll, end)
             while (left := slice_end - time.monotonic()) > 0:
                 self.executor.spin_once(timeout_sec=left)  # serves one callback, or times out
@@ -118,14 +134,16 @@ class Probe:
     def wait_subscribed(self, topic: str, n: int = 1, timeout: float = 20.0) -> None:
         """Wait until ``n`` readers matched the publisher on ``topic``."""
         pub = self._pubs[topic]
-        self.wait_for(lambda: pub.get_subscription_count() >= n, timeout,
-                      f"{n} subscriber(s) on {topic}")
+        self.wait_for(
+            lambda: pub.get_subscription_count() >= n, timeout, f"{n} subscriber(s) on {topic}"
+        )
 
     def wait_publishers(self, topic: str, n: int = 1, timeout: float = 20.0) -> None:
         """Wait until ``n`` writers matched the subscription on ``topic``."""
         sub = self._subs[topic]
-        self.wait_for(lambda: sub.get_publisher_count() >= n, timeout,
-                      f"{n} publisher(s) on {topic}")
+        self.wait_for(
+            lambda: sub.get_publisher_count() >= n, timeout, f"{n} publisher(s) on {topic}"
+        )
 
     def close(self) -> None:
         """Shut down the executor, node and context."""

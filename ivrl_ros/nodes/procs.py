@@ -4,6 +4,7 @@ Each node runs in its own process group (``start_new_session``) so a signal reac
 anything it spawned; the ROS wheels' bootstrapper re-``exec``s the interpreter once at start-up,
 which keeps the pid, so the group id stays valid.
 """
+
 from __future__ import annotations
 
 import os
@@ -11,8 +12,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Mapping, Sequence
 
 from ivrl_ros.nodes.dds_profile import use_project_profile
 
@@ -40,13 +41,21 @@ def module_cmd(module: str, *args: str) -> list[str]:
     return [sys.executable, "-m", f"ivrl_ros.nodes.{module}", *args]
 
 
-def spawn(cmd: Sequence[str], env: Mapping[str, str], log: Path | None = None,
-          cwd: str | None = None) -> subprocess.Popen:
+def spawn(
+    cmd: Sequence[str], env: Mapping[str, str], log: Path | None = None, cwd: str | None = None
+) -> subprocess.Popen:
     """Start ``cmd`` in a new process group, output appended to ``log`` (or discarded)."""
     out = open(log, "ab") if log is not None else subprocess.DEVNULL
     try:
-        return subprocess.Popen(list(cmd), env=dict(env), stdout=out, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True, cwd=cwd)
+        return subprocess.Popen(
+            list(cmd),
+            env=dict(env),
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            cwd=cwd,
+        )
     finally:
         if log is not None:
             out.close()

@@ -14,47 +14,66 @@ until then, so a slow discovery (seconds on a loaded machine) does not cost the 
 ``--ready-without REGEX`` names team topics not to wait for (``team --no-trainer``: the trainer's).
 SIGINT / SIGTERM close the bag (MCAP summary and ``metadata.yaml``).
 """
+
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import re
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
-from ivrl_ros.nodes import contract as tc, qos
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.bag import BagError, BagWriter
 from ivrl_ros.nodes.cli import run_node, split_ros_args
 
 #: /rosout and /parameter_events are not team topics (logs go to the run's log files)
 DEFAULT_EXCLUDE = r"^/(rosout|parameter_events)$"
-F32, I32, U8, STRING = ("std_msgs/msg/Float32MultiArray", "std_msgs/msg/Int32MultiArray",
-                        "std_msgs/msg/UInt8MultiArray", "std_msgs/msg/String")
+F32, I32, U8, STRING = (
+    "std_msgs/msg/Float32MultiArray",
+    "std_msgs/msg/Int32MultiArray",
+    "std_msgs/msg/UInt8MultiArray",
+    "std_msgs/msg/String",
+)
 
 
-def team_topics(robots: list[str], mode: str, worlds: Sequence[str] = ("",)
-                ) -> list[tuple[str, str, object]]:
+def team_topics(
+    robots: list[str], mode: str, worlds: Sequence[str] = ("",)
+) -> list[tuple[str, str, object]]:
     """(topic, type, QoS its publisher offers) of every topic a team publishes (with several
     arenas: every world's arena and robot topics, the trainer's once)."""
     step = qos.step_qos(mode)
     out = []
     for w in worlds:
         for r in robots:
-            t = lambda name: tc.robot_topic(r, name, w)  # noqa: E731
-            out += [(t(tc.OBS), F32, step), (t(tc.ACTION), I32, step), (t(tc.NEEDS), F32, step),
-                    (t(tc.UTILITY), F32, step),
-                    (t(tc.CMD_VEL), "geometry_msgs/msg/Twist", qos.VIZ_QOS),
-                    (t(tc.ODOM), "nav_msgs/msg/Odometry", qos.VIZ_QOS)]
-        at = lambda name: tc.world_topic(w, name)  # noqa: E731
-        out += [(at(tc.ARENA_INFO), STRING, qos.LATCHED_QOS), (at(tc.ARENA_STATE), F32, step),
-                (at(tc.ARENA_STEP), F32, step), (at(tc.ARENA_EPISODE), STRING, qos.EVENTS_QOS),
-                (at(tc.ARENA_MARKERS), "visualization_msgs/msg/MarkerArray", qos.VIZ_QOS),
-                (at(tc.CLOCK), "rosgraph_msgs/msg/Clock", qos.VIZ_QOS)]
+            t = functools.partial(tc.robot_topic, r, world=w)
+            out += [
+                (t(tc.OBS), F32, step),
+                (t(tc.ACTION), I32, step),
+                (t(tc.NEEDS), F32, step),
+                (t(tc.UTILITY), F32, step),
+                (t(tc.CMD_VEL), "geometry_msgs/msg/Twist", qos.VIZ_QOS),
+                (t(tc.ODOM), "nav_msgs/msg/Odometry", qos.VIZ_QOS),
+            ]
+        at = functools.partial(tc.world_topic, w)
+        out += [
+            (at(tc.ARENA_INFO), STRING, qos.LATCHED_QOS),
+            (at(tc.ARENA_STATE), F32, step),
+            (at(tc.ARENA_STEP), F32, step),
+            (at(tc.ARENA_EPISODE), STRING, qos.EVENTS_QOS),
+            (at(tc.ARENA_MARKERS), "visualization_msgs/msg/MarkerArray", qos.VIZ_QOS),
+            (at(tc.CLOCK), "rosgraph_msgs/msg/Clock", qos.VIZ_QOS),
+        ]
     return out + [
-        (tc.TRAINER_WEIGHTS, U8, qos.LATCHED_QOS), (tc.TRAINER_ACTOR_SPEC, STRING, qos.LATCHED_QOS),
-        (tc.TRAINER_POLICY_ONNX, U8, qos.LATCHED_QOS), (tc.TRAINER_METRICS, STRING, qos.EVENTS_QOS)]
+        (tc.TRAINER_WEIGHTS, U8, qos.LATCHED_QOS),
+        (tc.TRAINER_ACTOR_SPEC, STRING, qos.LATCHED_QOS),
+        (tc.TRAINER_POLICY_ONNX, U8, qos.LATCHED_QOS),
+        (tc.TRAINER_METRICS, STRING, qos.EVENTS_QOS),
+    ]
 
 
 def topic_regex(pattern: str, prog: str) -> re.Pattern:
@@ -87,6 +106,7 @@ class Recorder:
 
     def __init__(self, a: argparse.Namespace):
         from rclpy.node import Node
+
         self.node = node = Node("ivrl_record")
         self.log = node.get_logger()
         self.include, self.exclude = topic_filters(a.topics, a.exclude, "ivrl_record")
@@ -100,6 +120,7 @@ class Recorder:
         self.ready_pub = None
         if a.scenario:
             import sim
+
             env = sim.make_env(a.scenario, seed=0)
             robots = list(env.get_env_info()["agent_names"])
             env.close()
@@ -115,6 +136,7 @@ class Recorder:
                     if topic in self.subs and not (ready_without and ready_without.search(topic)):
                         self.awaited.append(topic)
             from std_msgs.msg import String
+
             self.ready_pub = node.create_publisher(String, tc.RECORDER_READY, qos.LATCHED_QOS)
             self.ready_timer = node.create_timer(0.05, self.announce_when_matched)
         self.timer = node.create_timer(0.2, self.discover)
@@ -133,8 +155,10 @@ class Recorder:
                 self.skipped.add(topic)
                 self.log.warn(f"ivrl_record: not recording {topic}: several types {types}")
                 continue
-            offered = [qos.to_bag_dict(i.qos_profile)
-                       for i in self.node.get_publishers_info_by_topic(topic)]
+            offered = [
+                qos.to_bag_dict(i.qos_profile)
+                for i in self.node.get_publishers_info_by_topic(topic)
+            ]
             if offered:
                 self.subscribe(topic, types[0], reader_qos(offered), offered)
 
@@ -146,10 +170,13 @@ class Recorder:
             return
         self.ready_timer.cancel()
         # logged first, so whoever gets the message finds the line in the log
-        self.log.info(f"ivrl_record: every awaited team topic ({len(self.awaited)}) has matched "
-                      f"its publisher; latching {tc.RECORDER_READY}")
-        self.ready_pub.publish(tc.encode_recorder_ready(self.node.get_fully_qualified_name(),
-                                                        self.awaited))
+        self.log.info(
+            f"ivrl_record: every awaited team topic ({len(self.awaited)}) has matched "
+            f"its publisher; latching {tc.RECORDER_READY}"
+        )
+        self.ready_pub.publish(
+            tc.encode_recorder_ready(self.node.get_fully_qualified_name(), self.awaited)
+        )
 
     def subscribe(self, topic: str, type_name: str, profile, offered: list[dict]) -> None:
         try:
@@ -161,15 +188,17 @@ class Recorder:
             return
         write = self.bag.write
         self.subs[topic] = self.node.create_subscription(
-            msg_type, topic, lambda data, t=topic: write(t, data, time.time_ns()), profile,
-            raw=True)
+            msg_type, topic, lambda data, t=topic: write(t, data, time.time_ns()), profile, raw=True
+        )
 
     def close(self) -> None:
         """Finish the bag (called by the spin loop's shutdown)."""
         self.bag.close()
         n = sum(t.count for t in self.bag.topics.values())
-        print(f"ivrl_record: {n} messages on {len(self.bag.topics)} topics in {self.bag.folder}",
-              flush=True)
+        print(
+            f"ivrl_record: {n} messages on {len(self.bag.topics)} topics in {self.bag.folder}",
+            flush=True,
+        )
 
     def destroy_node(self) -> None:
         self.node.destroy_node()
@@ -180,16 +209,31 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("-o", "--output", required=True, help="bag folder to create (BAG/BAG_0.mcap)")
     ap.add_argument("--topics", default=".", help="record topics matching this regex (default all)")
     ap.add_argument("--exclude", default=DEFAULT_EXCLUDE, help="but not those matching this regex")
-    ap.add_argument("--scenario", default="", help="subscribe to this scenario's team topics "
-                                                   "from the start (docs/topics.md)")
-    ap.add_argument("--mode", default="lockstep", choices=tc.MODES,
-                    help="the team's per-step QoS (with --scenario)")
-    ap.add_argument("--worlds", default="", help="with --scenario: the arenas' worlds, "
-                                                 "space-separated ('/arena_0 /arena_1'; "
-                                                 "default: the one arena at the root)")
-    ap.add_argument("--ready-without", default="", help="with --scenario: team topics (a regex) "
-                                                        "not to wait for before latching "
-                                                        f"{tc.RECORDER_READY}")
+    ap.add_argument(
+        "--scenario",
+        default="",
+        help="subscribe to this scenario's team topics from the start (docs/topics.md)",
+    )
+    ap.add_argument(
+        "--mode",
+        default="lockstep",
+        choices=tc.MODES,
+        help="the team's per-step QoS (with --scenario)",
+    )
+    ap.add_argument(
+        "--worlds",
+        default="",
+        help="with --scenario: the arenas' worlds, "
+        "space-separated ('/arena_0 /arena_1'; "
+        "default: the one arena at the root)",
+    )
+    ap.add_argument(
+        "--ready-without",
+        default="",
+        help="with --scenario: team topics (a regex) "
+        "not to wait for before latching "
+        f"{tc.RECORDER_READY}",
+    )
     return ap
 
 

@@ -11,6 +11,7 @@ message until every topic has N readers (feeding tests or a viewer that starts l
 / ``--exclude`` pick the topics (``--exclude '^/clock$'`` leaves out the sim clock, say).
 Prints the number of messages published per topic at the end.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,14 +29,26 @@ from ivrl_ros.nodes.recorder import message_class, topic_filters
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ivrl_replay", description=__doc__.splitlines()[0])
     ap.add_argument("bag", help="bag folder (BAG/ with BAG_0.mcap) or .mcap file")
-    ap.add_argument("--rate", type=float, default=1.0,
-                    help="playback speed factor (2: twice as fast; 0: no waiting)")
+    ap.add_argument(
+        "--rate",
+        type=float,
+        default=1.0,
+        help="playback speed factor (2: twice as fast; 0: no waiting)",
+    )
     ap.add_argument("--topics", default=".", help="replay topics matching this regex")
     ap.add_argument("--exclude", default=r"^$", help="but not those matching this regex")
-    ap.add_argument("--wait-subscribers", type=int, default=0,
-                    help="before the first message, wait until every topic has this many readers")
-    ap.add_argument("--wait-timeout", type=float, default=60.0,
-                    help="give up waiting for readers after this many seconds (exit 1)")
+    ap.add_argument(
+        "--wait-subscribers",
+        type=int,
+        default=0,
+        help="before the first message, wait until every topic has this many readers",
+    )
+    ap.add_argument(
+        "--wait-timeout",
+        type=float,
+        default=60.0,
+        help="give up waiting for readers after this many seconds (exit 1)",
+    )
     return ap
 
 
@@ -44,9 +57,12 @@ def replay_qos(offered: list[dict]):
     all history: a slow reader then slows the replay down instead of losing messages (a
     keep-last writer overwrites what a reader has not acknowledged yet)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+
     profile = qos.from_bag_dicts(offered)
-    if (profile.reliability == ReliabilityPolicy.RELIABLE
-            and profile.durability == DurabilityPolicy.VOLATILE):
+    if (
+        profile.reliability == ReliabilityPolicy.RELIABLE
+        and profile.durability == DurabilityPolicy.VOLATILE
+    ):
         profile.history = HistoryPolicy.KEEP_ALL
     return profile
 
@@ -57,10 +73,15 @@ class Replayer:
     def __init__(self, a: argparse.Namespace, node):
         self.a, self.node = a, node
         include, exclude = topic_filters(a.topics, a.exclude, "ivrl_replay")
-        self.topics = {t: info for t, info in read_topics(Path(a.bag)).items()
-                       if include.search(t) and not exclude.search(t)}
-        self.pubs = {t: node.create_publisher(message_class(info.type), t, replay_qos(info.qos))
-                     for t, info in self.topics.items()}
+        self.topics = {
+            t: info
+            for t, info in read_topics(Path(a.bag)).items()
+            if include.search(t) and not exclude.search(t)
+        }
+        self.pubs = {
+            t: node.create_publisher(message_class(info.type), t, replay_qos(info.qos))
+            for t, info in self.topics.items()
+        }
         self.sent: Counter = Counter()
 
     def wait_for_readers(self, executor) -> bool:
@@ -71,8 +92,12 @@ class Replayer:
                 return True
             if time.monotonic() > end:
                 short = sorted(t for t, p in self.pubs.items() if p.get_subscription_count() < n)
-                print(f"ivrl_replay: fewer than {n} readers on {short} after "
-                      f"{self.a.wait_timeout:.0f} s", file=sys.stderr, flush=True)
+                print(
+                    f"ivrl_replay: fewer than {n} readers on {short} after "
+                    f"{self.a.wait_timeout:.0f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 return False
             executor.spin_once(timeout_sec=0.05)
         return True
@@ -102,6 +127,7 @@ def main(argv=None) -> int:
 
     from ivrl_ros.nodes.cli import install_stop_signals, make_executor
     from ivrl_ros.nodes.dds_profile import use_project_profile
+
     own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
     a = build_parser().parse_args(own)
     if a.rate < 0:
@@ -124,6 +150,7 @@ def main(argv=None) -> int:
         rp.play(executor)
         # reliable readers get the last messages before the writers go away
         from rclpy.duration import Duration
+
         for pub in rp.pubs.values():
             pub.wait_for_all_acked(Duration(seconds=5))
         total = sum(rp.sent.values())

@@ -14,6 +14,7 @@ curve PNG, GIF of one greedy episode with the final policy).
 Options that set a node parameter (``--scenario``, ``--mode``, ``--step-timeout``, ...) are built
 from the nodes' ``PARAMS`` (:data:`FORWARDED`): same name, default and help as the parameter.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,7 +28,8 @@ from pathlib import Path
 from types import ModuleType
 
 from ivrl_ros.learning import team_report
-from ivrl_ros.nodes import agent_node, arena_node, central_trainer, contract as tc, procs, qos
+from ivrl_ros.nodes import agent_node, arena_node, central_trainer, procs, qos
+from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes.cli import Param, add_param_option
 from sim.paths import CONFIG_DIR
 
@@ -38,6 +40,7 @@ CONFIG_NODES = CONFIG_DIR / "nodes"
 @dataclass(frozen=True)
 class NodeKind:
     """A kind of node the team starts: its module (``PARAMS``, ``main``) and params file."""
+
     module: ModuleType
     params_file: str  # <config-dir>/<params_file>.yaml
 
@@ -47,13 +50,17 @@ class NodeKind:
         return self.module.__name__.rsplit(".", 1)[1]
 
 
-NODES = {"arena": NodeKind(arena_node, "arena"), "agent": NodeKind(agent_node, "agent"),
-         "trainer": NodeKind(central_trainer, "central_trainer")}
+NODES = {
+    "arena": NodeKind(arena_node, "arena"),
+    "agent": NodeKind(agent_node, "agent"),
+    "trainer": NodeKind(central_trainer, "central_trainer"),
+}
 
 
 @dataclass(frozen=True)
 class Forward:
     """A team option that sets the same-named parameter of each node kind in ``nodes``."""
+
     name: str
     nodes: tuple[str, ...]
 
@@ -87,8 +94,10 @@ def forwarded_table() -> str:
     rows = ["| option | sets parameter of | default | meaning |", "| --- | --- | --- | --- |"]
     for f in FORWARDED:
         p = f.param()
-        rows.append(f"| `{p.flag}` | {', '.join(NODES[n].executable for n in f.nodes)} | "
-                    f"`{p.default!r}` | {p.help} |")
+        rows.append(
+            f"| `{p.flag}` | {', '.join(NODES[n].executable for n in f.nodes)} | "
+            f"`{p.default!r}` | {p.help} |"
+        )
     return "\n".join(rows)
 
 
@@ -99,32 +108,61 @@ def ros_value(value) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The team's options: :data:`FORWARDED` node parameters, then supervision and reports."""
-    ap = argparse.ArgumentParser(prog="team", description=__doc__.splitlines()[0],
-                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="team",
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     nodes = ap.add_argument_group("node parameters (passed as -p name:=value)")
     for f in FORWARDED:
-        add_param_option(nodes, f.param(),
-                         also="-> " + ", ".join(NODES[n].executable for n in f.nodes))
-    ap.add_argument("--arenas", type=int, default=1,
-                    help="arenas feeding the one trainer: 1 = the root layout (/arena/..., "
-                         "/ugv_0/...); N > 1 = worlds /arena_0 ... /arena_<N-1>, each with its "
-                         "own robots; arena k runs seed + k")
+        add_param_option(
+            nodes, f.param(), also="-> " + ", ".join(NODES[n].executable for n in f.nodes)
+        )
+    ap.add_argument(
+        "--arenas",
+        type=int,
+        default=1,
+        help="arenas feeding the one trainer: 1 = the root layout (/arena/..., "
+        "/ugv_0/...); N > 1 = worlds /arena_0 ... /arena_<N-1>, each with its "
+        "own robots; arena k runs seed + k",
+    )
     ap.add_argument("--duration", type=float, default=60.0, help="stop after this many seconds")
-    ap.add_argument("--episodes", type=int, default=0, help="stop after this many episodes (0: no limit)")
+    ap.add_argument(
+        "--episodes", type=int, default=0, help="stop after this many episodes (0: no limit)"
+    )
     ap.add_argument("--run-dir", default="runs/team", help="logs, checkpoint, plot and GIF go here")
-    ap.add_argument("--domain-id", type=int, default=None,
-                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else derived from the pid)")
-    ap.add_argument("--no-trainer", action="store_true",
-                    help="do not start central_trainer (with --checkpoint: no learning happens)")
-    ap.add_argument("--config-dir", default=str(CONFIG_NODES),
-                    help="folder of the nodes' --params-file YAMLs (agent, arena, central_trainer)")
-    ap.add_argument("--max-restarts", type=int, default=5,
-                    help="give up (stop the team, exit 1) when one node needs more restarts")
-    ap.add_argument("--progress-every", type=float, default=5.0, help="seconds between progress lines")
+    ap.add_argument(
+        "--domain-id",
+        type=int,
+        default=None,
+        help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else derived from the pid)",
+    )
+    ap.add_argument(
+        "--no-trainer",
+        action="store_true",
+        help="do not start central_trainer (with --checkpoint: no learning happens)",
+    )
+    ap.add_argument(
+        "--config-dir",
+        default=str(CONFIG_NODES),
+        help="folder of the nodes' --params-file YAMLs (agent, arena, central_trainer)",
+    )
+    ap.add_argument(
+        "--max-restarts",
+        type=int,
+        default=5,
+        help="give up (stop the team, exit 1) when one node needs more restarts",
+    )
+    ap.add_argument(
+        "--progress-every", type=float, default=5.0, help="seconds between progress lines"
+    )
     ap.add_argument("--no-gif", action="store_true", help="skip the rendered episode GIF")
     ap.add_argument("--no-plot", action="store_true", help="skip the learning curve PNG")
-    ap.add_argument("--record", action="store_true",
-                    help="record every team topic to <run-dir>/bag (rosbag2 MCAP, ivrl_record)")
+    ap.add_argument(
+        "--record",
+        action="store_true",
+        help="record every team topic to <run-dir>/bag (rosbag2 MCAP, ivrl_record)",
+    )
     return ap
 
 
@@ -133,6 +171,7 @@ class Team:
 
     def __init__(self, a: argparse.Namespace):
         import sim
+
         self.a = a
         self.run = Path(a.run_dir)
         (self.run / "logs").mkdir(parents=True, exist_ok=True)
@@ -153,7 +192,9 @@ class Team:
         if a.domain_id is None:
             a.domain_id = int(os.environ.get("ROS_DOMAIN_ID") or procs.unique_domain_id())
         self.env = procs.ros_env(a.domain_id)
-        os.environ.update({k: self.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+        os.environ.update(
+            {k: self.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+        )
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
         self.ckpt = self.run / "checkpoint.pt"
         self.procs: dict[str, object] = {}
@@ -178,26 +219,41 @@ class Team:
         values = dict(vars(self.a), resume=resume)  # a restarted trainer always resumes
         if kind == "arena":
             values["seed"] = self.a.seed + self.worlds.index(world)
-        params = [f"{f.name}:={ros_value(values[f.name])}" for f in FORWARDED
-                  if kind in f.nodes and values[f.name] != ""]  # "" = leave the YAML's value
+        params = [
+            f"{f.name}:={ros_value(values[f.name])}"
+            for f in FORWARDED
+            if kind in f.nodes and values[f.name] != ""
+        ]  # "" = leave the YAML's value
         if kind == "arena":
-            params += [f"first_episode:={self.last_episode[world] + 1}",
-                       f"wait_for_trainer:={ros_value(not self.a.no_trainer)}",
-                       f"wait_for_recorder:={ros_value(bool(self.a.record))}"]
+            params += [
+                f"first_episode:={self.last_episode[world] + 1}",
+                f"wait_for_trainer:={ros_value(not self.a.no_trainer)}",
+                f"wait_for_recorder:={ros_value(bool(self.a.record))}",
+            ]
         elif kind == "trainer":
             params += [f"checkpoint_path:={self.ckpt}"]
             if len(self.worlds) > 1:
                 params += [f"arenas:={' '.join(self.worlds)}"]
-        ns = (["-r", f"__ns:={world}/{robot}"] if kind == "agent" else
-              ["-r", f"__ns:={world}"] if world else [])
-        return procs.module_cmd(NODES[kind].executable, "--ros-args", *ns,
-                                *self._params_file(NODES[kind].params_file),
-                                *[arg for q in params for arg in ("-p", q)])
+        ns = (
+            ["-r", f"__ns:={world}/{robot}"]
+            if kind == "agent"
+            else ["-r", f"__ns:={world}"]
+            if world
+            else []
+        )
+        return procs.module_cmd(
+            NODES[kind].executable,
+            "--ros-args",
+            *ns,
+            *self._params_file(NODES[kind].params_file),
+            *[arg for q in params for arg in ("-p", q)],
+        )
 
     def start(self, name: str, resume: bool = False) -> None:
         """Start node ``name`` in its own process group; record every node's pid."""
-        self.procs[name] = procs.spawn(self.cmd(name, resume), self.env,
-                                       self.run / "logs" / f"{name}.log")
+        self.procs[name] = procs.spawn(
+            self.cmd(name, resume), self.env, self.run / "logs" / f"{name}.log"
+        )
         tmp = self.run / ".pids.json.tmp"
         tmp.write_text(json.dumps({k: p.pid for k, p in self.procs.items()}))
         os.replace(tmp, self.run / "pids.json")  # process ids (= group ids) of the nodes
@@ -208,15 +264,28 @@ class Team:
         for its ``/recorder/ready`` (``wait_for_recorder``) before their first episode."""
         bag = self.run / "bag"
         without_trainer = ["--ready-without", "^/trainer/"] if self.a.no_trainer else []
-        self.recorder = procs.spawn(procs.module_cmd(
-            "recorder", "-o", str(bag), "--scenario", self.a.scenario, "--mode", self.a.mode,
-            "--worlds", " ".join(self.worlds), *without_trainer), self.env,
-            self.run / "logs" / "recorder.log")
+        self.recorder = procs.spawn(
+            procs.module_cmd(
+                "recorder",
+                "-o",
+                str(bag),
+                "--scenario",
+                self.a.scenario,
+                "--mode",
+                self.a.mode,
+                "--worlds",
+                " ".join(self.worlds),
+                *without_trainer,
+            ),
+            self.env,
+            self.run / "logs" / "recorder.log",
+        )
         deadline = time.monotonic() + 60.0
         while probe.node.count_subscribers(tc.world_topic(self.worlds[-1], tc.ARENA_STEP)) == 0:
             if self.recorder.poll() is not None or time.monotonic() > deadline:
-                raise SystemExit(f"team: ivrl_record did not start (log "
-                                 f"{self.run / 'logs' / 'recorder.log'})")
+                raise SystemExit(
+                    f"team: ivrl_record did not start (log {self.run / 'logs' / 'recorder.log'})"
+                )
             probe.executor.spin_once(timeout_sec=0.05)
         print(f"[team] recording every team topic to {bag}", flush=True)
 
@@ -237,20 +306,27 @@ class Team:
             rc = p.poll()
             if rc is None or self.stop_requested:
                 continue
-            if (self.nodes[name][0] == "arena" and self.a.episodes
-                    and len(self.episodes) >= self.a.episodes):
+            if (
+                self.nodes[name][0] == "arena"
+                and self.a.episodes
+                and len(self.episodes) >= self.a.episodes
+            ):
                 continue
             self.restarts[name] = self.restarts.get(name, 0) + 1
             if self.restarts[name] > self.a.max_restarts:
-                print(f"[team] {name} exited with code {rc} again; {self.a.max_restarts} restarts "
-                      f"used up, stopping the team (log {self.run / 'logs' / (name + '.log')})",
-                      flush=True)
+                print(
+                    f"[team] {name} exited with code {rc} again; {self.a.max_restarts} restarts "
+                    f"used up, stopping the team (log {self.run / 'logs' / (name + '.log')})",
+                    flush=True,
+                )
                 self.failed = True
                 self.stop_requested = True
                 return
-            print(f"[team] {name} exited with code {rc}; restarting "
-                  f"(restart {self.restarts[name]}, log {self.run / 'logs' / (name + '.log')})",
-                  flush=True)
+            print(
+                f"[team] {name} exited with code {rc}; restarting "
+                f"(restart {self.restarts[name]}, log {self.run / 'logs' / (name + '.log')})",
+                flush=True,
+            )
             self.start(name, resume=(name == "trainer"))
 
     # -- progress ----------------------------------------------------------------------------
@@ -274,8 +350,9 @@ class Team:
 
     def progress(self) -> str:
         """The progress line printed every ``--progress-every`` seconds."""
-        return team_report.progress_line(self.episodes, self.metrics, time.monotonic() - self.t0,
-                                         sum(self.restarts.values()))
+        return team_report.progress_line(
+            self.episodes, self.metrics, time.monotonic() - self.t0, sum(self.restarts.values())
+        )
 
     def done(self) -> bool:
         """Stop requested, enough episodes, or ``--duration`` passed."""
@@ -290,6 +367,7 @@ class Team:
     def main(self) -> int:
         """Run the team until done, stop every process group, write the report; exit code."""
         from std_msgs.msg import String
+
         from ivrl_ros.nodes.probe import Probe
 
         def on_sigint(signum, frame):
@@ -298,18 +376,29 @@ class Team:
                     procs.signal_group(p, signal.SIGKILL)
                 raise SystemExit(130)
             self.stop_requested = True
+
         signal.signal(signal.SIGINT, on_sigint)
         signal.signal(signal.SIGTERM, on_sigint)
 
-        arenas = (f"{len(self.worlds)} arenas ({', '.join(self.worlds)}) of "
-                  if len(self.worlds) > 1 else "")
-        print(f"[team] {self.a.scenario}: {arenas}{len(self.names)} robots "
-              f"({', '.join(self.names)}), mode {self.a.mode}, ROS_DOMAIN_ID={self.a.domain_id}, "
-              f"run dir {self.run}", flush=True)
+        arenas = (
+            f"{len(self.worlds)} arenas ({', '.join(self.worlds)}) of "
+            if len(self.worlds) > 1
+            else ""
+        )
+        print(
+            f"[team] {self.a.scenario}: {arenas}{len(self.names)} robots "
+            f"({', '.join(self.names)}), mode {self.a.mode}, ROS_DOMAIN_ID={self.a.domain_id}, "
+            f"run dir {self.run}",
+            flush=True,
+        )
         probe = Probe("team")
         for w in self.worlds:
-            probe.listen(tc.world_topic(w, tc.ARENA_EPISODE), String, qos.EVENTS_QOS,
-                         lambda m, w=w: self.on_episode(m, w))
+            probe.listen(
+                tc.world_topic(w, tc.ARENA_EPISODE),
+                String,
+                qos.EVENTS_QOS,
+                lambda m, w=w: self.on_episode(m, w),
+            )
         probe.listen(tc.TRAINER_METRICS, String, qos.EVENTS_QOS, self.on_metrics)
         if self.a.record:
             self.start_recorder(probe)
@@ -339,9 +428,17 @@ class Team:
     def write_outputs(self) -> None:
         """The run's report; the GIF plays the final policy (the run's checkpoint)."""
         policy = self.a.checkpoint if self.a.no_trainer else str(self.ckpt)
-        team_report.write_report(self.run, self.episodes, self.metrics, self.a.scenario,
-                                 self.a.seed, policy, plot=not self.a.no_plot,
-                                 gif=not self.a.no_gif, say=lambda line: print(line, flush=True))
+        team_report.write_report(
+            self.run,
+            self.episodes,
+            self.metrics,
+            self.a.scenario,
+            self.a.seed,
+            policy,
+            plot=not self.a.no_plot,
+            gif=not self.a.no_gif,
+            say=lambda line: print(line, flush=True),
+        )
 
 
 def main(argv=None) -> int:

@@ -7,6 +7,7 @@ beside each live robot, in ``sim.render``'s colours, with a legend beside the ar
 mission's targets (unknown / discovered / rescued) and charging station. Every array starts with
 a DELETEALL marker, so markers of what vanished (a dead opponent, a robot's bars) do not linger.
 """
+
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
@@ -24,7 +25,7 @@ if TYPE_CHECKING:
 
 FRAME = "world"
 BAR_LENGTH = 2.0  # m, a needs bar at weight 1
-BAR_WIDTH = 0.3   # m
+BAR_WIDTH = 0.3  # m
 
 
 class WorldView:
@@ -52,8 +53,9 @@ class WorldView:
         """One ``nav_msgs/Odometry`` per team robot (``<name>/base_link`` in ``world``); the
         velocity is the position change since the last call over ``dt`` seconds."""
         from nav_msgs.msg import Odometry
+
         snap = self.env.snapshot()
-        pos = snap.pos[:snap.n_agents]
+        pos = snap.pos[: snap.n_agents]
         vel = np.zeros_like(pos) if self.prev is None or dt <= 0 else (pos - self.prev) / dt
         self.prev = pos.copy()
         out = []
@@ -76,6 +78,7 @@ class WorldView:
         labels, needs bar charts of the live robots, live opponents, mission targets and the
         charging station, and a legend (text in each symbol's colour)."""
         from visualization_msgs.msg import Marker, MarkerArray
+
         snap = self.env.snapshot()
         n = snap.n_agents
         arr = MarkerArray()
@@ -99,27 +102,65 @@ class WorldView:
             return m
 
         for x0, y0, x1, y1 in snap.boxes:
-            marker("obstacles", Marker.CUBE, (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0, 1.0,
-                   (0.4, 0.4, 0.4, 1.0), z=0.5)
+            marker(
+                "obstacles",
+                Marker.CUBE,
+                (x0 + x1) / 2,
+                (y0 + y1) / 2,
+                x1 - x0,
+                y1 - y0,
+                1.0,
+                (0.4, 0.4, 0.4, 1.0),
+                z=0.5,
+            )
         radii = snap.radius
         for i, (p, a) in enumerate(zip(snap.pos[:n], snap.alive[:n])):
             d = 2 * float(radii[i])
             uav = self.kinds[i] == "uav"
-            rgba = ((0.2, 0.6, 1.0, 1.0) if uav else (0.1, 0.8, 0.2, 1.0)) if a \
+            rgba = (
+                ((0.2, 0.6, 1.0, 1.0) if uav else (0.1, 0.8, 0.2, 1.0))
+                if a
                 else (0.3, 0.3, 0.3, 0.5)
-            marker("team", Marker.SPHERE if uav else Marker.CYLINDER, p[0], p[1], d, d, 0.5, rgba,
-                   z=1.0 if uav else 0.25)
-            t = marker("labels", Marker.TEXT_VIEW_FACING, p[0], p[1], 0, 0, 0.6,
-                       (1.0, 1.0, 1.0, 1.0), z=1.8)
+            )
+            marker(
+                "team",
+                Marker.SPHERE if uav else Marker.CYLINDER,
+                p[0],
+                p[1],
+                d,
+                d,
+                0.5,
+                rgba,
+                z=1.0 if uav else 0.25,
+            )
+            t = marker(
+                "labels",
+                Marker.TEXT_VIEW_FACING,
+                p[0],
+                p[1],
+                0,
+                0,
+                0.6,
+                (1.0, 1.0, 1.0, 1.0),
+                z=1.8,
+            )
             t.text = self.names[i]
             w = self.needs.get(i)
             if a and w is not None:  # bars along +y from beside the robot, side by side in x
                 K, top = len(w), p[1] + float(radii[i]) + 0.2
                 for k, wk in enumerate(np.clip(w, 0.0, 1.0)):
                     length = max(float(wk) * BAR_LENGTH, 0.02)
-                    marker("needs", Marker.CUBE, p[0] + (k - (K - 1) / 2) * BAR_WIDTH,
-                           top + length / 2, BAR_WIDTH * 0.9, length, 0.05,
-                           (*need_colour(k), 1.0), z=2.0)
+                    marker(
+                        "needs",
+                        Marker.CUBE,
+                        p[0] + (k - (K - 1) / 2) * BAR_WIDTH,
+                        top + length / 2,
+                        BAR_WIDTH * 0.9,
+                        length,
+                        0.05,
+                        (*need_colour(k), 1.0),
+                        z=2.0,
+                    )
         for j, (p, a) in enumerate(zip(snap.pos[n:], snap.alive[n:])):
             if not a:
                 continue
@@ -129,18 +170,49 @@ class WorldView:
         legend = [(f"need {name}", need_colour(k)) for k, name in enumerate(self.need_names)]
         if mission is not None:
             sr = 2 * float(mission.station_radius)
-            marker("station", Marker.CYLINDER, *mission.station, sr, sr, 0.05,
-                   (*STATION_COLOUR, 0.4), z=0.02)
+            marker(
+                "station",
+                Marker.CYLINDER,
+                *mission.station,
+                sr,
+                sr,
+                0.05,
+                (*STATION_COLOUR, 0.4),
+                z=0.02,
+            )
             for j, tp in enumerate(snap.targets):
-                state = ("rescued" if snap.target_rescued[j] else
-                         "discovered" if snap.target_known[j] else "unknown")
-                marker("targets", Marker.SPHERE, tp[0], tp[1], 1.2, 1.2, 1.2,
-                       (*TARGET_COLOURS[state], 0.35 if state == "unknown" else 1.0), z=0.6)
+                state = (
+                    "rescued"
+                    if snap.target_rescued[j]
+                    else "discovered"
+                    if snap.target_known[j]
+                    else "unknown"
+                )
+                marker(
+                    "targets",
+                    Marker.SPHERE,
+                    tp[0],
+                    tp[1],
+                    1.2,
+                    1.2,
+                    1.2,
+                    (*TARGET_COLOURS[state], 0.35 if state == "unknown" else 1.0),
+                    z=0.6,
+                )
             legend += [(f"target {s}", c) for s, c in TARGET_COLOURS.items()]
             legend.append(("charging station", STATION_COLOUR))
         width, height = snap.size
         for row, (text, colour) in enumerate(legend):  # beside the arena's right edge
-            t = marker("legend", Marker.TEXT_VIEW_FACING, width + 2.5, height - 0.8 * row - 0.5,
-                       0, 0, 0.6, (*colour, 1.0), z=0.0)
+            t = marker(
+                "legend",
+                Marker.TEXT_VIEW_FACING,
+                width + 2.5,
+                height - 0.8 * row - 0.5,
+                0,
+                0,
+                0.6,
+                (*colour, 1.0),
+                z=0.0,
+            )
             t.text = text
         return arr

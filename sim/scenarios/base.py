@@ -7,9 +7,11 @@ actions raise before any state changes), per-step caching of obs / state / avail
 the read-only ``snapshot()`` and the spawn steps every scenario shares (``_formation``,
 ``_place_bodies``). Shared geometry (occupancy grids, steering) lives in ``geometry.py``.
 """
+
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -41,12 +43,22 @@ class UnitTable:
         self.drain = np.array([t.battery_drain for t in types], dtype=np.float64)
 
     @staticmethod
-    def concat(a: "UnitTable", b: "UnitTable") -> "UnitTable":
+    def concat(a: UnitTable, b: UnitTable) -> UnitTable:
         out = UnitTable.__new__(UnitTable)
         out.type_names = a.type_names + b.type_names
         out.n = a.n + b.n
-        for k in ("kind", "weapon", "health", "speed", "sight", "reach", "damage", "splash",
-                  "radius", "drain"):
+        for k in (
+            "kind",
+            "weapon",
+            "health",
+            "speed",
+            "sight",
+            "reach",
+            "damage",
+            "splash",
+            "radius",
+            "drain",
+        ):
             setattr(out, k, np.concatenate([getattr(a, k), getattr(b, k)]))
         return out
 
@@ -72,18 +84,25 @@ class ArenaEnv:
         self.dt = cfg.step_seconds
         self.agent_kinds = [robots.KIND_NAMES[k] for k in team.kind]
         self.agent_names = [f"{k}_{i}" for i, k in enumerate(self.agent_kinds)]
-        self.arena = Arena(cfg.world.width, cfg.world.height, cfg.world.obstacles,
-                           self.units.kind, self.units.radius, cfg.physics_substeps)
+        self.arena = Arena(
+            cfg.world.width,
+            cfg.world.height,
+            cfg.world.obstacles,
+            self.units.kind,
+            self.units.radius,
+            cfg.physics_substeps,
+        )
         self._kind_onehot = np.eye(len(robots.KIND_NAMES), dtype=np.float32)[self.units.kind]
         self._seed = seed
         self.rng = np.random.default_rng(seed)
         self.n_actions = N_BASIC_ACTIONS + self._n_engage_slots()
         A = self.n_agents
         self._arange_a = np.arange(A)
-        self._step_len = self.units.speed * self.dt                     # m per step (n_bodies,)
+        self._step_len = self.units.speed * self.dt  # m per step (n_bodies,)
         self._inv_size = np.array([1.0 / self.arena.width, 1.0 / self.arena.height])
-        self._others = np.array([[j for j in range(A) if j != i] for i in range(A)],
-                                dtype=np.int64).reshape(A, max(A - 1, 0))   # (A, A - 1) teammates
+        self._others = np.array(
+            [[j for j in range(A) if j != i] for i in range(A)], dtype=np.int64
+        ).reshape(A, max(A - 1, 0))  # (A, A - 1) teammates
         self._precompute()
         self.reset()
 
@@ -131,9 +150,9 @@ class ArenaEnv:
         if seed is not None:
             self._seed = seed
             self.rng = np.random.default_rng(seed)
-        self.episode = getattr(self, "episode", -1) + 1     # episodes started since make_env
+        self.episode = getattr(self, "episode", -1) + 1  # episodes started since make_env
         self.t = 0
-        self.done = False          # the episode is over (terminal outcome or time limit)
+        self.done = False  # the episode is over (terminal outcome or time limit)
         self.won = False
         self._utilities = np.zeros((self.n_agents, self.n_needs), dtype=np.float32)
         self._spawn()
@@ -196,13 +215,23 @@ class ArenaEnv:
         obstacles); built on demand, so a step never pays for it."""
         targets, known, rescued = self._target_arrays()
         u, ar = self.units, self.arena
-        return Snapshot(t=self.t, episode=self.episode, n_agents=self.n_agents,
-                        pos=frozen(self.pos), kind=frozen(u.kind, copy=False),
-                        radius=frozen(u.radius, copy=False), health=frozen(self.hp),
-                        max_health=frozen(u.health, copy=False), alive=frozen(self._alive),
-                        battery=frozen(self.battery), targets=frozen(targets),
-                        target_known=frozen(known), target_rescued=frozen(rescued),
-                        size=(ar.width, ar.height), boxes=frozen(ar.boxes, copy=False))
+        return Snapshot(
+            t=self.t,
+            episode=self.episode,
+            n_agents=self.n_agents,
+            pos=frozen(self.pos),
+            kind=frozen(u.kind, copy=False),
+            radius=frozen(u.radius, copy=False),
+            health=frozen(self.hp),
+            max_health=frozen(u.health, copy=False),
+            alive=frozen(self._alive),
+            battery=frozen(self.battery),
+            targets=frozen(targets),
+            target_known=frozen(known),
+            target_rescued=frozen(rescued),
+            size=(ar.width, ar.height),
+            boxes=frozen(ar.boxes, copy=False),
+        )
 
     def get_env_info(self) -> dict[str, Any]:
         return {
@@ -222,6 +251,7 @@ class ArenaEnv:
         """RGB picture of the current state (``sim.render.render_env``); ``needs``: each team
         robot's needs weights (n_agents, K), drawn as bar charts with a legend."""
         from sim.render import render_env
+
         return render_env(self, size, needs)
 
     def close(self) -> None:
@@ -252,7 +282,9 @@ class ArenaEnv:
     def _validate(self, actions: Sequence[int] | np.ndarray) -> np.ndarray:
         a = np.asarray(actions)
         if a.ndim != 1 or a.shape[0] != self.n_agents:
-            raise ActionError(f"expected {self.n_agents} actions (one per agent), got shape {a.shape}")
+            raise ActionError(
+                f"expected {self.n_agents} actions (one per agent), got shape {a.shape}"
+            )
         if a.dtype.kind not in "iu":
             if a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
                 a = a.astype(np.int64)
@@ -260,11 +292,12 @@ class ArenaEnv:
                 raise ActionError(f"actions must be integers, got dtype {a.dtype} ({a.tolist()})")
         a = a.astype(np.int64, copy=False)
         n = self.n_actions
-        rows = self.get_avail_actions().tolist()     # plain Python: faster than numpy for few agents
+        rows = self.get_avail_actions().tolist()  # plain Python: faster than numpy for few agents
         for i, x in enumerate(a.tolist()):
             if x < 0 or x >= n:
-                raise ActionError(f"agent {i} ({self.agent_names[i]}): unknown action id {x} "
-                                  f"(valid 0..{n - 1})")
+                raise ActionError(
+                    f"agent {i} ({self.agent_names[i]}): unknown action id {x} (valid 0..{n - 1})"
+                )
             if not rows[i][x]:
                 if not self._alive[i]:
                     why = "the robot is dead: only no-op (0) is available"
@@ -272,8 +305,10 @@ class ArenaEnv:
                     why = "no-op is only for dead robots"
                 else:
                     why = "it is masked out by get_avail_actions()"
-                raise ActionError(f"agent {i} ({self.agent_names[i]}): action {x} "
-                                  f"({action_name(x)}) is not available: {why}")
+                raise ActionError(
+                    f"agent {i} ({self.agent_names[i]}): action {x} "
+                    f"({action_name(x)}) is not available: {why}"
+                )
         return a
 
     def _place_bodies(self, pos: np.ndarray) -> None:

@@ -18,6 +18,7 @@ Engage actions: with ``enemy_slots: 0`` action ``6 + j`` attacks enemy j (slot j
 observation is enemy j). With ``enemy_slots: k`` (the swarm) slot j is the j-th nearest
 *visible* enemy of this agent, and action ``6 + j`` attacks that one: obs size stays bounded.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -55,7 +56,7 @@ class CombatEnv(ArenaEnv):
         can = (u.weapon == robots.RANGED) | (u.weapon == robots.MELEE)
         # attack needs: hostile pair, attacker armed, edge distance <= reach (and the target seen)
         self._hostile_armed = (team[:, None] != team[None, :]) & can[:, None]
-        self._reach_c = u.reach[:, None] + rsum           # centre-distance reach (N, N)
+        self._reach_c = u.reach[:, None] + rsum  # centre-distance reach (N, N)
         self._sight_full = np.ascontiguousarray(np.broadcast_to(u.sight[:, None], (N, N)))
         self._inv_health_list = (1.0 / u.health).tolist()
         self._damage_list = u.damage.tolist()
@@ -78,18 +79,28 @@ class CombatEnv(ArenaEnv):
         self._views = CombatViews(u, A, k, self._others, self._kind_onehot, self._inv_size)
         self._noop_stop = np.array([True, False])
         self._death_penalty = self.needs.death_penalty
-        enemy_raw = u.health[A:].sum() + self.config.reward.kill_bonus * E + self.config.reward.win_bonus
+        enemy_raw = (
+            u.health[A:].sum() + self.config.reward.kill_bonus * E + self.config.reward.win_bonus
+        )
         self._reward_scale = self.config.reward.max_reward / enemy_raw
 
     def _opponent_positions(self) -> np.ndarray:
         sp = self.config.spawn
-        return self._formation(sp.opponents, self.n_opponents, sp.opponent_columns, sp.opponent_spacing)
+        return self._formation(
+            sp.opponents, self.n_opponents, sp.opponent_columns, sp.opponent_spacing
+        )
 
     def _spawn(self) -> None:
         sp = self.config.spawn
         A = self.n_agents
-        self._place_bodies(np.concatenate([self._formation(sp.team, A, sp.team_columns, sp.spacing),
-                                           self._opponent_positions()]))
+        self._place_bodies(
+            np.concatenate(
+                [
+                    self._formation(sp.team, A, sp.team_columns, sp.spacing),
+                    self._opponent_positions(),
+                ]
+            )
+        )
         self.battery = np.ones(A)
         self.opponents.reset()
         self._pair_alive = None
@@ -103,7 +114,7 @@ class CombatEnv(ArenaEnv):
         Every (N, N) array is contiguous and every constant it meets is a full (N, N) array, so
         each op takes numpy's fast same-shape path (broadcast or strided ops cost ~4x as much)."""
         p = self.pos
-        self._pos_list = pl = p.tolist()               # for the plain-Python parts of the step
+        self._pos_list = pl = p.tolist()  # for the plain-Python parts of the step
         x = p[:, 0]
         y = p[:, 1]
         if self._agent_rows_only:
@@ -111,16 +122,16 @@ class CombatEnv(ArenaEnv):
             # reach both ways, the AI's agent columns); opponent-opponent pairs stay +inf.
             # dist[e, i] = dist[i, e] exactly (hypot(-u, -v) == hypot(u, v))
             A = self.n_agents
-            dx = x[None, :] - x[:A, None]              # (A, N): dx[i, j] = x_j - x_i
+            dx = x[None, :] - x[:A, None]  # (A, N): dx[i, j] = x_j - x_i
             dy = y[None, :] - y[:A, None]
             dist = self._dist_inf.copy()
             np.hypot(dx, dy, out=dist[:A])
             dist[A:, :A] = dist[:A, A:].T
         else:
-            dx = x[None, :] - x[:, None]               # dx[i, j] = x_j - x_i
+            dx = x[None, :] - x[:, None]  # dx[i, j] = x_j - x_i
             dy = y[None, :] - y[:, None]
             dist = np.hypot(dx, dy)
-        if self._pair_alive is None:                   # recomputed only when someone dies
+        if self._pair_alive is None:  # recomputed only when someone dies
             self._pair_alive = self._noeye & self._alive & self._alive[:, None]
             self._alive_changed()
         vis = dist <= self._sight_full
@@ -137,7 +148,7 @@ class CombatEnv(ArenaEnv):
             key = np.where(vis[:A, A:], dist[:A, A:], np.inf)
             order = np.argsort(key, axis=1, kind="stable")[:, :k]
             self._slot = order
-            flat = order + self._row_base_a                 # index of (i, A + slot) in an (N, N) ravel
+            flat = order + self._row_base_a  # index of (i, A + slot) in an (N, N) ravel
             self._slot_flat = flat
             self._slot_valid = vis.ravel().take(flat)
 
@@ -164,7 +175,7 @@ class CombatEnv(ArenaEnv):
         if killed:
             for i in killed:
                 self.arena.set_enabled(i, False)
-            if self.opponents.small:                    # vel is a list of (vx, vy) pairs
+            if self.opponents.small:  # vel is a list of (vx, vy) pairs
                 for i in killed:
                     vel[i] = _ZERO2
             else:
@@ -175,7 +186,7 @@ class CombatEnv(ArenaEnv):
         if len(self._kamikaze):
             self._detonate()
         self.last_actions = a
-        self._refresh()                                 # (recounts the living after deaths)
+        self._refresh()  # (recounts the living after deaths)
         n_a, n_e = self._n_alive
         won = n_e == 0 and n_a > 0
         reward = self._reward(hit, hp0, hp1, killed, won)
@@ -187,12 +198,17 @@ class CombatEnv(ArenaEnv):
         velocity: the agents' from their actions, the opponents' from the AI."""
         ai = self.opponents
         if ai.small:
-            esrc, etgt, evel = ai.act_small(self._alive_list, self._live_agents, self._att,
-                                            self._dist, self._pos_list)
+            esrc, etgt, evel = ai.act_small(
+                self._alive_list, self._live_agents, self._att, self._dist, self._pos_list
+            )
             act_vel = self._act_vel_list
             return esrc, etgt, [act_vel[i][x] for i, x in enumerate(al)] + evel
         esrc, etgt, evel = ai.act(self._alive, self._att, self._dist, self.pos)
-        return esrc.tolist(), etgt.tolist(), np.concatenate([self._act_vel[self._arange_a, a], evel])
+        return (
+            esrc.tolist(),
+            etgt.tolist(),
+            np.concatenate([self._act_vel[self._arange_a, a], evel]),
+        )
 
     def _resolve_attacks(self, al: list, esrc: list, etgt: list, alive0: list) -> tuple:
         """Every attack of this step, simultaneous, on pre-move positions. Plain Python: a step
@@ -202,7 +218,7 @@ class CombatEnv(ArenaEnv):
         the co-attackers of a target)."""
         A = self.n_agents
         dmg = self._damage_list
-        taken: dict[int, float] = {}                  # damage per target (summed in the same order)
+        taken: dict[int, float] = {}  # damage per target (summed in the same order)
         attacks = []
         slot = None if self._fixed_slots else self._slot.tolist()
         for i, x in enumerate(al):
@@ -216,7 +232,7 @@ class CombatEnv(ArenaEnv):
         hp1 = hp0.copy()
         killed = []
         hit = sorted(taken)
-        for t in hit:                                   # only damaged units change (or die)
+        for t in hit:  # only damaged units change (or die)
             h = max(hp0[t] - taken[t], 0.0)
             hp1[t] = h
             if alive0[t] and h <= 0.0:
@@ -237,7 +253,7 @@ class CombatEnv(ArenaEnv):
         kz = self._kamikaze[self._alive[self._kamikaze]]
         if len(kz) == 0 or not self._alive[:A].any():
             return
-        d = self.pos[None, :A, :] - self.pos[kz][:, None, :]        # (K, A, 2)
+        d = self.pos[None, :A, :] - self.pos[kz][:, None, :]  # (K, A, 2)
         dist = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
         live = self._alive[None, :A]
         edge = dist - u.radius[kz][:, None] - u.radius[None, :A]
@@ -262,7 +278,7 @@ class CombatEnv(ArenaEnv):
         A = self.n_agents
         rw = self.config.reward
         raw = 0
-        for t in hit:                                   # == sum over all enemies: others add +0.0
+        for t in hit:  # == sum over all enemies: others add +0.0
             if t >= A:
                 raw += hp0[t] - hp1[t]
         enemy_kills = sum(1 for k in killed if k >= A) if killed else 0
@@ -272,8 +288,9 @@ class CombatEnv(ArenaEnv):
             raw += rw.win_bonus
         return raw * self._reward_scale
 
-    def _team_utilities(self, reward: float, alive0: list, hp0: list, hp1: list, dealt: list,
-                        kills: list) -> np.ndarray:
+    def _team_utilities(
+        self, reward: float, alive0: list, hp0: list, hp1: list, dealt: list, kills: list
+    ) -> np.ndarray:
         """Raw need utilities (A, 4): team share, safety, damage dealt, kills (dead before: 0)."""
         A = self.n_agents
         hp_after = self.hp.tolist() if len(self._kamikaze) else hp1
@@ -284,8 +301,12 @@ class CombatEnv(ArenaEnv):
         util = []
         for i in range(A):
             if alive0[i]:
-                util += (share_r, (hp_after[i] - hp0[i]) * inv_h[i] - (dp if not alive_after[i] else 0.0),
-                         dealt[i], kills[i])
+                util += (
+                    share_r,
+                    (hp_after[i] - hp0[i]) * inv_h[i] - (dp if not alive_after[i] else 0.0),
+                    dealt[i],
+                    kills[i],
+                )
             else:
                 util += _ZERO4
         return np.array(util).reshape(A, 4)
@@ -299,14 +320,14 @@ class CombatEnv(ArenaEnv):
     def _compute_avail(self) -> np.ndarray:
         A = self.n_agents
         av = np.empty((A, self.n_actions), dtype=np.int8)
-        av[:, 0:2] = self._av_base                                       # no-op iff dead, stop iff alive
+        av[:, 0:2] = self._av_base  # no-op iff dead, stop iff alive
         mv = self._terrain.free_moves(self.pos)
         mv &= self._alive_a4
         self._moves = mv
         av[:, 2:6] = mv
         att = self._att[:A, A:]
         if self._fixed_slots:
-            av[:, N_BASIC_ACTIONS:] = att                                # attack implies seen
+            av[:, N_BASIC_ACTIONS:] = att  # attack implies seen
         else:
             av[:, N_BASIC_ACTIONS:] = self._att.ravel().take(self._slot_flat) & self._slot_valid
         return av
@@ -316,12 +337,23 @@ class CombatEnv(ArenaEnv):
         self._views.stale = True
 
     def _compute_obs(self) -> np.ndarray:
-        self.get_avail_actions()                                         # (sets self._moves)
+        self.get_avail_actions()  # (sets self._moves)
         if self._fixed_slots:
-            return self._views.obs(self._vis, self._att, self._dist, self._dx, self._dy,
-                                   self._moves, self.hp, self.pos)
-        return self._views.obs(self._vis, self._att, self._dist, self._dx, self._dy, self._moves,
-                               self.hp, self.pos, self._slot, self._slot_flat)
+            return self._views.obs(
+                self._vis, self._att, self._dist, self._dx, self._dy, self._moves, self.hp, self.pos
+            )
+        return self._views.obs(
+            self._vis,
+            self._att,
+            self._dist,
+            self._dx,
+            self._dy,
+            self._moves,
+            self.hp,
+            self.pos,
+            self._slot,
+            self._slot_flat,
+        )
 
     def _compute_state(self) -> np.ndarray:
         return self._views.state(self.hp, self.pos, self.t / self.episode_limit)

@@ -13,6 +13,7 @@ bit-identical to ``sim.make_env`` with the same seed; ``test/test_sim_vec_env.py
 every combat scenario, across resets. The layouts (obs / state gather tables, occupancy grids,
 sight-line pairs) are read from the single env's own objects, so they exist once.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -35,12 +36,12 @@ class CombatBatch:
         env = envs[0]
         self.envs = envs
         for e in envs:
-            e.sense_on_spawn = False             # the batch senses for its envs (load)
+            e.sense_on_spawn = False  # the batch senses for its envs (load)
         self.E = E = len(envs)
         u = env.units
         self.A = A = env.n_agents
         self.N = N = env.n_bodies
-        self.O = O = N - A
+        self.O = O = N - A  # noqa: E741 (the opponents count, beside E, A and N)
         self.dt = env.dt
         self.limit = env.episode_limit
         self.n_actions = env.n_actions
@@ -56,7 +57,7 @@ class CombatBatch:
         self._armed_oa = env._hostile_armed[A:, :A]
         self._damage = u.damage
         self._inv_health = 1.0 / u.health
-        self._act_vel = env._act_vel                                  # [A, n_actions, 2]
+        self._act_vel = env._act_vel  # [A, n_actions, 2]
         self._terrain = env._terrain
         self._sightlines = env._sightlines
         ai = env.opponents
@@ -64,7 +65,7 @@ class CombatBatch:
         self._steer = ai._steer
         self._ugv_o = ai._ugv
         self._speed_o = u.speed[A:, None]
-        self._kz = ai.kamikaze                                        # body indices
+        self._kz = ai.kamikaze  # body indices
         self._armed_opp = [e for e in range(O) if env._hostile_armed[A + e].any()]
         self._attacker_dmg = np.concatenate([u.damage[:A], u.damage[A:][self._armed_opp]])
         self._reward_scale = env._reward_scale
@@ -79,12 +80,12 @@ class CombatBatch:
         self._off = off
         L = off["size"]
         self._scratch = np.zeros((E, L), dtype=np.float32)
-        row0 = (np.arange(E) * L)
-        self._obs_gather = v._obs_gather[None] + row0[:, None, None]     # [E, A, obs_dim]
-        self._state_gather = v._state_gather[None] + row0[:, None]       # [E, S - 1]
+        row0 = np.arange(E) * L
+        self._obs_gather = v._obs_gather[None] + row0[:, None, None]  # [E, A, obs_dim]
+        self._state_gather = v._state_gather[None] + row0[:, None]  # [E, S - 1]
         self._row0 = row0
         self._enemy_cols = v._enemy_cols
-        self._slot_base = (np.arange(A) * N + A)[:, None]              # (i, A + slot) in an (A, N) ravel
+        self._slot_base = (np.arange(A) * N + A)[:, None]  # (i, A + slot) in an (A, N) ravel
         self._unit_const = v._unit_const
         self._inv_size = env._inv_size
         self.obs_dim = v.obs_dim
@@ -112,15 +113,22 @@ class CombatBatch:
         (or with differing body records) are stepped one by one."""
         arenas = [env.arena for env in self.envs]
         slots = arenas[0].record_slots()
-        same = all(all(np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y
-                       for x, y in zip(a.record_slots(), slots)) for a in arenas)
+        same = all(
+            all(
+                np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y
+                for x, y in zip(a.record_slots(), slots)
+            )
+            for a in arenas
+        )
         self._handles = None
         if not same or not all(a._fast for a in arenas):
             return
         n_rec = arenas[0]._n_rec
         self._vel_rec = np.zeros((self.E, 2 * n_rec + 2))
         self._pos_rec = np.zeros((self.E, 2 * n_rec + 2))
-        self._handles = [a.bind_batch(self._vel_rec[e], self._pos_rec[e]) for e, a in enumerate(arenas)]
+        self._handles = [
+            a.bind_batch(self._vel_rec[e], self._pos_rec[e]) for e, a in enumerate(arenas)
+        ]
         self._rec_robot, self._rec_index, self._prefix = slots
         self._n_rec = n_rec
         self._substeps = arenas[0].substeps
@@ -129,14 +137,16 @@ class CombatBatch:
         """Command velocities [M, N, 2] to the arenas of ``rows`` for one env step; returns their
         new positions [M, N, 2]."""
         if self._handles is None:
-            return np.stack([self.envs[e].arena.step(vel[k], self.dt) for k, e in enumerate(rows.tolist())])
+            return np.stack(
+                [self.envs[e].arena.step(vel[k], self.dt) for k, e in enumerate(rows.tolist())]
+            )
         M, N, n2 = len(rows), self.N, 2 * self._n_rec
         full = M == self.E
         if self._prefix:
             if full:
-                self._vel_rec[:, :2 * N] = vel.reshape(M, 2 * N)
+                self._vel_rec[:, : 2 * N] = vel.reshape(M, 2 * N)
             else:
-                self._vel_rec[rows, :2 * N] = vel.reshape(M, 2 * N)
+                self._vel_rec[rows, : 2 * N] = vel.reshape(M, 2 * N)
         else:
             V = self._vel_rec[:, :n2].reshape(self.E, self._n_rec, 2)
             V[rows[:, None], self._rec_robot] = vel[:, self._rec_index]
@@ -144,7 +154,7 @@ class CombatBatch:
         step_arenas(h if full else [h[e] for e in rows.tolist()], self._substeps, self.dt)
         P = self._pos_rec if full else self._pos_rec[rows]
         if self._prefix:
-            return P[:, :2 * N].reshape(M, N, 2).copy()
+            return P[:, : 2 * N].reshape(M, N, 2).copy()
         out = np.empty((M, N, 2))
         out[:, self._rec_index] = P[:, :n2].reshape(M, self._n_rec, 2)[:, self._rec_robot]
         return out
@@ -167,12 +177,12 @@ class CombatBatch:
         A = self.A
         pos, alive = self.pos[rows], self.alive[rows]
         x, y = pos[..., 0], pos[..., 1]
-        dx = x[:, None, :] - x[:, :A, None]                           # [M, A, N]: x_j - x_i
+        dx = x[:, None, :] - x[:, :A, None]  # [M, A, N]: x_j - x_i
         dy = y[:, None, :] - y[:, :A, None]
         dist = np.hypot(dx, dy)
         pair = self._noeye_a & alive[:, :A, None] & alive[:, None, :]
         if self._sightlines is not None:
-            pair &= self._clear(pos)                                  # symmetric, like pair
+            pair &= self._clear(pos)  # symmetric, like pair
         vis = dist <= self._sight_a
         vis &= pair
         att = dist <= self._reach_a
@@ -190,7 +200,7 @@ class CombatBatch:
         self.dist_oa[rows], self.att_oa[rows] = dist_oa, att_oa
         if not self.fixed_slots:
             key = np.where(vis[:, :, A:], dist[:, :, A:], np.inf)
-            order = np.argsort(key, axis=2, kind="stable")[:, :, :self.k]
+            order = np.argsort(key, axis=2, kind="stable")[:, :, : self.k]
             self.slot[rows] = order
             self.slot_valid[rows] = np.take_along_axis(vis[:, :, A:], order, axis=2)
 
@@ -200,23 +210,27 @@ class CombatBatch:
         sl = self._sightlines
         M, A, N = len(pos), self.A, self.N
         clear = np.ones((M, A, N), dtype=bool)
-        g = pos[:, sl._ground]                                        # [M, G, 2]
+        g = pos[:, sl._ground]  # [M, G, 2]
         lo, hi = g.min(axis=1), g.max(axis=1)
         b = self._terrain.arena.boxes
-        meet = ((b[:, 0] <= hi[:, 0:1]) & (b[:, 2] >= lo[:, 0:1])
-                & (b[:, 1] <= hi[:, 1:2]) & (b[:, 3] >= lo[:, 1:2])).any(axis=1)
+        meet = (
+            (b[:, 0] <= hi[:, 0:1])
+            & (b[:, 2] >= lo[:, 0:1])
+            & (b[:, 1] <= hi[:, 1:2])
+            & (b[:, 3] >= lo[:, 1:2])
+        ).any(axis=1)
         rows = np.flatnonzero(meet)
         if len(rows):
             p = pos[rows]
-            pi = p[:, sl._i][:, :, None, :]                           # [R, P, 1, 2]
+            pi = p[:, sl._i][:, :, None, :]  # [R, P, 1, 2]
             inv = 1.0 / (p[:, sl._j][:, :, None, :] - pi + 1e-12)
-            t1 = (sl._box_lo - pi) * inv                              # [R, P, B, 2]
+            t1 = (sl._box_lo - pi) * inv  # [R, P, B, 2]
             t2 = (sl._box_hi - pi) * inv
             near = np.minimum(t1, t2)
             far = np.maximum(t1, t2)
             t_in = np.maximum(np.maximum(near[..., 0], near[..., 1]), 0.0)
             t_out = np.minimum(np.minimum(far[..., 0], far[..., 1]), 1.0)
-            c = (t_out < t_in).all(axis=2)                            # [R, P]
+            c = (t_out < t_in).all(axis=2)  # [R, P]
             li, lj = sl._i, sl._j
             r = rows[:, None]
             clear[r, li, lj] = c
@@ -242,10 +256,10 @@ class CombatBatch:
         j = np.where(eng, actions - N_BASIC_ACTIONS, 0)
         if not self.fixed_slots:
             j = self.slot[rows][m[:, None], np.arange(A), j]
-        tgt_a = np.where(eng, A + j, N)                               # [M, A]
+        tgt_a = np.where(eng, A + j, N)  # [M, A]
         dmg = self._damage
         # np.add.at adds in index order: attacker by attacker, as the single env's loop
-        tgt = np.concatenate([tgt_a, fire_t[:, self._armed_opp]], axis=1).T          # [attackers, M]
+        tgt = np.concatenate([tgt_a, fire_t[:, self._armed_opp]], axis=1).T  # [attackers, M]
         taken = np.zeros((M, N + 1))
         np.add.at(taken, (np.broadcast_to(m, tgt.shape), tgt), self._attacker_dmg[:, None])
         taken = taken[:, :N]
@@ -259,7 +273,7 @@ class CombatBatch:
         dealt = np.where(eng, share * lost * self._inv_health[tc], 0.0)
         kills = np.where(eng & killed[mc, tc], share, 0.0)
         alive = alive0 & ~killed
-        vel = np.concatenate([self._act_vel[np.arange(A), actions], vel_o], axis=1)   # [M, N, 2]
+        vel = np.concatenate([self._act_vel[np.arange(A), actions], vel_o], axis=1)  # [M, N, 2]
         vel[killed] = 0.0
         # physics: each env's own pymunk space
         self._disable(rows, killed)
@@ -274,24 +288,30 @@ class CombatBatch:
         n_e = alive[:, A:].sum(axis=1)
         won = (n_e == 0) & (n_a > 0)
         # extrinsic reward: enemy damage by attacks + kill bonus + win bonus, scaled
-        lost_e = np.ascontiguousarray((hp0 - hp1)[:, A:].T)           # [O, M]: sum in body order
-        raw = lost_e.sum(axis=0) + self._kill_bonus * killed[:, A:].sum(axis=1) + self._win_bonus * won
+        lost_e = np.ascontiguousarray((hp0 - hp1)[:, A:].T)  # [O, M]: sum in body order
+        raw = (
+            lost_e.sum(axis=0)
+            + self._kill_bonus * killed[:, A:].sum(axis=1)
+            + self._win_bonus * won
+        )
         reward = raw * self._reward_scale
         # utilities (CombatEnv._team_utilities): team share, safety, damage dealt, kills
         a0 = alive0[:, :A]
-        safety = ((hp[:, :A] - hp0[:, :A]) * self._inv_health[:A]
-                  - np.where(alive[:, :A], 0.0, self._death_penalty))
+        safety = (hp[:, :A] - hp0[:, :A]) * self._inv_health[:A] - np.where(
+            alive[:, :A], 0.0, self._death_penalty
+        )
         share_r = np.broadcast_to((reward / A)[:, None], (M, A))
         util = np.where(a0[..., None], np.stack([share_r, safety, dealt, kills], axis=-1), 0.0)
         outcome = (n_e == 0) | (n_a == 0)
         return reward, outcome, won, util, self.O - n_e, A - n_a
 
-    def _opponents(self, rows: np.ndarray, alive: np.ndarray,
-                   pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _opponents(
+        self, rows: np.ndarray, alive: np.ndarray, pos: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The attack-move AI (AttackMove.act / act_small) for ``rows``: each opponent's target
         (agent index, or N: none) [M, O] and its velocity [M, O, 2]; updates its memory."""
         A, N = self.A, self.N
-        att = self.att_oa[rows]                                       # [M, O, A]
+        att = self.att_oa[rows]  # [M, O, A]
         live_a = alive[:, :A]
         n_live = live_a.sum(axis=1)
         anyone = n_live > 0
@@ -301,18 +321,21 @@ class CombatBatch:
         keep = (cur >= 0) & att[np.arange(M)[:, None], np.arange(self.O), np.maximum(cur, 0)]
         nearest = np.argmin(np.where(att, self.dist_oa[rows], np.inf), axis=2)
         new_t = np.where(keep, cur, np.where(has & (cur < 0), nearest, -1))
-        new_t = np.where(anyone[:, None], new_t, cur)                 # nobody to fight: unchanged
+        new_t = np.where(anyone[:, None], new_t, cur)  # nobody to fight: unchanged
         self.target[rows] = new_t
         fire_t = np.where((new_t >= 0) & anyone[:, None], new_t, N)
         # attack-move toward the centre of the live agents (kamikazes: the k-th live drone
         # rushes live agent k mod n)
-        cen = np.where(live_a[..., None], pos[:, :A], 0.0).sum(axis=1) / np.maximum(n_live, 1)[:, None]
-        dv = cen[:, None, :] - pos[:, A:]                             # [M, O, 2]
+        cen = (
+            np.where(live_a[..., None], pos[:, :A], 0.0).sum(axis=1)
+            / np.maximum(n_live, 1)[:, None]
+        )
+        dv = cen[:, None, :] - pos[:, A:]  # [M, O, 2]
         if len(self._kz):
             kz = self._kz
             lkz = alive[:, kz]
             rank = np.cumsum(lkz, axis=1) - 1
-            order = np.argsort(~live_a, axis=1, kind="stable")        # live agents first
+            order = np.argsort(~live_a, axis=1, kind="stable")  # live agents first
             tgt = np.take_along_axis(order, rank % np.maximum(n_live, 1)[:, None], axis=1)
             rush = np.take_along_axis(pos, tgt[..., None], axis=1) - pos[:, kz]
             dv[:, kz - A] = np.where(lkz[..., None], rush, dv[:, kz - A])
@@ -329,8 +352,9 @@ class CombatBatch:
         vel = np.where(movers[..., None], dirs * self._speed_o, 0.0)
         return fire_t, vel
 
-    def _detonate(self, rows: np.ndarray, pos: np.ndarray, hp: np.ndarray,
-                  alive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _detonate(
+        self, rows: np.ndarray, pos: np.ndarray, hp: np.ndarray, alive: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Kamikazes in trigger reach of a live agent blow up (CombatEnv._detonate)."""
         A = self.A
         kz = self._kz
@@ -339,12 +363,12 @@ class CombatBatch:
         pe, pk = np.nonzero(alive[:, kz] & alive[:, :A].any(axis=1)[:, None])
         if len(pe) == 0:
             return hp, alive
-        b = kz[pk]                                                    # body index of each pair
-        live = alive[pe, :A]                                          # [P, A]
-        d = pos[pe, :A, :] - pos[pe, b][:, None, :]                   # [P, A, 2]
-        dist = np.sqrt(np.einsum("...i,...i->...", d, d))             # [P, A]
+        b = kz[pk]  # body index of each pair
+        live = alive[pe, :A]  # [P, A]
+        d = pos[pe, :A, :] - pos[pe, b][:, None, :]  # [P, A, 2]
+        dist = np.sqrt(np.einsum("...i,...i->...", d, d))  # [P, A]
         edge = dist - u.radius[b][:, None] - u.radius[None, :A]
-        trig = ((edge <= u.reach[b][:, None]) & live).any(axis=1)     # [P]
+        trig = ((edge <= u.reach[b][:, None]) & live).any(axis=1)  # [P]
         if not trig.any():
             return hp, alive
         boom = np.zeros((len(pos), len(kz)), dtype=bool)
@@ -352,7 +376,7 @@ class CombatBatch:
         hit = (dist <= u.splash[b][:, None]) & live & trig[:, None]
         splash = np.zeros((len(pos), len(kz), A))
         splash[pe, pk] = hit * u.damage[b][:, None]
-        splash = splash.sum(axis=1)                                   # [M, A]: drones in body order
+        splash = splash.sum(axis=1)  # [M, A]: drones in body order
         hp = hp.copy()
         hp[:, :A] = np.maximum(hp[:, :A] - splash, 0.0)
         hp[:, kz] = np.where(boom, 0.0, hp[:, kz])
@@ -388,8 +412,9 @@ class CombatBatch:
             av[..., N_BASIC_ACTIONS:] = att[:, :, A:]
         else:
             slot = self.slot[rows]
-            av[..., N_BASIC_ACTIONS:] = (np.take_along_axis(att[:, :, A:], slot, axis=2)
-                                         & self.slot_valid[rows])
+            av[..., N_BASIC_ACTIONS:] = (
+                np.take_along_axis(att[:, :, A:], slot, axis=2) & self.slot_valid[rows]
+            )
         # the scratch planes of every env
         S = self._scratch[:M]
         off = self._off
@@ -397,8 +422,13 @@ class CombatBatch:
 
         def plane(name: str, n: int = 1) -> np.ndarray:
             o = off[name]
-            return S[:, o:o + n * AN].reshape(M, n, A, N) if n > 1 else S[:, o:o + AN].reshape(M, A, N)
-        S[:, off["moves"]:off["vis"]] = moves.reshape(M, 4 * A)
+            return (
+                S[:, o : o + n * AN].reshape(M, n, A, N)
+                if n > 1
+                else S[:, o : o + AN].reshape(M, A, N)
+            )
+
+        S[:, off["moves"] : off["vis"]] = moves.reshape(M, 4 * A)
         s_vis = plane("vis")
         s_vis[...] = vis
         plane("att")[...] = att
@@ -408,20 +438,25 @@ class CombatBatch:
         np.multiply(self.dy[rows], inv, out=plane("dy"))
         geo = plane("dist", 3)
         geo *= s_vis[:, None]
-        U = S[:, off["units"]:off["units"] + 6 * N].reshape(M, 6, N)
+        U = S[:, off["units"] : off["units"] + 6 * N].reshape(M, 6, N)
         np.multiply(hp, self._inv_health * alive, out=U[:, 0])
-        np.multiply(pos.transpose(0, 2, 1), self._inv_size[:, None] * alive[:, None, :], out=U[:, 3:5])
+        np.multiply(
+            pos.transpose(0, 2, 1), self._inv_size[:, None] * alive[:, None, :], out=U[:, 3:5]
+        )
         np.multiply(self._unit_const[1:3], alive[:, None, :], out=U[:, 1:3])
-        np.multiply(self._unit_const[5], alive, out=U[:, 5])         # battery 1 (combat)
+        np.multiply(self._unit_const[5], alive, out=U[:, 5])  # battery 1 (combat)
         np.multiply(s_vis, U[:, 0:1], out=plane("hp"))
         flat = self._scratch.reshape(-1)
         g = self._obs_gather[:M]
         if not self.fixed_slots:
             g = g.copy()
             slot = self.slot[rows]
-            g[:, :, self._enemy_cols] = (slot[..., None] + self._slot_base[None, :, :, None]
-                                         + self._v._enemy_base[slot + A]
-                                         + self._row0[:M, None, None, None]).reshape(M, A, -1)
+            g[:, :, self._enemy_cols] = (
+                slot[..., None]
+                + self._slot_base[None, :, :, None]
+                + self._v._enemy_base[slot + A]
+                + self._row0[:M, None, None, None]
+            ).reshape(M, A, -1)
         obs = flat.take(g)
         st = np.empty((M, self.state_dim), dtype=np.float32)
         st[:, :-1] = flat.take(self._state_gather[:M])

@@ -14,6 +14,7 @@ The scratch is a flat vector of contiguous planes (only the gathered copies are 
   (zeros for the dead) | one 0.0
 ugv / uav of a seen unit = its visible flag (or the 0.0 cell), so they need no plane.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -25,19 +26,42 @@ from sim.scenarios.base import UnitTable
 class CombatViews:
     """Builds combat obs (A, obs_dim) and state (state_dim,) from the env's pairwise geometry."""
 
-    def __init__(self, units: UnitTable, n_agents: int, n_slots: int, others: np.ndarray,
-                 kind_onehot: np.ndarray, inv_size: np.ndarray) -> None:
+    def __init__(
+        self,
+        units: UnitTable,
+        n_agents: int,
+        n_slots: int,
+        others: np.ndarray,
+        kind_onehot: np.ndarray,
+        inv_size: np.ndarray,
+    ) -> None:
         A, N, k = n_agents, units.n, n_slots
         self.n_agents = A
         self.obs_dim = 4 + 8 * k + 7 * (A - 1) + 6
         AN = A * N
-        o_mv, o_vis, o_att, o_dist, o_dx, o_dy, o_hp = 0, 4 * A, 4 * A + AN, 4 * A + 2 * AN, \
-            4 * A + 3 * AN, 4 * A + 4 * AN, 4 * A + 5 * AN
-        o_zplane = 4 * A + 6 * AN                   # (A, N) of zeros, never written
+        o_mv, o_vis, o_att, o_dist, o_dx, o_dy, o_hp = (
+            0,
+            4 * A,
+            4 * A + AN,
+            4 * A + 2 * AN,
+            4 * A + 3 * AN,
+            4 * A + 4 * AN,
+            4 * A + 5 * AN,
+        )
+        o_zplane = 4 * A + 6 * AN  # (A, N) of zeros, never written
         o_u = o_zplane + AN
         o_zero = o_u + 6 * N
-        self.offsets = {"moves": o_mv, "vis": o_vis, "att": o_att, "dist": o_dist, "dx": o_dx,
-                        "dy": o_dy, "hp": o_hp, "units": o_u, "size": o_zero + 1}
+        self.offsets = {
+            "moves": o_mv,
+            "vis": o_vis,
+            "att": o_att,
+            "dist": o_dist,
+            "dx": o_dx,
+            "dy": o_dy,
+            "hp": o_hp,
+            "units": o_u,
+            "size": o_zero + 1,
+        }
         """where each plane starts in the scratch (and its size): for the batched views"""
         S = np.zeros(o_zero + 1, dtype=np.float32)
         self._scratch = S
@@ -84,22 +108,25 @@ class CombatViews:
         enemies = np.broadcast_to(A + np.arange(k), (A, k))
         g[:, self._enemy_cols] = unit_block(enemies, enemy_feats).reshape(A, -1)
         o = 4 + 8 * k
-        g[:, o:o + 7 * (A - 1)] = unit_block(others, ally_feats).reshape(A, -1)
+        g[:, o : o + 7 * (A - 1)] = unit_block(others, ally_feats).reshape(A, -1)
         # unit rows: health, ugv, uav, x/W, y/H, battery; own / state order: health, x, y,
         # battery, ugv, uav
         own = np.array([0, 3, 4, 5, 1, 2])
-        g[:, o + 7 * (A - 1):] = o_u + own * N + i_
+        g[:, o + 7 * (A - 1) :] = o_u + own * N + i_
         self._obs_gather = g
-        self._state_gather = np.concatenate([(o_u + own * N + np.arange(A)[:, None]).ravel(),
-                                             (o_u + np.array([0, 3, 4, 1, 2]) * N
-                                              + np.arange(A, N)[:, None]).ravel()]).astype(np.intp)
+        self._state_gather = np.concatenate(
+            [
+                (o_u + own * N + np.arange(A)[:, None]).ravel(),
+                (o_u + np.array([0, 3, 4, 1, 2]) * N + np.arange(A, N)[:, None]).ravel(),
+            ]
+        ).astype(np.intp)
         self.state_dim = len(self._state_gather) + 1
         isa = (1.0 / units.sight[:A]).astype(np.float32).astype(np.float64)
         self._inv_sight_full = np.ascontiguousarray(np.broadcast_to(isa[:, None], (A, N)))
         u0 = np.zeros((6, N))
         u0[1:3] = kind_onehot.T
         u0[5] = 1.0
-        self._unit_const = u0                       # ugv, uav, battery rows (before alive mask)
+        self._unit_const = u0  # ugv, uav, battery rows (before alive mask)
         self._inv_health = 1.0 / units.health
         self._inv_size = inv_size
         self.stale = True
@@ -107,11 +134,11 @@ class CombatViews:
 
     def alive_changed(self, alive: np.ndarray, battery: np.ndarray) -> None:
         """Per-unit rows that only change when someone dies (or at spawn)."""
-        self._inv_health_alive = self._inv_health * alive                # dead -> health 0
-        self._inv_size_alive = self._inv_size[:, None] * alive           # (2, N), dead -> x, y 0
-        np.multiply(self._unit_const[1:3], alive, out=self._s_u[1:3])    # ugv, uav
+        self._inv_health_alive = self._inv_health * alive  # dead -> health 0
+        self._inv_size_alive = self._inv_size[:, None] * alive  # (2, N), dead -> x, y 0
+        np.multiply(self._unit_const[1:3], alive, out=self._s_u[1:3])  # ugv, uav
         bat = self._unit_const[5].copy()
-        bat[:self.n_agents] = battery
+        bat[: self.n_agents] = battery
         np.multiply(bat, alive, out=self._s_u[5])
 
     def _unit_rows(self, hp: np.ndarray, pos: np.ndarray) -> np.ndarray:
@@ -123,9 +150,19 @@ class CombatViews:
             self.stale = False
         return U
 
-    def obs(self, vis: np.ndarray, att: np.ndarray, dist: np.ndarray, dx: np.ndarray,
-            dy: np.ndarray, moves: np.ndarray, hp: np.ndarray, pos: np.ndarray,
-            slot: np.ndarray | None = None, slot_flat: np.ndarray | None = None) -> np.ndarray:
+    def obs(
+        self,
+        vis: np.ndarray,
+        att: np.ndarray,
+        dist: np.ndarray,
+        dx: np.ndarray,
+        dy: np.ndarray,
+        moves: np.ndarray,
+        hp: np.ndarray,
+        pos: np.ndarray,
+        slot: np.ndarray | None = None,
+        slot_flat: np.ndarray | None = None,
+    ) -> np.ndarray:
         """float32 (A, obs_dim) from the (N, N) pair planes, free moves (A, 4), health and
         positions. ``slot`` (A, k) / ``slot_flat``: the enemy in each slot and its (i, A + slot)
         cell in an (N, N) ravel, when slots are nearest-first (None: slot j is enemy j)."""
@@ -145,7 +182,9 @@ class CombatViews:
             g = self._obs_gather
         else:
             g = self._obs_gather.copy()
-            g[:, self._enemy_cols] = (slot_flat[:, :, None] + self._enemy_base[slot + A]).reshape(A, -1)
+            g[:, self._enemy_cols] = (slot_flat[:, :, None] + self._enemy_base[slot + A]).reshape(
+                A, -1
+            )
         return self._scratch.take(g)
 
     def state(self, hp: np.ndarray, pos: np.ndarray, t_frac: float) -> np.ndarray:

@@ -5,6 +5,7 @@ Point queries in a step's hot path go through precomputed occupancy grids (``Are
 one per class of robot: ground or aerial, and body radius), so any number of probes costs one
 fancy-index lookup.
 """
+
 from __future__ import annotations
 
 from functools import cached_property
@@ -35,17 +36,25 @@ class Terrain:
     (``step_len``) plus its radius. Robots ``0..n_agents-1`` take compass moves.
     """
 
-    def __init__(self, arena: Arena, ground: np.ndarray, radius: np.ndarray, step_len: np.ndarray,
-                 n_agents: int) -> None:
+    def __init__(
+        self,
+        arena: Arena,
+        ground: np.ndarray,
+        radius: np.ndarray,
+        step_len: np.ndarray,
+        n_agents: int,
+    ) -> None:
         self.arena = arena
         self.has_obstacles = len(arena.boxes) > 0
         keys = sorted({(bool(g), float(r)) for g, r in zip(ground, radius)})
-        self.grids = np.stack([arena.occupancy_grid(r, obstacles=g) for g, r in keys])   # (G, nx, ny)
+        self.grids = np.stack(
+            [arena.occupancy_grid(r, obstacles=g) for g, r in keys]
+        )  # (G, nx, ny)
         self.gid = np.array([keys.index((bool(g), float(r))) for g, r in zip(ground, radius)])
         self.look = step_len + radius
         self._n_agents = n_agents
         self._gid_a = self.gid[:n_agents, None]
-        self._move_off = MOVE_DIRS[None] * step_len[:n_agents, None, None]            # (A, 4, 2)
+        self._move_off = MOVE_DIRS[None] * step_len[:n_agents, None, None]  # (A, 4, 2)
 
     def free(self, idx: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """(M, C) bool: candidate points ``pts`` (M, C, 2) of robots ``idx`` (M,) are free for them."""
@@ -55,7 +64,7 @@ class Terrain:
     def free_moves(self, pos: np.ndarray) -> np.ndarray:
         """(..., A, 4) bool: one step north / south / east / west is free for each agent, from the
         positions ``pos`` (..., n, 2) of every robot (leading axes: a batch of envs)."""
-        ix, iy = self.arena.cells(pos[..., :self._n_agents, None, :] + self._move_off)
+        ix, iy = self.arena.cells(pos[..., : self._n_agents, None, :] + self._move_off)
         return self.grids[self._gid_a, ix, iy]
 
     def steer(self, idx: np.ndarray, pos: np.ndarray, dirs: np.ndarray) -> np.ndarray:
@@ -72,7 +81,7 @@ class Terrain:
         cand = steer_candidates(dirs[b])
         free = self.free(idx[b], pos[b][:, None, :] + cand * look[b][:, None, None])
         out = dirs.copy()
-        out[b] = cand[np.arange(len(b)), np.argmax(free, axis=1)]    # all blocked -> straight on
+        out[b] = cand[np.arange(len(b)), np.argmax(free, axis=1)]  # all blocked -> straight on
         return out
 
     def steer_one(self, i: int, px: float, py: float, dx: float, dy: float) -> tuple[float, float]:
@@ -113,13 +122,13 @@ class GroundSightlines:
         g = np.flatnonzero(ground)
         self._ground = g.tolist()
         iu, ju = np.triu_indices(len(g), k=1)
-        keep = g[iu] < n_agents                       # opponent-opponent sight is never used
+        keep = g[iu] < n_agents  # opponent-opponent sight is never used
         li, lj = g[iu][keep], g[ju][keep]
         self._i, self._j = li, lj
         self._ij = (np.concatenate((li, lj)), np.concatenate((lj, li)))
         b = arena.boxes
         self._box_list = [tuple(r) for r in b.tolist()]
-        self._box_lo = b[None, :, 0:2]                              # (1, B, 2)
+        self._box_lo = b[None, :, 0:2]  # (1, B, 2)
         self._box_hi = b[None, :, 2:4]
         self.needed = len(g) > 1 and len(b) > 0 and len(li) > 0
 
@@ -136,12 +145,12 @@ class GroundSightlines:
         else:
             return
         pi = p[self._i][:, None, :]
-        inv = 1.0 / (p[self._j][:, None, :] - pi + 1e-12)            # (P, 1, 2) pairs i < j
-        t1 = (self._box_lo - pi) * inv                                # (P, B, 2) slab crossings
+        inv = 1.0 / (p[self._j][:, None, :] - pi + 1e-12)  # (P, 1, 2) pairs i < j
+        t1 = (self._box_lo - pi) * inv  # (P, B, 2) slab crossings
         t2 = (self._box_hi - pi) * inv
         near = np.minimum(t1, t2)
         far = np.maximum(t1, t2)
-        t_in = np.maximum(np.maximum(near[..., 0], near[..., 1]), 0.0)   # entry into box (P, B)
-        t_out = np.minimum(np.minimum(far[..., 0], far[..., 1]), 1.0)    # exit
+        t_in = np.maximum(np.maximum(near[..., 0], near[..., 1]), 0.0)  # entry into box (P, B)
+        t_out = np.minimum(np.minimum(far[..., 0], far[..., 1]), 1.0)  # exit
         clear = (t_out < t_in).all(axis=1)
         vis[self._ij] &= np.concatenate((clear, clear))

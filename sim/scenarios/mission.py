@@ -13,6 +13,7 @@
 - Reward (scaled so the episode max is ``max_reward``): ``discover_bonus`` per target found,
   ``kill_bonus`` per target rescued, ``win_bonus`` when all are rescued.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -50,13 +51,15 @@ class CooperativeMission(ArenaEnv):
         self._station = np.array(self.mission.station, dtype=np.float64)
         rw = self.config.reward
         T = self.mission.n_targets
-        self._reward_scale = rw.max_reward / (T * (rw.discover_bonus + rw.kill_bonus) + rw.win_bonus)
+        self._reward_scale = rw.max_reward / (
+            T * (rw.discover_bonus + rw.kill_bonus) + rw.win_bonus
+        )
         self._discover_range = np.where(self._is_ugv, self.mission.ugv_discover_range, u.sight[:A])
         self._terrain = Terrain(self.arena, self._is_ugv, u.radius, self._step_len, A)
         self._step_len_list = self._step_len.tolist()
         self._ground_los = bool(self._is_ugv.any() and len(self.arena.boxes))
         self._radius_col = u.radius[:A, None]
-        self._move_dirs = [(0.0, 0.0)] * self.n_actions                # action id -> direction
+        self._move_dirs = [(0.0, 0.0)] * self.n_actions  # action id -> direction
         for k, d in enumerate(MOVE_DIRS.tolist()):
             self._move_dirs[2 + k] = tuple(d)
         self._is_ugv_list = self._is_ugv.tolist()
@@ -98,7 +101,7 @@ class CooperativeMission(ArenaEnv):
         p = self.pos
         self._d = p[None, :, :] - p[:, None, :]
         self._dist = np.sqrt(self._d[..., 0] ** 2 + self._d[..., 1] ** 2)
-        self._td = self.targets[None, :, :] - p[:, None, :]                # (A, T, 2)
+        self._td = self.targets[None, :, :] - p[:, None, :]  # (A, T, 2)
         self._tdist = np.sqrt(self._td[..., 0] ** 2 + self._td[..., 1] ** 2)
         los = np.ones(self._tdist.shape, dtype=bool)
         if self._ground_los:
@@ -112,7 +115,7 @@ class CooperativeMission(ArenaEnv):
                 los[ii, jj] = self.arena.segments_clear(p[ii], self.targets[jj])
         self._tlos = los
         reach = (self._tdist - self._radius_col) <= self.mission.rescue_radius
-        reach &= self._ugv_alive                       # == & is_ugv & alive
+        reach &= self._ugv_alive  # == & is_ugv & alive
         self._reach = reach
 
     def _discover(self) -> np.ndarray:
@@ -153,7 +156,7 @@ class CooperativeMission(ArenaEnv):
             dvx, dvy = td[i][j]
             dd = max(tdist[i][j], 1e-9)
             dx, dy = dvx / dd, dvy / dd
-            if dd < step_len[i]:                 # do not overshoot the target
+            if dd < step_len[i]:  # do not overshoot the target
                 f = dd / step_len[i]
                 dx, dy = dx * f, dy * f
             dirs[i] = (dx, dy)
@@ -161,7 +164,7 @@ class CooperativeMission(ArenaEnv):
         if ground and self._terrain.has_obstacles:
             idx = np.array(ground)
             d = np.array([dirs[i] for i in ground])
-            norm = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]   # steer keeps the length
+            norm = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]  # steer keeps the length
             steered = (self._terrain.steer(idx, self.pos[idx], d / norm) * norm).tolist()
             for i, s in zip(ground, steered):
                 dirs[i] = s
@@ -218,18 +221,20 @@ class CooperativeMission(ArenaEnv):
         n_disc = float(new_seen.any(axis=0).sum()) if any_seen else 0.0
         won = bool(self.rescued.all())
         rw = self.config.reward
-        reward = (rw.discover_bonus * n_disc + rw.kill_bonus * n_resc
-                  + (rw.win_bonus if won else 0.0)) * self._reward_scale
+        reward = (
+            rw.discover_bonus * n_disc + rw.kill_bonus * n_resc + (rw.win_bonus if won else 0.0)
+        ) * self._reward_scale
         if any_seen or any_reach:
             disc_credit = (new_seen / np.maximum(new_seen.sum(axis=0), 1)).sum(axis=1)
             resc_credit = (reach / np.maximum(reach.sum(axis=0), 1)).sum(axis=1)
             progress = ((disc_credit + resc_credit) / T).tolist()
         else:
-            progress = [0.0] * A                    # == (0.0 + 0.0) / T
+            progress = [0.0] * A  # == (0.0 + 0.0) / T
         return reward, won, progress
 
-    def _team_utilities(self, reward: float, alive0: list, alive1: list, bat0: list, bat1: list,
-                        progress: list) -> np.ndarray:
+    def _team_utilities(
+        self, reward: float, alive0: list, alive1: list, bat0: list, bat1: list, progress: list
+    ) -> np.ndarray:
         """Raw need utilities (A, n_needs): team share, safety (death penalty when the battery
         runs flat), energy (the reduction of the battery drive max(0, reserve - b); reserve 1:
         the battery change), progress; agents dead before the step get zeros."""
@@ -242,7 +247,7 @@ class CooperativeMission(ArenaEnv):
         for i in range(A):
             if alive0[i]:
                 if res >= 1.0:
-                    energy = bat1[i] - bat0[i]     # D(b0) - D(b1) for D(b) = 1 - b, as the old floats
+                    energy = bat1[i] - bat0[i]  # D(b0) - D(b1) for D(b) = 1 - b, as the old floats
                 else:
                     energy = max(0.0, res - bat0[i]) - max(0.0, res - bat1[i])
                 util += (share, dp * (0.0 if alive1[i] else 1.0), energy, progress[i])
@@ -272,51 +277,99 @@ class CooperativeMission(ArenaEnv):
     # step; only the gathered copy is handed out); a dead agent's row gathers the 0.0 cell.
     def _build_obs_gather(self) -> None:
         A, T = self.n_agents, self.mission.n_targets
-        sizes = [("mv", 4 * A), ("known", T), ("resc", T), ("rp", A * T), ("td", A * T),
-                 ("tx", A * T), ("ty", A * T), ("alive", A), ("ad", A * A), ("ax", A * A),
-                 ("ay", A * A), ("bat", A), ("kind", 2 * A), ("xy", 2 * A), ("obat", A),
-                 ("okind", 2 * A), ("st", A), ("sx", A), ("sy", A), ("zero", 1)]
+        sizes = [
+            ("mv", 4 * A),
+            ("known", T),
+            ("resc", T),
+            ("rp", A * T),
+            ("td", A * T),
+            ("tx", A * T),
+            ("ty", A * T),
+            ("alive", A),
+            ("ad", A * A),
+            ("ax", A * A),
+            ("ay", A * A),
+            ("bat", A),
+            ("kind", 2 * A),
+            ("xy", 2 * A),
+            ("obat", A),
+            ("okind", 2 * A),
+            ("st", A),
+            ("sx", A),
+            ("sy", A),
+            ("zero", 1),
+        ]
         off, o = {}, 0
         for name, n in sizes:
             off[name] = o
             o += n
         S = np.zeros(o, dtype=np.float32)
-        v = {name: S[off[name]:off[name] + n] for name, n in sizes}
+        v = {name: S[off[name] : off[name] + n] for name, n in sizes}
         self._o_mv = v["mv"].reshape(A, 4)
         self._o_known, self._o_resc = v["known"], v["resc"]
         self._o_rp = v["rp"].reshape(A, T)
         self._o_td, self._o_tx, self._o_ty = (v[k].reshape(A, T) for k in ("td", "tx", "ty"))
         self._o_alive = v["alive"]
         self._o_ad, self._o_ax, self._o_ay = (v[k].reshape(A, A) for k in ("ad", "ax", "ay"))
-        self._o_pair3 = S[off["ad"]:off["ad"] + 3 * A * A].reshape(3, A, A)
+        self._o_pair3 = S[off["ad"] : off["ad"] + 3 * A * A].reshape(3, A, A)
         self._o_bat, self._o_kind = v["bat"], v["kind"].reshape(2, A)
         self._o_xy, self._o_obat = v["xy"].reshape(2, A), v["obat"]
-        v["okind"].reshape(2, A)[...] = self._kind_onehot[:A].T        # constant
+        v["okind"].reshape(2, A)[...] = self._kind_onehot[:A].T  # constant
         self._o_st, self._o_sx, self._o_sy = v["st"], v["sx"], v["sy"]
         self._o_scratch = S
         self._o_zero = off["zero"]
         i_ = np.arange(A)[:, None]
         j_ = np.arange(T)[None, :]
-        tcols = np.stack(np.broadcast_arrays(off["known"] + j_, off["resc"] + j_, off["rp"] + i_ * T + j_,
-                                             off["td"] + i_ * T + j_, off["tx"] + i_ * T + j_,
-                                             off["ty"] + i_ * T + j_), axis=-1).reshape(A, -1)
+        tcols = np.stack(
+            np.broadcast_arrays(
+                off["known"] + j_,
+                off["resc"] + j_,
+                off["rp"] + i_ * T + j_,
+                off["td"] + i_ * T + j_,
+                off["tx"] + i_ * T + j_,
+                off["ty"] + i_ * T + j_,
+            ),
+            axis=-1,
+        ).reshape(A, -1)
         k_ = self._others
-        acols = np.stack([off["alive"] + k_, off["ad"] + i_ * A + k_, off["ax"] + i_ * A + k_,
-                          off["ay"] + i_ * A + k_, off["bat"] + k_, off["kind"] + k_,
-                          off["kind"] + A + k_], axis=-1).reshape(A, -1)
-        own = np.concatenate([off["alive"] + i_, off["xy"] + i_, off["xy"] + A + i_, off["obat"] + i_,
-                              off["okind"] + i_, off["okind"] + A + i_, off["st"] + i_,
-                              off["sx"] + i_, off["sy"] + i_], axis=1)
-        g = np.concatenate([off["mv"] + i_ * 4 + np.arange(4), tcols, acols, own], axis=1).astype(np.intp)
+        acols = np.stack(
+            [
+                off["alive"] + k_,
+                off["ad"] + i_ * A + k_,
+                off["ax"] + i_ * A + k_,
+                off["ay"] + i_ * A + k_,
+                off["bat"] + k_,
+                off["kind"] + k_,
+                off["kind"] + A + k_,
+            ],
+            axis=-1,
+        ).reshape(A, -1)
+        own = np.concatenate(
+            [
+                off["alive"] + i_,
+                off["xy"] + i_,
+                off["xy"] + A + i_,
+                off["obat"] + i_,
+                off["okind"] + i_,
+                off["okind"] + A + i_,
+                off["st"] + i_,
+                off["sx"] + i_,
+                off["sy"] + i_,
+            ],
+            axis=1,
+        )
+        g = np.concatenate([off["mv"] + i_ * 4 + np.arange(4), tcols, acols, own], axis=1).astype(
+            np.intp
+        )
         self._o_gather = g
-        self._kind_onehot_a_t = np.ascontiguousarray(self._kind_onehot[:self.n_agents].T)
+        self._kind_onehot_a_t = np.ascontiguousarray(self._kind_onehot[: self.n_agents].T)
         self._inv_w, self._inv_h = float(self._inv_size[0]), float(self._inv_size[1])
         self._inv_size_col = self._inv_size[:, None]
 
     def _compute_obs(self) -> np.ndarray:
         alive = self._alive
         known, rescued = self.known, self.rescued
-        pend = known & ~rescued                                           # (T,)
+        pend = known & ~rescued  # (T,)
         self._o_known[...] = known
         self._o_resc[...] = rescued
         np.logical_and(self._reach, pend, out=self._o_rp, casting="unsafe")
@@ -347,9 +400,26 @@ class CooperativeMission(ArenaEnv):
 
     def _compute_state(self) -> np.ndarray:
         A = self.n_agents
-        al = np.concatenate([self._alive[:, None], self.pos * self._inv_size, self.battery[:, None],
-                             self._kind_onehot[:A]], axis=1) * self._alive[:, None]
-        tg = np.concatenate([self.known[:, None], self.rescued[:, None],
-                             self.targets * self._inv_size * self.known[:, None]], axis=1)
-        return np.concatenate([al.ravel(), tg.ravel(),
-                               [self.t / self.episode_limit]]).astype(np.float32)
+        al = (
+            np.concatenate(
+                [
+                    self._alive[:, None],
+                    self.pos * self._inv_size,
+                    self.battery[:, None],
+                    self._kind_onehot[:A],
+                ],
+                axis=1,
+            )
+            * self._alive[:, None]
+        )
+        tg = np.concatenate(
+            [
+                self.known[:, None],
+                self.rescued[:, None],
+                self.targets * self._inv_size * self.known[:, None],
+            ],
+            axis=1,
+        )
+        return np.concatenate([al.ravel(), tg.ravel(), [self.t / self.episode_limit]]).astype(
+            np.float32
+        )

@@ -10,6 +10,7 @@ Two implementations of the same rules: ``act`` (numpy, any squad) and ``act_smal
 Python: for a handful of opponents it beats ~30 numpy calls on tiny arrays, profiled).
 test_sim_physics checks both give identical results.
 """
+
 from __future__ import annotations
 
 import math
@@ -34,7 +35,7 @@ class AttackMove:
         E = units.n - A
         self.n_agents, self.n_opponents = A, E
         self.terrain = terrain
-        self.kamikaze = np.nonzero(units.weapon[A:] == robots.KAMIKAZE)[0] + A   # body indices
+        self.kamikaze = np.nonzero(units.weapon[A:] == robots.KAMIKAZE)[0] + A  # body indices
         self._ugv = units.kind[A:] == robots.UGV
         self._steer = bool(self._ugv.any() and terrain.has_obstacles)
         self.small = E <= 8 and len(self.kamikaze) == 0
@@ -49,8 +50,9 @@ class AttackMove:
         """Forget every acquired target (episode start)."""
         self.target = np.full(self.n_opponents, -1, dtype=np.int64)
 
-    def act(self, alive: np.ndarray, att: np.ndarray, dist: np.ndarray,
-            pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def act(
+        self, alive: np.ndarray, att: np.ndarray, dist: np.ndarray, pos: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One step of the AI from the env's ``alive`` (N,), attack reach ``att`` (N, N), centre
         distances ``dist`` (N, N) and positions ``pos`` (N, 2).
         Returns (attacker body idx, target body idx, velocities (E, 2))."""
@@ -59,7 +61,7 @@ class AttackMove:
         alive_e = alive[A:]
         if np.count_nonzero(alive_a) == 0:
             return self._ar_e[:0], self._ar_e[:0], np.zeros((self.n_opponents, 2))
-        att = att[A:, :A]                                         # (E, A), live pairs only
+        att = att[A:, :A]  # (E, A), live pairs only
         has = att.any(axis=1)
         # SC2-style acquisition: keep shooting the acquired target while it stays in reach;
         # once it dies or leaves reach, spend a step re-acquiring the nearest one in reach
@@ -85,8 +87,9 @@ class AttackMove:
                 dirs[ground] = self.terrain.steer(ground + A, pos[ground + A], dirs[ground])
         return fire + A, new_t[fire], dirs * self._speed_col
 
-    def act_small(self, alive: list, live: list, att: np.ndarray, dist: np.ndarray,
-                  pos: list) -> tuple[list, list, list]:
+    def act_small(
+        self, alive: list, live: list, att: np.ndarray, dist: np.ndarray, pos: list
+    ) -> tuple[list, list, list]:
         """``act`` as a plain-Python loop (no kamikaze units): ``alive`` (N,) and ``pos`` (N, 2)
         as lists, ``live`` the live agents' indices. Returns plain lists: attacker body idx,
         target body idx, velocities (E (vx, vy) pairs)."""
@@ -121,7 +124,7 @@ class AttackMove:
                 continue
             if True in row:
                 vel.append(_ZERO2)
-                if c >= 0:                       # target lost: spend this step re-acquiring
+                if c >= 0:  # target lost: spend this step re-acquiring
                     cur[e] = -1
                     continue
                 if dist_e is None:
@@ -135,7 +138,7 @@ class AttackMove:
             cur[e] = -1
             px, py = pos[A + e]
             dx, dy = cx - px, cy - py
-            k = 1.0 / max(sqrt(dx * dx + dy * dy), 1e-9)     # same rounding as numpy path
+            k = 1.0 / max(sqrt(dx * dx + dy * dy), 1e-9)  # same rounding as numpy path
             dx, dy = dx * k, dy * k
             if steer and ugv[e]:
                 dx, dy = steer_one(A + e, px, py, dx, dy)

@@ -1,14 +1,15 @@
 """Typed scenario configuration, loaded strictly from ``config/scenarios/<name>.yaml``."""
+
 from __future__ import annotations
 
 import copy
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 from sim.config import ConfigError, from_dict, load_yaml
-from sim.robots import UnitType
-
 from sim.paths import CONFIG_DIR
+from sim.robots import UnitType
 
 
 @dataclass
@@ -103,7 +104,9 @@ class ScenarioConfig:
             raise ConfigError("episode_limit, physics_substeps, step_seconds must be > 0")
         for sq in list(self.team) + list(self.opponents):
             if sq.type not in self.unit_types:
-                raise ConfigError(f"squad type {sq.type!r} is not in unit_types {sorted(self.unit_types)}")
+                raise ConfigError(
+                    f"squad type {sq.type!r} is not in unit_types {sorted(self.unit_types)}"
+                )
             if sq.count <= 0:
                 raise ConfigError(f"squad {sq.type!r}: count must be > 0")
         if self.enemy_slots < 0:

@@ -9,6 +9,7 @@
 Importing this package registers them in ``learner.LEARNERS`` (``make_learner`` does it).
 All of them learn from the extrinsic team reward (``needs: none``).
 """
-from . import coma, ia2c, mappo, value  # noqa: F401
+
+from . import coma, ia2c, mappo, value
 
 __all__ = ["coma", "ia2c", "mappo", "value"]

@@ -12,6 +12,7 @@ At the final observation of a time-limit cut no action was taken: the bootstrap 
 sampled from the current policies (as if the episode went on one more step). The target critic is
 a copy refreshed every ``target_update_episodes`` episodes.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -28,23 +29,33 @@ from ..targets import compute_targets, masked_mean
 from .common import BaselineLearner, alive_mask, frozen_copy, masked_log_probs
 
 
-def counterfactual_advantage(q: torch.Tensor, pi: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+def counterfactual_advantage(
+    q: torch.Tensor, pi: torch.Tensor, actions: torch.Tensor
+) -> torch.Tensor:
     """A = Q[a] - sum_a' pi(a') Q[a'] for Q-values q (..., A), policy pi (..., A), actions (...)."""
     return q.gather(-1, actions.unsqueeze(-1)).squeeze(-1) - (pi * q).sum(-1)
 
 
-def critic_inputs(state: torch.Tensor, obs: torch.Tensor, actions: torch.Tensor,
-                  n_actions: int) -> torch.Tensor:
+def critic_inputs(
+    state: torch.Tensor, obs: torch.Tensor, actions: torch.Tensor, n_actions: int
+) -> torch.Tensor:
     """Per-robot critic input (B, T, n, S + d + n + n*A): state, own observation, own id one-hot,
     every robot's action one-hot with the robot's own slot zeroed. state (B, T, S), obs
     (B, T, n, d), actions (B, T, n) int64."""
     B, T, n, _ = obs.shape
-    onehot = F.one_hot(actions, n_actions).to(obs.dtype)                      # [B, T, n, A]
-    others = 1.0 - torch.eye(n, dtype=obs.dtype)                              # [i, j] = j != i
-    joint = onehot.unsqueeze(2) * others[:, :, None]                          # [B, T, i, j, A]
+    onehot = F.one_hot(actions, n_actions).to(obs.dtype)  # [B, T, n, A]
+    others = 1.0 - torch.eye(n, dtype=obs.dtype)  # [i, j] = j != i
+    joint = onehot.unsqueeze(2) * others[:, :, None]  # [B, T, i, j, A]
     ids = torch.eye(n, dtype=obs.dtype).expand(B, T, n, n)
-    return torch.cat([state.unsqueeze(2).expand(B, T, n, state.shape[-1]), obs, ids,
-                      joint.reshape(B, T, n, n * n_actions)], -1)
+    return torch.cat(
+        [
+            state.unsqueeze(2).expand(B, T, n, state.shape[-1]),
+            obs,
+            ids,
+            joint.reshape(B, T, n, n * n_actions),
+        ],
+        -1,
+    )
 
 
 class COMACritic(nn.Module):
@@ -52,8 +63,13 @@ class COMACritic(nn.Module):
 
     def __init__(self, in_dim: int, n_actions: int, hidden: int):
         super().__init__()
-        self.net = nn.Sequential(nn.Linear(in_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden),
-                                 nn.ReLU(), nn.Linear(hidden, n_actions))
+        self.net = nn.Sequential(
+            nn.Linear(in_dim, hidden),
+            nn.ReLU(),
+            nn.Linear(hidden, hidden),
+            nn.ReLU(),
+            nn.Linear(hidden, n_actions),
+        )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
@@ -62,7 +78,11 @@ class COMACritic(nn.Module):
 @register_learner("coma")
 class COMALearner(BaselineLearner):
     def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
-        n, A, S = int(env_info["n_agents"]), int(env_info["n_actions"]), int(env_info["state_shape"])
+        n, A, S = (
+            int(env_info["n_agents"]),
+            int(env_info["n_actions"]),
+            int(env_info["state_shape"]),
+        )
         q = COMACritic(S + actor.obs_dim + n + n * A, A, cfg.critic_hidden)
         super().__init__(actor, env_info, cfg, nn.ModuleDict({"q": q, "target_q": frozen_copy(q)}))
         self.episodes_since_target = 0
@@ -80,24 +100,28 @@ class COMALearner(BaselineLearner):
         c = self.cfg
         B, T, n = b.actions.shape
         logits, _ = self.actor.sequence_outputs(b.obs)
-        logp_all = masked_log_probs(logits, b.avail)                         # [B, T+1, n, A]
+        logp_all = masked_log_probs(logits, b.avail)  # [B, T+1, n, A]
         acts = self.bootstrap_actions(b, logp_all.detach())
         x = critic_inputs(b.state, b.obs, acts, self.n_actions)
-        q = self.critic["q"](x[:, :T])                                       # [B, T, n, A]
+        q = self.critic["q"](x[:, :T])  # [B, T, n, A]
         with torch.no_grad():
             q_next = self.critic["target_q"](x).gather(-1, acts.unsqueeze(-1)).squeeze(-1)
         r = (b.extrinsic * c.reward_scale).unsqueeze(-1).expand(B, T, n)
-        y = compute_targets(c.target, r, q_next, b.terminated, b.mask, c.gamma, c.n_step, c.td_lambda)
+        y = compute_targets(
+            c.target, r, q_next, b.terminated, b.mask, c.gamma, c.n_step, c.td_lambda
+        )
         q_taken = q.gather(-1, b.actions.unsqueeze(-1)).squeeze(-1)
         live = alive_mask(b.avail[:, :T]) * b.mask.unsqueeze(-1)
         pi = logp_all[:, :T].exp()
         adv = counterfactual_advantage(q.detach(), pi.detach(), b.actions)
         logp = logp_all[:, :T].gather(-1, b.actions.unsqueeze(-1)).squeeze(-1)
-        return {"critic": masked_mean((y - q_taken) ** 2, live),
-                "policy": -masked_mean(logp * adv, live),
-                "entropy": masked_mean(-(pi * logp_all[:, :T]).sum(-1), live),
-                "v_tot": masked_mean(q_taken.detach(), live),
-                "adv_abs": masked_mean(adv.abs(), live)}
+        return {
+            "critic": masked_mean((y - q_taken) ** 2, live),
+            "policy": -masked_mean(logp * adv, live),
+            "entropy": masked_mean(-(pi * logp_all[:, :T]).sum(-1), live),
+            "v_tot": masked_mean(q_taken.detach(), live),
+            "adv_abs": masked_mean(adv.abs(), live),
+        }
 
     def update(self, b: Batch) -> dict[str, float]:
         out = self.actor_critic_update(self.losses(b), b.env_steps)

@@ -1,5 +1,6 @@
 """What the baseline learners share: the optimiser over the actor and the critic modules, one
 clipped gradient step per update, the env-step clock, state for checkpoints, target networks."""
+
 from __future__ import annotations
 
 import copy
@@ -17,16 +18,18 @@ from ..networks import alive_rows, masked_log_probs  # noqa: F401 (the baselines
 class BaselineLearner:
     """Base of the baselines: ``critic`` holds every learner-side module (target copies frozen)."""
 
-    def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig,
-                 critic: nn.ModuleDict):
+    def __init__(
+        self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig, critic: nn.ModuleDict
+    ):
         self.actor, self.cfg, self.critic = actor, cfg, critic
         self.n_agents = int(env_info["n_agents"])
         self.n_actions = int(env_info["n_actions"])
         self.state_dim = int(env_info["state_shape"])
-        self.params = [p for p in list(actor.parameters()) + list(critic.parameters())
-                       if p.requires_grad]
+        self.params = [
+            p for p in list(actor.parameters()) + list(critic.parameters()) if p.requires_grad
+        ]
         self.optimizer = make_optimizer(self.params, cfg)
-        self.env_steps = 0          # env steps seen by update() (restored on resume)
+        self.env_steps = 0  # env steps seen by update() (restored on resume)
 
     def gradient_step(self, loss: torch.Tensor) -> float:
         """zero_grad, backward, global-norm clip, step; returns the gradient norm."""
@@ -44,8 +47,11 @@ class BaselineLearner:
         gn = self.gradient_step(loss)
         self.actor.version += 1
         self.env_steps += env_steps
-        return {**{k: float(v.item()) for k, v in L.items()}, "loss": float(loss.item()),
-                "grad_norm": gn}
+        return {
+            **{k: float(v.item()) for k, v in L.items()},
+            "loss": float(loss.item()),
+            "grad_norm": gn,
+        }
 
     def state_dict(self) -> dict[str, Any]:
         return self.critic.state_dict()
@@ -64,5 +70,3 @@ def frozen_copy(module: nn.Module) -> nn.Module:
 def alive_mask(avail: torch.Tensor) -> torch.Tensor:
     """1 where a robot is alive (it has an action besides the no-op): avail (..., A) -> (...)."""
     return alive_rows(avail).to(torch.float32)
-
-

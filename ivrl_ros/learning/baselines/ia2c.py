@@ -13,6 +13,7 @@ learning (it has nothing but the no-op). Measured: making a death the robot's ow
 taught robots to keep out of the fight (0.00 greedy win rate on homogeneous_long_range at 30k env
 steps, episodes running to the time limit).
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -47,18 +48,21 @@ class IA2CLearner(BaselineLearner):
         B, T, n = b.actions.shape
         logits, _ = self.actor.sequence_outputs(b.obs)
         live = alive_mask(b.avail[:, :T]) * b.mask.unsqueeze(-1)
-        v = self.agent_values(b.obs)                                     # [B, T+1, n]
+        v = self.agent_values(b.obs)  # [B, T+1, n]
         r = (b.extrinsic * c.reward_scale).unsqueeze(-1).expand(B, T, n)
-        y = compute_targets(c.target, r, v.detach(), b.terminated, b.mask, c.gamma, c.n_step,
-                            c.td_lambda)
+        y = compute_targets(
+            c.target, r, v.detach(), b.terminated, b.mask, c.gamma, c.n_step, c.td_lambda
+        )
         td = y - v[:, :T]
         logp_all = masked_log_probs(logits[:, :T], b.avail[:, :T])
         logp = logp_all.gather(-1, b.actions.unsqueeze(-1)).squeeze(-1)
-        return {"critic": masked_mean(td ** 2, b.mask),
-                "policy": -masked_mean(logp * td.detach(), live),
-                "entropy": masked_mean(-(logp_all.exp() * logp_all).sum(-1), live),
-                "v_tot": masked_mean(v[:, :T].detach(), live),
-                "adv_abs": masked_mean(td.detach().abs(), live)}
+        return {
+            "critic": masked_mean(td**2, b.mask),
+            "policy": -masked_mean(logp * td.detach(), live),
+            "entropy": masked_mean(-(logp_all.exp() * logp_all).sum(-1), live),
+            "v_tot": masked_mean(v[:, :T].detach(), live),
+            "adv_abs": masked_mean(td.detach().abs(), live),
+        }
 
     def update(self, b: Batch) -> dict[str, float]:
         return self.actor_critic_update(self.losses(b), b.env_steps)

@@ -13,6 +13,7 @@ for ``ppo_epochs`` passes over the whole batch (one minibatch, MAPPO's SMAC sett
 are in the units of the running return statistics (``value_norm``), and V(s) is the model's trunk
 (a GRU over the episode's states by default, like rMAPPO).
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -46,7 +47,7 @@ class ValueNorm(nn.Module):
     def stats(self) -> tuple[torch.Tensor, torch.Tensor]:
         d = self.debias.clamp_min(self.eps)
         mean = self.mean / d
-        var = (self.mean_sq / d - mean ** 2).clamp_min(1e-2)
+        var = (self.mean_sq / d - mean**2).clamp_min(1e-2)
         return mean, var.sqrt()
 
     @torch.no_grad()
@@ -54,7 +55,7 @@ class ValueNorm(nn.Module):
         m = mask.to(x.dtype)
         n = m.sum().clamp_min(1.0)
         self.mean.mul_(self.beta).add_((x * m).sum() / n * (1 - self.beta))
-        self.mean_sq.mul_(self.beta).add_((x ** 2 * m).sum() / n * (1 - self.beta))
+        self.mean_sq.mul_(self.beta).add_((x**2 * m).sum() / n * (1 - self.beta))
         self.debias.mul_(self.beta).add_(1 - self.beta)
 
     def normalise(self, x: torch.Tensor) -> torch.Tensor:
@@ -66,16 +67,18 @@ class ValueNorm(nn.Module):
         return x * std + mean
 
 
-def ppo_policy_loss(logp: torch.Tensor, logp_old: torch.Tensor, adv: torch.Tensor,
-                    clip: float, mask: torch.Tensor) -> torch.Tensor:
+def ppo_policy_loss(
+    logp: torch.Tensor, logp_old: torch.Tensor, adv: torch.Tensor, clip: float, mask: torch.Tensor
+) -> torch.Tensor:
     """-mean min(rho A, clip(rho, 1-clip, 1+clip) A) over ``mask``, rho = exp(logp - logp_old)."""
     rho = torch.exp(logp - logp_old)
     surrogate = torch.minimum(rho * adv, rho.clamp(1.0 - clip, 1.0 + clip) * adv)
     return -masked_mean(surrogate, mask)
 
 
-def clipped_value_loss(v: torch.Tensor, v_old: torch.Tensor, y: torch.Tensor, clip: float,
-                       mask: torch.Tensor) -> torch.Tensor:
+def clipped_value_loss(
+    v: torch.Tensor, v_old: torch.Tensor, y: torch.Tensor, clip: float, mask: torch.Tensor
+) -> torch.Tensor:
     """max(huber(v - y), huber(v_old + clip(v - v_old) - y)), masked mean."""
     v_clipped = v_old + (v - v_old).clamp(-clip, clip)
     huber = lambda e: F.huber_loss(e, torch.zeros_like(e), reduction="none", delta=HUBER_DELTA)
@@ -101,16 +104,27 @@ class MAPPOLearner(BaselineLearner):
         live = alive_mask(b.avail[:, :T]) * b.mask.unsqueeze(-1)
         with torch.no_grad():
             logits, _ = self.actor.sequence_outputs(b.obs)
-            logp_old = masked_log_probs(logits[:, :T], b.avail[:, :T]).gather(
-                -1, b.actions.unsqueeze(-1)).squeeze(-1)
-            v_old_n = self.state_values(b.state)                               # [B, T+1]
+            logp_old = (
+                masked_log_probs(logits[:, :T], b.avail[:, :T])
+                .gather(-1, b.actions.unsqueeze(-1))
+                .squeeze(-1)
+            )
+            v_old_n = self.state_values(b.state)  # [B, T+1]
             v_old = norm.denormalise(v_old_n) if c.value_norm else v_old_n
-            y = compute_targets(c.target, b.extrinsic * c.reward_scale, v_old, b.terminated,
-                                b.mask, c.gamma, c.n_step, c.td_lambda)
+            y = compute_targets(
+                c.target,
+                b.extrinsic * c.reward_scale,
+                v_old,
+                b.terminated,
+                b.mask,
+                c.gamma,
+                c.n_step,
+                c.td_lambda,
+            )
             adv = y - v_old[:, :T]
             mu = masked_mean(adv, b.mask)
             sd = masked_mean((adv - mu) ** 2, b.mask).sqrt()
-            adv = ((adv - mu) / (sd + 1e-8)).unsqueeze(-1)                     # [B, T, 1]
+            adv = ((adv - mu) / (sd + 1e-8)).unsqueeze(-1)  # [B, T, 1]
             if c.value_norm:
                 norm.update(y, b.mask)
                 y_n = norm.normalise(y)
@@ -121,18 +135,26 @@ class MAPPOLearner(BaselineLearner):
             logits, _ = self.actor.sequence_outputs(b.obs)
             logp_all = masked_log_probs(logits[:, :T], b.avail[:, :T])
             logp = logp_all.gather(-1, b.actions.unsqueeze(-1)).squeeze(-1)
-            L = {"policy": ppo_policy_loss(logp, logp_old, adv, c.ppo_clip, live),
-                 "entropy": masked_mean(-(logp_all.exp() * logp_all).sum(-1), live),
-                 "critic": clipped_value_loss(self.state_values(b.state)[:, :T], v_old_n[:, :T],
-                                              y_n, c.ppo_clip, b.mask)}
+            L = {
+                "policy": ppo_policy_loss(logp, logp_old, adv, c.ppo_clip, live),
+                "entropy": masked_mean(-(logp_all.exp() * logp_all).sum(-1), live),
+                "critic": clipped_value_loss(
+                    self.state_values(b.state)[:, :T], v_old_n[:, :T], y_n, c.ppo_clip, b.mask
+                ),
+            }
             loss = L["policy"] - c.entropy_coef * L["entropy"] + c.critic_coef * L["critic"]
             out["grad_norm"] = self.gradient_step(loss)
         with torch.no_grad():
             kl = masked_mean(logp_old - logp.detach(), live)
         out.update({k: float(v.item()) for k, v in L.items()})
-        out.update({"loss": float(loss.item()), "approx_kl": float(kl.item()),
-                    "v_tot": float(masked_mean(v_old[:, :T], b.mask).item()),
-                    "adv_abs": float(masked_mean((y - v_old[:, :T]).abs(), b.mask).item())})
+        out.update(
+            {
+                "loss": float(loss.item()),
+                "approx_kl": float(kl.item()),
+                "v_tot": float(masked_mean(v_old[:, :T], b.mask).item()),
+                "adv_abs": float(masked_mean((y - v_old[:, :T]).abs(), b.mask).item()),
+            }
+        )
         self.actor.version += 1
         self.env_steps += b.env_steps
         return out

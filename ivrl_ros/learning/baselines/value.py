@@ -15,6 +15,7 @@ refreshed every ``target_update_episodes`` collected episodes; epsilon anneals l
 ``epsilon_start`` to ``epsilon_finish`` over ``epsilon_anneal_steps`` env steps. The replay buffer
 is not part of a checkpoint: a resumed run refills it.
 """
+
 from __future__ import annotations
 
 from dataclasses import fields
@@ -56,7 +57,9 @@ class EpisodeReplay:
             x = getattr(b, name)
             T = self.limit + (1 if name in _STEP_PLUS_ONE else 0)
             # np.zeros maps pages lazily: memory grows as the buffer fills
-            self.store[name] = np.zeros((self.capacity, T) + tuple(x.shape[2:]), dtype=x.numpy().dtype)
+            self.store[name] = np.zeros(
+                (self.capacity, T) + tuple(x.shape[2:]), dtype=x.numpy().dtype
+            )
 
     def add(self, b: Batch) -> None:
         """Append every episode of ``b`` (oldest episodes overwritten once full)."""
@@ -79,13 +82,19 @@ class EpisodeReplay:
         """k episodes drawn uniformly without replacement (torch's RNG), padded to the longest."""
         idx = torch.randperm(self.size)[:k].numpy()
         T = int(self.length[idx].max())
-        return Batch(**{name: torch.from_numpy(
-            self.store[name][idx, :T + (1 if name in _STEP_PLUS_ONE else 0)].copy())
-            for name in self.store})
+        return Batch(
+            **{
+                name: torch.from_numpy(
+                    self.store[name][idx, : T + (1 if name in _STEP_PLUS_ONE else 0)].copy()
+                )
+                for name in self.store
+            }
+        )
 
 
-def bootstrap_q(q_online: torch.Tensor, q_target: torch.Tensor, avail: torch.Tensor,
-                double_q: bool) -> torch.Tensor:
+def bootstrap_q(
+    q_online: torch.Tensor, q_target: torch.Tensor, avail: torch.Tensor, double_q: bool
+) -> torch.Tensor:
     """max over available actions of the target Q-values, the action chosen by the online
     network (double Q) or by the target network itself. (..., A) -> (...)."""
     chooser = q_online if double_q else q_target
@@ -106,8 +115,13 @@ class ValueLearner(BaselineLearner):
     def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
         n, S = int(env_info["n_agents"]), int(env_info["state_shape"])
         mixer = make_mixer(cfg.mixer, n, S, cfg.mixer_cfg)
-        critic = nn.ModuleDict({"mixer": mixer, "target_mixer": frozen_copy(mixer),
-                                "target_q": frozen_copy(actor.policy)})
+        critic = nn.ModuleDict(
+            {
+                "mixer": mixer,
+                "target_mixer": frozen_copy(mixer),
+                "target_q": frozen_copy(actor.policy),
+            }
+        )
         super().__init__(actor, env_info, cfg, critic)
         self.replay = EpisodeReplay(cfg.replay_episodes, int(env_info["episode_limit"]))
         self.episodes_since_target = 0
@@ -115,19 +129,31 @@ class ValueLearner(BaselineLearner):
     def losses(self, b: Batch) -> dict[str, torch.Tensor]:
         c = self.cfg
         T = b.actions.shape[1]
-        alive = alive_mask(b.avail)                                          # [B, T+1, n]
-        q = self.actor.sequence_logits(b.obs)                                # [B, T+1, n, A]
+        alive = alive_mask(b.avail)  # [B, T+1, n]
+        q = self.actor.sequence_logits(b.obs)  # [B, T+1, n, A]
         q_taken = q[:, :T].gather(-1, b.actions.unsqueeze(-1)).squeeze(-1) * alive[:, :T]
-        q_tot = self.critic["mixer"](q_taken, b.state[:, :T])                # [B, T]
+        q_tot = self.critic["mixer"](q_taken, b.state[:, :T])  # [B, T]
         with torch.no_grad():
             q_target = self.actor.sequence_logits(b.obs, self.critic["target_q"])
             v_next = bootstrap_q(q.detach(), q_target, b.avail, c.double_q) * alive
-            values = self.critic["target_mixer"](v_next, b.state)            # [B, T+1]
-            y = compute_targets(c.target, b.extrinsic * c.reward_scale, values, b.terminated,
-                                b.mask, c.gamma, c.n_step, c.td_lambda)
+            values = self.critic["target_mixer"](v_next, b.state)  # [B, T+1]
+            y = compute_targets(
+                c.target,
+                b.extrinsic * c.reward_scale,
+                values,
+                b.terminated,
+                b.mask,
+                c.gamma,
+                c.n_step,
+                c.td_lambda,
+            )
         td = y - q_tot
-        return {"critic": masked_mean(td ** 2, b.mask), "v_tot": masked_mean(q_tot.detach(), b.mask),
-                "target": masked_mean(y, b.mask), "adv_abs": masked_mean(td.detach().abs(), b.mask)}
+        return {
+            "critic": masked_mean(td**2, b.mask),
+            "v_tot": masked_mean(q_tot.detach(), b.mask),
+            "target": masked_mean(y, b.mask),
+            "adv_abs": masked_mean(td.detach().abs(), b.mask),
+        }
 
     def update(self, b: Batch) -> dict[str, float]:
         """Add the collected episodes to the replay buffer, then one step on a replay sample
