@@ -35,3 +35,6 @@ scenarios:
   close_quarters_swarm: combat
   cooperative_mission: mission
   outnumbered_long_range: combat
+  procedural_melee: combat
+  procedural_long_range: combat
+  procedural_mission: mission

@@ -33,6 +33,9 @@ SCENARIOS: tuple[str, ...] = (
     "close_quarters_swarm",
     "cooperative_mission",
     "outnumbered_long_range",
+    "procedural_melee",
+    "procedural_long_range",
+    "procedural_mission",
 )
 DEFAULT_SCENARIO = "heterogeneous_melee"
 

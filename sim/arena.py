@@ -299,15 +299,15 @@ class Arena:
         c, pad = self.CELL, self.PAD
         xs = (np.arange(int(np.ceil((self.width + 2 * pad) / c))) + 0.5) * c - pad
         ys = (np.arange(int(np.ceil((self.height + 2 * pad) / c))) + 0.5) * c - pad
-        X, Y = np.meshgrid(xs, ys, indexing="ij")
-        free = (
-            (X >= margin) & (X <= self.width - margin) & (Y >= margin) & (Y <= self.height - margin)
-        )
+        # every test is per axis (cell (i, j) is at (xs[i], ys[j])): outer products of 1-D masks
+        fx = (xs >= margin) & (xs <= self.width - margin)
+        fy = (ys >= margin) & (ys <= self.height - margin)
+        free = fx[:, None] & fy[None, :]
         if obstacles:
             for x0, y0, x1, y1 in self.boxes:
-                free &= ~(
-                    (X > x0 - margin) & (X < x1 + margin) & (Y > y0 - margin) & (Y < y1 + margin)
-                )
+                bx = np.flatnonzero((xs > x0 - margin) & (xs < x1 + margin))
+                by = np.flatnonzero((ys > y0 - margin) & (ys < y1 + margin))
+                free[np.ix_(bx, by)] = False
         return free
 
     def cells(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -341,3 +341,64 @@ def step_arenas(handles: Sequence[tuple], substeps: int, dt: float) -> None:
             step(cp_space, sub)
         pos_arr.num = 0
         each(cp_space, get_it, get_data)
+
+
+class ArenaBatch:
+    """E arenas of one scenario stepped as one (the batched combat rules' physics).
+
+    One velocity row and one position row per arena in two [E, 2 * records + 2] arrays, bound to
+    each arena (:meth:`Arena.bind_batch`): a step writes all velocities and reads all positions
+    in one numpy op each, and the C calls run in one loop (:func:`step_arenas`); arenas without
+    the fast path (or with differing body records) are stepped one by one."""
+
+    def __init__(self, arenas: Sequence[Arena], dt: float) -> None:
+        self.arenas = list(arenas)
+        self.E = E = len(self.arenas)
+        self.N = self.arenas[0].n
+        self.dt = dt
+        slots = self.arenas[0].record_slots()
+        same = all(
+            all(
+                np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y
+                for x, y in zip(a.record_slots(), slots)
+            )
+            for a in self.arenas
+        )
+        self._handles = None
+        if not same or not all(a._fast for a in self.arenas):
+            return
+        n_rec = self.arenas[0]._n_rec
+        self._vel_rec = np.zeros((E, 2 * n_rec + 2))
+        self._pos_rec = np.zeros((E, 2 * n_rec + 2))
+        self._handles = [
+            a.bind_batch(self._vel_rec[e], self._pos_rec[e]) for e, a in enumerate(self.arenas)
+        ]
+        self._rec_robot, self._rec_index, self._prefix = slots
+        self._n_rec = n_rec
+        self._substeps = self.arenas[0].substeps
+
+    def step(self, rows: np.ndarray, vel: np.ndarray) -> np.ndarray:
+        """Command velocities [M, N, 2] to the arenas of ``rows`` for one env step; returns their
+        new positions [M, N, 2]."""
+        if self._handles is None:
+            return np.stack(
+                [self.arenas[e].step(vel[k], self.dt) for k, e in enumerate(rows.tolist())]
+            )
+        M, N, n2 = len(rows), self.N, 2 * self._n_rec
+        full = M == self.E
+        if self._prefix:
+            if full:
+                self._vel_rec[:, : 2 * N] = vel.reshape(M, 2 * N)
+            else:
+                self._vel_rec[rows, : 2 * N] = vel.reshape(M, 2 * N)
+        else:
+            V = self._vel_rec[:, :n2].reshape(self.E, self._n_rec, 2)
+            V[rows[:, None], self._rec_robot] = vel[:, self._rec_index]
+        h = self._handles
+        step_arenas(h if full else [h[e] for e in rows.tolist()], self._substeps, self.dt)
+        P = self._pos_rec if full else self._pos_rec[rows]
+        if self._prefix:
+            return P[:, : 2 * N].reshape(M, N, 2).copy()
+        out = np.empty((M, N, 2))
+        out[:, self._rec_index] = P[:, :n2].reshape(M, self._n_rec, 2)[:, self._rec_robot]
+        return out

@@ -163,8 +163,8 @@ class MissionScoutRescue:
         m = env.mission
         avail = env.get_avail_actions()
         acts = np.full(A, ACTION_STOP, dtype=np.int64)
-        station = np.asarray(m.station)
-        x0, y0, x1, y1 = m.target_region
+        station = env.station
+        x0, y0, x1, y1 = env.target_region
         uavs = [i for i in range(A) if s.kind[i] == robots.UAV]
         band = np.linspace(y0, y1, 4 * max(len(uavs), 1) + 1)[1::2]
         lanes = band.reshape(-1, 2)  # two sweep lanes per UAV
@@ -247,5 +247,8 @@ HEURISTICS: dict[str, Callable[[], Policy]] = {
     "heterogeneous_melee": lambda: focus_fire,
     "close_quarters_swarm": lambda: swarm_spread,
     "cooperative_mission": MissionScoutRescue,
+    "procedural_melee": lambda: focus_fire,
+    "procedural_long_range": lambda: focus_fire,
+    "procedural_mission": MissionScoutRescue,
 }
 """scenario name -> factory of a fresh scripted policy (``sim.heuristic_policy``)"""

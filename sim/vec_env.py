@@ -28,6 +28,7 @@ import numpy as np
 
 from sim.actions import ACTION_NOOP, action_name
 from sim.errors import ActionError
+from sim.open_loop import open_loop_obs
 from sim.scenarios import ArenaEnv, CombatEnv
 from sim.scenarios.combat_batch import CombatBatch
 
@@ -49,9 +50,12 @@ class _LoopBatch:
     def __init__(self, envs: list[ArenaEnv]) -> None:
         self.envs = envs
         self.t = np.zeros(len(envs), dtype=np.int64)
+        self.n_enemies = np.zeros(len(envs), dtype=np.int64)
 
     def load(self, rows: np.ndarray) -> None:
         self.t[rows] = 0
+        for e in rows.tolist():
+            self.n_enemies[e] = self.envs[e]._counters()[1]
 
     def advance(self, rows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, ...]:
         out = []
@@ -124,7 +128,7 @@ class VecEnv:
         self.agent_names = list(env.agent_names)
         self._inv_units = env._inv_units
         self._env_info = env.get_env_info()
-        self._n_enemies = int(env._counters()[1])
+        self._open_loop = env.config.open_loop
         self.batched = issubclass(cls, CombatEnv)
         """True: the batched combat rules; False: the envs are stepped one by one"""
         self._core = CombatBatch(self.envs) if self.batched else _LoopBatch(self.envs)
@@ -134,7 +138,7 @@ class VecEnv:
         """episodes started per env since construction (the first is 0)"""
         self._utilities = np.zeros((E, self.n_agents, self.n_needs), dtype=np.float32)
         self._core.load(self._all)
-        self._obs, self._state, self._avail = self._core.views(self._all)
+        self._obs, self._state, self._avail = self._views(self._all)
 
     # ------------------------------------------------------------------ API
     def reset(self, seeds: Sequence[int | None] | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -148,7 +152,7 @@ class VecEnv:
         self.done[:] = False
         self._utilities = np.zeros_like(self._utilities)
         self._core.load(self._all)
-        self._obs, self._state, self._avail = self._core.views(self._all)
+        self._obs, self._state, self._avail = self._views(self._all)
         return self._obs, self._state
 
     def step(
@@ -173,7 +177,7 @@ class VecEnv:
         info["battle_won"][rows] = won_r
         info["extrinsic_reward"][rows] = reward_r
         info["enemies_killed"][rows] = killed_r
-        info["n_enemies"][:] = self._n_enemies
+        info["n_enemies"][:] = self._core.n_enemies  # (before the auto-resets below)
         info["allies_dead"][rows] = dead_r
         info["episode_limit"][rows] = timeout_r
         util = np.zeros((E, A, self.n_needs), dtype=np.float32)
@@ -182,7 +186,7 @@ class VecEnv:
         )
         self._utilities = util
         info["utilities"] = util
-        obs, state, avail = self._core.views(rows)
+        obs, state, avail = self._views(rows)
         if len(rows) == E:
             self._obs, self._state, self._avail = obs, state, avail
         else:
@@ -203,7 +207,7 @@ class VecEnv:
                 self.envs[e].begin_episode()
                 self.episode[e] = self.envs[e].episode
             self._core.load(ended)
-            o, s, av = self._core.views(ended)
+            o, s, av = self._views(ended)
             self._obs, self._state, self._avail = (
                 self._obs.copy(),
                 self._state.copy(),
@@ -244,6 +248,13 @@ class VecEnv:
             env.close()
 
     # ------------------------------------------------------------------ helpers
+    def _views(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """obs, state, avail of ``rows`` (open-loop scenarios: obs replaced, as the single env)."""
+        obs, state, avail = self._core.views(rows)
+        if self._open_loop:
+            obs = open_loop_obs(self.n_agents, self._core.t[rows] / self.episode_limit)
+        return obs, state, avail
+
     def _validate(self, actions, rows: np.ndarray) -> np.ndarray:
         a = np.asarray(actions)
         E, A = self.n_envs, self.n_agents

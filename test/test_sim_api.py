@@ -13,6 +13,8 @@ from sim.needs import load_needs
 
 pytestmark = pytest.mark.timeout(120)
 
+MISSIONS = ("cooperative_mission", "procedural_mission")
+
 
 @pytest.fixture(scope="module", params=sim.SCENARIOS)
 def env(request):
@@ -46,6 +48,9 @@ def test_registry():
         "close_quarters_swarm",
         "cooperative_mission",
         "outnumbered_long_range",
+        "procedural_melee",
+        "procedural_long_range",
+        "procedural_mission",
     )
 
 
@@ -111,7 +116,7 @@ def test_avail_mask_semantics(env):
         _, term, _ = env.step(_random_actions(env, rng))
         if term:
             env.reset()
-    assert seen_dead or env.name == "cooperative_mission"
+    assert seen_dead or env.name in MISSIONS
 
 
 def test_bad_actions_raise_and_change_nothing(env):
@@ -284,7 +289,7 @@ def test_extrinsic_reward_bounded_and_utilities(name):
         assert total <= 20.0 + 1e-6
         if info["battle_won"] and name != "close_quarters_swarm":
             assert total == pytest.approx(20.0, abs=1e-5)  # every enemy / target credited
-        if name != "cooperative_mission" and ep % 2 == 1:
+        if name not in MISSIONS and ep % 2 == 1:
             assert hurt
 
 

@@ -52,7 +52,7 @@ def test_snapshot_matches_env_and_is_read_only(name):
     assert s.size == (env.arena.width, env.arena.height) and np.array_equal(
         s.boxes, env.arena.boxes
     )
-    if name == "cooperative_mission":
+    if name in ("cooperative_mission", "procedural_mission"):
         assert np.array_equal(s.targets, env.targets)
         assert np.array_equal(s.target_known, env.known)
         assert np.array_equal(s.target_rescued, env.rescued)

@@ -11,6 +11,8 @@ from sim.scenarios.combat import (
     OutnumberedLongRange,
 )
 from sim.scenarios.mission import CooperativeMission
+from sim.scenarios.procedural import ProceduralLongRange, ProceduralMelee
+from sim.scenarios.procedural_mission import ProceduralMission
 
 REGISTRY: dict[str, type[ArenaEnv]] = {
     cls.name: cls
@@ -20,6 +22,9 @@ REGISTRY: dict[str, type[ArenaEnv]] = {
         CloseQuartersSwarm,
         CooperativeMission,
         OutnumberedLongRange,
+        ProceduralMelee,
+        ProceduralLongRange,
+        ProceduralMission,
     )
 }
 
@@ -32,4 +37,7 @@ __all__ = [
     "CloseQuartersSwarm",
     "CooperativeMission",
     "OutnumberedLongRange",
+    "ProceduralMelee",
+    "ProceduralLongRange",
+    "ProceduralMission",
 ]

@@ -20,6 +20,7 @@ from sim.actions import ACTION_NOOP, N_BASIC_ACTIONS, action_name
 from sim.arena import Arena
 from sim.errors import ActionError
 from sim.needs import Needs, load_needs
+from sim.open_loop import open_loop_obs
 from sim.scenarios.schema import ScenarioConfig, Squad, load_scenario_config
 from sim.snapshot import Snapshot, frozen
 
@@ -183,7 +184,10 @@ class ArenaEnv:
 
     def get_obs(self) -> np.ndarray:
         if self._obs is None:
-            self._obs = self._compute_obs()
+            if self.config.open_loop:
+                self._obs = open_loop_obs(self.n_agents, self.t / self.episode_limit)
+            else:
+                self._obs = self._compute_obs()
         return self._obs
 
     def get_obs_agent(self, i: int) -> np.ndarray:

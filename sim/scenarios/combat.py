@@ -83,6 +83,7 @@ class CombatEnv(ArenaEnv):
             u.health[A:].sum() + self.config.reward.kill_bonus * E + self.config.reward.win_bonus
         )
         self._reward_scale = self.config.reward.max_reward / enemy_raw
+        self._n_enemies = self.n_opponents  # present this episode (procedural: drawn)
 
     def _opponent_positions(self) -> np.ndarray:
         sp = self.config.spawn
@@ -314,7 +315,7 @@ class CombatEnv(ArenaEnv):
     def _counters(self) -> tuple[int, int, int]:
         A = self.n_agents
         n_a, n_e = self._n_alive
-        return int(self.n_opponents - n_e), int(self.n_opponents), int(A - n_a)
+        return int(self._n_enemies - n_e), int(self._n_enemies), int(A - n_a)
 
     # ------------------------------------------------------------------ views
     def _compute_avail(self) -> np.ndarray:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim.actions import N_BASIC_ACTIONS
-from sim.arena import step_arenas
+from sim.arena import ArenaBatch
 from sim.scenarios.combat import CombatEnv
 
 
@@ -68,7 +68,9 @@ class CombatBatch:
         self._kz = ai.kamikaze  # body indices
         self._armed_opp = [e for e in range(O) if env._hostile_armed[A + e].any()]
         self._attacker_dmg = np.concatenate([u.damage[:A], u.damage[A:][self._armed_opp]])
-        self._reward_scale = env._reward_scale
+        self._reward_scale = np.full(E, env._reward_scale)  # per episode (procedural: drawn)
+        self.n_enemies = np.full(E, env._n_enemies, dtype=np.int64)
+        """opponents present in each env's episode"""
         self._kill_bonus = env.config.reward.kill_bonus
         self._win_bonus = env.config.reward.win_bonus
         self._death_penalty = env._death_penalty
@@ -90,7 +92,7 @@ class CombatBatch:
         self._inv_size = env._inv_size
         self.obs_dim = v.obs_dim
         self.state_dim = v.state_dim
-        self._bind_physics()
+        self._arenas = ArenaBatch([e.arena for e in envs], self.dt)
         self.pos = np.zeros((E, N, 2))
         self.hp = np.zeros((E, N))
         self.alive = np.zeros((E, N), dtype=bool)
@@ -106,59 +108,6 @@ class CombatBatch:
         self.slot = np.broadcast_to(np.arange(self.k), (E, A, self.k)).copy()
         self.slot_valid = np.zeros((E, A, self.k), dtype=bool)
 
-    def _bind_physics(self) -> None:
-        """One velocity row and one position row per env in two [E, 2 * records + 2] arrays, bound
-        to each env's arena: a step writes all velocities and reads all positions in one numpy op
-        each, and the C calls run in one loop (``step_arenas``); arenas without the fast path
-        (or with differing body records) are stepped one by one."""
-        arenas = [env.arena for env in self.envs]
-        slots = arenas[0].record_slots()
-        same = all(
-            all(
-                np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y
-                for x, y in zip(a.record_slots(), slots)
-            )
-            for a in arenas
-        )
-        self._handles = None
-        if not same or not all(a._fast for a in arenas):
-            return
-        n_rec = arenas[0]._n_rec
-        self._vel_rec = np.zeros((self.E, 2 * n_rec + 2))
-        self._pos_rec = np.zeros((self.E, 2 * n_rec + 2))
-        self._handles = [
-            a.bind_batch(self._vel_rec[e], self._pos_rec[e]) for e, a in enumerate(arenas)
-        ]
-        self._rec_robot, self._rec_index, self._prefix = slots
-        self._n_rec = n_rec
-        self._substeps = arenas[0].substeps
-
-    def _physics(self, rows: np.ndarray, vel: np.ndarray) -> np.ndarray:
-        """Command velocities [M, N, 2] to the arenas of ``rows`` for one env step; returns their
-        new positions [M, N, 2]."""
-        if self._handles is None:
-            return np.stack(
-                [self.envs[e].arena.step(vel[k], self.dt) for k, e in enumerate(rows.tolist())]
-            )
-        M, N, n2 = len(rows), self.N, 2 * self._n_rec
-        full = M == self.E
-        if self._prefix:
-            if full:
-                self._vel_rec[:, : 2 * N] = vel.reshape(M, 2 * N)
-            else:
-                self._vel_rec[rows, : 2 * N] = vel.reshape(M, 2 * N)
-        else:
-            V = self._vel_rec[:, :n2].reshape(self.E, self._n_rec, 2)
-            V[rows[:, None], self._rec_robot] = vel[:, self._rec_index]
-        h = self._handles
-        step_arenas(h if full else [h[e] for e in rows.tolist()], self._substeps, self.dt)
-        P = self._pos_rec if full else self._pos_rec[rows]
-        if self._prefix:
-            return P[:, : 2 * N].reshape(M, N, 2).copy()
-        out = np.empty((M, N, 2))
-        out[:, self._rec_index] = P[:, :n2].reshape(M, self._n_rec, 2)[:, self._rec_robot]
-        return out
-
     # ------------------------------------------------------------------ episodes
     def load(self, rows: np.ndarray) -> None:
         """Copy the just-reset single envs ``rows`` into the batch and sense for them."""
@@ -168,6 +117,8 @@ class CombatBatch:
             self.hp[e] = env.hp
             self.alive[e] = env._alive
             self.target[e] = env.opponents.target
+            self._reward_scale[e] = env._reward_scale
+            self.n_enemies[e] = env._n_enemies
             self.t[e] = 0
         self._sense(rows)
 
@@ -277,7 +228,7 @@ class CombatBatch:
         vel[killed] = 0.0
         # physics: each env's own pymunk space
         self._disable(rows, killed)
-        pos = self._physics(rows, vel)
+        pos = self._arenas.step(rows, vel)
         hp = hp1
         if len(self._kz):
             hp, alive = self._detonate(rows, pos, hp, alive)
@@ -294,7 +245,7 @@ class CombatBatch:
             + self._kill_bonus * killed[:, A:].sum(axis=1)
             + self._win_bonus * won
         )
-        reward = raw * self._reward_scale
+        reward = raw * self._reward_scale[rows]
         # utilities (CombatEnv._team_utilities): team share, safety, damage dealt, kills
         a0 = alive0[:, :A]
         safety = (hp[:, :A] - hp0[:, :A]) * self._inv_health[:A] - np.where(
@@ -303,7 +254,7 @@ class CombatBatch:
         share_r = np.broadcast_to((reward / A)[:, None], (M, A))
         util = np.where(a0[..., None], np.stack([share_r, safety, dealt, kills], axis=-1), 0.0)
         outcome = (n_e == 0) | (n_a == 0)
-        return reward, outcome, won, util, self.O - n_e, A - n_a
+        return reward, outcome, won, util, self.n_enemies[rows] - n_e, A - n_a
 
     def _opponents(
         self, rows: np.ndarray, alive: np.ndarray, pos: np.ndarray

@@ -39,6 +39,11 @@ class CooperativeMission(ArenaEnv):
             raise ConfigError("cooperative_mission needs a 'mission' section")
         return m
 
+    @property
+    def station(self) -> np.ndarray:
+        """This episode's charging station centre (2,), m (a copy)."""
+        return self._station.copy()
+
     def _n_engage_slots(self) -> int:
         return self.mission.n_targets
 
@@ -49,6 +54,9 @@ class CooperativeMission(ArenaEnv):
         self._is_ugv = u.kind[:A] == robots.UGV
         self._inv_diag = 1.0 / float(np.hypot(self.arena.width, self.arena.height))
         self._station = np.array(self.mission.station, dtype=np.float64)
+        self._team_centre = self.config.spawn.team  # (procedural: drawn per episode)
+        self.target_region = self.mission.target_region
+        """this episode's target region (xmin, ymin, xmax, ymax)"""
         rw = self.config.reward
         T = self.mission.n_targets
         self._reward_scale = rw.max_reward / (
@@ -70,7 +78,7 @@ class CooperativeMission(ArenaEnv):
     # ------------------------------------------------------------------ episode
     def _spawn(self) -> None:
         m, sp, A = self.mission, self.config.spawn, self.n_agents
-        pos = self._formation(sp.team, A, sp.team_columns, sp.spacing)
+        pos = self._formation(self._team_centre, A, sp.team_columns, sp.spacing)
         self.targets = self._sample_targets(m)
         self.known = np.zeros(m.n_targets, dtype=bool)
         self.rescued = np.zeros(m.n_targets, dtype=bool)
@@ -83,7 +91,7 @@ class CooperativeMission(ArenaEnv):
         self._discover()
 
     def _sample_targets(self, m: MissionConfig) -> np.ndarray:
-        x0, y0, x1, y1 = m.target_region
+        x0, y0, x1, y1 = self.target_region
         out: list[np.ndarray] = []
         for _ in range(10000):
             p = self.rng.uniform((x0, y0), (x1, y1))

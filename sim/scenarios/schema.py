@@ -81,6 +81,93 @@ class MissionConfig:
 
 
 @dataclass
+class ReflectLayout:
+    x: tuple[float, float] = (3.0, 10.0)
+    """local distance range from the centre line: the team on one side, the opponents mirrored"""
+    y: float = 8.0
+    """local half-width along the centre line, m"""
+
+
+@dataclass
+class SurroundedLayout:
+    centre_radius: float = 2.5
+    """the team starts within this distance of the world centre, m"""
+    ring: tuple[float, float] = (9.0, 11.0)
+    """distance range of each opponent group's centre from the world centre, m"""
+    groups: tuple[int, int] = (1, 3)
+    """how many opponent groups (uniform, at most one per opponent)"""
+    group_radius: float = 2.0
+    """a group's units start within this distance of its centre, m"""
+
+
+@dataclass
+class OpponentDraw:
+    count: tuple[int, int] = (1, 1)
+    """opponents per episode, uniform in [lo, hi]"""
+    types: dict[str, float] = field(default_factory=dict)
+    """unit type -> probability of each opponent being of it (the scenario's ``opponents`` squads
+    are the pool: at most that many of each type; a draw over a cap is redrawn)"""
+
+
+@dataclass
+class ObstacleDraw:
+    count: tuple[int, int] = (0, 0)
+    """boxes per episode, uniform in [lo, hi]"""
+    width: tuple[float, float] = (1.0, 3.0)
+    """box width range, m"""
+    height: tuple[float, float] = (2.0, 6.0)
+    """box height range, m"""
+    region: tuple[float, float, float, float] = (8.0, 2.0, 30.0, 30.0)
+    """boxes lie inside this region (xmin, ymin, xmax, ymax)"""
+    gap: float = 1.5
+    """minimum free distance between two boxes, m (ground robots pass between them)"""
+
+
+@dataclass
+class ProceduralConfig:
+    """What each episode draws from its seed (combat: layout, opponents, absent team slots;
+    mission: station, obstacles, orientation)."""
+
+    layouts: dict[str, float] = field(default_factory=lambda: {"reflect": 0.5, "surrounded": 0.5})
+    """combat: start layout -> probability ('reflect', 'surrounded')"""
+    rotate: bool = True
+    """combat: turn the layout by a uniform random angle about the world centre (mission: by a
+    random multiple of 90 degrees)"""
+    reflect: ReflectLayout = field(default_factory=ReflectLayout)
+    surrounded: SurroundedLayout = field(default_factory=SurroundedLayout)
+    opponents: OpponentDraw | None = None
+    """combat: the opponents' count and composition (None: the whole squad list, every episode)"""
+    team_absent: tuple[int, int] = (0, 0)
+    """how many team slots are absent at the start (uniform in [lo, hi]; dead from step 0)"""
+    clearance: float = 0.2
+    """minimum free distance between two start positions, m"""
+    station_region: tuple[float, float, float, float] | None = None
+    """mission: the station's centre is drawn uniformly in this box (the team starts on it)"""
+    obstacles: ObstacleDraw | None = None
+    """mission: obstacles drawn per episode (None: the world's fixed obstacles)"""
+
+    def __post_init__(self) -> None:
+        bad = sorted(set(self.layouts) - {"reflect", "surrounded"})
+        if bad or not self.layouts or any(p < 0 for p in self.layouts.values()):
+            raise ConfigError(
+                f"procedural.layouts: {dict(self.layouts)} must map 'reflect' / 'surrounded' "
+                "to probabilities >= 0"
+            )
+        if sum(self.layouts.values()) <= 0:
+            raise ConfigError("procedural.layouts: the probabilities sum to 0")
+        lo, hi = self.team_absent
+        if not 0 <= lo <= hi:
+            raise ConfigError(f"procedural.team_absent: need 0 <= lo <= hi, got {[lo, hi]}")
+        if self.opponents is not None:
+            lo, hi = self.opponents.count
+            if not 1 <= lo <= hi:
+                raise ConfigError(f"procedural.opponents.count: need 1 <= lo <= hi, got {[lo, hi]}")
+            w = self.opponents.types
+            if not w or any(p < 0 for p in w.values()) or sum(w.values()) <= 0:
+                raise ConfigError("procedural.opponents.types: need probabilities >= 0, sum > 0")
+
+
+@dataclass
 class ScenarioConfig:
     episode_limit: int
     """steps per episode before time-out"""
@@ -98,6 +185,10 @@ class ScenarioConfig:
     enemy_slots: int = 0
     """0: observation slot / engage action j is enemy j; k > 0: the k nearest visible enemies"""
     mission: MissionConfig | None = None
+    procedural: ProceduralConfig | None = None
+    """per-episode draws (sim.scenarios.procedural); None: the fixed layout of ``spawn``"""
+    open_loop: bool = False
+    """every observation is only [one-hot agent id, t / episode_limit] (the open-loop check)"""
 
     def __post_init__(self) -> None:
         if self.episode_limit <= 0 or self.physics_substeps <= 0 or self.step_seconds <= 0:
@@ -111,6 +202,21 @@ class ScenarioConfig:
                 raise ConfigError(f"squad {sq.type!r}: count must be > 0")
         if self.enemy_slots < 0:
             raise ConfigError("enemy_slots must be >= 0")
+        pr = self.procedural
+        if pr is not None and pr.opponents is not None:
+            pool = {sq.type for sq in self.opponents}
+            missing = sorted(set(pr.opponents.types) - pool)
+            if missing:
+                raise ConfigError(
+                    f"procedural.opponents.types {missing} have no squad in 'opponents' "
+                    f"(the pool: {sorted(pool)})"
+                )
+            kinds = [self.unit_types[t].kind for t in pr.opponents.types]
+            if len(set(kinds)) != len(kinds):
+                raise ConfigError(
+                    "procedural.opponents.types: two types share a kind, but the observation "
+                    "tells units apart by kind (ugv / uav) only"
+                )
 
 
 def _merge(base: dict[str, Any], over: Mapping[str, Any], where: str) -> dict[str, Any]:

@@ -1,0 +1,273 @@
+"""Procedural combat scenarios: every episode draws its start from its seed, as SMACv2 does, so a
+memorised plan (open-loop: agent id + time step) no longer wins.
+
+Per episode, from the env's seeded rng, in this order:
+  1. the opponents: a count (uniform in ``procedural.opponents.count``) and each one's unit type
+     (``types``: probabilities). The scenario's ``opponents`` squads are the *pool*: one body per
+     possible opponent, at most that many of each type; a draw over a cap is redrawn. Bodies of
+     the pool that are not drawn are absent: dead from step 0 (no obs, no state, no reward);
+  2. absent team slots (``team_absent``: how many, uniform; which, uniform): fewer robots
+     deployed, each absent one dead from step 0 (no-op only, zero obs), as the dead are;
+  3. the layout (``layouts``: probabilities): *reflect* (the team at random points on one side of
+     the centre line, the opponents at the mirrored points; extra units of the larger side drawn
+     on their own side) or *surrounded* (the team near the world centre, the opponents in 1-3
+     groups on a ring round it);
+  4. the orientation: the layout turned by a uniform random angle about the world centre.
+Every start position is legal: inside the walls, clear of every obstacle and of every other unit
+(by ``clearance``); a point that is not is redrawn.
+
+Body indices, unit types per body, the engage actions and the obs / state layouts stay fixed (the
+pool's size), so the batched kernels (``combat_batch``) run these scenarios unchanged: the only
+per-episode constants are the opponents present and the reward scale (the episode's maximum
+raw reward is that of its own opponents).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.config import ConfigError
+from sim.scenarios.combat import CombatEnv
+from sim.scenarios.schema import OpponentDraw, ProceduralConfig
+
+_TRIES = 200  # draws of one point before the whole layout is redrawn
+_RESTARTS = 50
+
+
+def draw_composition(
+    rng: np.random.Generator, draw: OpponentDraw, caps: dict[str, int]
+) -> list[str]:
+    """Unit types of this episode's opponents, in draw order: a count uniform in ``draw.count``,
+    then each type by ``draw.types``; a draw with more of a type than ``caps`` allows is redrawn."""
+    names = list(draw.types)
+    p = np.array([draw.types[n] for n in names], dtype=np.float64)
+    p = p / p.sum()
+    cap = np.array([caps.get(n, 0) for n in names])
+    lo, hi = draw.count
+    for _ in range(1000):
+        n = int(rng.integers(lo, hi + 1))
+        k = rng.choice(len(names), size=n, p=p)
+        if np.all(np.bincount(k, minlength=len(names)) <= cap):
+            return [names[i] for i in k.tolist()]
+    raise ConfigError(f"procedural.opponents: no draw fits the pool {caps} (count {[lo, hi]})")
+
+
+def composition_probabilities(draw: OpponentDraw, caps: dict[str, int]) -> dict[tuple, float]:
+    """Exact probability of each (count, per-type counts) outcome of :func:`draw_composition`
+    (for tests: the redraw conditions on the caps)."""
+    names = list(draw.types)
+    p = np.array([draw.types[n] for n in names], dtype=np.float64)
+    p = p / p.sum()
+    lo, hi = draw.count
+    out: dict[tuple, float] = {}
+
+    def splits(n: int, m: int):
+        if m == 1:
+            yield (n,)
+            return
+        for a in range(n + 1):
+            for rest in splits(n - a, m - 1):
+                yield (a, *rest)
+
+    for n in range(lo, hi + 1):
+        for ks in splits(n, len(names)):
+            if any(k > caps.get(t, 0) for k, t in zip(ks, names)):
+                continue
+            ways = math.factorial(n) / math.prod(math.factorial(k) for k in ks)
+            out[(n, ks)] = ways * float(np.prod(p ** np.array(ks))) / (hi - lo + 1)
+    total = sum(out.values())
+    return {k: v / total for k, v in out.items()}
+
+
+class LayoutSampler:
+    """Start positions of a combat episode (see the module docstring) in a given world."""
+
+    def __init__(self, cfg: ProceduralConfig, arena, clearance: float) -> None:
+        self.cfg = cfg
+        self.arena = arena
+        self.clearance = clearance
+        self.centre = np.array([arena.width / 2.0, arena.height / 2.0])
+        names = list(cfg.layouts)
+        w = np.array([cfg.layouts[n] for n in names], dtype=np.float64)
+        self.names, self.p = names, w / w.sum()
+
+    def legal(self, p: np.ndarray, r: float, placed: list, radii: list) -> bool:
+        """``p`` (2,) is inside the walls and clear of the obstacles and the placed units."""
+        c = self.clearance
+        if not self.arena.points_free(p[None], r + c)[0]:
+            return False
+        return all(
+            math.hypot(p[0] - q[0], p[1] - q[1]) >= r + rq + c for q, rq in zip(placed, radii)
+        )
+
+    def draw(
+        self, rng: np.random.Generator, team_r: np.ndarray, opp_r: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, str]:
+        """(team positions (A, 2), opponent positions (n, 2), layout name)."""
+        layout = self.names[int(rng.choice(len(self.names), p=self.p))]
+        theta = float(rng.uniform(0.0, 2.0 * math.pi)) if self.cfg.rotate else 0.0
+        rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+        fn = self._reflect if layout == "reflect" else self._surrounded
+        for _ in range(_RESTARTS):
+            out = fn(rng, team_r, opp_r, lambda q: self.centre + rot @ q)
+            if out is not None:
+                return out[0], out[1], layout
+        raise ConfigError(
+            f"procedural: cannot place a legal '{layout}' layout (world too small or too "
+            "crowded for the units?)"
+        )
+
+    def _reflect(self, rng, team_r, opp_r, to_world):
+        cf = self.cfg.reflect
+        A, n = len(team_r), len(opp_r)
+        team = np.zeros((A, 2))
+        opp = np.zeros((n, 2))
+        placed: list = []
+        radii: list = []
+        for k in range(max(A, n)):
+            for _ in range(_TRIES):
+                u = rng.uniform(cf.x[0], cf.x[1])
+                v = rng.uniform(-cf.y, cf.y)
+                pt, po = to_world(np.array([-u, v])), to_world(np.array([u, v]))
+                ok = k >= A or self.legal(pt, team_r[k], placed, radii)
+                if ok and k < n:
+                    if k < A:
+                        ok = self.legal(po, opp_r[k], placed + [pt], radii + [team_r[k]])
+                    else:
+                        ok = self.legal(po, opp_r[k], placed, radii)
+                if ok:
+                    break
+            else:
+                return None
+            if k < A:
+                team[k] = pt
+                placed.append(pt)
+                radii.append(team_r[k])
+            if k < n:
+                opp[k] = po
+                placed.append(po)
+                radii.append(opp_r[k])
+        return team, opp
+
+    def _surrounded(self, rng, team_r, opp_r, to_world):
+        cf = self.cfg.surrounded
+        A, n = len(team_r), len(opp_r)
+        placed: list = []
+        radii: list = []
+
+        def disc(centre: np.ndarray, radius: float, r: float) -> np.ndarray | None:
+            for _ in range(_TRIES):
+                rad = radius * math.sqrt(rng.uniform())
+                ang = rng.uniform(0.0, 2.0 * math.pi)
+                p = to_world(centre + rad * np.array([math.cos(ang), math.sin(ang)]))
+                if self.legal(p, r, placed, radii):
+                    placed.append(p)
+                    radii.append(r)
+                    return p
+            return None
+
+        team = np.zeros((A, 2))
+        for i in range(A):
+            p = disc(np.zeros(2), cf.centre_radius, team_r[i])
+            if p is None:
+                return None
+            team[i] = p
+        g = int(rng.integers(cf.groups[0], min(cf.groups[1], n) + 1))
+        phi0 = rng.uniform(0.0, 2.0 * math.pi)
+        step = 2.0 * math.pi / g
+        centres = []
+        for k in range(g):
+            a = phi0 + k * step + rng.uniform(-0.25, 0.25) * step
+            d = rng.uniform(cf.ring[0], cf.ring[1])
+            centres.append(d * np.array([math.cos(a), math.sin(a)]))
+        opp = np.zeros((n, 2))
+        for k in range(n):
+            p = disc(centres[k % g], cf.group_radius, opp_r[k])
+            if p is None:
+                return None
+            opp[k] = p
+        return team, opp
+
+
+class ProceduralCombat(CombatEnv):
+    """A combat scenario whose every episode is drawn from its seed (the module docstring)."""
+
+    def _precompute(self) -> None:
+        super()._precompute()
+        pr = self.config.procedural
+        if pr is None:
+            raise ConfigError(f"{self.name} needs a 'procedural' section")
+        self.procedural: ProceduralConfig = pr
+        A = self.n_agents
+        if pr.team_absent[1] >= A:
+            raise ConfigError(
+                f"procedural.team_absent: at most {A - 1} of {A} team slots may be absent"
+            )
+        types = self.units.type_names[A:]
+        self._pool = {
+            t: [A + k for k, x in enumerate(types) if x == t] for t in dict.fromkeys(types)
+        }
+        self._caps = {t: len(v) for t, v in self._pool.items()}
+        ut = self.config.unit_types
+        self._type_radius = {t: ut[t].radius for t in self._pool}
+        self._type_health = {t: ut[t].health for t in self._pool}
+        self._sampler = LayoutSampler(pr, self.arena, pr.clearance)
+        self.layout = ""
+        """this episode's layout name ('reflect' / 'surrounded')"""
+
+    def _draw_opponents(self) -> list[str]:
+        pr = self.procedural
+        if pr.opponents is None:
+            return list(self.units.type_names[self.n_agents :])
+        return draw_composition(self.rng, pr.opponents, self._caps)
+
+    def _spawn(self) -> None:
+        A, N, rw = self.n_agents, self.n_bodies, self.config.reward
+        comp = self._draw_opponents()
+        lo, hi = self.procedural.team_absent
+        n_absent = int(self.rng.integers(lo, hi + 1))
+        absent = np.sort(self.rng.choice(A, size=n_absent, replace=False)) if n_absent else []
+        opp_r = np.array([self._type_radius[t] for t in comp])
+        team_pos, opp_pos, self.layout = self._sampler.draw(self.rng, self.units.radius[:A], opp_r)
+        pos = np.empty((N, 2))
+        pos[:A] = team_pos
+        pos[A:] = opp_pos[0]  # absent pool bodies: parked (they collide with nothing)
+        present = np.zeros(N, dtype=bool)
+        present[:A] = True
+        present[absent] = False
+        used = {t: 0 for t in self._pool}
+        for t, p in zip(comp, opp_pos):
+            b = self._pool[t][used[t]]
+            used[t] += 1
+            pos[b] = p
+            present[b] = True
+        self._place_bodies(pos)
+        gone = np.flatnonzero(~present)
+        if len(gone):
+            self.hp[gone] = 0.0
+            self._alive[gone] = False
+            for i in gone.tolist():
+                self.arena.set_enabled(i, False)
+        self.battery = np.ones(A)
+        self.opponents.reset()
+        self._pair_alive = None
+        self._n_enemies = n = len(comp)
+        self._n_alive = (A - n_absent, n)
+        raw = sum(self._type_health[t] for t in comp) + rw.kill_bonus * n + rw.win_bonus
+        self._reward_scale = rw.max_reward / raw
+        if self.sense_on_spawn:
+            self._refresh()
+
+
+class ProceduralMelee(ProceduralCombat):
+    """Heterogeneous UGV/UAV combat, drawn per episode (melee UGVs + ranged UAVs both sides)."""
+
+    name = "procedural_melee"
+
+
+class ProceduralLongRange(ProceduralCombat):
+    """Homogeneous ranged UGVs, drawn per episode (layout and opponent count)."""
+
+    name = "procedural_long_range"
