@@ -44,13 +44,15 @@ def draw_composition(
     names = list(draw.types)
     p = np.array([draw.types[n] for n in names], dtype=np.float64)
     p = p / p.sum()
-    cap = np.array([caps.get(n, 0) for n in names])
+    cum = np.cumsum(p)
+    cap = [caps.get(n, 0) for n in names]
     lo, hi = draw.count
+    last = len(names) - 1
     for _ in range(1000):
         n = int(rng.integers(lo, hi + 1))
-        k = rng.choice(len(names), size=n, p=p)
-        if np.all(np.bincount(k, minlength=len(names)) <= cap):
-            return [names[i] for i in k.tolist()]
+        k = [min(int(i), last) for i in np.searchsorted(cum, rng.random(n), side="right")]
+        if all(k.count(i) <= c for i, c in enumerate(cap)):
+            return [names[i] for i in k]
     raise ConfigError(f"procedural.opponents: no draw fits the pool {caps} (count {[lo, hi]})")
 
 
@@ -82,38 +84,51 @@ def composition_probabilities(draw: OpponentDraw, caps: dict[str, int]) -> dict[
 
 
 class LayoutSampler:
-    """Start positions of a combat episode (see the module docstring) in a given world."""
+    """Start positions of a combat episode (see the module docstring) in a given world. Plain
+    Python floats: a layout is a few dozen point tests, where numpy's per-call cost dominates."""
 
     def __init__(self, cfg: ProceduralConfig, arena, clearance: float) -> None:
         self.cfg = cfg
-        self.arena = arena
         self.clearance = clearance
-        self.centre = np.array([arena.width / 2.0, arena.height / 2.0])
+        self.size = (float(arena.width), float(arena.height))
+        self.boxes = [tuple(b) for b in arena.boxes.tolist()]
+        self.centre = (self.size[0] / 2.0, self.size[1] / 2.0)
         names = list(cfg.layouts)
         w = np.array([cfg.layouts[n] for n in names], dtype=np.float64)
-        self.names, self.p = names, w / w.sum()
+        self.names, self.cum = names, np.cumsum(w / w.sum())
 
-    def legal(self, p: np.ndarray, r: float, placed: list, radii: list) -> bool:
-        """``p`` (2,) is inside the walls and clear of the obstacles and the placed units."""
-        c = self.clearance
-        if not self.arena.points_free(p[None], r + c)[0]:
+    def legal(self, p: tuple, r: float, placed: list, radii: list) -> bool:
+        """``p`` = (x, y) is inside the walls and clear of the obstacles and the placed units
+        (the tests of ``Arena.points_free``, with the clearance added)."""
+        x, y = p
+        m = r + self.clearance
+        if not (m <= x <= self.size[0] - m and m <= y <= self.size[1] - m):
             return False
-        return all(
-            math.hypot(p[0] - q[0], p[1] - q[1]) >= r + rq + c for q, rq in zip(placed, radii)
-        )
+        for x0, y0, x1, y1 in self.boxes:
+            if x0 - m < x < x1 + m and y0 - m < y < y1 + m:
+                return False
+        c = self.clearance
+        return all(math.hypot(x - q[0], y - q[1]) >= r + rq + c for q, rq in zip(placed, radii))
 
     def draw(
-        self, rng: np.random.Generator, team_r: np.ndarray, opp_r: np.ndarray
+        self, rng: np.random.Generator, team_r: list, opp_r: list
     ) -> tuple[np.ndarray, np.ndarray, str]:
         """(team positions (A, 2), opponent positions (n, 2), layout name)."""
-        layout = self.names[int(rng.choice(len(self.names), p=self.p))]
+        k = min(int(np.searchsorted(self.cum, rng.random(), side="right")), len(self.names) - 1)
+        layout = self.names[k]
         theta = float(rng.uniform(0.0, 2.0 * math.pi)) if self.cfg.rotate else 0.0
-        rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+        cs, sn = math.cos(theta), math.sin(theta)
+        cx, cy = self.centre
+
+        def to_world(u: float, v: float) -> tuple[float, float]:
+            return cx + cs * u - sn * v, cy + sn * u + cs * v
+
         fn = self._reflect if layout == "reflect" else self._surrounded
         for _ in range(_RESTARTS):
-            out = fn(rng, team_r, opp_r, lambda q: self.centre + rot @ q)
+            out = fn(rng, team_r, opp_r, to_world)
             if out is not None:
-                return out[0], out[1], layout
+                team, opp = out
+                return np.array(team).reshape(-1, 2), np.array(opp).reshape(-1, 2), layout
         raise ConfigError(
             f"procedural: cannot place a legal '{layout}' layout (world too small or too "
             "crowded for the units?)"
@@ -122,15 +137,16 @@ class LayoutSampler:
     def _reflect(self, rng, team_r, opp_r, to_world):
         cf = self.cfg.reflect
         A, n = len(team_r), len(opp_r)
-        team = np.zeros((A, 2))
-        opp = np.zeros((n, 2))
+        team: list = []
+        opp: list = []
         placed: list = []
         radii: list = []
+        x0, x1, ymax = cf.x[0], cf.x[1], cf.y
         for k in range(max(A, n)):
             for _ in range(_TRIES):
-                u = rng.uniform(cf.x[0], cf.x[1])
-                v = rng.uniform(-cf.y, cf.y)
-                pt, po = to_world(np.array([-u, v])), to_world(np.array([u, v]))
+                u = rng.uniform(x0, x1)
+                v = rng.uniform(-ymax, ymax)
+                pt, po = to_world(-u, v), to_world(u, v)
                 ok = k >= A or self.legal(pt, team_r[k], placed, radii)
                 if ok and k < n:
                     if k < A:
@@ -142,11 +158,11 @@ class LayoutSampler:
             else:
                 return None
             if k < A:
-                team[k] = pt
+                team.append(pt)
                 placed.append(pt)
                 radii.append(team_r[k])
             if k < n:
-                opp[k] = po
+                opp.append(po)
                 placed.append(po)
                 radii.append(opp_r[k])
         return team, opp
@@ -156,38 +172,36 @@ class LayoutSampler:
         A, n = len(team_r), len(opp_r)
         placed: list = []
         radii: list = []
+        two_pi = 2.0 * math.pi
 
-        def disc(centre: np.ndarray, radius: float, r: float) -> np.ndarray | None:
+        def disc(cu: float, cv: float, radius: float, r: float) -> tuple | None:
             for _ in range(_TRIES):
-                rad = radius * math.sqrt(rng.uniform())
-                ang = rng.uniform(0.0, 2.0 * math.pi)
-                p = to_world(centre + rad * np.array([math.cos(ang), math.sin(ang)]))
+                rad = radius * math.sqrt(rng.random())
+                ang = rng.uniform(0.0, two_pi)
+                p = to_world(cu + rad * math.cos(ang), cv + rad * math.sin(ang))
                 if self.legal(p, r, placed, radii):
                     placed.append(p)
                     radii.append(r)
                     return p
             return None
 
-        team = np.zeros((A, 2))
-        for i in range(A):
-            p = disc(np.zeros(2), cf.centre_radius, team_r[i])
-            if p is None:
-                return None
-            team[i] = p
+        team = [disc(0.0, 0.0, cf.centre_radius, team_r[i]) for i in range(A)]
+        if None in team:
+            return None
         g = int(rng.integers(cf.groups[0], min(cf.groups[1], n) + 1))
-        phi0 = rng.uniform(0.0, 2.0 * math.pi)
-        step = 2.0 * math.pi / g
+        phi0 = rng.uniform(0.0, two_pi)
+        step = two_pi / g
         centres = []
         for k in range(g):
             a = phi0 + k * step + rng.uniform(-0.25, 0.25) * step
             d = rng.uniform(cf.ring[0], cf.ring[1])
-            centres.append(d * np.array([math.cos(a), math.sin(a)]))
-        opp = np.zeros((n, 2))
+            centres.append((d * math.cos(a), d * math.sin(a)))
+        opp = []
         for k in range(n):
-            p = disc(centres[k % g], cf.group_radius, opp_r[k])
+            p = disc(*centres[k % g], cf.group_radius, opp_r[k])
             if p is None:
                 return None
-            opp[k] = p
+            opp.append(p)
         return team, opp
 
 
@@ -214,6 +228,7 @@ class ProceduralCombat(CombatEnv):
         self._type_radius = {t: ut[t].radius for t in self._pool}
         self._type_health = {t: ut[t].health for t in self._pool}
         self._sampler = LayoutSampler(pr, self.arena, pr.clearance)
+        self._team_radius = self.units.radius[:A].tolist()
         self.layout = ""
         """this episode's layout name ('reflect' / 'surrounded')"""
 
@@ -229,8 +244,8 @@ class ProceduralCombat(CombatEnv):
         lo, hi = self.procedural.team_absent
         n_absent = int(self.rng.integers(lo, hi + 1))
         absent = np.sort(self.rng.choice(A, size=n_absent, replace=False)) if n_absent else []
-        opp_r = np.array([self._type_radius[t] for t in comp])
-        team_pos, opp_pos, self.layout = self._sampler.draw(self.rng, self.units.radius[:A], opp_r)
+        opp_r = [self._type_radius[t] for t in comp]
+        team_pos, opp_pos, self.layout = self._sampler.draw(self.rng, self._team_radius, opp_r)
         pos = np.empty((N, 2))
         pos[:A] = team_pos
         pos[A:] = opp_pos[0]  # absent pool bodies: parked (they collide with nothing)
