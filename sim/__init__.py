@@ -23,6 +23,7 @@ from sim.actions import (
 )
 from sim.config import ConfigError
 from sim.errors import ActionError
+from sim.open_loop import OpenLoopEnv
 from sim.scenarios import REGISTRY, ArenaEnv
 from sim.seeding import episode_seed, eval_episode_seed
 from sim.snapshot import Snapshot
@@ -107,4 +108,5 @@ __all__ = [
     "ACTION_ENGAGE_0",
     "N_BASIC_ACTIONS",
     "Snapshot",
+    "OpenLoopEnv",
 ]
