@@ -166,6 +166,12 @@ def test_procedural_config_errors_are_specific():
         sim.make_env("procedural_melee", procedural={"opponents": {"types": {"tank": 1.0}}})
     with pytest.raises(sim.ConfigError, match="unknown key"):
         sim.make_env("procedural_melee", procedural={"layout": {}})
+    with pytest.raises(sim.ConfigError, match="fixed scenario"):
+        sim.make_env("heterogeneous_melee", procedural={"rotate": False})
+    with pytest.raises(sim.ConfigError, match=r"procedural\.obstacles does not apply"):
+        sim.make_env("procedural_melee", procedural={"obstacles": {"count": [1, 2]}})
+    with pytest.raises(sim.ConfigError, match=r"procedural\.team_absent does not apply"):
+        sim.make_env("procedural_mission", procedural={"team_absent": [0, 1]})
 
 
 @pytest.mark.parametrize("name", COMBAT)
@@ -226,20 +232,38 @@ def test_open_loop_obs_and_everything_else_unchanged(name):
     assert np.array_equal(obs[:, A], np.zeros(A))
 
 
-def test_open_loop_vec_env_matches_single_envs():
-    name = "procedural_melee"
-    venv = sim.VecEnv(name, 3, seed=1, open_loop=True, episode_limit=20)
-    singles = [sim.make_env(name, seed=1 + e, open_loop=True, episode_limit=20) for e in range(3)]
+def _lockstep(name: str, steps: int, n_envs: int = 3, **overrides) -> int:
+    """A VecEnv (auto-reset) and single envs driven by the same random actions: equal in every
+    reward, done, count, view and final view. Returns the episodes that ended."""
+    venv = sim.VecEnv(name, n_envs, seed=1, **overrides)
+    singles = [sim.make_env(name, seed=1 + e, **overrides) for e in range(n_envs)]
     rng = np.random.default_rng(2)
-    for _ in range(45):  # across auto-resets
+    ended = 0
+    for _ in range(steps):
         av = venv.get_avail_actions()
         a = np.argmax(rng.random(av.shape) * av, axis=2)
         reward, done, info = venv.step(a)
         for e, env in enumerate(singles):
-            r, d, _ = env.step(a[e])
+            r, d, i1 = env.step(a[e])
             assert reward[e] == r and done[e] == d
+            for k in ("enemies_killed", "n_enemies", "allies_dead", "battle_won"):
+                assert info[k][e] == i1[k], k
+            assert np.array_equal(info["utilities"][e], i1["utilities"])
             if d:
                 assert np.array_equal(info["final_obs"][e], env.get_obs())
                 env.reset()
+                ended += 1
             assert np.array_equal(venv.get_obs()[e], env.get_obs())
             assert np.array_equal(venv.get_state()[e], env.get_state())
+            assert np.array_equal(venv.get_avail_actions()[e], env.get_avail_actions())
+    return ended
+
+
+def test_open_loop_vec_env_matches_single_envs():
+    assert _lockstep("procedural_melee", 45, open_loop=True, episode_limit=20) >= 3
+
+
+def test_absent_team_slots_vec_env_matches_single_envs():
+    over = {"procedural": {"team_absent": [1, 2]}, "episode_limit": 25}
+    assert _lockstep("procedural_melee", 60, **over) >= 3
+    assert _lockstep("procedural_long_range", 60, **over) >= 3

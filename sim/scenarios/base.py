@@ -18,6 +18,7 @@ import numpy as np
 from sim import robots
 from sim.actions import ACTION_NOOP, N_BASIC_ACTIONS, action_name
 from sim.arena import Arena
+from sim.config import ConfigError
 from sim.errors import ActionError
 from sim.needs import Needs, load_needs
 from sim.open_loop import open_loop_obs
@@ -68,9 +69,12 @@ class ArenaEnv:
     """Base SMAC-style multi-robot env. Subclasses: one per scenario."""
 
     name: str = ""
+    procedural_keys: frozenset[str] = frozenset()
+    """the ``procedural`` fields this scenario draws from (none: a fixed scenario)"""
 
     def __init__(self, seed: int = 0, **overrides: Any) -> None:
         self.config: ScenarioConfig = load_scenario_config(self.name, overrides)
+        self._check_procedural()
         self.needs: Needs = load_needs(self.name)
         cfg = self.config
         team = UnitTable(cfg, cfg.team)
@@ -273,6 +277,28 @@ class ArenaEnv:
         self._invalidate()
 
     # ------------------------------------------------------------------ helpers
+    def _check_procedural(self) -> None:
+        """A ``procedural`` field this scenario would ignore is an error, not a silent no-op."""
+        pr = self.config.procedural
+        if pr is None:
+            return
+        if not self.procedural_keys:
+            raise ConfigError(
+                f"{self.name} is a fixed scenario: 'procedural' applies to the procedural_* "
+                "scenarios only"
+            )
+        default = type(pr)()
+        unused = [
+            k
+            for k in vars(pr)
+            if k not in self.procedural_keys and getattr(pr, k) != getattr(default, k)
+        ]
+        if unused:
+            raise ConfigError(
+                f"{self.name}: procedural.{unused[0]} does not apply here (it uses "
+                f"{sorted(self.procedural_keys)})"
+            )
+
     def _invalidate(self) -> None:
         self._obs = None
         self._state = None

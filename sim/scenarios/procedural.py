@@ -208,6 +208,10 @@ class LayoutSampler:
 class ProceduralCombat(CombatEnv):
     """A combat scenario whose every episode is drawn from its seed (the module docstring)."""
 
+    procedural_keys = frozenset(
+        ("layouts", "rotate", "reflect", "surrounded", "opponents", "team_absent", "clearance")
+    )
+
     def _precompute(self) -> None:
         super()._precompute()
         pr = self.config.procedural

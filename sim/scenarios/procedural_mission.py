@@ -75,6 +75,7 @@ class ProceduralMission(CooperativeMission):
     """cooperative_mission with station, obstacles, targets and orientation drawn per episode."""
 
     name = "procedural_mission"
+    procedural_keys = frozenset(("rotate", "station_region", "obstacles"))
 
     def _precompute(self) -> None:
         super()._precompute()
