@@ -18,7 +18,6 @@ setup(
         (f"share/{PACKAGE}/config/algorithms", glob("config/algorithms/*.yaml")),
         (f"share/{PACKAGE}/config/nodes", glob("config/nodes/*.yaml")),
         (f"share/{PACKAGE}/config/dds", glob("config/dds/*.xml")),
-        (f"share/{PACKAGE}/config/sweeps", glob("config/sweeps/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

@@ -21,7 +21,7 @@ WINS = {  # scenario -> algorithm -> final win rate per seed
 }
 
 
-def make_results(tmp: Path) -> Path:
+def make_results(tmp: Path, name: str = "study.csv") -> Path:
     rows, curves = [], []
     for scen, algos in WINS.items():
         for algo, wins in algos.items():
@@ -59,7 +59,7 @@ def make_results(tmp: Path) -> Path:
                     }
                     for s in (0, 10000, 20000)
                 ]
-    results = tmp / "study.csv"
+    results = tmp / name
     write_tables(rows, curves, results)
     return results
 
@@ -113,3 +113,86 @@ def test_no_aggregate_without_a_common_seed(tmp_path):
     rows = [r for r in rows if not (r["scenario"] == "beta" and r["seed"] == "0")]
     assert "no aggregate" in "\n".join(rr.aggregate(rows, None))
     assert RESULT_FIELDS and CURVE_FIELDS and curves_path(results).exists()
+
+
+def test_a_study_folder_report_names_its_files_after_the_folder(tmp_path):
+    """results.csv in studies/<name>/: results.md beside it, the plots in img/, the README block
+    named after the folder."""
+    study = tmp_path / "demo_study"
+    study.mkdir()
+    results = make_results(study, "results.csv")
+    assert curves_path(results) == study / "curves.csv" and (study / "curves.csv").exists()
+    readme = tmp_path / "README.md"
+    readme.write_text(
+        "<!-- ivrl_report:demo_study:start -->\n<!-- ivrl_report:demo_study:end -->\n"
+    )
+    assert rr.main([str(results), "--readme", str(readme)]) == 0
+    md = (study / "results.md").read_text()
+    assert "![performance profiles](img/profiles.png)" in md and "](img/alpha.png)" in md
+    assert all((study / "img" / f).exists() for f in ("profiles.png", "alpha.png", "beta.png"))
+    assert "holds, intervals apart" in readme.read_text()
+
+
+def test_a_table_without_the_columns_is_one_clear_error(tmp_path, capsys):
+    bad = tmp_path / "other.csv"
+    bad.write_text("algo,seed,final_win_200\nivdac_mix,0,0.5\n")
+    assert rr.main([str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"ivrl_report: error: {bad} lacks")
+    assert "run, scenario, env_steps, final_win_rate" in err and "Traceback" not in err
+    empty = tmp_path / "empty.csv"
+    empty.write_text(",".join(RESULT_FIELDS) + "\n")
+    assert rr.main([str(empty)]) == 2
+    assert "has no rows" in capsys.readouterr().err
+    assert rr.main([str(tmp_path / "none.csv")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def paired_row(line: str) -> list[str]:
+    return [c.strip() for c in line.split("|")[1:-1]]
+
+
+def test_paired_comparison_per_seed_interval_and_record(tmp_path, capsys):
+    results = make_results(tmp_path)
+    assert rr.main([str(results), "--paired", "ivdac_mix", "ivdac_sum"]) == 0
+    out = capsys.readouterr().out
+    rows = {
+        r[0]: r for r in map(paired_row, out.splitlines()) if r and r[0] in (*WINS, "all scenarios")
+    }
+    # alpha: differences 0.5 / 0.45 / 0.55, all wins; beta: -0.3 / +0.1 / -0.1
+    alpha, beta, pooled = rows["alpha"], rows["beta"], rows["all scenarios"]
+    assert alpha[1:4] == ["3", "0.950", "0.450"] and alpha[5] == "3 / 0 / 0"
+    diff, lo, hi = (
+        float(x) for x in alpha[4].replace("[", "").replace("]", "").replace(",", "").split()
+    )
+    assert diff == pytest.approx(0.5) and 0.45 <= lo <= diff <= hi <= 0.55
+    assert alpha[6] == "s0 +0.500, s1 +0.450, s2 +0.550"
+    assert beta[5] == "1 / 2 / 0" and beta[4].startswith("-0.100 [")
+    assert pooled[1] == "6" and pooled[5] == "4 / 2 / 0" and pooled[4].startswith("+0.200 [")
+
+    # a later table's row replaces the earlier one's: ivdac_sum's alpha seed 0 redrawn at 0.9
+    later = tmp_path / "later.csv"
+    with open(results) as f:
+        redraw = [r for r in csv.DictReader(f) if r["run"] == "ivdac_sum_alpha_s0"]
+    redraw[0]["final_win_rate"] = "0.9"
+    write_tables(redraw, [], later)
+    assert rr.main([str(results), str(later), "--paired", "ivdac_mix", "ivdac_sum"]) == 0
+    alpha = next(
+        r for r in map(paired_row, capsys.readouterr().out.splitlines()) if r and r[0] == "alpha"
+    )
+    assert alpha[6].startswith("s0 +0.000,") and alpha[5] == "2 / 0 / 1"
+
+
+def test_paired_on_the_learning_curves_and_bad_pairs(tmp_path, capsys):
+    results = make_results(tmp_path)
+    assert rr.main([str(results), "--paired", "ivdac_mix", "coma", "--metric", "mean_win"]) == 0
+    alpha = next(
+        r for r in map(paired_row, capsys.readouterr().out.splitlines()) if r and r[0] == "alpha"
+    )
+    # a curve's points are 0, w/2, w: its mean is w/2
+    assert alpha[2:4] == [f"{0.95 / 2:.3f}", f"{0.1 / 2:.3f}"]
+    assert rr.main([str(results), "--paired", "ivdac_mix", "qmix"]) == 2
+    err = capsys.readouterr().err
+    assert "ivdac_mix and qmix share no scenario and seed" in err and "coma" in err
+    assert rr.main([str(results), "--paired", "ivdac_mix", "coma", "--metric", "win"]) == 2
+    assert "has no column 'win'" in capsys.readouterr().err

@@ -15,6 +15,8 @@ from ray_cluster import local_ray_head
 from ivrl_ros.learning import sweep as sw
 from sim.config import ConfigError
 
+REPO = Path(__file__).resolve().parents[1]
+
 pytestmark = pytest.mark.timeout(600)
 
 GRID = {
@@ -136,6 +138,41 @@ def test_typos_fail_before_any_run(tmp_path):
     with pytest.raises(ConfigError, match="eval_evry"):
         sw.plan(sw.load_sweep(write_grid(tmp_path, overrides=["eval_evry=5"])), tmp_path)
     assert not (tmp_path / "tiny").exists()
+
+
+def test_a_study_folder_runs_its_own_config_and_keeps_its_tables(tmp_path):
+    """An algorithm entry that is a YAML path resolves against the sweep file; the run is named
+    after the file and trains with it; the tables land beside the sweep file."""
+    study = tmp_path / "studies" / "mini"
+    (study / "configs").mkdir(parents=True)
+    (study / "configs" / "vdac_sum_lr2.yaml").write_text("base: vdac_sum\nlr: 0.002\n")
+    grid = dict(GRID, name="mini", algorithms=["configs/vdac_sum_lr2.yaml"], seeds=[0])
+    grid["scenarios"] = {"homogeneous_long_range": 600}
+    (study / "sweep.yaml").write_text(yaml.safe_dump(grid))
+    runs = tmp_path / "runs"
+    (spec,) = sw.plan(sw.load_sweep(study), runs)  # a study folder names its sweep.yaml
+    assert spec.run == "vdac_sum_lr2_homogeneous_long_range_s0" and spec.algorithm == "vdac_sum_lr2"
+    assert sw.main([str(study / "sweep.yaml"), "--runs-dir", str(runs)]) == 0
+    (row,) = read_rows(study / "results.csv")
+    assert row["algorithm"] == "vdac_sum_lr2" and int(row["env_steps"]) >= 600
+    assert {r["run"] for r in read_rows(study / "curves.csv")} == {row["run"]}
+    cfg = yaml.safe_load(open(runs / "mini" / spec.run / "config.yaml"))
+    assert cfg["algo"]["lr"] == 0.002 and cfg["algo"]["name"] == "vdac_sum_lr2"
+    (study / "sweep.yaml").write_text(yaml.safe_dump(dict(grid, algorithms=["configs/nope.yaml"])))
+    with pytest.raises(ConfigError, match="algorithm file 'configs/nope.yaml' not found"):
+        sw.load_sweep(study / "sweep.yaml")
+    assert sw.main([str(tmp_path / "no_such_study")]) == 2
+
+
+def test_every_study_sweep_plans_at_head(tmp_path):
+    """Each studies/<name>/sweep.yaml builds every run's config with the code of this commit
+    (what `ivrl_sweep studies/<name>/sweep.yaml` needs), a study's own configs included."""
+    sweeps = sorted((REPO / "studies").glob("*/sweep.yaml"))
+    assert sweeps and (REPO / "studies" / "baselines" / "sweep.yaml") in sweeps
+    for p in sweeps:
+        specs = sw.plan(sw.load_sweep(p), tmp_path)
+        assert specs, p
+    assert not any(tmp_path.iterdir())  # planning runs nothing
 
 
 def test_ray_cluster_gives_the_local_pools_rows(local_grid, tmp_path):

@@ -1,7 +1,7 @@
 """The report of a sweep, regenerated from its results tables alone (``ivrl_sweep`` writes them).
 
-    ivrl_report docs/results/baselines_study.csv [--md docs/results/baselines_study.md]
-        [--img-dir docs/img] [--readme README.md]
+    ivrl_report studies/baselines/results.csv [--md results.md] [--img-dir img] [--readme README.md]
+    ivrl_report RESULTS.csv [MORE.csv ...] --paired A B [--metric final_win_rate|mean_win|COLUMN]
 
 Per scenario: greedy win rate and enemies killed per unit against env steps (mean over seeds,
 95% bootstrap confidence band), and a final-performance table (mean and IQM of the re-evaluated
@@ -9,13 +9,14 @@ final win rate with 95% stratified-bootstrap intervals, kills per unit); over al
 IQM and performance profiles of ``rliable`` (Agarwal et al. 2021), on the seeds every
 algorithm has on every scenario. The paper's ordering (IVDAC-mix > IVDAC-sum > COMA, VDN, IA2C)
 is checked scenario by scenario, saying where the intervals separate. ``--readme`` rewrites the
-block between ``<!-- ivrl_report:NAME:start -->`` and ``<!-- ivrl_report:NAME:end -->``.
+block between ``<!-- ivrl_report:NAME:start -->`` and ``<!-- ivrl_report:NAME:end -->`` (NAME:
+the study folder of a ``results.csv``, else the CSV's stem). ``--paired A B`` prints the paired
+comparison of two algorithms instead (``paired``): per seed, per scenario and pooled.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import re
 import sys
@@ -26,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .sweep import curves_path
+from .paired import compare, paired_lines, values
+from .results_tables import TableError, curves_path, read_rows
 
 REPS = 5000
 """bootstrap resamples of every interval"""
@@ -34,9 +36,38 @@ PAPER_ORDER = ("ivdac_mix", "ivdac_sum", ("coma", "vdn", "ia2c"))
 """the paper's claim: IVDAC-mix > IVDAC-sum > each of COMA, VDN, IAL (IA2C here)"""
 
 
-def read_rows(path: Path) -> list[dict]:
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+REPORT_COLUMNS = (
+    "run",
+    "algorithm",
+    "scenario",
+    "seed",
+    "env_steps",
+    "final_win_rate",
+    "final_kills_per_unit",
+    "best_win_rate",
+    "steps_to_80",
+)
+"""the results-table columns the report reads"""
+MEAN_WIN = "mean_win"
+"""the metric of the area under a run's learning curve: its mean greedy evaluation win rate"""
+
+
+def report_name(results: Path) -> str:
+    """A report's name (its README markers): the study folder of a ``results.csv``, else the
+    CSV's stem."""
+    return results.parent.name if results.stem == "results" else results.stem
+
+
+def with_mean_win(rows: list[dict], curves: list[dict]) -> list[dict]:
+    """The rows with ``mean_win``: the mean of the run's curve win rates (every periodic greedy
+    evaluation: learning per env step in one number); rows without a curve get none."""
+    per_run = defaultdict(list)
+    for c in curves:
+        per_run[c["run"]].append(float(c["win_rate"]))
+    return [
+        dict(r, **{MEAN_WIN: np.mean(per_run[r["run"]])} if per_run.get(r["run"]) else {})
+        for r in rows
+    ]
 
 
 def interval(scores: np.ndarray, func, seed: int = 0) -> tuple[float, float, float]:
@@ -258,11 +289,12 @@ def plot_curves(curves: list[dict], scenario: str, out: Path) -> Path:
 
 def report(results: Path, md: Path, img_dir: Path, title: str = "") -> str:
     """Write the markdown report (and its plots); returns the README block."""
-    rows = read_rows(results)
+    rows = read_rows(results, REPORT_COLUMNS)
     if not rows:
-        raise ValueError(f"{results}: no rows")
+        raise TableError(f"{results} has no rows")
     curves = read_rows(curves_path(results)) if curves_path(results).exists() else []
-    name = results.stem
+    name = report_name(results)
+    prefix = "" if results.stem == "results" else f"{results.stem}_"
     img_dir.mkdir(parents=True, exist_ok=True)
     rel = lambda p: Path(os.path.relpath(p, md.parent)).as_posix()
     table, stats = final_table(rows)
@@ -277,12 +309,12 @@ def report(results: Path, md: Path, img_dir: Path, title: str = "") -> str:
         "\n## Final performance",
         *table,
     ]
-    agg_img = img_dir / f"{name}_profiles.png"
+    agg_img = img_dir / f"{prefix}profiles.png"
     body += aggregate(rows, agg_img)
     body = [line.replace(f"]({agg_img.name})", f"]({rel(agg_img)})") for line in body]
     body.append("\n## Learning curves\n")
     for scen in sorted({r["scenario"] for r in curves}):
-        p = plot_curves(curves, scen, img_dir / f"{name}_{scen}.png")
+        p = plot_curves(curves, scen, img_dir / f"{prefix}{scen}.png")
         body.append(f"![{scen}]({rel(p)})\n")
     md.parent.mkdir(parents=True, exist_ok=True)
     md.write_text("\n".join(body) + "\n")
@@ -310,29 +342,79 @@ def replace_block(path: Path, name: str, block: str) -> bool:
     return True
 
 
+def paired_report(paths: list[Path], pairs: list[list[str]], metric: str) -> list[str]:
+    """The paired comparisons of ``pairs`` over the rows of ``paths`` (a later table's row of
+    the same algorithm, scenario and seed replaces an earlier one)."""
+    rows: list[dict] = []
+    for path in paths:
+        need = ("algorithm", "scenario", "seed") + (("run",) if metric == MEAN_WIN else ())
+        table = read_rows(path, need)
+        if metric == MEAN_WIN:
+            table = with_mean_win(table, read_rows(curves_path(path), ("run", "win_rate")))
+        elif table and metric not in table[0]:
+            raise TableError(f"{path} has no column {metric!r} (see --metric)")
+        rows += table
+    cells, lines = values(rows, metric), []
+    for a, b in pairs:
+        found = compare(cells, a, b, metric)
+        if not found:
+            have = sorted({k[0] for k in cells})
+            raise TableError(f"{a} and {b} share no scenario and seed; the tables have: {have}")
+        lines += paired_lines(found)
+    return lines
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(
         prog="ivrl_report",
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("results", help="results CSV of ivrl_sweep (its _curves.csv beside it)")
+    p.add_argument(
+        "results",
+        nargs="+",
+        help="results CSV of ivrl_sweep (its curves beside it); "
+        "several only with --paired (a later one's rows replace an earlier one's)",
+    )
     p.add_argument("--md", default=None, help="markdown report (default: beside the CSV, .md)")
-    p.add_argument("--img-dir", default="docs/img", help="where the plots go (default docs/img)")
+    p.add_argument(
+        "--img-dir", default=None, help="where the plots go (default: img/ beside the CSV)"
+    )
     p.add_argument("--readme", default=None, help="also rewrite this file's ivrl_report block")
     p.add_argument("--title", default="")
+    p.add_argument(
+        "--paired",
+        nargs=2,
+        action="append",
+        metavar=("A", "B"),
+        default=[],
+        help="print the per-seed comparison A - B (mean, 95%% bootstrap interval, wins / losses) "
+        "instead of the report; repeatable",
+    )
+    p.add_argument(
+        "--metric",
+        default="final_win_rate",
+        help="the paired comparison's column (default final_win_rate; mean_win: the mean of the "
+        "run's periodic evaluations, from the curves table)",
+    )
     a = p.parse_args(argv)
-    results = Path(a.results)
-    if not results.exists():
-        print(f"ivrl_report: error: {results} does not exist", file=sys.stderr)
+    paths = [Path(r) for r in a.results]
+    try:
+        if a.paired:
+            print("\n".join(paired_report(paths, a.paired, a.metric)).strip())
+            return 0
+        if len(paths) > 1:
+            p.error("one results CSV makes a report (several only with --paired)")
+        results = paths[0]
+        md = Path(a.md) if a.md else results.with_suffix(".md")
+        img = Path(a.img_dir) if a.img_dir else results.parent / "img"
+        block = report(results, md, img, a.title)
+    except TableError as e:
+        print(f"ivrl_report: error: {e}", file=sys.stderr)
         return 2
-    md = Path(a.md) if a.md else results.with_suffix(".md")
-    block = report(results, md, Path(a.img_dir), a.title)
-    if a.readme and not replace_block(Path(a.readme), results.stem, block):
-        print(
-            f"ivrl_report: error: {a.readme} has no ivrl_report:{results.stem} markers",
-            file=sys.stderr,
-        )
+    name = report_name(results)
+    if a.readme and not replace_block(Path(a.readme), name, block):
+        print(f"ivrl_report: error: {a.readme} has no ivrl_report:{name} markers", file=sys.stderr)
         return 2
     print(f"wrote {md}")
     return 0

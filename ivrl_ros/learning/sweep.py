@@ -1,6 +1,6 @@
 """Experiment grids: algorithm x scenario x seed (x variant) as independent, resumable runs.
 
-    ivrl_sweep config/sweeps/baselines_study.yaml [--parallel 2] [--ray auto|ADDRESS] [--dry-run]
+    ivrl_sweep studies/baselines/sweep.yaml [--parallel 2] [--ray auto|ADDRESS] [--dry-run]
 
 Every run is one fast-trainer run (``train.Trainer``) followed by a greedy re-evaluation of its
 final policy (``evaluate``, ``reeval_episodes`` fresh episodes). A finished run leaves
@@ -9,19 +9,20 @@ results table (with the same budget and re-evaluation: the committed table carri
 across machines and sessions); an unfinished one resumes from its checkpoint. After every
 finished run the driver rewrites the results table (one row per run) and
 the curves table (the run's greedy evaluations against env steps), which is all ``ivrl_report``
-needs. Runs go to a local pool of worker processes (fresh interpreter per run, niced, one torch
+needs; both go beside the sweep file (``results.csv``, ``curves.csv``) unless ``--results`` says
+otherwise. An algorithm is a name in config/algorithms/ or a YAML file relative to the sweep file
+(a study's own variant, ``configs/<name>.yaml``). Runs go to a local pool of worker processes (fresh interpreter per run, niced, one torch
 thread) or, with ``--ray``, to a Ray cluster as tasks with ``cpus_per_run`` CPUs each.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import sys
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from multiprocessing import get_context
@@ -31,50 +32,29 @@ from typing import Any
 from sim.config import ConfigError, from_dict, load_yaml
 
 from .config import CONFIG_DIR, build_train_config
+from .results_tables import (  # noqa: F401  (re-exported: the sweep's table API)
+    CURVE_FIELDS,
+    DETERMINISTIC_FIELDS,
+    RESULT_FIELDS,
+    curves_path,
+    tabled_rows,
+    write_tables,
+)
 
-SWEEP_DIR = CONFIG_DIR / "sweeps"
-RESULT_FIELDS = (
-    "run",
-    "algorithm",
-    "variant",
-    "scenario",
-    "seed",
-    "env_steps",
-    "final_win_rate",
-    "final_kills_per_unit",
-    "final_allies_lost",
-    "final_ep_len",
-    "eval_episodes",
-    "last_eval_win_rate",
-    "best_win_rate",
-    "steps_to_80",
-    "policy_version",
-    "wall_s",
-)
-"""columns of the results CSV: final_* are the re-evaluation of the final policy, last_eval /
-best the run's own periodic greedy evaluations (``eval_episodes`` of train.yaml each)"""
-CURVE_FIELDS = (
-    "run",
-    "algorithm",
-    "variant",
-    "scenario",
-    "seed",
-    "env_steps",
-    "win_rate",
-    "kills_per_unit",
-)
-DETERMINISTIC_FIELDS = tuple(f for f in RESULT_FIELDS if f != "wall_s")
-"""what two executions of the same run must agree on (the same seed gives the same run)"""
+STUDIES_DIR = Path("studies")
+"""where a sweep named without a path lives: studies/<name>/sweep.yaml (relative to the working
+directory, like runs_dir: the repository root in the documented commands)"""
 
 
 @dataclass
 class SweepConfig:
-    """A grid of runs (``config/sweeps/<name>.yaml``)."""
+    """A grid of runs (a study's ``studies/<name>/sweep.yaml``)."""
 
     name: str
-    """the sweep's name: its runs go to <runs_dir>/<name>/, its tables to docs/results/<name>*.csv"""
+    """the sweep's name: its runs go to <runs_dir>/<name>/"""
     algorithms: list[str]
-    """algorithm files (config/algorithms/<name>.yaml)"""
+    """algorithms: names in config/algorithms/, or YAML files relative to the sweep file (a run is
+    named after the file's stem)"""
     scenarios: dict[str, int]
     """scenario -> env-step budget of each run on it"""
     seeds: list[int]
@@ -110,6 +90,8 @@ class RunSpec:
 
     run: str
     algorithm: str
+    algorithm_file: str
+    """what build_train_config resolves: the name in config/algorithms/ or the file's path"""
     variant: str
     scenario: str
     seed: int
@@ -120,15 +102,41 @@ class RunSpec:
     reeval_seed: int
 
 
-def load_sweep(path_or_name: str | Path) -> SweepConfig:
-    """A sweep file: a path, or a name in config/sweeps/."""
+def sweep_path(path_or_name: str | Path) -> Path:
+    """The sweep file of a path, a study folder (its sweep.yaml) or a study's name."""
     p = Path(path_or_name)
-    if not p.suffix:
-        p = SWEEP_DIR / f"{path_or_name}.yaml"
+    if p.is_dir():
+        p = p / "sweep.yaml"
+    elif not p.suffix and not p.exists():
+        p = STUDIES_DIR / str(path_or_name) / "sweep.yaml"
     if not p.exists():
-        known = sorted(q.stem for q in SWEEP_DIR.glob("*.yaml"))
-        raise ConfigError(f"unknown sweep {str(path_or_name)!r}; known: {known}")
-    return from_dict(SweepConfig, load_yaml(p), f"sweep {p.name}")
+        known = sorted(q.parent.name for q in STUDIES_DIR.glob("*/sweep.yaml"))
+        raise ConfigError(f"unknown sweep {str(path_or_name)!r}; the studies' sweeps: {known}")
+    return p
+
+
+def load_sweep(path_or_name: str | Path) -> SweepConfig:
+    """A sweep file (a path, a study folder or a study's name); algorithm entries that are YAML
+    paths are resolved against the sweep file's folder."""
+    p = sweep_path(path_or_name)
+    cfg = from_dict(SweepConfig, load_yaml(p), f"sweep {p.name}")
+    resolved = []
+    for a in cfg.algorithms:
+        if Path(a).suffix in (".yaml", ".yml"):
+            f = Path(a) if Path(a).is_absolute() else p.parent / a
+            if not f.exists():
+                raise ConfigError(
+                    f"sweep {cfg.name!r}: algorithm file {a!r} not found (relative to {p.parent}/)"
+                )
+            a = str(f.resolve())
+        resolved.append(a)
+    cfg.algorithms = resolved
+    return cfg
+
+
+def algorithm_name(entry: str) -> str:
+    """An algorithm entry's name in run names and tables: the name, or the file's stem."""
+    return Path(entry).stem if Path(entry).suffix else entry
 
 
 def plan(cfg: SweepConfig, runs_dir: str | Path | None = None) -> list[RunSpec]:
@@ -140,7 +148,8 @@ def plan(cfg: SweepConfig, runs_dir: str | Path | None = None) -> list[RunSpec]:
     for seed in cfg.seeds:
         for scenario, steps in cfg.scenarios.items():
             for variant, var_over in cfg.variants.items():
-                for algo in cfg.algorithms:
+                for entry in cfg.algorithms:
+                    algo = algorithm_name(entry)
                     name = f"{algo}_{scenario}_s{seed}" + (
                         "" if variant == "default" else f"_{variant}"
                     )
@@ -153,13 +162,14 @@ def plan(cfg: SweepConfig, runs_dir: str | Path | None = None) -> list[RunSpec]:
                         "progress=false",
                     ]
                     try:
-                        build_train_config(CONFIG_DIR / "train.yaml", algo, scenario, seed, over)
+                        build_train_config(CONFIG_DIR / "train.yaml", entry, scenario, seed, over)
                     except ConfigError as e:
                         raise ConfigError(f"sweep {cfg.name!r}, run {name}: {e}") from None
                     specs.append(
                         RunSpec(
                             name,
                             algo,
+                            entry,
                             variant,
                             scenario,
                             int(seed),
@@ -188,21 +198,6 @@ def finished_row(spec: RunSpec) -> dict[str, Any] | None:
     return data
 
 
-def tabled_rows(results: Path) -> tuple[dict[str, dict], dict[str, list[dict]]]:
-    """The rows (by run) and curve rows (by run) of an existing results table and its curves
-    table; empty when there is none. Values stay as the CSV's text."""
-    rows: dict[str, dict] = {}
-    curves: dict[str, list[dict]] = {}
-    if results.exists():
-        with open(results, newline="") as f:
-            rows = {r["run"]: r for r in csv.DictReader(f)}
-    if curves_path(results).exists():
-        with open(curves_path(results), newline="") as f:
-            for r in csv.DictReader(f):
-                curves.setdefault(r["run"], []).append(r)
-    return rows, curves
-
-
 def tabled_row(spec: RunSpec, rows: dict[str, dict]) -> dict[str, Any] | None:
     """The results-table row of a run finished with this budget and re-evaluation, else None."""
     r = rows.get(spec.run)
@@ -229,7 +224,7 @@ def execute(spec_dict: dict[str, Any]) -> dict[str, Any]:
     torch.set_num_threads(1)
     run_dir = Path(spec.run_dir)
     cfg = build_train_config(
-        CONFIG_DIR / "train.yaml", spec.algorithm, spec.scenario, spec.seed, spec.overrides
+        CONFIG_DIR / "train.yaml", spec.algorithm_file, spec.scenario, spec.seed, spec.overrides
     )
     resume = (run_dir / "checkpoint.pt").exists()
     if resume:
@@ -334,31 +329,6 @@ def run_ray(specs: list[RunSpec], address: str, cpus_per_run: float, on_result: 
         ray.shutdown()
 
 
-def write_tables(rows: Iterable[dict], curves: Iterable[dict], results: Path) -> None:
-    """The results CSV (one row per run, sorted) and its curves CSV beside it, atomically."""
-    order = lambda r: (r["scenario"], r["variant"], r["algorithm"], int(r["seed"]))
-    for path, fields, data in (
-        (results, RESULT_FIELDS, sorted(rows, key=order)),
-        (
-            curves_path(results),
-            CURVE_FIELDS,
-            sorted(curves, key=lambda r: (*order(r), int(r["env_steps"]))),
-        ),
-    ):
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        with open(tmp, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(fields))
-            w.writeheader()
-            w.writerows(data)
-        os.replace(tmp, path)
-
-
-def curves_path(results: Path) -> Path:
-    """Where the curves table of a results table lives: <results stem>_curves.csv."""
-    return results.with_name(f"{results.stem}_curves.csv")
-
-
 def sweep(
     cfg: SweepConfig,
     results: Path,
@@ -428,7 +398,9 @@ def main(argv=None) -> int:
         description=__doc__.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("sweep", help="sweep file (config/sweeps/<name>.yaml) or its name")
+    p.add_argument(
+        "sweep", help="sweep file (studies/<name>/sweep.yaml), a study folder or a study's name"
+    )
     p.add_argument("--parallel", type=int, default=2, help="local runs at a time (default 2)")
     p.add_argument(
         "--ray",
@@ -440,7 +412,7 @@ def main(argv=None) -> int:
     p.add_argument(
         "--results",
         default=None,
-        help="results CSV (default docs/results/<name>.csv; curves beside it)",
+        help="results CSV (default: results.csv beside the sweep file, curves.csv beside it)",
     )
     p.add_argument(
         "--runs-dir", default=None, help="parent of the run folders (default: the sweep's)"
@@ -450,25 +422,19 @@ def main(argv=None) -> int:
     )
     a = p.parse_args(argv)
     try:
-        cfg = load_sweep(a.sweep)
+        path = sweep_path(a.sweep)
+        cfg = load_sweep(path)
         specs = plan(cfg, a.runs_dir)
     except ConfigError as e:
         print(f"ivrl_sweep: error: {e}", file=sys.stderr)
         return 2
-    # relative to the working directory, like runs_dir (the repo root in the README's commands)
-    results = Path(a.results) if a.results else Path("docs") / "results" / f"{cfg.name}.csv"
+    results = Path(a.results) if a.results else path.parent / "results.csv"
     if a.dry_run:
         table_rows, _ = tabled_rows(results)
         for s in specs:
-            state = (
-                "finished"
-                if finished_row(s)
-                else "finished (results table)"
-                if tabled_row(s, table_rows)
-                else "resume"
-                if (Path(s.run_dir) / "checkpoint.pt").exists()
-                else "new"
-            )
+            state = ["new", "resume"][(Path(s.run_dir) / "checkpoint.pt").exists()]
+            if finished_row(s) or tabled_row(s, table_rows):
+                state = "finished" if finished_row(s) else "finished (results table)"
             print(f"{s.run:60s} {s.env_steps:8d} steps  {state}")
         return 0
     try:

@@ -1,8 +1,9 @@
 # The paper's comparison (issue 13): IVDAC-mix / IVDAC-sum against VDAC-mix and the baselines
 # on the three SMAC mirrors and the asymmetric 5m_vs_6m mirror, 5 seeds, 200k env steps per run
 # (the least the issue allows: 160 runs are ~3.6 CPU-hours on this 2-core machine).
-#   ivrl_sweep config/sweeps/baselines_study.yaml --parallel 2
-#   ivrl_report docs/results/baselines_study.csv
+#   ivrl_sweep studies/baselines/sweep.yaml --parallel 2     (results.csv, curves.csv beside it)
+#   ivrl_report studies/baselines/results.csv                (results.md, img/)
+# Its runs go to runs/sweeps/baselines_study/ (the name the campaign's run folders have).
 name: baselines_study
 algorithms: [ivdac_mix, ivdac_sum, vdac_mix, qmix, vdn, coma, ia2c, mappo]
 scenarios:
