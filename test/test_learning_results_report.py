@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ivrl_ros.learning import results_report as rr
-from ivrl_ros.learning.sweep import CURVE_FIELDS, RESULT_FIELDS, curves_path, write_tables
+from ivrl_ros.learning.results_tables import CURVE_FIELDS, RESULT_FIELDS, curves_path, write_tables
 
 WINS = {  # scenario -> algorithm -> final win rate per seed
     "alpha": {

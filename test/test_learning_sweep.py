@@ -12,6 +12,7 @@ import pytest
 import yaml
 from ray_cluster import local_ray_head
 
+from ivrl_ros.learning import results_tables as rt
 from ivrl_ros.learning import sweep as sw
 from sim.config import ConfigError
 
@@ -48,13 +49,13 @@ def read_rows(path: Path) -> list[dict]:
 
 def write_rows(path: Path, rows: list[dict]) -> None:
     with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(sw.RESULT_FIELDS))
+        w = csv.DictWriter(f, fieldnames=list(rt.RESULT_FIELDS))
         w.writeheader()
         w.writerows(rows)
 
 
 def deterministic(rows):
-    return [{k: r[k] for k in sw.DETERMINISTIC_FIELDS} for r in rows]
+    return [{k: r[k] for k in rt.DETERMINISTIC_FIELDS} for r in rows]
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +80,7 @@ def test_local_pool_runs_grid_then_skips_finished_and_resumes_unfinished(local_g
     for r in table:
         assert int(r["env_steps"]) >= 1200 and int(r["eval_episodes"]) == 6
         assert 0.0 <= float(r["final_win_rate"]) <= 1.0
-    curves = read_rows(sw.curves_path(results))
+    curves = read_rows(rt.curves_path(results))
     assert {r["run"] for r in curves} == {r["run"] for r in table}
     assert sum(1 for line in first_logs if "] [" in line) == 8  # a progress line per run
 
@@ -106,16 +107,16 @@ def test_results_table_alone_carries_a_sweep_to_another_machine(local_grid, tmp_
     grid, results, _, _ = local_grid
     copy = tmp_path / "copy.csv"
     copy.write_bytes(results.read_bytes())
-    sw.curves_path(copy).write_bytes(sw.curves_path(results).read_bytes())
+    rt.curves_path(copy).write_bytes(rt.curves_path(results).read_bytes())
     fresh = tmp_path / "fresh_runs"
     logs: list[str] = []
     rows = sw.sweep(sw.load_sweep(grid), copy, parallel=2, runs_dir=fresh, log=logs.append)
     assert "8 finished, 0 to run" in logs[0] and not fresh.exists()
     by_run = lambda rs: sorted(deterministic(rs), key=lambda r: r["run"])
     assert by_run(rows) == by_run(read_rows(results))
-    assert read_rows(sw.curves_path(copy)) == read_rows(sw.curves_path(results))
+    assert read_rows(rt.curves_path(copy)) == read_rows(rt.curves_path(results))
     specs = sw.plan(sw.load_sweep(write_grid(tmp_path, reeval_episodes=7)), fresh)
-    table, _ = sw.tabled_rows(copy)
+    table, _ = rt.tabled_rows(copy)
     assert all(sw.tabled_row(s, table) is None for s in specs)
     bigger = sw.plan(
         sw.load_sweep(
@@ -165,13 +166,14 @@ def test_a_study_folder_runs_its_own_config_and_keeps_its_tables(tmp_path):
 
 
 def test_every_study_sweep_plans_at_head(tmp_path):
-    """Each studies/<name>/sweep.yaml builds every run's config with the code of this commit
-    (what `ivrl_sweep studies/<name>/sweep.yaml` needs), a study's own configs included."""
-    sweeps = sorted((REPO / "studies").glob("*/sweep.yaml"))
-    assert sweeps and (REPO / "studies" / "baselines" / "sweep.yaml") in sweeps
+    """Each study's sweep file builds every run's config with the code of this commit (what
+    `ivrl_sweep studies/<name>/sweep.yaml` needs), a study's own configs included."""
+    studies = sorted(p for p in (REPO / "studies").iterdir() if p.is_dir())
+    assert len(studies) >= 8 and all((p / "sweep.yaml").exists() for p in studies)
+    sweeps = [p for d in studies for p in d.glob("*.yaml")]
     for p in sweeps:
         specs = sw.plan(sw.load_sweep(p), tmp_path)
-        assert specs, p
+        assert specs and all(s.run_dir.startswith(str(tmp_path)) for s in specs), p
     assert not any(tmp_path.iterdir())  # planning runs nothing
 
 

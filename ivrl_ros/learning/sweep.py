@@ -7,12 +7,13 @@ final policy (``evaluate``, ``reeval_episodes`` fresh episodes). A finished run 
 ``row.json`` in its folder and is skipped next time, and so is a run whose row is already in the
 results table (with the same budget and re-evaluation: the committed table carries a campaign
 across machines and sessions); an unfinished one resumes from its checkpoint. After every
-finished run the driver rewrites the results table (one row per run) and
-the curves table (the run's greedy evaluations against env steps), which is all ``ivrl_report``
-needs; both go beside the sweep file (``results.csv``, ``curves.csv``) unless ``--results`` says
-otherwise. An algorithm is a name in config/algorithms/ or a YAML file relative to the sweep file
-(a study's own variant, ``configs/<name>.yaml``). Runs go to a local pool of worker processes (fresh interpreter per run, niced, one torch
-thread) or, with ``--ray``, to a Ray cluster as tasks with ``cpus_per_run`` CPUs each.
+finished run the driver rewrites the results table (one row per run) and the curves table (the
+run's greedy evaluations against env steps), all ``ivrl_report`` needs: beside the sweep file
+(``results.csv`` / ``curves.csv`` for a study's ``sweep.yaml``, ``X.csv`` / ``X_curves.csv``
+for a sweep file ``X.yaml``) unless ``--results`` says otherwise. An algorithm is a name in
+config/algorithms/ or a YAML file relative to the sweep file (a study's ``configs/<name>.yaml``).
+Runs go to a local pool of worker processes (fresh interpreter per run, niced, one torch thread)
+or, with ``--ray``, to a Ray cluster as tasks with ``cpus_per_run`` CPUs each.
 """
 
 from __future__ import annotations
@@ -32,14 +33,7 @@ from typing import Any
 from sim.config import ConfigError, from_dict, load_yaml
 
 from .config import CONFIG_DIR, build_train_config
-from .results_tables import (  # noqa: F401  (re-exported: the sweep's table API)
-    CURVE_FIELDS,
-    DETERMINISTIC_FIELDS,
-    RESULT_FIELDS,
-    curves_path,
-    tabled_rows,
-    write_tables,
-)
+from .results_tables import tabled_rows, write_tables
 
 STUDIES_DIR = Path("studies")
 """where a sweep named without a path lives: studies/<name>/sweep.yaml (relative to the working
@@ -412,7 +406,8 @@ def main(argv=None) -> int:
     p.add_argument(
         "--results",
         default=None,
-        help="results CSV (default: results.csv beside the sweep file, curves.csv beside it)",
+        help="results CSV (default beside the sweep file: results.csv for sweep.yaml, else "
+        "<sweep file stem>.csv; the curves beside it)",
     )
     p.add_argument(
         "--runs-dir", default=None, help="parent of the run folders (default: the sweep's)"
@@ -428,7 +423,9 @@ def main(argv=None) -> int:
     except ConfigError as e:
         print(f"ivrl_sweep: error: {e}", file=sys.stderr)
         return 2
-    results = Path(a.results) if a.results else path.parent / "results.csv"
+    # a study's sweep.yaml: results.csv (and curves.csv); any other sweep file X.yaml: X.csv
+    default = "results.csv" if path.stem == "sweep" else f"{path.stem}.csv"
+    results = Path(a.results) if a.results else path.parent / default
     if a.dry_run:
         table_rows, _ = tabled_rows(results)
         for s in specs:
