@@ -7,8 +7,8 @@ physics). If a seed's final win rate were a property of the seed, the two draws 
 spread of their differences measures the draw noise of one run, sd(A - B) / sqrt(2), to set
 beside the spread between seeds.
 
-    python scripts/paired_draws.py --a docs/results/close_quarters_swarm_ext5.csv \\
-        --b docs/results/close_quarters_swarm_evalown.csv --alias ivdac_mix_ext5=ivdac_mix
+    python studies/evalown/paired_draws.py --a studies/mission_gap/close_quarters_swarm_ext5.csv \\
+        --b studies/evalown/close_quarters_swarm_evalown.csv --alias ivdac_mix_ext5=ivdac_mix
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@ sampled on the same episodes and count, in the episodes each loses, the live rob
 the last steps (a robot that picks 'stop' while nothing in its observation changes picks it again:
 a greedy policy can freeze where a sampled one walks on).
 
-    PYTHONPATH=. python scripts/greedy_freeze.py runs/x/checkpoint.pt [more.pt ...] \\
+    PYTHONPATH=. python studies/entropy_anneal/greedy_freeze.py runs/x/checkpoint.pt [more.pt ...] \\
         [--episodes 40] [--last 20] [--seed 777]
 
 prints one row per checkpoint: greedy and sampled win rate, and for each the share of 'stop'

@@ -7,9 +7,9 @@ reference, how often it holds when both samples come from the pooled results (tw
 the same distribution). Reads train_compare result CSVs (a later file's row replaces an earlier
 one of the same algo and seed).
 
-    python scripts/criterion_power.py docs/results/mission_scale_ref.csv \\
-        docs/results/cooperative_mission_needs_reserve.csv \\
-        docs/results/cooperative_mission_needs_reserve_confirm.csv docs/results/mission_reserve03.csv
+    python studies/evalown/criterion_power.py studies/mission_gap/mission_scale_ref.csv \\
+        studies/mission_gap/cooperative_mission_needs_reserve.csv \\
+        studies/mission_gap/cooperative_mission_needs_reserve_confirm.csv studies/mission_gap/mission_reserve03.csv
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ weights at each of several rates, and at the end re-evaluate the learner's polic
 average with 200 greedy episodes (``evaluate``, seed 777). One run gives the paired comparison of
 every rate, since averaging does not change training.
 
-    PYTHONPATH=. python scripts/policy_average_study.py --algo ivdac_mix \
+    PYTHONPATH=. python studies/policy_average/policy_average_study.py --algo ivdac_mix \
         --scenario cooperative_mission --seed 2 --run-dir runs/average/ivdac_mix_s2 \
         --set total_env_steps=300000 --set eval_every=10000 --set tensorboard=false \
         --set vec_mode=batched [--rates 0.01 0.02 0.05 0.1]

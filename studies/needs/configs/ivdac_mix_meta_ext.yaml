@@ -1,0 +1,3 @@
+# The meta-gradient needs objective + the extrinsic team reward in the policy's reward.
+base: ivdac_mix_meta
+beta_extrinsic: 1.0
