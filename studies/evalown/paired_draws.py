@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from criterion_power import result_values  # scripts/ is on sys.path when run as a script
+from criterion_power import result_values  # its folder is on sys.path when run as a script
 
 
 def main() -> None:

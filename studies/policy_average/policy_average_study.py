@@ -1,10 +1,12 @@
-"""The policy-averaging ablation (docs/results/README.md, "Policy averaging"): train one run as
+"""The policy-averaging ablation (studies/policy_average/README.md): train one run as
 ``ivrl_train`` does (the learner's weights act and learn), keep a PolicyAverage of the actor's
 weights at each of several rates, and at the end re-evaluate the learner's policy and each
 average with 200 greedy episodes (``evaluate``, seed 777). One run gives the paired comparison of
-every rate, since averaging does not change training.
+every rate, since averaging does not change training. It ran as scripts/policy_average_study.py
+and needs ``learning/averaging.py``, which left the code with the rejected candidate: run it at
+tag ``notebook`` (``git checkout notebook``), from the repository root:
 
-    PYTHONPATH=. python studies/policy_average/policy_average_study.py --algo ivdac_mix \
+    PYTHONPATH=. python scripts/policy_average_study.py --algo ivdac_mix \
         --scenario cooperative_mission --seed 2 --run-dir runs/average/ivdac_mix_s2 \
         --set total_env_steps=300000 --set eval_every=10000 --set tensorboard=false \
         --set vec_mode=batched [--rates 0.01 0.02 0.05 0.1]
