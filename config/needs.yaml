@@ -8,7 +8,7 @@
 #   energy   : reduction of the battery drive D(b) = max(0, energy_reserve - b), fraction of
 #              capacity (Keramati & Gutkin 2014): charging back towards the reserve > 0, draining
 #              below it < 0, 0 above it; energy_reserve 1.0 = the plain battery change (the form
-#              before 2026-12-17, which costs the team: docs/results "The energy need")
+#              before 2026-12-17, which costs the team: studies/mission_gap "The energy need")
 #   progress : this agent's task credit: 1 per target it discovered + 1 per target it rescued,
 #              divided by the number of targets
 profiles:

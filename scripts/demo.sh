@@ -15,6 +15,6 @@ cd "$repo"
 # everything else as in config/algorithms/ivdac_mix.yaml), with a larger step size (lr 1e-3) and an
 # update every 4 episodes; episodes acted by policies up to 4 versions old are used with V-trace
 # (the trainer's default max_policy_lag; with lag 0, 38% were dropped). Measured:
-# docs/results/README.md, "The main job (3 minutes over ROS)".
+# studies/demo/README.md, "The main job (3 minutes over ROS)".
 exec team --duration 180 --run-dir runs/team_demo --algorithm ivdac_mix_fast \
     --algo-overrides "lr=0.001" --batch-episodes 4 "$@"
