@@ -58,7 +58,7 @@ def _draws(name: str, **overrides):
         env.reset(seed=sim.episode_seed(3, s))
         alive = env.snapshot().alive
         types = [t for t, a in zip(env.units.type_names[A:], alive[A:]) if a]
-        out.append((env.layout, env.pos.copy(), alive.copy(), types))
+        out.append((env.layout, env.pos.copy(), alive.copy(), types, env.opponents.hold))
     return env, out
 
 
@@ -71,11 +71,13 @@ def test_draws_follow_the_declared_distributions(name):
     # layouts: reflect / surrounded with the declared probabilities
     p_reflect = pr.layouts["reflect"] / sum(pr.layouts.values())
     assert _within(sum(d[0] == "reflect" for d in draws), n, p_reflect)
+    # the opponents' stance: hold position with the declared probability
+    assert _within(sum(d[4] for d in draws), n, pr.opponents.hold)
     # composition: every (count, per-type counts) outcome at its exact probability
     probs = composition_probabilities(pr.opponents, env._caps)
     names = list(pr.opponents.types)
     seen = {}
-    for _, _, _, types in draws:
+    for _, _, _, types, _ in draws:
         key = (len(types), tuple(types.count(t) for t in names))
         assert key in probs, key
         seen[key] = seen.get(key, 0) + 1
@@ -85,7 +87,7 @@ def test_draws_follow_the_declared_distributions(name):
     assert counts == set(range(pr.opponents.count[0], pr.opponents.count[1] + 1))
     # orientation: the team -> opponents direction covers the circle (four quadrants equally)
     quad = np.zeros(4)
-    for layout, pos, alive, _ in draws:
+    for layout, pos, alive, _, _ in draws:
         if layout == "reflect":
             d = pos[A:][alive[A:]].mean(axis=0) - pos[:A].mean(axis=0)
             quad[int((math.atan2(d[1], d[0]) % (2 * math.pi)) // (math.pi / 2))] += 1
@@ -172,6 +174,17 @@ def test_procedural_config_errors_are_specific():
         sim.make_env("procedural_melee", procedural={"obstacles": {"count": [1, 2]}})
     with pytest.raises(sim.ConfigError, match=r"procedural\.team_absent does not apply"):
         sim.make_env("procedural_mission", procedural={"team_absent": [0, 1]})
+
+
+@pytest.mark.parametrize("name", COMBAT)
+def test_a_holding_squad_never_moves(name):
+    for hold, moved in ((1.0, False), (0.0, True)):
+        env = sim.make_env(name, seed=3, procedural={"opponents": {"hold": hold}})
+        assert env.opponents.hold is (hold == 1.0)
+        start = env.pos[env.n_agents :].copy()
+        for _ in range(10):  # the team stands still: nobody pushes the opponents
+            env.step(np.where(env.alive, sim.ACTION_STOP, sim.ACTION_NOOP))
+        assert np.array_equal(env.pos[env.n_agents :], start) is not moved
 
 
 @pytest.mark.parametrize("name", COMBAT)

@@ -41,8 +41,8 @@ def win_rate(name, policy, episodes=EPISODES, seed=SEED):
 
 PROCEDURAL = {"procedural_melee", "procedural_long_range"}
 """drawn per episode (sim.scenarios.procedural): the heuristic must win 30-80% (some draws are
-lost fights), random play under 5%, over 100 episodes (measured at seed 2024: melee 60%, long
-range 65%, random 0% on both)"""
+lost fights), random play under 5%, over 100 episodes (measured at seed 2024: melee 76%, long
+range 70%, random 0% on both)"""
 
 ASYMMETRIC = {"outnumbered_long_range"}
 """the hard mirrors: the heuristic must win 35-80% (the issue's 40-70% band, widened by the

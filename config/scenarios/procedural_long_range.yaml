@@ -1,6 +1,6 @@
-# Procedural homogeneous ranged combat (SMACv2-style): 4 ranged UGVs against 3-5 of the same,
-# with a reflect or surrounded start and its orientation drawn from each episode's seed
-# (the fixed 3m / 5m_vs_6m mirrors are won open-loop; this one should not be).
+# Procedural homogeneous ranged combat (SMACv2-style): 4 ranged UGVs against 3-6 of the same,
+# with a reflect or surrounded start, its orientation and the opponents' stance (half the
+# episodes they hold position: standing and shooting no longer wins) drawn from each seed.
 episode_limit: 60
 step_seconds: 0.5
 physics_substeps: 2
@@ -15,9 +15,9 @@ unit_types:
 team:
   - {type: ranged_ugv, count: 4}
 opponents:              # the pool: at most this many in an episode
-  - {type: ranged_ugv, count: 5}
+  - {type: ranged_ugv, count: 6}
 procedural:
   layouts: {reflect: 0.5, surrounded: 0.5}
   rotate: true
-  opponents: {count: [3, 5], types: {ranged_ugv: 1.0}}
+  opponents: {count: [3, 6], types: {ranged_ugv: 1.0}, hold: 0.5}
 reward: {kill_bonus: 10.0, win_bonus: 200.0, max_reward: 20.0}

@@ -1,6 +1,7 @@
 # Procedural heterogeneous combat (SMACv2-style; the candidate default scenario): each episode
-# draws 4-6 opponents (melee UGVs / ranged UAVs), a reflect or surrounded start and its
-# orientation from its seed, so the team has to look before it acts. Team as in the 2s3z mirror.
+# draws 4-6 opponents (melee UGVs / ranged UAVs), a reflect or surrounded start, its orientation
+# and the opponents' stance (30%: they hold position) from its seed, so the team has to look
+# before it acts. Team as in the 2s3z mirror.
 episode_limit: 80
 step_seconds: 0.5
 physics_substeps: 2
@@ -22,5 +23,5 @@ opponents:              # the pool: at most this many of each type in an episode
 procedural:
   layouts: {reflect: 0.5, surrounded: 0.5}
   rotate: true
-  opponents: {count: [4, 6], types: {melee_ugv: 0.6, ranged_uav: 0.4}}
+  opponents: {count: [4, 6], types: {melee_ugv: 0.6, ranged_uav: 0.4}, hold: 0.3}
 reward: {kill_bonus: 10.0, win_bonus: 200.0, max_reward: 20.0}

@@ -97,6 +97,7 @@ class CombatBatch:
         self.hp = np.zeros((E, N))
         self.alive = np.zeros((E, N), dtype=bool)
         self.target = np.full((E, O), -1, dtype=np.int64)
+        self.hold = np.zeros(E, dtype=bool)  # the AI's stance per env (AttackMove.hold)
         self.t = np.zeros(E, dtype=np.int64)
         self.dist = np.zeros((E, A, N))
         self.dx = np.zeros((E, A, N))
@@ -117,6 +118,7 @@ class CombatBatch:
             self.hp[e] = env.hp
             self.alive[e] = env._alive
             self.target[e] = env.opponents.target
+            self.hold[e] = env.opponents.hold
             self._reward_scale[e] = env._reward_scale
             self.n_enemies[e] = env._n_enemies
             self.t[e] = 0
@@ -290,7 +292,7 @@ class CombatBatch:
             tgt = np.take_along_axis(order, rank % np.maximum(n_live, 1)[:, None], axis=1)
             rush = np.take_along_axis(pos, tgt[..., None], axis=1) - pos[:, kz]
             dv[:, kz - A] = np.where(lkz[..., None], rush, dv[:, kz - A])
-        movers = alive[:, A:] & ~has & anyone[:, None]
+        movers = alive[:, A:] & ~has & anyone[:, None] & ~self.hold[rows][:, None]
         if self._ai_small:
             sq = dv[..., 0] * dv[..., 0] + dv[..., 1] * dv[..., 1]
         else:

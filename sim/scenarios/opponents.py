@@ -2,7 +2,8 @@
 
 The squad moves toward the centre of the live agents (ground units steer round obstacles); a unit
 with an agent in reach stops and fires at the nearest one, and keeps that target while it stays
-in reach; when its target dies or leaves reach it spends one step re-acquiring. Kamikaze drones
+in reach; when its target dies or leaves reach it spends one step re-acquiring. A squad told to
+hold position (``hold``, drawn per episode by the procedural scenarios) never moves. Kamikaze drones
 spread their charge (the k-th live drone rushes live agent k mod n) and detonate on contact (the
 detonation itself is combat physics: ``CombatEnv._detonate``).
 
@@ -44,6 +45,8 @@ class AttackMove:
         self._speed_list = units.speed.tolist()
         self._ugv_list = self._ugv.tolist()
         self._ar_e = np.arange(E)
+        self.hold = False
+        """this episode's stance: True = hold position (fire at agents in reach, never move)"""
         self.reset()
 
     def reset(self) -> None:
@@ -80,6 +83,8 @@ class AttackMove:
             kz = self.kamikaze[alive[self.kamikaze]]
             dv[kz - A] = pos[live[np.arange(len(kz)) % len(live)]] - pos[kz]
         movers = alive_e & ~has
+        if self.hold:
+            movers = movers & False
         dirs = dv * (movers / np.maximum(np.sqrt(np.einsum("ij,ij->i", dv, dv)), 1e-9))[:, None]
         if self._steer:
             ground = (movers & self._ugv).nonzero()[0]
@@ -103,6 +108,7 @@ class AttackMove:
         cur = self.target.tolist()
         speed = self._speed_list
         steer = self._steer
+        hold = self.hold
         steer_one = self.terrain.steer_one
         ugv = self._ugv_list
         sqrt = math.sqrt
@@ -136,6 +142,9 @@ class AttackMove:
                 tgt.append(j)
                 continue
             cur[e] = -1
+            if hold:
+                vel.append(_ZERO2)
+                continue
             px, py = pos[A + e]
             dx, dy = cx - px, cy - py
             k = 1.0 / max(sqrt(dx * dx + dy * dy), 1e-9)  # same rounding as numpy path

@@ -12,7 +12,9 @@ Per episode, from the env's seeded rng, in this order:
      the centre line, the opponents at the mirrored points; extra units of the larger side drawn
      on their own side) or *surrounded* (the team near the world centre, the opponents in 1-3
      groups on a ring round it);
-  4. the orientation: the layout turned by a uniform random angle about the world centre.
+  4. the orientation: the layout turned by a uniform random angle about the world centre;
+  5. the opponents' stance (``opponents.hold``: probability): hold position (fire at agents in
+     reach, never move: the team has to find them) or attack-move toward the team.
 Every start position is legal: inside the walls, clear of every obstacle and of every other unit
 (by ``clearance``); a point that is not is redrawn.
 
@@ -250,6 +252,8 @@ class ProceduralCombat(CombatEnv):
         absent = np.sort(self.rng.choice(A, size=n_absent, replace=False)) if n_absent else []
         opp_r = [self._type_radius[t] for t in comp]
         team_pos, opp_pos, self.layout = self._sampler.draw(self.rng, self._team_radius, opp_r)
+        od = self.procedural.opponents
+        hold = od is not None and od.hold > 0.0 and bool(self.rng.random() < od.hold)
         pos = np.empty((N, 2))
         pos[:A] = team_pos
         pos[A:] = opp_pos[0]  # absent pool bodies: parked (they collide with nothing)
@@ -271,6 +275,7 @@ class ProceduralCombat(CombatEnv):
                 self.arena.set_enabled(i, False)
         self.battery = np.ones(A)
         self.opponents.reset()
+        self.opponents.hold = hold
         self._pair_alive = None
         self._n_enemies = n = len(comp)
         self._n_alive = (A - n_absent, n)

@@ -107,6 +107,9 @@ class OpponentDraw:
     types: dict[str, float] = field(default_factory=dict)
     """unit type -> probability of each opponent being of it (the scenario's ``opponents`` squads
     are the pool: at most that many of each type; a draw over a cap is redrawn)"""
+    hold: float = 0.0
+    """probability that the squad holds position this episode (fires at agents in reach, never
+    moves: the team has to find it) instead of attack-moving toward the team"""
 
 
 @dataclass
