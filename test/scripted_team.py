@@ -8,7 +8,7 @@ ROS tests as ``from scripted_team import ScriptedTeam`` (pytest puts ``test/`` o
 from __future__ import annotations
 
 import numpy as np
-from std_msgs.msg import Float32MultiArray, Int32MultiArray
+from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
 
 from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import qos
@@ -28,8 +28,15 @@ class ScriptedTeam:
         mode: str = "lockstep",
         seed: int = 0,
         needs: bool = True,
+        world: str = "",
     ):
         self.probe = probe
+        self.world = world
+        # like agent_node, ignore observations more than one episode ahead of the arena's
+        # latest start (a forged far-future observation would otherwise end the answers)
+        self.events = probe.listen(tc.world_topic(world, tc.ARENA_EPISODE), String, qos.EVENTS_QOS)
+        self.seen_events = 0
+        self.arena_episode: int | None = None
         self.d, self.A, self.K = obs_dim, n_actions, n_needs
         self.qos = qos.step_qos(mode)
         self.silent: set[str] = set()
@@ -42,14 +49,16 @@ class ScriptedTeam:
 
     def join(self, robot: str) -> None:
         """Answer ``robot``'s observations from now on."""
-        act_topic = tc.robot_topic(robot, tc.ACTION)
-        needs_topic = tc.robot_topic(robot, tc.NEEDS)
+        act_topic = tc.robot_topic(robot, tc.ACTION, self.world)
+        needs_topic = tc.robot_topic(robot, tc.NEEDS, self.world)
         self.probe.publisher(act_topic, Int32MultiArray, self.qos)
         self.probe.publisher(needs_topic, Float32MultiArray, self.qos)
         w = np.full(self.K, 1.0 / self.K, np.float32)
 
         def on_obs(msg, robot=robot):
             rec = tc.decode_obs(msg, self.d, self.A)
+            if self.ahead(rec.episode):
+                return
             prev = self.last_obs.get(robot)
             if prev is not None and (rec.episode, rec.step) < (prev.episode, prev.step):
                 return  # a backlog under load: the arena has moved on, an answer would be rejected
@@ -70,4 +79,18 @@ class ScriptedTeam:
                     ),
                 )
 
-        self.probe.listen(tc.robot_topic(robot, tc.OBS), Float32MultiArray, self.qos, on_obs)
+        self.probe.listen(
+            tc.robot_topic(robot, tc.OBS, self.world), Float32MultiArray, self.qos, on_obs
+        )
+
+    def ahead(self, episode: int) -> bool:
+        """Whether ``episode`` is more than one ahead of the arena's latest started episode."""
+        for msg in self.events[self.seen_events :]:
+            try:
+                ev = tc.decode_episode_event(msg)
+            except tc.ContractError:
+                continue
+            if ev["event"] == "start":
+                self.arena_episode = ev["episode"]
+        self.seen_events = len(self.events)
+        return self.arena_episode is not None and episode > self.arena_episode + 1

@@ -9,6 +9,8 @@ import struct
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ivrl_ros.learning import checkpoint as ckpt
 from ivrl_ros.learning.acting import PolicyOutputError, check_outputs
@@ -198,3 +200,95 @@ def test_key_file(tmp_path):
         ckpt.load_key(tmp_path / "short")
     with pytest.raises(ckpt.WeightBlobError, match="No such file"):
         ckpt.load_key(tmp_path / "missing")
+
+
+# -- JSON topics: size and nesting bounded before parsing ---------------------------------------
+DEEP = "[" * 100_000 + "]" * 100_000
+
+
+@pytest.mark.parametrize(
+    "decode",
+    [
+        lambda m: tc.decode_json(m, "arena info"),
+        lambda m: tc.decode_json(m, "actor spec"),
+        tc.decode_episode_event,
+        tc.decode_recorder_ready,
+    ],
+    ids=["arena_info", "actor_spec", "episode_event", "recorder_ready"],
+)
+@pytest.mark.parametrize("text", [DEEP, '{"a": ' + DEEP + "}", "[" * 100_000])
+def test_a_deeply_nested_json_message_is_a_specific_error(decode, text):
+    from std_msgs.msg import String
+
+    # before: RecursionError inside json.loads, caught only by the callback guard
+    with pytest.raises(tc.ContractError, match=r"JSON nested 10000[01] deep exceeds the limit of 32"):
+        decode(String(data=text))
+
+
+def test_an_oversized_json_message_is_refused_before_parsing():
+    from std_msgs.msg import String
+
+    text = '{"a": "' + "x" * tc.MAX_JSON_CHARS + '"}'
+    with pytest.raises(tc.ContractError, match=r"JSON of \d+ characters exceeds the limit"):
+        tc.decode_json(String(data=text), "arena info")
+
+
+def test_brackets_inside_strings_do_not_count_as_nesting():
+    from std_msgs.msg import String
+
+    obj = {"a": "[" * 1000 + '\\"{' * 50, "b": [[1, {"c": "]]]"}]]}
+    assert tc.decode_json(String(data=__import__("json").dumps(obj)), "x") == obj
+
+
+def _depth(o) -> int:
+    if isinstance(o, dict):
+        return 1 + max(map(_depth, o.values()), default=0)
+    if isinstance(o, list):
+        return 1 + max(map(_depth, o), default=0)
+    return 0
+
+
+json_values = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.text(alphabet='[]{}"\\ab', max_size=6),
+    lambda c: st.lists(c, max_size=3) | st.dictionaries(st.text(max_size=4), c, max_size=3),
+    max_leaves=30,
+)
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(obj=json_values)
+def test_json_depth_is_the_real_nesting(obj):
+    import json
+
+    assert tc.json_depth(json.dumps(obj)) == _depth(obj)
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(text=st.text(alphabet='[]{}":,\\ 1a', max_size=300))
+def test_any_text_is_json_or_a_contract_error(text):
+    from std_msgs.msg import String
+
+    try:
+        tc.decode_json(String(data=text), "x")
+    except tc.ContractError:
+        pass  # never RecursionError or any other exception
+
+
+def test_episode_events_are_checked_and_signed_ones_verified():
+    from std_msgs.msg import String
+
+    ev = {"event": "start", "episode": 7, "seed": 1}
+    assert tc.decode_episode_event(tc.encode_json(ev))["episode"] == 7
+    signed = tc.encode_json(tc.sign_json(ev, KEY))
+    assert tc.decode_episode_event(signed, KEY)["episode"] == 7
+    with pytest.raises(tc.ContractError, match="episode event: unsigned"):
+        tc.decode_episode_event(tc.encode_json(ev), KEY)
+    with pytest.raises(tc.ContractError, match="signature mismatch"):
+        tc.decode_episode_event(tc.encode_json(tc.sign_json(ev, b"o" * 32)), KEY)
+    for bad, text in (
+        ({"event": "start", "episode": 2**24}, "is not an integer in 0..16777215"),
+        ({"event": "start", "episode": True}, "is not an integer"),
+        ({"event": "begin", "episode": 1}, "is not 'start' or 'end'"),
+    ):
+        with pytest.raises(tc.ContractError, match=text):
+            tc.decode_episode_event(String(data=__import__("json").dumps(bad)))

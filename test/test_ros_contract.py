@@ -286,6 +286,9 @@ def _play(scenario="heterogeneous_melee", seed=5, fallback_at=None, version=0):
 
 
 def _feed(asm, recs, now=0.0):
+    """Feed ``recs`` to ``asm``, as the trainer does after the arena announced their episodes."""
+    for e in sorted({r.episode for _, _, r in recs}):
+        asm.announce(e, now)
     for kind, i, r in recs:
         if i is None:
             getattr(asm, f"add_{kind}")(r, now)

@@ -18,3 +18,4 @@
     viz_every: 1               # odom + markers every N steps (0: never)
     first_episode: 0
     exclusive_action_publisher: false  # refuse a robot's actions while 2+ nodes publish them
+    weights_key_file: ""       # sign episode events and arena info with this key (team: its run key)

@@ -374,18 +374,14 @@ class AgentNode:
         """The arena's episode events: a start of episode e resets the (episode, step) clock
         to (e, -1) unless step 0 of e was already answered, so an observation with a forged
         huge episode or step blinds the agent at most until the next episode."""
-        try:
-            ev = tc.decode_json(msg, "episode event")
-            e = ev.get("episode")
-            if ev.get("event") != "start":
-                return
-            if type(e) is not int or not 0 <= e < tc.FLOAT_INT_LIMIT:  # (a bool is no id)
-                raise tc.ContractError(
-                    f"episode event: episode {e!r} is not an integer in 0..{tc.FLOAT_INT_LIMIT - 1}"
-                )
+        try:  # with a key, only the arena's signed events count
+            ev = tc.decode_episode_event(msg, self.key)
         except tc.ContractError as err:
             self.log.error(f"{self.robot}: rejected {err}")
             return
+        if ev["event"] != "start":
+            return
+        e = ev["episode"]
         self.arena_episode = e
         if self.last != (e, 0):
             if self.last[0] > e or self.last[1] > 0 and self.last[0] == e:

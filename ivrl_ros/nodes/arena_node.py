@@ -29,7 +29,7 @@ import numpy as np
 import sim
 from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import qos
-from ivrl_ros.nodes.cli import Param, declare, guarded, main_for, running
+from ivrl_ros.nodes.cli import Param, declare, guarded, key_from, main_for, running
 from ivrl_ros.nodes.lockstep import BadAction, LateAction, StepGate
 
 PARAMS = (
@@ -50,7 +50,11 @@ PARAMS = (
     Param("max_action_age", 2, "free: steps an older action stays usable"),
     Param("episodes", 0, "stop after this many episodes (0 = run until shut down)"),
     Param("wait_for_agents", 30.0, "seconds to wait for every robot's agent before starting"),
-    Param("wait_for_trainer", False, "also wait for a subscriber on /arena/step before starting"),
+    Param(
+        "wait_for_trainer",
+        False,
+        "also wait for central_trainer on /arena/step and /arena/episode before starting",
+    ),
     Param(
         "wait_for_recorder",
         False,
@@ -67,6 +71,13 @@ PARAMS = (
         "while more than one node publishes on its "
         "action topic",
     ),
+    Param(
+        "weights_key_file",
+        "",
+        "shared key file: sign /arena/episode events and /arena/info with it, so keyed "
+        "trainers and agents trust only this arena's episode numbering (empty: "
+        "$IVRL_WEIGHTS_KEY_FILE, else unsigned)",
+    ),
 )
 
 
@@ -81,6 +92,7 @@ class ArenaNode:
         self.node = node = Node("arena")
         self.p = p = declare(node, PARAMS)
         self.log = node.get_logger()
+        self.key = key_from(p["weights_key_file"])
         # the node's namespace is its world: '' (one arena) or e.g. /arena_0 (see contract)
         self.world_ns = w = tc.check_world(node.get_namespace())
         self.env = sim.make_env(p["scenario"], seed=int(p["seed"]))
@@ -161,7 +173,7 @@ class ArenaNode:
         self.missing_logged: set[int] = set()
         self.steps_total = 0
         self.pub_info.publish(
-            tc.encode_json(
+            self.signed_json(
                 {
                     "scenario": p["scenario"],
                     "seed": int(p["seed"]),
@@ -253,14 +265,22 @@ class ArenaNode:
             ]
         )
 
+    def trainer_listening(self) -> bool:
+        """A trainer reads /arena/step, and every reader of /arena/episode in the graph (the
+        trainer's among them) is matched: it trusts an episode only after seeing its start."""
+        readers = self.node.get_subscriptions_info_by_topic(self.pub_episode.topic_name)
+        return (
+            self.pub_step.get_subscription_count() > 0
+            and any(r.node_name == "central_trainer" for r in readers)
+            and self.pub_episode.get_subscription_count() >= len(readers)
+        )
+
     def wait_ready(self, executor) -> None:
         """Before the first episode: wait (spinning) for every agent, and the trainer if asked."""
         limit = float(self.p["wait_for_agents"])
         end = time.monotonic() + limit
         while limit > 0 and time.monotonic() < end and running():
-            trainer_ok = (
-                not self.p["wait_for_trainer"] or self.pub_step.get_subscription_count() > 0
-            )
+            trainer_ok = not self.p["wait_for_trainer"] or self.trainer_listening()
             recorder_ok = not self.p["wait_for_recorder"] or self.recorder_reads_arena_topics()
             if self.agents_present().all() and trainer_ok and recorder_ok:
                 break
@@ -282,6 +302,10 @@ class ArenaNode:
         elif self.p["wait_for_recorder"]:
             self.log.info("ivrl_record reads every team topic; starting")
 
+    def signed_json(self, obj: dict):
+        """A control message (episode event, arena info), signed when a key is configured."""
+        return tc.encode_json(obj if self.key is None else tc.sign_json(obj, self.key))
+
     # -- stepping ----------------------------------------------------------------------------
     def begin_episode(self) -> None:
         """Reset the env for the next episode number and publish its first observations."""
@@ -293,7 +317,7 @@ class ArenaNode:
         self.env.reset(seed=seed)
         self.world.reset()
         self.pub_episode.publish(
-            tc.encode_json(
+            self.signed_json(
                 {"event": "start", "episode": self.episode, "seed": seed, "time": time.time()}
             )
         )
@@ -400,7 +424,7 @@ class ArenaNode:
         self.publish_step_inputs(final=True)
         self.episodes_done += 1
         self.pub_episode.publish(
-            tc.encode_json(
+            self.signed_json(
                 {
                     "event": "end",
                     "episode": e,

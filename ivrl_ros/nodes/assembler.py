@@ -19,6 +19,16 @@ returned to the caller for logging, when
 - ``stale``: an action came from a policy older than ``min_version`` (on-policy learning).
 A dead robot (only the no-op available) whose agent message is missing gets the no-op the arena
 applied and zero needs weights.
+
+Only episodes the arena announced are assembled (``announced_only``): an episode id enters once
+the arena's ``/arena/episode`` start for it arrived (:meth:`EpisodeAssembler.announce`), or as
+the episode right after the arena's current one (its first records may overtake the start
+event). A record of any other episode raises :class:`UnannouncedEpisode` (a ContractError the
+trainer counts as bad input), so forged episode ids never open, displace or close an episode;
+steps beyond ``max_steps`` (the env's episode limit) are refused the same way. A start below the
+arena's current episode means the arena restarted its numbering: the episodes still open are
+dropped (``incomplete``) and the ids start again. Records of an episode closed recently (late or
+repeated) are ignored without a word.
 """
 
 from __future__ import annotations
@@ -31,6 +41,15 @@ import numpy as np
 from ivrl_ros.nodes import contract as tc
 
 NOOP = 0
+
+
+class UnannouncedEpisode(tc.ContractError):
+    """A record of an episode the arena did not announce (forged, or, with ``before_start``,
+    sent before the first start this assembler saw: it joined mid-episode)."""
+
+    def __init__(self, text: str, before_start: bool = False):
+        super().__init__(text)
+        self.before_start = before_start
 
 
 @dataclass
@@ -74,6 +93,8 @@ class _Partial:
 
 
 class EpisodeAssembler:
+    """Joins one arena's records into episodes (see the module docstring)."""
+
     def __init__(
         self,
         n_agents: int,
@@ -84,37 +105,87 @@ class EpisodeAssembler:
         grace_s: float = 2.0,
         max_open: int = 64,
         idle_s: float = 30.0,
+        max_steps: int | None = None,
+        announced_only: bool = True,
     ):
         self.n, self.d, self.A, self.S, self.K = n_agents, obs_dim, n_actions, state_dim, n_needs
         self.grace_s, self.max_open, self.idle_s = grace_s, max_open, idle_s
+        self.max_steps, self.announced_only = max_steps, announced_only
         self.open: dict[int, _Partial] = {}
-        # episodes already emitted or dropped: the recent ones, and every one below ``floor``
-        # (bounded memory over a long run)
-        self.closed: set[int] = set()
-        self.floor = 0
+        # started and not yet closed, and recently emitted or dropped: insertion-ordered, each
+        # bounded (the oldest entries leave first), so memory stays bounded over a long run
+        self.announced: dict[int, None] = {}
+        self.closed: dict[int, None] = {}
+        self.current: int | None = None  # the arena's latest started episode
         self.dropped: Counter = Counter()
+        self.rejected: Counter = Counter()  # records refused: unannounced, before_start
         self.min_version = 0
 
     def is_closed(self, episode: int) -> bool:
-        """Whether ``episode`` was already emitted or dropped (its records are ignored)."""
-        return episode in self.closed or (episode < self.floor and episode not in self.open)
+        """Whether ``episode`` was emitted or dropped recently (its records are ignored)."""
+        return episode in self.closed
 
     def _close(self, e: int) -> None:
         self.open.pop(e, None)
-        self.closed.add(e)
-        if len(self.closed) > 4 * self.max_open:  # keep the newest 2 * max_open explicitly
-            self.floor = max(self.floor, sorted(self.closed)[-2 * self.max_open])
-            self.closed = {c for c in self.closed if c >= self.floor}
+        self.announced.pop(e, None)
+        self.closed[e] = None
+        while len(self.closed) > 4 * self.max_open:
+            del self.closed[next(iter(self.closed))]
+
+    def announce(self, episode: int, now: float) -> list[tuple[int, str]]:
+        """The arena started ``episode``: its records are accepted from now on. A start below
+        the current episode is a restarted arena: the open episodes are dropped (returned as
+        ``[(episode, reason text)]``) and the numbering starts again."""
+        drops = []
+        if self.current is not None and episode < self.current:
+            for e in sorted(self.open):
+                drops.append(
+                    self._drop(
+                        e, "incomplete", f"the arena restarted its episode numbering at {episode}"
+                    )
+                )
+            self.announced.clear()
+            self.closed.clear()
+        self.current = episode
+        if episode not in self.closed:
+            self.announced[episode] = None
+            while len(self.announced) > 4 * self.max_open:
+                del self.announced[next(iter(self.announced))]
+        return drops
 
     # -- input -------------------------------------------------------------------------------
-    def _get(self, episode: int, now: float) -> _Partial | None:
-        if self.is_closed(episode):
-            return None
+    def _get(self, episode: int, step: int, now: float, what: str) -> _Partial | None:
+        if self.max_steps is not None and step > self.max_steps:
+            raise tc.ContractError(
+                f"{what} for episode {episode} step {step}: beyond the episode limit "
+                f"{self.max_steps}"
+            )
         p = self.open.get(episode)
         if p is None:
+            if episode in self.closed:
+                return None
+            if self.announced_only and not (
+                episode in self.announced
+                or (self.current is not None and episode == self.current + 1)
+            ):
+                self._refuse(episode, what)
             p = self.open[episode] = _Partial(self.n)
         p.last_seen = now
         return p
+
+    def _refuse(self, episode: int, what: str) -> None:
+        if self.current is None:
+            self.rejected["before_start"] += 1
+            raise UnannouncedEpisode(
+                f"{what} for episode {episode}: no episode start seen yet on /arena/episode "
+                "(records are taken from the next episode the arena starts)",
+                before_start=True,
+            )
+        self.rejected["unannounced"] += 1
+        raise UnannouncedEpisode(
+            f"{what} for episode {episode}, which the arena never started (it is at episode "
+            f"{self.current})"
+        )
 
     def _check_step(self, p: _Partial, step: int, final_ok: bool, what: str) -> None:
         if p.length is not None and (step > p.length or (step == p.length and not final_ok)):
@@ -123,19 +194,19 @@ class EpisodeAssembler:
             )
 
     def add_obs(self, i: int, rec: tc.ObsRecord, now: float) -> None:
-        p = self._get(rec.episode, now)
+        p = self._get(rec.episode, rec.step, now, "observation")
         if p is not None:
             self._check_step(p, rec.step, True, "observation")
             p.obs[(rec.step, i)] = rec
 
     def add_state(self, rec: tc.VectorRecord, now: float) -> None:
-        p = self._get(rec.episode, now)
+        p = self._get(rec.episode, rec.step, now, "state")
         if p is not None:
             self._check_step(p, rec.step, True, "state")
             p.state[rec.step] = rec
 
     def add_action(self, i: int, rec: tc.ActionRecord, now: float) -> None:
-        p = self._get(rec.episode, now)
+        p = self._get(rec.episode, rec.step, now, "action")
         if p is not None:
             self._check_step(p, rec.step, False, "action")
             if not 0 <= rec.action < self.A:
@@ -143,19 +214,19 @@ class EpisodeAssembler:
             p.action[(rec.step, i)] = rec
 
     def add_needs(self, i: int, rec: tc.VectorRecord, now: float) -> None:
-        p = self._get(rec.episode, now)
+        p = self._get(rec.episode, rec.step, now, "needs weights")
         if p is not None:
             self._check_step(p, rec.step, False, "needs weights")
             p.needs[(rec.step, i)] = rec
 
     def add_utility(self, i: int, rec: tc.VectorRecord, now: float) -> None:
-        p = self._get(rec.episode, now)
+        p = self._get(rec.episode, rec.step, now, "utility")
         if p is not None:
             self._check_step(p, rec.step, False, "utility")
             p.utility[(rec.step, i)] = rec
 
     def add_step(self, rec: tc.StepRecord, now: float) -> None:
-        p = self._get(rec.episode, now)
+        p = self._get(rec.episode, rec.step, now, "step result")
         if p is None:
             return
         self._check_step(p, rec.step, False, "step result")

@@ -27,8 +27,16 @@ import numpy as np
 import sim
 from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import qos
-from ivrl_ros.nodes.assembler import Episode, EpisodeAssembler
-from ivrl_ros.nodes.cli import Param, declare, guarded, key_from, main_for, running
+from ivrl_ros.nodes.assembler import Episode, EpisodeAssembler, UnannouncedEpisode
+from ivrl_ros.nodes.cli import (
+    Param,
+    RejectionLog,
+    declare,
+    guarded,
+    key_from,
+    main_for,
+    running,
+)
 from sim.config import ConfigError
 
 if TYPE_CHECKING:
@@ -87,6 +95,9 @@ PARAMS = (
 )
 
 
+KEY_PARAM = "weights_key_file"
+
+
 class CentralTrainer:
     """The ROS side of training: subscriptions, QoS, publishing, logging. The training state
     (actor, learner, counters, checkpoints) is the learning core's TrainingState."""
@@ -121,6 +132,7 @@ class CentralTrainer:
                 int(self.env_info["state_shape"]),
                 int(self.env_info["n_needs"]),
                 float(p["grace_seconds"]),
+                max_steps=int(self.env_info["episode_limit"]),
             )
             for w in self.worlds
         }
@@ -142,6 +154,7 @@ class CentralTrainer:
         # a trainer that stopped updating, cannot grow it without limit)
         self.recent: deque[dict] = deque(maxlen=4096)
         self.bad_input = 0
+        self.rejections = RejectionLog(self.log)
         self.fatal: str | None = None  # set when training must stop (e.g. arena/env mismatch)
         self.dump_dir = Path(p["episode_dump_dir"]) if p["episode_dump_dir"] else None
         if self.dump_dir is not None:
@@ -240,6 +253,10 @@ class CentralTrainer:
             int(info["state_shape"]),
         )
         now = self.listening_time
+        at = lambda name: tc.world_topic(w, name)
+        # the arena's episode starts first: an episode's records count only once it started
+        self._sub(String, at(tc.ARENA_EPISODE), qos.EVENTS_QOS, lambda m: self.on_episode(m, w))
+        self._sub(String, at(tc.ARENA_INFO), qos.LATCHED_QOS, lambda m: self.on_info(m, w))
         for i, r in enumerate(self.names):
             self._sub(
                 F,
@@ -265,23 +282,24 @@ class CentralTrainer:
                 step_qos,
                 lambda m, i=i: asm.add_utility(i, tc.decode_utility(m, K), now()),
             )
-        at = lambda name: tc.world_topic(w, name)
         self._sub(
             F, at(tc.ARENA_STATE), step_qos, lambda m: asm.add_state(tc.decode_state(m, S), now())
         )
         self._sub(
             F, at(tc.ARENA_STEP), step_qos, lambda m: asm.add_step(tc.decode_step(m, self.n), now())
         )
-        self._sub(String, at(tc.ARENA_EPISODE), qos.EVENTS_QOS, self.on_episode)
-        self._sub(String, at(tc.ARENA_INFO), qos.LATCHED_QOS, lambda m: self.on_info(m, w))
 
     def _sub(self, msg_type, topic, profile, handler):
         def cb(msg):
             try:
                 handler(msg)
+            except UnannouncedEpisode as e:
+                if not e.before_start:  # before the first start: joined mid-episode, no attack
+                    self.bad_input += 1
+                self.rejections.reject(topic, e, warn=e.before_start)
             except tc.ContractError as e:
                 self.bad_input += 1
-                self.log.error(f"rejected message on {topic}: {e}")
+                self.rejections.reject(topic, e)
 
         self.subs.append(
             self.node.create_subscription(
@@ -293,6 +311,8 @@ class CentralTrainer:
     def on_info(self, msg, world: str = "") -> None:
         """The arena's env must be the trainer's: a mismatch stops training (see :meth:`spin`)."""
         info = tc.decode_json(msg, "arena info")
+        if self.key is not None:
+            tc.verify_json(info, self.key, f"arena info (give arena_node the same {KEY_PARAM})")
         where = f"arena {world}" if world else "arena"
         arena_env = info.get("env_info", {})
         problems = [
@@ -316,9 +336,20 @@ class CentralTrainer:
             self.fatal = reason
             self.log.error(f"central_trainer: {reason}; stopping")
 
-    def on_episode(self, msg) -> None:
-        ev = tc.decode_json(msg, "episode event")
-        if ev.get("event") == "end":
+    def on_episode(self, msg, world: str = "") -> None:
+        """An arena's episode event: a start admits that episode's records to its assembler
+        (with a key, only signed events count); the ends feed the metrics."""
+        try:
+            ev = tc.decode_episode_event(msg, self.key)
+        except tc.ContractError as e:
+            if self.key is not None and "unsigned" in str(e):
+                raise tc.ContractError(f"{e}; give arena_node the same {KEY_PARAM}") from None
+            raise
+        if ev["event"] == "start":
+            asm = self.asms[world]
+            for e, why in asm.announce(ev["episode"], self.listening_time()):
+                self.log_drop(e, why, world)
+        else:
             self.recent.append(ev)
 
     def check_publishers(self) -> None:
@@ -443,6 +474,7 @@ class CentralTrainer:
             ),
             "dropped": self.dropped,
             "bad_input": self.bad_input,
+            "rejected_unannounced": sum(a.rejected["unannounced"] for a in self.asms.values()),
             "episodes_by_arena": {
                 w or "/": sum(ep.world == w for ep in episodes) for w in self.worlds
             },

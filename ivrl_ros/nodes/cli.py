@@ -13,6 +13,8 @@ import argparse
 import signal
 import sys
 import threading
+import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -153,6 +155,32 @@ def guarded(log, what: str, fn: Callable) -> Callable:
             log.error(f"unexpected error in {what} ({type(e).__name__}: {e}); input ignored")
 
     return cb
+
+
+class RejectionLog:
+    """Logs rejected messages per topic: the first at once, then at most one line a second
+    with the count of those not logged since (a flood of bad input cannot flood the log)."""
+
+    def __init__(self, logger, every_s: float = 1.0):
+        self.logger, self.every_s = logger, every_s
+        self.last: dict[str, float] = {}
+        self.quiet: Counter = Counter()
+
+    def reject(self, topic: str, error: Exception, warn: bool = False) -> None:
+        """Log (or count, within ``every_s`` of the last line for ``topic``) one rejection,
+        as an error (``warn``: a warning)."""
+        now = time.monotonic()
+        if now - self.last.get(topic, -1e9) < self.every_s:
+            self.quiet[topic] += 1
+            return
+        more = self.quiet.pop(topic, 0)
+        self.last[topic] = now
+        since = f" (+{more} more rejected on this topic since the last line)" if more else ""
+        line = f"rejected message on {topic}: {error}{since}"
+        if warn:  # two call sites: rclpy fixes a call site's severity at its first call
+            self.logger.warn(line)
+        else:
+            self.logger.error(line)
 
 
 def key_from(path: str) -> bytes | None:

@@ -20,10 +20,6 @@ Arrays are filled through ``array.array`` (``frombytes``), ~100x faster than fro
 from __future__ import annotations
 
 import array
-import hashlib
-import hmac
-import json
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -32,8 +28,26 @@ from std_msgs.msg import (
     Float32MultiArray,
     Int32MultiArray,
     MultiArrayDimension,
-    String,
     UInt8MultiArray,
+)
+
+# the JSON messages (episode events, arena info, actor spec, metrics, /recorder/ready), their
+# signatures and the ContractError every decoder raises
+from ivrl_ros.nodes.json_contract import (  # noqa: F401 (re-exported: the contract's one place)
+    EPISODE_EVENTS,
+    FLOAT_INT_LIMIT,
+    HMAC_FIELD,
+    MAX_JSON_CHARS,
+    MAX_JSON_DEPTH,
+    ContractError,
+    decode_episode_event,
+    decode_json,
+    decode_recorder_ready,
+    encode_json,
+    encode_recorder_ready,
+    json_depth,
+    sign_json,
+    verify_json,
 )
 
 # ---------------------------------------------------------------------------------------------
@@ -67,7 +81,6 @@ MODES = ("lockstep", "free")
 #: learner's ``Batch.terminated`` is ``done and not episode_limit``).
 STEP_FIELDS = ("reward", "done", "battle_won", "episode_limit", "enemies_killed", "allies_dead")
 
-FLOAT_INT_LIMIT = 2**24  # integers stored in float32 records are exact below this
 INT32_MAX = 2**31 - 1
 #: |x| bound of every float value a node accepts (observations, state, utilities, rewards):
 #: finite float32 values near 3.4e38 overflow the networks to inf/NaN
@@ -126,10 +139,6 @@ def split_robot_namespace(namespace: str) -> tuple[str, str]:
 # ---------------------------------------------------------------------------------------------
 # Codecs
 # ---------------------------------------------------------------------------------------------
-class ContractError(ValueError):
-    """A message does not follow the topic contract (wrong length, NaN, bad header, ...)."""
-
-
 def _layout_f32(msg, label: str, size: int) -> None:
     msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=size)]
     msg.layout.data_offset = 0
@@ -422,67 +431,3 @@ def decode_blob(msg: UInt8MultiArray, max_bytes: int | None = None) -> bytes:
             f"weight blob of {len(data)} bytes exceeds the cap of {max_bytes} bytes"
         )
     return data.tobytes() if isinstance(data, array.array) else bytes(data)
-
-
-def encode_json(obj: dict) -> String:
-    """A ``std_msgs/String`` holding ``obj`` as compact JSON."""
-    return String(data=json.dumps(obj, separators=(",", ":")))
-
-
-def decode_json(msg: String, what: str) -> dict:
-    """The JSON object in ``msg``; raises :class:`ContractError` if it is not one."""
-    try:
-        obj = json.loads(msg.data)
-    except json.JSONDecodeError as e:
-        raise ContractError(f"{what}: not JSON ({e})") from None
-    if not isinstance(obj, dict):
-        raise ContractError(f"{what}: expected a JSON object, got {type(obj).__name__}")
-    return obj
-
-
-def encode_recorder_ready(node: str, topics: Sequence[str]) -> String:
-    """/recorder/ready: the recorder's fully qualified node name and the topics it waited for."""
-    return encode_json({"node": node, "topics": list(topics), "time": time.time()})
-
-
-def decode_recorder_ready(msg: String) -> tuple[str, list[str]]:
-    """(recorder node, topics) of a /recorder/ready message; :class:`ContractError` if malformed."""
-    obj = decode_json(msg, "recorder ready")
-    node, topics = obj.get("node"), obj.get("topics")
-    if (
-        not isinstance(node, str)
-        or not isinstance(topics, list)
-        or not all(isinstance(t, str) for t in topics)
-    ):
-        raise ContractError(
-            "recorder ready: expected 'node' (string) and 'topics' (list of "
-            f"strings), got {sorted(obj)}"
-        )
-    return node, topics
-
-
-# ---------------------------------------------------------------------------------------------
-# Signed JSON (the actor spec): an "hmac" field, HMAC-SHA256 of the canonical JSON of the rest
-# ---------------------------------------------------------------------------------------------
-HMAC_FIELD = "hmac"
-
-
-def _canonical(obj: dict) -> bytes:
-    return json.dumps(
-        {k: v for k, v in obj.items() if k != HMAC_FIELD}, sort_keys=True, separators=(",", ":")
-    ).encode()
-
-
-def sign_json(obj: dict, key: bytes) -> dict:
-    """``obj`` with an ``hmac`` field: HMAC-SHA256 (hex) of its canonical JSON under ``key``."""
-    return {**obj, HMAC_FIELD: hmac.new(key, _canonical(obj), hashlib.sha256).hexdigest()}
-
-
-def verify_json(obj: dict, key: bytes, what: str) -> dict:
-    """``obj`` if its ``hmac`` field is right under ``key``; else :class:`ContractError`."""
-    mac = obj.get(HMAC_FIELD)
-    if not isinstance(mac, str):
-        raise ContractError(f"{what}: unsigned (this node requires messages signed with its key)")
-    if not hmac.compare_digest(hmac.new(key, _canonical(obj), hashlib.sha256).hexdigest(), mac):
-        raise ContractError(f"{what}: signature mismatch (HMAC-SHA256: another key, or tampered)")
-    return obj

@@ -23,147 +23,22 @@ import os
 import signal
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
 
 from ivrl_ros.learning import team_report
-from ivrl_ros.nodes import agent_node, arena_node, central_trainer, procs, qos
 from ivrl_ros.nodes import contract as tc
-from ivrl_ros.nodes.cli import Param, add_param_option
-from sim.paths import CONFIG_DIR
-
-# config/nodes of the source tree, else of the install (one resolver: sim.paths)
-CONFIG_NODES = CONFIG_DIR / "nodes"
-
-
-@dataclass(frozen=True)
-class NodeKind:
-    """A kind of node the team starts: its module (``PARAMS``, ``main``) and params file."""
-
-    module: ModuleType
-    params_file: str  # <config-dir>/<params_file>.yaml
-
-    @property
-    def executable(self) -> str:
-        """The executable's name, = the module's (``python -m ivrl_ros.nodes.<name>``)."""
-        return self.module.__name__.rsplit(".", 1)[1]
-
-
-NODES = {
-    "arena": NodeKind(arena_node, "arena"),
-    "agent": NodeKind(agent_node, "agent"),
-    "trainer": NodeKind(central_trainer, "central_trainer"),
-}
-
-
-@dataclass(frozen=True)
-class Forward:
-    """A team option that sets the same-named parameter of each node kind in ``nodes``."""
-
-    name: str
-    nodes: tuple[str, ...]
-
-    def param(self) -> Param:
-        """The parameter as the first node declares it (default, help, choices)."""
-        return next(p for p in NODES[self.nodes[0]].module.PARAMS if p.name == self.name)
-
-
-FORWARDED = (
-    Forward("scenario", ("arena", "trainer")),
-    Forward("algorithm", ("trainer",)),
-    Forward("mode", ("arena", "agent", "trainer")),
-    Forward("seed", ("arena", "trainer")),
-    Forward("algo_overrides", ("trainer",)),
-    Forward("batch_episodes", ("trainer",)),
-    Forward("max_policy_lag", ("trainer",)),
-    Forward("step_timeout", ("arena",)),
-    Forward("control_rate", ("arena",)),
-    Forward("resume", ("trainer",)),
-    Forward("init_checkpoint", ("trainer",)),
-    Forward("checkpoint", ("agent",)),
-    Forward("greedy", ("agent",)),
-    Forward("backend", ("agent",)),
-    Forward("weights_key_file", ("agent", "trainer")),
-    Forward("exclusive_action_publisher", ("arena",)),
+from ivrl_ros.nodes import procs, qos, team_checks
+from ivrl_ros.nodes.cli import key_from
+from ivrl_ros.nodes.team_options import (  # noqa: F401 (the team's options, re-exported)
+    CONFIG_NODES,
+    FORWARDED,
+    NODES,
+    Forward,
+    NodeKind,
+    build_parser,
+    forwarded_table,
+    ros_value,
 )
-
-
-def forwarded_table() -> str:
-    """The markdown table of :data:`FORWARDED` that docs/topics.md shows (a test keeps it so)."""
-    rows = ["| option | sets parameter of | default | meaning |", "| --- | --- | --- | --- |"]
-    for f in FORWARDED:
-        p = f.param()
-        rows.append(
-            f"| `{p.flag}` | {', '.join(NODES[n].executable for n in f.nodes)} | "
-            f"`{p.default!r}` | {p.help} |"
-        )
-    return "\n".join(rows)
-
-
-def ros_value(value) -> str:
-    """A value as ``-p name:=value`` text (YAML: booleans lower case)."""
-    return ("true" if value else "false") if isinstance(value, bool) else str(value)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The team's options: :data:`FORWARDED` node parameters, then supervision and reports."""
-    ap = argparse.ArgumentParser(
-        prog="team",
-        description=__doc__.splitlines()[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    nodes = ap.add_argument_group("node parameters (passed as -p name:=value)")
-    for f in FORWARDED:
-        add_param_option(
-            nodes, f.param(), also="-> " + ", ".join(NODES[n].executable for n in f.nodes)
-        )
-    ap.add_argument(
-        "--arenas",
-        type=int,
-        default=1,
-        help="arenas feeding the one trainer: 1 = the root layout (/arena/..., "
-        "/ugv_0/...); N > 1 = worlds /arena_0 ... /arena_<N-1>, each with its "
-        "own robots; arena k runs seed + k",
-    )
-    ap.add_argument("--duration", type=float, default=60.0, help="stop after this many seconds")
-    ap.add_argument(
-        "--episodes", type=int, default=0, help="stop after this many episodes (0: no limit)"
-    )
-    ap.add_argument("--run-dir", default="runs/team", help="logs, checkpoint, plot and GIF go here")
-    ap.add_argument(
-        "--domain-id",
-        type=int,
-        default=None,
-        help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else derived from the pid)",
-    )
-    ap.add_argument(
-        "--no-trainer",
-        action="store_true",
-        help="do not start central_trainer (with --checkpoint: no learning happens)",
-    )
-    ap.add_argument(
-        "--config-dir",
-        default=str(CONFIG_NODES),
-        help="folder of the nodes' --params-file YAMLs (agent, arena, central_trainer)",
-    )
-    ap.add_argument(
-        "--max-restarts",
-        type=int,
-        default=5,
-        help="give up (stop the team, exit 1) when one node needs more restarts",
-    )
-    ap.add_argument(
-        "--progress-every", type=float, default=5.0, help="seconds between progress lines"
-    )
-    ap.add_argument("--no-gif", action="store_true", help="skip the rendered episode GIF")
-    ap.add_argument("--no-plot", action="store_true", help="skip the learning curve PNG")
-    ap.add_argument(
-        "--record",
-        action="store_true",
-        help="record every team topic to <run-dir>/bag (rosbag2 MCAP, ivrl_record)",
-    )
-    return ap
 
 
 class Team:
@@ -179,8 +54,9 @@ class Team:
         self.env_info = env.get_env_info()
         env.close()
         self.names = list(self.env_info["agent_names"])
-        if a.arenas < 1:
-            raise SystemExit(f"team: --arenas must be >= 1, got {a.arenas}")
+        # the control channel is authenticated by default: one key for every node it starts
+        a.weights_key_file = team_checks.run_key_file(a, self.run)
+        self.key = key_from(a.weights_key_file)  # as the nodes read it ('': $IVRL_..., none)
         # the worlds (contract): '' = the one arena at the root, else /arena_0 ... /arena_<N-1>
         self.worlds = [""] if a.arenas == 1 else [f"/arena_{k}" for k in range(a.arenas)]
         # node name (its log file's name) -> (kind, world, robot)
@@ -205,6 +81,7 @@ class Team:
         self.metrics: list[dict] = []
         self.stop_requested = False
         self.failed = False
+        self.bad_events = 0
 
     # -- processes ---------------------------------------------------------------------------
     def _params_file(self, name: str) -> list[str]:
@@ -314,11 +191,15 @@ class Team:
                 continue
             self.restarts[name] = self.restarts.get(name, 0) + 1
             if self.restarts[name] > self.a.max_restarts:
+                log = self.run / "logs" / f"{name}.log"
                 print(
-                    f"[team] {name} exited with code {rc} again; {self.a.max_restarts} restarts "
-                    f"used up, stopping the team (log {self.run / 'logs' / (name + '.log')})",
+                    f"[team] {name} gave up: exited with code {rc} again; "
+                    f"{self.a.max_restarts} restarts used up, stopping the team. "
+                    f"The end of its log ({log}):",
                     flush=True,
                 )
+                for line in team_checks.log_tail(log):
+                    print(f"[team]   {line}", flush=True)
                 self.failed = True
                 self.stop_requested = True
                 return
@@ -331,9 +212,16 @@ class Team:
 
     # -- progress ----------------------------------------------------------------------------
     def on_episode(self, msg, world: str = "") -> None:
-        """An arena episode event: keep the ends, follow each arena's episode numbers."""
-        ev = tc.decode_json(msg, "episode event")
-        if ev.get("event") == "end":
+        """An arena episode event: keep the ends, follow each arena's episode numbers (with the
+        run's key, only the arena's signed events count)."""
+        try:
+            ev = tc.decode_episode_event(msg, self.key)
+        except tc.ContractError as e:
+            self.bad_events += 1
+            if self.bad_events == 1:
+                print(f"[team] ignored an episode event on {world or '/'}arena: {e}", flush=True)
+            return
+        if ev["event"] == "end":
             ev["t"] = time.monotonic() - self.t0
             ev["arena"] = world
             self.episodes.append(ev)
@@ -343,7 +231,10 @@ class Team:
 
     def on_metrics(self, msg) -> None:
         """A trainer metrics line, stamped with the team's clock and episode count."""
-        m = tc.decode_json(msg, "metrics")
+        try:
+            m = tc.decode_json(msg, "metrics")
+        except tc.ContractError:
+            return
         m["t"] = time.monotonic() - self.t0
         m["episodes_seen"] = len(self.episodes)
         self.metrics.append(m)
@@ -444,6 +335,7 @@ class Team:
 def main(argv=None) -> int:
     """``team`` executable."""
     a = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    team_checks.checked_or_exit(a)  # before anything starts
     return Team(a).main()
 
 
