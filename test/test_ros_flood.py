@@ -27,13 +27,13 @@ SCENARIO = "heterogeneous_melee"
 REPO = Path(__file__).resolve().parents[1]
 INFO = sim.make_env(SCENARIO).get_env_info()
 FIRST_FORGED, N_FORGED_IDS = 1_000_000, 1_700  # x 3 topics: 5,100 messages
+DEEP = "[" * 100_000 + "]" * 100_000  # before: RecursionError inside the JSON decoder
 
 
 def _metrics(msgs) -> list[dict]:
     return [json.loads(m.data) for m in msgs]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("world", ["", "/arena_0"], ids=["root", "namespaced"])
 def test_a_flood_of_forged_episode_ids_does_not_stop_learning(tmp_path, world):
     domain = procs.unique_domain_id(os.getpid() + (131 if world else 137))
@@ -119,8 +119,62 @@ def test_a_flood_of_forged_episode_ids_does_not_stop_learning(tmp_path, world):
         )
         assert len(refused) < 60, len(refused)  # rate-limited: before, one line per message
         assert "more rejected on this topic" in " ".join(m.msg for m in refused)
+        # a 100,000-deep array on the trainer's JSON topics: a specific error, no guard line
+        forger.publisher(tc.world_topic(world, tc.ARENA_EPISODE), String, qos.EVENTS_QOS)
+        forger.publisher(tc.world_topic(world, tc.ARENA_INFO), String, qos.LATCHED_QOS)
+        for name in (tc.ARENA_EPISODE, tc.ARENA_INFO):
+            forger.wait_subscribed(tc.world_topic(world, name), 1, 30)
+            forger.publish(tc.world_topic(world, name), String(data=DEEP))
+            probe.wait_for(
+                lambda name=name: probe.logs(
+                    "central_trainer",
+                    Log.ERROR,
+                    f"rejected message on {tc.world_topic(world, name)}: ",
+                ),
+                20,
+                f"the deep JSON on {name} refused",
+            )
+        deep = probe.logs("central_trainer", Log.ERROR, "JSON nested")
+        assert len(deep) == 2 and all("exceeds the limit of 32" in m.msg for m in deep)
+        assert not probe.logs("central_trainer", Log.ERROR, "unexpected error")
         assert nodes.procs["trainer"].poll() is None and nodes.procs["arena"].poll() is None
     finally:
         nodes.stop_all()
         forger.close()
+        probe.close()
+
+
+def test_a_deep_recorder_ready_is_a_specific_error(tmp_path):
+    """arena_node with wait_for_recorder reads /recorder/ready: a 100,000-deep array there is
+    refused with the decoder's own error (before: the callback guard's RecursionError line)."""
+    domain = procs.unique_domain_id(os.getpid() + 139)
+    env = procs.ros_env(domain)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    nodes = procs.NodeGroup(env, tmp_path / "logs", cwd=str(REPO))
+    probe = Probe("deep_ready", domain_id=domain)
+    try:
+        probe.listen_rosout()
+        probe.publisher(tc.RECORDER_READY, String, qos.LATCHED_QOS)
+        nodes.start(
+            "arena",
+            "arena_node",
+            "--ros-args",
+            "-p",
+            f"scenario:={SCENARIO}",
+            "-p",
+            "wait_for_recorder:=true",
+            "-p",
+            "wait_for_agents:=5.0",
+        )
+        probe.wait_subscribed(tc.RECORDER_READY, 1, 90)
+        probe.publish(tc.RECORDER_READY, String(data=DEEP))
+        probe.wait_for(
+            lambda: probe.logs("arena", Log.ERROR, "rejected /recorder/ready"), 30, "refusal"
+        )
+        line = probe.logs("arena", Log.ERROR, "rejected /recorder/ready")[-1].msg
+        assert "recorder ready: JSON nested" in line and "exceeds the limit of 32" in line
+        assert not probe.logs("arena", Log.ERROR, "unexpected error")
+        assert nodes.procs["arena"].poll() is None
+    finally:
+        nodes.stop_all()
         probe.close()

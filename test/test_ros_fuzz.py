@@ -227,6 +227,13 @@ def test_agent_episode_events(agent, event):
     agent_still_right(agent, 0)
 
 
+def test_agent_deep_json_episode_event_is_a_specific_error(agent):
+    agent.episode_pub.publish(String(data="[" * 100_000 + "]" * 100_000))
+    line = agent.expect_error("episode event: JSON nested", "agent")
+    assert "exceeds the limit of 32" in line.msg
+    agent_still_right(agent, 0)
+
+
 def test_agent_memory_after_fuzzing(agent):
     rss = rss_mb(agent.nodes.procs["ugv_0"].pid)
     print(f"agent RSS {agent.rss0:.0f} -> {rss:.0f} MB")
@@ -375,6 +382,20 @@ def _topic(kind, robot):
 
 
 @FUZZ
+@given(e=nasty_int, robot=st.integers(0, N - 1))
+def test_trainer_forged_episode_ids(trainer, e, robot):
+    """A well-formed record of any episode id the arena never started: refused, never opened."""
+    nodes, probe, _ = trainer
+    obs = np.zeros(D, np.float32)
+    if not 0 <= e < tc.FLOAT_INT_LIMIT:
+        e = abs(e) % tc.FLOAT_INT_LIMIT
+    probe.publish(_topic("obs", robot), tc.encode_obs(e, 0, False, obs, np.ones(A, np.float32)))
+    probe.spin(0.05)
+    assert nodes.procs["trainer"].poll() is None, nodes.log("trainer")[-3000:]
+    assert not probe.logs("central_trainer", Log.ERROR, UNEXPECTED)
+
+
+@FUZZ
 @given(data=st.data())
 def test_trainer_per_step_topics(trainer, data):
     nodes, probe, _ = trainer
@@ -399,6 +420,8 @@ def test_trainer_still_assembles_a_valid_episode_and_memory_is_bounded(trainer):
     nodes, probe, dump = trainer
     _, recs, truth = _play(seed=1)
     e = 12_000_000
+    probe.publish(tc.ARENA_EPISODE, tc.encode_json({"event": "start", "episode": e}))
+    probe.spin(0.2)  # (events and records travel on different topics)
     for kind, i, r in recs:
         r = dataclasses.replace(r, episode=e)
         if kind == "obs":

@@ -111,6 +111,19 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
         errors = [f"{m.name}: {m.msg}" for m in probe.logs(level=Log.ERROR)]
         assert errors == [], errors
 
+        # authenticated by default: a fresh key for this bring-up, given to every node; a blob
+        # signed with another key at the highest version is refused (before: loaded, and
+        # every later blob of the trainer ignored as older)
+        key = run / "weights.key"
+        assert key.stat().st_mode & 0o077 == 0 and len(key.read_bytes()) >= 16
+        forged = new_actor(SCENARIO, seed=1, version=2**24 - 1).weights_blob(b"x" * 32)
+        pub = probe.publisher(tc.TRAINER_WEIGHTS, UInt8MultiArray, qos.LATCHED_QOS)
+        probe.publish(tc.TRAINER_WEIGHTS, tc.encode_blob(forged, 2**24 - 1))
+        refused = lambda: probe.logs(level=Log.ERROR, contains="signature mismatch (HMAC-SHA256")
+        probe.wait_for(lambda: len(refused()) >= len(INFO["agent_names"]), 60, "every refusal")
+        probe.node.destroy_publisher(pub)
+        assert not probe.logs(contains="hot-swapped to policy version 16777215")
+
         # kill one robot's agent: the team restarts it, it rejoins with the latched weights
         pids = json.loads((run / "pids.json").read_text())
         os.killpg(pids["ugv_1"], signal.SIGKILL)
@@ -126,7 +139,7 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
             lambda: len(loads()) >= 2, 90, "the restarted agent loading the latched weights"
         )
         joined = loads()[-1].split("]: ", 1)[1]
-        assert "from /trainer/weights" in joined and int(joined.split()[3]) >= 1
+        assert "from /trainer/weights" in joined and 1 <= int(joined.split()[3]) < 2**24 - 1
         n0 = len(steps)
         probe.wait_for(
             lambda: (
@@ -280,3 +293,53 @@ def test_free_running_team_trains_over_best_effort_topics(tmp_path, probe_for):
     steps = sum(int(r.split(",")[1]) for r in rows)
     t = float(rows[-1].split(",")[-1]) - float(rows[0].split(",")[-1])
     assert 10 < steps / max(t, 1e-9) < 40  # about the control rate
+
+
+@pytest.mark.parametrize(
+    "args, line",
+    [
+        (
+            ["--algorithm", "ivdac_mixx"],
+            "team: error: unknown --algorithm 'ivdac_mixx' (did you mean 'ivdac_mix'?)",
+        ),
+        (
+            ["--scenario", "heterogenous_melee"],
+            "team: error: unknown --scenario 'heterogenous_melee' (did you mean "
+            "'heterogeneous_melee'?)",
+        ),
+        (["--duration", "-5"], "team: error: --duration must be >= 0 seconds (0: no time limit)"),
+        (["--algo-overrides", "entropy_coeff=0.1"], "unknown key(s) ['entropy_coeff']"),
+    ],
+    ids=["algorithm", "scenario", "duration", "override"],
+)
+def test_team_checks_its_arguments_before_starting_anything(tmp_path, args, line):
+    """One clear line and exit code 2; no node is started (before: ``--duration -5`` ran
+    forever, an unknown algorithm crash-looped the trainer)."""
+    run = tmp_path / "run"
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID="0")
+    cmd = [sys.executable, "-m", "ivrl_ros.nodes.team", "--run-dir", str(run), *args]
+    p = subprocess.run(cmd, env=env, cwd=str(REPO), capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert line in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert not (run / "logs").exists() and not (run / "pids.json").exists()
+
+
+def test_team_exits_nonzero_with_the_reason_when_a_node_gives_up(tmp_path, probe_for):
+    """A trainer that cannot start (a corrupt checkpoint to resume) crash-loops past its
+    restart budget: team stops, prints the end of that node's log and exits 1."""
+    domain = procs.unique_domain_id(os.getpid() + 89)
+    probe_for(domain)
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "checkpoint.pt").write_bytes(b"not a checkpoint" * 10)
+    team, out = _start_team(
+        run, domain, "--resume", "--max-restarts", "1", "--duration", "200", "--no-gif"
+    )
+    try:
+        assert team.wait(240) == 1, out.read_text()
+    finally:
+        procs.stop([team])
+    text = out.read_text()
+    assert "[team] trainer gave up: exited with code" in text, text
+    tail = [ln for ln in text.splitlines() if ln.startswith("[team]   ")]
+    assert tail and any("checkpoint" in ln for ln in tail), text  # the trainer's own reason
