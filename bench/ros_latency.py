@@ -5,7 +5,10 @@ each agent backend (torch, onnx).
 
 Printed beside the floor measured in the same run: a raw rclpy round trip of a message of the
 same size (an echo node in another process: Float32MultiArray in, Int32MultiArray out).
-1. raw round trip: probe -> echo process -> probe, sequential, ``--n`` messages;
+1. raw round trip: probe -> echo process -> probe, sequential, ``--n`` messages; then the same
+   with an HMAC-SHA256 on both messages (the echo verifies the request and signs its reply;
+   ``bench/step_hmac.py``), and the per-message cost of signing and verifying in-process: what
+   signing every per-step topic would cost (they are not signed; docs/performance.md);
 2. agent latency, per backend: probe publishes an observation to ``/ugv_0/obs`` of an agent_node
    acting from a checkpoint (torch: the .pt, onnx: its ivrl_export .onnx) and waits for its
    ``action`` (includes decoding, the network step with n = 1, selection, 3 publishes); then the
@@ -33,11 +36,15 @@ from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import procs, qos
 from ivrl_ros.nodes.probe import Probe
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import step_hmac  # bench/ beside this file
+
 REPO = Path(__file__).resolve().parents[1]
 
 
-def echo_main() -> int:
-    """The raw floor: a minimal rclpy node answering each Float32MultiArray with 4 int32."""
+def echo_main(signed: bool = False) -> int:
+    """The raw floor: a minimal rclpy node answering each Float32MultiArray with 4 int32
+    (``signed``: it verifies the request's HMAC and signs its reply, ``bench/step_hmac.py``)."""
     import array
 
     import rclpy
@@ -52,9 +59,11 @@ def echo_main() -> int:
     pub = node.create_publisher(Int32MultiArray, "/bench/reply", qos.LOCKSTEP_QOS)
 
     def on_msg(msg):
+        if signed:
+            step_hmac.verify(msg)
         out = Int32MultiArray()
         out.data = array.array("i", [int(msg.data[0]), int(msg.data[1]), 1, 0])
-        pub.publish(out)
+        pub.publish(step_hmac.sign(out) if signed else out)
 
     node.create_subscription(Float32MultiArray, "/bench/request", on_msg, qos.LOCKSTEP_QOS)
     ex = make_executor()  # the same executor the nodes spin
@@ -158,24 +167,31 @@ class Bench:
         )
 
 
-def measure_raw(b: Bench, running: list, n: int) -> list[float]:
-    """1. raw rclpy round trip (echo process), an observation-sized message."""
+def measure_raw(b: Bench, running: list, n: int, signed: bool = False) -> list[float]:
+    """1. raw rclpy round trip (echo process), an observation-sized message (``signed``: with
+    an HMAC on request and reply, checked at each end)."""
     from std_msgs.msg import Float32MultiArray, Int32MultiArray
 
-    b.spawn(running, "echo", [sys.executable, str(Path(__file__).resolve()), "--echo"])
+    flag = "--echo-hmac" if signed else "--echo"
+    b.spawn(running, f"echo{flag[6:]}", [sys.executable, str(Path(__file__).resolve()), flag])
     b.probe.publisher("/bench/request", Float32MultiArray, qos.LOCKSTEP_QOS)
     b.probe.listen("/bench/reply", Int32MultiArray, qos.LOCKSTEP_QOS)
     b.probe.wait_subscribed("/bench/request", 1, 60)
     b.probe.wait_publishers("/bench/reply", 1, 60)
     mk = lambda k: tc.encode_obs(k, k, False, b.obs[0], b.avail[0])
-    round_trips(b.probe, "/bench/request", "/bench/reply", mk, 50, lambda m: int(m.data[0]))
+    if signed:
+        mk = lambda k, plain=mk: step_hmac.sign(plain(k))
+        key = lambda m: int(step_hmac.verify(m).data[0])  # the probe checks the reply's MAC
+    else:
+        key = lambda m: int(m.data[0])
+    round_trips(b.probe, "/bench/request", "/bench/reply", mk, 50, key)
     return round_trips(
         b.probe,
         "/bench/request",
         "/bench/reply",
         lambda k: mk(k + 1000),
         n,
-        lambda m: int(m.data[0]) - 1000,
+        lambda m: key(m) - 1000,
     )
 
 
@@ -311,6 +327,7 @@ def parse_args(argv=None) -> argparse.Namespace:
         help="skip the lockstep measurement with central_trainer learning",
     )
     ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--echo-hmac", action="store_true", help=argparse.SUPPRESS)
     return ap.parse_args(argv)
 
 
@@ -341,8 +358,8 @@ def make_bench(scenario: str) -> Bench:
 def main(argv=None) -> int:
     """Run the measurements in order, each on a quiet graph, then print them together."""
     a = parse_args(argv)
-    if a.echo:
-        return echo_main()
+    if a.echo or a.echo_hmac:
+        return echo_main(signed=a.echo_hmac)
     backends = [x for x in a.backends.split(",") if x]
     unknown = sorted(set(backends) - {"torch", "onnx"})
     if unknown:
@@ -353,6 +370,9 @@ def main(argv=None) -> int:
     try:
         raw = measure_raw(b, running, a.n)
         stopped(running)
+        raw_signed = measure_raw(b, running, a.n, signed=True)
+        stopped(running)
+        codec = step_hmac.codec_costs(b.obs[0], b.avail[0])
         for backend in backends:
             agent[backend] = measure_agent(b, running, a.n, backend)
             stopped(running)
@@ -374,6 +394,24 @@ def main(argv=None) -> int:
         f"{load_avg()}, {len(b.obs[0]) + A + 3} float32 observation message)"
     )
     print(f"  raw rclpy round trip (echo process)   {percentiles(raw)}")
+    extra = np.percentile(raw_signed, 50) - raw_p50
+    print(
+        f"  ... with HMAC-SHA256 on both messages {percentiles(raw_signed)}  "
+        f"(+{extra * 1e6:.0f} us p50 per round trip: 2 signatures, 2 checks)"
+    )
+    for rec, (enc, enc_s, dec, dec_v) in codec.items():
+        print(
+            f"  {rec:<6} record, in-process: encode {enc:5.1f} us, + sign {enc_s - enc:5.1f} us; "
+            f"decode {dec:5.1f} us, + verify {dec_v - dec:5.1f} us"
+        )
+    signs, checks = step_hmac.messages_per_step(n_agents)
+    per_msg = [(c[1] - c[0], c[3] - c[2]) for c in codec.values()]
+    sign_us, check_us = (float(np.mean([p[k] for p in per_msg])) for k in (0, 1))
+    print(
+        f"  per lockstep step, every per-step record signed: {signs} signatures + {checks} "
+        f"checks = ~{(signs * sign_us + checks * check_us) / 1e3:.2f} ms CPU (mean of the two "
+        "records above)"
+    )
     for backend, (times, rss) in agent.items():
         print(
             f"  agent_node obs -> action, {backend:<5}      {percentiles(times)}  "

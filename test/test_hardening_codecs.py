@@ -12,6 +12,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ivrl_ros.learning import blobs
 from ivrl_ros.learning import checkpoint as ckpt
 from ivrl_ros.learning.acting import PolicyOutputError, check_outputs
 from ivrl_ros.learning.training_state import actor_spec, new_actor
@@ -162,11 +163,11 @@ def test_action_codec_keeps_ids_within_the_contract():
 # -- finding 5: size cap ----------------------------------------------------------------------
 def test_blob_over_the_size_cap_is_refused_before_copying(actor):
     big = tc.encode_blob(actor.weights_blob(), 5)
-    assert tc.decode_blob(big, ckpt.MAX_BLOB_BYTES)
+    assert tc.decode_blob(big, blobs.MAX_FRAME_BYTES)
     with pytest.raises(tc.ContractError, match="exceeds the cap"):
         tc.decode_blob(big, 1000)
     with pytest.raises(ckpt.WeightBlobError, match="exceeds the cap"):
-        ckpt.decode_blob(b"\0" * (ckpt.MAX_BLOB_BYTES + 1))
+        ckpt.decode_blob(b"\0" * (blobs.MAX_FRAME_BYTES + 1))
 
 
 # -- finding 7: HMAC over the blob and the actor spec -----------------------------------------
@@ -221,7 +222,9 @@ def test_a_deeply_nested_json_message_is_a_specific_error(decode, text):
     from std_msgs.msg import String
 
     # before: RecursionError inside json.loads, caught only by the callback guard
-    with pytest.raises(tc.ContractError, match=r"JSON nested 10000[01] deep exceeds the limit of 32"):
+    with pytest.raises(
+        tc.ContractError, match=r"JSON nested 10000[01] deep exceeds the limit of 32"
+    ):
         decode(String(data=text))
 
 

@@ -281,10 +281,10 @@ class AgentNode:
 
     def on_weights(self, msg) -> None:
         """The trainer's latest weights: hot-swap them in, or adopt them with the spec's actor."""
-        from ivrl_ros.learning import checkpoint as ckpt
+        from ivrl_ros.learning import blobs
 
         try:
-            blob = tc.decode_blob(msg, ckpt.MAX_BLOB_BYTES)
+            blob = tc.decode_blob(msg, blobs.MAX_FRAME_BYTES)
         except tc.ContractError as e:  # refused before the bytes are copied
             self.log.error(f"{self.robot}: rejected {e}")
             return
