@@ -17,7 +17,9 @@ Several arenas on one graph: start each in its own namespace (``-r __ns:=/arena_
 - ``free`` (deployment): the arena steps at ``control_rate`` Hz with each robot's latest action.
 
 Episode ``e`` is ``env.reset(seed=sim.episode_seed(seed, e))`` (the one scheme of sim.seeding),
-so any episode can be replayed alone.
+so any episode can be replayed alone. With ``weights_key_file`` its ``/arena/episode`` events and
+``/arena/info`` are HMAC-signed: the trainer assembles only episodes the arena started, and
+keyed nodes take only signed starts.
 """
 
 from __future__ import annotations

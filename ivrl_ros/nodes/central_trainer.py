@@ -4,7 +4,9 @@ Subscribes to every robot's ``obs``, ``action``, ``needs`` and ``utility`` and t
 ``/arena/state``, ``/arena/step``, ``/arena/episode`` and ``/arena/info``; joins them into exact
 multi-agent episodes by (episode, step) (``assembler``; with ``arenas`` '/arena_0 /arena_1' it
 does so for each of several arenas, each in its own world namespace, with an assembler per arena,
-and learns from all of them), drops incomplete, fallback or
+and learns from all of them; an episode counts only once its arena's ``/arena/episode`` start
+arrived, signed when a key is set, so forged episode ids are refused as bad input), drops
+incomplete, fallback or
 stale-version episodes (counted and logged), and once it holds ``batch_episodes`` complete
 episodes runs one update of the learning core's learner (IVDAC-mix / IVDAC-sum / VDAC, chosen by
 ``algorithm``). After each update it writes an atomic checkpoint, then publishes the new weights

@@ -11,8 +11,15 @@ seconds or ``--episodes`` episodes or on Ctrl-C (SIGINT forwarded to every proce
 writes the run's report (``ivrl_ros.learning.team_report``: episodes CSV, metrics, learning
 curve PNG, GIF of one greedy episode with the final policy).
 
+Arguments are checked before anything starts (an unknown scenario or algorithm: one line with a
+did-you-mean hint, exit code 2). The control channel is authenticated by default: every node gets
+the same ``weights_key_file`` (``--weights-key-file``, else ``$IVRL_WEIGHTS_KEY_FILE``, else a
+fresh key in ``<run-dir>/weights.key``; ``--no-key`` opts out). A node that exhausts
+``--max-restarts`` stops the team with the end of its log and exit code 1.
+
 Options that set a node parameter (``--scenario``, ``--mode``, ``--step-timeout``, ...) are built
-from the nodes' ``PARAMS`` (:data:`FORWARDED`): same name, default and help as the parameter.
+from the nodes' ``PARAMS`` (:data:`FORWARDED`, in ``team_options``): same name, default and help
+as the parameter.
 """
 
 from __future__ import annotations
