@@ -7,6 +7,7 @@ with the dotted path of the offending key.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import types
 import typing
 from collections.abc import Mapping
@@ -20,6 +21,42 @@ T = TypeVar("T")
 
 class ConfigError(ValueError):
     """A configuration value or key is invalid (unknown key, wrong type, bad value)."""
+
+
+def did_you_mean(name: str, choices: Any, prefix: str = "") -> str:
+    """`` (did you mean 'x'?)`` naming the choice closest to ``name`` (as ``prefix + x``), or ''
+    when none is close."""
+    close = difflib.get_close_matches(str(name), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f" (did you mean {prefix + close[0]!r}?)" if close else ""
+
+
+def _nested_paths(cls: type, prefix: str = "", depth: int = 2) -> list[str]:
+    """Dotted paths of the fields of ``cls``'s nested dataclass fields (``algo.lr``, ...)."""
+    out: list[str] = []
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        sub = hints.get(f.name)
+        if depth and f.init and dataclasses.is_dataclass(sub):
+            out += [f"{prefix}{f.name}.{g.name}" for g in dataclasses.fields(sub) if g.init]
+            out += _nested_paths(sub, f"{prefix}{f.name}.", depth - 1)
+    return out
+
+
+def _key_hint(cls: type, key: str, fields: list[str], where: str) -> str:
+    """Did-you-mean for an unknown key, as a full dotted path: a close field name, else a
+    nested field of that (or a close) name (``lr`` at the top of a TrainConfig is ``algo.lr``)."""
+    # full dotted paths where ``where`` is one ('algo.model'), not a label ('sweep x.yaml')
+    pre = f"{where}." if where and " " not in where else ""
+    hint = did_you_mean(key, fields, pre)
+    if hint:
+        return hint
+    tails: dict[str, str] = {}
+    for path in _nested_paths(cls):
+        tails.setdefault(path.rsplit(".", 1)[-1], path)
+    if key in tails:
+        return f" (did you mean {pre + tails[key]!r}?)"
+    close = difflib.get_close_matches(key, list(tails), n=1, cutoff=0.7)
+    return f" (did you mean {pre + tails[close[0]]!r}?)" if close else ""
 
 
 def _coerce(tp: Any, value: Any, where: str) -> Any:
@@ -49,7 +86,8 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
         raise ConfigError("; ".join(errors) or f"{where}: bad value {value!r}")
     if origin is typing.Literal:
         if value not in args:
-            raise ConfigError(f"{where}: {value!r} is not one of {list(args)}")
+            hint = did_you_mean(value, args) if isinstance(value, str) else ""
+            raise ConfigError(f"{where}: {value!r} is not one of {list(args)}{hint}")
         return value
     if origin in (list, tuple):
         if not isinstance(value, (list, tuple)):
@@ -94,8 +132,10 @@ def from_dict(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(data) - set(fields))
     if unknown:
+        hint = "".join(_key_hint(cls, str(k), list(fields), where) for k in unknown[:1])
         raise ConfigError(
-            f"{where or cls.__name__}: unknown key(s) {unknown}; valid keys are {sorted(fields)}"
+            f"{where or cls.__name__}: unknown key(s) {unknown}{hint}; "
+            f"valid keys are {sorted(fields)}"
         )
     hints = typing.get_type_hints(cls)
     kwargs = {k: _coerce(hints[k], v, f"{where}.{k}" if where else k) for k, v in data.items()}
@@ -105,10 +145,20 @@ def from_dict(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
         raise ConfigError(f"{where or cls.__name__}: {e}") from None
 
 
+def _yaml_problem(e: yaml.YAMLError) -> str:
+    """A YAML parser error on one line: what is wrong and where."""
+    mark = getattr(e, "problem_mark", None)
+    problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+    return f"{problem}, line {mark.line + 1} column {mark.column + 1}" if mark else problem
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML file into a dict (an empty file is an empty dict)."""
     with open(path, encoding="utf-8") as f:
-        data = yaml.safe_load(f)
+        try:
+            data = yaml.safe_load(f)
+        except yaml.YAMLError as e:
+            raise ConfigError(f"{path}: not valid YAML ({_yaml_problem(e)})") from None
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -128,5 +178,10 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
             node = node.setdefault(p, {})
             if not isinstance(node, dict):
                 raise ConfigError(f"override {item!r}: {p} is not a mapping")
-        node[parts[-1]] = yaml.safe_load(raw)
+        try:
+            node[parts[-1]] = yaml.safe_load(raw)
+        except yaml.YAMLError as e:
+            raise ConfigError(
+                f"override {item!r}: the value is not valid YAML ({_yaml_problem(e)})"
+            ) from None
     return data

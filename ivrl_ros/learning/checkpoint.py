@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import io
 import os
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +45,56 @@ MAX_ABS_WEIGHT = 1e4
 
 
 class CheckpointError(ValueError):
-    """A checkpoint file is missing, unreadable or of the wrong format."""
+    """A checkpoint file is missing, unreadable or of the wrong format (one line: the CLIs print
+    it and exit 2; a node logs it)."""
+
+
+class CheckpointMissingError(CheckpointError):
+    """No file at the checkpoint path (or no checkpoint.pt in the run folder given)."""
+
+
+class NotACheckpointError(CheckpointError):
+    """The file is not an ivrl_ros checkpoint (another file type, damaged, or a foreign .pt)."""
+
+
+class OnnxFileError(NotACheckpointError):
+    """An ONNX model where a torch checkpoint was expected: the onnx backend acts from it."""
+
+
+ZIP_MAGIC = b"PK\x03\x04"  # torch.save's (zip) format
+PICKLE_MAGIC = b"\x80"  # torch's legacy format: a pickle protocol 2+ stream
+
+
+def looks_like_onnx(path: Path, head: bytes) -> bool:
+    """An ONNX model: the ``.onnx`` suffix, or a protobuf ModelProto's start (field 1,
+    ``ir_version``, a small varint, then a further field tag)."""
+    if path.suffix.lower() == ".onnx":
+        return True
+    return len(head) >= 3 and head[0] == 0x08 and head[1] < 0x80 and head[2] & 0x07 in (0, 2)
+
+
+def _check_file(path: Path) -> None:
+    """Refuse what cannot be a checkpoint before torch.load sees it (its errors run to a dozen
+    lines and name no cause)."""
+    if not path.exists():
+        raise CheckpointMissingError(f"{path}: no such checkpoint")
+    if not path.is_file():
+        raise NotACheckpointError(f"{path}: not a file")
+    with open(path, "rb") as f:
+        head = f.read(8)
+    if looks_like_onnx(path, head) and not head.startswith(ZIP_MAGIC):
+        raise OnnxFileError(
+            f"{path}: an ONNX model, not a torch checkpoint: act from it with the onnx backend "
+            "(agent_node -p backend:=onnx, team --backend onnx); evaluating, exporting and "
+            "resuming need the run's checkpoint.pt"
+        )
+    if not head:
+        raise NotACheckpointError(f"{path}: an empty file, not a checkpoint")
+    if not (head.startswith(ZIP_MAGIC) or head.startswith(PICKLE_MAGIC)):
+        raise NotACheckpointError(
+            f"{path}: not a checkpoint (not a torch file; checkpoints are the .pt files of a "
+            "run folder: checkpoint.pt, best.pt)"
+        )
 
 
 # --------------------------------------------------------------------------------- checkpoints
@@ -77,18 +127,31 @@ def save_checkpoint(path: str | Path, data: dict[str, Any]) -> Path:
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Read a checkpoint written by :func:`save_checkpoint`; raises CheckpointError."""
+    """Read a checkpoint written by :func:`save_checkpoint` (a file, or a run folder's
+    checkpoint.pt); raises CheckpointMissingError, OnnxFileError or NotACheckpointError (all
+    CheckpointError), each one line."""
     path = Path(path)
     if path.is_dir():
+        if not (path / "checkpoint.pt").exists():
+            raise CheckpointMissingError(f"{path}: no checkpoint.pt in this folder")
         path = path / "checkpoint.pt"
-    if not path.exists():
-        raise CheckpointError(f"{path}: no such checkpoint")
+    _check_file(path)
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:  # a pickle with objects a weights-only load refuses
+        raise NotACheckpointError(
+            f"{path}: a torch file holding objects a safe (weights_only) load refuses: "
+            "not an ivrl_ros checkpoint"
+        ) from None
     except Exception as e:  # torch raises a zoo of types for a damaged file
-        raise CheckpointError(f"{path}: unreadable checkpoint ({type(e).__name__}: {e})") from None
+        first = (str(e).strip().splitlines() or [""])[0].split(". ")[0][:160]
+        raise NotACheckpointError(
+            f"{path}: damaged checkpoint, e.g. cut short ({type(e).__name__}: {first})"
+        ) from None
     if not isinstance(data, dict) or data.get("kind") != CHECKPOINT_KIND:
-        raise CheckpointError(f"{path}: not an ivrl_ros checkpoint")
+        raise NotACheckpointError(
+            f"{path}: a torch file but not an ivrl_ros checkpoint (no kind {CHECKPOINT_KIND!r})"
+        )
     if data.get("format_version") != CHECKPOINT_FORMAT:
         raise CheckpointError(
             f"{path}: checkpoint format {data.get('format_version')} "

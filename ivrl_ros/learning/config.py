@@ -392,6 +392,25 @@ class TrainConfig:
     (a resumed run counts its earlier time; None: no limit)"""
 
     def __post_init__(self):
+        positive = (
+            "total_env_steps",
+            "eval_every",
+            "eval_episodes",
+            "checkpoint_every",
+            "log_every",
+            "batch_episodes",
+            "n_workers",
+            "torch_threads",
+        )
+        for name in positive:
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name}: must be >= 1, got {getattr(self, name)}")
+        if self.max_wall_minutes is not None and self.max_wall_minutes <= 0:
+            raise ConfigError(f"max_wall_minutes: must be > 0 or null, got {self.max_wall_minutes}")
+        if self.stop_win_rate is not None and not 0.0 <= self.stop_win_rate <= 1.0:
+            raise ConfigError(f"stop_win_rate: must be in [0, 1] or null, got {self.stop_win_rate}")
+        if not self.runs_dir or (self.run_name is not None and not self.run_name.strip("./")):
+            raise ConfigError("runs_dir and run_name: must name a folder")
         if self.ray_workers < 1 or self.max_policy_lag < 0:
             raise ConfigError("ray_workers must be >= 1 and max_policy_lag >= 0")
         if self.ray_sync and self.ray_workers > self.batch_episodes:
@@ -408,8 +427,6 @@ class TrainConfig:
         if self.eval_envs is not None and self.eval_envs < 0:
             raise ConfigError(f"eval_envs: must be None or >= 0, got {self.eval_envs}")
         k, n = self.minibatch_episodes, self.batch_episodes
-        if n < 1:
-            raise ConfigError(f"batch_episodes: must be >= 1, got {n}")
         if k < 0 or (k and n % k):
             raise ConfigError(
                 f"minibatch_episodes: must be 0 or divide batch_episodes ({n}), got {k}"

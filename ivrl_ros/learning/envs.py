@@ -12,7 +12,8 @@ step infos into the keys the trainer reads, so the learning core needs nothing e
 * SMAC's ``dead_enemies`` / ``dead_allies`` count as ``enemies_killed`` / ``allies_dead``;
 * an episode that ends at ``episode_limit`` steps without ``info["episode_limit"]`` is a time-limit
   truncation (bootstrapped), not a terminal state, with a warning the first time;
-* without ``agent_kinds`` every agent is one kind (parameter sharing across all), with a warning.
+* without ``agent_kinds`` every agent is one kind (parameter sharing across all), with a warning;
+* ``step`` receives a list of ``n_agents`` plain Python ints (never numpy integers).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from typing import Any
 import numpy as np
 
 import sim
-from sim.config import ConfigError
+from sim.config import ConfigError, did_you_mean
 
 REQUIRED_INFO = ("n_agents", "obs_shape", "state_shape", "n_actions", "episode_limit")
 NO_NEEDS = "none"
@@ -65,7 +66,7 @@ def check_scenario(scenario: str) -> None:
     elif scenario not in sim.SCENARIOS:
         raise ConfigError(
             f"scenario {scenario!r} is not one of {list(sim.SCENARIOS)} "
-            "nor an env factory 'package.module:function'"
+            f"nor an env factory 'package.module:function'{did_you_mean(scenario, sim.SCENARIOS)}"
         )
 
 
@@ -130,7 +131,8 @@ class ContractEnv:
         return np.asarray(self.env.get_avail_actions())
 
     def step(self, actions):
-        reward, terminated, info = self.env.step(actions)
+        # plain Python ints, what a third-party env expects (not numpy integers)
+        reward, terminated, info = self.env.step([int(a) for a in actions])
         self.t += 1
         info = dict(info or {})
         if "utilities" not in info:

@@ -1,8 +1,12 @@
 """Greedy evaluation of a checkpoint on fresh episodes (extrinsic metrics, as in the paper).
 
-    python -m ivrl_ros.learning.evaluate RUN_DIR_OR_CKPT [--episodes 200] [--seed 777] [--write]
+    ivrl_eval RUN_DIR_OR_CKPT [--episodes 200] [--seed 777] [--write]
+    (or python -m ivrl_ros.learning.evaluate ...)
 
-``--write`` stores the result as ``final_eval.json`` in the run folder (read by ``report``).
+The env is the one the run trained on: its scenario with the run's ``env_overrides`` (from the
+checkpoint's train config, else the run folder's config.yaml). ``--write`` stores the result as
+``final_eval.json`` in the run folder (read by ``report``). A missing, damaged or ONNX file is
+one line on stderr and exit 2.
 """
 
 from __future__ import annotations
@@ -10,25 +14,58 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
+import yaml
 
 import sim
+from sim.config import ConfigError
 
+from . import checkpoint as ckpt
 from .acting import Actor
 from .episodes import EpisodeStats
 from .runner import EnvFactory, EpisodeRunner, InprocArenas
 
 
+def run_env_overrides(path: str | Path) -> dict[str, Any]:
+    """The ``env_overrides`` a checkpoint's run trained with: its train config (fast trainer),
+    else ``config.yaml`` beside it; {} when neither has them (e.g. a central_trainer run)."""
+    path = Path(path)
+    data = ckpt.load_checkpoint(path)
+    train_cfg = (data.get("train_state") or {}).get("train_config")
+    if isinstance(train_cfg, dict) and "env_overrides" in train_cfg:
+        return dict(train_cfg["env_overrides"] or {})
+    folder = path if path.is_dir() else path.parent
+    try:
+        cfg = yaml.safe_load((folder / "config.yaml").read_text())
+    except (OSError, yaml.YAMLError):
+        return {}
+    return dict(cfg.get("env_overrides") or {}) if isinstance(cfg, dict) else {}
+
+
 def evaluate(
-    path: str | Path, episodes: int = 200, seed: int = 777, n_envs: int = 25, greedy: bool = True
+    path: str | Path,
+    episodes: int = 200,
+    seed: int = 777,
+    n_envs: int = 25,
+    greedy: bool = True,
+    env_overrides: dict[str, Any] | None = None,
 ) -> dict[str, float]:
+    """Greedy (or sampling) evaluation of the checkpoint at ``path`` on ``episodes`` fresh
+    episodes of run seed ``seed``, in the run's env (``env_overrides``: None = the run's own,
+    :func:`run_env_overrides`); raises CheckpointError for what is not a checkpoint."""
+    if episodes < 1:
+        raise ConfigError(f"episodes: must be >= 1, got {episodes}")
+    n_envs = max(1, n_envs)
     actor = Actor.from_checkpoint(path)
     info = actor.env_info
+    overrides = run_env_overrides(path) if env_overrides is None else dict(env_overrides)
     n_envs = min(n_envs, episodes)
-    arenas = InprocArenas(EnvFactory(info["scenario"]), n_envs, seed)
+    arenas = InprocArenas(EnvFactory(info["scenario"], overrides), n_envs, seed)
     runner = EpisodeRunner(arenas, actor, info)
     actor.seed(seed)
     # the evaluation is a run of its own with seed ``seed`` (sim.episode_seed)
@@ -53,19 +90,33 @@ def evaluate(
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("path")
-    p.add_argument("--episodes", type=int, default=200)
-    p.add_argument("--seed", type=int, default=777)
-    p.add_argument("--write", action="store_true")
+    """``ivrl_eval``: the result as JSON on stdout; 2 with one line on stderr for a bad path."""
+    p = argparse.ArgumentParser(
+        prog="ivrl_eval",
+        description="Greedy evaluation of a checkpoint on fresh episodes of the env its run "
+        "trained on (the run's env_overrides included); prints the metrics as JSON.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("path", help="run folder (its checkpoint.pt) or a checkpoint file (best.pt)")
+    p.add_argument("--episodes", type=int, default=200, help="evaluation episodes")
+    p.add_argument("--seed", type=int, default=777, help="seed of the evaluation episodes")
+    p.add_argument(
+        "--write", action="store_true", help="also write final_eval.json into the run folder"
+    )
     a = p.parse_args(argv)
     torch.set_num_threads(1)
-    res = evaluate(a.path, a.episodes, a.seed)
+    try:
+        res = evaluate(a.path, a.episodes, a.seed)
+        if overrides := run_env_overrides(a.path):
+            res["env_overrides"] = overrides  # the env it ran in was not the scenario's default
+        if a.write:
+            d = Path(a.path)
+            d = d if d.is_dir() else d.parent
+            (d / "final_eval.json").write_text(json.dumps(res, indent=2))
+    except (ckpt.CheckpointError, ConfigError, OSError) as e:
+        print(f"ivrl_eval: error: {e}", file=sys.stderr)
+        return 2
     print(json.dumps(res, indent=2))
-    if a.write:
-        d = Path(a.path)
-        d = d if d.is_dir() else d.parent
-        (d / "final_eval.json").write_text(json.dumps(res, indent=2))
     return 0
 
 

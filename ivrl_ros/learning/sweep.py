@@ -226,7 +226,8 @@ def execute(spec_dict: dict[str, Any]) -> dict[str, Any]:
             ckpt.load_checkpoint(run_dir / "checkpoint.pt")
         except ckpt.CheckpointError:
             resume = False  # a torn or foreign checkpoint: start the run again
-    summary = Trainer(cfg, run_dir=run_dir, resume=resume).train()
+    # a run started again replaces the files of the old one (no rows of it in its logs)
+    summary = Trainer(cfg, run_dir=run_dir, resume=resume, replace=not resume).train()
     evals = read_csv(run_dir / "eval.csv")
     if spec.reeval_episodes:
         final = evaluate(run_dir / "checkpoint.pt", spec.reeval_episodes, spec.reeval_seed)

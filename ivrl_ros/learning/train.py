@@ -1,14 +1,16 @@
-"""Fast-path trainer CLI: vectorised arenas in-process (or worker processes) -> IVDAC learner.
+"""Fast-path trainer: vectorised arenas in-process (or worker processes) -> IVDAC learner.
 
-    python -m ivrl_ros.learning.train --config config/train.yaml [--algo ivdac_mix]
-        [--scenario homogeneous_long_range] [--seed N] [--set key=value ...] [--resume RUN_DIR]
+    ivrl_train [--config config/train.yaml] [--algo ivdac_mix] [--scenario homogeneous_long_range]
+        [--seed N] [--set FIELD=VALUE ...] [--run-dir DIR] [--force] | --resume RUN_DIR
 
 A run folder (``runs/<algo>_<scenario>_s<seed>`` by default) receives ``config.yaml`` (the fully
 resolved config), ``train.csv``, ``eval.csv`` (greedy evaluations: win rate, enemies killed per
 unit, extrinsic return, mean needs weight per category), ``checkpoint.pt`` (atomic; what
 ``Actor.from_checkpoint`` and ``--resume`` read), ``best.pt`` (the policy of the best greedy
 evaluation so far, same format), ``learning_curve.png``, ``needs_weights.png``,
-``summary.json`` and TensorBoard events under ``tb/`` when tensorboard is installed.
+``summary.json`` and TensorBoard events under ``tb/`` when tensorboard is installed. A folder
+holds one run: ``ivrl_train`` refuses to start another in it unless ``--force`` replaces it
+(``--resume`` continues it); the command line is :mod:`.train_cli`.
 """
 
 from __future__ import annotations
@@ -27,30 +29,44 @@ import torch
 import yaml
 
 import sim
-from sim.config import ConfigError, from_dict
+from sim.config import ConfigError
 
 from . import checkpoint as ckpt
-from . import envs
+from . import envs, run_folder
 from .acting import behaviour_log_probs
-from .config import CONFIG_DIR, REPO_ROOT, TrainConfig, build_train_config, to_dict
+from .config import TrainConfig, to_dict
 from .episodes import EpisodeStats
 from .metrics import CSVLog, TBLog, plot_run
+from .run_folder import peak_rss_mib, provenance
 from .runner import EnvFactory, EpisodeRunner, InprocArenas, SubprocArenas, VecArenas
 from .training_state import TrainingState
 
 
-class Trainer:
-    """The fast trainer: a TrainingState fed by batched episodes from in-process arenas."""
+def default_run_dir(cfg: TrainConfig) -> Path:
+    """``<runs_dir>/<run_name>``, the name by default ``<algo>_<scenario>_s<seed>`` (runs_dir
+    is relative to the working directory)."""
+    label = cfg.scenario.replace(":", "-")  # an env factory spec: a folder-name friendly form
+    return Path(cfg.runs_dir) / (cfg.run_name or f"{cfg.algo.name}_{label}_s{cfg.seed}")
 
-    def __init__(self, cfg: TrainConfig, run_dir: str | Path | None = None, resume: bool = False):
+
+class Trainer:
+    """The fast trainer: a TrainingState fed by batched episodes from in-process arenas.
+
+    ``resume`` continues the run in ``run_dir`` from its checkpoint; ``replace`` deletes the run
+    files a folder holds before a new run starts (``--force``). With neither, the caller makes
+    sure the folder holds no run (``ivrl_train`` refuses one: run_folder.check_new_run)."""
+
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        run_dir: str | Path | None = None,
+        resume: bool = False,
+        replace: bool = False,
+    ):
         self.cfg = cfg
         torch.set_num_threads(max(1, cfg.torch_threads))
         envs.check_scenario(cfg.scenario)
-        label = cfg.scenario.replace(":", "-")  # an env factory spec: a folder-name friendly form
-        name = cfg.run_name or f"{cfg.algo.name}_{label}_s{cfg.seed}"
-        # runs_dir is relative to the working directory (the repo root in the README's commands)
-        self.run_dir = Path(run_dir) if run_dir else Path(cfg.runs_dir) / name
-        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.run_dir = Path(run_dir) if run_dir else default_run_dir(cfg)
         random.seed(cfg.seed)
         np.random.seed(cfg.seed)
         self.state = TrainingState.fresh(cfg.scenario, cfg.algo, cfg.seed, cfg.env_overrides)
@@ -60,6 +76,9 @@ class Trainer:
         if resume:
             self.state.restore(ckpt.load_checkpoint(self.run_dir / "checkpoint.pt"), resume=True)
             self.actor.seed(cfg.seed + 1_000_003 * self.actor.version)
+        elif replace:
+            run_folder.clear_run(self.run_dir)  # the old run's files, nothing else
+        self.run_dir.mkdir(parents=True, exist_ok=True)
         self.counters = self.state.counters
         self.wall_offset = self.counters.wall_s
         # every episode is reset with sim.episode_seed(seed, its index): resumed runs go on with
@@ -309,139 +328,18 @@ class Trainer:
             self.eval_arenas.close()
 
 
-def peak_rss_mib() -> float:
-    """Peak resident memory of this process so far (MiB; Linux ru_maxrss is in KiB)."""
-    import resource
-
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-
-
-def _cpu_model() -> str:
-    """The CPU's model name (Linux /proc/cpuinfo), or the platform's processor string."""
-    import platform
-
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
-
-
-def provenance() -> dict[str, Any]:
-    """Which code and machine produced a run: git commit, whether sim/ or config/ had local
-    changes, and the CPU with the vector unit torch dispatches to. The same seed and code give
-    the same run bit for bit on one machine, but float rounding can differ between CPUs, so a
-    run that does not replicate elsewhere can be told apart from a code change."""
-    import platform
-    import subprocess
-
-    def git(*a):
-        try:
-            return subprocess.run(
-                ["git", *a], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10
-            ).stdout.strip()
-        except Exception:  # no git / not a checkout
-            return ""
-
-    return {
-        "commit": git("rev-parse", "HEAD"),
-        "dirty": git("status", "--porcelain", "sim", "config", "ivrl_ros/learning").splitlines(),
-        "argv": sys.argv,
-        "python": platform.python_version(),
-        "torch": torch.__version__,
-        "cpu": _cpu_model(),
-        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
-        "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }
-
-
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(
-        prog="ivrl_train",
-        description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument(
-        "--config", default=str(CONFIG_DIR / "train.yaml"), help="training YAML (TrainConfig)"
-    )
-    p.add_argument(
-        "--algo", default=None, help="algorithm file name in config/algorithms/ (e.g. ivdac_mix)"
-    )
-    p.add_argument("--scenario", default=None, help=f"one of {list(sim.SCENARIOS)}")
-    p.add_argument(
-        "--env",
-        default=None,
-        metavar="MODULE:FUNCTION",
-        help="train on your own SMAC-style env instead: FUNCTION(seed=..., **env_overrides) "
-        "in MODULE returns it (docs/interfaces.md, 'Your own environment')",
-    )
-    p.add_argument("--seed", type=int, default=None)
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a config field, e.g. --set algo.lr=1e-3 --set total_env_steps=200000",
-    )
-    p.add_argument(
-        "--resume",
-        default=None,
-        metavar="RUN_DIR",
-        help="continue the run in RUN_DIR from its checkpoint (its config.yaml; --set may "
-        "raise total_env_steps)",
-    )
-    p.add_argument("--run-dir", default=None, help="explicit run folder")
-    p.add_argument(
-        "--ray",
-        default=None,
-        metavar="auto|ADDRESS",
-        help="collect episodes with rollout workers on a Ray cluster (ray_address)",
-    )
-    p.add_argument("--workers", type=int, default=None, help="Ray rollout workers (ray_workers)")
-    p.add_argument(
-        "--ray-sync",
-        action="store_true",
-        help="Ray workers share each batch and act with the newest weights (ray_sync)",
-    )
-    return p.parse_args(argv)
+    """``ivrl_train``'s command line (the CLI lives in :mod:`.train_cli`)."""
+    from .train_cli import parse_args as parse
+
+    return parse(argv)
 
 
 def main(argv=None) -> int:
-    args = parse_args(argv)
-    try:
-        if args.resume:
-            run_dir = Path(args.resume)
-            data = yaml.safe_load(open(run_dir / "config.yaml"))
-            from sim.config import apply_overrides
+    """``ivrl_train`` (see :func:`.train_cli.main`)."""
+    from .train_cli import main as run
 
-            apply_overrides(data, args.overrides)
-            cfg = from_dict(TrainConfig, data)
-            trainer = Trainer(cfg, run_dir=run_dir, resume=True)
-        else:
-            if args.env and args.scenario:
-                raise ConfigError("give --scenario or --env, not both")
-            ray_over = (
-                ([f"ray_address={args.ray}"] if args.ray else [])
-                + ([f"ray_workers={args.workers}"] if args.workers else [])
-                + (["ray_sync=true"] if args.ray_sync else [])
-            )
-            cfg = build_train_config(
-                args.config,
-                args.algo,
-                args.env or args.scenario,
-                args.seed,
-                ray_over + args.overrides,
-            )
-            trainer = Trainer(cfg, run_dir=args.run_dir)
-    except (ConfigError, ValueError, ckpt.CheckpointError, FileNotFoundError) as e:
-        print(f"ivrl_train: error: {e}", file=sys.stderr)
-        return 2
-    trainer.train()
-    return 0
+    return run(argv)
 
 
 if __name__ == "__main__":

@@ -196,7 +196,13 @@ class AgentNode:
 
         try:
             with open(path, "rb") as f:
-                policy = OnnxPolicy(f.read())
+                model = f.read()
+            if model[:4] == b"PK\x03\x04":  # torch.save's zip format: a checkpoint
+                raise OnnxModelError(
+                    "a torch checkpoint, not an ONNX model: act from it with backend torch, "
+                    "or export it first (ivrl_export RUN -o policy.onnx)"
+                )
+            policy = OnnxPolicy(model)
             idx = self.index_in(policy)
         except OSError as e:
             raise SystemExit(f"agent: ONNX policy {path}: {e.strerror}") from None

@@ -12,12 +12,13 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import textwrap
 import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NoReturn
 
 ROS_ARGS = "--ros-args"
 
@@ -102,6 +103,31 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
     return own, argv
 
 
+def fail(prog: str, message: str) -> NoReturn:
+    """A command-line error: one line ``prog: error: message`` on stderr, exit status 2."""
+    print(f"{prog}: error: {message}", file=sys.stderr, flush=True)
+    raise SystemExit(2)
+
+
+def doc_help(doc: str) -> dict[str, str]:
+    """``description`` (the docstring's first paragraph, re-wrapped) and ``epilog`` (the rest,
+    as written) of an ArgumentParser made from a module docstring."""
+    first, _, rest = doc.strip().partition("\n\n")
+    return {"description": textwrap.fill(" ".join(first.split()), 79), "epilog": rest}
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    """``--help`` with the description and epilog as written and each option's default (none
+    shown for a switch, an empty or a None default)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        d = action.default
+        if d is None or d is False or d == "" or d == argparse.SUPPRESS or "%(default)" in text:
+            return text
+        return super()._get_help_string(action)
+
+
 def parser_for(prog: str, description: str, params: Sequence[Param]) -> argparse.ArgumentParser:
     """A node's ``--help`` parser: its own flags, its ROS parameters in the epilog."""
     lines = [
@@ -118,7 +144,7 @@ def parser_for(prog: str, description: str, params: Sequence[Param]) -> argparse
         prog=prog,
         description=description,
         epilog="\n".join(lines),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
     )
 
 

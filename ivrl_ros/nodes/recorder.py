@@ -29,7 +29,7 @@ from pathlib import Path
 from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.bag import BagError, BagWriter
-from ivrl_ros.nodes.cli import run_node, split_ros_args
+from ivrl_ros.nodes.cli import HelpFormatter, doc_help, fail, run_node, split_ros_args
 
 #: /rosout and /parameter_events are not team topics (logs go to the run's log files)
 DEFAULT_EXCLUDE = r"^/(rosout|parameter_events)$"
@@ -81,7 +81,7 @@ def topic_regex(pattern: str, prog: str) -> re.Pattern:
     try:
         return re.compile(pattern)
     except re.error as e:
-        raise SystemExit(f"{prog}: bad topic regular expression {e.pattern!r}: {e}") from None
+        fail(prog, f"bad topic regular expression {e.pattern!r}: {e}")
 
 
 def topic_filters(include: str, exclude: str, prog: str) -> tuple[re.Pattern, re.Pattern]:
@@ -113,7 +113,7 @@ class Recorder:
         try:
             self.bag = BagWriter(Path(a.output))
         except (BagError, OSError) as e:
-            raise SystemExit(f"ivrl_record: {e}") from None
+            fail("ivrl_record", str(e))
         self.subs: dict[str, object] = {}
         self.skipped: set[str] = {tc.RECORDER_READY}  # its own signal is not a team topic
         self.awaited: list[str] = []  # team topics whose publisher must match before "ready"
@@ -127,7 +127,7 @@ class Recorder:
             try:
                 worlds = tc.parse_worlds(a.worlds)
             except ValueError as e:
-                raise SystemExit(f"ivrl_record: --worlds: {e}") from None
+                fail("ivrl_record", f"--worlds: {e}")
             ready_without = topic_regex(a.ready_without, "ivrl_record") if a.ready_without else None
             for topic, type_name, profile in team_topics(robots, a.mode, worlds):
                 if self.wanted(topic):  # a deep reader of what the publisher offers
@@ -205,9 +205,13 @@ class Recorder:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ivrl_record", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="ivrl_record",
+        formatter_class=HelpFormatter,
+        **doc_help(__doc__),
+    )
     ap.add_argument("-o", "--output", required=True, help="bag folder to create (BAG/BAG_0.mcap)")
-    ap.add_argument("--topics", default=".", help="record topics matching this regex (default all)")
+    ap.add_argument("--topics", default=".", help="record topics matching this regex (.: all)")
     ap.add_argument("--exclude", default=DEFAULT_EXCLUDE, help="but not those matching this regex")
     ap.add_argument(
         "--scenario",
@@ -241,7 +245,34 @@ def main(argv=None) -> int:
     """``ivrl_record`` executable."""
     own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
     a = build_parser().parse_args(own)
+    check_args(a)
     return run_node(lambda: Recorder(a), ros_args)
+
+
+def check_args(a: argparse.Namespace) -> None:
+    """Command-line errors before ROS starts: one line each, exit 2."""
+    topic_filters(a.topics, a.exclude, "ivrl_record")
+    if a.ready_without:
+        topic_regex(a.ready_without, "ivrl_record")
+    if a.scenario:
+        import sim
+        from sim.config import did_you_mean
+
+        if a.scenario not in sim.SCENARIOS:
+            fail(
+                "ivrl_record",
+                f"--scenario {a.scenario!r} is not one of {list(sim.SCENARIOS)}"
+                + did_you_mean(a.scenario, sim.SCENARIOS),
+            )
+        try:
+            tc.parse_worlds(a.worlds)
+        except ValueError as e:
+            fail("ivrl_record", f"--worlds: {e}")
+    out = Path(a.output)
+    if out.exists() and not out.is_dir():
+        fail("ivrl_record", f"--output {out}: a file; the bag is a folder (BAG/BAG_0.mcap)")
+    if (out / "metadata.yaml").exists() or list(out.glob("*.mcap")):
+        fail("ivrl_record", f"--output {out} already holds a bag (pick another --output)")
 
 
 if __name__ == "__main__":

@@ -5,8 +5,8 @@ timing, like ``ros2 bag play``.
 
 One publisher per recorded topic, with the QoS its recorded publishers offered (so latched topics
 stay latched; reliable volatile topics keep all history, so a slow reader loses nothing and the
-replay waits for it instead); messages go out as their recorded CDR bytes, spaced by their recorded receive
-times divided by ``--rate`` (0: as fast as possible). ``--wait-subscribers N`` holds the first
+replay waits for it instead); messages go out as their recorded CDR bytes, spaced by their recorded
+receive times divided by ``--rate`` (0: as fast as possible). ``--wait-subscribers N`` holds the first
 message until every topic has N readers (feeding tests or a viewer that starts late); ``--topics``
 / ``--exclude`` pick the topics (``--exclude '^/clock$'`` leaves out the sim clock, say).
 Prints the number of messages published per topic at the end.
@@ -15,6 +15,7 @@ Prints the number of messages published per topic at the end.
 from __future__ import annotations
 
 import argparse
+import struct
 import sys
 import time
 from collections import Counter
@@ -22,12 +23,16 @@ from pathlib import Path
 
 from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.bag import BagError, read_messages, read_topics
-from ivrl_ros.nodes.cli import running, split_ros_args
+from ivrl_ros.nodes.cli import HelpFormatter, doc_help, fail, running, split_ros_args
 from ivrl_ros.nodes.recorder import message_class, topic_filters
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ivrl_replay", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="ivrl_replay",
+        formatter_class=HelpFormatter,
+        **doc_help(__doc__),
+    )
     ap.add_argument("bag", help="bag folder (BAG/ with BAG_0.mcap) or .mcap file")
     ap.add_argument(
         "--rate",
@@ -50,6 +55,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="give up waiting for readers after this many seconds (exit 1)",
     )
     return ap
+
+
+def check_bag(bag: Path) -> None:
+    """A readable bag (folder or .mcap file), else one line and exit 2 (before ROS starts)."""
+    from mcap.exceptions import McapError
+
+    if bag.is_file() and bag.suffix != ".mcap":
+        fail("ivrl_replay", f"{bag}: not an MCAP bag (give the bag folder or its .mcap file)")
+    try:
+        read_topics(bag)
+    except (BagError, OSError) as e:
+        fail("ivrl_replay", str(e))
+    except (McapError, struct.error, EOFError, ValueError) as e:  # a damaged or foreign file
+        why = f"{type(e).__name__}: {e}" if str(e) else f"{type(e).__name__}, cut short?"
+        fail("ivrl_replay", f"{bag}: not a readable MCAP bag ({why})")
 
 
 def replay_qos(offered: list[dict]):
@@ -131,8 +151,9 @@ def main(argv=None) -> int:
     own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
     a = build_parser().parse_args(own)
     if a.rate < 0:
-        raise SystemExit(f"ivrl_replay: --rate must be >= 0 (0: no waiting), got {a.rate}")
+        fail("ivrl_replay", f"--rate must be >= 0 (0: no waiting), got {a.rate}")
     topic_filters(a.topics, a.exclude, "ivrl_replay")  # before ROS starts
+    check_bag(Path(a.bag))
     use_project_profile()
     rclpy.init(args=["ivrl_replay"] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
     install_stop_signals()
