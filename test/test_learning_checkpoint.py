@@ -87,7 +87,7 @@ def test_checkpoint_errors(tmp_path):
         ckpt.load_checkpoint(tmp_path / "missing.pt")
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a checkpoint")
-    with pytest.raises(ckpt.CheckpointError, match="unreadable"):
+    with pytest.raises(ckpt.NotACheckpointError, match="not a checkpoint"):
         ckpt.load_checkpoint(bad)
     other = tmp_path / "other.pt"
     torch.save({"hello": 1}, other)
