@@ -207,3 +207,31 @@ def test_an_env_of_your_own_gets_plain_python_ints(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     assert json.loads((tmp_path / "s" / "summary.json").read_text())["env_steps"] >= 20
     assert ckpt.load_checkpoint(tmp_path / "s")["env_info"]["n_agents"] == 2
+
+
+def test_sweep_starts_a_run_without_a_usable_checkpoint_afresh(tmp_path):
+    from dataclasses import asdict
+
+    import yaml
+
+    from ivrl_ros.learning import sweep as sw
+
+    grid = {
+        "name": "t",
+        "algorithms": ["vdac_mix"],
+        "scenarios": {"homogeneous_long_range": 100},
+        "seeds": [0],
+        "reeval_episodes": 0,
+        "overrides": [o for o in TINY if o != "--set"] + ["tensorboard=false"],
+    }
+    (tmp_path / "t.yaml").write_text(yaml.safe_dump(grid))
+    (spec,) = sw.plan(sw.load_sweep(tmp_path / "t.yaml"), tmp_path / "runs")
+    # what a killed run leaves: rows logged past its last checkpoint, which is torn
+    run_dir = Path(spec.run_dir)
+    run_dir.mkdir(parents=True)
+    (run_dir / "eval.csv").write_text("env_steps,win_rate\n0,0.0\n5000,0.5\n")
+    (run_dir / "checkpoint.pt").write_bytes(b"PK\x03\x04torn")
+    sw.execute(asdict(spec))
+    steps = [int(float(r["env_steps"])) for r in read_csv(run_dir / "eval.csv")]
+    assert steps == sorted(set(steps)) and max(steps) < 5000  # no rows of the old run
+    assert ckpt.load_checkpoint(run_dir)["train_state"]["env_steps"] >= 100
