@@ -292,6 +292,6 @@ class ProceduralMelee(ProceduralCombat):
 
 
 class ProceduralLongRange(ProceduralCombat):
-    """Homogeneous ranged UGVs, drawn per episode (layout and opponent count)."""
+    """Homogeneous ranged UGVs, drawn per episode (layout, opponent count and stance)."""
 
     name = "procedural_long_range"
