@@ -168,6 +168,8 @@ def test_procedural_config_errors_are_specific():
         sim.make_env("procedural_melee", procedural={"opponents": {"types": {"tank": 1.0}}})
     with pytest.raises(sim.ConfigError, match="unknown key"):
         sim.make_env("procedural_melee", procedural={"layout": {}})
+    with pytest.raises(sim.ConfigError, match=r"surrounded\.ring: need 0 <= lo <= hi"):
+        sim.make_env("procedural_melee", procedural={"surrounded": {"ring": [9.0, 5.0]}})
     with pytest.raises(sim.ConfigError, match="fixed scenario"):
         sim.make_env("heterogeneous_melee", procedural={"rotate": False})
     with pytest.raises(sim.ConfigError, match=r"procedural\.obstacles does not apply"):

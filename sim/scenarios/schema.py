@@ -158,6 +158,20 @@ class ProceduralConfig:
             )
         if sum(self.layouts.values()) <= 0:
             raise ConfigError("procedural.layouts: the probabilities sum to 0")
+        ranges = {
+            "reflect.x": self.reflect.x,
+            "surrounded.ring": self.surrounded.ring,
+            "surrounded.groups": self.surrounded.groups,
+        }
+        if self.obstacles is not None:
+            o = self.obstacles
+            ranges.update({"obstacles.count": o.count, "obstacles.width": o.width})
+            ranges["obstacles.height"] = o.height
+        for key, (lo, hi) in ranges.items():
+            if not 0 <= lo <= hi:
+                raise ConfigError(f"procedural.{key}: need 0 <= lo <= hi, got {[lo, hi]}")
+        if self.surrounded.groups[0] < 1 or self.clearance < 0:
+            raise ConfigError("procedural: surrounded.groups needs >= 1 group, clearance >= 0")
         lo, hi = self.team_absent
         if not 0 <= lo <= hi:
             raise ConfigError(f"procedural.team_absent: need 0 <= lo <= hi, got {[lo, hi]}")
