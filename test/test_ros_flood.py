@@ -144,9 +144,10 @@ def test_a_flood_of_forged_episode_ids_does_not_stop_learning(tmp_path, world):
         probe.close()
 
 
-def test_a_deep_recorder_ready_is_a_specific_error(tmp_path):
-    """arena_node with wait_for_recorder reads /recorder/ready: a 100,000-deep array there is
-    refused with the decoder's own error (before: the callback guard's RecursionError line)."""
+def test_a_deep_recorder_ready_or_actor_spec_is_a_specific_error(tmp_path):
+    """arena_node with wait_for_recorder reads /recorder/ready, an agent_node waiting for its
+    policy reads /trainer/actor_spec: a 100,000-deep array there is refused with the decoder's
+    own error (before: the callback guard's RecursionError line)."""
     domain = procs.unique_domain_id(os.getpid() + 139)
     env = procs.ros_env(domain)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
@@ -155,6 +156,8 @@ def test_a_deep_recorder_ready_is_a_specific_error(tmp_path):
     try:
         probe.listen_rosout()
         probe.publisher(tc.RECORDER_READY, String, qos.LATCHED_QOS)
+        probe.publisher(tc.TRAINER_ACTOR_SPEC, String, qos.LATCHED_QOS)
+        nodes.start("agent", "agent_node", "--ros-args", "-r", "__ns:=/ugv_0")
         nodes.start(
             "arena",
             "arena_node",
@@ -173,8 +176,12 @@ def test_a_deep_recorder_ready_is_a_specific_error(tmp_path):
         )
         line = probe.logs("arena", Log.ERROR, "rejected /recorder/ready")[-1].msg
         assert "recorder ready: JSON nested" in line and "exceeds the limit of 32" in line
-        assert not probe.logs("arena", Log.ERROR, "unexpected error")
-        assert nodes.procs["arena"].poll() is None
+        probe.wait_subscribed(tc.TRAINER_ACTOR_SPEC, 1, 90)
+        probe.publish(tc.TRAINER_ACTOR_SPEC, String(data=DEEP))
+        line = "ugv_0: bad actor spec on /trainer/actor_spec: actor spec: JSON nested"
+        probe.wait_for(lambda: probe.logs("agent", Log.ERROR, line), 30, "the agent's refusal")
+        assert not probe.logs(None, Log.ERROR, "unexpected error")
+        assert nodes.procs["arena"].poll() is None and nodes.procs["agent"].poll() is None
     finally:
         nodes.stop_all()
         probe.close()

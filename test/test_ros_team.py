@@ -324,22 +324,30 @@ def test_team_checks_its_arguments_before_starting_anything(tmp_path, args, line
     assert not (run / "logs").exists() and not (run / "pids.json").exists()
 
 
-def test_team_exits_nonzero_with_the_reason_when_a_node_gives_up(tmp_path, probe_for):
-    """A trainer that cannot start (a corrupt checkpoint to resume) crash-loops past its
-    restart budget: team stops, prints the end of that node's log and exits 1."""
-    domain = procs.unique_domain_id(os.getpid() + 89)
+@pytest.mark.parametrize(
+    "limits, why",
+    [
+        (("--max-restarts", "1", "--duration", "200"), "exited with code 1 again; 1 restarts"),
+        (("--max-restarts", "100", "--duration", "30"), "crash-looping: its last"),
+    ],
+    ids=["restart_budget", "duration_ends_first"],
+)
+def test_team_exits_nonzero_with_the_reason_when_a_node_gives_up(tmp_path, probe_for, limits, why):
+    """A trainer that cannot start (a corrupt checkpoint to resume) crash-loops: once its
+    restart budget is used up, or when --duration ends while it still crash-loops (before: exit
+    0, the reason only in logs/trainer.log), team stops, prints the end of that node's log and
+    exits 1."""
+    domain = procs.unique_domain_id(os.getpid() + (89 if limits[1] == "1" else 91))
     probe_for(domain)
     run = tmp_path / "run"
     run.mkdir()
     (run / "checkpoint.pt").write_bytes(b"not a checkpoint" * 10)
-    team, out = _start_team(
-        run, domain, "--resume", "--max-restarts", "1", "--duration", "200", "--no-gif"
-    )
+    team, out = _start_team(run, domain, "--resume", *limits, "--no-gif")
     try:
         assert team.wait(240) == 1, out.read_text()
     finally:
         procs.stop([team])
     text = out.read_text()
-    assert "[team] trainer gave up: exited with code" in text, text
+    assert f"[team] trainer gave up: {why}" in text, text
     tail = [ln for ln in text.splitlines() if ln.startswith("[team]   ")]
     assert tail and any("checkpoint" in ln for ln in tail), text  # the trainer's own reason

@@ -47,6 +47,10 @@ from ivrl_ros.nodes.team_options import (  # noqa: F401 (the team's options, re-
     ros_value,
 )
 
+#: a node that fails within CRASH_LOOP_S seconds of its start CRASH_LOOPS times in a row is
+#: crash-looping: the team exits 1 with its reason even if --duration ends first
+CRASH_LOOP_S, CRASH_LOOPS = 30.0, 2
+
 
 class Team:
     """Starts the team's node processes, restarts the ones that exit, follows progress."""
@@ -89,6 +93,9 @@ class Team:
         self.stop_requested = False
         self.failed = False
         self.bad_events = 0
+        self.started: dict[str, float] = {}  # node -> when its current process started
+        self.quick_failures: dict[str, int] = {}  # node -> consecutive failures soon after start
+        self.counted_at_end: set[str] = set()
 
     # -- processes ---------------------------------------------------------------------------
     def _params_file(self, name: str) -> list[str]:
@@ -138,6 +145,7 @@ class Team:
         self.procs[name] = procs.spawn(
             self.cmd(name, resume), self.env, self.run / "logs" / f"{name}.log"
         )
+        self.started[name] = time.monotonic()
         tmp = self.run / ".pids.json.tmp"
         tmp.write_text(json.dumps({k: p.pid for k, p in self.procs.items()}))
         os.replace(tmp, self.run / "pids.json")  # process ids (= group ids) of the nodes
@@ -197,18 +205,11 @@ class Team:
             ):
                 continue
             self.restarts[name] = self.restarts.get(name, 0) + 1
+            self.count_failure(name, rc)
             if self.restarts[name] > self.a.max_restarts:
-                log = self.run / "logs" / f"{name}.log"
-                print(
-                    f"[team] {name} gave up: exited with code {rc} again; "
-                    f"{self.a.max_restarts} restarts used up, stopping the team. "
-                    f"The end of its log ({log}):",
-                    flush=True,
+                self.give_up(
+                    name, f"exited with code {rc} again; {self.a.max_restarts} restarts used up"
                 )
-                for line in team_checks.log_tail(log):
-                    print(f"[team]   {line}", flush=True)
-                self.failed = True
-                self.stop_requested = True
                 return
             print(
                 f"[team] {name} exited with code {rc}; restarting "
@@ -216,6 +217,32 @@ class Team:
                 flush=True,
             )
             self.start(name, resume=(name == "trainer"))
+
+    def give_up(self, name: str, why: str) -> None:
+        """Stop the team with exit code 1, printing why and the end of ``name``'s log."""
+        log = self.run / "logs" / f"{name}.log"
+        print(f"[team] {name} gave up: {why}; stopping the team. The end of its log ({log}):")
+        for line in team_checks.log_tail(log):
+            print(f"[team]   {line}")
+        sys.stdout.flush()
+        self.failed = True
+        self.stop_requested = True
+
+    def count_failure(self, name: str, rc: int) -> None:
+        """A failure soon after its start, again and again, is a crash loop (not a kill)."""
+        quick = rc != 0 and time.monotonic() - self.started[name] < CRASH_LOOP_S
+        self.quick_failures[name] = self.quick_failures.get(name, 0) + 1 if quick else 0
+
+    def crash_looping(self) -> str | None:
+        """A node whose last :data:`CRASH_LOOPS` runs each failed within CRASH_LOOP_S of its
+        start (the run ends while it is still crash-looping), if any; a run that already
+        failed but was not restarted yet counts too."""
+        for name, p in self.procs.items():
+            rc = p.poll()
+            if rc is not None and name not in self.counted_at_end:
+                self.counted_at_end.add(name)
+                self.count_failure(name, rc)
+        return next((n for n, k in self.quick_failures.items() if k >= CRASH_LOOPS), None)
 
     # -- progress ----------------------------------------------------------------------------
     def on_episode(self, msg, world: str = "") -> None:
@@ -310,6 +337,13 @@ class Team:
                 if time.monotonic() >= next_print:
                     print(self.progress(), flush=True)
                     next_print += self.a.progress_every
+            looping = self.crash_looping()
+            if looping is not None and not self.failed:  # the time ran out before its budget
+                self.give_up(
+                    looping,
+                    f"crash-looping: its last {self.quick_failures[looping]} runs each failed "
+                    f"within {CRASH_LOOP_S:g} s of starting",
+                )
         finally:
             print(self.progress(), flush=True)
             print("[team] stopping (SIGINT to every process group)", flush=True)
