@@ -114,3 +114,67 @@ def test_frames_draw_the_needs_bars_and_the_legend():
     for k in range(K):
         assert tuple(round(255 * x) for x in NEED_COLOURS[k]) in colours
     assert (frame[: plain.shape[0]] != plain).any()  # the bars themselves, on the arena
+
+
+def test_procedural_mission_markers_follow_the_station_drawn_each_episode(tmp_path):
+    """procedural_mission draws station, obstacles and targets per episode: the markers of a
+    real arena_node show each episode's station and obstacles where the env has them."""
+    scenario, seed = "procedural_mission", 3
+    info = sim.make_env(scenario).get_env_info()
+    expected = []  # per episode: (station, obstacle centres), as the arena's env draws them
+    env = sim.make_env(scenario, seed=seed)
+    for e in range(2):
+        env.reset(seed=sim.episode_seed(seed, e))
+        boxes = env.snapshot().boxes
+        centres = {(round((b[0] + b[2]) / 2, 3), round((b[1] + b[3]) / 2, 3)) for b in boxes}
+        expected.append((tuple(np.round(env.station, 3)), centres))
+    assert expected[0][0] != expected[1][0]  # the seed draws two different stations
+    domain = procs.unique_domain_id(os.getpid() + 82)
+    penv = procs.ros_env(domain)
+    penv["PYTHONPATH"] = str(REPO) + os.pathsep + penv.get("PYTHONPATH", "")
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    nodes = procs.NodeGroup(penv, tmp_path / "logs", cwd=str(REPO))
+    probe = Probe("procedural_markers_test", domain_id=domain)
+    seen: dict[tuple, set] = {}  # station shown -> obstacle centres shown with it
+
+    def on_markers(m: MarkerArray) -> None:
+        station = [x for x in m.markers if x.ns == "station"]
+        if len(station) == 1:
+            at = (round(station[0].pose.position.x, 3), round(station[0].pose.position.y, 3))
+            seen.setdefault(at, set()).update(
+                (round(x.pose.position.x, 3), round(x.pose.position.y, 3))
+                for x in m.markers
+                if x.ns == "obstacles"
+            )
+
+    try:
+        team = ScriptedTeam(probe, info["obs_shape"], info["n_actions"], int(info["n_needs"]))
+        for r in info["agent_names"]:
+            team.join(r)
+        probe.listen(tc.ARENA_MARKERS, MarkerArray, qos.VIZ_QOS, on_markers)
+        nodes.start(
+            "arena",
+            "arena_node",
+            "--ros-args",
+            "-p",
+            f"scenario:={scenario}",
+            "-p",
+            f"seed:={seed}",
+            "-p",
+            "episodes:=2",
+            "-p",
+            "wait_for_agents:=30.0",
+            "-p",
+            "step_timeout:=1.0",
+        )
+        probe.wait_for(
+            lambda: all(station in seen for station, _ in expected),
+            90,
+            "markers of both episodes' stations",
+        )
+        assert set(seen) <= {station for station, _ in expected}  # never the config's station
+        for station, centres in expected:
+            assert seen[station] == centres  # that episode's obstacles, drawn with its station
+    finally:
+        nodes.stop_all()
+        probe.close()

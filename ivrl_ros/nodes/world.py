@@ -1,7 +1,8 @@
 """Odometry and RViz markers of a ``sim`` env (the arena node's visual outputs).
 
 Adapter over the env's public read-only ``env.snapshot()`` (positions, alive flags, radii,
-obstacle boxes, mission targets); velocities are finite differences between published steps.
+obstacle boxes, mission targets) and, in a mission, ``env.station``, all read at every call, so
+a scenario that draws its world per episode (``procedural_mission``) is drawn as it is; velocities are finite differences between published steps.
 Needs weights (the robots' ``needs`` records, given by the arena node) are drawn as a bar chart
 beside each live robot, in ``sim.render``'s colours, with a legend beside the arena; so are the
 mission's targets (unknown / discovered / rescued) and charging station. Every array starts with
@@ -173,7 +174,7 @@ class WorldView:
             marker(
                 "station",
                 Marker.CYLINDER,
-                *mission.station,
+                *self.env.station,  # this episode's (drawn per episode in procedural_mission)
                 sr,
                 sr,
                 0.05,
