@@ -23,10 +23,8 @@ INFO = {
 }
 
 
-def make(needs="learned", arch="gru", dist="softmax", sharing="kind", preset=None):
-    cfg = AlgoConfig(
-        needs=needs, needs_dist=dist, model=ModelConfig(arch=arch, param_sharing=sharing)
-    )
+def make(needs="learned", arch="gru", sharing="kind", preset=None):
+    cfg = AlgoConfig(needs=needs, model=ModelConfig(arch=arch, param_sharing=sharing))
     torch.manual_seed(0)
     a = Actor(cfg, INFO, preset)
     a.seed(1)
@@ -100,32 +98,17 @@ def test_dead_robot_gets_noop():
 @settings(max_examples=30, deadline=None)
 @given(
     st.integers(0, 10_000),
-    st.sampled_from(["learned-softmax", "learned-dirichlet", "fixed", "none"]),
+    st.sampled_from(["learned", "fixed", "none"]),
     st.booleans(),
 )
-def test_needs_weights_on_simplex(seed, mode, greedy):
-    needs, _, dist = mode.partition("-")
-    a = make(
-        needs=needs,
-        dist=dist or "softmax",
-        preset=[0.2, 0.6, 0.1, 0.1] if needs == "fixed" else None,
-    )
+def test_needs_weights_on_simplex(seed, needs, greedy):
+    a = make(needs=needs, preset=[0.2, 0.6, 0.1, 0.1] if needs == "fixed" else None)
     obs = np.random.default_rng(seed).normal(size=(3, 6)).astype(np.float32) * 10
     _, w, _ = a.act(obs, avail_all(), [0, 1, 2], None, greedy=greedy)
     assert (w >= 0).all()
     np.testing.assert_allclose(w.sum(-1), 1.0, atol=1e-5)
     if needs == "fixed":
         np.testing.assert_allclose(w, np.tile([0.2, 0.6, 0.1, 0.1], (3, 1)), atol=1e-6)
-
-
-def test_dirichlet_sampling_varies_but_greedy_is_mean():
-    a = make(dist="dirichlet")
-    obs = np.zeros((3, 6), np.float32)
-    ws = [a.act(obs, avail_all(), [0, 1, 2], None, greedy=False)[1] for _ in range(5)]
-    assert not np.allclose(ws[0], ws[1])
-    g1 = a.act(obs, avail_all(), [0, 1, 2], None, greedy=True)[1]
-    g2 = a.act(obs, avail_all(), [0, 1, 2], None, greedy=True)[1]
-    np.testing.assert_array_equal(g1, g2)
 
 
 def test_seeded_sampling_reproducible():

@@ -5,18 +5,28 @@ import pytest
 from ivrl_ros.learning.config import ALGO_DIR, CONFIG_DIR, build_train_config
 from sim.config import ConfigError
 
+SUPPORTED = {
+    "ivdac_mix",
+    "ivdac_sum",
+    "ivdac_mix_paper",
+    "ivdac_mix_ff",
+    "ivdac_mix_fast",
+    "vdac_mix",
+    "vdac_sum",
+    "ivrl_coward",
+    "ivrl_neutral",
+    "ivrl_reckless",
+    "ia2c",
+    "coma",
+    "vdn",
+    "qmix",
+    "mappo",
+}
+
 
 def test_default_train_yaml_and_every_algorithm_file_load():
     names = sorted(p.stem for p in ALGO_DIR.glob("*.yaml"))
-    assert {
-        "ivdac_mix",
-        "ivdac_sum",
-        "vdac_mix",
-        "vdac_sum",
-        "ivrl_coward",
-        "ivrl_neutral",
-        "ivrl_reckless",
-    } <= set(names)
+    assert set(names) == SUPPORTED  # a new algorithm file joins the supported set here
     for n in names:
         cfg = build_train_config(CONFIG_DIR / "train.yaml", algorithm=n)
         assert cfg.algo.name == n
@@ -48,13 +58,13 @@ def test_precedence_flags_and_overrides():
         ("algo.model.hiden=3", "hiden"),
         ("algo.target=montecarlo", "target"),
         ("algo.lr=fast", "lr"),
-        ("algo.needs_grad=score", "dirichlet"),
+        ("algo.needs_grad=score", "needs_grad"),
         ("algo.td_lambda=1.5", "td_lambda"),
         ("algo.n_step=0", "n_step"),
         ("ray_workers=0", "ray_workers"),
         ("max_policy_lag=-1", "max_policy_lag"),
         ("ray_sync=true", "ray_sync"),  # 2 workers share a batch of 1 episode
-        ("algo.needs_prior_lr_scale=0", "needs_prior_lr_scale"),
+        ("algo.needs_lr_scale=0", "needs_lr_scale"),
         ("eval_envs=-1", "eval_envs"),
     ],
 )
@@ -90,31 +100,27 @@ def test_an_algorithm_file_can_extend_a_base(tmp_path):
         build_train_config(None, algorithm=str(tmp_path / "orphan.yaml"))
 
 
-def test_the_needs_study_names_resolve_to_the_default_and_the_paper_form():
-    default = build_train_config(None, algorithm="ivdac_mix").algo
-    study = build_train_config(None, algorithm="ivdac_mix_mirror_ext").algo
-    paper = build_train_config(None, algorithm="ivdac_mix_paper").algo
-    ext5 = build_train_config(None, algorithm="ivdac_mix_ext5").algo
-    noanneal = build_train_config(None, algorithm="ivdac_mix_noanneal").algo
-    entanneal = build_train_config(None, algorithm="ivdac_mix_entanneal").algo
-    assert (default.needs_grad, default.beta_extrinsic) == ("mirror", 5.0)
-    assert (default.entropy_anneal_steps, default.entropy_anneal_final) == (250_000, 0.0)
-    # the study's name for the anneal is the default since 2026-12-19
-    assert {**vars(entanneal), "name": "ivdac_mix"} == vars(default)
-    # the default of 2026-12-17 .. 2026-12-19: the same, without the entropy anneal
-    unannealed = {**vars(default), "entropy_anneal_steps": 0}
-    assert {**vars(noanneal), "name": "ivdac_mix"} == unannealed
-    assert {**vars(ext5), "name": "ivdac_mix"} == unannealed
-    # the study's default of 2026-12-10 .. 2026-12-17: the extrinsic reward at weight 1
-    assert {**vars(study), "name": "ivdac_mix", "beta_extrinsic": 5.0} == unannealed
-    assert study.beta_extrinsic == 1.0
-    assert (
-        paper.needs_grad,
-        paper.beta_extrinsic,
-        paper.needs_lr_scale,
-        paper.needs_warmup_steps,
-        paper.entropy_anneal_steps,
-    ) == ("advantage", 0.0, 1.0, 0, 0)
+def test_the_variants_are_the_default_with_what_they_change():
+    default = vars(build_train_config(None, algorithm="ivdac_mix").algo)
+    assert (default["needs_grad"], default["beta_extrinsic"]) == ("mirror", 5.0)
+    assert default["entropy_anneal_steps"] == 250_000
+
+    def changes(name: str) -> dict:
+        algo = vars(build_train_config(None, algorithm=name).algo)
+        return {k: v for k, v in algo.items() if v != default[k]}
+
+    assert changes("ivdac_mix_paper") == {
+        "name": "ivdac_mix_paper",
+        "needs_grad": "advantage",
+        "needs_lr_scale": 1.0,
+        "needs_warmup_steps": 0,
+        "beta_extrinsic": 0.0,
+        "entropy_anneal_steps": 0,
+    }
+    assert changes("ivdac_sum") == {"name": "ivdac_sum", "mixer": "sum"}
+    fast = changes("ivdac_mix_fast")
+    assert set(fast) == {"name", "model"}
+    assert (fast["model"].arch, fast["model"].frames) == ("mlp", 3)
 
 
 def test_algo_with_overrides_is_typed_and_rejects_typos():

@@ -61,20 +61,6 @@ def test_each_loss_touches_only_its_parameters(mixer, arch):
     assert touched(L["needs_entropy"], mods) == {"needs"}
 
 
-def test_dirichlet_score_needs_loss_touches_only_needs():
-    actor, learner, runner = setup(needs_dist="dirichlet", needs_grad="score")
-    batch, _ = runner.run()
-    L = learner.losses(batch)
-    mods = {
-        "policy": actor.policy,
-        "needs": actor.needs,
-        "value": learner.critic["value"],
-        "mixer": learner.critic["mixer"],
-    }
-    assert touched(L["needs"], mods) == {"needs"}
-    assert touched(L["policy"], mods) == {"policy"}
-
-
 @pytest.mark.parametrize("needs", ["none", "fixed"])
 def test_baselines_have_no_needs_network(needs):
     actor, learner, runner = setup(needs=needs)
@@ -134,7 +120,7 @@ def test_sequence_outputs_match_step_acting(model):
     ids = torch.arange(2).repeat(2)
     for t in range(T):
         avail = batch.avail[:, t].reshape(4, -1)
-        _, probs, _, _, h = actor.step_tensors(batch.obs[:, t].reshape(4, -1), avail, ids, h)
+        _, probs, _, h = actor.step_tensors(batch.obs[:, t].reshape(4, -1), avail, ids, h)
         want = torch.softmax(masked_logits(logits[:, t].reshape(4, -1), avail), -1)
         torch.testing.assert_close(probs, want, atol=1e-5, rtol=1e-4)
 
@@ -146,13 +132,9 @@ def _needs_weights(actor):
         return actor.needs_weights(x, torch.zeros(2, dtype=torch.long)).numpy()
 
 
-@pytest.mark.parametrize(
-    "dist, grad, iters, thresh",
-    [("softmax", "advantage", 60, 0.85), ("dirichlet", "score", 120, 0.6)],
-)
-def test_needs_network_learns_paying_category(dist, grad, iters, thresh):
+def test_needs_network_learns_paying_category(grad="advantage", iters=60, thresh=0.85):
     # toy two-state task: in state 0 only category 0 pays, in state 1 only category 1
-    actor, learner, runner = setup(n_envs=8, gamma=0.0, needs_dist=dist, needs_grad=grad)
+    actor, learner, runner = setup(n_envs=8, gamma=0.0, needs_grad=grad)
     w0 = _needs_weights(actor)
     assert np.allclose(w0, 0.5, atol=0.05)
     for _ in range(iters):

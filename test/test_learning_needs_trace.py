@@ -6,6 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from ivrl_ros.learning.config import algo_with_overrides
 from ivrl_ros.learning.needs_trace import enemies_in_sight, main, statistics, trace
 from ivrl_ros.learning.training_state import TrainingState
 
@@ -26,7 +27,8 @@ def test_enemies_in_sight_counts_live_opponents_within_each_robots_range():
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory):
     path = tmp_path_factory.mktemp("trace") / "checkpoint.pt"
-    TrainingState.fresh(SCENARIO, "ivdac_mix_coward", seed=0).save(path)
+    algo = algo_with_overrides("ivdac_mix", ["needs_init=coward"])  # a character's initial needs
+    TrainingState.fresh(SCENARIO, algo, seed=0).save(path)
     return path
 
 

@@ -16,9 +16,9 @@ from ivrl_ros.learning.selection import PolicyOutputError, StepOutputs, check_ou
 from ivrl_ros.learning.training_state import new_actor
 
 SCENARIO = "heterogeneous_melee"
-VARIANTS = {  # the default (GRU, learned softmax needs), Dirichlet needs, MLP, fixed needs
+VARIANTS = {  # the default (GRU, learned needs), MLP, frame-stacking MLP, fixed, no needs
     "ivdac_mix": ("ivdac_mix", []),
-    "dirichlet": ("ivdac_mix", ["needs_dist=dirichlet"]),
+    "coward": ("ivrl_coward", []),
     "mlp": ("ivdac_mix", ["model.arch=mlp"]),
     "mlp_frames": ("ivdac_mix", ["model.arch=mlp", "model.frames=3"]),
     "vdac_mix": ("vdac_mix", []),
@@ -96,16 +96,15 @@ def test_onnx_step_matches_torch_on_1000_recorded_observations(variant):
         t = np.concatenate([getattr(o, f) for o in torch_out])
         x = np.concatenate([getattr(o, f) for o in onnx_out])
         assert np.abs(t - x).max(initial=0.0) <= 1e-5, (f, float(np.abs(t - x).max(initial=0.0)))
-    assert len({tuple(w[0].round(3)) for _, w in greedy_t}) > 10 or variant == "vdac_mix"
-    if variant == "dirichlet":
-        t = np.concatenate([o.needs_concentration for o in torch_out])
-        x = np.concatenate([o.needs_concentration for o in onnx_out])
-        assert np.abs(t - x).max() <= 1e-5 * max(1.0, float(np.abs(t).max()))
+    assert len({tuple(w[0].round(3)) for _, w in greedy_t}) > 10 or variant in (
+        "vdac_mix",
+        "coward",
+    )
 
 
 def test_sampling_draws_the_same_actions_from_both_backends():
     """Same outputs (within 1e-5) + the one selection code + the same seed: the same draws."""
-    actor = _actor("dirichlet", seed=1)
+    actor = _actor("ivdac_mix", seed=1)
     rows = _recorded_observations(actor)
     onnx_policy = OnnxPolicy(export_actor(actor))
     draws = []
@@ -120,23 +119,15 @@ def test_sampling_draws_the_same_actions_from_both_backends():
     assert len(set(acts_t.tolist())) > 3  # it samples, not argmax
 
 
-def test_selection_samples_from_probs_and_the_dirichlet():
+def test_selection_samples_from_probs_and_keeps_the_needs_weights():
     probs = np.array([[0.1, 0.0, 0.6, 0.3]], np.float32)
-    conc = np.array([[2.0, 6.0]], np.float32)
-    out = StepOutputs(
-        np.log(np.maximum(probs, 1e-30)),
-        probs,
-        conc / conc.sum(),
-        conc,
-        np.zeros((1, 0), np.float32),
-    )
+    needs = np.array([[0.25, 0.75]], np.float32)
+    out = StepOutputs(np.log(np.maximum(probs, 1e-30)), probs, needs, np.zeros((1, 0), np.float32))
     rng = np.random.default_rng(0)
     draws = [select(out, False, rng) for _ in range(20000)]
     freq = np.bincount([int(a[0]) for a, _ in draws], minlength=4) / len(draws)
     assert freq[1] == 0 and np.abs(freq - probs[0]).max() < 0.015
-    w = np.stack([w[0] for _, w in draws])
-    assert np.abs(w.mean(0) - [0.25, 0.75]).max() < 0.01  # Dirichlet(2, 6) mean
-    assert abs(w[:, 0].var() - 2 * 6 / (8**2 * 9)) < 0.003  # and its variance
+    assert all(np.array_equal(w, needs) for _, w in draws)  # the weights are deterministic
     a, w = select(out, True, rng)
     assert int(a[0]) == 2 and np.allclose(w, [[0.25, 0.75]])
 
@@ -233,12 +224,10 @@ def test_behaviour_log_prob_is_the_log_of_what_select_drew_from():
     logits = np.array([[-1e10, 0.0, 1.0, 2.0]], np.float32)
     probs = np.exp(logits - logits.max()) * (logits > -1e9)
     probs = (probs / probs.sum()).astype(np.float32)
-    out = StepOutputs(
-        logits, probs, np.ones((1, 1), np.float32), None, np.zeros((1, 0), np.float32)
-    )
+    out = StepOutputs(logits, probs, np.ones((1, 1), np.float32), np.zeros((1, 0), np.float32))
     a = np.array([2])
     assert behaviour_log_prob(out, a, greedy=False)[0] == pytest.approx(np.log(probs[0, 2]))
     assert behaviour_log_prob(out, a, greedy=True)[0] == 0.0
-    eps = StepOutputs(logits, probs, out.needs_mean, None, out.hidden, epsilon=0.3)
+    eps = StepOutputs(logits, probs, out.needs_mean, out.hidden, epsilon=0.3)
     assert behaviour_log_prob(eps, np.array([3]), False)[0] == pytest.approx(np.log(0.7 + 0.1))
     assert behaviour_log_prob(eps, np.array([1]), False)[0] == pytest.approx(np.log(0.1))

@@ -1,9 +1,5 @@
-# IVDAC-mix with feed-forward trunks (fc -> ReLU -> fc -> ReLU -> head) instead of the GRU: the
-# fast trainer's network (issue 11). A feed-forward update computes only the rows a loss reads
-# (live robots on real steps) and costs the same per env step at any batch size, so with
-# vec_mode: batched many arenas collect at once; minibatch_episodes keeps the updates per env step
-# of the default. Learning curves against the GRU default: docs/results/README.md ("Speed").
+# IVDAC-mix with feed-forward trunks instead of the GRU (each update computes only the rows a loss
+# reads, so many batched arenas collect at once): the base of ivdac_mix_fast (studies/fast_setting/).
 base: ivdac_mix
-name: ivdac_mix_ff
 model:
   arch: mlp

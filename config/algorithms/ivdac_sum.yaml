@@ -1,4 +1,3 @@
-# IVDAC-sum: learned needs network, V_tot = sum_i V_i; the needs objective and rewards of the
-# IVDAC-mix default (one needs objective for the IVDAC family).
+# IVDAC-sum: the IVDAC-mix default with V_tot = sum_i V_i (the paper's additive form).
 base: ivdac_mix
 mixer: sum

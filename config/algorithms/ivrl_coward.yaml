@@ -1,11 +1,8 @@
-# Fixed-character IVRL (coward): needs weights fixed to the coward preset (config/needs.yaml),
-# innate-value reward, monotonic mixer.
+# Fixed-character IVRL (coward): the needs weights fixed to the coward preset of config/needs.yaml,
+# the innate reward scaled as the default's (why: studies/baselines/).
 name: ivrl_coward
 learner: ivdac
 mixer: qmix
 needs: fixed
 character: coward
-# The innate reward is in utility units (team utility = extrinsic share / unit 0.2), ~5x the
-# extrinsic scale; rescale so the entropy bonus weighs as in VDAC (measured: without it the policy
-# entropy collapsed and seed 0 plateaued at ~0.7 win rate; with it 0.9 at 30k env steps).
 reward_scale: 0.2

@@ -1,6 +1,5 @@
-# MAPPO (Yu et al. 2022): clipped PPO with a centralised value V(s) (a GRU over the episode's
-# states) and normalised value targets. The paper's SMAC settings: Adam lr 5e-4, 5 epochs over
-# one minibatch, clip 0.2, GAE lambda 0.95, entropy 0.01, Huber value loss (delta 10).
+# MAPPO (Yu et al. 2022): clipped PPO with a centralised value V(s) and normalised value targets;
+# the paper's SMAC settings (studies/baselines/).
 name: mappo
 learner: mappo
 needs: none

@@ -1,7 +1,5 @@
-# QMIX (Rashid et al. 2018): epsilon-greedy agents on Q_i, a monotonic mixer over the state.
-# Settings of PyMARL's qmix.yaml (the SMAC reference): epsilon 1 -> 0.05 over 50k env steps,
-# a 5000-episode replay buffer, 32 episodes per update, target networks every 200 episodes,
-# double-Q 1-step targets, RMSprop lr 5e-4, mixer embed 32, hypernetwork embed 64.
+# QMIX (Rashid et al. 2018): epsilon-greedy agents on Q_i, a monotonic mixer of the state;
+# PyMARL's qmix.yaml settings (studies/baselines/).
 name: qmix
 learner: q
 mixer: qmix

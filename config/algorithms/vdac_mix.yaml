@@ -1,4 +1,4 @@
-# VDAC-mix baseline: no needs network, extrinsic team reward, monotonic mixer.
+# VDAC-mix: no needs network, the extrinsic team reward, a monotonic mixer (studies/baselines/).
 name: vdac_mix
 learner: ivdac
 mixer: qmix

@@ -1,3 +1,4 @@
-# VDN (Sunehag et al. 2018): QMIX's settings (qmix.yaml) with the additive mixer Q_tot = sum_i Q_i.
+# VDN (Sunehag et al. 2018): QMIX's settings with the additive mixer Q_tot = sum_i Q_i
+# (studies/baselines/).
 base: qmix
 mixer: sum

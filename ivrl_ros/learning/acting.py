@@ -30,10 +30,8 @@ from .networks import (
     alive_rows,
     build_needs,
     build_trunks,
-    dirichlet_concentration,
     masked_log_probs,
     masked_logits,
-    needs_mean,
 )
 from .selection import PolicyOutputError, StepOutputs
 from .selection import check_outputs as check_step_outputs
@@ -150,9 +148,7 @@ class Actor(nn.Module):
         self.policy = build_trunks(self.in_dim, self.n_actions, self.n_groups, m)
         self.needs_preset = None if needs_preset is None else [float(x) for x in needs_preset]
         if cfg.needs == "learned":
-            self.needs = build_needs(
-                self.in_dim, self.n_needs, self.n_groups, m, self.needs_preset, cfg.needs_dist
-            )
+            self.needs = build_needs(self.in_dim, self.n_needs, self.n_groups, m, self.needs_preset)
         else:
             self.needs = None
         if cfg.needs == "fixed":
@@ -175,15 +171,11 @@ class Actor(nn.Module):
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
-    def from_checkpoint(cls, path: str | Path, weights: str = "deployed") -> Actor:
-        """The policy a checkpoint deploys (``weights='deployed'``: its averaged weights when the
-        run kept an average, algo.policy_average_rate) or the learner's own (``'learner'``)."""
-        if weights not in ("deployed", "learner"):
-            raise ValueError(f"weights: 'deployed' or 'learner', got {weights!r}")
+    def from_checkpoint(cls, path: str | Path) -> Actor:
+        """The policy a checkpoint holds (its algorithm, env_info, weights and version)."""
         data = ckpt.load_checkpoint(path)
         actor = cls(data["algo"], data["env_info"], data.get("needs_preset"))
-        average = data.get("actor_average") if weights == "deployed" else None
-        actor.load_state_dict(average if average is not None else data["actor"])
+        actor.load_state_dict(data["actor"])
         actor.version = int(data.get("policy_version", 0))
         return actor
 
@@ -273,8 +265,7 @@ class Actor(nn.Module):
     ):
         """The network step (unchecked, batched; exported to ONNX by ``onnx_export``):
         obs (n, obs_dim), avail (n, A), agent_ids (n,) long, h (n, H)
-        -> masked logits (n, A), probs (n, A), needs mean (n, K), Dirichlet concentrations
-        (n, K) | None, new hidden (n, H) (a frame-stacking MLP: the newest frames - 1 observations)."""
+        -> masked logits (n, A), probs (n, A), needs weights (n, K), new hidden (n, H) (a frame-stacking MLP: the newest frames - 1 observations)."""
         if self.frames > 1:
             obs = torch.cat([obs, h], -1)  # [n, frames * obs_dim]
             h = obs[:, : self.hidden_dim]
@@ -283,12 +274,11 @@ class Actor(nn.Module):
         logits, h2 = self.policy.rows(x, group, h if self.recurrent else None)
         logits = masked_logits(logits.squeeze(1), avail)  # [n, A]
         if self.needs is None:
-            mean, conc = self.fixed_needs.expand(x.shape[0], -1).clone(), None
+            w = self.fixed_needs.expand(x.shape[0], -1).clone()
         else:
             z, _ = self.needs.rows(x.squeeze(1), group)  # [n, K]
-            mean = needs_mean(z, self.config.needs_dist)
-            conc = dirichlet_concentration(z) if self.config.needs_dist == "dirichlet" else None
-        return logits, torch.softmax(logits, -1), mean, conc, (h if h2 is None else h2)
+            w = torch.softmax(z, -1)
+        return logits, torch.softmax(logits, -1), w, (h if h2 is None else h2)
 
     def step(
         self, obs: np.ndarray, avail: np.ndarray, agent_ids: np.ndarray, h: np.ndarray
@@ -302,8 +292,8 @@ class Actor(nn.Module):
                 torch.from_numpy(np.asarray(agent_ids, np.int64)),
                 torch.from_numpy(np.asarray(h, np.float32)),
             )
-        logits, probs, mean, conc, h2 = (None if t is None else t.numpy() for t in out)
-        return StepOutputs(logits, probs, mean, conc, h2, self.exploration_rate())
+        logits, probs, w, h2 = (t.numpy() for t in out)
+        return StepOutputs(logits, probs, w, h2, self.exploration_rate())
 
     def exploration_rate(self) -> float | None:
         """epsilon of an epsilon-greedy (value-learner) actor, else None."""
@@ -321,7 +311,7 @@ class Actor(nn.Module):
         """Unchecked batched acting on tensors (the trainer's hot path); same maths as act().
         Selection in torch with this actor's generator (the agents' numpy selection draws
         from the same distributions)."""
-        logits, probs, mean, conc, h2 = self.step_tensors(obs, avail, agent_ids, h)
+        logits, probs, mean, h2 = self.step_tensors(obs, avail, agent_ids, h)
         if greedy:
             return logits.argmax(-1), mean, h2
         if self.config.action_selection == "epsilon_greedy":  # value learners: logits are Q
@@ -329,19 +319,14 @@ class Actor(nn.Module):
         if not torch.isfinite(probs).all():  # multinomial would raise an opaque RuntimeError
             raise PolicyOutputError("policy probabilities are not finite (NaN/inf)")
         actions = torch.multinomial(probs, 1, generator=self._gen).squeeze(-1)
-        if conc is None:
-            return actions, mean, h2
-        # torch's Dirichlet has no generator argument: sample via Gammas with our RNG
-        g = torch._standard_gamma(conc) if self._gen is None else _gamma(conc, self._gen)
-        g = g.clamp_min(1e-12)
-        return actions, g / g.sum(-1, keepdim=True), h2
+        return actions, mean, h2
 
     def needs_weights(self, x: torch.Tensor, group: torch.Tensor) -> torch.Tensor:
         """Network input (n, in_dim) -> mean needs weights (n, K) on the simplex."""
         if self.needs is None:
             return self.fixed_needs.expand(x.shape[0], -1).clone()
         z, _ = self.needs.rows(x, group)
-        return needs_mean(z, self.config.needs_dist)
+        return torch.softmax(z, -1)
 
     # ------------------------------------------------------------------ sequences (learner)
     def sequence_outputs(self, obs: torch.Tensor, live: torch.Tensor | None = None):
@@ -371,7 +356,7 @@ class Actor(nn.Module):
         live: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Policy logits (B, T, n, A) of whole episodes; ``policy`` replaces this actor's policy
-        networks (e.g. a perturbed copy, for the meta-gradient of the needs); ``live`` (B, T, n)
+        networks (e.g. the value learner's target copy); ``live`` (B, T, n)
         the rows a loss reads (a truncated-BPTT GRU may skip the others: see Trunk.forward)."""
         if live is not None and rows is None and not self.recurrent:
             return self.packed_rows(policy or self.policy, obs, live)
@@ -478,32 +463,6 @@ def epsilon_greedy(
     explore = torch.rand(q.shape[0], generator=gen) < epsilon
     uniform = torch.multinomial(avail.clamp_min(0.0), 1, generator=gen).squeeze(-1)
     return torch.where(explore, uniform, q.argmax(-1))
-
-
-def _gamma(alpha: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
-    """Gamma(alpha, 1) samples with an explicit generator (Marsaglia-Tsang, alpha boosted < 1)."""
-    boost = alpha < 1
-    a = torch.where(boost, alpha + 1.0, alpha)
-    d = a - 1.0 / 3.0
-    c = 1.0 / torch.sqrt(9.0 * d)
-    out = torch.empty_like(a)
-    todo = torch.ones_like(a, dtype=torch.bool)
-    for _ in range(64):
-        x = torch.randn(a.shape, generator=gen)
-        v = (1 + c * x) ** 3
-        u = torch.rand(a.shape, generator=gen)
-        ok = (v > 0) & (
-            torch.log(u.clamp_min(1e-30))
-            < 0.5 * x * x + d - d * v + d * torch.log(v.clamp_min(1e-30))
-        )
-        take = ok & todo
-        out = torch.where(take, d * v, out)
-        todo = todo & ~ok
-        if not todo.any():
-            break
-    out = torch.where(todo, d, out)
-    u = torch.rand(a.shape, generator=gen)
-    return torch.where(boost, out * u.clamp_min(1e-30) ** (1.0 / alpha), out)
 
 
 def sequence_live_rows(live: torch.Tensor | None) -> torch.Tensor | None:

@@ -77,32 +77,15 @@ class AlgoConfig:
     """mixer registry key (ivrl_ros.learning.mixers.MIXERS): 'sum' or 'qmix'"""
     needs: Literal["learned", "fixed", "none"] = "learned"
     """needs weights: learned needs network, a fixed character preset, or none (extrinsic reward)"""
-    needs_dist: Literal["softmax", "dirichlet"] = "softmax"
-    """learned needs: deterministic softmax weights, or Dirichlet-sampled weights"""
-    needs_grad: Literal["advantage", "score", "mirror", "meta", "mirror_meta", "mirror_team"] = (
-        "advantage"
-    )
-    """needs loss: -(w . A_vec) with per-category advantage (the paper's / reference IVRL form),
-    the score-function form -log omega(w|o) A (needs a Dirichlet), or 'mirror': KL(w* || w) to
-    the mirror-descent target w* ∝ p · exp(Â / needs_temperature), Â the per-category advantages
-    standardised over live agent-steps, p the needs_init prior (bounded, interior optimum), or
-    'meta': the extrinsic-anchored meta-gradient (LIIR / LIRPG): the needs weights move the
-    innate advantage where the policy step it causes raises an extrinsic team critic's objective,
-    or 'mirror_meta': the mirror target around a learned prior per robot kind (the mean weights)
-    that the meta-gradient moves (needs_kl_coef: its KL to needs_init), or 'mirror_team': the
-    mirror target around p · exp(rho_k / needs_anchor_temperature), rho_k the running correlation
-    of category k's standardised advantage with an extrinsic team critic's advantage (per robot
-    kind): categories whose advantage goes with the team's outcome gain mean weight, bounded"""
-    needs_anchor_temperature: float = 0.25
-    """needs_grad 'mirror_team': temperature of the prior's tilt exp(rho / T) (rho in [-1, 1])"""
-    needs_anchor_rate: float = 0.05
-    """needs_grad 'mirror_team': the running correlation's update rate per learner update"""
+    needs_grad: Literal["advantage", "mirror"] = "advantage"
+    """needs loss: 'advantage', -(w . A_vec) with per-category advantages (the paper's / reference
+    IVRL form), or 'mirror': KL(w* || w) to the mirror-descent target w* ∝ p · exp(Â /
+    needs_temperature), Â the per-category advantages standardised over live agent-steps, p the
+    needs_init prior (bounded, with an interior optimum)"""
     needs_temperature: float = 1.0
     """needs_grad 'mirror': temperature λ of the target tilt exp(Â / λ) (larger: closer to p)"""
     needs_lr_scale: float = 1.0
     """the needs network's learning rate is lr * needs_lr_scale (its own optimiser group if != 1)"""
-    needs_prior_lr_scale: float = 1.0
-    """needs_grad 'mirror_meta': the learned prior's learning rate is lr * needs_prior_lr_scale"""
     needs_warmup_steps: int = 0
     """needs loss off until the learner has trained on this many env steps (critic warm-up)"""
     needs_init: str | list[float] = "uniform"
@@ -113,11 +96,6 @@ class AlgoConfig:
     scenarios) or the weights themselves (one per need, any env)"""
     beta_extrinsic: float = 0.0
     """team reward r_t = sum_i w_i . u_i + beta * extrinsic reward"""
-    extrinsic_value: bool = False
-    """with beta_extrinsic > 0: the utility-value network gets one more output, V_i^ext, the value
-    of each live robot's equal share of beta * the extrinsic reward, and V_i = w . V_i^vec +
-    V_i^ext, so that the local values carry the whole reward r_t (off: V_i = w . V_i^vec carries
-    the innate part only and the mixer must make up the extrinsic return from it)"""
     reward_scale: float = 1.0
     """multiply the team reward (and utilities) by this before learning"""
     gamma: float = 0.99
@@ -146,26 +124,10 @@ class AlgoConfig:
     """policy entropy bonus"""
     needs_coef: float = 1.0
     """weight of the needs loss (Eq. needs_grd)"""
-    needs_entropy_coef: float = 0.0
-    """entropy bonus of the needs weights (softmax: categorical entropy of w; Dirichlet: entropy)"""
-    needs_kl_coef: float = 0.0
-    """weight of KL(w(o) || prior) on the learned needs weights, prior = needs_init preset or uniform (= Neutral); 0: off"""
-    needs_lr_anneal_steps: int = 0
-    """anneal the needs network's learning rate linearly from lr to 0 over this many env steps; 0: off"""
     entropy_anneal_steps: int = 0
     """anneal the policy entropy bonus linearly from entropy_coef to entropy_anneal_final x
     entropy_coef (default 0) over this many env steps, then hold it there, so the policy that
     trains late is the near-deterministic one a greedy evaluation runs; 0: off"""
-    entropy_anneal_final: float = 0.0
-    """the fraction of entropy_coef the entropy anneal ends at and then holds (0: the bonus ends
-    at 0; 1: no anneal)"""
-    lr_anneal_steps: int = 0
-    """anneal every learning rate (policy, critics, needs) linearly to 0 over this many env steps,
-    then hold it at 0 (the policy-gradient schedule of PPO / A2C baselines); 0: off"""
-    policy_average_rate: float = 0.0
-    """the deployed policy is an exponential moving average of the actor's weights, moved this
-    fraction towards them after every update (learning/averaging.py); the learner's own weights
-    act while training; 0: off (the deployed policy is the learner's)"""
     off_policy: Literal["vtrace", "none"] = "vtrace"
     """episodes acted by an older policy (a batch with behaviour log-probabilities): V-trace
     targets and ratio-weighted advantages (Espeholt et al. 2018; on-policy data: exactly the
@@ -204,74 +166,22 @@ class AlgoConfig:
     mixer_cfg: MixerConfig = field(default_factory=MixerConfig)
 
     def __post_init__(self):
-        if self.needs_grad == "score" and self.needs_dist != "dirichlet":
-            raise ConfigError(
-                "algo.needs_grad: 'score' needs sampled weights (needs_dist: dirichlet)"
-            )
         if not 0.0 <= self.gamma <= 1.0:
             raise ConfigError(f"algo.gamma: must be in [0, 1], got {self.gamma}")
         if not 0.0 <= self.td_lambda <= 1.0:
             raise ConfigError(f"algo.td_lambda: must be in [0, 1], got {self.td_lambda}")
         if self.n_step < 1:
             raise ConfigError(f"algo.n_step: must be >= 1, got {self.n_step}")
-        if self.extrinsic_value and (self.beta_extrinsic <= 0 or self.needs == "none"):
-            raise ConfigError(
-                "algo.extrinsic_value: needs an innate reward (needs 'learned' or "
-                "'fixed') and algo.beta_extrinsic > 0"
-            )
         if self.lr <= 0 or self.grad_clip <= 0 or self.reward_scale <= 0:
             raise ConfigError("algo.lr, algo.grad_clip and algo.reward_scale must be > 0")
-        if (
-            min(
-                self.needs_kl_coef,
-                self.needs_lr_anneal_steps,
-                self.needs_warmup_steps,
-                self.lr_anneal_steps,
-                self.entropy_anneal_steps,
-            )
-            < 0
-        ):
+        if min(self.needs_warmup_steps, self.entropy_anneal_steps) < 0:
+            raise ConfigError("algo.needs_warmup_steps and algo.entropy_anneal_steps must be >= 0")
+        if self.learner != "ivdac" and self.entropy_anneal_steps > 0:
             raise ConfigError(
-                "algo.needs_kl_coef, algo.needs_lr_anneal_steps, "
-                "algo.needs_warmup_steps, algo.lr_anneal_steps and "
-                "algo.entropy_anneal_steps must be >= 0"
+                f"algo.entropy_anneal_steps: only the 'ivdac' learner has it, not {self.learner!r}"
             )
-        if not 0.0 <= self.entropy_anneal_final <= 1.0:
-            raise ConfigError(
-                f"algo.entropy_anneal_final: must be in [0, 1], got {self.entropy_anneal_final}"
-            )
-        if self.entropy_anneal_final > 0 and self.entropy_anneal_steps == 0:
-            raise ConfigError(
-                "algo.entropy_anneal_final: has no effect without "
-                "algo.entropy_anneal_steps > 0 (the anneal it ends)"
-            )
-        if not 0.0 <= self.policy_average_rate <= 1.0:
-            raise ConfigError(
-                f"algo.policy_average_rate: must be in [0, 1], got {self.policy_average_rate}"
-            )
-        if self.learner != "ivdac" and (
-            self.policy_average_rate > 0
-            or self.lr_anneal_steps > 0
-            or self.entropy_anneal_steps > 0
-        ):
-            raise ConfigError(
-                f"algo.policy_average_rate, algo.lr_anneal_steps and "
-                f"algo.entropy_anneal_steps: only the 'ivdac' learner has them, "
-                f"not {self.learner!r}"
-            )
-        if not 0.0 < self.needs_anchor_rate <= 1.0 or self.needs_anchor_temperature <= 0:
-            raise ConfigError(
-                "algo.needs_anchor_rate must be in (0, 1] and algo.needs_anchor_temperature > 0"
-            )
-        if (
-            self.needs_temperature <= 0
-            or self.needs_lr_scale <= 0
-            or self.needs_prior_lr_scale <= 0
-        ):
-            raise ConfigError(
-                "algo.needs_temperature, algo.needs_lr_scale and "
-                "algo.needs_prior_lr_scale must be > 0"
-            )
+        if self.needs_temperature <= 0 or self.needs_lr_scale <= 0:
+            raise ConfigError("algo.needs_temperature and algo.needs_lr_scale must be > 0")
         if not 0.0 <= self.epsilon_finish <= self.epsilon_start <= 1.0:
             raise ConfigError(
                 "algo.epsilon_*: need 0 <= epsilon_finish <= epsilon_start <= 1, got "

@@ -89,7 +89,7 @@ class Trunk(nn.Module):
 
 
 class NeedsMLP(nn.Module):
-    """omega(w|o): logits (softmax) or Dirichlet concentrations over the K need categories."""
+    """omega(w|o): logits over the K need categories (the weights are their softmax)."""
 
     def __init__(
         self,
@@ -97,15 +97,13 @@ class NeedsMLP(nn.Module):
         hidden: int,
         n_needs: int,
         init_weights: Sequence[float] | None,
-        dist: str = "softmax",
-        concentration: float = 20.0,
     ):
         super().__init__()
         self.fc1 = nn.Linear(in_dim, hidden)
         self.fc2 = nn.Linear(hidden, hidden)
         self.head = nn.Linear(hidden, n_needs)
         # start near a chosen prior p on the simplex: small output weights, and a bias that maps
-        # to p (softmax: log p; Dirichlet: concentrations ``concentration * p``, mean p)
+        # to p (log p, centred)
         nn.init.uniform_(self.head.weight, -1e-3, 1e-3)
         p = (
             torch.full((n_needs,), 1.0 / n_needs)
@@ -114,11 +112,7 @@ class NeedsMLP(nn.Module):
         )
         p = p / p.sum()
         with torch.no_grad():
-            if dist == "softmax":
-                self.head.bias.copy_(torch.log(p) - torch.log(p).mean())
-            else:
-                y = concentration * p
-                self.head.bias.copy_(torch.log(torch.expm1(y)))  # inverse softplus
+            self.head.bias.copy_(torch.log(p) - torch.log(p).mean())
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.head(F.relu(self.fc2(F.relu(self.fc1(x)))))
@@ -185,12 +179,9 @@ def build_needs(
     n_groups: int,
     model: ModelConfig,
     init_weights: Sequence[float] | None,
-    dist: str,
 ) -> KindShared:
     """Needs networks omega(w|o), one per parameter group."""
-    return KindShared(
-        lambda: NeedsMLP(in_dim, model.needs_hidden, n_needs, init_weights, dist), n_groups
-    )
+    return KindShared(lambda: NeedsMLP(in_dim, model.needs_hidden, n_needs, init_weights), n_groups)
 
 
 def masked_logits(logits: torch.Tensor, avail: torch.Tensor) -> torch.Tensor:
@@ -207,16 +198,3 @@ def alive_rows(avail: torch.Tensor) -> torch.Tensor:
 def masked_log_probs(logits: torch.Tensor, avail: torch.Tensor) -> torch.Tensor:
     """log pi over the available actions (unavailable ones get ~ -inf)."""
     return torch.log_softmax(masked_logits(logits, avail), -1)
-
-
-def dirichlet_concentration(z: torch.Tensor) -> torch.Tensor:
-    """Needs-head output -> Dirichlet concentrations (> 0; mean = softmax-like weights)."""
-    return F.softplus(z) + 1e-3
-
-
-def needs_mean(z: torch.Tensor, dist: str) -> torch.Tensor:
-    """Deterministic needs weights on the simplex: softmax(z) or the Dirichlet mean."""
-    if dist == "softmax":
-        return torch.softmax(z, dim=-1)
-    a = dirichlet_concentration(z)
-    return a / a.sum(-1, keepdim=True)

@@ -8,7 +8,7 @@ update; ``torch.onnx.export`` takes seconds and needs onnxscript). A test holds 
     inputs   obs float32 [n, obs_dim], avail float32 [n, n_actions] (1 = available),
              agent_id int64 [n], h float32 [n, hidden] (GRU policies and frame-stacking MLPs only)
     outputs  logits [n, n_actions] (masked), probs [n, n_actions], needs_mean [n, n_needs],
-             needs_concentration [n, n_needs] (Dirichlet needs only), h_out [n, hidden] (as h)
+             h_out [n, hidden] (as h)
 
 Agent ids route each row to its parameter group (robot kind) and its one-hot inputs, as in
 training; every group's trunk runs on every row and ``Where`` picks the row's own (the groups
@@ -86,14 +86,6 @@ def _pick(g: _Graph, per_group: list[str], is_group: list[str]) -> str:
     return out
 
 
-def _softplus(g: _Graph, z: str) -> str:
-    """log(1 + exp(z)), overflow-free: max(z, 0) + log(1 + exp(-|z|))."""
-    tail = g.op(
-        "Log", [g.op("Add", [g.const(1.0), g.op("Exp", [g.op("Neg", [g.op("Abs", [z])])])])]
-    )
-    return g.op("Add", [g.op("Relu", [z]), tail])
-
-
 def actor_meta(actor) -> dict[str, Any]:
     """The model's ``ivrl_ros`` metadata: version, env, and the inputs / outputs it has."""
     from .training_state import jsonable
@@ -104,7 +96,6 @@ def actor_meta(actor) -> dict[str, Any]:
         "policy_version": int(actor.version),
         "env_info": jsonable(actor.env_info),
         "needs": cfg.needs,
-        "needs_dist": cfg.needs_dist,
         "arch": cfg.model.arch,
         "hidden_dim": int(actor.hidden_dim),
         "n_agents": actor.n_agents,
@@ -205,7 +196,7 @@ def export_actor(actor) -> bytes:
     g.op("Where", [unavailable, g.const(MASKED_LOGIT), raw], out=["logits"])
     g.op("Softmax", ["logits"], out=["probs"], axis=-1)
     outputs = [("logits", A), ("probs", A), ("needs_mean", K)]
-    # needs (networks.NeedsMLP / needs_mean / dirichlet_concentration) or the fixed weights
+    # needs (networks.NeedsMLP, then softmax) or the fixed weights
     if actor.needs is None:
         rows = g.op(
             "Slice",
@@ -221,15 +212,7 @@ def export_actor(actor) -> bytes:
             z = g.op("Relu", [g.linear(z, sd[p + "fc2.weight"], sd[p + "fc2.bias"], f"nd{k}_fc2")])
             z_g.append(g.linear(z, sd[p + "head.weight"], sd[p + "head.bias"], f"nd{k}_head"))
         z = _pick(g, z_g, is_group)
-        if actor.config.needs_dist == "softmax":
-            g.op("Softmax", [z], out=["needs_mean"], axis=-1)
-        else:
-            g.op("Add", [_softplus(g, z), g.const(1e-3)], out=["needs_concentration"])
-            total = g.op(
-                "ReduceSum", ["needs_concentration", g.const([1], "axes", np.int64)], keepdims=1
-            )
-            g.op("Div", ["needs_concentration", total], out=["needs_mean"])
-            outputs.append(("needs_concentration", K))
+        g.op("Softmax", [z], out=["needs_mean"], axis=-1)
     inputs = [
         helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["n", d]),
         helper.make_tensor_value_info("avail", TensorProto.FLOAT, ["n", A]),

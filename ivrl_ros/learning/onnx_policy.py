@@ -84,15 +84,8 @@ class OnnxPolicy:
                 f"ONNX model metadata unusable ({type(e).__name__}: {e})"
             ) from None
         self.recurrent = self.hidden_dim > 0
-        self.dirichlet = (
-            self.meta.get("needs") == "learned" and self.meta.get("needs_dist") == "dirichlet"
-        )
         self._check_signature()
-        self.outputs = (
-            ["logits", "probs", "needs_mean"]
-            + (["needs_concentration"] if self.dirichlet else [])
-            + (["h_out"] if self.recurrent else [])
-        )
+        self.outputs = ["logits", "probs", "needs_mean"] + (["h_out"] if self.recurrent else [])
         # a trial step: a model whose outputs are unusable is refused before it is acted with
         for agent in range(self.n_agents):
             out = self.step(
@@ -136,8 +129,6 @@ class OnnxPolicy:
         want_out = {"logits": self.n_actions, "probs": self.n_actions, "needs_mean": self.n_needs}
         if self.recurrent:
             want_in["h"], want_out["h_out"] = self.hidden_dim, self.hidden_dim
-        if self.dirichlet:
-            want_out["needs_concentration"] = self.n_needs
         for what, got, want in (
             ("inputs", self.session.get_inputs(), want_in),
             ("outputs", self.session.get_outputs(), want_out),
@@ -172,7 +163,6 @@ class OnnxPolicy:
             got["logits"],
             got["probs"],
             got["needs_mean"],
-            got.get("needs_concentration"),
             got.get("h_out", feeds.get("h", h)),
             self.epsilon,
         )

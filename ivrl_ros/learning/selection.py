@@ -28,15 +28,12 @@ class StepOutputs:
     """One network step for n agents (float32 numpy arrays).
 
     ``logits``: masked action logits (n, A) (unavailable actions at -1e10); ``probs``: their
-    softmax (n, A); ``needs_mean``: deterministic needs weights (n, K) on the simplex;
-    ``needs_concentration``: Dirichlet concentrations (n, K), None unless the needs weights are
-    Dirichlet-distributed; ``hidden``: the new recurrent state (n, H) (H = 0 without a GRU).
+    softmax (n, A); ``needs_mean``: the needs weights (n, K) on the simplex; ``hidden``: the new recurrent state (n, H) (H = 0 without a GRU).
     """
 
     logits: np.ndarray
     probs: np.ndarray
     needs_mean: np.ndarray
-    needs_concentration: np.ndarray | None
     hidden: np.ndarray
     epsilon: float | None = None
     """value learners (``action_selection: epsilon_greedy``): the exploration rate, the logits
@@ -51,8 +48,7 @@ def select(
     Greedy: the argmax action and the mean needs weights. With ``epsilon`` (value learners):
     a uniform available action with probability epsilon, else the argmax. Otherwise an action drawn from
     ``probs`` (inverse CDF of one uniform per row: masked actions have probability 0 and are
-    never drawn) and, for Dirichlet needs, weights drawn from Dirichlet(concentration) (via
-    Gammas); softmax needs weights are deterministic either way.
+    never drawn); the needs weights are deterministic either way.
     """
     if greedy:
         return out.logits.argmax(-1).astype(np.int64), out.needs_mean
@@ -68,10 +64,7 @@ def select(
     cdf = np.cumsum(out.probs, axis=-1, dtype=np.float64)  # [n, A]
     u = rng.random(cdf.shape[0]) * cdf[:, -1]  # [n]
     actions = np.minimum((cdf <= u[:, None]).sum(-1), cdf.shape[1] - 1).astype(np.int64)
-    if out.needs_concentration is None:
-        return actions, out.needs_mean
-    g = np.maximum(rng.standard_gamma(out.needs_concentration.astype(np.float64)), 1e-12)
-    return actions, (g / g.sum(-1, keepdims=True)).astype(np.float32)
+    return actions, out.needs_mean
 
 
 def behaviour_log_prob(out: StepOutputs, actions: np.ndarray, greedy: bool) -> np.ndarray:

@@ -163,17 +163,16 @@ class Trainer:
     def evaluate(self) -> dict[str, float]:
         rounds = math.ceil(self.cfg.eval_episodes / self.eval_n)
         n, seed = self.eval_n, self.cfg.seed
-        with self.state.deployed():  # the policy the run deploys (algo.policy_average_rate)
-            stats = EpisodeStats.concat(
-                [
-                    self.eval_runner.run(
-                        greedy=True,
-                        seeds=[sim.eval_episode_seed(seed, r * n + e) for e in range(n)],
-                    )[1]
-                    for r in range(rounds)
-                ],
-                limit=self.cfg.eval_episodes,
-            )
+        stats = EpisodeStats.concat(
+            [
+                self.eval_runner.run(
+                    greedy=True,
+                    seeds=[sim.eval_episode_seed(seed, r * n + e) for e in range(n)],
+                )[1]
+                for r in range(rounds)
+            ],
+            limit=self.cfg.eval_episodes,
+        )
         return stats.summary(self.actor.n_agents, self.need_names)
 
     def _eval_and_log(self) -> dict[str, float]:

@@ -9,8 +9,6 @@ Checkpoint schema (written atomically by :func:`checkpoint.save_checkpoint`, for
     env_info        dict         sim env_info + 'scenario' (JSON-able)
     needs_preset    list | None  fixed / initial needs weights resolved at training time
     actor           dict         Actor state_dict (policy + needs networks): the learner's weights
-    actor_average   dict | None  the deployed policy's averaged Actor state_dict
-                                 (algo.policy_average_rate; absent or None: deploy ``actor``)
     learner         dict | None  learner state_dict (utility value networks + mixer)
     optimizer       dict | None  optimiser state
     train_state     dict         TrainingCounters fields, torch_rng, numpy_rng, then the
@@ -24,8 +22,7 @@ from __future__ import annotations
 
 import copy
 import json
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager, nullcontext
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -172,19 +169,6 @@ class TrainingState:
         n = self.actor.n_needs
         return list(self.actor.env_info.get("need_names") or [f"need{k}" for k in range(n)])
 
-    @property
-    def policy_average(self):
-        """The learner's PolicyAverage (the deployed policy), or None."""
-        return getattr(self.learner, "policy_average", None)
-
-    @contextmanager
-    def deployed(self) -> Iterator[Actor]:
-        """Within the block the actor holds the deployed policy's weights (the average when
-        algo.policy_average_rate is set, else its own); its own weights are back afterwards."""
-        average = self.policy_average
-        with average.applied(self.actor) if average is not None else nullcontext():
-            yield self.actor
-
     # ------------------------------------------------------------------ building
     @classmethod
     def fresh(
@@ -228,7 +212,6 @@ class TrainingState:
             "needs_preset": self.actor.needs_preset,
             "actor": self.actor.state_dict(),
             "learner": learner.state_dict(),
-            "actor_average": average.state_dict() if (average := self.policy_average) else None,
             "optimizer": learner.optimizer.state_dict(),
             "train_state": {
                 **asdict(self.counters),
@@ -256,9 +239,6 @@ class TrainingState:
                 self.learner.load_state_dict(data["learner"])
             if data.get("optimizer") is not None:
                 self.learner.optimizer.load_state_dict(data["optimizer"])
-            if self.policy_average is not None:
-                # a warm start from a run without an average starts its own from the next update
-                self.policy_average.load_state_dict(data.get("actor_average") if resume else None)
         except (RuntimeError, ValueError, KeyError) as e:
             raise ckpt.CheckpointError(
                 f"checkpoint does not fit the {self.algo.name} networks on "
@@ -269,7 +249,7 @@ class TrainingState:
             return
         ts = dict(data.get("train_state") or {})
         self.counters = TrainingCounters.from_train_state(ts)
-        self.learner.env_steps = self.counters.env_steps  # the needs-lr anneal continues
+        self.learner.env_steps = self.counters.env_steps  # the warm-up / anneal clocks go on
         if "torch_rng" in ts:
             torch.set_rng_state(ts["torch_rng"])
         if "numpy_rng" in ts:
