@@ -33,7 +33,7 @@ setup(
             "ivrl_train = ivrl_ros.learning.train:main",
             "ivrl_sweep = ivrl_ros.learning.sweep:main",
             "ivrl_report = ivrl_ros.learning.results_report:main",
-            "ivrl_export = ivrl_ros.learning.onnx_export:main",
+            "ivrl_export = ivrl_ros.learning.deploy.onnx_export:main",
             "ivrl_eval = ivrl_ros.learning.evaluate:main",
             "ivrl_record = ivrl_ros.nodes.recorder:main",
             "ivrl_replay = ivrl_ros.nodes.replay:main",

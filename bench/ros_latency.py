@@ -78,7 +78,7 @@ def echo_main(signed: bool = False) -> int:
 
 def make_checkpoint(path: Path, scenario: str) -> None:
     """A fresh policy's checkpoint for the agents to act from, and its ONNX export beside it."""
-    from ivrl_ros.learning.onnx_export import export_checkpoint
+    from ivrl_ros.learning.deploy.onnx_export import export_checkpoint
     from ivrl_ros.learning.training_state import TrainingState, new_actor
 
     TrainingState(new_actor(scenario)).save(path)

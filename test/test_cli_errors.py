@@ -14,7 +14,7 @@ from cli_helpers import assert_one_line_error, exe, run
 
 from ivrl_ros.learning import checkpoint as ckpt
 from ivrl_ros.learning.config import TrainConfig, build_train_config
-from ivrl_ros.learning.onnx_export import export_checkpoint
+from ivrl_ros.learning.deploy.onnx_export import export_checkpoint
 from ivrl_ros.learning.training_state import TrainingState
 from ivrl_ros.nodes.procs import ros_env, unique_domain_id
 from sim.config import ConfigError, did_you_mean

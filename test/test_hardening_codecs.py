@@ -12,9 +12,9 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ivrl_ros.learning import blobs
 from ivrl_ros.learning import checkpoint as ckpt
 from ivrl_ros.learning.acting import PolicyOutputError, check_outputs
+from ivrl_ros.learning.deploy import blobs
 from ivrl_ros.learning.training_state import actor_spec, new_actor
 from ivrl_ros.nodes import contract as tc
 

@@ -9,12 +9,12 @@ import torch
 from toy_env import ToyNeedsEnv
 
 from ivrl_ros.learning.acting import Actor, epsilon_greedy
-from ivrl_ros.learning.baselines.coma import counterfactual_advantage, critic_inputs
-from ivrl_ros.learning.baselines.mappo import ValueNorm, clipped_value_loss, ppo_policy_loss
-from ivrl_ros.learning.baselines.value import EpisodeReplay, bootstrap_q, epsilon_at
 from ivrl_ros.learning.config import AlgoConfig, algo_with_overrides
 from ivrl_ros.learning.episodes import batch_from_episodes
-from ivrl_ros.learning.learner import LEARNERS, make_learner
+from ivrl_ros.learning.learners import LEARNERS, make_learner
+from ivrl_ros.learning.learners.coma import counterfactual_advantage, critic_inputs
+from ivrl_ros.learning.learners.mappo import ValueNorm, clipped_value_loss, ppo_policy_loss
+from ivrl_ros.learning.learners.value import EpisodeReplay, bootstrap_q, epsilon_at
 from ivrl_ros.learning.runner import EpisodeRunner, InprocArenas
 from sim.config import ConfigError
 

@@ -10,7 +10,7 @@ import torch
 
 from ivrl_ros.learning.acting import Actor
 from ivrl_ros.learning.config import AlgoConfig, ModelConfig, build_train_config
-from ivrl_ros.learning.learner import make_learner
+from ivrl_ros.learning.learners import make_learner
 from ivrl_ros.learning.runner import EnvFactory, EpisodeRunner, InprocArenas, VecArenas
 from ivrl_ros.learning.train import main
 from sim.config import ConfigError

@@ -7,7 +7,7 @@ from toy_env import ToyNeedsEnv
 
 from ivrl_ros.learning.acting import Actor
 from ivrl_ros.learning.config import AlgoConfig, ModelConfig
-from ivrl_ros.learning.learner import LEARNERS, make_learner
+from ivrl_ros.learning.learners import LEARNERS, make_learner
 from ivrl_ros.learning.networks import masked_logits
 from ivrl_ros.learning.runner import EpisodeRunner, InprocArenas
 

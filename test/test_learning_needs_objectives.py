@@ -7,7 +7,8 @@ import torch
 from test_learning_learner import _needs_weights, setup
 
 from ivrl_ros.learning.episodes import live_agent_steps
-from ivrl_ros.learning.learner import make_learner, mirror_target
+from ivrl_ros.learning.learners import make_learner
+from ivrl_ros.learning.learners.ivdac import mirror_target
 from ivrl_ros.learning.runner import EnvFactory, EpisodeRunner, InprocArenas
 from ivrl_ros.learning.training_state import new_actor
 

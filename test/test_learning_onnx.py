@@ -8,10 +8,10 @@ import pytest
 import torch
 
 import sim
-from ivrl_ros.learning import blobs
 from ivrl_ros.learning.config import algo_with_overrides
-from ivrl_ros.learning.onnx_export import export_actor
-from ivrl_ros.learning.onnx_policy import OnnxModelError, OnnxPolicy
+from ivrl_ros.learning.deploy import blobs
+from ivrl_ros.learning.deploy.onnx_export import export_actor
+from ivrl_ros.learning.deploy.onnx_policy import OnnxModelError, OnnxPolicy
 from ivrl_ros.learning.selection import PolicyOutputError, StepOutputs, check_outputs, select
 from ivrl_ros.learning.training_state import new_actor
 
@@ -183,7 +183,7 @@ def test_onnx_policy_refuses_models_it_cannot_act_with():
 
 
 def test_ivrl_export_writes_a_model_the_onnx_backend_loads(tmp_path, capsys):
-    from ivrl_ros.learning import onnx_export
+    from ivrl_ros.learning.deploy import onnx_export
     from ivrl_ros.learning.training_state import TrainingState
 
     actor = _actor("ivdac_mix")

@@ -359,7 +359,7 @@ def test_assembler_drops_incomplete_fallback_and_stale_with_reasons():
 @pytest.mark.parametrize("algorithm", ["ivdac_mix", "ivdac_sum", "vdac_mix", "ivrl_neutral"])
 def test_assembled_episodes_feed_every_learner(algorithm):
     """The batch the trainer builds from topics is exactly the learner's Batch format."""
-    from ivrl_ros.learning.learner import make_learner
+    from ivrl_ros.learning.learners import make_learner
     from ivrl_ros.learning.training_state import new_actor
 
     eps = []

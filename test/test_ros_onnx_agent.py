@@ -13,8 +13,8 @@ from rcl_interfaces.msg import Log
 from std_msgs.msg import UInt8MultiArray
 from test_ros_agent import ROBOT, SCENARIO, Rig
 
-from ivrl_ros.learning import blobs
-from ivrl_ros.learning.onnx_export import export_actor, export_checkpoint
+from ivrl_ros.learning.deploy import blobs
+from ivrl_ros.learning.deploy.onnx_export import export_actor, export_checkpoint
 from ivrl_ros.learning.selection import select
 from ivrl_ros.learning.training_state import TrainingState, new_actor
 from ivrl_ros.nodes import contract as tc
@@ -154,8 +154,9 @@ def test_the_onnx_code_path_imports_no_torch(rig, tmp_path):
     code = (
         "import sys, numpy as np\n"
         "import ivrl_ros.nodes.agent_node, ivrl_ros.nodes.cli, ivrl_ros.nodes.contract\n"
-        "from ivrl_ros.learning import blobs, selection\n"
-        "from ivrl_ros.learning.onnx_policy import OnnxPolicy\n"
+        "from ivrl_ros.learning import selection\n"
+        "from ivrl_ros.learning.deploy import blobs\n"
+        "from ivrl_ros.learning.deploy.onnx_policy import OnnxPolicy\n"
         f"p = OnnxPolicy(open({str(tmp_path / 'policy.onnx')!r}, 'rb').read())\n"
         "out = p.step(np.zeros((1, p.obs_dim), np.float32), np.ones((1, p.n_actions), np.float32),"
         " np.array([0]), p.initial_hidden(1))\n"

@@ -9,7 +9,7 @@ inputs) lives here, so training and deployment cannot drift apart.
     actions, needs_w, h = actor.act(obs, avail, agent_ids, h, greedy=False)
 
 The network step itself (:meth:`Actor.step_tensors`: preprocessing, trunks, masking, softmax,
-needs head) is what ``ivrl_ros.learning.onnx_export`` writes as an ONNX graph; agent nodes of
+needs head) is what ``ivrl_ros.learning.deploy.onnx_export`` writes as an ONNX graph; agent nodes of
 either backend evaluate it (:meth:`Actor.step` here) and select with the torch-free
 :mod:`ivrl_ros.learning.selection`.
 """
@@ -35,57 +35,6 @@ from .networks import (
 )
 from .selection import PolicyOutputError, StepOutputs
 from .selection import check_outputs as check_step_outputs
-
-
-def resolve_needs_preset(
-    scenario: str | None, name: str | Sequence[float], need_names: Sequence[str]
-) -> list[float]:
-    """A character preset ordered like the env's ``need_names``: explicit weights (a list, one per
-    need), or a name (Coward / Neutral / Reckless ...) from config/needs.yaml via sim.needs,
-    which knows the project's scenarios only."""
-    if isinstance(name, str):
-        import sim.needs  # local: only needed when a preset is used
-
-        if scenario is not None and ":" in scenario:
-            raise ValueError(
-                f"character {name!r}: named presets exist for the project's scenarios "
-                f"only; for env {scenario!r} give the weights, one per need "
-                f"{list(need_names)}, e.g. character: {[1.0] * len(need_names)}"
-            )
-        chars = sim.needs.load_needs(scenario).characters
-        match = {k.lower(): k for k in chars}
-        if name.lower() not in match:
-            raise ValueError(f"unknown character {name!r}; known: {sorted(chars)}")
-        w = chars[match[name.lower()]]
-        if isinstance(w, Mapping):
-            w = [float(w[c]) for c in need_names]
-    else:
-        w = list(name)
-    w = [float(x) for x in w]
-    if len(w) != len(need_names):
-        raise ValueError(
-            f"character {name!r} has {len(w)} weights, env has {len(need_names)} needs"
-        )
-    s = sum(w)
-    if s <= 0 or min(w) < 0:
-        raise ValueError(
-            f"character {name!r} weights must be non-negative with a positive sum: {w}"
-        )
-    return [x / s for x in w]
-
-
-def needs_preset_for(
-    algo: AlgoConfig, scenario: str | None, need_names: Sequence[str]
-) -> list[float] | None:
-    """The preset an Actor of ``algo`` needs: the character's weights (needs='fixed') or the
-    initial needs weights (needs='learned' with a ``needs_init`` character); else None."""
-    if algo.needs == "fixed":
-        return resolve_needs_preset(scenario, algo.character, need_names)
-    if algo.needs == "learned" and not (
-        isinstance(algo.needs_init, str) and algo.needs_init in ("", "uniform")
-    ):
-        return resolve_needs_preset(scenario, algo.needs_init, need_names)
-    return None
 
 
 def check_outputs(

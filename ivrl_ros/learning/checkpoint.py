@@ -8,7 +8,7 @@ state's schema: see :mod:`ivrl_ros.learning.training_state`.
 
 Weight blob (``bytes``, what the central trainer ships to robots): a :mod:`blobs` frame with
 magic ``WEIGHTS_MAGIC`` around a torch-saved ``{'arch': signature dict, 'state': actor
-state_dict}`` (header layout, digest and HMAC: see :mod:`ivrl_ros.learning.blobs`). Anything
+state_dict}`` (header layout, digest and HMAC: see :mod:`ivrl_ros.learning.deploy.blobs`). Anything
 malformed, unsigned where a key is required, or mismatched raises :class:`WeightBlobError`.
 """
 
@@ -22,7 +22,7 @@ from typing import Any
 
 import torch
 
-from .blobs import (  # noqa: F401
+from .deploy.blobs import (  # noqa: F401
     FLAG_SIGNED,
     HEADER_SIZE,
     MAX_VERSION,
@@ -34,8 +34,8 @@ from .blobs import (  # noqa: F401
     load_key,
     sign,
 )
-from .blobs import FRAME_FORMAT as BLOB_FORMAT  # noqa: F401
-from .blobs import MAX_PAYLOAD as MAX_BLOB_PAYLOAD  # noqa: F401
+from .deploy.blobs import FRAME_FORMAT as BLOB_FORMAT  # noqa: F401
+from .deploy.blobs import MAX_PAYLOAD as MAX_BLOB_PAYLOAD  # noqa: F401
 
 CHECKPOINT_FORMAT = 1
 CHECKPOINT_KIND = "ivrl_ros.checkpoint"

@@ -72,7 +72,7 @@ class AlgoConfig:
     name: str = "ivdac_mix"
     """human-readable algorithm name (used in run names and plots)"""
     learner: str = "ivdac"
-    """learner registry key (ivrl_ros.learning.learner.LEARNERS)"""
+    """learner registry key (ivrl_ros.learning.learners.LEARNERS)"""
     mixer: str = "qmix"
     """mixer registry key (ivrl_ros.learning.mixers.MIXERS): 'sum' or 'qmix'"""
     needs: Literal["learned", "fixed", "none"] = "learned"

@@ -1,7 +1,7 @@
 """Action and needs-weight selection from a policy step's outputs (numpy only, no torch).
 
 Both agent backends (torch :class:`~ivrl_ros.learning.acting.Actor`, ONNX Runtime
-:class:`~ivrl_ros.learning.onnx_policy.OnnxPolicy`) evaluate the same network step
+:class:`~ivrl_ros.learning.deploy.onnx_policy.OnnxPolicy`) evaluate the same network step
 (preprocessing, trunks, action masking, softmax, needs head) into :class:`StepOutputs`; what
 is done with those outputs (greedy or sampled action, mean or sampled needs weights, the output
 checks) is this module, once, for both:

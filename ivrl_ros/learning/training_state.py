@@ -34,9 +34,9 @@ from sim.config import ConfigError
 
 from . import checkpoint as ckpt
 from . import envs
-from .acting import Actor, needs_preset_for
+from .acting import Actor
 from .config import AlgoConfig, algo_from_dict, apply_algo_overrides, load_algo, to_dict
-from .learner import make_learner
+from .learners import make_learner
 
 
 def jsonable(value: Any) -> Any:
@@ -71,6 +71,57 @@ def algo_config(algo: AlgoConfig | Mapping[str, Any] | str) -> AlgoConfig:
     if isinstance(algo, str):
         return algo_from_dict(load_algo(algo))
     return algo_from_dict(dict(algo))
+
+
+def resolve_needs_preset(
+    scenario: str | None, name: str | Sequence[float], need_names: Sequence[str]
+) -> list[float]:
+    """A character preset ordered like the env's ``need_names``: explicit weights (a list, one per
+    need), or a name (Coward / Neutral / Reckless ...) from config/needs.yaml via sim.needs,
+    which knows the project's scenarios only."""
+    if isinstance(name, str):
+        import sim.needs  # local: only needed when a preset is used
+
+        if scenario is not None and ":" in scenario:
+            raise ValueError(
+                f"character {name!r}: named presets exist for the project's scenarios "
+                f"only; for env {scenario!r} give the weights, one per need "
+                f"{list(need_names)}, e.g. character: {[1.0] * len(need_names)}"
+            )
+        chars = sim.needs.load_needs(scenario).characters
+        match = {k.lower(): k for k in chars}
+        if name.lower() not in match:
+            raise ValueError(f"unknown character {name!r}; known: {sorted(chars)}")
+        w = chars[match[name.lower()]]
+        if isinstance(w, Mapping):
+            w = [float(w[c]) for c in need_names]
+    else:
+        w = list(name)
+    w = [float(x) for x in w]
+    if len(w) != len(need_names):
+        raise ValueError(
+            f"character {name!r} has {len(w)} weights, env has {len(need_names)} needs"
+        )
+    s = sum(w)
+    if s <= 0 or min(w) < 0:
+        raise ValueError(
+            f"character {name!r} weights must be non-negative with a positive sum: {w}"
+        )
+    return [x / s for x in w]
+
+
+def needs_preset_for(
+    algo: AlgoConfig, scenario: str | None, need_names: Sequence[str]
+) -> list[float] | None:
+    """The preset an Actor of ``algo`` needs: the character's weights (needs='fixed') or the
+    initial needs weights (needs='learned' with a ``needs_init`` character); else None."""
+    if algo.needs == "fixed":
+        return resolve_needs_preset(scenario, algo.character, need_names)
+    if algo.needs == "learned" and not (
+        isinstance(algo.needs_init, str) and algo.needs_init in ("", "uniform")
+    ):
+        return resolve_needs_preset(scenario, algo.needs_init, need_names)
+    return None
 
 
 def new_actor(

@@ -14,11 +14,11 @@ export; the GRU hidden state is reset at a new episode), selects with the torch-
 Backends (``backend``): ``torch`` acts with ``ivrl_ros.learning.acting.Actor``: weights from
 ``checkpoint`` (.pt) if given, and hot-swapped from the trainer's latched ``/trainer/weights``
 blob; without a checkpoint the actor is built from the latched ``/trainer/actor_spec``.
-``onnx`` imports no torch at all and acts with ONNX Runtime (``ivrl_ros.learning.onnx_policy``):
+``onnx`` imports no torch at all and acts with ONNX Runtime (``ivrl_ros.learning.deploy.onnx_policy``):
 the model from ``checkpoint`` (an .onnx file from ``ivrl_export``) if given, and hot-swapped
 from the trainer's latched ``/trainer/policy_onnx``. Either blob is checked the same way (size
 cap, version range, sha256 over header and payload, and with a ``weights_key_file`` an
-HMAC-SHA256: ``ivrl_ros.learning.blobs``). The node subscribes to its observations only once it
+HMAC-SHA256: ``ivrl_ros.learning.deploy.blobs``). The node subscribes to its observations only once it
 has a policy, so the arena sees it as present only then. A bad blob, model or spec is logged and
 the node keeps the policy it has (or keeps waiting for one).
 
@@ -192,7 +192,7 @@ class AgentNode:
     def act_from_onnx_file(self, path: str) -> None:
         """Start-up (backend onnx): an ONNX file this robot cannot act from is a configuration
         error (exit)."""
-        from ivrl_ros.learning.onnx_policy import OnnxModelError, OnnxPolicy
+        from ivrl_ros.learning.deploy.onnx_policy import OnnxModelError, OnnxPolicy
 
         try:
             with open(path, "rb") as f:
@@ -287,7 +287,7 @@ class AgentNode:
 
     def on_weights(self, msg) -> None:
         """The trainer's latest weights: hot-swap them in, or adopt them with the spec's actor."""
-        from ivrl_ros.learning import blobs
+        from ivrl_ros.learning.deploy import blobs
 
         try:
             blob = tc.decode_blob(msg, blobs.MAX_FRAME_BYTES)
@@ -339,8 +339,8 @@ class AgentNode:
     def on_onnx(self, msg) -> None:
         """The trainer's latest ONNX policy (backend onnx): the first policy, or a hot swap. A
         bad, older or misfitting model is logged and the current policy stays."""
-        from ivrl_ros.learning import blobs
-        from ivrl_ros.learning.onnx_policy import OnnxModelError, OnnxPolicy
+        from ivrl_ros.learning.deploy import blobs
+        from ivrl_ros.learning.deploy.onnx_policy import OnnxModelError, OnnxPolicy
 
         try:
             blob = tc.decode_blob(msg, blobs.MAX_FRAME_BYTES)

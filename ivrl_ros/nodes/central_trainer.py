@@ -519,9 +519,9 @@ class CentralTrainer:
 
     def onnx_blob(self) -> bytes:
         """The policy's ONNX export (for agents with backend onnx) in a frame with the weight
-        blob's version and signature (``ivrl_ros.learning.blobs``)."""
-        from ivrl_ros.learning import blobs
-        from ivrl_ros.learning.onnx_export import export_actor
+        blob's version and signature (``ivrl_ros.learning.deploy.blobs``)."""
+        from ivrl_ros.learning.deploy import blobs
+        from ivrl_ros.learning.deploy.onnx_export import export_actor
 
         return blobs.encode_frame(
             export_actor(self.actor), self.actor.version, self.key, blobs.ONNX_MAGIC

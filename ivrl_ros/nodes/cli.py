@@ -215,7 +215,7 @@ def key_from(path: str) -> bytes | None:
     cannot be used: a node configured for a key never runs without it."""
     import os
 
-    from ivrl_ros.learning.blobs import WeightBlobError, load_key  # torch-free
+    from ivrl_ros.learning.deploy.blobs import WeightBlobError, load_key  # torch-free
 
     path = path or os.environ.get(KEY_ENV, "")
     if not path:

@@ -10,7 +10,7 @@ ROS client library. Standard message types only:
   integers in float records (episode, step, flags) are exact below 2**24;
 - every per-step record starts with ``(episode, step)`` so the trainer joins records exactly;
 - weight blobs and ONNX policy blobs are ``UInt8MultiArray`` (the learning core's frame: magic,
-  format, version, sha256, optional HMAC; ``ivrl_ros.learning.blobs``);
+  format, version, sha256, optional HMAC; ``ivrl_ros.learning.deploy.blobs``);
 - episode events and training metrics are ``std_msgs/String`` holding one JSON object.
 
 Decoders raise :class:`ContractError` with a specific message; nodes log it and publish nothing.

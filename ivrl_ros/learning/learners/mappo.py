@@ -25,10 +25,9 @@ import torch.nn.functional as F
 from ..acting import Actor
 from ..config import AlgoConfig
 from ..episodes import Batch
-from ..learner import register_learner
-from ..networks import build_trunks
+from ..networks import build_trunks, masked_log_probs
 from ..targets import compute_targets, masked_mean
-from .common import BaselineLearner, alive_mask, masked_log_probs
+from .common import BaselineLearner, alive_mask
 
 HUBER_DELTA = 10.0
 
@@ -85,7 +84,6 @@ def clipped_value_loss(
     return masked_mean(torch.maximum(huber(v - y), huber(v_clipped - y)), mask)
 
 
-@register_learner("mappo")
 class MAPPOLearner(BaselineLearner):
     def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
         S = int(env_info["state_shape"])

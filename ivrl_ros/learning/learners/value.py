@@ -28,7 +28,6 @@ import torch.nn as nn
 from ..acting import Actor
 from ..config import AlgoConfig
 from ..episodes import Batch
-from ..learner import register_learner
 from ..mixers import make_mixer
 from ..networks import masked_logits
 from ..targets import compute_targets, masked_mean
@@ -110,7 +109,6 @@ def epsilon_at(cfg: AlgoConfig, env_steps: int) -> float:
     return cfg.epsilon_start + frac * (cfg.epsilon_finish - cfg.epsilon_start)
 
 
-@register_learner("q")
 class ValueLearner(BaselineLearner):
     def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
         n, S = int(env_info["n_agents"]), int(env_info["state_shape"])

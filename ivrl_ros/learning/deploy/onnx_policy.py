@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .selection import StepOutputs
+from ..selection import StepOutputs
 
 META_KEY = "ivrl_ros"  # = onnx_export.META_KEY (that module imports onnx, this one must not)
 META_FORMAT = 1

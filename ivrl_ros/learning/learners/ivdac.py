@@ -17,52 +17,25 @@ w_i the needs weights, u_i the utilities and s the global state:
 VDAC baselines (needs='none'): one value per agent (K = 1), extrinsic team reward.
 The needs weights are detached everywhere except in L_w, so each loss reaches only its own network.
 
-The other learners (IA2C, COMA, the VDN / QMIX value learners, MAPPO: ``baselines``) register in
-:data:`LEARNERS` too.
+The learner of the ``ivdac`` and ``vdac`` families (:data:`ivrl_ros.learning.learners.LEARNERS`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import torch
 import torch.nn as nn
 
-from .acting import Actor, sequence_live_rows
-from .config import AlgoConfig
-from .episodes import Batch
-from .mixers import make_mixer
-from .networks import alive_rows, build_trunks, masked_logits
-from .targets import compute_targets, masked_mean, vtrace_returns
-
-LEARNERS: dict[str, Callable[..., IVDACLearner]] = {}
-
-
-def register_learner(name: str):
-    def deco(cls):
-        LEARNERS[name] = cls
-        return cls
-
-    return deco
+from ..acting import Actor, sequence_live_rows
+from ..config import AlgoConfig
+from ..episodes import Batch
+from ..mixers import make_mixer
+from ..networks import alive_rows, build_trunks, masked_logits
+from ..targets import compute_targets, masked_mean, vtrace_returns
+from .common import make_optimizer
 
 
-def make_learner(actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
-    from . import baselines  # noqa: F401  (registers IA2C, COMA, the value learners, MAPPO)
-
-    if cfg.learner not in LEARNERS:
-        raise ValueError(f"unknown learner {cfg.learner!r}; known: {sorted(LEARNERS)}")
-    return LEARNERS[cfg.learner](actor, env_info, cfg)
-
-
-def make_optimizer(params, cfg: AlgoConfig) -> torch.optim.Optimizer:
-    """The algorithm's optimiser (RMSprop or Adam) over parameters or parameter groups."""
-    if cfg.optimizer == "rmsprop":
-        return torch.optim.RMSprop(params, lr=cfg.lr, alpha=cfg.optim_alpha, eps=cfg.optim_eps)
-    return torch.optim.Adam(params, lr=cfg.lr, eps=cfg.optim_eps)
-
-
-@register_learner("ivdac")
 class IVDACLearner:
     def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
         self.actor, self.cfg = actor, cfg

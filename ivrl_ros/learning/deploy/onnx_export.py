@@ -88,7 +88,7 @@ def _pick(g: _Graph, per_group: list[str], is_group: list[str]) -> str:
 
 def actor_meta(actor) -> dict[str, Any]:
     """The model's ``ivrl_ros`` metadata: version, env, and the inputs / outputs it has."""
-    from .training_state import jsonable
+    from ..training_state import jsonable
 
     cfg = actor.config
     return {
@@ -236,7 +236,7 @@ def export_actor(actor) -> bytes:
         producer_name="ivrl_ros",
         ir_version=8,
         doc_string="ivrl_ros Actor network step (policy + needs); "
-        "see ivrl_ros.learning.onnx_export",
+        "see ivrl_ros.learning.deploy.onnx_export",
     )
     helper.set_model_props(model, {META_KEY: json.dumps(meta, separators=(",", ":"))})
     onnx.checker.check_model(model)
@@ -245,7 +245,7 @@ def export_actor(actor) -> bytes:
 
 def export_checkpoint(run: str | Path, out: str | Path) -> dict[str, Any]:
     """``run`` (a run folder or its checkpoint.pt) -> ONNX file ``out``; returns its metadata."""
-    from .acting import Actor
+    from ..acting import Actor
 
     actor = Actor.from_checkpoint(run)
     data = export_actor(actor)
@@ -272,7 +272,7 @@ def main(argv=None) -> int:
     import torch
 
     torch.set_num_threads(1)
-    from .checkpoint import CheckpointError
+    from ..checkpoint import CheckpointError
 
     try:
         meta = export_checkpoint(a.run, a.output)

@@ -24,13 +24,11 @@ import torch.nn as nn
 from ..acting import Actor
 from ..config import AlgoConfig
 from ..episodes import Batch
-from ..learner import register_learner
-from ..networks import build_trunks
+from ..networks import build_trunks, masked_log_probs
 from ..targets import compute_targets, masked_mean
-from .common import BaselineLearner, alive_mask, masked_log_probs
+from .common import BaselineLearner, alive_mask
 
 
-@register_learner("ia2c")
 class IA2CLearner(BaselineLearner):
     def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
         critic = nn.ModuleDict({"value": build_trunks(actor.in_dim, 1, actor.n_groups, cfg.model)})

@@ -24,9 +24,9 @@ import torch.nn.functional as F
 from ..acting import Actor
 from ..config import AlgoConfig
 from ..episodes import Batch
-from ..learner import register_learner
+from ..networks import masked_log_probs
 from ..targets import compute_targets, masked_mean
-from .common import BaselineLearner, alive_mask, frozen_copy, masked_log_probs
+from .common import BaselineLearner, alive_mask, frozen_copy
 
 
 def counterfactual_advantage(
@@ -75,7 +75,6 @@ class COMACritic(nn.Module):
         return self.net(x)
 
 
-@register_learner("coma")
 class COMALearner(BaselineLearner):
     def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
         n, A, S = (

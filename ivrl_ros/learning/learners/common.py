@@ -1,5 +1,6 @@
-"""What the baseline learners share: the optimiser over the actor and the critic modules, one
-clipped gradient step per update, the env-step clock, state for checkpoints, target networks."""
+"""What the learners share: the optimiser (also IVDAC's) and, for the baselines, one clipped
+gradient step per update over the actor and the critic modules, the env-step clock, state for
+checkpoints, target networks."""
 
 from __future__ import annotations
 
@@ -11,8 +12,14 @@ import torch.nn as nn
 
 from ..acting import Actor
 from ..config import AlgoConfig
-from ..learner import make_optimizer
-from ..networks import alive_rows, masked_log_probs  # noqa: F401 (the baselines import masked_log_probs from here)
+from ..networks import alive_rows
+
+
+def make_optimizer(params, cfg: AlgoConfig) -> torch.optim.Optimizer:
+    """The algorithm's optimiser (RMSprop or Adam) over parameters or parameter groups."""
+    if cfg.optimizer == "rmsprop":
+        return torch.optim.RMSprop(params, lr=cfg.lr, alpha=cfg.optim_alpha, eps=cfg.optim_eps)
+    return torch.optim.Adam(params, lr=cfg.lr, eps=cfg.optim_eps)
 
 
 class BaselineLearner:
