@@ -45,41 +45,52 @@ def test_learning_sources_have_no_ros_imports() -> None:
     )  # and its wings
 
 
-def _learning_imports(path: Path) -> set[str]:
-    """The ivrl_ros.learning modules a learning source file imports (relative imports resolved;
-    imports inside functions included)."""
+def _import_nodes(tree: ast.AST, lazy: bool):
+    """The import statements of a module: all of them (``lazy``), or those that run when it is
+    imported (not inside a function)."""
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            yield node
+        if lazy or not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            stack.extend(ast.iter_child_nodes(node))
+
+
+def _learning_imports(path: Path, lazy: bool) -> set[str]:
+    """The ivrl_ros.learning modules a learning source file imports (relative imports
+    resolved; with ``lazy`` also the imports inside functions)."""
     module = ".".join(path.relative_to(LEARNING_DIR.parent.parent).with_suffix("").parts)
     package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
     package = package.removesuffix(".__init__")
     out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in _import_nodes(ast.parse(path.read_text()), lazy):
         if isinstance(node, ast.ImportFrom):
             base = package
             for _ in range(node.level - 1):
                 base = base.rsplit(".", 1)[0]
             mod = (base + ("." + node.module if node.module else "")) if node.level else node.module
             names = [f"{mod}.{a.name}" for a in node.names] + [mod]
-        elif isinstance(node, ast.Import):
-            names = [a.name for a in node.names]
         else:
-            continue
+            names = [a.name for a in node.names]
         out |= {
             n.removesuffix(".__init__") for n in names if n in MODULES or n + ".__init__" in MODULES
         }
     return out - {module.removesuffix(".__init__")}
 
 
-def test_learning_modules_import_no_circle() -> None:
-    """The floors import downwards only: no chain of imports leads back to where it started
-    (the learners registry is an explicit dict, not filled by the modules it imports)."""
+def _circles(lazy: bool) -> list[tuple[str, ...]]:
+    """Every chain of learning-module imports that leads back to where it started."""
     graph = {}
     for p in LEARNING_DIR.rglob("*.py"):
         name = ".".join(p.relative_to(LEARNING_DIR.parent.parent).with_suffix("").parts)
-        graph[name.removesuffix(".__init__")] = _learning_imports(p)
-    done: set[str] = set()
+        graph[name.removesuffix(".__init__")] = _learning_imports(p, lazy)
+    found, done = [], set()
 
     def visit(node: str, path: tuple[str, ...]) -> None:
-        assert node not in path, " -> ".join(path[path.index(node) :] + (node,))
+        if node in path:
+            found.append(path[path.index(node) :] + (node,))
+            return
         if node in done:
             return
         for nxt in sorted(graph.get(node, ())):
@@ -88,4 +99,16 @@ def test_learning_modules_import_no_circle() -> None:
 
     for node in sorted(graph):
         visit(node, ())
-    assert graph["ivrl_ros.learning.learners"] >= {"ivrl_ros.learning.learners.ivdac"}
+    return found
+
+
+def test_learning_modules_import_no_circle() -> None:
+    """The floors import downwards only: no import chain leads back to where it started, and
+    none through the learners, the deployment wing or the configs even with the imports inside
+    functions (the learners registry is an explicit dict, not filled by the modules it imports;
+    the one lazy circle left is train's entry points delegating to train_cli)."""
+    assert _circles(lazy=False) == []
+    wings = ("ivrl_ros.learning.learners", "ivrl_ros.learning.deploy", "ivrl_ros.learning.algo")
+    assert [c for c in _circles(lazy=True) if any(m.startswith(wings) for m in c)] == []
+    registry = LEARNING_DIR / "learners" / "__init__.py"
+    assert "ivrl_ros.learning.learners.ivdac" in _learning_imports(registry, lazy=False)

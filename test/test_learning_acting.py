@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ivrl_ros.learning.acting import Actor
-from ivrl_ros.learning.config import AlgoConfig, ModelConfig
+from ivrl_ros.learning.algo_config import IVDACConfig, ModelConfig, VDACConfig
 
 INFO = {
     "state_shape": 12,
@@ -24,7 +24,8 @@ INFO = {
 
 
 def make(needs="learned", arch="gru", sharing="kind", preset=None):
-    cfg = AlgoConfig(needs=needs, model=ModelConfig(arch=arch, param_sharing=sharing))
+    model = ModelConfig(arch=arch, param_sharing=sharing)
+    cfg = VDACConfig(model=model) if needs == "none" else IVDACConfig(needs=needs, model=model)
     torch.manual_seed(0)
     a = Actor(cfg, INFO, preset)
     a.seed(1)
@@ -142,7 +143,7 @@ def test_bad_input_raises(bad, match):
 
 def test_fixed_needs_requires_preset():
     with pytest.raises(ValueError, match="needs_preset"):
-        Actor(AlgoConfig(needs="fixed"), INFO)
+        Actor(IVDACConfig(needs="fixed"), INFO)
 
 
 def test_kind_groups_have_separate_parameters():

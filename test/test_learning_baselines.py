@@ -9,7 +9,12 @@ import torch
 from toy_env import ToyNeedsEnv
 
 from ivrl_ros.learning.acting import Actor, epsilon_greedy
-from ivrl_ros.learning.config import AlgoConfig, algo_with_overrides
+from ivrl_ros.learning.algo_config import (
+    IVDACConfig,
+    ValueConfig,
+    algo_from_dict,
+    algo_with_overrides,
+)
 from ivrl_ros.learning.episodes import batch_from_episodes
 from ivrl_ros.learning.learners import LEARNERS, make_learner
 from ivrl_ros.learning.learners.coma import counterfactual_advantage, critic_inputs
@@ -107,14 +112,7 @@ def test_double_q_bootstrap_by_hand():
 
 
 def test_epsilon_schedule_and_epsilon_greedy_distribution():
-    cfg = AlgoConfig(
-        learner="q",
-        needs="none",
-        action_selection="epsilon_greedy",
-        epsilon_start=1.0,
-        epsilon_finish=0.05,
-        epsilon_anneal_steps=1000,
-    )
+    cfg = ValueConfig(epsilon_start=1.0, epsilon_finish=0.05, epsilon_anneal_steps=1000)
     assert [epsilon_at(cfg, s) for s in (0, 500, 1000, 5000)] == pytest.approx(
         [1.0, 0.525, 0.05, 0.05]
     )
@@ -209,10 +207,12 @@ def test_baseline_registered_and_updates_on_toy_batches(algo):
     assert actor.version == 3 and learner.env_steps == 3 * 4 * 8
 
 
-def test_baselines_refuse_needs_and_exploration_mismatch():
-    with pytest.raises(ConfigError, match="needs: none"):
-        AlgoConfig(learner="coma", needs="learned")
-    with pytest.raises(ConfigError, match="epsilon_greedy"):
-        AlgoConfig(learner="q", needs="none")
-    with pytest.raises(ConfigError, match="epsilon_greedy"):
-        AlgoConfig(learner="ivdac", action_selection="epsilon_greedy")
+def test_a_baseline_file_can_set_only_its_learners_fields():
+    # the needs and the exploration go with the family: no file can pair them otherwise
+    for learner, key in (("coma", "needs"), ("mappo", "needs_grad"), ("ia2c", "mixer")):
+        with pytest.raises(ConfigError, match=f"learner '{learner}'.*'{key}'"):
+            algo_from_dict({"learner": learner, key: "learned"})
+    with pytest.raises(ConfigError, match="learner 'ivdac'.*'action_selection'"):
+        algo_from_dict({"learner": "ivdac", "action_selection": "epsilon_greedy"})
+    assert ValueConfig().action_selection == "epsilon_greedy" and ValueConfig().needs == "none"
+    assert IVDACConfig().action_selection == "sample"

@@ -10,8 +10,9 @@ import torch
 
 from ivrl_ros.learning import checkpoint as ckpt
 from ivrl_ros.learning.acting import Actor
+from ivrl_ros.learning.algo_config import IVDACConfig, ModelConfig
 from ivrl_ros.learning.checkpoint import WeightBlobError
-from ivrl_ros.learning.config import AlgoConfig, ModelConfig, to_dict
+from ivrl_ros.learning.config import to_dict
 
 INFO = {
     "state_shape": 12,
@@ -30,7 +31,7 @@ INFO = {
 
 def actor(seed=0, **model):
     torch.manual_seed(seed)
-    return Actor(AlgoConfig(model=ModelConfig(**model)), INFO)
+    return Actor(IVDACConfig(model=ModelConfig(**model)), INFO)
 
 
 def obs_batch():
@@ -168,6 +169,6 @@ def test_blob_shape_mismatch_with_same_signature():
 
 def test_blob_obs_layout_mismatch():
     info2 = dict(INFO, obs_shape=8)
-    other = Actor(AlgoConfig(), info2)
+    other = Actor(IVDACConfig(), info2)
     with pytest.raises(WeightBlobError, match="obs_dim"):
         actor(0).load_weights_blob(other.weights_blob())

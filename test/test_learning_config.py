@@ -1,9 +1,29 @@
-"""Training / algorithm config: typed, unknown keys rejected, precedence of the layers."""
+"""Training / algorithm config: typed, unknown keys rejected, precedence of the layers; one
+config family per learner whose defaults are its named algorithm; round trips through dicts,
+JSON, checkpoints and actor specs; ``ivrl_train --list``."""
+
+import json
+import math
 
 import pytest
+import torch
 
-from ivrl_ros.learning.config import ALGO_DIR, CONFIG_DIR, build_train_config
-from sim.config import ConfigError
+from ivrl_ros.learning.algo_config import (
+    ALGO_DIR,
+    ALGO_FAMILIES,
+    COMAConfig,
+    IA2CConfig,
+    IVDACConfig,
+    MAPPOConfig,
+    ValueConfig,
+    VDACConfig,
+    algo_from_dict,
+    algo_with_overrides,
+    load_algo,
+)
+from ivrl_ros.learning.config import CONFIG_DIR, TrainConfig, build_train_config, to_dict
+from ivrl_ros.learning.learners import LEARNERS
+from sim.config import ConfigError, from_dict
 
 SUPPORTED = {
     "ivdac_mix",
@@ -124,7 +144,7 @@ def test_the_variants_are_the_default_with_what_they_change():
 
 
 def test_algo_with_overrides_is_typed_and_rejects_typos():
-    from ivrl_ros.learning.config import algo_with_overrides
+    from ivrl_ros.learning.algo_config import algo_with_overrides
 
     algo = algo_with_overrides("ivdac_mix", ["lr=0.001", "model.hidden=32"])
     assert (algo.lr, algo.model.hidden, algo.needs_grad) == (0.001, 32, "mirror")
@@ -132,3 +152,100 @@ def test_algo_with_overrides_is_typed_and_rejects_typos():
         algo_with_overrides("ivdac_mix", ["lrr=0.001"])
     with pytest.raises(ConfigError, match="lr"):
         algo_with_overrides("ivdac_mix", ["lr=fast"])
+
+
+FAMILY_DEFAULTS = {  # each family's dataclass defaults are this algorithm file
+    IVDACConfig: "ivdac_mix",
+    VDACConfig: "vdac_mix",
+    ValueConfig: "qmix",
+    MAPPOConfig: "mappo",
+    COMAConfig: "coma",
+    IA2CConfig: "ia2c",
+}
+
+
+@pytest.mark.parametrize("family", FAMILY_DEFAULTS, ids=lambda c: c.__name__)
+def test_a_familys_defaults_are_its_named_algorithm(family):
+    assert family() == algo_from_dict(load_algo(FAMILY_DEFAULTS[family]))
+    assert ALGO_FAMILIES[family().learner] is family
+
+
+def test_every_algorithm_file_resolves_to_its_learners_family():
+    for name in SUPPORTED:
+        algo = algo_from_dict(load_algo(name))
+        assert type(algo) is ALGO_FAMILIES[algo.learner] and algo.learner in LEARNERS, name
+    assert type(algo_from_dict(load_algo("vdn"))) is ValueConfig
+    assert algo_from_dict(load_algo("vdac_mix")).needs == "none"
+
+
+@pytest.mark.parametrize(
+    "algorithm, key",
+    [("ivdac_mix", "ppo_epochs"), ("vdac_mix", "needs_grad"), ("mappo", "mixer"), ("qmix", "lrr")],
+)
+def test_a_key_the_learner_does_not_have_is_an_error_naming_the_learner(algorithm, key):
+    learner = load_algo(algorithm)["learner"]
+    with pytest.raises(ConfigError, match=rf"learner '{learner}'\): unknown key\(s\) \['{key}'\]"):
+        build_train_config(None, algorithm=algorithm, overrides=[f"algo.{key}=1"])
+    with pytest.raises(ConfigError, match="unknown learner 'ppo'.*known"):
+        algo_from_dict({"learner": "ppo"})
+
+
+@pytest.mark.parametrize("name", sorted(SUPPORTED))
+def test_an_algorithm_round_trips_through_its_dict_and_json(name):
+    algo = algo_from_dict(load_algo(name))
+    assert algo_from_dict(to_dict(algo)) == algo
+    assert algo_from_dict(json.loads(json.dumps(to_dict(algo)))) == algo
+    run = build_train_config(CONFIG_DIR / "train.yaml", algorithm=name)
+    assert from_dict(TrainConfig, to_dict(run)) == run  # a run's config.yaml (--resume)
+
+
+@pytest.mark.parametrize("name", ["ivdac_mix", "ivrl_coward", "vdac_sum", "qmix", "mappo"])
+def test_checkpoints_and_actor_specs_carry_the_algorithm(tmp_path, name):
+    from ivrl_ros.learning.acting import Actor
+    from ivrl_ros.learning.training_state import (
+        TrainingState,
+        actor_from_spec,
+        actor_spec,
+    )
+
+    state = TrainingState.fresh("heterogeneous_melee", name, seed=0)
+    spec = json.loads(json.dumps(actor_spec(state.actor)))  # as on /trainer/actor_spec
+    assert actor_from_spec(spec).config == state.algo
+    state.save(tmp_path / "checkpoint.pt")
+    back = TrainingState.from_checkpoint(tmp_path / "checkpoint.pt")
+    assert back.algo == state.algo and type(back.learner) is type(state.learner)
+    assert Actor.from_checkpoint(tmp_path / "checkpoint.pt").config == state.algo
+
+
+def test_ivrl_train_list_names_every_algorithm_and_scenario(capsys):
+    import sim
+    from ivrl_ros.learning.train import main
+
+    assert main(["--list"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    rows = {line.split()[0]: line for line in out if line.startswith("  ")}
+    assert set(rows) == SUPPORTED | set(sim.SCENARIOS)
+    assert all(len(line.split(None, 1)) == 2 for line in rows.values())  # each says what it is
+    assert "the default" in rows["ivdac_mix"]
+
+
+@pytest.mark.parametrize("name", sorted(SUPPORTED))
+def test_every_algorithm_file_trains_a_step_on_a_scenario(name):
+    from ivrl_ros.learning.runner import EnvFactory, EpisodeRunner, InprocArenas
+    from ivrl_ros.learning.training_state import TrainingState
+
+    state = TrainingState.fresh("heterogeneous_melee", name, seed=0)
+    if state.algo.learner == "q":
+        state = TrainingState.fresh(
+            "heterogeneous_melee", algo_with_overrides(name, ["replay_batch=2"]), seed=0
+        )
+    arenas = InprocArenas(EnvFactory("heterogeneous_melee"), 2, 0)
+    try:
+        batch, _ = EpisodeRunner(arenas, state.actor, state.env_info).run()
+    finally:
+        arenas.close()
+    before = [p.detach().clone() for p in state.learner.params]
+    metrics = state.learner.update(batch)
+    assert all(math.isfinite(v) for v in metrics.values()), metrics
+    assert state.actor.version == 1
+    assert any(not torch.equal(a, p) for a, p in zip(before, state.learner.params))

@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from ivrl_ros.learning.acting import Actor
-from ivrl_ros.learning.config import AlgoConfig, ModelConfig, build_train_config
+from ivrl_ros.learning.algo_config import IVDACConfig, ModelConfig
+from ivrl_ros.learning.config import build_train_config
 from ivrl_ros.learning.learners import make_learner
 from ivrl_ros.learning.runner import EnvFactory, EpisodeRunner, InprocArenas, VecArenas
 from ivrl_ros.learning.train import main
@@ -22,7 +23,7 @@ SCENARIO = "heterogeneous_melee"
 def _collect(arenas, arch="gru", seed=0, frames=1):
     info = arenas_info()
     torch.manual_seed(seed)
-    actor = Actor(AlgoConfig(model=ModelConfig(arch=arch, frames=frames)), info)
+    actor = Actor(IVDACConfig(model=ModelConfig(arch=arch, frames=frames)), info)
     actor.seed(seed)
     batch, stats = EpisodeRunner(arenas, actor, info).run(seeds=[101, 102, 103])
     return actor, batch, stats
@@ -103,7 +104,7 @@ def test_truncated_bptt_keeps_the_outputs_and_cuts_the_gradient():
 
 def test_truncated_bptt_skips_the_windows_no_loss_reads():
     actor, batch, _ = _collect(VecArenas(SCENARIO, 3, 0, {"episode_limit": 40}))
-    cut = Actor(AlgoConfig(model=ModelConfig(bptt_window=4)), actor.env_info)
+    cut = Actor(IVDACConfig(model=ModelConfig(bptt_window=4)), actor.env_info)
     cut.load_state_dict(actor.state_dict())
     alive = batch.avail[..., 1:].sum(-1) > 0
     assert 0 < alive.float().mean() < 1

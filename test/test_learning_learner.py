@@ -1,21 +1,38 @@
 """IVDAC learner: each loss reaches exactly its own parameters; the needs network learns."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import torch
 from toy_env import ToyNeedsEnv
 
 from ivrl_ros.learning.acting import Actor
-from ivrl_ros.learning.config import AlgoConfig, ModelConfig
+from ivrl_ros.learning.algo_config import ALGO_FAMILIES, IVDACConfig, ModelConfig, VDACConfig
 from ivrl_ros.learning.learners import LEARNERS, make_learner
 from ivrl_ros.learning.networks import masked_logits
 from ivrl_ros.learning.runner import EpisodeRunner, InprocArenas
 
+PAPER_FORM = dict(  # the toy tests' IVDAC: the paper's needs objective, the innate reward alone
+    needs_grad="advantage",
+    needs_lr_scale=1.0,
+    needs_warmup_steps=0,
+    beta_extrinsic=0.0,
+    entropy_anneal_steps=0,
+    reward_scale=1.0,
+)
+
 
 def setup(n_envs=4, env_kw=None, **cfg_kw):
+    """Actor, learner and runner on the toy needs env: IVDAC in the paper form with ``cfg_kw``
+    (``needs='none'``: VDAC with the remaining keys)."""
     torch.manual_seed(0)
-    model = cfg_kw.pop("model", ModelConfig())
-    cfg = AlgoConfig(model=model, **cfg_kw)
+    cfg_kw.setdefault("model", ModelConfig())
+    if cfg_kw.get("needs") == "none":
+        cfg_kw.pop("needs")
+        cfg = VDACConfig(**cfg_kw)
+    else:
+        cfg = IVDACConfig(**{**PAPER_FORM, **cfg_kw})
     mk = lambda s: ToyNeedsEnv(seed=s, pay=(0, 1), good=(2, 3), **(env_kw or {}))
     info = mk(0).get_env_info()
     preset = [0.7, 0.3] if cfg.needs == "fixed" else None
@@ -145,8 +162,9 @@ def test_needs_network_learns_paying_category(grad="advantage", iters=60, thresh
 
 def test_registry():
     with pytest.raises(ValueError, match="unknown learner 'reinforce'"):
-        make_learner(None, {}, AlgoConfig(learner="reinforce", needs="none"))
-    assert {"ivdac", "ia2c", "coma", "q", "mappo"} <= set(LEARNERS)
+        make_learner(None, {}, SimpleNamespace(learner="reinforce"))
+    assert {"ivdac", "vdac", "ia2c", "coma", "q", "mappo"} <= set(LEARNERS)
+    assert set(ALGO_FAMILIES) == set(LEARNERS)  # a config family per learner
 
 
 def test_vtrace_with_the_acting_policy_equals_on_policy_losses_and_corrects_an_older_one():

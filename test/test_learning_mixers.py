@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from ivrl_ros.learning.config import MixerConfig
+from ivrl_ros.learning.algo_config import MixerConfig
 from ivrl_ros.learning.mixers import MIXERS, QMixer, SumMixer, make_mixer
 
 

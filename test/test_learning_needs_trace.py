@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ivrl_ros.learning.config import algo_with_overrides
+from ivrl_ros.learning.algo_config import algo_with_overrides
 from ivrl_ros.learning.needs_trace import enemies_in_sight, main, statistics, trace
 from ivrl_ros.learning.training_state import TrainingState
 

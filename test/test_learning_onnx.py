@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import sim
-from ivrl_ros.learning.config import algo_with_overrides
+from ivrl_ros.learning.algo_config import algo_with_overrides
 from ivrl_ros.learning.deploy import blobs
 from ivrl_ros.learning.deploy.onnx_export import export_actor
 from ivrl_ros.learning.deploy.onnx_policy import OnnxModelError, OnnxPolicy

@@ -5,7 +5,7 @@ import torch
 from toy_env import ToyNeedsEnv
 
 from ivrl_ros.learning.acting import Actor
-from ivrl_ros.learning.config import AlgoConfig
+from ivrl_ros.learning.algo_config import IVDACConfig
 from ivrl_ros.learning.runner import EpisodeRunner, InprocArenas, SubprocArenas
 
 
@@ -21,7 +21,7 @@ class VarEnv(ToyNeedsEnv):
 def _runner(arenas_cls, n_envs=4, **kw):
     info = VarEnv(0).get_env_info()
     torch.manual_seed(0)
-    actor = Actor(AlgoConfig(), info)
+    actor = Actor(IVDACConfig(), info)
     actor.seed(0)
     return EpisodeRunner(arenas_cls(VarEnv, n_envs, 0, **kw), actor, info)
 

@@ -5,7 +5,7 @@ critic warm-up of the needs loss (needs_warmup_steps) and the policy entropy ann
 import torch
 from test_learning_learner import setup
 
-from ivrl_ros.learning.config import AlgoConfig
+from ivrl_ros.learning.algo_config import IVDACConfig
 
 
 def test_needs_lr_scale_gives_the_needs_network_its_own_rate():
@@ -56,4 +56,4 @@ def test_entropy_bonus_anneals_to_zero_in_the_loss():
     assert all(a >= b for a, b in zip(coefs, coefs[1:])) and 0 < coefs[0] < learner.cfg.entropy_coef
     assert coefs[-1] == 0.0 and bonus_in_loss() == 0.0
     off = setup(entropy_anneal_steps=0)[1]
-    assert off.entropy_coef() == AlgoConfig().entropy_coef
+    assert off.entropy_coef() == IVDACConfig().entropy_coef

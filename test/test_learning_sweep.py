@@ -31,7 +31,6 @@ GRID = {
         "eval_episodes=4",
         "batch_episodes=4",
         "tensorboard=false",
-        "algo.replay_batch=4",
     ],
 }
 

@@ -1,6 +1,5 @@
-# IVDAC-mix, the default: a learned needs network, a monotonic QMIX-style mixer of the local
-# innate values. Why each setting: studies/needs/ (needs objective, extrinsic weight),
-# studies/entropy_anneal/ (the anneal).
+# IVDAC-mix, the default: a learned needs network, a QMIX-style mixer of the innate values.
+# why: studies/needs/ (objective, extrinsic weight), studies/entropy_anneal/ (the anneal)
 name: ivdac_mix
 learner: ivdac
 mixer: qmix
@@ -10,7 +9,7 @@ needs_grad: mirror
 needs_temperature: 1.0
 needs_lr_scale: 0.1
 needs_warmup_steps: 10000
-# the innate reward is ~5x the extrinsic scale; this keeps the entropy bonus's weight: studies/needs/
+# the innate reward is ~5x the extrinsic one; so the entropy bonus keeps its weight: studies/needs/
 reward_scale: 0.2
 # the extrinsic team reward (the win bonus) weighed alike with the innate one: studies/needs/
 beta_extrinsic: 5.0

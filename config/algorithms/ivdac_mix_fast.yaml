@@ -1,5 +1,5 @@
-# The fast setting's network (with config/train_fast.yaml): ivdac_mix_ff seeing the last 3
-# observations, newest first (why: studies/fast_setting/).
+# The fast setting's network: ivdac_mix_ff seeing the last 3 observations (frame stacking).
+# why: studies/fast_setting/ (with config/train_fast.yaml)
 base: ivdac_mix_ff
 model:
   frames: 3

@@ -1,5 +1,5 @@
-# IVDAC-mix with the paper-literal needs objective L_w = -(w . A_vec) and the innate reward alone:
-# the ablation of the needs objective (why: studies/needs/).
+# IVDAC-mix with the paper-literal needs objective -(w . A_vec) and the innate reward alone.
+# why: the ablation of the needs objective, studies/needs/
 base: ivdac_mix
 needs_grad: advantage
 needs_lr_scale: 1.0

@@ -1,8 +1,7 @@
-# MAPPO (Yu et al. 2022): clipped PPO with a centralised value V(s) and normalised value targets;
-# the paper's SMAC settings (studies/baselines/).
+# MAPPO (Yu et al. 2022): clipped PPO with a centralised value V(s), normalised targets.
+# why: the paper's SMAC settings, studies/baselines/
 name: mappo
 learner: mappo
-needs: none
 optimizer: adam
 lr: 0.0005
 ppo_epochs: 5

@@ -1,10 +1,8 @@
-# QMIX (Rashid et al. 2018): epsilon-greedy agents on Q_i, a monotonic mixer of the state;
-# PyMARL's qmix.yaml settings (studies/baselines/).
+# QMIX (Rashid et al. 2018): epsilon-greedy agents on Q_i, a monotonic mixer of the state.
+# why: PyMARL's qmix.yaml settings, studies/baselines/
 name: qmix
 learner: q
 mixer: qmix
-needs: none
-action_selection: epsilon_greedy
 epsilon_start: 1.0
 epsilon_finish: 0.05
 epsilon_anneal_steps: 50000

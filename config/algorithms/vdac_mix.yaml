@@ -1,5 +1,5 @@
-# VDAC-mix: no needs network, the extrinsic team reward, a monotonic mixer (studies/baselines/).
+# VDAC-mix: no needs network, the extrinsic team reward, a monotonic mixer.
+# why: the paper's baseline, studies/baselines/
 name: vdac_mix
-learner: ivdac
+learner: vdac
 mixer: qmix
-needs: none

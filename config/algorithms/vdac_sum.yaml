@@ -1,5 +1,5 @@
-# VDAC-sum: no needs network, the extrinsic team reward, V_tot = sum_i V_i (studies/baselines/).
+# VDAC-sum: no needs network, the extrinsic team reward, V_tot = sum_i V_i.
+# why: the paper's baseline, studies/baselines/
 name: vdac_sum
-learner: ivdac
+learner: vdac
 mixer: sum
-needs: none

@@ -2,7 +2,8 @@
 
 Module map (data flows top to bottom):
 
-* ``config``     typed dataclasses: ModelConfig, MixerConfig, AlgoConfig, TrainConfig; YAML loading
+* ``algo_config`` one config dataclass per learner family (ModelConfig, MixerConfig, IVDACConfig,
+                 ...) and the config/algorithms/ loader; ``config``: TrainConfig (a run)
 * ``networks``   per-agent trunks (GRU 64 / MLP), needs MLP, per-kind parameter groups
 * ``acting``     Actor: the one obs -> (action, needs weights, hidden) path (trainer + agent_node)
 * ``mixers``     sum (Eq. tot_state_value_net) and monotonic QMIX-style mixer (Eq. ivdac_mix_loss)

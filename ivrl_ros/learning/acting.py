@@ -25,7 +25,8 @@ import torch
 import torch.nn as nn
 
 from . import checkpoint as ckpt
-from .config import AlgoConfig, algo_from_dict, to_dict
+from .algo_config import AlgoConfig, algo_from_dict
+from .config import to_dict
 from .networks import (
     alive_rows,
     build_needs,

@@ -15,7 +15,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from .config import MixerConfig
+from .algo_config import MixerConfig
 
 MIXERS: dict[str, Callable[..., nn.Module]] = {}
 

@@ -14,7 +14,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from .config import ModelConfig
+from .algo_config import ModelConfig
 
 
 class Trunk(nn.Module):

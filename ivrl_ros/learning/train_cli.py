@@ -18,7 +18,7 @@ from sim.config import ConfigError, apply_overrides, from_dict, load_yaml
 
 from . import checkpoint as ckpt
 from . import envs, run_folder, train
-from .config import CONFIG_DIR, TrainConfig, build_train_config, to_dict
+from .config import CONFIG_DIR, TrainConfig, build_train_config, list_choices, to_dict
 from .train import Trainer, default_run_dir
 from .training_state import TrainingCounters
 
@@ -59,7 +59,8 @@ def help_epilog() -> str:
         "  algo.FIELD        an algorithm field (config/algorithms/<algo>.yaml), e.g.",
         "                    --set algo.lr=1e-3 --set algo.model.hidden=32",
         "  env_overrides.KEY a scenario keyword for sim.make_env, e.g. env_overrides.episode_limit=40",
-        "every field: TrainConfig and AlgoConfig in ivrl_ros/learning/config.py",
+        "every field: TrainConfig in ivrl_ros/learning/config.py, each learner's algorithm "
+        "fields in algo_config.py; --list: the algorithms and scenarios",
         "",
         "run folders: one run per folder, never overwritten. A second run into a folder that holds",
         "one is refused: continue it with --resume RUN_DIR (a larger budget: --set",
@@ -103,6 +104,7 @@ def parse_args(argv=None) -> argparse.Namespace:
         "in MODULE returns it (docs/interfaces.md, 'Your own environment')",
     )
     p.add_argument("--seed", type=int, default=None, help="run seed (default: the config's)")
+    p.add_argument("--list", action="store_true", help="list the algorithms and scenarios; exit")
     p.add_argument(
         "--set",
         dest="overrides",
@@ -196,6 +198,9 @@ def one_line(e: BaseException) -> str:
 def main(argv=None) -> int:
     """``ivrl_train``: 0 when the run finished, 2 on a configuration error (one line)."""
     args = parse_args(argv)
+    if args.list:
+        print(list_choices())
+        return 0
     errors = (ConfigError, ValueError, ckpt.CheckpointError, OSError, yaml.YAMLError)
     try:
         trainer = build_trainer(args)

@@ -5,7 +5,7 @@ checkpoint written by either is resumed by the other, and a field added here rea
 Checkpoint schema (written atomically by :func:`checkpoint.save_checkpoint`, format 1)::
 
     policy_version  int          updates that produced these weights (a warm start's included)
-    algo            dict         AlgoConfig as a dict
+    algo            dict         the algorithm config as a flat dict (algo_config.algo_from_dict)
     env_info        dict         sim env_info + 'scenario' (JSON-able)
     needs_preset    list | None  fixed / initial needs weights resolved at training time
     actor           dict         Actor state_dict (policy + needs networks): the learner's weights
@@ -35,7 +35,8 @@ from sim.config import ConfigError
 from . import checkpoint as ckpt
 from . import envs
 from .acting import Actor
-from .config import AlgoConfig, algo_from_dict, apply_algo_overrides, load_algo, to_dict
+from .algo_config import AlgoConfig, algo_from_dict, apply_algo_overrides, load_algo
+from .config import to_dict
 from .learners import make_learner
 
 

@@ -141,9 +141,7 @@ class CentralTrainer:
         cfg = self.state.algo
         # V-trace (the IVDAC / VDAC learner) corrects for acting with older policies; for the
         # other learners every episode must be on-policy
-        self.max_lag = (
-            int(p["max_policy_lag"]) if cfg.learner == "ivdac" and cfg.off_policy == "vtrace" else 0
-        )
+        self.max_lag = int(p["max_policy_lag"]) if cfg.corrects_policy_lag else 0
         if self.max_lag != int(p["max_policy_lag"]):
             self.log.info(
                 f"central_trainer: learner {cfg.learner!r} does not correct for policy lag: "
@@ -169,7 +167,7 @@ class CentralTrainer:
         self.publish_weights()
         cfg = self.state.algo
         self.log.info(
-            f"central_trainer: {cfg.name} ({cfg.learner}/{cfg.mixer}, needs {cfg.needs}) "
+            f"central_trainer: {cfg.name} (learner {cfg.learner}, needs {cfg.needs}) "
             f"on {p['scenario']}, {source}, policy version {self.actor.version}"
         )
 
@@ -185,8 +183,8 @@ class CentralTrainer:
 
     def _training_state(self) -> tuple[TrainingState, str]:
         """Resume (``resume``), warm-start (``init_checkpoint``) or start fresh; -> (state, how)."""
+        from ivrl_ros.learning.algo_config import algo_with_overrides
         from ivrl_ros.learning.checkpoint import CheckpointError
-        from ivrl_ros.learning.config import algo_with_overrides
         from ivrl_ros.learning.training_state import TrainingState
 
         p = self.p

@@ -38,7 +38,7 @@ def check_arguments(a: argparse.Namespace) -> None:
     starts: unknown scenario or algorithm (or an algorithm override that is not a field),
     a negative ``--duration`` (0 means no limit) or ``--episodes``, ``--arenas`` < 1."""
     import sim
-    from ivrl_ros.learning.config import ALGO_DIR, algo_with_overrides
+    from ivrl_ros.learning.algo_config import ALGO_DIR, algo_with_overrides
     from sim.config import ConfigError
 
     _check_name("--scenario", a.scenario, list(sim.SCENARIOS))

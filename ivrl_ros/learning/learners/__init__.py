@@ -16,7 +16,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..acting import Actor
-from ..config import AlgoConfig
+from ..algo_config import AlgoConfig
 from .coma import COMALearner
 from .ia2c import IA2CLearner
 from .ivdac import IVDACLearner
@@ -25,12 +25,13 @@ from .value import ValueLearner
 
 LEARNERS: dict[str, type] = {
     "ivdac": IVDACLearner,
+    "vdac": IVDACLearner,  # the IVDAC update without needs
     "ia2c": IA2CLearner,
     "coma": COMALearner,
     "q": ValueLearner,
     "mappo": MAPPOLearner,
 }
-"""learner key (``AlgoConfig.learner``) -> learner class"""
+"""learner key (``AlgoConfig.learner``, the same keys as algo_config.ALGO_FAMILIES) -> class"""
 
 
 def make_learner(actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):

@@ -22,7 +22,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from ..acting import Actor
-from ..config import AlgoConfig
+from ..algo_config import COMAConfig
 from ..episodes import Batch
 from ..networks import masked_log_probs
 from ..targets import compute_targets, masked_mean
@@ -76,7 +76,7 @@ class COMACritic(nn.Module):
 
 
 class COMALearner(BaselineLearner):
-    def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
+    def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: COMAConfig):
         n, A, S = (
             int(env_info["n_agents"]),
             int(env_info["n_actions"]),

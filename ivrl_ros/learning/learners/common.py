@@ -11,7 +11,7 @@ import torch
 import torch.nn as nn
 
 from ..acting import Actor
-from ..config import AlgoConfig
+from ..algo_config import ActorCriticConfig, AlgoConfig
 from ..networks import alive_rows
 
 
@@ -49,7 +49,7 @@ class BaselineLearner:
     def actor_critic_update(self, L: dict[str, torch.Tensor], env_steps: int) -> dict[str, float]:
         """One step on L_pi - entropy_coef H + critic_coef L_V (the actor-critic baselines);
         bumps the policy version and the env-step clock; -> the metrics."""
-        c = self.cfg
+        c: ActorCriticConfig = self.cfg
         loss = L["policy"] - c.entropy_coef * L["entropy"] + c.critic_coef * L["critic"]
         gn = self.gradient_step(loss)
         self.actor.version += 1

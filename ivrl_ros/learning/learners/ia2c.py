@@ -22,7 +22,7 @@ import torch
 import torch.nn as nn
 
 from ..acting import Actor
-from ..config import AlgoConfig
+from ..algo_config import IA2CConfig
 from ..episodes import Batch
 from ..networks import build_trunks, masked_log_probs
 from ..targets import compute_targets, masked_mean
@@ -30,7 +30,7 @@ from .common import BaselineLearner, alive_mask
 
 
 class IA2CLearner(BaselineLearner):
-    def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
+    def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: IA2CConfig):
         critic = nn.ModuleDict({"value": build_trunks(actor.in_dim, 1, actor.n_groups, cfg.model)})
         super().__init__(actor, env_info, cfg, critic)
 

@@ -28,7 +28,7 @@ import torch
 import torch.nn as nn
 
 from ..acting import Actor, sequence_live_rows
-from ..config import AlgoConfig
+from ..algo_config import IVDACConfig, VDACConfig
 from ..episodes import Batch
 from ..mixers import make_mixer
 from ..networks import alive_rows, build_trunks, masked_logits
@@ -37,7 +37,7 @@ from .common import make_optimizer
 
 
 class IVDACLearner:
-    def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
+    def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: VDACConfig | IVDACConfig):
         self.actor, self.cfg = actor, cfg
         n = int(env_info["n_agents"])
         self.n_value = actor.n_needs if cfg.needs != "none" else 1  # one value per need category
@@ -205,14 +205,11 @@ class IVDACLearner:
     def total_loss(self, L: dict[str, torch.Tensor]) -> torch.Tensor:
         """The weighted sum of the loss terms; the needs loss is off during the critic warm-up."""
         c = self.cfg
+        loss = L["policy"] - self.entropy_coef() * L["entropy"] + c.critic_coef * L["critic"]
+        if c.needs == "none":  # VDAC: no category values, no needs network
+            return loss
         needs_on = float(self.env_steps >= c.needs_warmup_steps)
-        return (
-            L["policy"]
-            - self.entropy_coef() * L["entropy"]
-            + c.critic_coef * L["critic"]
-            + c.category_coef * L["category"]
-            + needs_on * (c.needs_coef * L["needs"])
-        )
+        return loss + c.category_coef * L["category"] + needs_on * (c.needs_coef * L["needs"])
 
     def entropy_coef(self) -> float:
         """The policy entropy bonus now: entropy_coef, annealed linearly to 0 over

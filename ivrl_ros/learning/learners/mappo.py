@@ -23,7 +23,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from ..acting import Actor
-from ..config import AlgoConfig
+from ..algo_config import MAPPOConfig
 from ..episodes import Batch
 from ..networks import build_trunks, masked_log_probs
 from ..targets import compute_targets, masked_mean
@@ -85,7 +85,7 @@ def clipped_value_loss(
 
 
 class MAPPOLearner(BaselineLearner):
-    def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
+    def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: MAPPOConfig):
         S = int(env_info["state_shape"])
         critic = nn.ModuleDict({"value": build_trunks(S, 1, 1, cfg.model), "norm": ValueNorm()})
         super().__init__(actor, env_info, cfg, critic)

@@ -26,7 +26,7 @@ import torch
 import torch.nn as nn
 
 from ..acting import Actor
-from ..config import AlgoConfig
+from ..algo_config import ValueConfig
 from ..episodes import Batch
 from ..mixers import make_mixer
 from ..networks import masked_logits
@@ -101,7 +101,7 @@ def bootstrap_q(
     return q_target.gather(-1, best).squeeze(-1)
 
 
-def epsilon_at(cfg: AlgoConfig, env_steps: int) -> float:
+def epsilon_at(cfg: ValueConfig, env_steps: int) -> float:
     """The linear epsilon schedule."""
     if cfg.epsilon_anneal_steps == 0:
         return cfg.epsilon_finish
@@ -110,7 +110,7 @@ def epsilon_at(cfg: AlgoConfig, env_steps: int) -> float:
 
 
 class ValueLearner(BaselineLearner):
-    def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: AlgoConfig):
+    def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: ValueConfig):
         n, S = int(env_info["n_agents"]), int(env_info["state_shape"])
         mixer = make_mixer(cfg.mixer, n, S, cfg.mixer_cfg)
         critic = nn.ModuleDict(
