@@ -107,7 +107,8 @@ class AlgoConfig:
             raise ConfigError("AlgoConfig is the base of the learner families; use one of them")
         if self.learner != family:
             raise ConfigError(
-                f"algo.learner: {type(self).__name__} is the {family!r} learner, got {self.learner!r}"
+                f"algo.learner: {type(self).__name__} is the {family!r} learner, "
+                f"got {self.learner!r}"
             )
         if not 0.0 <= self.gamma <= 1.0:
             raise ConfigError(f"algo.gamma: must be in [0, 1], got {self.gamma}")
@@ -183,8 +184,8 @@ class IVDACConfig(VDACConfig):
     """needs weights: a learned needs network, or a fixed character preset (``character``)"""
     needs_grad: Literal["advantage", "mirror"] = "mirror"
     """needs loss: 'advantage', -(w . A_vec) with per-category advantages (the paper's form), or
-    'mirror': KL(w* || w) to the mirror-descent target w* ∝ p · exp(Â / needs_temperature), Â the
-    per-category advantages standardised over live agent-steps, p the needs_init prior"""
+    'mirror': KL(w* || w) to the mirror-descent target w* ∝ p · exp(Â / needs_temperature),
+    Â the per-category advantages standardised over live agent-steps, p the needs_init prior"""
     needs_temperature: float = 1.0
     """needs_grad 'mirror': temperature λ of the target tilt exp(Â / λ) (larger: closer to p)"""
     needs_lr_scale: float = 0.1

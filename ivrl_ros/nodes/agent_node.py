@@ -14,13 +14,14 @@ export; the GRU hidden state is reset at a new episode), selects with the torch-
 Backends (``backend``): ``torch`` acts with ``ivrl_ros.learning.acting.Actor``: weights from
 ``checkpoint`` (.pt) if given, and hot-swapped from the trainer's latched ``/trainer/weights``
 blob; without a checkpoint the actor is built from the latched ``/trainer/actor_spec``.
-``onnx`` imports no torch at all and acts with ONNX Runtime (``ivrl_ros.learning.deploy.onnx_policy``):
-the model from ``checkpoint`` (an .onnx file from ``ivrl_export``) if given, and hot-swapped
-from the trainer's latched ``/trainer/policy_onnx``. Either blob is checked the same way (size
-cap, version range, sha256 over header and payload, and with a ``weights_key_file`` an
-HMAC-SHA256: ``ivrl_ros.learning.deploy.blobs``). The node subscribes to its observations only once it
-has a policy, so the arena sees it as present only then. A bad blob, model or spec is logged and
-the node keeps the policy it has (or keeps waiting for one).
+``onnx`` imports no torch at all and acts with ONNX Runtime
+(``ivrl_ros.learning.deploy.onnx_policy``): the model from ``checkpoint`` (an .onnx file from
+``ivrl_export``) if given, and hot-swapped from the trainer's latched ``/trainer/policy_onnx``.
+Either blob is checked the same way (size cap, version range, sha256 over header and payload, and
+with a ``weights_key_file`` an HMAC-SHA256: ``ivrl_ros.learning.deploy.blobs``). The node
+subscribes to its observations only once it has a policy, so the arena sees it as present only
+then. A bad blob, model or spec is logged and the node keeps the policy it has (or keeps waiting
+for one).
 
 Robustness: every callback is guarded (an unexpected error is logged, the node keeps running);
 observations follow the arena's episode numbering (an ``/arena/episode`` start resets the

@@ -2,10 +2,10 @@
 
 * ``ivdac``  IVDAC-mix / IVDAC-sum, the fixed characters and VDAC (no needs): the centralised update
 * ``ia2c``   IA2C, the paper's IAL: independent actor-critics, each robot its own critic V_i(o_i)
-* ``coma``   COMA: a centralised critic Q(s, a) with the counterfactual baseline (Foerster et al. 2018)
+* ``coma``   COMA: a centralised critic Q(s, a), the counterfactual baseline (Foerster et al. 2018)
 * ``value``  VDN / QMIX value learners: epsilon-greedy agents, an episode replay buffer, target
              networks, double-Q targets (Sunehag et al. 2018; Rashid et al. 2018)
-* ``mappo``  MAPPO: clipped PPO with a centralised value V(s) and value normalisation (Yu et al. 2022)
+* ``mappo``  MAPPO: clipped PPO, a centralised value V(s), value normalisation (Yu et al. 2022)
 
 ``common`` holds what they share (the optimiser, the baselines' gradient step, target networks).
 A learner is built as ``LEARNERS[cfg.learner](actor, env_info, cfg)``: :func:`make_learner`.

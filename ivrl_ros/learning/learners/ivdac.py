@@ -14,7 +14,7 @@ w_i the needs weights, u_i the utilities and s the global state:
              or, 'mirror' (the default), KL(w* || w_i), w* ∝ p · exp(Â_i / λ) (:func:`mirror_target`)
     L_cat  = (y_i^vec - V_i^vec)^2   per-category regression of per-category utility returns
 
-VDAC baselines (needs='none'): one value per agent (K = 1), extrinsic team reward.
+VDAC (``learner: vdac``, no needs): one value per agent (K = 1), the extrinsic team reward.
 The needs weights are detached everywhere except in L_w, so each loss reaches only its own network.
 
 The learner of the ``ivdac`` and ``vdac`` families (:data:`ivrl_ros.learning.learners.LEARNERS`).
@@ -37,6 +37,9 @@ from .common import make_optimizer
 
 
 class IVDACLearner:
+    """The IVDAC / VDAC update: the critic, the category values, the policy and the needs
+    network, one gradient step per batch."""
+
     def __init__(self, actor: Actor, env_info: dict[str, Any], cfg: VDACConfig | IVDACConfig):
         self.actor, self.cfg = actor, cfg
         n = int(env_info["n_agents"])
@@ -76,8 +79,8 @@ class IVDACLearner:
 
     # ------------------------------------------------------------------ pieces
     def utility_values(self, obs: torch.Tensor, live: torch.Tensor | None = None) -> torch.Tensor:
-        """obs (B, T, n, d) -> V_i^vec (B, T, n, K); a feed-forward critic (or a truncated-BPTT GRU, in windows) computes only the ``live``
-        rows (B, T, n) (others 0)."""
+        """obs (B, T, n, d) -> V_i^vec (B, T, n, K); a feed-forward critic (or a truncated-BPTT
+        GRU, in windows) computes only the ``live`` rows (B, T, n) (others 0)."""
         B, T, n, _ = obs.shape
         a = self.actor
         if live is not None and not a.recurrent:
