@@ -38,7 +38,7 @@ def _entropy_bonus_in_loss(learner, runner) -> float:
     """What one more nat of policy entropy takes off the loss, on a fresh batch."""
     L = learner.losses(runner.run()[0])
     more = dict(L, entropy=L["entropy"] + 1.0)
-    return float(learner.total_loss(L) - learner.total_loss(more))
+    return float((learner.total_loss(L) - learner.total_loss(more)).detach())
 
 
 def test_entropy_bonus_anneals_to_zero_in_the_loss():
