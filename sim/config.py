@@ -71,7 +71,8 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
             raise ConfigError(
                 f"{where}: expected a mapping for {tp.__name__}, got {type(value).__name__}"
             )
-        return from_dict(tp, value, where)
+        build = getattr(tp, "from_mapping", None)  # a base class that picks its subclass
+        return build(value, where) if build else from_dict(tp, value, where)
     if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
             return None

@@ -184,7 +184,9 @@ def test_every_algorithm_file_resolves_to_its_learners_family():
 )
 def test_a_key_the_learner_does_not_have_is_an_error_naming_the_learner(algorithm, key):
     learner = load_algo(algorithm)["learner"]
-    with pytest.raises(ConfigError, match=rf"learner '{learner}'\): unknown key\(s\) \['{key}'\]"):
+    with pytest.raises(
+        ConfigError, match=rf"learner '{learner}': algo: unknown key\(s\) \['{key}'\]"
+    ):
         build_train_config(None, algorithm=algorithm, overrides=[f"algo.{key}=1"])
     with pytest.raises(ConfigError, match="unknown learner 'ppo'.*known"):
         algo_from_dict({"learner": "ppo"})

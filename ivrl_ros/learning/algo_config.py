@@ -124,6 +124,12 @@ class AlgoConfig:
         """The learner corrects episodes acted by older policies (V-trace, the VDAC family)."""
         return False
 
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], where: str = "algo") -> AlgoConfig:
+        """A nested ``algo`` block of a config (sim.config's loader calls this): its learner's
+        family, :func:`algo_from_dict`."""
+        return algo_from_dict(data, where)
+
 
 @dataclass
 class ActorCriticConfig(AlgoConfig):
@@ -331,13 +337,17 @@ def algo_family(learner: str) -> type[AlgoConfig]:
     return ALGO_FAMILIES[learner]
 
 
-def algo_from_dict(data: Mapping[str, Any]) -> AlgoConfig:
+def algo_from_dict(data: Mapping[str, Any], where: str = "algo") -> AlgoConfig:
     """An algorithm's flat dict (an algorithm file, a checkpoint's ``algo``) as its learner's
     config; a key that learner does not have is a ConfigError naming the learner."""
     learner = data.get("learner", "ivdac")
     if not isinstance(learner, str):
-        raise ConfigError(f"algo.learner: expected a string, got {learner!r}")
-    return from_dict(algo_family(learner), data, f"algo (learner {learner!r})")
+        raise ConfigError(f"{where}.learner: expected a string, got {learner!r}")
+    family = algo_family(learner)
+    try:
+        return from_dict(family, data, where)
+    except ConfigError as e:
+        raise ConfigError(f"learner {learner!r}: {e}") from None
 
 
 def load_algo(name_or_path: str, _seen: tuple[str, ...] = ()) -> dict[str, Any]:

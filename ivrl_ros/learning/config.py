@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -22,7 +21,6 @@ from .algo_config import (
     AlgoConfig,
     IVDACConfig,
     VDACConfig,
-    algo_from_dict,
     algorithm_list,
     describe,
     load_algo,
@@ -38,10 +36,9 @@ class TrainConfig:
 
     algorithm: str = "ivdac_mix"
     """algorithm file config/algorithms/<algorithm>.yaml"""
-    algo: Any = field(default_factory=IVDACConfig)
-    """the algorithm: its learner family's config (an AlgoConfig; a mapping, e.g. a run's
-    config.yaml, is resolved by algo_config.algo_from_dict), filled from the algorithm file;
-    train.yaml 'algo:' keys override it"""
+    algo: AlgoConfig = field(default_factory=IVDACConfig)
+    """the algorithm: its learner family's config (from a mapping: algo_config.algo_from_dict),
+    filled from the algorithm file; train.yaml 'algo:' keys override it"""
     scenario: str = "homogeneous_long_range"
     """sim scenario, or your own SMAC-style env as 'package.module:function' (see learning.envs;
     ``--env`` on the command line)"""
@@ -111,10 +108,6 @@ class TrainConfig:
     (a resumed run counts its earlier time; None: no limit)"""
 
     def __post_init__(self):
-        if isinstance(self.algo, Mapping):
-            self.algo = algo_from_dict(self.algo)
-        if not isinstance(self.algo, AlgoConfig):
-            raise ConfigError(f"algo: expected an algorithm's fields, got {self.algo!r}")
         positive = (
             "total_env_steps",
             "eval_every",
