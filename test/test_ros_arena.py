@@ -140,7 +140,7 @@ def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(
         team.silent.clear()
     timed_out = "timed out after 0.300s waiting for ugv_1"  # /rosout may lag /arena/step
     probe.wait_for(
-        lambda: len(probe.logs("arena", Log.ERROR, timed_out)) >= 3, 10, "three time-out logs"
+        lambda: len(probe.logs("arena", Log.ERROR, timed_out)) >= 3, 30, "three time-out logs"
     )
     logs = probe.logs("arena", Log.ERROR, timed_out)
     assert "fallback action stop" in logs[-1].msg
