@@ -90,7 +90,9 @@ def test_report_tables_intervals_ordering_and_readme_block(tmp_path):
         assert (tmp_path / "img" / name).stat().st_size > 5000
     text = readme.read_text()
     assert text.startswith("intro\n") and text.endswith("rest\n") and "\nold\n" not in text
-    assert "holds, intervals apart" in text
+    # the headline table: algorithms best first, one column per scenario
+    assert "| algorithm | `alpha` | `beta` |" in text
+    assert text.index("| ivdac_mix | 0.95 [") < text.index("| coma | ")
 
 
 def test_one_seed_gives_no_interval_verdict(tmp_path):
@@ -130,7 +132,7 @@ def test_a_study_folder_report_names_its_files_after_the_folder(tmp_path):
     md = (study / "results.md").read_text()
     assert "![performance profiles](img/profiles.png)" in md and "](img/alpha.png)" in md
     assert all((study / "img" / f).exists() for f in ("profiles.png", "alpha.png", "beta.png"))
-    assert "holds, intervals apart" in readme.read_text()
+    assert "| ivdac_mix | 0.95 [" in readme.read_text()
 
 
 def test_a_table_without_the_columns_is_one_clear_error(tmp_path, capsys):

@@ -320,15 +320,33 @@ def report(results: Path, md: Path, img_dir: Path, title: str = "") -> str:
     md.write_text("\n".join(body) + "\n")
     cells = [len(g) for g in by(rows, "scenario", "algorithm").values()]
     seeds = f"{min(cells)}" if min(cells) == max(cells) else f"{min(cells)}-{max(cells)}"
+    budgets = "/".join(f"{s // 1000}k" for s in sorted({int(r["env_steps"]) for r in rows}))
     return "\n".join(
         [
-            f"{len(rows)} runs ({seeds} seeds per algorithm and "
-            "scenario). The paper's ordering per scenario (final win rate, mean over "
-            f"seeds; full report with intervals: [{md.as_posix()}]({md.as_posix()})):",
+            f"{len(rows)} runs, {seeds} seeds per algorithm and scenario, {budgets} env steps "
+            "each; final win rate (the final policy re-evaluated greedily), mean over seeds "
+            f"[95% bootstrap CI]; full report: [{md.as_posix()}]({md.as_posix()}).",
             "",
-            *ordering(stats),
+            *headline_table(stats),
         ]
     )
+
+
+def headline_table(stats: dict[str, dict]) -> list[str]:
+    """Algorithm rows x scenario columns of the mean final win rate [95% CI], best first."""
+    scens = sorted(stats)
+    algos = {a for s in stats.values() for a in s}
+    order = sorted(
+        algos, key=lambda a: -np.mean([stats[s][a]["win"][0] for s in scens if a in stats[s]])
+    )
+    lines = [
+        "| algorithm | " + " | ".join(f"`{s}`" for s in scens) + " |",
+        "|---|" + "---|" * len(scens),
+    ]
+    for a in order:
+        cells = [fmt(stats[s][a]["win"]) if a in stats[s] else "" for s in scens]
+        lines.append(f"| {a} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def replace_block(path: Path, name: str, block: str) -> bool:
