@@ -320,7 +320,8 @@ def report(results: Path, md: Path, img_dir: Path, title: str = "") -> str:
     md.write_text("\n".join(body) + "\n")
     cells = [len(g) for g in by(rows, "scenario", "algorithm").values()]
     seeds = f"{min(cells)}" if min(cells) == max(cells) else f"{min(cells)}-{max(cells)}"
-    budgets = "/".join(f"{s // 1000}k" for s in sorted({int(r["env_steps"]) for r in rows}))
+    lo, hi = (f(int(r["env_steps"]) // 1000 for r in rows) for f in (min, max))
+    budgets = f"{lo}k" if lo == hi else f"{lo}-{hi}k"
     return "\n".join(
         [
             f"{len(rows)} runs, {seeds} seeds per algorithm and scenario, {budgets} env steps "
