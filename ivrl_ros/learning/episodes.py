@@ -273,3 +273,38 @@ class EpisodeStats:
         for k, name in enumerate(need_names):
             out[f"{prefix}w_{name}"] = float(self.needs_mean[k])
         return out
+
+
+def assembled_update_metrics(
+    batch: Batch,
+    episodes: Sequence,
+    version: int,
+    n_agents: int,
+    need_names: Sequence[str],
+    arena_ends: Sequence[dict],
+) -> dict:
+    """central_trainer's learning metrics of one update on ``episodes`` (assembled from ROS
+    topics: each with ``battle_won``, ``enemies_killed``, ``allies_dead`` and the per-step
+    policy ``versions``, -1 where no action was acted) as ``batch``; ``version`` is the policy
+    version after the update and ``arena_ends`` the arenas' episode-end events since the last
+    one (every episode the arenas ended, used or not). ``policy_lag`` is the mean number of
+    updates between the oldest policy that acted in an episode and the one it trained."""
+    stats = EpisodeStats.of_batch(
+        batch,
+        [ep.battle_won for ep in episodes],
+        [ep.enemies_killed for ep in episodes],
+        allies_dead=[ep.allies_dead for ep in episodes],
+    ).summary(n_agents, need_names)
+    acted = [int(ep.versions[ep.versions >= 0].min(initial=version - 1)) for ep in episodes]
+    return {
+        "win_rate": stats["win_rate"],
+        "ext_return": stats["ext_return"],
+        "ep_len": stats["ep_len"],
+        "kills_per_unit": stats["kills_per_unit"],
+        "needs_w": {k: stats[f"w_{k}"] for k in need_names},
+        "arena_episodes": len(arena_ends),
+        "arena_win_rate": (
+            float(np.mean([bool(e.get("battle_won")) for e in arena_ends])) if arena_ends else None
+        ),
+        "policy_lag": float(np.mean([version - 1 - a for a in acted])),
+    }

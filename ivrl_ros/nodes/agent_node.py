@@ -18,10 +18,10 @@ blob; without a checkpoint the actor is built from the latched ``/trainer/actor_
 (``ivrl_ros.learning.deploy.onnx_policy``): the model from ``checkpoint`` (an .onnx file from
 ``ivrl_export``) if given, and hot-swapped from the trainer's latched ``/trainer/policy_onnx``.
 Either blob is checked the same way (size cap, version range, sha256 over header and payload, and
-with a ``weights_key_file`` an HMAC-SHA256: ``ivrl_ros.learning.deploy.blobs``). The node
-subscribes to its observations only once it has a policy, so the arena sees it as present only
-then. A bad blob, model or spec is logged and the node keeps the policy it has (or keeps waiting
-for one).
+with a ``weights_key_file`` an HMAC-SHA256: ``ivrl_ros.learning.deploy.blobs``); loading,
+checking and swapping the policy is ``agent_policy``'s. The node subscribes to its observations
+only once it has a policy, so the arena sees it as present only then. A bad blob, model or spec
+is logged and the node keeps the policy it has (or keeps waiting for one).
 
 Robustness: every callback is guarded (an unexpected error is logged, the node keeps running);
 observations follow the arena's episode numbering (an ``/arena/episode`` start resets the
@@ -36,6 +36,7 @@ import numpy as np
 
 from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import qos
+from ivrl_ros.nodes.agent_policy import AgentPolicy
 from ivrl_ros.nodes.cli import Param, declare, guarded, key_from, main_for
 
 PARAMS = (
@@ -66,26 +67,6 @@ PARAMS = (
         "with it (empty: $IVRL_WEIGHTS_KEY_FILE, else unsigned)",
     ),
 )
-
-
-class AgentIndexError(ValueError):
-    """The env's agent list has no slot for this node (namespace or ``agent_index``)."""
-
-
-def agent_index(robot: str, names: list[str], n_agents: int, requested: int) -> int:
-    """This robot's index in the env's agent list: ``requested`` if >= 0, else found by the
-    namespace's robot name. Raises :class:`AgentIndexError` when there is no such slot."""
-    idx = requested
-    if idx < 0:
-        if robot not in names:
-            raise AgentIndexError(
-                f"namespace /{robot} is not one of the env's agents {names}; "
-                "set agent_index or the namespace"
-            )
-        idx = names.index(robot)
-    if not 0 <= idx < n_agents:
-        raise AgentIndexError(f"agent_index {idx} out of range 0..{n_agents - 1}")
-    return idx
 
 
 class AgentNode:
@@ -121,10 +102,16 @@ class AgentNode:
         self.lost_episodes = 0  # episodes of which no observation arrived
         self.lost_new, self.lost_report_ns = 0, 0
         self.weight_publishers = 1
-        self.actor = None  # the policy acted with: an Actor (torch) or an OnnxPolicy
-        self.agent_id = -1
-        self.pending_blob: bytes | None = None  # the latest weights, until a policy takes them
-        self.spec_actor = None  # actor built from the spec, waiting for a blob that fits it
+        # the policy acted with (policy.actor: an Actor, an OnnxPolicy, or None until one comes)
+        self.policy = policy = AgentPolicy(
+            self.robot,
+            self.log,
+            self.key,
+            p["backend"],
+            int(p["agent_index"]),
+            bool(p["accept_older_weights"]),
+            self.on_policy,
+        )
         self.h = None
         self.last = (-1, -1)  # (episode, step) of the last observation acted on
         self.sub_obs = None
@@ -132,7 +119,7 @@ class AgentNode:
         self.dead = False
         self.answer = None  # the last (action, needs) messages + mask, re-sent for a repeat
         if p["checkpoint"]:
-            (self.act_from_onnx_file if self.onnx else self.act_from_checkpoint)(p["checkpoint"])
+            (policy.from_onnx_file if self.onnx else policy.from_checkpoint)(p["checkpoint"])
         g = lambda what, fn: guarded(self.log, f"{self.robot}: {what}", fn)
         self.on_obs = g("observation callback", self.on_obs)
         if self.onnx:
@@ -140,7 +127,7 @@ class AgentNode:
             self.sub_weights = node.create_subscription(
                 UInt8MultiArray,
                 tc.TRAINER_POLICY_ONNX,
-                g("ONNX policy callback", self.on_onnx),
+                g("ONNX policy callback", policy.on_onnx),
                 qos.LATCHED_QOS,
             )
         else:
@@ -148,13 +135,13 @@ class AgentNode:
             self.sub_spec = node.create_subscription(
                 String,
                 tc.TRAINER_ACTOR_SPEC,
-                g("actor spec callback", self.on_spec),
+                g("actor spec callback", policy.on_spec),
                 qos.LATCHED_QOS,
             )
             self.sub_weights = node.create_subscription(
                 UInt8MultiArray,
                 tc.TRAINER_WEIGHTS,
-                g("weights callback", self.on_weights),
+                g("weights callback", policy.on_weights),
                 qos.LATCHED_QOS,
             )
         self.sub_episode = node.create_subscription(
@@ -164,7 +151,7 @@ class AgentNode:
             qos.EVENTS_QOS,
         )
         self.graph_timer = node.create_timer(2.0, g("graph check", self.check_publishers))
-        if self.actor is None:
+        if policy.actor is None:
             wanted = (
                 tc.TRAINER_POLICY_ONNX
                 if self.onnx
@@ -173,79 +160,15 @@ class AgentNode:
             self.log.info(f"{self.robot}: no checkpoint; waiting for {wanted}")
 
     # -- policy ------------------------------------------------------------------------------
-    def act_from_checkpoint(self, path: str) -> None:
-        """Start-up: a checkpoint this robot cannot act from is a configuration error (exit)."""
-        from ivrl_ros.learning import checkpoint as ckpt
-        from ivrl_ros.learning.acting import Actor
-
-        try:
-            actor = Actor.from_checkpoint(path)
-            idx = self.index_in(actor)
-            if not 0 <= actor.version <= ckpt.MAX_VERSION:
-                raise ckpt.CheckpointError(
-                    f"policy version {actor.version} out of range 0..{ckpt.MAX_VERSION}"
-                )
-        except (ckpt.CheckpointError, AgentIndexError) as e:
-            self.log.error(f"{self.robot}: cannot act from checkpoint: {e}")
-            raise SystemExit(f"agent: {e}") from None
-        self.set_actor(actor, idx, f"checkpoint {path}")
-
-    def act_from_onnx_file(self, path: str) -> None:
-        """Start-up (backend onnx): an ONNX file this robot cannot act from is a configuration
-        error (exit)."""
-        from ivrl_ros.learning.deploy.onnx_policy import OnnxModelError, OnnxPolicy
-
-        try:
-            with open(path, "rb") as f:
-                model = f.read()
-            if model[:4] == b"PK\x03\x04":  # torch.save's zip format: a checkpoint
-                raise OnnxModelError(
-                    "a torch checkpoint, not an ONNX model: act from it with backend torch, "
-                    "or export it first (ivrl_export RUN -o policy.onnx)"
-                )
-            policy = OnnxPolicy(model)
-            idx = self.index_in(policy)
-        except OSError as e:
-            raise SystemExit(f"agent: ONNX policy {path}: {e.strerror}") from None
-        except (OnnxModelError, AgentIndexError) as e:
-            self.log.error(f"{self.robot}: cannot act from ONNX policy {path}: {e}")
-            raise SystemExit(f"agent: {path}: {e}") from None
-        self.set_actor(policy, idx, f"ONNX policy {path}")
-
-    def index_in(self, actor) -> int:
-        """This robot's index in ``actor``'s env (an Actor or an OnnxPolicy; raises
-        :class:`AgentIndexError`)."""
-        return agent_index(
-            self.robot,
-            list(actor.env_info.get("agent_names") or []),
-            actor.n_agents,
-            int(self.p["agent_index"]),
-        )
-
-    def set_actor(self, actor, idx: int, source: str) -> None:
-        """Act with ``actor`` as agent ``idx`` from now on (warmed up), then join the team."""
-        self.actor, self.agent_id = actor, idx
-        self.pending_blob = self.spec_actor = None
-        self.ids = np.array([idx], np.int64)
+    def on_policy(self, source: str) -> None:
+        """A first policy was taken (from ``source``): a fresh clock, then join the team."""
         self.h = self.zero_hidden()
         self.last = (-1, -1)
-        # warm up (first calls allocate and dispatch slowly) before joining the team
-        for _ in range(3):
-            actor.step(
-                np.zeros((1, actor.obs_dim), np.float32),
-                np.ones((1, actor.n_actions), np.float32),
-                self.ids,
-                self.h,
-            )
-        self.log.info(
-            f"{self.robot}: policy version {actor.version} from {source} "
-            f"(agent index {idx}, backend {self.p['backend']})"
-        )
         self.maybe_join()
 
     def zero_hidden(self) -> np.ndarray:
         """The recurrent state at an episode's start: zeros (1, hidden)."""
-        return np.zeros((1, self.actor.hidden_dim), np.float32)
+        return np.zeros((1, self.policy.actor.hidden_dim), np.float32)
 
     def maybe_join(self) -> None:
         """Subscribe to observations once there is a policy and a reader of our actions.
@@ -253,7 +176,7 @@ class AgentNode:
         Matching is per direction: waiting until our action writer has matched the arena's
         reader means the first answer is not lost; the arena in turn waits for our obs reader.
         """
-        if self.sub_obs is not None or self.actor is None:
+        if self.sub_obs is not None or self.policy.actor is None:
             return
         if self.pub_action.get_subscription_count() == 0:
             if self.join_timer is None:
@@ -267,115 +190,6 @@ class AgentNode:
             self.Float32MultiArray, tc.OBS, self.on_obs, self.qos
         )
         self.log.info(f"{self.robot}: acting on {self.node.resolve_topic_name(tc.OBS)}")
-
-    def on_spec(self, msg) -> None:
-        """The trainer's actor spec: build the policy skeleton a weight blob will fill."""
-        if self.actor is not None:
-            return
-        from ivrl_ros.learning.acting import Actor
-
-        try:
-            spec = tc.decode_json(msg, "actor spec")
-            if self.key is not None:
-                tc.verify_json(spec, self.key, "actor spec")
-            actor = Actor(spec["algo"], spec["env_info"], spec.get("needs_preset"))
-        except (tc.ContractError, KeyError, TypeError, ValueError) as e:
-            self.log.error(f"{self.robot}: bad actor spec on {tc.TRAINER_ACTOR_SPEC}: {e}")
-            return
-        self.spec_actor = actor
-        if self.pending_blob is not None:  # the weights came first
-            self.adopt(actor, self.pending_blob)
-
-    def on_weights(self, msg) -> None:
-        """The trainer's latest weights: hot-swap them in, or adopt them with the spec's actor."""
-        from ivrl_ros.learning.deploy import blobs
-
-        try:
-            blob = tc.decode_blob(msg, blobs.MAX_FRAME_BYTES)
-        except tc.ContractError as e:  # refused before the bytes are copied
-            self.log.error(f"{self.robot}: rejected {e}")
-            return
-        if self.actor is not None:
-            self.hot_swap(blob)
-            return
-        self.pending_blob = blob  # kept until a spec it fits arrives
-        if self.spec_actor is not None:
-            self.adopt(self.spec_actor, blob)
-
-    def adopt(self, actor, blob: bytes) -> None:
-        """First policy from the trainer: ``blob`` into the spec's ``actor``. Anything wrong is
-        logged and the node keeps waiting (a callback never exits the node)."""
-        from ivrl_ros.learning import checkpoint as ckpt
-
-        try:
-            actor.load_weights_blob(blob, self.key)
-            idx = self.index_in(actor)
-        except ckpt.WeightBlobError as e:
-            self.log.error(f"{self.robot}: rejected weight blob ({len(blob)} bytes): {e}")
-            return
-        except AgentIndexError as e:
-            self.log.error(f"{self.robot}: rejected actor spec on {tc.TRAINER_ACTOR_SPEC}: {e}")
-            return
-        self.set_actor(actor, idx, tc.TRAINER_WEIGHTS)
-
-    def hot_swap(self, blob: bytes) -> None:
-        """New weights for the running policy; a bad or older blob is logged and ignored."""
-        from ivrl_ros.learning import checkpoint as ckpt
-
-        actor = self.actor
-        try:
-            version = ckpt.blob_version(blob)
-            if version < actor.version and not self.p["accept_older_weights"]:
-                self.log.warn(
-                    f"{self.robot}: ignoring weights version {version}, older than the "
-                    f"current {actor.version}"
-                )
-                return
-            actor.load_weights_blob(blob, self.key)
-        except ckpt.WeightBlobError as e:
-            self.log.error(f"{self.robot}: rejected weight blob ({len(blob)} bytes): {e}")
-            return
-        self.log.info(f"{self.robot}: hot-swapped to policy version {actor.version}")
-
-    def on_onnx(self, msg) -> None:
-        """The trainer's latest ONNX policy (backend onnx): the first policy, or a hot swap. A
-        bad, older or misfitting model is logged and the current policy stays."""
-        from ivrl_ros.learning.deploy import blobs
-        from ivrl_ros.learning.deploy.onnx_policy import OnnxModelError, OnnxPolicy
-
-        try:
-            blob = tc.decode_blob(msg, blobs.MAX_FRAME_BYTES)
-        except tc.ContractError as e:  # refused before the bytes are copied
-            self.log.error(f"{self.robot}: rejected {e}")
-            return
-        current = self.actor
-        try:
-            version = blobs.check_frame_header(blob, blobs.ONNX_MAGIC)
-            if (
-                current is not None
-                and version < current.version
-                and not self.p["accept_older_weights"]
-            ):
-                self.log.warn(
-                    f"{self.robot}: ignoring ONNX policy version {version}, older "
-                    f"than the current {current.version}"
-                )
-                return
-            policy = OnnxPolicy.from_blob(blob, self.key)
-            idx = self.index_in(policy)
-            bad = [] if current is None else policy.fit_problems(current)
-            if current is not None and (bad or idx != self.agent_id):
-                raise OnnxModelError(
-                    "does not fit the running policy: " + ", ".join(bad or [f"agent index {idx}"])
-                )
-        except (blobs.WeightBlobError, OnnxModelError, AgentIndexError) as e:
-            self.log.error(f"{self.robot}: rejected ONNX policy blob ({len(blob)} bytes): {e}")
-            return
-        if current is None:
-            self.set_actor(policy, idx, tc.TRAINER_POLICY_ONNX)
-            return
-        self.actor = policy  # the hidden state carries over: same architecture
-        self.log.info(f"{self.robot}: hot-swapped to policy version {policy.version}")
 
     def on_episode(self, msg) -> None:
         """The arena's episode events: a start of episode e resets the (episode, step) clock
@@ -397,7 +211,7 @@ class AgentNode:
                     f"episode {self.last[0]} step {self.last[1]}"
                 )
             self.last, self.answer, self.dead = (e, -1), None, False
-            if self.actor is not None:
+            if self.policy.actor is not None:
                 self.h = self.zero_hidden()
 
     def report_lost(self) -> None:
@@ -432,7 +246,7 @@ class AgentNode:
     # -- acting ------------------------------------------------------------------------------
     def on_obs(self, msg) -> None:
         """Act on a new observation (answer a repeated one again; reject bad or old ones)."""
-        actor = self.actor
+        actor = self.policy.actor
         try:
             rec = tc.decode_obs(msg, actor.obs_dim, actor.n_actions)
             limit = int(actor.env_info.get("episode_limit") or 0)
@@ -502,7 +316,7 @@ class AgentNode:
 
         avail = rec.avail[None].astype(np.float32)
         try:
-            out = actor.step(rec.obs[None], avail, self.ids, self.h)
+            out = actor.step(rec.obs[None], avail, self.policy.ids, self.h)
             a, w = select(out, bool(self.p["greedy"]), self.rng)
             check_outputs(a, w, avail, out.hidden)
             logp = float(behaviour_log_prob(out, a, bool(self.p["greedy"]))[0])

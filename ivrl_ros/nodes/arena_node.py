@@ -5,7 +5,9 @@ step, ``utility``; for the team ``/arena/state``, ``/arena/step`` (reward, flags
 applied and which were fallbacks), ``/arena/episode`` events, ``/clock`` (sim time), each robot's
 ``odom`` and ``/arena/markers``. Actions come from each robot's ``action`` topic. While
 ``/arena/markers`` has a reader, the arena also reads each robot's ``needs`` and draws them
-(``world``: a needs bar chart per robot, with a legend).
+(``world``: a needs bar chart per robot, with a legend). The visual topics are ``arena_viz``'s;
+what the arena sees of its peers (agents present, trainer, recorder, a second publisher on a
+robot's action topic) is ``arena_graph``'s.
 
 Several arenas on one graph: start each in its own namespace (``-r __ns:=/arena_0``, its
 *world*); every topic above then carries that prefix (``/arena_0/arena/step``,
@@ -31,6 +33,8 @@ import numpy as np
 import sim
 from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import qos
+from ivrl_ros.nodes.arena_graph import ArenaGraph
+from ivrl_ros.nodes.arena_viz import ArenaViz
 from ivrl_ros.nodes.cli import Param, declare, guarded, key_from, main_for, running
 from ivrl_ros.nodes.lockstep import BadAction, LateAction, StepGate
 
@@ -89,8 +93,6 @@ class ArenaNode:
     def __init__(self, args=None):
         from rclpy.node import Node
 
-        from ivrl_ros.nodes import world
-
         self.node = node = Node("arena")
         self.p = p = declare(node, PARAMS)
         self.log = node.get_logger()
@@ -102,17 +104,13 @@ class ArenaNode:
         self.info = info
         self.names = list(info["agent_names"])
         self.n, self.n_actions = int(info["n_agents"]), int(info["n_actions"])
-        self.world = world.WorldView(self.env)
         step_qos = qos.step_qos(p["mode"])
         self.free = p["mode"] == "free"
         self.gate = StepGate(
             self.n, self.n_actions, float(p["step_timeout"]), int(p["max_action_age"])
         )
 
-        from nav_msgs.msg import Odometry
-        from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
-        from visualization_msgs.msg import MarkerArray
 
         at = lambda name: tc.world_topic(w, name)
         self.pub_obs = [
@@ -123,16 +121,11 @@ class ArenaNode:
             node.create_publisher(Float32MultiArray, tc.robot_topic(r, tc.UTILITY, w), step_qos)
             for r in self.names
         ]
-        self.pub_odom = [
-            node.create_publisher(Odometry, tc.robot_topic(r, tc.ODOM, w), qos.VIZ_QOS)
-            for r in self.names
-        ]
         self.pub_state = node.create_publisher(Float32MultiArray, at(tc.ARENA_STATE), step_qos)
         self.pub_step = node.create_publisher(Float32MultiArray, at(tc.ARENA_STEP), step_qos)
         self.pub_episode = node.create_publisher(String, at(tc.ARENA_EPISODE), qos.EVENTS_QOS)
         self.pub_info = node.create_publisher(String, at(tc.ARENA_INFO), qos.LATCHED_QOS)
-        self.pub_markers = node.create_publisher(MarkerArray, at(tc.ARENA_MARKERS), qos.VIZ_QOS)
-        self.pub_clock = node.create_publisher(Clock, at(tc.CLOCK), qos.VIZ_QOS)
+        self.viz = ArenaViz(node, self.env, w, step_qos, int(p["viz_every"]))
         self.subs = [
             node.create_subscription(
                 Int32MultiArray,
@@ -144,18 +137,19 @@ class ArenaNode:
             )
             for i, r in enumerate(self.names)
         ]
-        self.action_publishers = [1] * self.n  # publishers seen on each robot's action topic
-        self.needs_subs: list | None = None  # made once someone reads /arena/markers
-        self.recorder_ready: tuple[str, list[str]] | None = None  # (node, topics), once latched
-        if p["wait_for_recorder"]:
-            node.create_subscription(
-                String,
-                tc.RECORDER_READY,
-                guarded(self.log, "recorder ready", self.on_recorder_ready),
-                qos.LATCHED_QOS,
-            )
+        self.graph = ArenaGraph(
+            node,
+            self.names,
+            w,
+            self.pub_obs,
+            self.subs,
+            self.pub_step,
+            self.pub_episode,
+            bool(p["exclusive_action_publisher"]),
+            bool(p["wait_for_recorder"]),
+        )
         self.graph_timer = node.create_timer(
-            1.0, guarded(self.log, "graph check", self.check_publishers)
+            1.0, guarded(self.log, "graph check", self.graph.check_publishers)
         )
 
         self.episode = int(p["first_episode"]) - 1
@@ -168,7 +162,6 @@ class ArenaNode:
         self.fallbacks_episode = 0
         self.bad_actions = 0
         self.resends = 0
-        self.odom_step = 0
         self.obs_msgs: list = []
         self.resend_at = float("inf")
         self.episode_return = 0.0
@@ -194,28 +187,6 @@ class ArenaNode:
         )
 
     # -- input -------------------------------------------------------------------------------
-    def check_publishers(self) -> None:
-        """Log (once per change) a robot action topic with more than one publisher: anyone on
-        the domain can answer for a robot, and the arena cannot tell whose message it got."""
-        for i, r in enumerate(self.names):
-            n = self.subs[i].get_publisher_count()
-            if n > 1 and n != self.action_publishers[i]:
-                topic = tc.robot_topic(r, tc.ACTION, self.world_ns)
-                who = [
-                    f"{x.node_namespace.rstrip('/')}/{x.node_name}"
-                    for x in self.node.get_publishers_info_by_topic(topic)
-                ]
-                self.log.error(
-                    f"{n} publishers on {topic} ({', '.join(who)}): another node "
-                    f"answers for {r}"
-                    + (
-                        "; its actions are refused until one is left"
-                        if self.p["exclusive_action_publisher"]
-                        else ""
-                    )
-                )
-            self.action_publishers[i] = n
-
     def on_action(self, i: int, msg) -> None:
         """Robot ``i``'s action: offered to the step gate; anything unusable is logged."""
         try:
@@ -236,73 +207,15 @@ class ArenaNode:
             self.log.error(f"rejected action from {self.names[i]}: {e}")
 
     # -- start-up ----------------------------------------------------------------------------
-    def on_recorder_ready(self, msg) -> None:
-        try:
-            self.recorder_ready = tc.decode_recorder_ready(msg)
-        except tc.ContractError as e:
-            self.log.error(f"rejected {tc.RECORDER_READY}: {e}")
-
-    def recorder_reads_arena_topics(self) -> bool:
-        """ivrl_record has said it is ready, and this arena's own publishers know its readers
-        (the writer's side of the match, which decides what a volatile reader gets)."""
-        if self.recorder_ready is None:
-            return False
-        recorder, topics = self.recorder_ready
-        mine = {pub.topic_name for pub in self.node.publishers}
-        for topic in set(topics) & mine:
-            readers = self.node.get_subscriptions_info_by_topic(topic)
-            if not any(
-                f"{r.node_namespace.rstrip('/')}/{r.node_name}" == recorder for r in readers
-            ):
-                return False
-        return True
-
-    def agents_present(self) -> np.ndarray:
-        """Robots whose agent is subscribed to its observations and publishes actions."""
-        return np.array(
-            [
-                self.pub_obs[i].get_subscription_count() > 0
-                and self.subs[i].get_publisher_count() > 0
-                for i in range(self.n)
-            ]
-        )
-
-    def trainer_listening(self) -> bool:
-        """A trainer reads /arena/step, and every reader of /arena/episode in the graph (the
-        trainer's among them) is matched: it trusts an episode only after seeing its start."""
-        readers = self.node.get_subscriptions_info_by_topic(self.pub_episode.topic_name)
-        return (
-            self.pub_step.get_subscription_count() > 0
-            and any(r.node_name == "central_trainer" for r in readers)
-            and self.pub_episode.get_subscription_count() >= len(readers)
-        )
-
     def wait_ready(self, executor) -> None:
         """Before the first episode: wait (spinning) for every agent, and the trainer if asked."""
-        limit = float(self.p["wait_for_agents"])
-        end = time.monotonic() + limit
-        while limit > 0 and time.monotonic() < end and running():
-            trainer_ok = not self.p["wait_for_trainer"] or self.trainer_listening()
-            recorder_ok = not self.p["wait_for_recorder"] or self.recorder_reads_arena_topics()
-            if self.agents_present().all() and trainer_ok and recorder_ok:
-                break
-            executor.spin_once(timeout_sec=0.05)
-        missing = [self.names[i] for i in np.flatnonzero(~self.agents_present())]
-        if limit > 0 and missing:
-            self.log.error(
-                f"missing robots after {limit:.0f}s: {', '.join(missing)} "
-                "(no agent on their obs/action topics); they get the fallback action"
-            )
-        if self.p["wait_for_trainer"] and self.pub_step.get_subscription_count() == 0:
-            self.log.error("no trainer subscribed to /arena/step; starting anyway")
-        if self.p["wait_for_recorder"] and not self.recorder_reads_arena_topics():
-            self.log.error(
-                f"ivrl_record not ready after {limit:.0f}s (no {tc.RECORDER_READY}, "
-                "or it reads none of this arena's topics yet); starting anyway: the "
-                "bag misses the start"
-            )
-        elif self.p["wait_for_recorder"]:
-            self.log.info("ivrl_record reads every team topic; starting")
+        p = self.p
+        self.graph.wait_ready(
+            executor,
+            float(p["wait_for_agents"]),
+            bool(p["wait_for_trainer"]),
+            bool(p["wait_for_recorder"]),
+        )
 
     def signed_json(self, obj: dict):
         """A control message (episode event, arena info), signed when a key is configured."""
@@ -317,7 +230,7 @@ class ArenaNode:
         self.fallbacks_episode = 0
         seed = sim.episode_seed(int(self.p["seed"]), self.episode)  # the one scheme (sim.seeding)
         self.env.reset(seed=seed)
-        self.world.reset()
+        self.viz.reset(self.episode)
         self.pub_episode.publish(
             self.signed_json(
                 {"event": "start", "episode": self.episode, "seed": seed, "time": time.time()}
@@ -338,7 +251,7 @@ class ArenaNode:
         if not final:
             self.gate.open(e, t, np.asarray(env.alive, bool), avail, time.monotonic())
             if not self.free:
-                for i in np.flatnonzero(~self.agents_present()):
+                for i in np.flatnonzero(~self.graph.agents_present()):
                     self.gate.excuse(i)  # nobody to wait for: fallback now, reported once
             if self.steps_total == 0:
                 self.gate.deadline += max(
@@ -359,7 +272,9 @@ class ArenaNode:
         res = self.gate.close(free_running=self.free)
         if res.fallback.any():
             self.report_fallbacks(res.fallback)
-        self.missing_logged.intersection_update(np.flatnonzero(~self.agents_present()).tolist())
+        self.missing_logged.intersection_update(
+            np.flatnonzero(~self.graph.agents_present()).tolist()
+        )
         reward, done, info = self.env.step(res.actions)
         self.episode_return += float(reward)
         e, t = self.episode, self.step
@@ -389,7 +304,7 @@ class ArenaNode:
                 )
             ),
         )
-        self.publish_viz()
+        self.viz.publish(self.sim_time, self.step, self.steps_total, float(self.p["step_seconds"]))
         if done:
             self.end_episode(e, info)
 
@@ -399,7 +314,7 @@ class ArenaNode:
         self.fallbacks += k
         self.fallbacks_episode += k
         who = [self.names[i] for i in np.flatnonzero(fallback)]
-        absent = ~self.agents_present()
+        absent = ~self.graph.agents_present()
         if self.free:
             self.log.warn(
                 f"episode {self.episode} step {self.step}: no recent action from "
@@ -447,54 +362,6 @@ class ArenaNode:
         )
         if not self.finished:
             self.begin_episode()
-
-    def publish_viz(self) -> None:
-        """``/clock`` every step; odometry and markers every ``viz_every`` steps, if read."""
-        from builtin_interfaces.msg import Time
-        from rosgraph_msgs.msg import Clock
-
-        sec = int(self.sim_time)
-        stamp = Time(sec=sec, nanosec=int(round((self.sim_time - sec) * 1e9)) % 1_000_000_000)
-        qos.publish_if_read(self.pub_clock, lambda: Clock(clock=stamp))
-        every = int(self.p["viz_every"])
-        if every <= 0 or self.step % every:
-            return
-        if any(p.get_subscription_count() for p in self.pub_odom):
-            # velocity over the steps since the last published odometry
-            dt = float(self.p["step_seconds"]) * max(1, self.steps_total - self.odom_step)
-            self.odom_step = self.steps_total
-            for i, odom in enumerate(self.world.odometry(stamp, dt)):
-                self.pub_odom[i].publish(odom)
-        if self.pub_markers.get_subscription_count() > 0:
-            if self.needs_subs is None:
-                self.watch_needs()
-            self.pub_markers.publish(self.world.markers(stamp))
-
-    def watch_needs(self) -> None:
-        """Subscribe to every robot's ``needs`` (for the markers' bar charts; not before anyone
-        views them, so a team nobody watches pays nothing)."""
-        from std_msgs.msg import Float32MultiArray
-
-        K = int(self.info["n_needs"])
-
-        def on_needs(i: int, msg) -> None:
-            try:
-                rec = tc.decode_needs(msg, K)
-            except tc.ContractError as e:
-                self.log.error(f"arena: rejected {self.names[i]} {e}")
-                return
-            if rec.episode == self.episode:
-                self.world.set_needs(i, rec.values)
-
-        self.needs_subs = [
-            self.node.create_subscription(
-                Float32MultiArray,
-                tc.robot_topic(r, tc.NEEDS, self.world_ns),
-                guarded(self.log, f"needs callback of {r}", lambda m, i=i: on_needs(i, m)),
-                qos.step_qos(self.p["mode"]),
-            )
-            for i, r in enumerate(self.names)
-        ]
 
     @staticmethod
     def stop_now() -> bool:

@@ -2,7 +2,8 @@
 
 Subscribes to every robot's ``obs``, ``action``, ``needs`` and ``utility`` and to the arena's
 ``/arena/state``, ``/arena/step``, ``/arena/episode`` and ``/arena/info``; joins them into exact
-multi-agent episodes by (episode, step) (``assembler``; with ``arenas`` '/arena_0 /arena_1' it
+multi-agent episodes by (episode, step) (``assembler``, routed per arena by
+``trainer_routing``; with ``arenas`` '/arena_0 /arena_1' it
 does so for each of several arenas, each in its own world namespace, with an assembler per arena,
 and learns from all of them; an episode counts only once its arena's ``/arena/episode`` start
 arrived, signed when a key is set, so forged episode ids are refused as bad input), drops
@@ -20,7 +21,6 @@ from __future__ import annotations
 
 import os
 import time
-from collections import Counter, deque
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -29,16 +29,9 @@ import numpy as np
 import sim
 from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import qos
-from ivrl_ros.nodes.assembler import Episode, EpisodeAssembler, UnannouncedEpisode
-from ivrl_ros.nodes.cli import (
-    Param,
-    RejectionLog,
-    declare,
-    guarded,
-    key_from,
-    main_for,
-    running,
-)
+from ivrl_ros.nodes.assembler import Episode
+from ivrl_ros.nodes.cli import Param, declare, key_from, main_for, running
+from ivrl_ros.nodes.trainer_routing import ArenaRouter
 from sim.config import ConfigError
 
 if TYPE_CHECKING:
@@ -97,12 +90,10 @@ PARAMS = (
 )
 
 
-KEY_PARAM = "weights_key_file"
-
-
 class CentralTrainer:
-    """The ROS side of training: subscriptions, QoS, publishing, logging. The training state
-    (actor, learner, counters, checkpoints) is the learning core's TrainingState."""
+    """The ROS side of training: batching, publishing, logging. The arenas' inputs are its
+    ArenaRouter's; the training state (actor, learner, counters, checkpoints) is the learning
+    core's TrainingState."""
 
     def __init__(self, args=None):
         import torch
@@ -125,19 +116,6 @@ class CentralTrainer:
             self.worlds = tc.parse_worlds(str(p["arenas"]))
         except ValueError as e:
             raise SystemExit(f"central_trainer: arenas: {e}") from None
-        # one assembler per arena: each arena numbers its own episodes
-        self.asms = {
-            w: EpisodeAssembler(
-                self.n,
-                int(self.env_info["obs_shape"]),
-                int(self.env_info["n_actions"]),
-                int(self.env_info["state_shape"]),
-                int(self.env_info["n_needs"]),
-                float(p["grace_seconds"]),
-                max_steps=int(self.env_info["episode_limit"]),
-            )
-            for w in self.worlds
-        }
         cfg = self.state.algo
         # V-trace (the IVDAC / VDAC learner) corrects for acting with older policies; for the
         # other learners every episode must be on-policy
@@ -147,20 +125,26 @@ class CentralTrainer:
                 f"central_trainer: learner {cfg.learner!r} does not correct for policy lag: "
                 "max_policy_lag 0 (on-policy episodes only)"
             )
-        self.set_min_version(self.actor.version - self.max_lag)
-        self.busy_s = 0.0  # seconds spent in updates (not listening)
-        self.batch: list[Episode] = []
-        # arena episode-end events since the last update (bounded: a flood of forged events, or
-        # a trainer that stopped updating, cannot grow it without limit)
-        self.recent: deque[dict] = deque(maxlen=4096)
-        self.bad_input = 0
-        self.rejections = RejectionLog(self.log)
         self.fatal: str | None = None  # set when training must stop (e.g. arena/env mismatch)
+        self.busy_s = 0.0  # seconds spent in updates (not listening)
+        # one assembler per arena (each numbers its own episodes), fed by its topics
+        self.router = ArenaRouter(
+            node,
+            self.worlds,
+            self.env_info,
+            p["scenario"],
+            p["mode"],
+            float(p["grace_seconds"]),
+            self.key,
+            self.listening_time,
+            self.stop_training,
+        )
+        self.router.set_min_version(self.actor.version - self.max_lag)
+        self.batch: list[Episode] = []
         self.dump_dir = Path(p["episode_dump_dir"]) if p["episode_dump_dir"] else None
         if self.dump_dir is not None:
             self.dump_dir.mkdir(parents=True, exist_ok=True)
         self._make_publishers()
-        self._subscribe()
         self.timer = node.create_timer(0.1, self.on_timer)
         self.weight_publishers = 1
         self.graph_timer = node.create_timer(2.0, self.check_publishers)
@@ -170,16 +154,6 @@ class CentralTrainer:
             f"central_trainer: {cfg.name} (learner {cfg.learner}, needs {cfg.needs}) "
             f"on {p['scenario']}, {source}, policy version {self.actor.version}"
         )
-
-    def set_min_version(self, version: int) -> None:
-        """Episodes with actions of older policies are dropped as stale, in every arena."""
-        for asm in self.asms.values():
-            asm.min_version = version
-
-    @property
-    def dropped(self) -> dict[str, int]:
-        """Dropped episodes by reason, over every arena."""
-        return dict(sum((asm.dropped for asm in self.asms.values()), Counter()))
 
     def _training_state(self) -> tuple[TrainingState, str]:
         """Resume (``resume``), warm-start (``init_checkpoint``) or start fresh; -> (state, how)."""
@@ -234,123 +208,11 @@ class CentralTrainer:
         )
         self.pub_metrics = self.node.create_publisher(String, tc.TRAINER_METRICS, qos.EVENTS_QOS)
 
-    def _subscribe(self) -> None:
-        """Every arena's robots' obs / action / needs / utility and arena topics -> its assembler."""
-        self.subs = []
-        for w in self.worlds:
-            self._subscribe_world(w, self.asms[w])
-
-    def _subscribe_world(self, w: str, asm: EpisodeAssembler) -> None:
-        from std_msgs.msg import Float32MultiArray as F
-        from std_msgs.msg import Int32MultiArray as I
-        from std_msgs.msg import String
-
-        info, step_qos = self.env_info, qos.step_qos(self.p["mode"])
-        d, A, K, S = (
-            int(info["obs_shape"]),
-            int(info["n_actions"]),
-            int(info["n_needs"]),
-            int(info["state_shape"]),
-        )
-        now = self.listening_time
-        at = lambda name: tc.world_topic(w, name)
-        # the arena's episode starts first: an episode's records count only once it started
-        self._sub(String, at(tc.ARENA_EPISODE), qos.EVENTS_QOS, lambda m: self.on_episode(m, w))
-        self._sub(String, at(tc.ARENA_INFO), qos.LATCHED_QOS, lambda m: self.on_info(m, w))
-        for i, r in enumerate(self.names):
-            self._sub(
-                F,
-                tc.robot_topic(r, tc.OBS, w),
-                step_qos,
-                lambda m, i=i: asm.add_obs(i, tc.decode_obs(m, d, A), now()),
-            )
-            self._sub(
-                I,
-                tc.robot_topic(r, tc.ACTION, w),
-                step_qos,
-                lambda m, i=i: asm.add_action(i, tc.decode_action(m), now()),
-            )
-            self._sub(
-                F,
-                tc.robot_topic(r, tc.NEEDS, w),
-                step_qos,
-                lambda m, i=i: asm.add_needs(i, tc.decode_needs(m, K), now()),
-            )
-            self._sub(
-                F,
-                tc.robot_topic(r, tc.UTILITY, w),
-                step_qos,
-                lambda m, i=i: asm.add_utility(i, tc.decode_utility(m, K), now()),
-            )
-        self._sub(
-            F, at(tc.ARENA_STATE), step_qos, lambda m: asm.add_state(tc.decode_state(m, S), now())
-        )
-        self._sub(
-            F, at(tc.ARENA_STEP), step_qos, lambda m: asm.add_step(tc.decode_step(m, self.n), now())
-        )
-
-    def _sub(self, msg_type, topic, profile, handler):
-        def cb(msg):
-            try:
-                handler(msg)
-            except UnannouncedEpisode as e:
-                if not e.before_start:  # before the first start: joined mid-episode, no attack
-                    self.bad_input += 1
-                self.rejections.reject(topic, e, warn=e.before_start)
-            except tc.ContractError as e:
-                self.bad_input += 1
-                self.rejections.reject(topic, e)
-
-        self.subs.append(
-            self.node.create_subscription(
-                msg_type, topic, guarded(self.log, f"callback of {topic}", cb), profile
-            )
-        )
-
-    # -- inputs ------------------------------------------------------------------------------
-    def on_info(self, msg, world: str = "") -> None:
-        """The arena's env must be the trainer's: a mismatch stops training (see :meth:`spin`)."""
-        info = tc.decode_json(msg, "arena info")
-        if self.key is not None:
-            tc.verify_json(info, self.key, f"arena info (give arena_node the same {KEY_PARAM})")
-        where = f"arena {world}" if world else "arena"
-        arena_env = info.get("env_info", {})
-        problems = [
-            f"{k}: arena {arena_env.get(k)!r} vs trainer {self.env_info.get(k)!r}"
-            for k in ("n_agents", "obs_shape", "state_shape", "n_actions", "n_needs", "agent_names")
-            if arena_env.get(k) != self.env_info.get(k)
-        ]
-        if info.get("scenario") != self.p["scenario"]:
-            problems.insert(
-                0, f"scenario: arena {info.get('scenario')!r} vs trainer {self.p['scenario']!r}"
-            )
-        if problems:
-            self.stop_training(f"{where} does not match the trainer's env: " + "; ".join(problems))
-            return
-        if info.get("mode") != self.p["mode"]:
-            self.log.warn(f"{where} mode {info.get('mode')!r}, trainer mode {self.p['mode']!r}")
-
     def stop_training(self, reason: str) -> None:
         """Log ``reason`` as an error and stop: no more updates, the node exits with an error."""
         if self.fatal is None:
             self.fatal = reason
             self.log.error(f"central_trainer: {reason}; stopping")
-
-    def on_episode(self, msg, world: str = "") -> None:
-        """An arena's episode event: a start admits that episode's records to its assembler
-        (with a key, only signed events count); the ends feed the metrics."""
-        try:
-            ev = tc.decode_episode_event(msg, self.key)
-        except tc.ContractError as e:
-            if self.key is not None and "unsigned" in str(e):
-                raise tc.ContractError(f"{e}; give arena_node the same {KEY_PARAM}") from None
-            raise
-        if ev["event"] == "start":
-            asm = self.asms[world]
-            for e, why in asm.announce(ev["episode"], self.listening_time()):
-                self.log_drop(e, why, world)
-        else:
-            self.recent.append(ev)
 
     def check_publishers(self) -> None:
         """Log when another node also publishes on /trainer/weights (agents would obey it
@@ -371,27 +233,16 @@ class CentralTrainer:
     def on_timer(self) -> None:
         if self.fatal is not None:
             return
-        now = self.listening_time()
-        for w, asm in self.asms.items():
-            episodes, drops = asm.poll(now)
-            for e, why in drops:
-                self.log_drop(e, why, w)
-            for ep in episodes:
-                ep.world = w
-                if self.dump_dir is not None:
-                    self.dump(ep)
-                self.batch.append(ep)
+        for ep in self.router.poll(self.listening_time()):
+            if self.dump_dir is not None:
+                self.dump(ep)
+            self.batch.append(ep)
         n, limit = int(self.p["batch_episodes"]), int(self.p["max_updates"])
         if len(self.batch) >= n and (limit <= 0 or self.state.counters.updates < limit):
             t0 = time.monotonic()
             used, self.batch = self.batch[:n], self.batch[n:]
             self.update(used)
             self.busy_s += time.monotonic() - t0
-
-    def log_drop(self, episode: int, why: str, world: str = "") -> None:
-        """Every dropped episode is logged once, with its reason and the counts so far."""
-        which = f"{world} episode" if world else "episode"
-        self.log.warn(f"dropped {which} {episode} ({why}); dropped so far: {self.dropped}")
 
     def listening_time(self) -> float:
         """The assembler's clock: monotonic time minus the time spent in updates, so records
@@ -421,7 +272,7 @@ class CentralTrainer:
 
     def update(self, episodes: list[Episode]) -> None:
         """One learner update on ``episodes``, then checkpoint, new weights and metrics."""
-        from ivrl_ros.learning.episodes import EpisodeStats, batch_from_episodes
+        from ivrl_ros.learning.episodes import assembled_update_metrics, batch_from_episodes
 
         t0 = time.perf_counter()
         b = batch_from_episodes(episodes)
@@ -431,63 +282,36 @@ class CentralTrainer:
         counters.add_update(b.env_steps, len(episodes))
         # what was acted more than max_policy_lag versions ago is now stale (counted like every drop)
         oldest = self.actor.version - self.max_lag
-        self.set_min_version(oldest)
+        self.router.set_min_version(oldest)
         keep = []
         for ep in self.batch:
             acted = int(ep.versions[ep.versions >= 0].min(initial=self.actor.version))
             if acted >= oldest:
                 keep.append(ep)
             else:
-                self.asms[ep.world].dropped["stale"] += 1
-                self.log_drop(
-                    ep.episode,
+                self.router.drop_stale(
+                    ep,
                     f"stale: acted with policy version {acted} < {oldest}, waiting for the update",
-                    ep.world,
                 )
         self.batch = keep
         if counters.updates % max(1, int(self.p["checkpoint_every"])) == 0:
             self.save()
         self.publish_weights()
-        stats = EpisodeStats.of_batch(
-            b,
-            [ep.battle_won for ep in episodes],
-            [ep.enemies_killed for ep in episodes],
-            allies_dead=[ep.allies_dead for ep in episodes],
-        ).summary(self.n, self.state.need_names)
+        router = self.router
         metrics = {
             "policy_version": self.actor.version,
             "updates": counters.updates,
             "episodes_used": counters.episodes,
             "env_steps": counters.env_steps,
-            "win_rate": stats["win_rate"],
-            "ext_return": stats["ext_return"],
-            "ep_len": stats["ep_len"],
-            "kills_per_unit": stats["kills_per_unit"],
-            "needs_w": {k: stats[f"w_{k}"] for k in self.state.need_names},
-            "arena_episodes": len(
-                self.recent
-            ),  # every episode the arena ended since the last update
-            "arena_win_rate": (
-                float(np.mean([bool(e.get("battle_won")) for e in self.recent]))
-                if self.recent
-                else None
+            **assembled_update_metrics(
+                b, episodes, self.actor.version, self.n, self.state.need_names, router.recent
             ),
-            "dropped": self.dropped,
-            "bad_input": self.bad_input,
-            "rejected_unannounced": sum(a.rejected["unannounced"] for a in self.asms.values()),
+            "dropped": router.dropped,
+            "bad_input": router.bad_input,
+            "rejected_unannounced": router.rejected_unannounced,
             "episodes_by_arena": {
                 w or "/": sum(ep.world == w for ep in episodes) for w in self.worlds
             },
-            "policy_lag": float(
-                np.mean(
-                    [
-                        self.actor.version
-                        - 1
-                        - int(ep.versions[ep.versions >= 0].min(initial=self.actor.version - 1))
-                        for ep in episodes
-                    ]
-                )
-            ),
             "update_seconds": dt,
             "time": time.time(),
             **{f"loss_{k}": v for k, v in losses.items()},
@@ -496,9 +320,9 @@ class CentralTrainer:
         self.log.info(
             f"update {counters.updates}: policy version {self.actor.version}, "
             f"win rate {metrics['win_rate']:.2f}, loss {losses.get('loss', 0):.3f}, "
-            f"dropped {self.dropped}"
+            f"dropped {router.dropped}"
         )
-        self.recent.clear()
+        router.recent.clear()
 
     def save(self) -> None:
         self.state.save(self.ckpt_path, source="central_trainer")
