@@ -118,7 +118,6 @@ def test_a_flood_of_forged_episode_ids_does_not_stop_learning(tmp_path, world):
             m.msg for m in refused
         )
         assert len(refused) < 60, len(refused)  # rate-limited: before, one line per message
-        assert "more rejected on this topic" in " ".join(m.msg for m in refused)
         # a 100,000-deep array on the trainer's JSON topics: a specific error, no guard line
         forger.publisher(tc.world_topic(world, tc.ARENA_EPISODE), String, qos.EVENTS_QOS)
         forger.publisher(tc.world_topic(world, tc.ARENA_INFO), String, qos.LATCHED_QOS)

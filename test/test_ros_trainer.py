@@ -54,6 +54,11 @@ class Rig:
     def version(self) -> int:
         return ckpt.blob_version(tc.decode_blob(self.weights[-1])) if self.weights else -1
 
+    def kill_trainers(self) -> None:
+        """SIGKILL every central_trainer of the rig, whichever test started it (any order)."""
+        for name in [n for n in self.nodes.procs if n.startswith("trainer")]:
+            self.nodes.kill(name)
+
     def start_trainer(self, name="trainer", *extra: str):
         self.nodes.start(
             name,
@@ -162,7 +167,7 @@ def test_bad_input_is_rejected_and_training_continues(rig):
 def test_killed_trainer_resumes_from_its_checkpoint(rig):
     p = rig.probe
     p.wait_for(lambda: rig.ck.exists(), 60, "a checkpoint")
-    rig.nodes.kill("trainer")  # SIGKILL: no chance to clean up
+    rig.kill_trainers()  # SIGKILL: no chance to clean up
     saved = ckpt.load_checkpoint(rig.ck)["policy_version"]
     n_logs = len(p.logs("central_trainer", None, "resumed"))
     rig.start_trainer("trainer2", "--resume")
@@ -172,7 +177,7 @@ def test_killed_trainer_resumes_from_its_checkpoint(rig):
 
 
 def test_warm_start_from_a_fast_trainer_checkpoint(rig):
-    rig.nodes.kill("trainer2")
+    rig.kill_trainers()
     warm = rig.tmp / "fast.pt"
     TrainingState(new_actor(SCENARIO, seed=9, version=40)).save(warm)
     rig.start_trainer("trainer3", "--ros-args", "-p", f"init_checkpoint:={warm}")
@@ -190,7 +195,7 @@ def test_central_trainer_resumes_a_fast_trainer_run(rig, tmp_path):
     from ivrl_ros.learning.config import build_train_config
     from ivrl_ros.learning.train import Trainer
 
-    rig.nodes.kill("trainer3")
+    rig.kill_trainers()
     cfg = build_train_config(
         None,
         "ivdac_mix",
