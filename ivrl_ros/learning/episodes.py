@@ -80,7 +80,7 @@ class Batch:
     def minibatches(self, k: int, by_length: bool = False) -> list[Batch]:
         """Split into B / k batches of ``k`` episodes in collection order, or grouped by length
         (shortest first: least padding, but every split then gets one kind of episode, e.g. all
-        the time-limit draws, which learns worse: docs/results/README.md "Speed")."""
+        the time-limit draws, which learns worse: studies/fast_setting/)."""
         B = len(self.mask)
         order = torch.argsort(self.mask.sum(1), stable=True) if by_length else torch.arange(B)
         return [self.select(order[i : i + k]) for i in range(0, B, k)]

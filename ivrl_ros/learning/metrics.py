@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import math
 import os
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -131,44 +130,3 @@ def plot_run(run_dir: str | Path, title: str = "") -> list[Path]:
         plt.close(fig)
         out.append(p)
     return out
-
-
-def plot_compare(
-    groups: dict[str, Sequence[str | Path]], out_path: str | Path, title: str, key: str = "win_rate"
-) -> Path:
-    """One line per algorithm: median over its runs' eval curves (band: min..max)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    fig, ax = plt.subplots(figsize=(6.5, 4))
-    for name, dirs in groups.items():
-        curves = []
-        for d in dirs:
-            rows = read_csv(Path(d) / "eval.csv")
-            if rows:
-                curves.append((np.array(_col(rows, "env_steps")), np.array(_col(rows, key))))
-        if not curves:
-            continue
-        grid = np.unique(np.concatenate([c[0] for c in curves]))
-        ys = np.stack([np.interp(grid, cx, cy, right=np.nan) for cx, cy in curves])
-        med = np.nanmedian(ys, 0)
-        (line,) = ax.plot(grid, med, label=f"{name} (n={len(curves)})")
-        ax.fill_between(
-            grid, np.nanmin(ys, 0), np.nanmax(ys, 0), color=line.get_color(), alpha=0.15
-        )
-    ax.set_xlabel("env steps")
-    ax.set_ylabel({"win_rate": "greedy win rate"}.get(key, key))
-    if key == "win_rate":
-        ax.set_ylim(-0.02, 1.02)
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title(title)
-    fig.tight_layout()
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_path, dpi=120)
-    plt.close(fig)
-    return out_path
