@@ -38,6 +38,9 @@ setup(
             "ivrl_record = ivrl_ros.nodes.recorder:main",
             "ivrl_replay = ivrl_ros.nodes.replay:main",
             "ivrl_arena_demo = sim.demo:main",
+            "obs_bridge = ivrl_ros.nodes.obs_bridge:main",
+            "standin_base = ivrl_ros.nodes.standin_base:main",
+            "standin_referee = ivrl_ros.nodes.standin_referee:main",
         ],
     },
 )

@@ -1,0 +1,155 @@
+"""A team without the arena: stand-in bases + referee + obs_bridge + one agent_node per robot (ONNX
+policy of a checkpoint trained in the arena in the test's tmp dir), free-running on wall time with
+command latency and odometry noise, play whole cooperative_mission episodes; the referee reports
+each result on /arena/episode."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Log
+from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
+
+import sim
+from ivrl_ros.learning.deploy.onnx_export import export_checkpoint
+from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import procs, qos
+from ivrl_ros.nodes.probe import Probe
+
+pytestmark = pytest.mark.timeout(420)
+SCENARIO = "cooperative_mission"
+REPO = Path(__file__).resolve().parents[1]
+INFO = sim.make_env(SCENARIO).get_env_info()
+NAMES, KINDS = INFO["agent_names"], INFO["agent_kinds"]
+SPEED = {"ugv": 2.0, "uav": 4.0}  # the scenario's top speeds: agent_node's cmd_vel magnitude
+EPISODES = 2
+SCALE = "4.0"  # robot time runs 4x the wall clock: an 80-step episode takes 10 s
+
+
+def _train_tiny(tmp: Path) -> Path:
+    """A few seconds of the fast trainer in the arena, exported to ONNX (what ivrl_export does)."""
+    out = subprocess.run(
+        [sys.executable, "-m", "ivrl_ros.learning.train", "--scenario", SCENARIO, "--seed", "1"]
+        + ["--set", "total_env_steps=160", "--set", "eval_every=160"]
+        + ["--set", "eval_episodes=1", "--set", "batch_episodes=2"],
+        cwd=tmp,
+        env=dict(os.environ, PYTHONPATH=str(REPO)),
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    run = tmp / "runs" / f"ivdac_mix_{SCENARIO}_s1"
+    export_checkpoint(run, tmp / "policy.onnx")
+    return tmp / "policy.onnx"
+
+
+@pytest.fixture(scope="module")
+def team(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("bridge_episode")
+    policy = _train_tiny(tmp)
+    domain = procs.unique_domain_id(os.getpid() + 67)
+    env = procs.ros_env(domain)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    nodes = procs.NodeGroup(env, tmp / "logs", cwd=str(REPO))
+    probe = Probe("bridge_episode_test", domain_id=domain)
+    probe.listen_rosout()
+    events = probe.listen(tc.ARENA_EPISODE, String, qos.EVENTS_QOS)
+    sensor = qos.step_qos("free")
+    for r in NAMES:
+        probe.listen(tc.robot_topic(r, tc.ODOM), Odometry, sensor)
+        probe.listen(tc.robot_topic(r, tc.OBS), Float32MultiArray, sensor)
+        probe.listen(tc.robot_topic(r, tc.ACTION), Int32MultiArray, sensor)
+    ros = "--ros-args"
+    scale = ["-p", f"time_scale:={SCALE}", "-p", f"scenario:={SCENARIO}"]
+    for r, kind in zip(NAMES, KINDS):
+        nodes.start(
+            f"agent_{r}",
+            "agent_node",
+            ros,
+            "-r",
+            f"__ns:=/{r}",
+            "-p",
+            "backend:=onnx",
+            "-p",
+            f"checkpoint:={policy}",
+            "-p",
+            "mode:=free",
+            "-p",
+            f"max_speed:={SPEED[kind]}",
+            "-p",
+            "seed:=5",
+        )
+    nodes.start(
+        "standin_base",
+        "standin_base",
+        ros,
+        *scale,
+        "-p",
+        "latency:=0.1",
+        "-p",
+        "pos_noise:=0.02",
+    )
+    nodes.start("obs_bridge", "obs_bridge", ros, *scale)
+    nodes.start(
+        "standin_referee",
+        "standin_referee",
+        ros,
+        *scale,
+        "-p",
+        f"episodes:={EPISODES}",
+        "-p",
+        "seed:=3",
+    )
+    try:
+        probe.wait_for(
+            lambda: sum(tc.decode_json(m, "ev")["event"] == "end" for m in events) >= EPISODES,
+            300,
+            f"{EPISODES} episodes scored by the referee",
+        )
+        yield nodes, probe, events
+    finally:
+        nodes.stop_all()
+        probe.close()
+
+
+def test_the_team_plays_whole_episodes_through_the_bridge_and_the_referee_scores_them(team):
+    nodes, probe, events = team
+    evs = [tc.decode_json(m, "ev") for m in events]
+    starts = [e for e in evs if e["event"] == "start"]
+    ends = [e for e in evs if e["event"] == "end"]
+    assert [e["episode"] for e in starts[:EPISODES]] == list(range(EPISODES))
+    assert [e["episode"] for e in ends] == list(range(EPISODES))
+    for e in ends:
+        assert 1 <= e["steps"] <= INFO["episode_limit"]
+        assert e["n_enemies"] == 4 and 0 <= e["enemies_killed"] <= 4
+        assert e["episode_limit"] == (not e["battle_won"] and e["steps"] == INFO["episode_limit"])
+        assert np.isfinite(e["return"]) and e["return"] >= 0
+    # the agents acted on the bridge's observations of each episode, and the bases moved
+    for r in NAMES:
+        obs = [
+            tc.decode_obs(m, INFO["obs_shape"], INFO["n_actions"])
+            for m in probe.received[f"/{r}/obs"]
+        ]
+        acts = [tc.decode_action(m) for m in probe.received[f"/{r}/action"]]
+        for ep, end in zip(range(EPISODES), ends):
+            steps = [o.step for o in obs if o.episode == ep]
+            assert steps == sorted(steps) and len(steps) >= 0.8 * end["steps"], (r, ep, len(steps))
+            assert any(a.episode == ep for a in acts), (r, ep)
+        xy = np.array(
+            [(m.pose.pose.position.x, m.pose.pose.position.y) for m in probe.received[f"/{r}/odom"]]
+        )
+        assert np.ptp(xy, axis=0).max() > 1.0, r  # it drove somewhere
+    for name in ["standin_referee", "standin_base", "obs_bridge"] + ["agent"]:
+        assert not probe.logs(name, Log.ERROR, "unexpected error"), name
+    assert "won" in nodes.log("standin_referee") or "rescued" in nodes.log("standin_referee")
+    assert not probe.logs("obs_bridge", Log.ERROR, "rejected"), [
+        m.msg for m in probe.logs("obs_bridge", Log.ERROR, "rejected")
+    ][:3]
