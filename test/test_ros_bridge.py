@@ -273,3 +273,50 @@ def test_parse_boxes_and_config_errors():
     assert parse_boxes("").shape == (0, 4)
     with pytest.raises(ValueError, match="obstacle '3 2 1 4' is not 'xmin ymin xmax ymax'"):
         parse_boxes("3 2 1 4")
+
+
+@pytest.mark.parametrize("executable", ["obs_bridge", "standin_base", "standin_referee"])
+def test_installed_executables_run_as_ros2_run_finds_them(executable):
+    import subprocess
+
+    from test_install_layout import ros2_run_path
+
+    done = subprocess.run(
+        [str(ros2_run_path("ivrl_ros", executable)), "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0 and "usage" in done.stdout.lower(), done.stderr
+
+
+@pytest.mark.parametrize("module", ["obs_bridge", "standin_base", "standin_referee"])
+def test_docs_parameter_tables_are_rendered_from_params(module):
+    import importlib
+
+    from ivrl_ros.nodes.cli import param_table
+
+    docs = (REPO / "docs" / "topics.md").read_text()
+    section = docs.split(f"\n### {module}\n", 1)[1].split("\n### ", 1)[0]
+    assert param_table(importlib.import_module(f"ivrl_ros.nodes.{module}").PARAMS) in section
+
+
+def test_a_procedural_world_with_its_obstacles_round_trips_to_the_arenas_observation():
+    from sim.bridge_world import MissionObserver, WorldState
+
+    env = sim.make_env("procedural_mission", seed=2)
+    policy = sim.heuristic_policy("procedural_mission")
+    for _ in range(12):
+        env.step(policy(env))
+    w = world_of(env)
+    assert w.known.any() and len(w.boxes)
+    msg = bc.encode_world(3.5, w.targets, w.known, w.rescued, env.station, 2.5, w.boxes)
+    ent = bc.decode_world(msg, 4)
+    assert ent.stamp == 3.5 and np.array_equal(ent.known, w.known)
+    np.testing.assert_allclose(ent.boxes, w.boxes, atol=1e-12)
+    got = WorldState(
+        w.pos, w.battery, w.alive, ent.targets, ent.known, ent.rescued, ent.station, ent.boxes
+    )
+    obs, avail = MissionObserver("procedural_mission").observe(got)
+    np.testing.assert_allclose(obs, env.get_obs(), rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(avail, env.get_avail_actions())

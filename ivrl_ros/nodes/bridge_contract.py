@@ -214,7 +214,7 @@ def decode_world(msg, n_targets: int) -> Entities:
             if not (s.x > 0 and s.y > 0):
                 raise ContractError(f"world entities: obstacle {m.id} of size {s.x} x {s.y}")
             boxes.append((p.x - s.x / 2, p.y - s.y / 2, p.x + s.x / 2, p.y + s.y / 2))
-    b = np.array(sorted(boxes), dtype=np.float64).reshape(-1, 4) if boxes else None
+    b = np.array(boxes, dtype=np.float64).reshape(-1, 4) if boxes else None
     t = msg.markers[0].header.stamp
     return Entities(stamp_seconds(t), targets, known, rescued, station, b)
 
