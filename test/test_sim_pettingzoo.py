@@ -12,10 +12,48 @@ from sim.render import save_gif, save_png
 pytestmark = pytest.mark.timeout(120)
 
 
+PROCEDURAL = [n for n in sim.SCENARIOS if n.startswith("procedural_")]
+
+
 @pytest.mark.parametrize("keep_dead", [False, True])
 @pytest.mark.parametrize("name", sim.SCENARIOS)
 def test_parallel_api(name, keep_dead):
     parallel_api_test(sim.parallel_env(name, seed=0, keep_dead_agents=keep_dead), num_cycles=150)
+
+
+def test_the_procedural_scenarios_are_covered():
+    assert {"procedural_melee", "procedural_long_range", "procedural_mission"} <= set(PROCEDURAL)
+
+
+@pytest.mark.parametrize("keep_dead", [False, True])
+@pytest.mark.parametrize("name", PROCEDURAL)
+def test_parallel_api_open_loop(name, keep_dead):
+    """The open-loop check's observations ([one-hot agent id, t / episode_limit]) behind the
+    same wrapper: the API holds and the space is the small one."""
+    pe = sim.parallel_env(name, seed=0, keep_dead_agents=keep_dead, open_loop=True)
+    n = len(pe.possible_agents)
+    assert pe.observation_space(pe.possible_agents[0]).shape == (n + 1,)
+    parallel_api_test(pe, num_cycles=150)
+
+
+@pytest.mark.parametrize("name", PROCEDURAL)
+def test_procedural_observations_lie_in_the_space_before_the_clip(name):
+    """The wrapper clips into Box(-1, 1); the arena's own features must already lie there, or
+    the clip would hide a feature out of its range (over many drawn layouts and deaths)."""
+    env = sim.make_env(name, seed=0)
+    rng = np.random.default_rng(0)
+    seen = 0
+    for ep in range(8):
+        env.reset(seed=ep)
+        done = False
+        while not done:
+            obs, state = env.get_obs(), env.get_state()
+            assert np.abs(obs).max() <= 1.0 and np.abs(state).max() <= 1.0, (ep, env.t)
+            seen += 1
+            av = env.get_avail_actions()
+            acts = [int(rng.choice(np.flatnonzero(row))) for row in av]
+            _, done, _ = env.step(np.array(acts))
+    assert seen > 100
 
 
 INFO_KEYS = {"action_mask", "utilities", "battle_won", "enemies_killed"}

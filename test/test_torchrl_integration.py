@@ -13,7 +13,10 @@ import torch
 pytest.importorskip(
     "torchrl", reason="TorchRL is an optional extra: pip install -r examples/requirements.txt"
 )
-from torchrl.envs.utils import check_env_specs
+from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+from torchrl.envs.utils import MarlGroupMapType, check_env_specs
+
+import sim
 
 pytestmark = pytest.mark.timeout(300)
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "torchrl_mappo.py"
@@ -41,6 +44,31 @@ def test_pettingzoo_wrapper_specs_and_rollout_with_deaths(example):
     starts = [0] + [e + 1 for e in ends[:-1]]
     played_on = [bool((dead[s:e].any(-1)).any()) for s, e in zip(starts, ends)]
     assert len(ends) > 20 and sum(played_on) > 0.5 * len(ends), (len(ends), sum(played_on))
+
+
+@pytest.mark.parametrize("open_loop", [False, True])
+@pytest.mark.parametrize("name", [n for n in sim.SCENARIOS if n.startswith("procedural_")])
+def test_procedural_scenarios_pass_check_env_specs(name, open_loop):
+    """Each procedural scenario (and its open-loop check) behind the example's wrapper settings:
+    specs hold and a rollout over several drawn episodes keeps every robot's shape."""
+    kw = {"open_loop": True} if open_loop else {}
+    pz = sim.parallel_env(name, seed=0, keep_dead_agents=True, **kw)
+    n = len(pz.possible_agents)
+    env = PettingZooWrapper(
+        env=pz,
+        group_map=MarlGroupMapType.ALL_IN_ONE_GROUP,
+        return_state=True,
+        use_mask=True,
+        categorical_actions=True,
+        done_on_any=False,
+        seed=0,
+    )
+    check_env_specs(env)
+    obs_dim = n + 1 if open_loop else sim.make_env(name).get_env_info()["obs_shape"]
+    with torch.no_grad():
+        td = env.rollout(300, break_when_any_done=False)
+    assert td["agents", "observation"].shape == (300, n, obs_dim)
+    assert td["next", "done"].sum() >= 3, "several episodes (layouts) drawn"
 
 
 @pytest.mark.slow
