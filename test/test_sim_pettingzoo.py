@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
 import sim
 from sim.render import save_gif, save_png
+from sim.robots import UAV, UGV
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -153,3 +157,56 @@ def test_render(name, tmp_path):
     save_png(f, tmp_path / "f.png")
     save_gif(frames, tmp_path / "a.gif")
     assert (tmp_path / "f.png").stat().st_size > 100 and (tmp_path / "a.gif").stat().st_size > 100
+
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "topics.md"
+
+
+def documented_obs_sizes() -> dict[str, tuple[int, int, int]]:
+    """docs/topics.md's obs size table: scenario -> (robots, sum of the sections, total)."""
+    rows = re.findall(
+        r"^\| `(\w+)` \| (\d+) \| [^|]+ \| ([\d +]+) = (\d+) \|$", DOCS.read_text(), re.M
+    )
+    return {n: (int(a), sum(int(x) for x in parts.split("+")), int(t)) for n, a, parts, t in rows}
+
+
+def test_the_documented_obs_sizes_are_the_scenarios():
+    sizes = documented_obs_sizes()
+    assert set(sizes) == set(sim.SCENARIOS)
+    for name, (robots, sections, total) in sizes.items():
+        info = sim.make_env(name).get_env_info()
+        assert sections == total == info["obs_shape"] and robots == info["n_agents"], name
+
+
+def test_procedural_melee_obs_holds_what_docs_topics_says():
+    """Own block, enemy slots (visible ones: type one-hot, health, offsets; absent bodies of the
+    pool: zeros) at the documented offsets, over several drawn episodes."""
+    env = sim.make_env("procedural_melee", seed=0)
+    A = env.n_agents
+    k = env.n_bodies - A
+    own_at = 4 + 8 * k + 7 * (A - 1)
+    kinds = env.units.kind
+    seen_enemy = absent_slot = 0
+    for ep in range(10):
+        env.reset(seed=ep)
+        obs = env.get_obs()
+        for i in range(A):
+            o = obs[i]
+            own = o[own_at:]
+            assert own[0] == pytest.approx(1.0) and own[3] == 1.0  # full health; battery 1
+            assert own[1] == pytest.approx(env.pos[i, 0] / env.arena.width, abs=1e-5)
+            assert own[2] == pytest.approx(env.pos[i, 1] / env.arena.height, abs=1e-5)
+            assert own[4:].tolist() == [kinds[i] == UGV, kinds[i] == UAV]
+            for j in range(k):
+                slot, body = o[4 + 8 * j : 12 + 8 * j], A + j
+                if not env._alive[body]:  # not drawn this episode
+                    assert not slot.any()
+                    absent_slot += 1
+                elif slot[0] == 1.0:
+                    seen_enemy += 1
+                    assert slot[6:].tolist() == [kinds[body] == UGV, kinds[body] == UAV]
+                    assert slot[5] == pytest.approx(1.0) and 0 < slot[2] <= 1.0
+                    sight = env.units.sight[i]
+                    dx, dy = (env.pos[body] - env.pos[i]) / sight
+                    assert slot[3:5] == pytest.approx([dx, dy], abs=1e-5)
+    assert seen_enemy > 0 and absent_slot > 0
