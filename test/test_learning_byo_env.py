@@ -178,3 +178,24 @@ def test_example_env_is_learned_by_vdac_and_ivdac(tmp_path, algo):
     # measured, seed 0, 20k env steps: vdac_mix 0.875, ivdac_mix 1.0 greedy (random play ~0.06)
     ev = Trainer(cfg_for(tmp_path, algo, 20_000)).train()["final_eval"]
     assert ev["win_rate"] >= 0.5, ev
+
+
+def test_open_loop_override_wraps_a_users_env():
+    """``env_overrides.open_loop`` is the open-loop check on any env: the factory never sees the
+    key and every observation is [one-hot id, t / limit]."""
+    env = envs.make_env(EXAMPLE, 0, {"open_loop": True})
+    info = env.get_env_info()
+    n, limit = info["n_agents"], info["episode_limit"]
+    assert info["obs_shape"] == n + 1
+    env.reset()
+    env.step([0] * n)
+    obs = np.asarray(env.get_obs())
+    assert obs.shape == (n, n + 1)
+    np.testing.assert_allclose(obs[:, :n], np.eye(n))
+    np.testing.assert_allclose(obs[:, n], 1.0 / limit, rtol=1e-6)
+
+
+@pytest.mark.slow
+def test_open_loop_run_on_a_users_env(tmp_path):
+    summary = Trainer(cfg_for(tmp_path, "vdac_mix", 300, "env_overrides.open_loop=true")).train()
+    assert summary["env_steps"] >= 300

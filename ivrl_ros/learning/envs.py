@@ -166,11 +166,14 @@ class ContractEnv:
 
 def make_env(scenario: str, seed: int, overrides: Mapping[str, Any] | None = None):
     """The env of a run: ``sim.make_env`` for a project scenario, else the factory's env wrapped
-    in :class:`ContractEnv`."""
+    in :class:`ContractEnv` (and in ``sim.OpenLoopEnv`` with the override ``open_loop: true``,
+    which the factory never sees: the open-loop check works on any env)."""
     overrides = dict(overrides or {})
     if not is_factory_spec(scenario):
         return sim.make_env(scenario, seed=int(seed), **overrides)
-    return ContractEnv(load_factory(scenario)(seed=int(seed), **overrides), scenario)
+    open_loop = bool(overrides.pop("open_loop", False))
+    env = ContractEnv(load_factory(scenario)(seed=int(seed), **overrides), scenario)
+    return sim.OpenLoopEnv(env) if open_loop else env
 
 
 def require_utilities(env_info: Mapping[str, Any], algo_name: str, needs: str) -> None:
