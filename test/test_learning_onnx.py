@@ -180,6 +180,12 @@ def test_onnx_policy_refuses_models_it_cannot_act_with():
         bad.policy.nets[0].head.bias.fill_(float("nan"))
     with pytest.raises(OnnxModelError, match="non-finite logits"):
         OnnxPolicy(export_actor(bad))
+    # a damaged byte in the metadata string: ONNX Runtime loads the model, its strings are no
+    # UTF-8 (found by the agent's ONNX fuzz test; before, an unexpected UnicodeDecodeError)
+    damaged = bytearray(export_actor(_actor("ivdac_mix")))
+    damaged[damaged.rfind(b'"policy_version"') + 1] = 0xFF
+    with pytest.raises(OnnxModelError, match="metadata unusable .*utf-8"):
+        OnnxPolicy(bytes(damaged))
 
 
 def test_ivrl_export_writes_a_model_the_onnx_backend_loads(tmp_path, capsys):

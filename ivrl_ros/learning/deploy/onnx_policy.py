@@ -55,7 +55,10 @@ class OnnxPolicy:
             raise OnnxModelError(
                 f"ONNX model not loadable ({type(e).__name__}: {str(e)[:200]})"
             ) from None
-        meta = self.session.get_modelmeta().custom_metadata_map.get(META_KEY)
+        try:
+            meta = self.session.get_modelmeta().custom_metadata_map.get(META_KEY)
+        except UnicodeDecodeError as e:  # a damaged model's metadata strings
+            raise OnnxModelError(f"ONNX model metadata unusable ({e})") from None
         if meta is None:
             raise OnnxModelError(
                 f"ONNX model has no {META_KEY!r} metadata (not made by "
