@@ -42,6 +42,7 @@ class ScriptedTeam:
         self.silent: set[str] = set()
         self.rng = np.random.default_rng(seed)
         self.last_obs: dict = {}
+        self.alive: dict[tuple[str, int, int], bool] = {}  # (robot, episode, step): could act
         self.answers: dict = {}
         self.version = 0
         self.needs = needs
@@ -57,6 +58,9 @@ class ScriptedTeam:
 
         def on_obs(msg, robot=robot):
             rec = tc.decode_obs(msg, self.d, self.A)
+            if len(self.alive) > 100_000:
+                self.alive.clear()
+            self.alive[(robot, rec.episode, rec.step)] = bool(rec.avail[1:].any()) and not rec.final
             if self.ahead(rec.episode):
                 return
             prev = self.last_obs.get(robot)

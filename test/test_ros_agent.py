@@ -44,6 +44,14 @@ class Rig:
         )
         self.spec_pub = self.probe.publisher(tc.TRAINER_ACTOR_SPEC, String, qos.LATCHED_QOS)
         self.robots = {}
+        self.version = 0  # the policy version ROBOT acts with (set by the fixture, swap_to)
+        self._last_version = 100  # above every checkpoint's version
+
+    def next_version(self) -> int:
+        """A policy version above every one this rig has handed out: tests that publish
+        weights take fresh ones, so none depends on which test ran before."""
+        self._last_version += 1
+        return self._last_version
 
     def add_robot(
         self, robot: str, *params: str, params_file: Path | None = None, wait: bool = True
@@ -96,17 +104,35 @@ class Rig:
         assert (a.episode, a.step) == (e, t) and (w.episode, w.step) == (e, t)
         return a, w, topic(tc.CMD_VEL)[n0], avail
 
-    def expect_error(self, contains: str, node: str, timeout=10.0) -> Log:
-        self.probe.wait_for(
-            lambda: self.probe.logs(node, Log.ERROR, contains),
-            timeout,
-            f"error '{contains}' from {node}",
-        )
-        return self.probe.logs(node, Log.ERROR, contains)[-1]
+    def log_mark(self) -> int:
+        """A mark in the recorded log: :meth:`expect_error` ``since`` it sees only later lines."""
+        return len(self.probe.rosout)
+
+    def expect_error(self, contains: str, node: str, timeout=10.0, since: int = 0) -> Log:
+        """Wait for an error line of ``node`` containing ``contains`` (logged after ``since``)."""
+
+        def found():
+            later = {id(m) for m in self.probe.rosout[since:]}
+            return [m for m in self.probe.logs(node, Log.ERROR, contains) if id(m) in later]
+
+        self.probe.wait_for(found, timeout, f"error '{contains}' from {node}")
+        return found()[-1]
 
     def publish_weights(self, actor) -> None:
         self.spec_pub.publish(tc.encode_json(actor_spec(actor)))
         self.weights_pub.publish(tc.encode_blob(actor.weights_blob(), actor.version))
+
+    def swap_to(self, actor) -> None:
+        """Publish ``actor`` (newer than ROBOT's policy) and wait until ROBOT acts with it."""
+        self.publish_weights(actor)
+        self.probe.wait_for(
+            lambda: self.probe.logs(
+                "agent", None, f"{ROBOT}: hot-swapped to policy version {actor.version}"
+            ),
+            20,
+            f"{ROBOT}'s hot swap to version {actor.version}",
+        )
+        self.version = actor.version
 
     def close(self):
         self.nodes.stop_all()
@@ -121,16 +147,19 @@ def rig(tmp_path_factory):
     TrainingState(new_actor(SCENARIO, version=2)).save(ck)
     try:
         r.add_robot(ROBOT, f"checkpoint:={ck}", "seed:=0")
+        r.version = 2
         yield r
     finally:
         r.close()
 
 
 def test_obs_gives_action_in_mask_needs_on_simplex_and_matching_twist(rig):
+    assert rig.probe.logs("agent", None, f"{ROBOT}: policy version 2 from checkpoint")
     for k in range(6):
         a, w, twist, avail = rig.act(new_episode=(k == 3))
         assert avail[a.action] == 1, f"action {a.action} not in mask {avail}"
-        assert a.policy_version == 2 and w.extra == 2
+        # the checkpoint's version 2, or the last one a test swapped in
+        assert a.policy_version == rig.version and w.extra == rig.version
         assert w.values.shape == (rig.K,) and np.all(w.values >= 0)
         assert abs(float(w.values.sum()) - 1.0) < 1e-5
         d = sim.move_direction(a.action)
@@ -159,9 +188,9 @@ def _bad_obs(rig, kind):
 def test_bad_observation_is_logged_not_answered_and_node_keeps_acting(rig, kind):
     rig.act()
     msg, error = _bad_obs(rig, kind)
-    n0 = len(rig.actions())
+    n0, mark = len(rig.actions()), rig.log_mark()
     rig.send(msg)
-    rig.expect_error(error, "agent")
+    rig.expect_error(error, "agent", since=mark)
     rig.probe.spin(0.2)  # anything the bad message caused would have arrived by now
     assert len(rig.actions()) == n0
     rig.act()
@@ -185,13 +214,11 @@ def test_fuzzed_observations_never_break_the_node(rig, data):
 
 
 def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
-    new = new_actor(SCENARIO, seed=1, version=5)
-    rig.publish_weights(new)
-    rig.probe.wait_for(
-        lambda: rig.probe.logs("agent", None, "hot-swapped to policy version 5"), 20, "hot swap"
-    )
+    v_old, v = rig.next_version(), rig.next_version()
+    new = new_actor(SCENARIO, seed=1, version=v)
+    rig.swap_to(new)
     a, w, _, _ = rig.act()
-    assert a.policy_version == 5 and w.extra == 5
+    assert a.policy_version == v and w.extra == v
 
     good = new.weights_blob()
     bad = {
@@ -200,36 +227,45 @@ def test_weights_hot_swap_is_used_and_bad_blobs_are_rejected(rig):
         "wrong magic": b"NOTABLOB" + good[8:],
         "weight blob format 1": good[:8] + (1).to_bytes(2, "big") + good[10:],
         "does not fit this actor": new_actor(
-            "homogeneous_long_range", seed=0, version=9
+            "homogeneous_long_range", seed=0, version=rig.next_version()
         ).weights_blob(),
     }
     for error, blob in bad.items():
+        mark = rig.log_mark()
         rig.weights_pub.publish(tc.encode_blob(blob, 9))
-        log = rig.expect_error(error, "agent")
+        log = rig.expect_error(error, "agent", since=mark)
         assert "rejected weight blob" in log.msg
         a, _, _, _ = rig.act()
-        assert a.policy_version == 5  # still the last good weights
-    older = new_actor(SCENARIO, seed=2, version=3)
-    rig.weights_pub.publish(tc.encode_blob(older.weights_blob(), 3))
+        assert a.policy_version == v  # still the last good weights
+    older = new_actor(SCENARIO, seed=2, version=v_old)
+    rig.weights_pub.publish(tc.encode_blob(older.weights_blob(), v_old))
     rig.probe.wait_for(
         lambda: rig.probe.logs(
-            "agent", Log.WARN, "ignoring weights version 3, older than the current 5"
+            "agent",
+            Log.WARN,
+            f"{ROBOT}: ignoring weights version {v_old}, older than the current {v}",
         ),
         10,
         "older blob",
     )
-    assert rig.act()[0].policy_version == 5
+    assert rig.act()[0].policy_version == v
     rig.publish_weights(new)  # leave a good latched blob behind
 
 
 def test_late_agent_receives_latched_weights(rig):
-    latest = new_actor(SCENARIO, seed=3, version=7)
-    rig.publish_weights(latest)
+    latest = new_actor(SCENARIO, seed=3, version=rig.next_version())
+    rig.swap_to(latest)
     rig.add_robot("uav_3")  # no checkpoint: builds from the latched spec + blob
-    log = rig.probe.logs("agent", None, "uav_3: policy version 7 from /trainer/weights")
-    assert log, [m.msg for m in rig.probe.rosout if "uav_3" in m.msg]
+    # its log line comes over /rosout on its own path: wait for it
+    rig.probe.wait_for(
+        lambda: rig.probe.logs(
+            "agent", None, f"uav_3: policy version {latest.version} from /trainer/weights"
+        ),
+        30,
+        "uav_3's log of the latched weights",
+    )
     a, _, _, _ = rig.act(robot="uav_3")
-    assert a.policy_version == 7
+    assert a.policy_version == latest.version
 
 
 def test_spec_for_an_env_without_this_robot_is_logged_and_policies_are_kept(rig):
@@ -240,7 +276,7 @@ def test_spec_for_an_env_without_this_robot_is_logged_and_policies_are_kept(rig)
     errors = lambda text: rig.probe.logs("agent", Log.ERROR, text)
     n_misfit = len(errors("does not fit this actor"))
     rig.publish_weights(
-        new_actor("homogeneous_long_range", seed=0, version=acting + 10)
+        new_actor("homogeneous_long_range", seed=0, version=rig.next_version())
     )  # ugv_0..2
     rig.add_robot("uav_4", wait=False)
     rig.probe.wait_for(lambda: errors("uav_4: rejected actor spec"), 90, "uav_4 rejecting the spec")
@@ -253,21 +289,16 @@ def test_spec_for_an_env_without_this_robot_is_logged_and_policies_are_kept(rig)
     assert rig.act()[0].policy_version == acting  # still the last good weights
     assert rig.nodes.procs["uav_4"].poll() is None, rig.nodes.log("uav_4")
 
-    good = new_actor(SCENARIO, seed=5, version=acting + 20)
-    rig.publish_weights(good)
+    good = new_actor(SCENARIO, seed=5, version=rig.next_version())
+    rig.swap_to(good)
     rig.probe.wait_subscribed(tc.robot_topic("uav_4", tc.OBS), 1, 60)
     assert rig.act(robot="uav_4")[0].policy_version == good.version
-    rig.probe.wait_for(
-        lambda: rig.probe.logs("agent", None, f"hot-swapped to policy version {good.version}"),
-        20,
-        "hot swap",
-    )
     assert rig.act()[0].policy_version == good.version
 
 
 def test_parameters_from_a_params_file(rig, tmp_path):
     ck = tmp_path / "greedy.pt"
-    # a version above every blob the rig has latched, so that ugv_2 keeps its checkpoint's policy
+    # a version above every blob the rig hands out, so that ugv_2 keeps its checkpoint's policy
     TrainingState(new_actor(SCENARIO, seed=4, version=10_000)).save(ck)
     text = (REPO / "config" / "nodes" / "agent.yaml").read_text()
     text = text.replace('checkpoint: ""', f'checkpoint: "{ck}"').replace(

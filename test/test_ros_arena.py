@@ -76,6 +76,11 @@ def rig(tmp_path_factory):
     )
     try:
         probe.wait_for(lambda: len(steps) > 0, 60, "the first step")
+        probe.wait_for(
+            lambda: probe.logs("arena", Log.ERROR, "missing robots after 4s"), 30, "missing log"
+        )
+        team.join(NAMES[-1])  # every test finds the whole team answering
+        settle(probe, steps)
         yield nodes, probe, team, steps
     finally:
         nodes.stop_all()
@@ -86,27 +91,38 @@ def _steps(steps, since=0):
     return [tc.decode_step(m, N) for m in steps[since:]]
 
 
+def settle(probe: Probe, steps: list) -> int:
+    """Wait for a step that every robot answered; return the count of steps so far. Between
+    tests nobody spins the scripted team, so the arena's first steps after a pause fall back."""
+    n = len(steps)
+    probe.wait_for(
+        lambda: any(not r.fallback.any() for r in _steps(steps, n)), 30, "a step all answered"
+    )
+    return len(steps)
+
+
 def test_missing_robot_is_logged_then_joins(rig):
+    """The rig starts the arena with the last robot absent and lets it join after the arena's
+    "missing robots" error; the arena's first steps record what happened meanwhile."""
     nodes, probe, team, steps = rig
     late = NAMES[-1]
     log = probe.logs("arena", Log.ERROR, "missing robots after 4s")
     assert log and late in log[-1].msg
     recs = _steps(steps)
     assert recs[0].fallback[-1] and not recs[0].fallback[:-1].any()
-    team.join(late)
-    n0 = len(steps)
-    probe.wait_for(
-        lambda: any(not r.fallback.any() for r in _steps(steps, n0)), 30, f"{late} answering"
-    )
+    n0 = settle(probe, steps)
+    probe.wait_for(lambda: len(steps) >= n0 + 5, 30, "steps after the join")
+    assert not any(r.fallback[-1] for r in _steps(steps, n0))  # the late robot answers
 
 
 def test_lockstep_steps_advance_with_every_agent(rig):
     nodes, probe, team, steps = rig
-    n0 = len(steps)
+    n0 = settle(probe, steps)
     probe.wait_for(lambda: len(steps) >= n0 + 40, 60, "40 lockstep steps")
     recs = _steps(steps, n0)
     clean = [r for r in recs if not r.fallback.any()]
-    assert len(clean) >= len(recs) - 1  # the first may still wait for the late joiner
+    fell_back = [(r.step, np.flatnonzero(r.fallback).tolist()) for r in recs if r.fallback.any()]
+    assert len(clean) >= len(recs) - 1, fell_back  # the first may have opened before the probe spun
     keys = [(r.episode, r.step) for r in recs]
     assert keys == sorted(keys) and len(set(keys)) == len(keys)
     info = tc.decode_json(probe.received[tc.ARENA_INFO][-1], "info")
@@ -128,8 +144,10 @@ def test_lockstep_steps_advance_with_every_agent(rig):
 
 def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(rig):
     nodes, probe, team, steps = rig
+    timed_out = "timed out after 0.300s waiting for ugv_1"  # /rosout may lag /arena/step
+    n0 = settle(probe, steps)
+    n_log = len(probe.logs("arena", Log.ERROR, timed_out))
     team.silent.add("ugv_1")
-    n0 = len(steps)
     try:
         probe.wait_for(
             lambda: sum(r.fallback[1] for r in _steps(steps, n0)) >= 3,
@@ -138,11 +156,12 @@ def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(
         )
     finally:
         team.silent.clear()
-    timed_out = "timed out after 0.300s waiting for ugv_1"  # /rosout may lag /arena/step
     probe.wait_for(
-        lambda: len(probe.logs("arena", Log.ERROR, timed_out)) >= 3, 30, "three time-out logs"
+        lambda: len(probe.logs("arena", Log.ERROR, timed_out)) >= n_log + 3,
+        30,
+        "three time-out logs",
     )
-    logs = probe.logs("arena", Log.ERROR, timed_out)
+    logs = probe.logs("arena", Log.ERROR, timed_out)[n_log:]
     assert "fallback action stop" in logs[-1].msg
     counts = [int(m.msg.split("(")[-1].split()[0]) for m in logs]
     assert counts == sorted(counts) and counts[-1] > counts[0]
@@ -166,6 +185,7 @@ def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(
 )
 def test_bad_action_is_rejected_with_specific_error(rig, bad, error):
     nodes, probe, team, steps = rig
+    settle(probe, steps)
     robot = next(r for r in NAMES if team.last_obs[r].avail[1:].any())  # a live robot
     team.silent.add(robot)  # hold the step open: the arena waits for this robot
     try:
@@ -189,6 +209,7 @@ def test_bad_action_is_rejected_with_specific_error(rig, bad, error):
 
 def test_action_for_a_dead_robot_is_rejected(rig):
     nodes, probe, team, steps = rig
+    settle(probe, steps)
     dead = lambda: [
         r
         for r in NAMES
@@ -218,9 +239,9 @@ def test_action_for_a_dead_robot_is_rejected(rig):
         team.silent.clear()
 
 
-def test_free_running_mode_steps_at_its_control_rate(rig, tmp_path):
-    nodes, probe, team, steps = rig
-    nodes.stop_all()  # the lockstep arena leaves the graph
+def test_free_running_mode_steps_at_its_control_rate(tmp_path):
+    """An arena of its own on another domain (the module's lockstep arena, if up, idles: its
+    scripted team answers only while a test spins its probe)."""
     nodes2, probe2 = make_rig(tmp_path, 57)
     try:
         team2 = FakeTeam(probe2, mode="free")

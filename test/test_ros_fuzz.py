@@ -122,6 +122,7 @@ def agent_still_right(rig, n_logs_before: int, answered_or_logged=True):
     a, w, _, avail = rig.act(timeout=30)
     assert avail[a.action] == 1 and abs(float(w.values.sum()) - 1) < 1e-4
     assert not rig.probe.logs("agent", Log.ERROR, UNEXPECTED)
+    assert rss_mb(rig.nodes.procs["ugv_0"].pid) < rig.rss0 + RSS_GROWTH_MB
 
 
 def agent_logged_since(rig, n0):
@@ -288,6 +289,7 @@ def test_arena_actions(arena, robot, values):
     probe.wait_for(lambda: len(steps) > n0, 30, "the arena stepping on")
     assert nodes.procs["arena"].poll() is None, nodes.log("arena")[-3000:]
     assert not probe.logs("arena", Log.ERROR, UNEXPECTED)
+    assert rss_mb(nodes.procs["arena"].pid) < nodes.rss0 + RSS_GROWTH_MB
     # a refused action is logged (a fuzzed action that happens to fit the open step is taken)
     e = tc.decode_step(steps[-1], N).episode
     fits = len(values) == 4 and values[0] == e
@@ -393,6 +395,7 @@ def test_trainer_forged_episode_ids(trainer, e, robot):
     probe.spin(0.05)
     assert nodes.procs["trainer"].poll() is None, nodes.log("trainer")[-3000:]
     assert not probe.logs("central_trainer", Log.ERROR, UNEXPECTED)
+    assert rss_mb(nodes.procs["trainer"].pid) < nodes.rss0 + RSS_GROWTH_MB
 
 
 @FUZZ
@@ -411,13 +414,31 @@ def test_trainer_per_step_topics(trainer, data):
     probe.spin(0.05)
     assert nodes.procs["trainer"].poll() is None, nodes.log("trainer")[-3000:]
     assert not probe.logs("central_trainer", Log.ERROR, UNEXPECTED)
+    assert rss_mb(nodes.procs["trainer"].pid) < nodes.rss0 + RSS_GROWTH_MB
 
 
 def test_trainer_still_assembles_a_valid_episode_and_memory_is_bounded(trainer):
-    """After the fuzzing, one valid episode sent record by record is assembled exactly."""
+    """After hostile records (these, and the fuzzing if it ran before), one valid episode sent
+    record by record is assembled exactly."""
     from test_ros_contract import _play
 
     nodes, probe, dump = trainer
+    mark = len(probe.rosout)
+
+    def each_topic_refused() -> bool:
+        """Send a record a field short on each per-step topic not yet refused in a log line
+        since ``mark`` (the trainer logs a topic's rejections at most once a second)."""
+        lines = [m.msg for m in probe.rosout[mark:] if m.level >= Log.ERROR]
+        left = [
+            (kind, n)
+            for kind, n in PER_STEP
+            if not any(f"rejected message on {_topic(kind, 0)}:" in m for m in lines)
+        ]
+        for kind, n in left:
+            probe.publish(_topic(kind, 0), f32_msg([0.0] * (n - 1)))
+        return not left
+
+    probe.wait_for(each_topic_refused, 30, "a refusal on each per-step topic")
     _, recs, truth = _play(seed=1)
     e = 12_000_000
     probe.publish(tc.ARENA_EPISODE, tc.encode_json({"event": "start", "episode": e}))
@@ -447,7 +468,6 @@ def test_trainer_still_assembles_a_valid_episode_and_memory_is_bounded(trainer):
     with np.load(path) as z:
         np.testing.assert_array_equal(z["actions"], np.stack(truth["actions"]))
         np.testing.assert_array_equal(z["obs"], np.stack(truth["obs"]))
-    assert probe.logs("central_trainer", Log.ERROR, "rejected message on")  # fuzz was refused
     rss = rss_mb(nodes.procs["trainer"].pid)
     print(f"trainer RSS {nodes.rss0:.0f} -> {rss:.0f} MB")
     assert rss < nodes.rss0 + RSS_GROWTH_MB

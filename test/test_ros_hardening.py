@@ -75,22 +75,23 @@ def start_event(rig, e):
 @pytest.mark.parametrize("x", [3.4e38, -3.0e38, 2e6])
 def test_1_huge_finite_observation_is_rejected_and_the_agent_keeps_acting(rig, x):
     rig.act()
-    n0 = len(rig.actions())
+    n0, mark = len(rig.actions()), rig.log_mark()
     rig.send(obs_msg(rig, rig.episode, rig.step + 1, x))
-    rig.expect_error("values beyond +-1e+06 at indices [5]", "agent")
+    rig.expect_error("values beyond +-1e+06 at indices [5]", "agent", since=mark)
     rig.probe.spin(0.2)
     assert len(rig.actions()) == n0  # nothing published for it
     assert_alive_and_acting(rig)
 
 
 def test_1_blob_with_huge_weights_is_rejected(rig):
-    a = new_actor(SCENARIO, seed=1, version=50)
+    before = assert_alive_and_acting(rig).policy_version
+    a = new_actor(SCENARIO, seed=1, version=before + 1)  # newer: refused for its values
     a.load_state_dict(
         {k: v * 1e30 if v.is_floating_point() else v for k, v in a.state_dict().items()}
     )
-    before = assert_alive_and_acting(rig).policy_version
-    rig.weights_pub.publish(tc.encode_blob(a.weights_blob(KEY), 50))
-    rig.expect_error("values beyond +-10000", "agent")
+    mark = rig.log_mark()
+    rig.weights_pub.publish(tc.encode_blob(a.weights_blob(KEY), before + 1))
+    rig.expect_error("values beyond +-10000", "agent", since=mark)
     assert assert_alive_and_acting(rig).policy_version == before
 
 
@@ -219,12 +220,14 @@ def test_5_oversized_blobs_are_refused_and_memory_stays_bounded(rig):
 def test_7_keyed_agent_takes_only_blobs_signed_with_its_key(rig):
     v = assert_alive_and_acting(rig, KEYED).policy_version
     unsigned = new_actor(SCENARIO, seed=3, version=v + 100)
+    mark = rig.log_mark()
     rig.publish_weights(unsigned)
-    rig.expect_error(f"{KEYED}: rejected weight blob", "agent")
-    assert rig.probe.logs("agent", Log.ERROR, "unsigned weight blob")
+    line = rig.expect_error(f"{KEYED}: rejected weight blob", "agent", since=mark)
+    assert "unsigned weight blob" in line.msg, line.msg
     wrong = new_actor(SCENARIO, seed=3, version=v + 101)
+    mark = rig.log_mark()
     rig.weights_pub.publish(tc.encode_blob(wrong.weights_blob(b"w" * 32), v + 101))
-    rig.expect_error("signature mismatch (HMAC-SHA256", "agent")
+    rig.expect_error("signature mismatch (HMAC-SHA256", "agent", since=mark)
     assert assert_alive_and_acting(rig, KEYED).policy_version == v
     signed = new_actor(SCENARIO, seed=3, version=v + 102)
     rig.weights_pub.publish(tc.encode_blob(signed.weights_blob(KEY), v + 102))
@@ -239,15 +242,21 @@ def test_7_keyed_agent_takes_only_blobs_signed_with_its_key(rig):
 def test_7_second_weights_publisher_is_logged(rig):
     extra = rig.probe.node.create_publisher(UInt8MultiArray, tc.TRAINER_WEIGHTS, qos.LATCHED_QOS)
     try:
+        said = lambda robot, text: [
+            m
+            for m in rig.probe.logs(
+                "agent", Log.ERROR, f"{robot}: 2 publishers on /trainer/weights"
+            )
+            if text in m.msg
+        ]
         rig.probe.wait_for(
             lambda: (
-                len(rig.probe.logs("agent", Log.ERROR, "2 publishers on /trainer/weights")) >= 2
+                said(PLAIN, "any of them is obeyed")
+                and said(KEYED, "only blobs signed with the key")
             ),
             20,
-            "both agents noticing the second publisher",
+            "the plain and the keyed agent noticing the second publisher",
         )
-        assert rig.probe.logs("agent", Log.ERROR, "any of them is obeyed")  # the plain agent
-        assert rig.probe.logs("agent", Log.ERROR, "only blobs signed with the key")  # keyed
     finally:
         rig.probe.node.destroy_publisher(extra)
 
@@ -353,17 +362,20 @@ def test_7_second_action_publisher_is_logged_and_refused_in_exclusive_mode(arena
             20,
             "refusal",
         )
+        # steps in which the robot is alive (a dead robot has nothing to fall back from)
+        alive = lambda since: [
+            r
+            for r in (tc.decode_step(m, INFO["n_agents"]) for m in steps[since:])
+            if team.alive.get((robot, r.episode, r.step))
+        ]
         n0 = len(steps)
-        probe.wait_for(lambda: len(steps) > n0 + 2, 30, "steps while contested")
-        recs = [tc.decode_step(m, INFO["n_agents"]) for m in steps[n0 + 1 :]]
-        assert all(r.fallback[0] for r in recs)  # the contested robot falls back (stop)
+        probe.wait_for(lambda: len(alive(n0 + 1)) >= 2, 60, "steps while contested")
+        assert all(r.fallback[0] for r in alive(n0 + 1))  # the contested robot falls back (stop)
     finally:
         probe.node.destroy_publisher(impostor)
     n1 = len(steps)
     probe.wait_for(
-        lambda: any(not tc.decode_step(m, INFO["n_agents"]).fallback[0] for m in steps[n1:]),
-        60,
-        "its actions accepted again",
+        lambda: any(not r.fallback[0] for r in alive(n1)), 60, "its actions accepted again"
     )
     assert nodes.procs["arena"].poll() is None
 

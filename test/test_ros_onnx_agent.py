@@ -22,6 +22,9 @@ from ivrl_ros.nodes import qos
 
 pytestmark = pytest.mark.timeout(240)
 KEY = b"onnx-test-key-0123456789abcdef"
+# ROBOT keeps its checkpoint's model: a version above every one the tests publish, so the
+# acting test compares against that model whatever ran before. SWAPPER takes the hot swaps.
+PINNED, SWAPPER = 10**6, "ugv_1"
 
 
 def _mapped_libraries(pid: int) -> set[str]:
@@ -38,19 +41,21 @@ def rig(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("onnx_agent")
     r = Rig(tmp, offset=37)
     r.onnx_pub = r.probe.publisher(tc.TRAINER_POLICY_ONNX, UInt8MultiArray, qos.LATCHED_QOS)
-    ck = tmp / "run" / "checkpoint.pt"
-    r.actor = new_actor(SCENARIO, seed=2, version=2)
-    TrainingState(r.actor).save(ck)
-    export_checkpoint(ck.parent, tmp / "policy.onnx")  # what ivrl_export writes
+    r.actor = new_actor(SCENARIO, seed=2, version=PINNED)
+    for robot, actor in ((ROBOT, r.actor), (SWAPPER, new_actor(SCENARIO, seed=2, version=2))):
+        ck = tmp / robot / "checkpoint.pt"
+        TrainingState(actor).save(ck)
+        export_checkpoint(ck.parent, tmp / f"{robot}.onnx")  # what ivrl_export writes
     (tmp / "key").write_bytes(KEY)
     try:
-        r.add_robot(
-            ROBOT,
-            "backend:=onnx",
-            f"checkpoint:={tmp / 'policy.onnx'}",
-            "greedy:=true",
-            f"weights_key_file:={tmp / 'key'}",
-        )
+        for robot in (ROBOT, SWAPPER):
+            r.add_robot(
+                robot,
+                "backend:=onnx",
+                f"checkpoint:={tmp / f'{robot}.onnx'}",
+                "greedy:=true",
+                f"weights_key_file:={tmp / 'key'}",
+            )
         yield r
     finally:
         r.close()
@@ -68,6 +73,7 @@ def _publish_onnx(rig, actor, key=KEY) -> None:
 
 def test_onnx_agent_imports_no_torch_and_acts_like_the_torch_backend(rig):
     """Greedy actions and needs weights of the torch Actor (same hidden state over an episode)."""
+    mark = rig.log_mark()
     h = np.zeros((1, rig.actor.hidden_dim), np.float32)
     for k in range(12):
         obs = rig.env.get_obs()[0].astype(np.float32)
@@ -75,7 +81,7 @@ def test_onnx_agent_imports_no_torch_and_acts_like_the_torch_backend(rig):
         out = rig.actor.step(obs[None], avail[None].astype(np.float32), np.array([0]), h)
         h = out.hidden
         action, needs = select(out, True, np.random.default_rng())
-        assert (a.action, a.policy_version) == (int(action[0]), 2)
+        assert (a.action, a.policy_version) == (int(action[0]), PINNED)
         assert np.abs(w.values - needs[0]).max() <= 1e-5
         others = [int(np.flatnonzero(av)[0]) for av in rig.env.get_avail_actions()[1:]]
         rig.env.step([a.action] + others)
@@ -84,64 +90,71 @@ def test_onnx_agent_imports_no_torch_and_acts_like_the_torch_backend(rig):
         name.startswith("libonnxruntime") or name.startswith("onnxruntime_pybind") for name in libs
     ), sorted(libs)
     assert not [name for name in libs if "torch" in name], sorted(libs)
-    assert not rig.probe.logs("agent", Log.ERROR)
+    assert not [m.msg for m in rig.probe.rosout[mark:] if m.level >= Log.ERROR]
 
 
 def test_onnx_hot_swap_and_refused_blobs_keep_the_last_good_policy(rig):
-    new = new_actor(SCENARIO, seed=3, version=5)
+    v_old, v, vb = rig.next_version(), rig.next_version(), rig.next_version()
+    new = new_actor(SCENARIO, seed=3, version=v)
     _publish_onnx(rig, new)
     rig.probe.wait_for(
-        lambda: rig.probe.logs("agent", None, "hot-swapped to policy version 5"),
+        lambda: rig.probe.logs("agent", None, f"{SWAPPER}: hot-swapped to policy version {v}"),
         20,
         "ONNX hot swap",
     )
-    assert rig.act()[0].policy_version == 5
+    assert rig.act(SWAPPER)[0].policy_version == v
+    # the refused blobs are newer than the running model: refused for what they are
     good = blobs.encode_frame(
-        export_actor(new_actor(SCENARIO, seed=4, version=9)), 9, KEY, blobs.ONNX_MAGIC
+        export_actor(new_actor(SCENARIO, seed=4, version=vb)), vb, KEY, blobs.ONNX_MAGIC
     )
-    other_env = new_actor("homogeneous_long_range", seed=0, version=9)
+    other_env = new_actor("homogeneous_long_range", seed=0, version=vb)
     bad = {
         "signature mismatch": blobs.encode_frame(
-            export_actor(new), 9, b"another-key-0123456789", blobs.ONNX_MAGIC
+            export_actor(new), vb, b"another-key-0123456789", blobs.ONNX_MAGIC
         ),
         "unsigned ONNX policy blob": blobs.encode_frame(
-            export_actor(new), 9, None, blobs.ONNX_MAGIC
+            export_actor(new), vb, None, blobs.ONNX_MAGIC
         ),
         "checksum mismatch": good[:-1] + bytes([good[-1] ^ 1]),
         "(a weight blob)": new.weights_blob(KEY),
-        "not loadable": blobs.encode_frame(b"\x08\x07not an onnx model", 9, KEY, blobs.ONNX_MAGIC),
+        "not loadable": blobs.encode_frame(b"\x08\x07not an onnx model", vb, KEY, blobs.ONNX_MAGIC),
         "does not fit the running policy": blobs.encode_frame(
-            export_actor(other_env), 9, KEY, blobs.ONNX_MAGIC
+            export_actor(other_env), vb, KEY, blobs.ONNX_MAGIC
         ),
     }
     for error, blob in bad.items():
-        rig.onnx_pub.publish(tc.encode_blob(blob, 9, "onnx_blob"))
-        log = rig.expect_error(error, "agent")
-        assert "rejected ONNX policy blob" in log.msg, log.msg
-        assert rig.act()[0].policy_version == 5  # still the last good model
-    _publish_onnx(rig, new_actor(SCENARIO, seed=5, version=4))
+        mark = rig.log_mark()
+        rig.onnx_pub.publish(tc.encode_blob(blob, vb, "onnx_blob"))
+        log = rig.expect_error(f"{SWAPPER}: rejected ONNX policy blob", "agent", since=mark)
+        assert error in log.msg, log.msg
+        assert rig.act(SWAPPER)[0].policy_version == v  # still the last good model
+    _publish_onnx(rig, new_actor(SCENARIO, seed=5, version=v_old))
     rig.probe.wait_for(
-        lambda: rig.probe.logs("agent", Log.WARN, "ignoring ONNX policy version 4"),
+        lambda: rig.probe.logs(
+            "agent", Log.WARN, f"{SWAPPER}: ignoring ONNX policy version {v_old}"
+        ),
         10,
         "older model",
     )
-    assert rig.act()[0].policy_version == 5
-    assert rig.nodes.procs[ROBOT].poll() is None
+    assert rig.act(SWAPPER)[0].policy_version == v
+    assert rig.nodes.procs[SWAPPER].poll() is None
 
 
 def test_late_onnx_agent_adopts_the_latched_model(rig, tmp_path):
-    latest = new_actor(SCENARIO, seed=6, version=7)
+    latest = new_actor(SCENARIO, seed=6, version=rig.next_version())
     _publish_onnx(rig, latest)
     (tmp_path / "key").write_bytes(KEY)
     rig.add_robot("uav_3", "backend:=onnx", f"weights_key_file:={tmp_path / 'key'}")
     # the agent subscribes to its observations once it has the model; its log line comes over
     # /rosout on its own path, so wait for it (an assert here failed once in a loaded CI run)
     rig.probe.wait_for(
-        lambda: rig.probe.logs("agent", None, "uav_3: policy version 7 from /trainer/policy_onnx"),
+        lambda: rig.probe.logs(
+            "agent", None, f"uav_3: policy version {latest.version} from /trainer/policy_onnx"
+        ),
         30,
         "uav_3's log of the latched model",
     )
-    assert rig.act(robot="uav_3")[0].policy_version == 7
+    assert rig.act(robot="uav_3")[0].policy_version == latest.version
 
 
 def test_the_onnx_code_path_imports_no_torch(rig, tmp_path):
@@ -215,20 +228,20 @@ def onnx_blobs(draw, model: bytes, version: int):
 def test_fuzzed_onnx_blobs_never_break_the_onnx_agent(rig, data):
     """Whatever arrives on /trainer/policy_onnx: the node lives, says what it did with it (a
     specific refusal or a hot swap; never the callback guard's "unexpected error") and acts."""
-    version = rig.act()[0].policy_version
+    version = rig.act(SWAPPER)[0].policy_version
     blob = data.draw(
         onnx_blobs(export_actor(new_actor(SCENARIO, seed=8, version=version)), version)
     )
     said = lambda: [
         m
         for m in rig.probe.logs("agent")
-        if "ugv_0" in m.msg
+        if SWAPPER in m.msg
         and ("rejected" in m.msg or "hot-swapped" in m.msg or "ignoring" in m.msg)
     ]
     n0 = len(said())
     rig.onnx_pub.publish(tc.encode_blob(blob, version, "onnx_blob"))
     rig.probe.wait_for(lambda: len(said()) > n0, 20, "the ONNX blob's refusal or hot swap")
-    assert rig.nodes.procs[ROBOT].poll() is None, rig.nodes.log(ROBOT)[-3000:]
+    assert rig.nodes.procs[SWAPPER].poll() is None, rig.nodes.log(SWAPPER)[-3000:]
     assert not rig.probe.logs("agent", Log.ERROR, "unexpected error")
-    a, w, _, avail = rig.act()
+    a, w, _, avail = rig.act(SWAPPER)
     assert avail[a.action] == 1 and abs(float(w.values.sum()) - 1) < 1e-4
