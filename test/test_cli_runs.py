@@ -27,6 +27,7 @@ def snapshot(run_dir: Path) -> dict[str, bytes]:
     return {str(p.relative_to(run_dir)): p.read_bytes() for p in run_dir.rglob("*") if p.is_file()}
 
 
+@pytest.mark.slow
 def test_a_second_run_into_a_run_folder_is_refused_and_nothing_is_lost(tmp_path):
     first = run("ivrl_train", "--seed", "3", *TINY, cwd=tmp_path)
     assert first.returncode == 0, first.stderr
@@ -43,6 +44,7 @@ def test_a_second_run_into_a_run_folder_is_refused_and_nothing_is_lost(tmp_path)
     assert snapshot(run_dir) == before
 
 
+@pytest.mark.slow
 def test_force_replaces_the_run_and_nothing_else(tmp_path):
     run_dir = tmp_path / "r"
     # the first run is made in-process (quicker); the command under test is the installed one
@@ -57,6 +59,7 @@ def test_force_replaces_the_run_and_nothing_else(tmp_path):
     assert (run_dir / "notes.txt").read_text() == "mine"
 
 
+@pytest.mark.slow
 def test_resume_continues_the_run_and_a_spent_budget_is_refused(tmp_path):
     run_dir = tmp_path / "r"
     assert train_main(["--run-dir", str(run_dir), *TINY]) == 0
@@ -84,6 +87,7 @@ def test_resume_and_force_misuse_are_one_line_errors(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_relative_config_is_found_in_the_installed_share(tmp_path):
     # from a folder without config/: config/train_fast.yaml is the installed share's file
     out = run(

@@ -16,6 +16,7 @@ pytestmark = pytest.mark.timeout(600)
 
 
 @pytest.mark.parametrize("sync", [False, True], ids=["async", "sync"])
+@pytest.mark.slow
 def test_two_ray_workers_learn_homogeneous_long_range(tmp_path, sync):
     pytest.importorskip("ray")
     run = tmp_path / "run"
@@ -71,6 +72,7 @@ def test_two_ray_workers_learn_homogeneous_long_range(tmp_path, sync):
     assert dropped <= 0.05 * (updates + dropped), (dropped, updates)
 
 
+@pytest.mark.slow
 def test_one_sync_worker_reproduces_the_single_process_run(tmp_path):
     # ray_sync is the single-process algorithm with collection moved to workers: with one worker
     # (sampling from the trainer's seed) every batch, update and weight is the same, up to float

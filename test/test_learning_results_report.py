@@ -64,6 +64,7 @@ def make_results(tmp: Path, name: str = "study.csv") -> Path:
     return results
 
 
+@pytest.mark.slow
 def test_report_tables_intervals_ordering_and_readme_block(tmp_path):
     results = make_results(tmp_path)
     readme = tmp_path / "README.md"
@@ -95,6 +96,7 @@ def test_report_tables_intervals_ordering_and_readme_block(tmp_path):
     assert text.index("| ivdac_mix | 0.95 [") < text.index("| coma | ")
 
 
+@pytest.mark.slow
 def test_one_seed_gives_no_interval_verdict(tmp_path):
     results = make_results(tmp_path)
     with open(results) as f:
@@ -117,6 +119,7 @@ def test_no_aggregate_without_a_common_seed(tmp_path):
     assert RESULT_FIELDS and CURVE_FIELDS and curves_path(results).exists()
 
 
+@pytest.mark.slow
 def test_a_study_folder_report_names_its_files_after_the_folder(tmp_path):
     """results.csv in studies/<name>/: results.md beside it, the plots in img/, the README block
     named after the folder."""

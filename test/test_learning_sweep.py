@@ -69,6 +69,7 @@ def local_grid(tmp_path_factory):
     return grid, results, runs, logs
 
 
+@pytest.mark.slow
 def test_local_pool_runs_grid_then_skips_finished_and_resumes_unfinished(local_grid):
     grid, results, runs, first_logs = local_grid
     cfg = sw.load_sweep(grid)
@@ -100,6 +101,7 @@ def test_local_pool_runs_grid_then_skips_finished_and_resumes_unfinished(local_g
     assert deterministic(read_rows(results)) == deterministic(table)
 
 
+@pytest.mark.slow
 def test_results_table_alone_carries_a_sweep_to_another_machine(local_grid, tmp_path):
     """No run folders (a fresh clone): the committed table's rows are finished runs, unless the
     sweep now asks for a bigger budget or another re-evaluation."""
@@ -176,6 +178,7 @@ def test_every_study_sweep_plans_at_head(tmp_path):
     assert not any(tmp_path.iterdir())  # planning runs nothing
 
 
+@pytest.mark.slow
 def test_ray_cluster_gives_the_local_pools_rows(local_grid, tmp_path):
     pytest.importorskip("ray")
     grid, local_results, _, _ = local_grid

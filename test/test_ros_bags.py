@@ -74,6 +74,7 @@ def recorded(tmp_path_factory):
     return run
 
 
+@pytest.mark.slow
 def test_rosbags_reads_the_recording_topics_types_counts_and_messages(recorded):
     typestore = get_typestore(Stores.ROS2_JAZZY)
     expected = {t: type_name for t, type_name, _ in team_topics(ROBOTS, "lockstep")}
@@ -138,6 +139,7 @@ def test_rosbags_reads_the_recording_topics_types_counts_and_messages(recorded):
     assert abs(twist.linear.x) <= 1.0 and abs(twist.linear.y) <= 1.0
 
 
+@pytest.mark.slow
 def test_foxglove_mcap_ros2_decoder_reads_every_channel(recorded):
     """Foxglove's own MCAP + ROS 2 libraries (mcap, mcap-ros2-support) decode a message of every
     channel from the schemas in the file (what the Foxglove app does with an .mcap)."""
@@ -157,6 +159,7 @@ def test_foxglove_mcap_ros2_decoder_reads_every_channel(recorded):
     assert decoded["/ugv_0/odom"].header.frame_id == "world"
 
 
+@pytest.mark.slow
 def test_replay_into_a_fresh_graph_gives_the_same_counts(recorded):
     topics = bag.read_topics(recorded / "bag")
     domain = procs.unique_domain_id(os.getpid() + 73)

@@ -35,6 +35,7 @@ def _metrics(msgs) -> list[dict]:
 
 
 @pytest.mark.parametrize("world", ["", "/arena_0"], ids=["root", "namespaced"])
+@pytest.mark.slow
 def test_a_flood_of_forged_episode_ids_does_not_stop_learning(tmp_path, world):
     domain = procs.unique_domain_id(os.getpid() + (131 if world else 137))
     env = procs.ros_env(domain)

@@ -262,6 +262,7 @@ def test_7_second_weights_publisher_is_logged(rig):
 
 
 # -- finding 8 --------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_8_observations_lost_in_a_burst_are_counted_and_logged(rig, tmp_path):
     """40 episodes x 80 steps published at once to a fresh agent: its keep-last queue
     overflows. Before, the loss left no trace; now the agent counts gaps in each episode's
@@ -381,6 +382,7 @@ def test_7_second_action_publisher_is_logged_and_refused_in_exclusive_mode(arena
 
 
 # -- finding 7 end to end: a keyed trainer and keyed agents ----------------------------------
+@pytest.mark.slow
 def test_7_keyed_trainer_and_agents(tmp_path):
     """The trainer signs blob and spec with the shared key (team: --weights-key-file); an agent
     with the key builds its policy from them; an agent with another key refuses both."""

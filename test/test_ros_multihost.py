@@ -23,6 +23,7 @@ NAMES = sim.make_env(SCENARIO).get_env_info()["agent_names"]
 
 
 @pytest.mark.parametrize("variant", ["multicast", "unicast_peers"])
+@pytest.mark.slow
 def test_team_across_three_hosts(tmp_path, variant):
     reason = netns_unavailable()
     if reason:

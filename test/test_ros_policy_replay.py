@@ -27,6 +27,7 @@ INFO = sim.make_env(SCENARIO).get_env_info()
 
 
 @pytest.mark.parametrize("algorithm, offset", [("ivdac_mix", 101), ("ivdac_mix_fast", 103)])
+@pytest.mark.slow
 def test_reported_log_probs_equal_the_learners_sequence_pass(tmp_path, algorithm, offset):
     nodes, probe = make_rig(tmp_path, offset)
     dump = tmp_path / "episodes"

@@ -80,6 +80,7 @@ def probe_for():
         p.close()
 
 
+@pytest.mark.slow
 def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
     domain = procs.unique_domain_id(os.getpid() + 61)
     probe = probe_for(domain)
@@ -193,6 +194,7 @@ def test_team_ctrl_c_stops_every_process_group(tmp_path, probe_for):
 
 
 @pytest.mark.timeout(450)
+@pytest.mark.slow
 def test_two_arenas_feed_one_trainer(tmp_path, probe_for):
     """team --arenas 2: each arena_node in its own world with its own robots; the one trainer
     assembles and learns from both, and nothing is published in the one-arena layout."""
@@ -332,6 +334,7 @@ def test_team_checks_its_arguments_before_starting_anything(tmp_path, args, line
     ],
     ids=["restart_budget", "duration_ends_first"],
 )
+@pytest.mark.slow
 def test_team_exits_nonzero_with_the_reason_when_a_node_gives_up(tmp_path, probe_for, limits, why):
     """A trainer that cannot start (a corrupt checkpoint to resume) crash-loops: once its
     restart budget is used up, or when --duration ends while it still crash-loops (before: exit

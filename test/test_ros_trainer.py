@@ -164,6 +164,7 @@ def test_bad_input_is_rejected_and_training_continues(rig):
     p.wait_for(lambda: rig.version > v, 120, "another update after bad input")
 
 
+@pytest.mark.slow
 def test_killed_trainer_resumes_from_its_checkpoint(rig):
     p = rig.probe
     p.wait_for(lambda: rig.ck.exists(), 60, "a checkpoint")
@@ -176,6 +177,7 @@ def test_killed_trainer_resumes_from_its_checkpoint(rig):
     p.wait_for(lambda: rig.version > saved, 150, "an update after resuming")
 
 
+@pytest.mark.slow
 def test_warm_start_from_a_fast_trainer_checkpoint(rig):
     rig.kill_trainers()
     warm = rig.tmp / "fast.pt"
@@ -189,6 +191,7 @@ def test_warm_start_from_a_fast_trainer_checkpoint(rig):
     )
 
 
+@pytest.mark.slow
 def test_central_trainer_resumes_a_fast_trainer_run(rig, tmp_path):
     """A fast-trainer checkpoint, resumed by the real node: version, counters and the fast
     trainer's own metadata carry on in the checkpoints central_trainer writes."""
@@ -248,6 +251,7 @@ def _own_domain(tmp_path: Path, offset: int, name: str) -> tuple[procs.NodeGroup
     return procs.NodeGroup(env, tmp_path / "logs", cwd=str(REPO)), Probe(name, domain_id=domain)
 
 
+@pytest.mark.slow
 def test_an_arena_of_another_env_stops_the_trainer(tmp_path):
     nodes, probe = _own_domain(tmp_path, 53, "mismatch_test")
     try:

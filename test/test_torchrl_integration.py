@@ -27,6 +27,7 @@ def example():
     return runpy.run_path(str(EXAMPLE))
 
 
+@pytest.mark.slow
 def test_pettingzoo_wrapper_specs_and_rollout_with_deaths(example):
     env = example["make_env"]("homogeneous_long_range", 0)
     check_env_specs(env)
