@@ -210,6 +210,13 @@ class IVDACConfig(VDACConfig):
     """weight of the per-category utility value regression"""
     needs_coef: float = 1.0
     """weight of the needs loss (Eq. needs_grd)"""
+    reward_norm: bool = False
+    """divide each need category's utilities, and the extrinsic reward, by the running RMS of
+    its own discounted return (learners/reward_norm.py) before the needs weights, beta_extrinsic
+    and reward_scale weigh them: the innate reward's scale then does not depend on the units
+    the env gives each category (studies/reward_units/)"""
+    reward_norm_beta: float = 0.99
+    """reward_norm: decay per update of the running mean squares (debiased)"""
     entropy_anneal_steps: int = 250_000
 
     def __post_init__(self):
@@ -218,6 +225,10 @@ class IVDACConfig(VDACConfig):
             raise ConfigError("algo.needs_warmup_steps: must be >= 0")
         if self.needs_temperature <= 0 or self.needs_lr_scale <= 0:
             raise ConfigError("algo.needs_temperature and algo.needs_lr_scale must be > 0")
+        if not 0.0 < self.reward_norm_beta < 1.0:
+            raise ConfigError(
+                f"algo.reward_norm_beta: must be in (0, 1), got {self.reward_norm_beta}"
+            )
 
 
 @dataclass

@@ -14,6 +14,10 @@ w_i the needs weights, u_i the utilities and s the global state:
              or, 'mirror' (the default), KL(w* || w_i), w* ∝ p · exp(Â_i / λ) (:func:`mirror_target`)
     L_cat  = (y_i^vec - V_i^vec)^2   per-category regression of per-category utility returns
 
+With ``reward_norm`` each category of u_i and the extrinsic reward are first divided by the
+running RMS of their own discounted return (:class:`~.reward_norm.ReturnScale`), so that r_t and
+the category targets do not depend on the units the env gives them.
+
 VDAC (``learner: vdac``, no needs): one value per agent (K = 1), the extrinsic team reward.
 The needs weights are detached everywhere except in L_w, so each loss reaches only its own network.
 
@@ -34,6 +38,7 @@ from ..mixers import make_mixer
 from ..networks import alive_rows, build_trunks, masked_logits
 from ..targets import compute_targets, masked_mean, vtrace_returns
 from .common import make_optimizer
+from .reward_norm import ReturnScale
 
 
 class IVDACLearner:
@@ -51,6 +56,12 @@ class IVDACLearner:
                 "mixer": make_mixer(cfg.mixer, n, S, cfg.mixer_cfg),
             }
         )
+        if getattr(cfg, "reward_norm", False):
+            # the per-category and extrinsic return scales: buffers of the critic, so they go
+            # into checkpoints with it
+            beta = cfg.reward_norm_beta
+            self.critic["utility_scale"] = ReturnScale(actor.n_needs, cfg.gamma, beta)
+            self.critic["extrinsic_scale"] = ReturnScale(1, cfg.gamma, beta)
         if cfg.needs == "learned":
             # the character prior p: the needs_init preset, or uniform (= Neutral)
             p = (
@@ -102,8 +113,27 @@ class IVDACLearner:
         c = self.cfg
         if c.needs == "none":
             return b.extrinsic * c.reward_scale
-        r_i = (b.needs_w * b.utilities).sum(-1)  # [B, T, n]
-        return (r_i.sum(-1) + c.beta_extrinsic * b.extrinsic) * c.reward_scale
+        u, ext = self.reward_units(b)
+        r_i = (b.needs_w * u).sum(-1)  # [B, T, n]
+        return (r_i.sum(-1) + c.beta_extrinsic * ext) * c.reward_scale
+
+    def reward_units(self, b: Batch) -> tuple[torch.Tensor, torch.Tensor]:
+        """(utilities [B, T, n, K], extrinsic [B, T]) as the innate reward weighs them: the env's
+        units, or with ``reward_norm`` each divided by its running return scale."""
+        if "utility_scale" not in self.critic:
+            return b.utilities, b.extrinsic
+        ext = self.critic["extrinsic_scale"](b.extrinsic.unsqueeze(-1)).squeeze(-1)
+        return self.critic["utility_scale"](b.utilities), ext
+
+    @torch.no_grad()
+    def update_reward_scales(self, b: Batch) -> None:
+        """Fold a training batch into the return scales (``reward_norm``; else nothing)."""
+        if "utility_scale" not in self.critic:
+            return
+        T = b.actions.shape[1]
+        live = alive_rows(b.avail)[:, :T].to(b.utilities.dtype) * b.mask.unsqueeze(-1)
+        self.critic["utility_scale"].update(b.utilities, b.mask, live)
+        self.critic["extrinsic_scale"].update(b.extrinsic.unsqueeze(-1), b.mask, b.mask)
 
     def targets(
         self, rewards, values, b: Batch, log_rho: torch.Tensor | None = None
@@ -173,7 +203,7 @@ class IVDACLearner:
         out["entropy"] = masked_mean(ent, live)
 
         if c.needs != "none":
-            u = b.utilities * c.reward_scale
+            u = self.reward_units(b)[0] * c.reward_scale
             y_vec = self.targets(u, v_vec.detach(), b, log_rho)  # [B, T, n, K]
             err = y_vec - v_vec[:, :T]
             out["category"] = masked_mean(err**2, live)
@@ -225,6 +255,7 @@ class IVDACLearner:
 
     def update(self, b: Batch) -> dict[str, float]:
         """One gradient step on the batch; bumps the actor's policy version."""
+        self.update_reward_scales(b)
         L = self.losses(b)
         loss = self.total_loss(L)
         self.optimizer.zero_grad(set_to_none=True)
