@@ -24,7 +24,7 @@ from ivrl_ros.nodes import bridge_contract as bc
 from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import procs, qos
 from ivrl_ros.nodes.probe import Probe
-from sim.bridge_world import load_world, world_of
+from sim.bridge_world import WorldState, load_world, world_of
 
 pytestmark = pytest.mark.timeout(240)
 SCENARIO = "cooperative_mission"
@@ -40,7 +40,7 @@ class World:
     """The test node plays the robots and the perception: it republishes one world every 50 ms."""
 
     def __init__(self, probe: Probe) -> None:
-        self.probe, self.env, self.silent = probe, None, set()
+        self.probe, self.env, self.silent, self.no_odom = probe, None, set(), set()
         for r in NAMES:
             probe.publisher(tc.robot_topic(r, tc.ODOM), Odometry, SENSOR)
             probe.publisher(tc.robot_topic(r, bc.BATTERY), BatteryState, SENSOR)
@@ -65,7 +65,9 @@ class World:
         w, t = world_of(self.env), self.now()
         for i, r in enumerate(NAMES):
             x, y = w.pos[i]
-            self.probe.publish(tc.robot_topic(r, tc.ODOM), bc.encode_odom(r, t, x, y, 0.3, 1, 0))
+            if r not in self.no_odom:
+                odom = bc.encode_odom(r, t, x, y, 0.3, 1, 0)
+                self.probe.publish(tc.robot_topic(r, tc.ODOM), odom)
             if r not in self.silent:
                 self.probe.publish(
                     tc.robot_topic(r, bc.BATTERY), bc.encode_battery(t, w.battery[i])
@@ -232,6 +234,28 @@ def test_a_flood_of_bad_entities_logs_a_line_a_second_with_the_count(rig):
     assert any("more rejected on this topic since the last line" in ln for ln in lines[1:])
 
 
+def test_a_dead_robot_needs_no_odometry_and_its_teammates_still_observe(rig):
+    nodes, probe, world = rig
+    env = _mission_states()[1]
+    w = world_of(env)
+    battery = w.battery.copy()
+    battery[3] = 0.0
+    load_world(
+        env, WorldState(w.pos, battery, battery > 0, w.targets, w.known, w.rescued, w.station)
+    )
+    world.no_odom.add("uav_3")  # a dead robot may fall silent
+    try:
+        world.start(env, 35)
+        probe.wait_for(lambda: len(world.obs_of(35)) == len(NAMES), 30, "episode 35")
+    finally:
+        world.no_odom.clear()
+    got = world.obs_of(35)
+    for i, r in enumerate(NAMES):
+        np.testing.assert_allclose(got[r].obs, env.get_obs()[i], rtol=0, atol=1e-6)
+        np.testing.assert_array_equal(got[r].avail, env.get_avail_actions()[i])
+    assert not got["uav_3"].obs.any() and got["uav_3"].avail.tolist() == [1] + [0] * (A - 1)
+
+
 def test_stale_battery_holds_the_step_with_a_warning(rig):
     nodes, probe, world = rig
     env = _mission_states()[0]
@@ -302,7 +326,7 @@ def test_docs_parameter_tables_are_rendered_from_params(module):
 
 
 def test_a_procedural_world_with_its_obstacles_round_trips_to_the_arenas_observation():
-    from sim.bridge_world import MissionObserver, WorldState
+    from sim.bridge_world import MissionObserver
 
     env = sim.make_env("procedural_mission", seed=2)
     policy = sim.heuristic_policy("procedural_mission")

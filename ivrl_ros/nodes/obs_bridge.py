@@ -15,10 +15,11 @@ mode:=free`` runs unchanged.
 One node for the team: each observation holds every teammate's position and battery, so every
 robot's observation needs every robot's topics anyway, and one process computes them from one
 consistent snapshot per step; ``robots`` restricts which observations it publishes (one bridge
-per robot on a real team). A step is published only when every input is fresh (stamped after the
-episode's start and within ``max_age`` s); bad input (NaN or outside the world, unknown entity
-ids or kinds, out-of-order, stale or future stamps) is rejected per message with one
-rate-limited line naming the topic and the reason, and counted.
+per robot on a real team). A step is published only when every input is fresh (stamped after
+the episode's start and within ``max_age`` s; a robot that reported an empty battery is dead for
+the rest of the episode, as in the arena, and needs no further input); bad input (NaN or outside
+the world, unknown entity ids or kinds, out-of-order, stale or future stamps) is rejected per
+message with one rate-limited line naming the topic and the reason, and counted.
 """
 
 from __future__ import annotations
@@ -106,6 +107,7 @@ class ObsBridge:
         self.rejected: Counter = Counter()  # per topic
         self.held: Counter = Counter()  # steps not published, per reason
         self.episode, self.step, self.active, self.since = -1, 0, False, 0.0
+        self.dead: set[int] = set()  # robots whose battery ran flat in this episode
         self.published = 0
         sensor = qos.step_qos("free")
         g = lambda what, fn: guarded(self.log, f"obs_bridge: {what}", fn)
@@ -210,7 +212,7 @@ class ObsBridge:
             return self.reject(tc.ARENA_EPISODE, e)
         if ev["event"] == "start":
             self.episode, self.step, self.active = ev["episode"], 0, True
-            self.since = float(ev["time"])
+            self.since, self.dead = float(ev["time"]), set()
         elif ev["episode"] == self.episode:
             self.active = False
 
@@ -218,11 +220,18 @@ class ObsBridge:
     def missing_input(self, now: float) -> str | None:
         """Why this step cannot be built yet (None: every input is fresh)."""
         max_age = float(self.p["max_age"])
-        for what, recs in (("odom", self.odom), ("battery", self.battery)):
-            for i, rec in enumerate(recs):
-                stamp = None if rec is None else (rec.stamp if what == "odom" else rec[0])
-                if stamp is None or stamp < self.since or now - stamp > max_age:
-                    return f"no fresh {what} from {self.names[i]}"
+        fresh = lambda stamp: stamp >= self.since and now - stamp <= max_age
+        for i, r in enumerate(self.names):
+            bat, odom = self.battery[i], self.odom[i]
+            if i in self.dead:
+                continue  # dead for the episode: nothing of it enters an observation
+            if bat is None or not fresh(bat[0]):
+                return f"no fresh battery from {r}"
+            if bat[1] <= 0.0 and bat[0] >= self.since:
+                self.dead.add(i)  # an empty battery: dead, as in the arena, for good
+                continue
+            if odom is None or not fresh(odom.stamp):
+                return f"no fresh odom from {r}"
         ent = self.entities
         if ent is None or ent.stamp < self.since or now - ent.stamp > max_age:
             return f"no fresh {bc.WORLD_ENTITIES}"
@@ -233,14 +242,18 @@ class ObsBridge:
         from sim.bridge_world import WorldState
 
         ent = self.entities
-        bat = np.array([b[1] for b in self.battery], dtype=np.float64)
+        bat = np.array(
+            [0.0 if i in self.dead else b[1] for i, b in enumerate(self.battery)], dtype=np.float64
+        )
         boxes = self.boxes
         if boxes is None:
             # obstacles 'world': a snapshot without obstacle markers is a map without obstacles
             boxes = ent.boxes if ent.boxes is not None else np.zeros((0, 4))
         station = ent.station if ent.station is not None else self.observer.env.station
         return WorldState(
-            pos=np.array([[o.x, o.y] for o in self.odom], dtype=np.float64),
+            pos=np.array(
+                [(0.0, 0.0) if o is None else (o.x, o.y) for o in self.odom], dtype=np.float64
+            ),
             battery=bat,
             alive=bat > 0.0,
             targets=ent.targets,
