@@ -10,7 +10,8 @@ linear.x east, linear.y north) and ``<robot>/action`` (the mission's "go to targ
 which have no ``cmd_vel``: the base heads for target j of ``/world/entities``, as a navigation
 stack would take a goal), applies them ``latency`` s later, stops after ``cmd_timeout`` s without
 a command, and publishes ``<robot>/odom`` (``nav_msgs/Odometry``) at ``rate`` Hz with
-``pos_noise`` / ``heading_noise``. ``<robot>/initialpose`` puts a base at its episode start.
+``pos_noise`` / ``heading_noise``. ``<robot>/initialpose`` puts a base at its episode start;
+obstacle markers on ``/world/entities`` replace the scenario's map (a map drawn per episode).
 Robot time runs ``time_scale`` times faster than the wall clock (all durations above are robot
 time). One process may run the whole team (fewer processes on a test machine) or one robot.
 """
@@ -72,7 +73,7 @@ class StandinBases:
             self.log.error(msg)
             raise SystemExit(f"standin_base: {msg}")
         self.size = (env.arena.width, env.arena.height)
-        boxes = np.array(config_boxes(env.config.world.obstacles)).reshape(-1, 4)
+        self.boxes = boxes = np.array(config_boxes(env.config.world.obstacles)).reshape(-1, 4)
         self.n_basic = N_BASIC_ACTIONS
         self.bases = {}
         for k, r in enumerate(self.robots):
@@ -182,6 +183,10 @@ class StandinBases:
             return self.reject(bc.WORLD_ENTITIES, e)
         pend = np.flatnonzero(ent.known & ~ent.rescued)
         self.targets = {int(j): tuple(ent.targets[j]) for j in pend}
+        if ent.boxes is not None and not np.array_equal(ent.boxes, self.boxes):
+            self.boxes = ent.boxes  # this episode's map (standin_referee publish_obstacles)
+            for b in self.bases.values():
+                b.set_obstacles(self.boxes)
 
     def tick(self) -> None:
         """Advance every base by the elapsed robot time and publish its odometry."""

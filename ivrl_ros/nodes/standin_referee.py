@@ -3,7 +3,9 @@ deployment gets from perception, an operator and the robots' battery monitors).
 
     python -m ivrl_ros.nodes.standin_referee --ros-args -p scenario:=cooperative_mission -p episodes:=3
 
-Per episode e it draws the world as the arena does (``sim.episode_seed(seed, e)``: start poses,
+Before the first episode it waits (``wait_for_robots``) for every robot's odometry, a publisher
+and a reader of every robot's ``obs`` (the bridge and the agent) and a match with every reader of
+``/arena/episode``. Per episode e it draws the world as the arena does (``sim.episode_seed(seed, e)``: start poses,
 targets, station, batteries), puts each stand-in base there (``<robot>/initialpose``), waits until
 every robot's odometry is there (``place_timeout``), publishes the start on ``/arena/episode``
 (the arena's JSON events, so ``agent_node`` and ``obs_bridge`` follow its numbering), then every
@@ -33,7 +35,17 @@ PARAMS = (
     Param("first_episode", 0, "number of the first episode"),
     Param("step_seconds", 0.0, "robot time per scored step (0: the scenario's step)"),
     Param("time_scale", 1.0, "robot seconds per wall-clock second"),
-    Param("wait_for_robots", 30.0, "wall seconds to wait for every robot's odometry at start"),
+    Param(
+        "wait_for_robots",
+        30.0,
+        "wall seconds to wait before the first episode for every robot's odometry, "
+        "a bridge and an agent on its obs, and every reader of /arena/episode",
+    ),
+    Param(
+        "episode_readers",
+        0,
+        "also wait for this many matched readers of /arena/episode (bridge, agents, a monitor)",
+    ),
     Param("place_timeout", 5.0, "wall seconds to wait for the bases at an episode's start pose"),
     Param("place_tolerance", 0.3, "m: a base is at its start pose within this distance"),
     Param("publish_obstacles", False, "also publish the obstacle boxes on /world/entities"),
@@ -65,7 +77,7 @@ class StandinReferee:
         self.names = list(env.agent_names)
         self.size = (env.arena.width, env.arena.height)
         self.station_radius = float(env.mission.station_radius)
-        w = tc.check_world(node.get_namespace())
+        self.world_ns = w = tc.check_world(node.get_namespace())
         n = len(self.names)
         self.odom: list[bc.Pose2D | None] = [None] * n
         self.rejections = RejectionLog(self.log)
@@ -127,6 +139,22 @@ class StandinReferee:
     def finished(self) -> bool:
         return self.p["episodes"] > 0 and self.episodes_done >= self.p["episodes"]
 
+    def team_missing(self) -> list[str]:
+        """Who the first episode still waits for: odometry of every robot, a publisher (the
+        bridge) and a reader (the agent) of every robot's obs, and a match with every reader
+        of the episode events (so nobody misses the first start)."""
+        out = [f"odometry of {r}" for r, o in zip(self.names, self.odom) if o is None]
+        node, w = self.node, self.world_ns
+        for r in self.names:
+            obs = tc.robot_topic(r, tc.OBS, w)
+            if node.count_publishers(obs) == 0 or node.count_subscribers(obs) == 0:
+                out.append(f"a bridge and an agent on {obs}")
+        readers = len(node.get_subscriptions_info_by_topic(self.pub_episode.topic_name))
+        readers = max(readers, 1, int(self.p["episode_readers"]))
+        if self.pub_episode.get_subscription_count() < readers:
+            out.append(f"readers of {self.pub_episode.topic_name}")
+        return out
+
     # -- episodes ----------------------------------------------------------------------------
     def begin_placing(self) -> None:
         """Draw the next episode and send every base to its start pose."""
@@ -142,10 +170,13 @@ class StandinReferee:
     def check_placed(self) -> None:
         """Start the episode once every base reports its start pose (or after the timeout)."""
         if self.phase == "wait":
-            if all(o is not None for o in self.odom) or time.monotonic() > self.deadline:
-                if not all(o is not None for o in self.odom):
-                    missing = [r for r, o in zip(self.names, self.odom) if o is None]
-                    self.log.error(f"no odometry from {', '.join(missing)}; starting anyway")
+            missing = self.team_missing()
+            if not missing or time.monotonic() > self.deadline:
+                if missing:
+                    self.log.error(
+                        f"after {self.p['wait_for_robots']:g} s still missing: "
+                        f"{'; '.join(missing)}; starting anyway"
+                    )
                 self.begin_placing()
             return
         if self.phase != "place":

@@ -66,9 +66,7 @@ class StandinBase:
     ) -> None:
         self.p = params
         self.size = (float(size[0]), float(size[1]))
-        b = np.zeros((0, 4)) if boxes is None or params.kind == "uav" else np.asarray(boxes)
-        r = params.radius
-        self.boxes = [tuple(x) for x in (b.reshape(-1, 4) + (-r, -r, r, r)).tolist()]
+        self.set_obstacles(boxes)
         self.rng = np.random.default_rng(seed)
         self.t = 0.0  # robot time, s
         self.x = self.y = self.heading = 0.0
@@ -78,6 +76,13 @@ class StandinBase:
         self.setpoint = (0.0, 0.0)
         self.goal: tuple[float, float] | None = None
         self.last_cmd = -math.inf
+
+    def set_obstacles(self, boxes: np.ndarray | None) -> None:
+        """The obstacle boxes (B, 4) (xmin, ymin, xmax, ymax) a UGV stops at (a UAV flies over)."""
+        p = self.p
+        b = np.zeros((0, 4)) if boxes is None or p.kind == "uav" else np.asarray(boxes)
+        r = p.radius
+        self.boxes = [tuple(x) for x in (b.reshape(-1, 4) + (-r, -r, r, r)).tolist()]
 
     # -- commands ----------------------------------------------------------------------------
     def command_velocity(self, vx: float, vy: float) -> None:
