@@ -11,4 +11,6 @@
     max_speed: 1.0             # cmd_vel speed of a move action (m/s)
     seed: -1                   # action sampler seed (-1: unseeded)
     accept_older_weights: false
+    autostart: true            # configure + activate at start (false: wait for <node>/change_state)
+    obs_timeout: 1.0           # free mode: watchdog stops the robot after this many s without obs (0: off)
     weights_key_file: ""       # shared key: only signed weights/specs (empty: $IVRL_WEIGHTS_KEY_FILE)

@@ -23,6 +23,17 @@ checking and swapping the policy is ``agent_policy``'s. The node subscribes to i
 only once it has a policy, so the arena sees it as present only then. A bad blob, model or spec
 is logged and the node keeps the policy it has (or keeps waiting for one).
 
+A managed (lifecycle) node: ``configure`` loads the policy (the ``checkpoint`` file, else it
+subscribes to the trainer's latched policy topics), ``activate`` starts acting (it reads its
+observations once it has a policy), ``deactivate`` stops the robot (one zero Twist on
+``cmd_vel``; nothing else is published while inactive, and it stops reading its observations,
+so an arena sees it as absent), ``cleanup`` releases the policy, ``shutdown`` (also at exit)
+stops the robot and releases it. With ``autostart`` (the default) it configures and activates
+itself at start-up; with ``autostart:=false`` it waits, unconfigured, for transitions on the
+standard services ``<node>/change_state`` and ``<node>/get_state`` (lifecycle_msgs). The
+watchdog (``agent_health``) stops the robot on stale input in free-running mode; health goes to
+``/diagnostics`` about once a second (``diagnostics``).
+
 Robustness: every callback is guarded (an unexpected error is logged, the node keeps running);
 observations follow the arena's episode numbering (an ``/arena/episode`` start resets the
 (episode, step) clock, so no single message blinds the agent); gaps in an episode's step
@@ -32,10 +43,15 @@ sequence are counted and logged as lost observations; a second publisher on
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ivrl_ros.nodes import contract as tc
+from ivrl_ros.nodes import diagnostics as diag
 from ivrl_ros.nodes import qos
+from ivrl_ros.nodes.agent_health import AgentHealth
+from ivrl_ros.nodes.agent_lifecycle import AgentLifecycle
 from ivrl_ros.nodes.agent_policy import AgentPolicy
 from ivrl_ros.nodes.cli import Param, declare, guarded, key_from, main_for
 
@@ -61,6 +77,18 @@ PARAMS = (
     Param("seed", -1, "seed of the action sampler (-1: unseeded)"),
     Param("accept_older_weights", False, "also load weight blobs older than the current version"),
     Param(
+        "autostart",
+        True,
+        "configure and activate at start-up (false: wait unconfigured for lifecycle "
+        "transitions on <node>/change_state)",
+    ),
+    Param(
+        "obs_timeout",
+        1.0,
+        "free mode: seconds without a fresh observation before the watchdog stops the "
+        "robot (zero cmd_vel); 0: off (lockstep: always off, the arena waits for actions)",
+    ),
+    Param(
         "weights_key_file",
         "",
         "shared key file: accept only weights and actor specs signed "
@@ -69,15 +97,16 @@ PARAMS = (
 )
 
 
-class AgentNode:
-    """One robot's policy on ROS: decodes ``obs``, acts with the learning core's Actor, publishes."""
+class AgentNode(AgentLifecycle):
+    """One robot's policy on ROS: a lifecycle node that decodes ``obs``, acts with the learning
+    core's Actor (or its ONNX export) while active, and publishes."""
 
     def __init__(self, args=None):
         from geometry_msgs.msg import Twist
-        from rclpy.node import Node
-        from std_msgs.msg import Float32MultiArray, Int32MultiArray, String, UInt8MultiArray
+        from rclpy.lifecycle import LifecycleNode
+        from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
 
-        self.node = node = Node("agent")
+        self.node = node = LifecycleNode("agent")
         self.p = p = declare(node, PARAMS)
         self.log = node.get_logger()
         # namespace /<robot>, or /<world>/<robot> with several arenas (contract: worlds)
@@ -102,48 +131,24 @@ class AgentNode:
         self.lost_episodes = 0  # episodes of which no observation arrived
         self.lost_new, self.lost_report_ns = 0, 0
         self.weight_publishers = 1
-        # the policy acted with (policy.actor: an Actor, an OnnxPolicy, or None until one comes)
-        self.policy = policy = AgentPolicy(
-            self.robot,
-            self.log,
-            self.key,
-            p["backend"],
-            int(p["agent_index"]),
-            bool(p["accept_older_weights"]),
-            self.on_policy,
-        )
+        # the policy acted with (policy.actor: an Actor, an OnnxPolicy, or None until one comes);
+        # None while unconfigured
+        self.policy: AgentPolicy | None = None
+        self.policy_subs: list = []
+        self.sub_weights = None
+        self.configure_error = ""
+        self.state = "unconfigured"  # the lifecycle state this node is in
+        self.active = False
         self.h = None
         self.last = (-1, -1)  # (episode, step) of the last observation acted on
         self.sub_obs = None
         self.join_timer = None
         self.dead = False
         self.answer = None  # the last (action, needs) messages + mask, re-sent for a repeat
-        if p["checkpoint"]:
-            (policy.from_onnx_file if self.onnx else policy.from_checkpoint)(p["checkpoint"])
+        self.health = AgentHealth(float(p["obs_timeout"]), p["mode"] == "free")
         g = lambda what, fn: guarded(self.log, f"{self.robot}: {what}", fn)
+        self.g = g
         self.on_obs = g("observation callback", self.on_obs)
-        if self.onnx:
-            self.weights_topic = tc.TRAINER_POLICY_ONNX
-            self.sub_weights = node.create_subscription(
-                UInt8MultiArray,
-                tc.TRAINER_POLICY_ONNX,
-                g("ONNX policy callback", policy.on_onnx),
-                qos.LATCHED_QOS,
-            )
-        else:
-            self.weights_topic = tc.TRAINER_WEIGHTS
-            self.sub_spec = node.create_subscription(
-                String,
-                tc.TRAINER_ACTOR_SPEC,
-                g("actor spec callback", policy.on_spec),
-                qos.LATCHED_QOS,
-            )
-            self.sub_weights = node.create_subscription(
-                UInt8MultiArray,
-                tc.TRAINER_WEIGHTS,
-                g("weights callback", policy.on_weights),
-                qos.LATCHED_QOS,
-            )
         self.sub_episode = node.create_subscription(
             String,
             tc.world_topic(self.world_ns, tc.ARENA_EPISODE),
@@ -151,13 +156,58 @@ class AgentNode:
             qos.EVENTS_QOS,
         )
         self.graph_timer = node.create_timer(2.0, g("graph check", self.check_publishers))
-        if policy.actor is None:
-            wanted = (
-                tc.TRAINER_POLICY_ONNX
-                if self.onnx
-                else f"{tc.TRAINER_ACTOR_SPEC} and {tc.TRAINER_WEIGHTS}"
+        if self.health.timeout > 0:
+            self.watchdog_timer = node.create_timer(
+                min(0.25, max(0.02, self.health.timeout / 4)), g("watchdog", self.watchdog)
             )
-            self.log.info(f"{self.robot}: no checkpoint; waiting for {wanted}")
+        self.diagnostics = diag.Diagnostics(node, self.robot, self.report)
+        self.start_lifecycle(bool(p["autostart"]))
+
+    # -- health ------------------------------------------------------------------------------
+    def fresh(self) -> None:
+        """A fresh observation: feeds the watchdog; says so when input returns after a trip."""
+        gap = self.health.fresh(time.monotonic())
+        if gap is not None:
+            self.log.info(f"{self.robot}: observations back after {gap:.2f} s; acting again")
+
+    def watchdog(self) -> None:
+        """No fresh observation for ``obs_timeout`` s while acting: stop the robot, once."""
+        if not self.active:
+            return
+        age = self.health.overdue(time.monotonic())
+        if age is None:
+            return
+        self.stop_robot()
+        self.log.warn(
+            f"{self.robot}: no fresh observation for {age:.2f} s (obs_timeout "
+            f"{self.health.timeout:g} s); robot stopped (zero cmd_vel), watchdog trip "
+            f"{self.health.watchdog_trips}"
+        )
+
+    def report(self):
+        """``/diagnostics``: (level, message, values) of this agent."""
+        h, actor = self.health, self.policy and self.policy.actor
+        if h.stale:
+            level, message = diag.WARN, "stale input: watchdog stopped the robot"
+        elif not self.active:
+            level, message = diag.OK, f"{self.state}: not acting"
+        elif actor is None:
+            level, message = diag.OK, "active: waiting for a policy"
+        else:
+            level, message = diag.OK, "active: acting" if self.sub_obs else "active: joining"
+        return (
+            level,
+            message,
+            {
+                "lifecycle_state": self.state,
+                "backend": self.p["backend"],
+                "mode": self.p["mode"],
+                "policy_version": actor.version if actor is not None else "none",
+                **h.values(time.monotonic()),
+                "obs_lost": self.lost,
+                "episodes_lost": self.lost_episodes,
+            },
+        )
 
     # -- policy ------------------------------------------------------------------------------
     def on_policy(self, source: str) -> None:
@@ -171,12 +221,12 @@ class AgentNode:
         return np.zeros((1, self.policy.actor.hidden_dim), np.float32)
 
     def maybe_join(self) -> None:
-        """Subscribe to observations once there is a policy and a reader of our actions.
+        """Subscribe to observations once active with a policy and a reader of our actions.
 
         Matching is per direction: waiting until our action writer has matched the arena's
         reader means the first answer is not lost; the arena in turn waits for our obs reader.
         """
-        if self.sub_obs is not None or self.policy.actor is None:
+        if self.sub_obs is not None or not self.active or not (self.policy and self.policy.actor):
             return
         if self.pub_action.get_subscription_count() == 0:
             if self.join_timer is None:
@@ -211,7 +261,7 @@ class AgentNode:
                     f"episode {self.last[0]} step {self.last[1]}"
                 )
             self.last, self.answer, self.dead = (e, -1), None, False
-            if self.policy.actor is not None:
+            if self.policy is not None and self.policy.actor is not None:
                 self.h = self.zero_hidden()
 
     def report_lost(self) -> None:
@@ -231,6 +281,8 @@ class AgentNode:
         (/trainer/weights, or /trainer/policy_onnx with backend onnx: an impostor, or a second
         trainer): without a weights key, any of them is obeyed."""
         self.report_lost()
+        if self.sub_weights is None:  # unconfigured
+            return
         n = self.sub_weights.get_publisher_count()
         if n > 1 and n != self.weight_publishers:
             who = [
@@ -246,7 +298,9 @@ class AgentNode:
     # -- acting ------------------------------------------------------------------------------
     def on_obs(self, msg) -> None:
         """Act on a new observation (answer a repeated one again; reject bad or old ones)."""
-        actor = self.policy.actor
+        if not self.active or self.policy is None or self.policy.actor is None:
+            return  # a message queued before deactivation or cleanup
+        t0, actor, h = time.perf_counter(), self.policy.actor, self.health
         try:
             rec = tc.decode_obs(msg, actor.obs_dim, actor.n_actions)
             limit = int(actor.env_info.get("episode_limit") or 0)
@@ -262,28 +316,35 @@ class AgentNode:
                     f"ahead of the arena's episode {self.arena_episode}"
                 )
         except tc.ContractError as e:
+            h.rejected += 1
             self.log.error(f"{self.robot}: rejected {e}")
             return
         if rec.final:
+            self.fresh()
             return
         key = (rec.episode, rec.step)
         if key == self.last:
             # the arena re-sent this step (it did not get our answer): answer again, same action
             if self.answer is not None and not np.array_equal(self.answer[2], rec.avail):
+                h.rejected += 1
                 self.log.error(
                     f"{self.robot}: rejected observation for episode {rec.episode} "
                     f"step {rec.step}: repeated with a different avail mask"
                 )
                 return
+            self.fresh()
             for pub, m in zip((self.pub_action, self.pub_needs), (self.answer or ())[:2]):
                 pub.publish(m)
             return
         if key <= self.last:
+            h.rejected += 1
+            h.stale_obs += 1
             self.log.error(
                 f"{self.robot}: rejected observation for episode {rec.episode} step "
                 f"{rec.step}: not newer than episode {self.last[0]} step {self.last[1]}"
             )
             return
+        self.fresh()
         # lost observations: a gap in an episode's steps (from step 0 of the next episode)
         first = (rec.episode == self.last[0] + 1 and self.last[0] >= 0) or (
             rec.episode == self.last[0] and self.last[1] < 0
@@ -302,7 +363,7 @@ class AgentNode:
         if not rec.avail[1:].any():
             # dead: the no-op is the only action and nobody waits for it; stop the base once
             if self.last[0] != rec.episode or not self.dead:
-                self.pub_cmd.publish(self.Twist())
+                self.stop_robot()
             self.dead, self.last, self.answer = True, key, None
             return
         self.dead = False
@@ -321,13 +382,13 @@ class AgentNode:
             check_outputs(a, w, avail, out.hidden)
             logp = float(behaviour_log_prob(out, a, bool(self.p["greedy"]))[0])
         except PolicyOutputError as e:
+            h.policy_errors += 1
             self.log.error(
                 f"{self.robot}: policy output for episode {rec.episode} step "
                 f"{rec.step} unusable: {e}; not answered"
             )
             return
-        h = out.hidden
-        self.h, self.last = h, key
+        self.h, self.last = out.hidden, key
         action = int(a[0])
         self.answer = (
             tc.encode_action(rec.episode, rec.step, action, actor.version),
@@ -337,6 +398,7 @@ class AgentNode:
         self.pub_action.publish(self.answer[0])
         qos.publish_if_read(self.pub_needs, lambda: self.answer[1])
         qos.publish_if_read(self.pub_cmd, lambda: self.twist(action))
+        h.acted(time.perf_counter() - t0)
 
     def twist(self, action: int):
         """``cmd_vel`` of ``action``: ``max_speed`` along its compass direction, else zero."""

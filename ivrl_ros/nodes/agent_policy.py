@@ -4,10 +4,11 @@ Backend ``torch``: an ``ivrl_ros.learning.acting.Actor`` from a checkpoint (.pt)
 the trainer's latched actor spec and filled with its latched weight blob; later blobs hot-swap
 its weights. Backend ``onnx``: an ``ivrl_ros.learning.deploy.onnx_policy.OnnxPolicy`` from an .onnx
 file or from the trainer's latched ONNX policy blob; a later blob replaces it when it fits the
-running one. Every blob is checked by the learning core (``ivrl_ros.learning.deploy.blobs``: size cap,
-version range, sha256, and the HMAC with a key). At start-up a policy the robot cannot act from
-is a configuration error (the node exits); from a topic it is logged and the node keeps the
-policy it has, or keeps waiting for one.
+running one. Every blob is checked by the learning core (``ivrl_ros.learning.deploy.blobs``:
+size cap, version range, sha256, and the HMAC with a key). At configure (start-up) a policy file
+the robot cannot act from is a configuration error (SystemExit: the transition fails, and with
+autostart the node exits); from a topic it is logged and the node keeps the policy it has, or
+keeps waiting for one.
 """
 
 from __future__ import annotations

@@ -151,10 +151,25 @@ def parser_for(prog: str, description: str, params: Sequence[Param]) -> argparse
 def declare(node, params: Sequence[Param]) -> dict[str, Any]:
     """Declare ``params`` on ``node`` (with descriptions) and return their current values."""
     from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.exceptions import InvalidParameterTypeException
+    from rclpy.parameter import Parameter
 
+    overrides = getattr(node, "_parameter_overrides", {})
     out = {}
     for p in params:
-        node.declare_parameter(p.name, p.default, ParameterDescriptor(description=p.help))
+        given = overrides.get(p.name)
+        if isinstance(p.default, float) and given is not None:
+            if given.type_ == Parameter.Type.INTEGER:  # -p timeout:=1 means 1.0
+                overrides[p.name] = Parameter(p.name, Parameter.Type.DOUBLE, float(given.value))
+        try:
+            node.declare_parameter(p.name, p.default, ParameterDescriptor(description=p.help))
+        except InvalidParameterTypeException:
+            msg = (
+                f"parameter {p.name} must be a {type(p.default).__name__} "
+                f"(like its default {p.default!r}), got {given.value!r}"
+            )
+            node.get_logger().error(msg)
+            raise SystemExit(f"{node.get_name()}: {msg}") from None
         out[p.name] = node.get_parameter(p.name).value
         if p.choices is not None and out[p.name] not in p.choices:
             msg = f"parameter {p.name} must be one of {p.choices}, got {out[p.name]!r}"
