@@ -36,6 +36,7 @@ from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.arena_graph import ArenaGraph
 from ivrl_ros.nodes.arena_viz import ArenaViz
 from ivrl_ros.nodes.cli import Param, declare, guarded, key_from, main_for, running
+from ivrl_ros.nodes.diagnostics import OK, WARN, Diagnostics
 from ivrl_ros.nodes.lockstep import BadAction, LateAction, StepGate
 
 PARAMS = (
@@ -181,9 +182,30 @@ class ArenaNode:
                 }
             )
         )
+        self.diagnostics = Diagnostics(node, w.strip("/") or "arena", self.report)
         self.log.info(
             f"arena{' ' + w if w else ''}: scenario {p['scenario']} ({self.n} robots: "
             f"{', '.join(self.names)}), mode {p['mode']}"
+        )
+
+    def report(self):
+        """``/diagnostics``: (level, message, values) of this arena."""
+        present = int(self.graph.agents_present().sum())
+        return (
+            OK if present == self.n else WARN,
+            f"episode {self.episode} step {self.step}; agents {present}/{self.n}",
+            {
+                "mode": self.p["mode"],
+                "episode": self.episode,
+                "step": self.step,
+                "episodes_done": self.episodes_done,
+                "steps_total": self.steps_total,
+                "steps_per_s": self.diagnostics.rate("steps", self.steps_total),
+                "agents_present": present,
+                "fallbacks": self.fallbacks,
+                "bad_actions": self.bad_actions,
+                "resends": self.resends,
+            },
         )
 
     # -- input -------------------------------------------------------------------------------

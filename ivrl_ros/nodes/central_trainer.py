@@ -31,6 +31,7 @@ from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.assembler import Episode
 from ivrl_ros.nodes.cli import Param, declare, key_from, main_for, running
+from ivrl_ros.nodes.diagnostics import ERROR, OK, Diagnostics
 from ivrl_ros.nodes.trainer_routing import ArenaRouter
 from sim.config import ConfigError
 
@@ -149,6 +150,7 @@ class CentralTrainer:
         self.weight_publishers = 1
         self.graph_timer = node.create_timer(2.0, self.check_publishers)
         self.publish_weights()
+        self.diagnostics = Diagnostics(node, "trainer", self.report)
         cfg = self.state.algo
         self.log.info(
             f"central_trainer: {cfg.name} (learner {cfg.learner}, needs {cfg.needs}) "
@@ -228,6 +230,26 @@ class CentralTrainer:
                 "node publishes weights" + ("" if self.key else " and agents without a key obey it")
             )
         self.weight_publishers = n
+
+    def report(self):
+        """``/diagnostics``: (level, message, values) of the trainer."""
+        c, r = self.state.counters, self.router
+        return (
+            OK if self.fatal is None else ERROR,
+            self.fatal or f"policy version {self.actor.version} after {c.updates} updates",
+            {
+                "policy_version": self.actor.version,
+                "updates": c.updates,
+                "episodes_used": c.episodes,
+                "env_steps": c.env_steps,
+                "episodes_waiting": len(self.batch),
+                "dropped": sum(r.dropped.values()),
+                **{f"dropped_{why}": k for why, k in sorted(r.dropped.items())},
+                "bad_input": r.bad_input,
+                "rejected_unannounced": r.rejected_unannounced,
+                "update_seconds_total": self.busy_s,
+            },
+        )
 
     # -- the loop ----------------------------------------------------------------------------
     def on_timer(self) -> None:

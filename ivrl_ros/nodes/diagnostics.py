@@ -43,9 +43,21 @@ class Diagnostics:
         self.name = node.get_fully_qualified_name()
         self.msgs = (DiagnosticArray, DiagnosticStatus, KeyValue)
         self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS, qos.VIZ_QOS)
+        self.last: dict[str, tuple[float, float]] = {}  # rate(): name -> (time, count)
         self.timer = node.create_timer(
             period, guarded(node.get_logger(), f"{self.name}: diagnostics", self.publish)
         )
+
+    def rate(self, name: str, count: float) -> float | str:
+        """Per-second rate of the counter ``name`` since the previous call ("n/a" at first)."""
+        import time
+
+        now = time.monotonic()
+        last = self.last.get(name)
+        self.last[name] = (now, count)
+        if last is None or now <= last[0]:
+            return "n/a"
+        return (count - last[1]) / (now - last[0])
 
     def build(self):
         """The ``DiagnosticArray`` of the current report (one status)."""
