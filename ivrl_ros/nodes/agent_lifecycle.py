@@ -214,6 +214,10 @@ class AgentLifecycle(ManagedEntity):
         if self.state == "finalized":
             return
         was_active = self.active
-        self.node.trigger_shutdown()
+        try:
+            self.node.trigger_shutdown()
+        except Exception as e:  # not from a primary state: stop the robot all the same
+            self.log.error(f"{self.robot}: shutdown transition at exit failed: {e}")
+            self.stop_robot()
         if was_active:
             self.pub_cmd.wait_for_all_acked(Duration(seconds=0.5))
