@@ -14,6 +14,8 @@ from pathlib import Path
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import Log
@@ -333,3 +335,23 @@ def test_watchdog_is_off_in_lockstep(rig):
     assert (v["watchdog_trips"], v["stale"], v["obs_timeout_s"]) == ("0", "false", "0")
     assert len(cmd) == n_cmd
     assert not rig.probe.logs("agent", Log.WARN, f"{robot}: no fresh observation")
+
+
+@settings(
+    max_examples=15,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(tid=st.integers(0, 255), label=st.one_of(st.just(""), st.text(max_size=12)))
+def test_fuzzed_transition_requests_never_break_the_node(rig, tid, label):
+    """Any transition id or label on change_state: an answer, and the node keeps serving
+    (its configure always fails: no checkpoint file)."""
+    robot = "uav_4"
+    if robot not in rig.nodes.procs:
+        rig.add(robot, "checkpoint:=/nonexistent/policy.pt", "autostart:=false")
+    req = ChangeState.Request(transition=Transition(id=tid, label=label))
+    res = rig.call(robot, ChangeState, "change_state", req, patience=20.0)
+    if res is not None:
+        assert not res.success or tid in (5,) or label == "shutdown"
+    assert rig.state(robot) in ("unconfigured", "finalized")
+    assert rig.nodes.procs[robot].poll() is None, rig.nodes.log(robot)
