@@ -15,7 +15,7 @@ from ivrl_ros.nodes import procs
 from ivrl_ros.nodes.diagnostics import DIAGNOSTICS, values_of
 from ivrl_ros.nodes.probe import Probe
 
-pytestmark = pytest.mark.timeout(300)
+pytestmark = [pytest.mark.timeout(300), pytest.mark.slow]  # a whole team starts
 SCENARIO = "heterogeneous_melee"
 REPO = Path(__file__).resolve().parents[1]
 AGENT, ARENA, TRAINER = "/ugv_0/agent", "/arena", "/central_trainer"

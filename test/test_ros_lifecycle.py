@@ -199,6 +199,7 @@ def rig(tmp_path_factory):
         r.close()
 
 
+@pytest.mark.slow
 def test_transitions_configure_activate_deactivate_cleanup(rig):
     """The robot acts only while active; deactivation publishes one zero Twist and nothing
     else; cleanup releases the policy and a new configure loads it again."""
@@ -282,6 +283,7 @@ def test_a_policy_file_that_fails_configure_leaves_the_node_unconfigured(rig, tm
     assert rig.nodes.procs[robot].poll() is None, rig.nodes.log(robot)
 
 
+@pytest.mark.slow
 def test_watchdog_stops_the_robot_on_stale_input_and_it_acts_again(rig):
     """Free mode: no fresh observation for obs_timeout -> one zero Twist, one log line, a
     stale report on /diagnostics; observations again -> it acts again."""
@@ -319,6 +321,7 @@ def test_watchdog_stops_the_robot_on_stale_input_and_it_acts_again(rig):
     assert rig.probe.logs("agent", None, f"{robot}: observations back after")
 
 
+@pytest.mark.slow
 def test_watchdog_is_off_in_lockstep(rig):
     """Lockstep: the arena waits for actions (a silent arena is a paused world): no trip."""
     robot = "ugv_2"
@@ -337,6 +340,7 @@ def test_watchdog_is_off_in_lockstep(rig):
     assert not rig.probe.logs("agent", Log.WARN, f"{robot}: no fresh observation")
 
 
+@pytest.mark.slow
 @settings(
     max_examples=15,
     deadline=None,
