@@ -247,7 +247,9 @@ def test_transitions_configure_activate_deactivate_cleanup(rig):
     assert not rig.change(robot, T.TRANSITION_CONFIGURE)
     rig.probe.wait_for(
         lambda: rig.probe.logs(
-            "agent", Log.ERROR, "rejected lifecycle transition configure (id 1) in state active"
+            "agent",
+            Log.ERROR,
+            f"{robot}: rejected lifecycle transition configure (id 1) in state active",
         ),
         20,
         "the refusal",
