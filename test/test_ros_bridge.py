@@ -12,12 +12,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseWithCovarianceStamped  # noqa: F401 (type support loaded early)
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Log
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float32MultiArray, String
-from visualization_msgs.msg import MarkerArray
+from test_ros_bridge_fuzz import floats, marker
+from visualization_msgs.msg import Marker, MarkerArray
 
 import sim
 from ivrl_ros.nodes import bridge_contract as bc
@@ -164,8 +166,6 @@ def _odom(r: str, t: float, x: float = 5.0, y: float = 16.0, frame: str = "world
 
 def _entity_world(t: float, ns: str = "target", mid: int = 0, text: str = "known"):
     m = bc.encode_world(t, np.zeros((4, 2)), np.zeros(4, bool), np.zeros(4, bool), (3, 16), 2.5)
-    from visualization_msgs.msg import Marker
-
     x = Marker()
     x.header = m.markers[0].header
     x.ns, x.id, x.text = ns, mid, text
@@ -215,6 +215,7 @@ def test_bad_input_is_rejected_specifically_counted_and_the_bridge_keeps_going(r
 def test_a_flood_of_bad_entities_logs_a_line_a_second_with_the_count(rig):
     nodes, probe, world = rig
     what = f"rejected message on {bc.WORLD_ENTITIES}: "
+    probe.spin(1.1)  # earlier lines on this topic arrive; its rate-limit window passes
     before = len(probe.logs("obs_bridge", Log.ERROR, what))
     pub = probe.publisher(bc.WORLD_ENTITIES, MarkerArray, qos.VIZ_QOS)
     sent, t_end = 0, world.now() + 2.5
@@ -230,8 +231,18 @@ def test_a_flood_of_bad_entities_logs_a_line_a_second_with_the_count(rig):
     assert 1 <= len(lines) <= 4, lines  # one a second at most, not one per message
     assert all("unknown entity kind 'enemy'" in ln for ln in lines)
     counts = [int(re.search(r"\[(\d+) rejected on this topic\]", ln).group(1)) for ln in lines]
-    assert counts[-1] > len(lines) and counts[-1] <= sent + 1 and sent > 50
+    span = counts[-1] - counts[0] + 1  # the flood's rejections from the first line to the last
+    assert counts == sorted(counts) and len(lines) < span <= sent and sent > 50, (counts, sent)
     assert any("more rejected on this topic since the last line" in ln for ln in lines[1:])
+
+
+def test_after_fuzzing_the_bridge_still_publishes_the_arenas_observation(rig):
+    nodes, probe, world = rig
+    env = _mission_states()[2]
+    world.start(env, 60)
+    probe.wait_for(lambda: len(world.obs_of(60)) == len(NAMES), 30, "episode 60")
+    for i, r in enumerate(NAMES):
+        np.testing.assert_allclose(world.obs_of(60)[r].obs, env.get_obs()[i], rtol=0, atol=1e-6)
 
 
 def test_a_dead_robot_needs_no_odometry_and_its_teammates_still_observe(rig):
@@ -344,3 +355,32 @@ def test_a_procedural_world_with_its_obstacles_round_trips_to_the_arenas_observa
     obs, avail = MissionObserver("procedural_mission").observe(got)
     np.testing.assert_allclose(obs, env.get_obs(), rtol=0, atol=1e-6)
     np.testing.assert_array_equal(avail, env.get_avail_actions())
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
+@given(ms=st.lists(marker, max_size=6), odom=st.tuples(floats, floats), pct=floats)
+def test_fuzzed_input_never_breaks_the_running_bridge(rig, ms, odom, pct):
+    nodes, probe, world = rig
+    if world.env is None or world.episode != 50:
+        world.start(_mission_states()[2], 50)
+    t = world.now()
+    arr = MarkerArray()
+    for d in ms:
+        m = Marker()
+        m.ns, m.id, m.text, m.header.frame_id = d["ns"], d["id"], d["text"], d["frame"]
+        m.header.stamp = bc.to_stamp(t)
+        m.pose.position.x, m.pose.position.y, m.scale.x, m.scale.y = (
+            d["x"],
+            d["y"],
+            d["sx"],
+            d["sy"],
+        )
+        arr.markers.append(m)
+    probe.publish(bc.WORLD_ENTITIES, arr)
+    probe.publish("/ugv_1/odom", bc.encode_odom("ugv_1", t, *odom, 0.0, 0.0, 0.0))
+    b = bc.encode_battery(t, 0.5)
+    b.percentage = pct
+    probe.publish("/uav_2/battery", b)
+    probe.spin(0.02)
+    assert not probe.logs("obs_bridge", Log.ERROR, "unexpected error")
+    assert nodes.procs["obs_bridge"].poll() is None
