@@ -40,6 +40,8 @@ class ScriptedTeam:
         self.d, self.A, self.K = obs_dim, n_actions, n_needs
         self.qos = qos.step_qos(mode)
         self.silent: set[str] = set()
+        self.answering: set[str] = set()
+        self.reading: set[str] = set()
         self.rng = np.random.default_rng(seed)
         self.last_obs: dict = {}
         self.alive: dict[tuple[str, int, int], bool] = {}  # (robot, episode, step): could act
@@ -48,12 +50,21 @@ class ScriptedTeam:
         self.needs = needs
         self.weights: dict[str, np.ndarray] = {}  # a robot's needs weights (default uniform)
 
-    def join(self, robot: str) -> None:
-        """Answer ``robot``'s observations from now on."""
+    def join(self, robot: str, answer: bool = True) -> None:
+        """Answer ``robot``'s observations from now on. ``answer=False``: only read them for
+        now (no action publisher, so the arena counts the robot absent); a later ``join``
+        answers. Reading early puts the robot's reader before those a test makes afterwards,
+        and an executor serves ready readers in the order they were made."""
+        obs_topic = tc.robot_topic(robot, tc.OBS, self.world)
         act_topic = tc.robot_topic(robot, tc.ACTION, self.world)
         needs_topic = tc.robot_topic(robot, tc.NEEDS, self.world)
-        self.probe.publisher(act_topic, Int32MultiArray, self.qos)
-        self.probe.publisher(needs_topic, Float32MultiArray, self.qos)
+        if answer:
+            self.probe.publisher(act_topic, Int32MultiArray, self.qos)
+            self.probe.publisher(needs_topic, Float32MultiArray, self.qos)
+            self.answering.add(robot)
+        if robot in self.reading:
+            return
+        self.reading.add(robot)
         w = np.full(self.K, 1.0 / self.K, np.float32)
 
         def on_obs(msg, robot=robot):
@@ -67,7 +78,9 @@ class ScriptedTeam:
             if prev is not None and (rec.episode, rec.step) < (prev.episode, prev.step):
                 return  # a backlog under load: the arena has moved on, an answer would be rejected
             self.last_obs[robot] = rec
-            if rec.final or robot in self.silent or not rec.avail[1:].any():
+            if robot not in self.answering or robot in self.silent:
+                return
+            if rec.final or not rec.avail[1:].any():
                 return
             key = (robot, rec.episode, rec.step)
             if key not in self.answers:  # a re-sent observation gets the same answer
@@ -83,9 +96,7 @@ class ScriptedTeam:
                     ),
                 )
 
-        self.probe.listen(
-            tc.robot_topic(robot, tc.OBS, self.world), Float32MultiArray, self.qos, on_obs
-        )
+        self.probe.listen(obs_topic, Float32MultiArray, self.qos, on_obs)
 
     def ahead(self, episode: int) -> bool:
         """Whether ``episode`` is more than one ahead of the arena's latest started episode."""
