@@ -193,6 +193,7 @@ def make_env(seed=0, **kw):
 '''
 
 
+@pytest.mark.slow
 def test_an_env_of_your_own_gets_plain_python_ints(tmp_path):
     (tmp_path / "strict_env.py").write_text(STRICT_ENV)
     out = run(

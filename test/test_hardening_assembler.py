@@ -194,6 +194,7 @@ def test_a_restarted_arena_numbers_its_episodes_again():
     assert [ep.episode for ep in asm.poll(5.0)[0]] == [0]
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None, derandomize=True)
 @given(
     ids=st.lists(

@@ -91,6 +91,7 @@ def test_bad_config_is_a_clear_error(tmp_path, capsys):
     assert main(["--resume", str(tmp_path / "nothing")]) == 2
 
 
+@pytest.mark.slow
 def test_training_does_not_depend_on_how_often_it_is_evaluated(tmp_path):
     # an arena's physics carries contact state from one episode to the next; the greedy
     # evaluations run in arenas of their own, so the training episodes never see them

@@ -285,6 +285,7 @@ def test_an_arena_of_another_env_stops_the_trainer(tmp_path):
         probe.close()
 
 
+@pytest.mark.slow
 def test_algo_overrides_set_fields_of_fresh_weights_and_a_typo_stops_the_trainer(tmp_path):
     nodes, probe = _own_domain(tmp_path, 59, "overrides_test")
     spec = probe.listen(tc.TRAINER_ACTOR_SPEC, String, qos.LATCHED_QOS)
