@@ -113,3 +113,25 @@ def test_demo_phases_end_to_end_on_a_tiny_budget(tmp_path):
         and str(run / "summary.json") in lines[-1]
     )
     assert "greedy win rate" in out and "[team] result:" in out
+
+
+def test_phase_2_continues_phase_1s_schedules():
+    """A warm start restarts the learner's clocks; the demo's overrides put them back."""
+    from ivrl_ros.learning.algo_config import algo_with_overrides
+
+    cfg = algo_with_overrides(team_demo.ALGORITHM, [])
+    T, W = cfg.entropy_anneal_steps, cfg.needs_warmup_steps
+    assert T > 0 and W > 0  # else there is nothing to continue
+    assert team_demo.continued_schedule(0.001, 2 * T) == [
+        "lr=0.001",
+        "entropy_coef=0",
+        "entropy_anneal_steps=0",
+        "needs_warmup_steps=0",
+    ]
+    half = team_demo.continued_schedule(0.002, T // 2)
+    assert half[:3] == ["lr=0.002", f"entropy_coef={cfg.entropy_coef / 2:.6g}"] + [
+        f"entropy_anneal_steps={T - T // 2}"
+    ]
+    assert half[3] == f"needs_warmup_steps={max(W - T // 2, 0)}"
+    cont = algo_with_overrides(team_demo.ALGORITHM, half)  # valid overrides
+    assert cont.lr == 0.002

@@ -8,7 +8,8 @@ depend on the machine's speed (a slower machine takes longer; it does not learn 
    ``sim.VecEnv``, ~10x the ROS graph's env steps/s) for ``--fast-env-steps`` env steps; prints
    its greedy win rate on fresh episodes and leaves its run folder in ``<run-dir>/fast``;
 2. **the team over ROS** (``team``: arena_node + one agent_node per robot + central_trainer)
-   warm-started from that checkpoint (``--init-checkpoint``), learning on for ``--ros-episodes``
+   warm-started from that checkpoint (``--init-checkpoint``; phase 1's step size, its entropy
+   anneal and needs warm-up continued where they were), learning on for ``--ros-episodes``
    episodes (sampled actions, as in training) on fresh episode seeds (run seed + 1); its run folder
    is ``<run-dir>/ros``. The result is the win rate over its last 100 episodes.
 
@@ -119,7 +120,7 @@ def parse(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
         "--init-checkpoint",
         str(run / "fast" / "checkpoint.pt"),
         "--algo-overrides",
-        f"lr={a.fast_lr:g}",
+        " ".join(continued_schedule(a.fast_lr, a.fast_env_steps)),
         "--batch-episodes",
         str(ROS_BATCH_EPISODES),
         "--episodes",
@@ -133,6 +134,24 @@ def parse(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     ta = team_parser().parse_args(team_argv)  # an unknown option exits 2 here, as team does
     team_checks.checked_or_exit(ta)
     return a, team_argv
+
+
+def continued_schedule(lr: float, done_steps: int) -> list[str]:
+    """Phase 2's algorithm overrides: phase 1's step size, and its schedules continued where phase
+    1 left them after ``done_steps`` env steps (a warm start restarts the learner's clocks: the
+    entropy bonus would come back and the needs objective pause for its warm-up)."""
+    from ivrl_ros.learning.algo_config import algo_with_overrides
+
+    cfg = algo_with_overrides(ALGORITHM, [f"lr={lr:g}"])
+    out = [f"lr={lr:g}"]
+    anneal = int(getattr(cfg, "entropy_anneal_steps", 0))
+    if anneal > 0:  # linear to 0 over `anneal` steps: the same line from done_steps on
+        coef = cfg.entropy_coef * max(0.0, 1.0 - done_steps / anneal)
+        out += [f"entropy_coef={coef:.6g}", f"entropy_anneal_steps={max(anneal - done_steps, 0)}"]
+    warmup = int(getattr(cfg, "needs_warmup_steps", 0))
+    if warmup > 0:
+        out.append(f"needs_warmup_steps={max(warmup - done_steps, 0)}")
+    return out
 
 
 def fast_phase(a: argparse.Namespace) -> dict:
