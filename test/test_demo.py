@@ -81,16 +81,18 @@ def test_demo_phases_end_to_end_on_a_tiny_budget(tmp_path):
     assert (fast / "checkpoint.pt").exists() and (fast / "train.csv").exists()
     with open(fast / "eval.csv", newline="") as f:
         evals = list(csv.DictReader(f))
-    assert [int(r["env_steps"]) >= 2000 for r in evals] == [False, True]
-    # phase 2: the team started from that checkpoint and played exactly its episodes
+    assert int(evals[0]["env_steps"]) == 0 and int(evals[-1]["env_steps"]) >= 2000
+    best = max(float(r["win_rate"]) for r in evals)
+    # phase 2: the team started from best.pt and played exactly its episodes
     ros = run / "ros"
-    assert f"warm start {fast / 'checkpoint.pt'}" in (ros / "logs" / "trainer.log").read_text()
+    assert f"warm start {fast / 'best.pt'}" in (ros / "logs" / "trainer.log").read_text()
     with open(ros / "episodes.csv", newline="") as f:
         episodes = list(csv.DictReader(f))
     assert 6 <= len(episodes) <= 7  # the arena may end one more before it is stopped
     assert [int(e["episode"]) for e in episodes][:6] == list(range(6))
     s = json.loads((run / "summary.json").read_text())
     assert s["fast"]["env_steps"] >= 2000 and s["fast"]["scenario"] == "procedural_melee"
+    assert s["fast"]["best_win_rate"] == pytest.approx(best)
     assert s["ros"]["episodes"] == len(episodes) and not s["ros"]["time_cap_reached"]
     assert s["ros"]["env_steps"] == sum(int(e["steps"]) for e in episodes)
     won = [e["battle_won"] == "True" for e in episodes]
@@ -99,9 +101,7 @@ def test_demo_phases_end_to_end_on_a_tiny_budget(tmp_path):
     lines = [ln for ln in out.splitlines() if ln.startswith("[demo] ")]
     assert any(ln.startswith("[demo] phase 1, fast trainer") and str(fast) in ln for ln in lines)
     assert any(
-        ln.startswith(
-            f"[demo] phase 2, team over ROS from that checkpoint: {len(episodes)} episodes"
-        )
+        ln.startswith(f"[demo] phase 2, team over ROS from best.pt: {len(episodes)} episodes")
         and str(ros) in ln
         for ln in lines
     )

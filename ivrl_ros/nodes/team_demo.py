@@ -5,13 +5,15 @@ depend on the machine's speed (a slower machine takes longer; it does not learn 
     python -m ivrl_ros.nodes.team_demo --fast-env-steps 200000 --ros-episodes 300 --backend onnx
 
 1. **fast trainer, in-process** (``ivrl_train`` with ``config/train_fast.yaml``: one batched
-   ``sim.VecEnv``, ~10x the ROS graph's env steps/s) for ``--fast-env-steps`` env steps; prints
-   its greedy win rate on fresh episodes and leaves its run folder in ``<run-dir>/fast``;
+   ``sim.VecEnv``, ~10x the ROS graph's env steps/s) for ``--fast-env-steps`` env steps, with
+   :data:`EVALS` greedy evaluations on fresh episodes; prints them and leaves its run folder in
+   ``<run-dir>/fast``;
 2. **the team over ROS** (``team``: arena_node + one agent_node per robot + central_trainer)
-   warm-started from that checkpoint (``--init-checkpoint``; phase 1's step size, its entropy
-   anneal and needs warm-up continued where they were), learning on for ``--ros-episodes``
-   episodes (sampled actions, as in training) on fresh episode seeds (run seed + 1); its run folder
-   is ``<run-dir>/ros``. The result is the win rate over its last 100 episodes.
+   warm-started from phase 1's best greedy policy (``best.pt``, ``--init-checkpoint``; phase 1's
+   step size, its entropy anneal and needs warm-up continued where they were), learning on for
+   ``--ros-episodes`` episodes (sampled actions, as in training) on fresh episode seeds (run
+   seed + 1); its run folder is ``<run-dir>/ros``. The result is the win rate over its last 100
+   episodes.
 
 Every argument, the ones passed on to ``team`` included, is checked before phase 1 starts (one
 line, exit code 2). The summary (phases, env steps, win rates, wall time, folders) is printed at the
@@ -41,6 +43,9 @@ ROS_EPISODES = 150
 #: phase 2's learning: the fast setting's step size, an update every 8 episodes
 ROS_BATCH_EPISODES = 8
 EVAL_EPISODES = 100
+#: greedy evaluations in phase 1 (and one at 0); phase 2 starts from the best (best.pt): the
+#: training curve dips at this step size, and the next policy is not always the better one
+EVALS = 6
 LAST = 100  # the main job's figure: win rate over the last LAST episodes
 
 
@@ -49,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="team_demo",
         description="the main job: the fast trainer in-process for a fixed number of env steps, "
-        "then the team over ROS from its checkpoint for a fixed number of episodes. Other "
+        "then the team over ROS from its best policy for a fixed number of episodes. Other "
         "options (e.g. --backend onnx, --record, --no-gif) go to team.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
@@ -118,7 +123,7 @@ def parse(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
         "--algorithm",
         ALGORITHM,
         "--init-checkpoint",
-        str(run / "fast" / "checkpoint.pt"),
+        str(run / "fast" / "best.pt"),
         "--algo-overrides",
         " ".join(continued_schedule(a.fast_lr, a.fast_env_steps)),
         "--batch-episodes",
@@ -163,7 +168,7 @@ def fast_phase(a: argparse.Namespace) -> dict:
     sets = {
         "total_env_steps": a.fast_env_steps,
         "algo.lr": a.fast_lr,
-        "eval_every": a.fast_env_steps,  # greedy evaluations at 0 and at the end only
+        "eval_every": max(a.fast_env_steps // EVALS, 1),
         "eval_episodes": a.eval_episodes,
         "checkpoint_every": a.fast_env_steps,
         "log_every": min(5000, a.fast_env_steps),  # a train.csv row per ~90 episodes
@@ -183,7 +188,17 @@ def fast_phase(a: argparse.Namespace) -> dict:
     )
     summary["run_dir"] = str(run)
     summary["eval_episodes"] = a.eval_episodes
+    summary["best_at"] = best_eval_step(run / "eval.csv")
     return summary
+
+
+def best_eval_step(eval_csv: Path) -> int:
+    """Env steps of the first greedy evaluation with the highest win rate: where best.pt was
+    saved (ivrl_train keeps the first of equals)."""
+    with open(eval_csv, newline="") as f:
+        rows = list(csv.DictReader(f))
+    best = max(float(r["win_rate"]) for r in rows)
+    return next(int(r["env_steps"]) for r in rows if float(r["win_rate"]) == best)
 
 
 def last_train_win(train_csv: Path, last: int = LAST) -> tuple[float, int]:
@@ -246,9 +261,11 @@ def summary_lines(fast: dict, ros: dict, total_s: float, out: Path) -> list[str]
         f"{fast['updates']} updates in {fast['wall_s']:.0f} s "
         f"({fast['env_steps'] / max(fast['wall_s'], 1e-9):.0f} env steps/s); training win rate "
         f"(sampled) over its last {fast['train_episodes_last']} episodes "
-        f"{fast['train_win_rate_last']:.2f}; greedy win rate {ev.get('win_rate', float('nan')):.2f} "
-        f"over {fast['eval_episodes']} fresh episodes; run folder {fast['run_dir']}",
-        f"[demo] phase 2, team over ROS from that checkpoint: {ros['episodes']} episodes, "
+        f"{fast['train_win_rate_last']:.2f}; greedy win rate over {fast['eval_episodes']} fresh "
+        f"episodes: final {ev.get('win_rate', float('nan')):.2f}, best "
+        f"{fast['best_win_rate']:.2f} at {fast['best_at']} env steps (best.pt); run folder "
+        f"{fast['run_dir']}",
+        f"[demo] phase 2, team over ROS from best.pt: {ros['episodes']} episodes, "
         f"{ros['env_steps']} env steps in {ros['wall_s']:.0f} s ({ros['steps_per_s']:.0f} "
         f"lockstep steps/s); win rate (sampled, learning on) over the last {ros['episodes_last']} "
         f"episodes {ros['win_rate_last']:.2f} (all: {ros['win_rate_all']:.2f}); run folder "
@@ -274,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     print(
         f"[demo] phase 1: {ALGORITHM} on {a.scenario}, {a.fast_env_steps} env steps in-process "
-        f"(the fast trainer), then phase 2: the team over ROS from its checkpoint for "
+        f"(the fast trainer), then phase 2: the team over ROS from its best policy for "
         f"{a.ros_episodes} episodes; everything under {a.run_dir}",
         flush=True,
     )
