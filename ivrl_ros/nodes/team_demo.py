@@ -81,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--eval-episodes",
         type=int,
         default=EVAL_EPISODES,
-        help="greedy evaluation episodes at the end of phase 1 (> 0)",
+        help=f"fresh episodes per greedy evaluation in phase 1 ({EVALS} of them, and one at 0; > 0)",
     )
     ap.add_argument(
         "--run-dir",
