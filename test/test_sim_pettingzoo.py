@@ -40,14 +40,14 @@ def test_parallel_api_open_loop(name, keep_dead):
     parallel_api_test(pe, num_cycles=150)
 
 
-@pytest.mark.parametrize("name", PROCEDURAL)
-def test_procedural_observations_lie_in_the_space_before_the_clip(name):
+@pytest.mark.parametrize("name", sim.SCENARIOS)
+def test_observations_lie_in_the_space_before_the_clip(name):
     """The wrapper clips into Box(-1, 1); the arena's own features must already lie there, or
     the clip would hide a feature out of its range (over many drawn layouts and deaths)."""
     env = sim.make_env(name, seed=0)
     rng = np.random.default_rng(0)
     seen = 0
-    for ep in range(8):
+    for ep in range(5):
         env.reset(seed=ep)
         done = False
         while not done:
