@@ -152,14 +152,22 @@ def test_bad_input_is_rejected_and_training_continues(rig):
     p.publisher(tc.robot_topic("ugv_0", tc.UTILITY), Float32MultiArray, qos.LOCKSTEP_QOS)
     p.wait_subscribed(tc.ARENA_STEP, 1)
     p.wait_subscribed(tc.robot_topic("ugv_0", tc.UTILITY), 1)
-    p.publish(tc.ARENA_STEP, Float32MultiArray(data=[1.0, 2.0, 3.0]))
     bad_u = tc.encode_utility(0, 0, np.array([0.0, np.nan, 0.0, 0.0], np.float32))
-    p.publish(tc.robot_topic("ugv_0", tc.UTILITY), bad_u)
-    for error in (
-        "rejected message on /arena/step: step result: expected",
-        "rejected message on /ugv_0/utility: utility: non-finite",
+    for topic, msg, error in (
+        (tc.ARENA_STEP, Float32MultiArray(data=[1.0, 2.0, 3.0]), "step result: expected"),
+        (tc.robot_topic("ugv_0", tc.UTILITY), bad_u, "utility: non-finite"),
     ):
-        p.wait_for(lambda error=error: p.logs("central_trainer", Log.ERROR, error), 20, error)
+        line = f"rejected message on {topic}: {error}"
+
+        def refused(topic=topic, msg=msg, line=line) -> bool:
+            """Send until refused: the trainer's reader may match the new writer only after
+            the writer saw it (a first message would be lost); at most a line a second."""
+            if p.logs("central_trainer", Log.ERROR, line):
+                return True
+            p.publish(topic, msg)
+            return False
+
+        p.wait_for(refused, 20, line, poll=0.3)
     v = rig.version
     p.wait_for(lambda: rig.version > v, 120, "another update after bad input")
 
