@@ -13,5 +13,8 @@ needs_warmup_steps: 10000
 reward_scale: 0.2
 # the extrinsic team reward (the win bonus) weighed alike with the innate one: studies/needs/
 beta_extrinsic: 5.0
+# both set for the project's utility units; an env with other units (--env): reward_norm: true
+# with reward_scale: 1.0 weighs each category in units of its own return: studies/reward_units/
+reward_norm: false
 # the policy that trains late is the greedy one a deployment runs: studies/entropy_anneal/
 entropy_anneal_steps: 250000
