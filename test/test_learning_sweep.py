@@ -142,6 +142,7 @@ def test_typos_fail_before_any_run(tmp_path):
     assert not (tmp_path / "tiny").exists()
 
 
+@pytest.mark.slow
 def test_a_study_folder_runs_its_own_config_and_keeps_its_tables(tmp_path):
     """An algorithm entry that is a YAML path resolves against the sweep file; the run is named
     after the file and trains with it; the tables land beside the sweep file."""
