@@ -26,7 +26,7 @@ from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import procs, qos
 from ivrl_ros.nodes.probe import Probe
 
-pytestmark = pytest.mark.timeout(420)
+pytestmark = [pytest.mark.timeout(420), pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
 SPEED = {"ugv": 2.0, "uav": 4.0}  # the missions' top speeds: agent_node's cmd_vel magnitude
 #: scenario, episodes, the bridge's obstacle map, the referee publishes the obstacles

@@ -31,8 +31,9 @@ from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.bag import BagError, BagWriter
 from ivrl_ros.nodes.cli import HelpFormatter, doc_help, fail, run_node, split_ros_args
 
-#: /rosout and /parameter_events are not team topics (logs go to the run's log files)
-DEFAULT_EXCLUDE = r"^/(rosout|parameter_events)$"
+#: node chatter, not team data: logs (in the run's log files), parameter and lifecycle events and
+#: node health (``--exclude ''`` records them too)
+DEFAULT_EXCLUDE = r"^/(rosout|parameter_events|diagnostics)$|/transition_event$"
 F32, I32, U8, STRING = (
     "std_msgs/msg/Float32MultiArray",
     "std_msgs/msg/Int32MultiArray",
