@@ -68,6 +68,7 @@ def test_ivrl_eval_bad_paths_are_one_line(files, name, tmp_path):
     assert_one_line_error(run("ivrl_eval", str(files / name), cwd=tmp_path), hint)
 
 
+@pytest.mark.slow
 def test_python_m_evaluate_and_ivrl_export_refuse_onnx_in_one_line(files, tmp_path):
     p = subprocess.run(
         [sys.executable, "-m", "ivrl_ros.learning.evaluate", str(files / "policy.onnx")],
@@ -87,6 +88,7 @@ def test_ivrl_eval_is_installed_with_defaults_in_its_help(tmp_path):
 
 
 # ------------------------------------------------------------------------- config and --set
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "override, hint",
     [
@@ -193,6 +195,7 @@ def test_record_and_replay_help_is_whole_sentences_with_defaults(tmp_path, prog,
 
 
 # ------------------------------------------------------------------------- agent_node
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "backend, name, hint",
     [

@@ -73,6 +73,7 @@ def test_resume_continues_the_run_and_a_spent_budget_is_refused(tmp_path):
     assert_one_line_error(done, "its whole budget", "--set total_env_steps=")
 
 
+@pytest.mark.slow
 def test_resume_and_force_misuse_are_one_line_errors(tmp_path):
     assert_one_line_error(
         run("ivrl_train", "--resume", "nowhere", cwd=tmp_path), "no such run folder"

@@ -3,6 +3,7 @@ that does not depend on a category's scale."""
 
 from __future__ import annotations
 
+import pytest
 import torch
 from test_learning_learner import _needs_weights, setup
 
@@ -70,6 +71,7 @@ def test_mirror_target_is_the_prior_without_signal_and_scale_free():
     )
 
 
+@pytest.mark.slow
 def test_mirror_needs_tilt_towards_the_paying_category_but_stay_interior():
     # the toy where the paper's linear objective drives the weights to a corner (> 0.85)
     paper = setup(n_envs=8, gamma=0.0)

@@ -167,6 +167,7 @@ def test_a_study_folder_runs_its_own_config_and_keeps_its_tables(tmp_path):
     assert sw.main([str(tmp_path / "no_such_study")]) == 2
 
 
+@pytest.mark.slow
 def test_every_study_sweep_plans_at_head(tmp_path):
     """Each study's sweep file builds every run's config with the code of this commit (what
     `ivrl_sweep studies/<name>/sweep.yaml` needs), a study's own configs included."""

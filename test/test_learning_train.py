@@ -31,6 +31,7 @@ TINY = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ivdac_mix", "vdac_sum", "ivrl_coward"])
 def test_train_resume_and_checkpoint_for_agents(tmp_path, algo):
     run = tmp_path / "run"

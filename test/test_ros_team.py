@@ -168,6 +168,7 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
         assert not _alive(pid), f"process group {pid} still alive"
 
 
+@pytest.mark.slow
 def test_team_ctrl_c_stops_every_process_group(tmp_path, probe_for):
     domain = procs.unique_domain_id(os.getpid() + 73)
     probe = probe_for(domain)
