@@ -1,10 +1,10 @@
 """arena_node as a real process: lockstep stepping, timeouts + fallback, bad actions, missing
-robots, /clock, odometry and markers. The test node plays every robot. (Free-running mode:
-test_ros_arena_free.py.)"""
+robots, free-running mode, /clock, odometry and markers. The test node plays every robot."""
 
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -49,8 +49,8 @@ def make_rig(tmp: Path, offset: int):
 def rig(tmp_path_factory):
     nodes, probe = make_rig(tmp_path_factory.mktemp("arena"), 23)
     team = FakeTeam(probe)
-    for r in NAMES:  # the last robot joins late: "missing robot" first
-        team.join(r, answer=r != NAMES[-1])
+    for r in NAMES[:-1]:  # the last robot joins late: "missing robot" first
+        team.join(r)
     steps = probe.listen(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
     probe.listen(tc.ARENA_EPISODE, String, qos.EVENTS_QOS)
     probe.listen(tc.ARENA_INFO, String, qos.LATCHED_QOS)
@@ -76,14 +76,6 @@ def rig(tmp_path_factory):
     )
     try:
         probe.wait_for(lambda: len(steps) > 0, 60, "the first step")
-        probe.wait_for(
-            lambda: probe.logs("arena", Log.ERROR, "missing robots after 4s"), 30, "missing log"
-        )
-        # every test finds the whole team answering (the late robot's reader was made with
-        # the others: made after the viz readers, its observations waited behind their
-        # messages, and under load it missed the 0.3 s step timeout at episode starts)
-        team.join(NAMES[-1])
-        settle(probe, steps)
         yield nodes, probe, team, steps
     finally:
         nodes.stop_all()
@@ -94,36 +86,27 @@ def _steps(steps, since=0):
     return [tc.decode_step(m, N) for m in steps[since:]]
 
 
-def settle(probe: Probe, steps: list) -> int:
-    """Wait for a step that every robot answered; return the count of steps so far. Between
-    tests nobody spins the scripted team, so the arena's first steps after a pause fall back."""
-    n = len(steps)
-    probe.wait_for(
-        lambda: any(not r.fallback.any() for r in _steps(steps, n)), 30, "a step all answered"
-    )
-    return len(steps)
-
-
 def test_missing_robot_is_logged_then_joins(rig):
-    """The rig starts the arena with the last robot absent and lets it join after the arena's
-    "missing robots" error; the arena's first steps record what happened meanwhile."""
     nodes, probe, team, steps = rig
     late = NAMES[-1]
     log = probe.logs("arena", Log.ERROR, "missing robots after 4s")
     assert log and late in log[-1].msg
     recs = _steps(steps)
     assert recs[0].fallback[-1] and not recs[0].fallback[:-1].any()
-    settle(probe, steps)  # a step that every robot answered, the late one too
+    team.join(late)
+    n0 = len(steps)
+    probe.wait_for(
+        lambda: any(not r.fallback.any() for r in _steps(steps, n0)), 30, f"{late} answering"
+    )
 
 
 def test_lockstep_steps_advance_with_every_agent(rig):
     nodes, probe, team, steps = rig
-    n0 = settle(probe, steps)
+    n0 = len(steps)
     probe.wait_for(lambda: len(steps) >= n0 + 40, 60, "40 lockstep steps")
     recs = _steps(steps, n0)
     clean = [r for r in recs if not r.fallback.any()]
-    fell_back = [(r.step, np.flatnonzero(r.fallback).tolist()) for r in recs if r.fallback.any()]
-    assert len(clean) >= len(recs) - 1, fell_back  # the first may have opened before the probe spun
+    assert len(clean) >= len(recs) - 1  # the first may still wait for the late joiner
     keys = [(r.episode, r.step) for r in recs]
     assert keys == sorted(keys) and len(set(keys)) == len(keys)
     info = tc.decode_json(probe.received[tc.ARENA_INFO][-1], "info")
@@ -132,12 +115,6 @@ def test_lockstep_steps_advance_with_every_agent(rig):
     probe.wait_for(lambda: len(probe.received[tc.CLOCK]) >= 40, 30, "40 /clock messages")
     clocks = [m.clock.sec + m.clock.nanosec * 1e-9 for m in probe.received[tc.CLOCK]]
     assert np.all(np.diff(clocks) > 0)
-    topics = [tc.robot_topic(r, name) for r in NAMES for name in (tc.ODOM, tc.UTILITY)]
-    try:
-        probe.wait_for(lambda: all(probe.received[t] for t in topics), 30, "odom, utilities")
-    except TimeoutError as e:
-        missing = [t for t in topics if not probe.received[t]]
-        raise AssertionError(f"{e}: nothing on {missing}") from None
     for r in NAMES:
         odom = probe.received[tc.robot_topic(r, tc.ODOM)]
         assert odom and odom[-1].header.frame_id == "world"
@@ -151,10 +128,8 @@ def test_lockstep_steps_advance_with_every_agent(rig):
 
 def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(rig):
     nodes, probe, team, steps = rig
-    timed_out = "timed out after 0.300s waiting for ugv_1"  # /rosout may lag /arena/step
-    n0 = settle(probe, steps)
-    n_log = len(probe.logs("arena", Log.ERROR, timed_out))
     team.silent.add("ugv_1")
+    n0 = len(steps)
     try:
         probe.wait_for(
             lambda: sum(r.fallback[1] for r in _steps(steps, n0)) >= 3,
@@ -163,12 +138,11 @@ def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(
         )
     finally:
         team.silent.clear()
+    timed_out = "timed out after 0.300s waiting for ugv_1"  # /rosout may lag /arena/step
     probe.wait_for(
-        lambda: len(probe.logs("arena", Log.ERROR, timed_out)) >= n_log + 3,
-        30,
-        "three time-out logs",
+        lambda: len(probe.logs("arena", Log.ERROR, timed_out)) >= 3, 30, "three time-out logs"
     )
-    logs = probe.logs("arena", Log.ERROR, timed_out)[n_log:]
+    logs = probe.logs("arena", Log.ERROR, timed_out)
     assert "fallback action stop" in logs[-1].msg
     counts = [int(m.msg.split("(")[-1].split()[0]) for m in logs]
     assert counts == sorted(counts) and counts[-1] > counts[0]
@@ -192,7 +166,6 @@ def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(
 )
 def test_bad_action_is_rejected_with_specific_error(rig, bad, error):
     nodes, probe, team, steps = rig
-    settle(probe, steps)
     robot = next(r for r in NAMES if team.last_obs[r].avail[1:].any())  # a live robot
     team.silent.add(robot)  # hold the step open: the arena waits for this robot
     try:
@@ -216,7 +189,6 @@ def test_bad_action_is_rejected_with_specific_error(rig, bad, error):
 
 def test_action_for_a_dead_robot_is_rejected(rig):
     nodes, probe, team, steps = rig
-    settle(probe, steps)
     dead = lambda: [
         r
         for r in NAMES
@@ -226,29 +198,61 @@ def test_action_for_a_dead_robot_is_rejected(rig):
     ]
     probe.wait_for(lambda: dead() and len(dead()) < N, 120, "a dead robot in a live team")
     robot = dead()[0]
-    expect = f"rejected action from {robot}: action 1 for dead robot {NAMES.index(robot)}"
-    n0 = len(probe.logs("arena", Log.ERROR, expect))
-    refused = lambda: len(probe.logs("arena", Log.ERROR, expect)) > n0
-    sent: set = set()
-
-    def refused_or_revived() -> bool:
-        """Send a move for each new step of the dead robot: one that arrives after the arena
-        moved on (the step is held open only step_timeout) is refused as late instead."""
-        rec = team.last_obs[robot]
-        if rec.avail[1:].any() or rec.final:
-            return True  # the episode ended meanwhile
-        if (rec.episode, rec.step) not in sent:
-            sent.add((rec.episode, rec.step))
-            probe.publish(
-                tc.robot_topic(robot, tc.ACTION),
-                tc.encode_action(rec.episode, rec.step, sim.ACTION_STOP, 0),
-            )
-        return refused()
-
     team.silent.update(NAMES)  # hold the step open: the arena waits for the live robots
     try:
-        probe.wait_for(refused_or_revived, 30, "dead-robot error")
+        t_key = team.last_obs[robot]
+        probe.wait_for(lambda: team.last_obs[robot] is not t_key, 10, "a fresh step")
+        rec = team.last_obs[robot]
+        if rec.avail[1:].any() or rec.final:
+            pytest.skip("the episode ended meanwhile")  # very rare: the next test run covers it
+        expect = f"rejected action from {robot}: action 1 for dead robot {NAMES.index(robot)}"
+        n0 = len(probe.logs("arena", Log.ERROR, expect))
+        probe.publish(
+            tc.robot_topic(robot, tc.ACTION),
+            tc.encode_action(rec.episode, rec.step, sim.ACTION_STOP, 0),
+        )
+        probe.wait_for(
+            lambda: len(probe.logs("arena", Log.ERROR, expect)) > n0, 10, "dead-robot error"
+        )
     finally:
         team.silent.clear()
-    if not refused():  # it lives again: a new episode began before a move got in in time
-        pytest.skip("the episode ended meanwhile")  # very rare: the next test run covers it
+
+
+def test_free_running_mode_steps_at_its_control_rate(rig, tmp_path):
+    nodes, probe, team, steps = rig
+    nodes.stop_all()  # the lockstep arena leaves the graph
+    nodes2, probe2 = make_rig(tmp_path, 57)
+    try:
+        team2 = FakeTeam(probe2, mode="free")
+        for r in NAMES:
+            team2.join(r)
+        team2.silent.add("uav_4")
+        st2 = probe2.listen(tc.ARENA_STEP, Float32MultiArray, qos.step_qos("free"))
+        nodes2.start(
+            "arena",
+            "arena_node",
+            "--ros-args",
+            "-p",
+            "mode:=free",
+            "-p",
+            "control_rate:=40.0",
+            "-p",
+            "wait_for_agents:=10.0",
+        )
+        probe2.wait_for(lambda: len(st2) > 0, 60, "free-running steps")
+        n0, t0 = len(st2), time.monotonic()
+        probe2.wait_for(lambda: len(st2) >= n0 + 60, 30, "60 free-running steps")
+        rate = (len(st2) - n0) / (time.monotonic() - t0)
+        assert 20 < rate < 60, rate
+        recs = _steps(st2, n0)
+        used = np.mean([not r.fallback[:4].any() for r in recs])
+        assert used > 0.8, used  # the answering robots' actions are applied
+        assert all(r.fallback[4] or r.actions[4] == 0 for r in recs)  # silent: stop (or dead)
+        probe2.wait_for(
+            lambda: probe2.logs("arena", Log.WARN, "no recent action from uav_4"),
+            10,
+            "free-running fallback warning",
+        )
+    finally:
+        nodes2.stop_all()
+        probe2.close()
