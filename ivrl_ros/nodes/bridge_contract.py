@@ -213,7 +213,12 @@ def decode_world(msg, n_targets: int) -> Entities:
         else:
             if not (s.x > 0 and s.y > 0):
                 raise ContractError(f"world entities: obstacle {m.id} of size {s.x} x {s.y}")
-            boxes.append((p.x - s.x / 2, p.y - s.y / 2, p.x + s.x / 2, p.y + s.y / 2))
+            box = (p.x - s.x / 2, p.y - s.y / 2, p.x + s.x / 2, p.y + s.y / 2)
+            if not (box[2] > box[0] and box[3] > box[1]):  # a size lost to a huge position
+                raise ContractError(
+                    f"world entities: obstacle {m.id} at ({p.x}, {p.y}) has no extent"
+                )
+            boxes.append(box)
     b = np.array(boxes, dtype=np.float64).reshape(-1, 4) if boxes else None
     t = msg.markers[0].header.stamp
     return Entities(stamp_seconds(t), targets, known, rescued, station, b)
