@@ -1,6 +1,7 @@
 """The one episode-seed scheme of the project: every trainer and the arena node reset episode
 ``e`` (0, 1, 2, ... in the order a run starts them) of a run with seed ``s`` with
-``env.reset(seed=episode_seed(s, e))``, so any episode of any run can be replayed alone.
+``env.reset(seed=episode_seed(s, e))``: any episode starts from its seed alone (its physics also
+remembers the contacts of the episodes before it, so an exact replay plays those first).
 
 Episodes from :data:`HELD_OUT_EPISODE` on are held out for evaluation: a training run never
 reaches them, so greedy evaluations never replay a training episode of the same run.

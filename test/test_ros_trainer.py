@@ -44,6 +44,9 @@ class Rig:
             tc.TRAINER_WEIGHTS, UInt8MultiArray, qos.LATCHED_QOS, self.on_weights
         )
         self.metrics = p.listen(tc.TRAINER_METRICS, String, qos.EVENTS_QOS)
+        # every step the arena applied, from its first: an episode is replayed after the ones
+        # before it (the physics remembers contacts across episodes: sim/arena.py)
+        self.steps = p.listen(tc.ARENA_STEP, Float32MultiArray, qos.LOCKSTEP_QOS)
         self.ck = tmp / "trainer.pt"
         self.dump = tmp / "episodes"
 
@@ -115,7 +118,19 @@ def test_episode_assembled_from_topics_equals_direct_sim_replay(rig):
     path = sorted(rig.dump.glob("episode_*.npz"))[0]
     e = int(path.stem.split("_")[1])
     ep = np.load(path)
+    applied: dict[int, list] = {}
+    for m in rig.steps:
+        rec = tc.decode_step(m, INFO["n_agents"])
+        applied.setdefault(rec.episode, []).append(rec)
+    missing = [k for k in range(e) if k not in applied or not applied[k][-1].done]
+    assert not missing and all(
+        [r.step for r in applied[k]] == list(range(len(applied[k]))) for k in range(e)
+    ), f"the probe missed steps of episodes {missing} before episode {e}"
     env = sim.make_env(SCENARIO, seed=0)
+    for k in range(e):  # the arena's env played these first
+        env.reset(seed=sim.episode_seed(SEED, k))
+        for r in applied[k]:
+            env.step(r.actions)
     obs, state = env.reset(seed=sim.episode_seed(SEED, e))
     T = len(ep["actions"])
     assert T >= 1 and ep["obs"].shape == (T + 1, INFO["n_agents"], INFO["obs_shape"])

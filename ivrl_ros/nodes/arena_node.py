@@ -18,8 +18,8 @@ Several arenas on one graph: start each in its own namespace (``-r __ns:=/arena_
   after ``step_timeout`` s the missing ones get the fallback action (stop), logged and counted.
 - ``free`` (deployment): the arena steps at ``control_rate`` Hz with each robot's latest action.
 
-Episode ``e`` is ``env.reset(seed=sim.episode_seed(seed, e))`` (the one scheme of sim.seeding),
-so any episode can be replayed alone. With ``weights_key_file`` its ``/arena/episode`` events and
+Episode ``e`` is ``env.reset(seed=sim.episode_seed(seed, e))`` (the one scheme of sim.seeding;
+a run replays exactly in episode order: docs/interfaces.md). With ``weights_key_file`` its ``/arena/episode`` events and
 ``/arena/info`` are HMAC-signed: the trainer assembles only episodes the arena started, and
 keyed nodes take only signed starts.
 """

@@ -5,6 +5,11 @@ Fast DDS reads the two variables when the first participant is created, so
 :func:`use_project_profile` runs before ``rclpy.init``. A profiles file the user already named in
 ``FASTRTPS_DEFAULT_PROFILES_FILE`` wins (and then ``RMW_FASTRTPS_USE_QOS_FROM_XML`` is the
 user's to set too); ``IVRL_DDS_PROFILE=off`` leaves rmw_fastrtps's defaults (for comparisons).
+
+The profile also makes UDP the only transport (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` unless set):
+over Fast DDS's shared memory, a node restarted after a crash (SIGKILL, OOM) can match its peers
+and still never receive from them (https://github.com/eProsima/Fast-DDS/issues/5053); a killed
+central_trainer resumed deaf to the arena. ``FASTDDS_BUILTIN_TRANSPORTS=DEFAULT`` brings it back.
 """
 
 from __future__ import annotations
@@ -26,4 +31,5 @@ def use_project_profile(env: MutableMapping[str, str] | None = None) -> MutableM
     if not env.get("FASTRTPS_DEFAULT_PROFILES_FILE"):
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(PROFILES_FILE)
         env["RMW_FASTRTPS_USE_QOS_FROM_XML"] = "1"
+        env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
     return env
