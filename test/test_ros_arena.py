@@ -1,10 +1,12 @@
 """arena_node as a real process: lockstep stepping, timeouts + fallback, bad actions, missing
-robots, free-running mode, /clock, odometry and markers. The test node plays every robot."""
+robots, /clock, odometry and markers. The test node plays every robot. One lockstep arena for
+the module: the rig starts it with the last robot missing and lets that robot join after the
+first step, so every test finds the whole team answering, in any order (free-running mode:
+test_ros_arena_free.py)."""
 
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -76,6 +78,10 @@ def rig(tmp_path_factory):
     )
     try:
         probe.wait_for(lambda: len(steps) > 0, 60, "the first step")
+        team.join(NAMES[-1])  # the late robot (test_missing_robot_is_logged_then_joins)
+        probe.wait_for(
+            lambda: any(not r.fallback.any() for r in _steps(steps, 1)), 30, "the whole team"
+        )
         yield nodes, probe, team, steps
     finally:
         nodes.stop_all()
@@ -93,10 +99,10 @@ def test_missing_robot_is_logged_then_joins(rig):
     assert log and late in log[-1].msg
     recs = _steps(steps)
     assert recs[0].fallback[-1] and not recs[0].fallback[:-1].any()
-    team.join(late)
+    # the rig let it join after the first step: from then on it answers
     n0 = len(steps)
     probe.wait_for(
-        lambda: any(not r.fallback.any() for r in _steps(steps, n0)), 30, f"{late} answering"
+        lambda: sum(not r.fallback[-1] for r in _steps(steps, n0)) >= 3, 30, f"{late} answering"
     )
 
 
@@ -223,43 +229,3 @@ def test_action_for_a_dead_robot_is_rejected(rig):
         )
     finally:
         team.silent.clear()
-
-
-def test_free_running_mode_steps_at_its_control_rate(rig, tmp_path):
-    nodes, probe, team, steps = rig
-    nodes.stop_all()  # the lockstep arena leaves the graph
-    nodes2, probe2 = make_rig(tmp_path, 57)
-    try:
-        team2 = FakeTeam(probe2, mode="free")
-        for r in NAMES:
-            team2.join(r)
-        team2.silent.add("uav_4")
-        st2 = probe2.listen(tc.ARENA_STEP, Float32MultiArray, qos.step_qos("free"))
-        nodes2.start(
-            "arena",
-            "arena_node",
-            "--ros-args",
-            "-p",
-            "mode:=free",
-            "-p",
-            "control_rate:=40.0",
-            "-p",
-            "wait_for_agents:=10.0",
-        )
-        probe2.wait_for(lambda: len(st2) > 0, 60, "free-running steps")
-        n0, t0 = len(st2), time.monotonic()
-        probe2.wait_for(lambda: len(st2) >= n0 + 60, 30, "60 free-running steps")
-        rate = (len(st2) - n0) / (time.monotonic() - t0)
-        assert 20 < rate < 60, rate
-        recs = _steps(st2, n0)
-        used = np.mean([not r.fallback[:4].any() for r in recs])
-        assert used > 0.8, used  # the answering robots' actions are applied
-        assert all(r.fallback[4] or r.actions[4] == 0 for r in recs)  # silent: stop (or dead)
-        probe2.wait_for(
-            lambda: probe2.logs("arena", Log.WARN, "no recent action from uav_4"),
-            10,
-            "free-running fallback warning",
-        )
-    finally:
-        nodes2.stop_all()
-        probe2.close()
