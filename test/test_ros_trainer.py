@@ -120,7 +120,10 @@ def test_episode_assembled_from_topics_equals_direct_sim_replay(rig):
     ep = np.load(path)
     applied: dict[int, list] = {}
     for m in rig.steps:
-        rec = tc.decode_step(m, INFO["n_agents"])
+        try:
+            rec = tc.decode_step(m, INFO["n_agents"])
+        except tc.ContractError:  # the junk test_bad_input_... sends (this node reads it too)
+            continue
         applied.setdefault(rec.episode, []).append(rec)
     missing = [k for k in range(e) if k not in applied or not applied[k][-1].done]
     assert not missing and all(
