@@ -46,16 +46,16 @@ SETTINGS = {
 }
 
 
-def done_rows() -> set[tuple[str, str]]:
-    if not OUT.exists():
+def done_rows(out: Path) -> set[tuple[str, str]]:
+    if not out.exists():
         return set()
-    with open(OUT, newline="") as f:
+    with open(out, newline="") as f:
         return {(r["run"], r["setting"]) for r in csv.DictReader(f)}
 
 
-def append_row(row: dict) -> None:
-    new = not OUT.exists()
-    with open(OUT, "a", newline="") as f:
+def append_row(out: Path, row: dict) -> None:
+    new = not out.exists()
+    with open(out, "a", newline="") as f:
         w = csv.DictWriter(f, FIELDS)
         if new:
             w.writeheader()
@@ -127,8 +127,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=777, help="run seed of the played episodes")
     ap.add_argument("--time-scale", type=float, default=4.0)
     ap.add_argument("--work", type=Path, default=Path("runs/sim_to_real"))
+    ap.add_argument("--out", type=Path, default=OUT, help="the rows' CSV")
     a = ap.parse_args()
-    have = done_rows()
+    have = done_rows(a.out)
     for run in a.runs:
         summary = json.loads((run / "summary.json").read_text())
         scenario, algo = summary["scenario"], summary["algo"]
@@ -163,7 +164,7 @@ def main() -> None:
                 "time_scale": a.time_scale,
                 "wall_s": round(time.monotonic() - t0, 1),
             }
-            append_row(row)
+            append_row(a.out, row)
             print(f"[gap] {run.name} {setting}: win {row['win_rate']:.3f} over {n} episodes "
                   f"({row['wall_s']:.0f} s)", flush=True)  # fmt: skip
 
