@@ -170,9 +170,12 @@ def test_a_study_folder_runs_its_own_config_and_keeps_its_tables(tmp_path):
 @pytest.mark.slow
 def test_every_study_sweep_plans_at_head(tmp_path):
     """Each study's sweep file builds every run's config with the code of this commit (what
-    `ivrl_sweep studies/<name>/sweep.yaml` needs), a study's own configs included."""
+    `ivrl_sweep studies/<name>/sweep.yaml` needs), a study's own configs included. A study with
+    no training runs of its own (sim_to_real plays other studies' checkpoints) has its script."""
     studies = sorted(p for p in (REPO / "studies").iterdir() if p.is_dir())
-    assert len(studies) >= 8 and all((p / "sweep.yaml").exists() for p in studies)
+    assert len(studies) >= 8
+    for p in studies:
+        assert (p / "sweep.yaml").exists() or any(p.glob("*.py")), f"{p}: nothing reproduces it"
     sweeps = [p for d in studies for p in d.glob("*.yaml")]
     for p in sweeps:
         specs = sw.plan(sw.load_sweep(p), tmp_path)
