@@ -103,7 +103,11 @@ def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> l
         ref = [f"episodes:={a.episodes}", f"seed:={a.seed}", f"episode_readers:={len(names) + 2}"]
         ref.append(f"publish_obstacles:={'true' if procedural else 'false'}")
         nodes.start("standin_referee", "standin_referee", ros, *scale, *_p(ref))
-        ends = lambda: [e for e in map(_event, events) if e.get("event") == "end"]
+        ends = lambda: [
+            e
+            for e in (tc.decode_json(m, "episode event") for m in events)
+            if e.get("event") == "end"
+        ]
         probe.wait_for(lambda: len(ends()) >= a.episodes, 60 + 60 * a.episodes, "the episodes")
         return ends()[: a.episodes]
     finally:
@@ -113,10 +117,6 @@ def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> l
 
 def _p(values: list[str]) -> list[str]:
     return [x for v in values for x in ("-p", v)]
-
-
-def _event(msg) -> dict:
-    return json.loads(msg.data)
 
 
 def main() -> None:
