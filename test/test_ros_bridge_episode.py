@@ -147,6 +147,7 @@ def test_the_team_plays_whole_episodes_through_the_bridge_and_the_referee_scores
         assert e["episode_limit"] == (not e["battle_won"] and e["steps"] == info["episode_limit"])
         assert np.isfinite(e["return"]) and e["return"] >= 0
     # the agents acted on the bridge's observations of each episode, and the bases moved
+    last_seen: dict[int, int] = {}  # the last step any robot's observation was seen, by episode
     for r in names:
         obs = [
             tc.decode_obs(m, info["obs_shape"], info["n_actions"])
@@ -155,15 +156,17 @@ def test_the_team_plays_whole_episodes_through_the_bridge_and_the_referee_scores
         acts = [tc.decode_action(m) for m in probe.received[f"/{r}/action"]]
         for ep, end in zip(range(episodes), ends):
             steps = [o.step for o in obs if o.episode == ep]
-            # published in order to the episode's end (sensor-data QoS, best effort: on a busy
-            # 2-core machine this test's reader loses some, as any late reader may)
+            # published in order (sensor-data QoS, best effort: on a busy 2-core machine this
+            # test's reader loses some, as any late reader may; the last ones too)
             assert steps == sorted(steps) and len(steps) >= 0.25 * end["steps"], (r, ep, steps)
-            assert steps[-1] >= 0.8 * end["steps"] - 1, (r, ep, steps)
+            last_seen[ep] = max(last_seen.get(ep, -1), steps[-1])
             assert any(a.episode == ep for a in acts), (r, ep)
         xy = np.array(
             [(m.pose.pose.position.x, m.pose.pose.position.y) for m in probe.received[f"/{r}/odom"]]
         )
         assert np.ptp(xy, axis=0).max() > 1.0, r  # it drove somewhere
+    for ep, end in zip(range(episodes), ends):  # the bridge published to each episode's end
+        assert last_seen[ep] >= 0.9 * end["steps"] - 1, (ep, last_seen[ep], end["steps"])
     # procedural_mission: each episode's map reaches the bases; no UGV drives into an obstacle
     worlds = [bc.decode_world(m, 4) for m in probe.received[bc.WORLD_ENTITIES]]
     assert worlds and all((w.boxes is not None) == with_map for w in worlds)

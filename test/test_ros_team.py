@@ -291,11 +291,12 @@ def test_free_running_team_trains_over_best_effort_topics(tmp_path, probe_for):
     finally:
         procs.stop([team])
     metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
-    assert metrics and metrics[-1]["policy_version"] >= 2
+    assert metrics and metrics[-1]["policy_version"] >= 2, (metrics[-1:], out.read_text()[-3000:])
     rows = (run / "episodes.csv").read_text().splitlines()[1:]
     steps = sum(int(r.split(",")[1]) for r in rows)
     t = float(rows[-1].split(",")[-1]) - float(rows[0].split(",")[-1])
-    assert 10 < steps / max(t, 1e-9) < 40  # about the control rate
+    # about the control rate: never above it; below it only by skipped late ticks
+    assert 10 < steps / max(t, 1e-9) < 40, (steps, t, out.read_text()[-3000:])
 
 
 @pytest.mark.parametrize(
@@ -331,7 +332,7 @@ def test_team_checks_its_arguments_before_starting_anything(tmp_path, args, line
     "limits, why",
     [
         (("--max-restarts", "1", "--duration", "200"), "exited with code 1 again; 1 restarts"),
-        (("--max-restarts", "100", "--duration", "30"), "crash-looping: its last"),
+        (("--max-restarts", "100", "--duration", "90"), "crash-looping: its last"),
     ],
     ids=["restart_budget", "duration_ends_first"],
 )

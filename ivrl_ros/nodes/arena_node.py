@@ -413,7 +413,9 @@ def spin(arena: ArenaNode, executor) -> None:
         if arena.free:
             if now >= next_tick:
                 arena.advance()
-                next_tick = max(next_tick + period, now)
+                # a late tick does not shorten the next period: the agents get a whole period
+                # to answer every step (missed ticks are skipped, not caught up back to back)
+                next_tick = max(next_tick + period, now + period)
                 continue
             executor.spin_once(timeout_sec=min(0.1, next_tick - now))
         else:

@@ -49,7 +49,7 @@ from ivrl_ros.nodes.team_options import (  # noqa: F401 (the team's options, re-
 
 #: a node that fails within CRASH_LOOP_S seconds of its start CRASH_LOOPS times in a row is
 #: crash-looping: the team exits 1 with its reason even if --duration ends first
-CRASH_LOOP_S, CRASH_LOOPS = 30.0, 2
+CRASH_LOOP_S, CRASH_LOOPS = 60.0, 2
 
 
 class Team:
