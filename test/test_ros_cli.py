@@ -209,3 +209,31 @@ def test_a_value_outside_the_declared_choices_is_an_error():
     )
     assert out.returncode != 0
     assert "parameter mode must be one of ('lockstep', 'free'), got 'fast'" in out.stderr
+
+
+def test_rejection_log_says_what_a_burst_held_back_without_waiting_for_more():
+    """One line at once, the rest of a burst counted; once the quiet second has passed, the
+    node's timer logs the latest held-back reason with the count (before: only the next
+    rejection did, so a burst's last second went unsaid)."""
+    from rcl_interfaces.msg import Log
+
+    from ivrl_ros.nodes import procs
+    from ivrl_ros.nodes.cli import RejectionLog
+    from ivrl_ros.nodes.probe import Probe
+
+    probe = Probe("rejection_log_test", domain_id=procs.unique_domain_id(os.getpid() + 143))
+    try:
+        probe.listen_rosout()
+        rejections = RejectionLog(probe.node.get_logger(), every_s=0.3, node=probe.node)
+        for k in range(5):
+            rejections.reject("/t", ValueError(f"bad value {k}"))
+        lines = lambda: [m.msg for m in probe.logs("rejection_log_test", Log.ERROR, "/t")]
+        probe.wait_for(lambda: len(lines()) >= 2, 10, "the held-back line")
+        assert lines()[0] == "rejected message on /t: bad value 0"
+        assert lines()[1] == (
+            "rejected message on /t: bad value 4 (+3 more rejected on this topic since the last line)"
+        )
+        probe.spin(1.0)  # nothing more held back: nothing more logged
+        assert len(lines()) == 2, lines()
+    finally:
+        probe.close()

@@ -114,10 +114,10 @@ def test_a_flood_of_forged_episode_ids_does_not_stop_learning(tmp_path, world):
         assert after["rejected_unannounced"] >= 1000, after  # refused and counted
         assert after["bad_input"] >= after["rejected_unannounced"]
         assert "overflow" not in after["dropped"], after["dropped"]
-        refused = probe.logs("central_trainer", Log.ERROR, "which the arena never started")
-        assert refused and f"rejected message on {topics[tc.OBS]}" in " ".join(
-            m.msg for m in refused
-        )
+        line = lambda: probe.logs("central_trainer", Log.ERROR, "which the arena never started")
+        probe.wait_for(line, 20, "a line refusing the forged ids")  # /rosout is its own topic
+        refused = line()
+        assert f"rejected message on {topics[tc.OBS]}" in " ".join(m.msg for m in refused)
         assert len(refused) < 60, len(refused)  # rate-limited: before, one line per message
         # a 100,000-deep array on the trainer's JSON topics: a specific error, no guard line
         forger.publisher(tc.world_topic(world, tc.ARENA_EPISODE), String, qos.EVENTS_QOS)

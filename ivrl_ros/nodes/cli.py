@@ -200,21 +200,40 @@ def guarded(log, what: str, fn: Callable) -> Callable:
 
 class RejectionLog:
     """Logs rejected messages per topic: the first at once, then at most one line a second
-    with the count of those not logged since (a flood of bad input cannot flood the log)."""
+    with the count of those not logged since (a flood of bad input cannot flood the log).
+    Given the ``node``, a timer logs what was held back once its second has passed, so the
+    last of a burst is never left unsaid (before, it waited for the next rejection)."""
 
-    def __init__(self, logger, every_s: float = 1.0):
+    def __init__(self, logger, every_s: float = 1.0, node=None):
         self.logger, self.every_s = logger, every_s
         self.last: dict[str, float] = {}
         self.quiet: Counter = Counter()
+        self.held: dict[str, tuple[Exception, bool]] = {}  # the latest held back, per topic
+        self._lock = threading.Lock()
+        if node is not None:
+            node.create_timer(every_s, self.flush)
 
     def reject(self, topic: str, error: Exception, warn: bool = False) -> None:
         """Log (or count, within ``every_s`` of the last line for ``topic``) one rejection,
         as an error (``warn``: a warning)."""
         now = time.monotonic()
-        if now - self.last.get(topic, -1e9) < self.every_s:
-            self.quiet[topic] += 1
-            return
-        more = self.quiet.pop(topic, 0)
+        with self._lock:
+            if now - self.last.get(topic, -1e9) < self.every_s:
+                self.quiet[topic] += 1
+                self.held[topic] = (error, warn)
+                return
+            self._log(topic, error, warn, now, self.quiet.pop(topic, 0))
+
+    def flush(self) -> None:
+        """Log the latest held-back rejection of each topic whose quiet second has passed."""
+        now = time.monotonic()
+        with self._lock:
+            for topic in [t for t in self.held if now - self.last[t] >= self.every_s]:
+                error, warn = self.held[topic]
+                self._log(topic, error, warn, now, self.quiet.pop(topic, 0) - 1)
+
+    def _log(self, topic: str, error: Exception, warn: bool, now: float, more: int) -> None:
+        self.held.pop(topic, None)
         self.last[topic] = now
         since = f" (+{more} more rejected on this topic since the last line)" if more else ""
         line = f"rejected message on {topic}: {error}{since}"

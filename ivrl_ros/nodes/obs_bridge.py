@@ -103,7 +103,7 @@ class ObsBridge:
         self.battery: list[tuple[float, float] | None] = [None] * n
         self.entities: bc.Entities | None = None
         self.stamps = bc.StampCheck(p["max_age"], p["max_future"])
-        self.rejections = RejectionLog(self.log)
+        self.rejections = RejectionLog(self.log, node=self.node)
         self.rejected: Counter = Counter()  # per topic
         self.held: Counter = Counter()  # steps not published, per reason
         self.episode, self.step, self.active, self.since = -1, 0, False, 0.0

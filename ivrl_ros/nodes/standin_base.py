@@ -100,7 +100,7 @@ class StandinBases:
         self.targets: dict[int, tuple[float, float]] = {}  # known, unrescued targets
         self.n_targets = max(0, int(info["n_actions"]) - N_BASIC_ACTIONS)
         self.goal_of: dict[str, int | None] = {r: None for r in self.robots}
-        self.rejections = RejectionLog(self.log)
+        self.rejections = RejectionLog(self.log, node=self.node)
         self.rejected = 0
         w = tc.check_world(node.get_namespace())
         g = lambda what, fn: guarded(self.log, f"standin_base: {what}", fn)

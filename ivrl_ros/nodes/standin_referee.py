@@ -80,7 +80,7 @@ class StandinReferee:
         self.world_ns = w = tc.check_world(node.get_namespace())
         n = len(self.names)
         self.odom: list[bc.Pose2D | None] = [None] * n
-        self.rejections = RejectionLog(self.log)
+        self.rejections = RejectionLog(self.log, node=self.node)
         self.rejected = 0
         sensor = qos.step_qos("free")
         g = lambda what, fn: guarded(self.log, f"standin_referee: {what}", fn)

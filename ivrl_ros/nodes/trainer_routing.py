@@ -60,7 +60,7 @@ class ArenaRouter:
         # a trainer that stopped updating, cannot grow it without limit)
         self.recent: deque[dict] = deque(maxlen=4096)
         self.bad_input = 0
-        self.rejections = RejectionLog(self.log)
+        self.rejections = RejectionLog(self.log, node=self.node)
         self.subs: list = []
         for w in worlds:
             self._subscribe_world(w, self.asms[w])
