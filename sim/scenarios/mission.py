@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim import robots
+from sim import robots, robustness
 from sim.actions import MOVE_DIRS, N_BASIC_ACTIONS
 from sim.config import ConfigError
 from sim.scenarios.base import ArenaEnv
@@ -30,6 +30,7 @@ class CooperativeMission(ArenaEnv):
     """UGV/UAV search and rescue with batteries and a charging station."""
 
     name = "cooperative_mission"
+    _randomised = None  # this episode's RobustnessConfig when it varies anything
 
     @property
     def mission(self) -> MissionConfig:
@@ -89,6 +90,10 @@ class CooperativeMission(ArenaEnv):
         self._n_dead = 0
         self._refresh()
         self._discover()
+        rb = self.config.robustness
+        self._randomised = rb if rb and (rb.obs_pos_noise or rb.action_repeat) else None
+        if self._randomised:
+            robustness.begin_episode(self, self._randomised)
 
     def _sample_targets(self, m: MissionConfig) -> np.ndarray:
         x0, y0, x1, y1 = self.target_region
@@ -137,6 +142,8 @@ class CooperativeMission(ArenaEnv):
     def _advance(self, a: np.ndarray) -> tuple[float, bool, bool, np.ndarray]:
         # per-robot work in plain Python (a handful of robots: ~20 numpy calls on (A,)-arrays
         # cost more); same float operations in the same order as the numpy form
+        if self._randomised:
+            a = robustness.applied_actions(self, a, self._randomised)
         al = a.tolist()
         alive0 = self._alive.tolist()
         bat0 = self.battery.tolist()
@@ -144,6 +151,8 @@ class CooperativeMission(ArenaEnv):
         self.pos = self.arena.step(vel, self.dt)
         self.last_actions = a.copy()
         self._refresh()
+        if self._randomised:
+            robustness.draw_obs_noise(self, self._randomised)
         reward, won, progress = self._score()
         self._n_dead = self.n_agents - sum(alive1)
         util = self._team_utilities(reward, alive0, alive1, bat0, bat1, progress)
@@ -375,6 +384,11 @@ class CooperativeMission(ArenaEnv):
         self._inv_size_col = self._inv_size[:, None]
 
     def _compute_obs(self) -> np.ndarray:
+        if self._randomised and self._randomised.obs_pos_noise:
+            return robustness.noisy_observation(self)
+        return self._observe()
+
+    def _observe(self) -> np.ndarray:
         alive = self._alive
         known, rescued = self.known, self.rescued
         pend = known & ~rescued  # (T,)

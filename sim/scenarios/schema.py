@@ -185,6 +185,23 @@ class ProceduralConfig:
 
 
 @dataclass
+class RobustnessConfig:
+    """Domain randomisation (``sim.robustness``): what robots' perception and actuation vary."""
+
+    obs_pos_noise: float = 0.0
+    """m: std of the noise on every robot's position in every observation, per axis and step"""
+    action_repeat: float = 0.0
+    """probability that a robot's previous action is applied instead of its new one"""
+
+    def __post_init__(self) -> None:
+        if not (self.obs_pos_noise >= 0 and 0 <= self.action_repeat <= 1):
+            raise ConfigError(
+                f"robustness: obs_pos_noise must be >= 0 m and action_repeat in [0, 1], got "
+                f"{self.obs_pos_noise} and {self.action_repeat}"
+            )
+
+
+@dataclass
 class ScenarioConfig:
     episode_limit: int
     """steps per episode before time-out"""
@@ -206,6 +223,8 @@ class ScenarioConfig:
     """per-episode draws (sim.scenarios.procedural); None: the fixed layout of ``spawn``"""
     open_loop: bool = False
     """every observation is only [one-hot agent id, t / episode_limit] (the open-loop check)"""
+    robustness: RobustnessConfig | None = None
+    """domain randomisation of perception and actuation (mission scenarios; sim.robustness)"""
 
     def __post_init__(self) -> None:
         if self.episode_limit <= 0 or self.physics_substeps <= 0 or self.step_seconds <= 0:
@@ -219,6 +238,10 @@ class ScenarioConfig:
                 raise ConfigError(f"squad {sq.type!r}: count must be > 0")
         if self.enemy_slots < 0:
             raise ConfigError("enemy_slots must be >= 0")
+        if self.robustness is not None and self.mission is None:
+            raise ConfigError(
+                "robustness: only the mission scenarios have it (what obs_bridge observes)"
+            )
         pr = self.procedural
         if pr is not None and pr.opponents is not None:
             pool = {sq.type for sq in self.opponents}

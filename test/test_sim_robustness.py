@@ -1,0 +1,123 @@
+"""sim.robustness: domain randomisation of the mission scenarios' perception (position noise in
+the observations) and actuation (a robot's previous action applied again): off changes nothing,
+each option does what it says and nothing else, an episode is a function of its seed, and a
+VecEnv's env is bit-identical to sim.make_env's."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import sim
+from sim.config import ConfigError
+
+MISSIONS = ("cooperative_mission", "procedural_mission")
+
+
+def _dr(**kw) -> dict:
+    return {"robustness": kw}
+
+
+def _play(name: str, steps: int, seed: int = 3, **over):
+    """(obs, state, avail, applied actions) along the heuristic team's play, episode 0-..."""
+    env = sim.make_env(name, seed=seed, **over)
+    policy = sim.heuristic_policy(name)
+    env.reset(seed=sim.episode_seed(seed, 0))
+    out = []
+    for _ in range(steps):
+        a = np.asarray(policy(env))
+        out.append((env.get_obs().copy(), env.get_state().copy(), env.get_avail_actions().copy()))
+        _, done, _ = env.step(a)
+        out[-1] += (a, env.last_actions.copy())
+        if done:
+            env.reset()
+    return out
+
+
+@pytest.mark.parametrize("name", MISSIONS)
+def test_options_at_zero_change_nothing(name):
+    plain = _play(name, 60)
+    zero = _play(name, 60, **_dr(obs_pos_noise=0.0, action_repeat=0.0))
+    for (o, s, v, a, _), (o2, s2, v2, a2, _) in zip(plain, zero):
+        assert np.array_equal(o, o2) and np.array_equal(s, s2) and np.array_equal(v, v2)
+        assert np.array_equal(a, a2)
+
+
+@pytest.mark.parametrize("name", MISSIONS)
+def test_position_noise_moves_only_the_observation(name):
+    """The same actions in a noisy and a clean twin: state and mask stay equal, only the
+    observation differs, by about the noise (positions are normalised by the world size)."""
+    sigma = 0.05
+    clean = sim.make_env(name, seed=4)
+    noisy = sim.make_env(name, seed=4, **_dr(obs_pos_noise=sigma))
+    policy = sim.heuristic_policy(name)
+    for env in (clean, noisy):
+        env.reset(seed=sim.episode_seed(4, 0))
+    size = min(clean.arena.width, clean.arena.height)
+    diffs = []
+    for _ in range(40):
+        assert np.array_equal(clean.get_state(), noisy.get_state())
+        assert np.array_equal(clean.get_avail_actions(), noisy.get_avail_actions())
+        diffs.append(np.abs(clean.get_obs() - noisy.get_obs()).max())
+        a = policy(clean)
+        _, done, _ = clean.step(a)
+        _, done2, _ = noisy.step(a)
+        assert done == done2
+        if done:
+            break
+    assert min(diffs) > 0 and max(diffs) < 12 * sigma / size, diffs
+
+
+def test_action_repeat_applies_the_previous_action_at_its_rate():
+    """Where the new action differs from the previous one and that is still available, the
+    previous one is applied in about ``action_repeat`` of the steps; otherwise the new one."""
+    p = 0.3
+    rows = _play("procedural_mission", 600, **_dr(action_repeat=p))
+    repeated = chances = 0
+    prev = None
+    for _, _, avail, asked, applied in rows:
+        if prev is not None:
+            for i in range(len(asked)):
+                if asked[i] != prev[i] and avail[i, prev[i]]:
+                    chances += 1
+                    repeated += applied[i] == prev[i]
+                else:
+                    assert applied[i] == asked[i]
+        prev = applied
+    assert chances > 300
+    assert abs(repeated / chances - p) < 0.07, (repeated, chances)
+
+
+def test_an_episode_is_a_function_of_its_seed_and_a_vecenv_matches_make_env():
+    over = _dr(obs_pos_noise=0.05, action_repeat=0.2)
+    a, b = _play("procedural_mission", 100, **over), _play("procedural_mission", 100, **over)
+    assert all(np.array_equal(x[0], y[0]) and np.array_equal(x[4], y[4]) for x, y in zip(a, b))
+    venv = sim.VecEnv("procedural_mission", 2, seed=9, **over)
+    singles = [sim.make_env("procedural_mission", seed=9 + e, **over) for e in range(2)]
+    rng = np.random.default_rng(0)
+    for t in range(150):
+        av = venv.get_avail_actions()
+        for e, env in enumerate(singles):
+            assert np.array_equal(venv.get_obs()[e], env.get_obs()), (t, e)
+            assert np.array_equal(av[e], env.get_avail_actions()), (t, e)
+        actions = np.argmax(rng.random(av.shape) * av, axis=2)
+        _, done, _ = venv.step(actions)
+        for e, env in enumerate(singles):
+            env.step(actions[e])
+            if done[e]:
+                env.reset()
+
+
+@pytest.mark.parametrize(
+    "name, over, words",
+    [
+        ("procedural_mission", _dr(obs_pos_noise=-0.1), "obs_pos_noise must be >= 0"),
+        ("procedural_mission", _dr(action_repeat=1.5), "action_repeat in [0, 1]"),
+        ("procedural_mission", _dr(pos_noise=0.1), "pos_noise"),
+        ("procedural_melee", _dr(obs_pos_noise=0.1), "only the mission scenarios"),
+    ],
+)
+def test_bad_options_are_config_errors(name, over, words):
+    with pytest.raises(ConfigError, match=None) as e:
+        sim.make_env(name, **over)
+    assert words in str(e.value), e.value
