@@ -1,0 +1,23 @@
+# The same runs trained with domain randomisation (sim/robustness.py) at what bridge_noisy varies:
+# odometry noise 0.05 m on every robot's position in the observations, and the 0.1 s command
+# latency of a 0.5 s step as the previous action applied again in 20% of the steps.
+#   ivrl_sweep studies/sim_to_real/robust.yaml --parallel 1     (robust.csv beside it)
+#   PYTHONPATH=. python studies/sim_to_real/gap.py runs/sweeps/sim_to_real/ivdac_mix_procedural_mission_s{0,1,2}_robust
+name: sim_to_real
+algorithms: [ivdac_mix]
+scenarios:
+  procedural_mission: 600000
+seeds: [0, 1, 2]
+variants:
+  robust: [env_overrides.robustness.obs_pos_noise=0.05, env_overrides.robustness.action_repeat=0.2]
+overrides:
+  - vec_mode=batched
+  - batch_episodes=32
+  - minibatch_episodes=8
+  - minibatch_vtrace=true
+  - algo.model.arch=mlp
+  - algo.model.frames=3
+  - eval_every=50000
+  - checkpoint_every=100000
+  - tensorboard=false
+reeval_episodes: 200
