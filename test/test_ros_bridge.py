@@ -212,6 +212,41 @@ def test_bad_input_is_rejected_specifically_counted_and_the_bridge_keeps_going(r
     np.testing.assert_allclose(got["ugv_0"].obs, env.get_obs()[0], rtol=0, atol=1e-6)
 
 
+def test_diagnostics_count_the_rejections_per_topic_with_a_warning(rig):
+    """/diagnostics of obs_bridge: its documented keys, WARN while input is rejected, the
+    count per topic moving with the bad messages sent."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from test_ros_diagnostics import documented_keys
+
+    from ivrl_ros.nodes.diagnostics import DIAGNOSTICS, WARN, values_of
+
+    nodes, probe, world = rig
+    diags = probe.listen(DIAGNOSTICS, DiagnosticArray, 1000)
+    probe.wait_for(lambda: any(values_of(m, "/obs_bridge") for m in diags), 20, "a report")
+    n0 = len(diags)
+    before = int(next(v for m in diags[::-1] if (v := values_of(m, "/obs_bridge")))["rejected"])
+    topic = "/ugv_0/odom"
+    for _ in range(5):  # best effort: paced, so the bridge's reader keeps up
+        probe.publish(topic, bc.encode_odom("ugv_0", world.now(), math.nan, 1.0, 0.0, 0.0, 0.0))
+        probe.spin(0.05)
+
+    def warned() -> dict | None:
+        """The values of the first WARN report of obs_bridge counting the new rejections."""
+        for m in diags[n0:]:
+            st = next((s for s in m.status if s.name == "/obs_bridge"), None)
+            if st is not None and st.level == bytes([WARN]):
+                v = values_of(m, "/obs_bridge")
+                if int(v["rejected"]) > before:
+                    return v
+        return None
+
+    probe.wait_for(warned, 20, "a WARN report counting the bad odometry")
+    v = warned()
+    assert int(v[f"rejected {topic}"]) >= 1 and float(v["rejected_per_s"]) > 0, v
+    keys = {k for k in v if not k.startswith(("held_", "rejected /"))}
+    assert keys == documented_keys("`obs_bridge` (WARN") - {"held_<reason>", "rejected <topic>"}
+
+
 def test_a_flood_of_bad_entities_logs_a_line_a_second_with_the_count(rig):
     nodes, probe, world = rig
     what = f"rejected message on {bc.WORLD_ENTITIES}: "

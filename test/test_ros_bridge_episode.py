@@ -13,10 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Log
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
+from test_ros_diagnostics import documented_keys
 from visualization_msgs.msg import MarkerArray
 
 import sim
@@ -24,6 +26,7 @@ from ivrl_ros.learning.deploy.onnx_export import export_checkpoint
 from ivrl_ros.nodes import bridge_contract as bc
 from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import procs, qos
+from ivrl_ros.nodes.diagnostics import DIAGNOSTICS, values_of
 from ivrl_ros.nodes.probe import Probe
 
 pytestmark = [pytest.mark.timeout(420), pytest.mark.slow]
@@ -71,6 +74,7 @@ def team(request, tmp_path_factory):
     probe.listen_rosout()
     events = probe.listen(tc.ARENA_EPISODE, String, qos.EVENTS_QOS)
     probe.listen(bc.WORLD_ENTITIES, MarkerArray, qos.VIZ_QOS)
+    probe.listen(DIAGNOSTICS, DiagnosticArray, 1000)
     sensor = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)  # a deep queue
     for r in names:
         probe.listen(tc.robot_topic(r, tc.ODOM), Odometry, sensor)
@@ -186,6 +190,23 @@ def test_the_team_plays_whole_episodes_through_the_bridge_and_the_referee_scores
     for name in ["standin_referee", "standin_base", "obs_bridge"] + ["agent"]:
         assert not probe.logs(name, Log.ERROR, "unexpected error"), name
     assert "won" in nodes.log("standin_referee") or "rescued" in nodes.log("standin_referee")
+    # every deployment-side node reports on /diagnostics, with the keys docs/topics.md lists
+    for name, table in (
+        ("/obs_bridge", "`obs_bridge` (WARN"),
+        ("/standin_base", "`standin_base` (WARN"),
+        ("/standin_referee", "`standin_referee` (WARN"),
+    ):
+        reports = [v for m in probe.received[DIAGNOSTICS] if (v := values_of(m, name))]
+        assert reports, name
+        doc = {k for k in documented_keys(table) if "<" not in k}
+        assert doc <= set(reports[-1]), (name, doc - set(reports[-1]))
+    referee_done = lambda: any(
+        (v := values_of(m, "/standin_referee")) and v["phase"] == "finished"
+        for m in probe.received[DIAGNOSTICS]
+    )
+    probe.wait_for(referee_done, 20, "the referee reporting its episodes finished")
+    ref = [v for m in probe.received[DIAGNOSTICS] if (v := values_of(m, "/standin_referee"))]
+    assert ref[-1]["episodes_done"] == str(episodes), ref[-1]
     assert not probe.logs("obs_bridge", Log.ERROR, "rejected"), [
         m.msg for m in probe.logs("obs_bridge", Log.ERROR, "rejected")
     ][:3]

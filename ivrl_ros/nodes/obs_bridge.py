@@ -32,6 +32,7 @@ from ivrl_ros.nodes import bridge_contract as bc
 from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.cli import Param, RejectionLog, declare, guarded, main_for
+from ivrl_ros.nodes.diagnostics import OK, WARN, Diagnostics
 
 PARAMS = (
     Param("scenario", "cooperative_mission", "mission scenario whose observations to build"),
@@ -153,10 +154,28 @@ class ObsBridge:
         dt = float(p["step_seconds"]) or float(env.dt)
         self.period = dt / float(p["time_scale"])
         self.timer = node.create_timer(self.period, g("step timer", self.tick))
+        self.diagnostics = Diagnostics(node, "obs_bridge", self.report)
         self.log.info(
             f"obs_bridge: {p['scenario']}, observations of {', '.join(wanted)} every "
             f"{self.period:.3f} s (wall), obstacles from {p['obstacles']!r}"
         )
+
+    def report(self) -> tuple[int, str, dict]:
+        """``/diagnostics``: steps published, steps held back (per reason) and messages
+        rejected (per topic); WARN while input is being rejected."""
+        total = sum(self.rejected.values())
+        values = {
+            "episode": self.episode,
+            "step": self.step,
+            "steps_published": self.published,
+            **{f"held_{why}": k for why, k in sorted(self.held.items())},
+            "rejected": total,
+            "rejected_per_s": self.diagnostics.rate("rejected", total),
+            **{f"rejected {t}": k for t, k in sorted(self.rejected.items())},
+        }
+        if isinstance(values["rejected_per_s"], float) and values["rejected_per_s"] > 0:
+            return WARN, f"rejecting input ({total} messages so far)", values
+        return OK, f"episode {self.episode} step {self.step}" if self.active else "idle", values
 
     def _map(self, spec: str) -> np.ndarray | None:
         """The obstacle map of ``obstacles`` (None: from the world topic)."""

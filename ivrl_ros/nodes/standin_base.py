@@ -24,6 +24,7 @@ from ivrl_ros.nodes import bridge_contract as bc
 from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.cli import Param, RejectionLog, declare, guarded, main_for
+from ivrl_ros.nodes.diagnostics import OK, WARN, Diagnostics
 
 PARAMS = (
     Param("scenario", "cooperative_mission", "scenario of the team (kinds, speeds, radii, map)"),
@@ -134,6 +135,7 @@ class StandinBases:
         )
         self.last_wall = self.now()
         self.timer = node.create_timer(1.0 / float(p["rate"]), g("odometry timer", self.tick))
+        self.diagnostics = Diagnostics(node, "standin_base", self.report)
         self.log.info(
             f"standin_base: {', '.join(self.robots)} ({p['scenario']}), latency "
             f"{p['latency']:g} s, noise {p['pos_noise']:g} m, time x{p['time_scale']:g}"
@@ -147,6 +149,21 @@ class StandinBases:
         """Count and log (rate-limited) one rejected message."""
         self.rejected += 1
         self.rejections.reject(topic, f"{err} [{self.rejected} rejected so far]")
+
+    def report(self) -> tuple[int, str, dict]:
+        """``/diagnostics``: the bases' navigation goals and the messages rejected; WARN while
+        input is being rejected."""
+        rate = self.diagnostics.rate("rejected", self.rejected)
+        values = {
+            "robots": len(self.bases),
+            "navigating": sum(g is not None for g in self.goal_of.values()),
+            "known_targets": len(self.targets),
+            "rejected": self.rejected,
+            "rejected_per_s": rate,
+        }
+        if isinstance(rate, float) and rate > 0:
+            return WARN, f"rejecting input ({self.rejected} messages so far)", values
+        return OK, f"{len(self.bases)} bases", values
 
     def on_cmd(self, robot: str, topic: str, msg) -> None:
         v = (msg.linear.x, msg.linear.y)

@@ -27,6 +27,7 @@ from ivrl_ros.nodes import bridge_contract as bc
 from ivrl_ros.nodes import contract as tc
 from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.cli import Param, RejectionLog, declare, guarded, main_for
+from ivrl_ros.nodes.diagnostics import OK, WARN, Diagnostics
 
 PARAMS = (
     Param("scenario", "cooperative_mission", "mission scenario to referee"),
@@ -117,10 +118,27 @@ class StandinReferee:
         self.start_pos = np.zeros((n, 2))
         self.results: list[dict] = []
         self.timer = node.create_timer(self.period, g("step timer", self.tick))
+        self.diagnostics = Diagnostics(node, "standin_referee", self.report)
         self.place_timer = node.create_timer(0.05, g("placing timer", self.check_placed))
         self.log.info(
             f"standin_referee: {p['scenario']}, {n} robots, a step every {self.period:.3f} s"
         )
+
+    def report(self) -> tuple[int, str, dict]:
+        """``/diagnostics``: the referee's phase, episodes scored and odometry rejected; WARN
+        while input is being rejected."""
+        rate = self.diagnostics.rate("rejected", self.rejected)
+        values = {
+            "phase": self.phase,
+            "episode": self.episode,
+            "episodes_done": self.episodes_done,
+            "won": sum(bool(r["battle_won"]) for r in self.results),
+            "rejected": self.rejected,
+            "rejected_per_s": rate,
+        }
+        if isinstance(rate, float) and rate > 0:
+            return WARN, f"rejecting odometry ({self.rejected} messages so far)", values
+        return OK, f"{self.phase}: episode {self.episode}", values
 
     def on_odom(self, i: int, msg) -> None:
         try:
