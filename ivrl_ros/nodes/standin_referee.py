@@ -267,6 +267,7 @@ class StandinReferee:
         )
         if self.finished:
             self.phase = "finished"
+            self.diagnostics.publish()  # the last report: the node exits right after
         else:
             self.begin_placing()
 
