@@ -47,24 +47,23 @@ def run_env_overrides(path: str | Path) -> dict[str, Any]:
     return dict(cfg.get("env_overrides") or {}) if isinstance(cfg, dict) else {}
 
 
-def evaluate(
+def episode_stats(
     path: str | Path,
     episodes: int = 200,
     seed: int = 777,
     n_envs: int = 25,
     greedy: bool = True,
     env_overrides: dict[str, Any] | None = None,
-) -> dict[str, float]:
-    """Greedy (or sampling) evaluation of the checkpoint at ``path`` on ``episodes`` fresh
-    episodes of run seed ``seed``, in the run's env (``env_overrides``: None = the run's own,
-    :func:`run_env_overrides`); raises CheckpointError for what is not a checkpoint."""
+) -> tuple[Actor, EpisodeStats]:
+    """The checkpoint's actor and its per-episode metrics on ``episodes`` fresh episodes of run
+    seed ``seed`` (episode e is ``sim.episode_seed(seed, e)``), in the run's env
+    (``env_overrides``: None = the run's own, :func:`run_env_overrides`)."""
     if episodes < 1:
         raise ConfigError(f"episodes: must be >= 1, got {episodes}")
-    n_envs = max(1, n_envs)
     actor = Actor.from_checkpoint(path)
     info = actor.env_info
     overrides = run_env_overrides(path) if env_overrides is None else dict(env_overrides)
-    n_envs = min(n_envs, episodes)
+    n_envs = min(max(1, n_envs), episodes)
     arenas = InprocArenas(EnvFactory(info["scenario"], overrides), n_envs, seed)
     runner = EpisodeRunner(arenas, actor, info)
     actor.seed(seed)
@@ -76,7 +75,22 @@ def evaluate(
         for r in range(math.ceil(episodes / n_envs))
     ]
     arenas.close()
-    all_stats = EpisodeStats.concat(stats, limit=episodes)
+    return actor, EpisodeStats.concat(stats, limit=episodes)
+
+
+def evaluate(
+    path: str | Path,
+    episodes: int = 200,
+    seed: int = 777,
+    n_envs: int = 25,
+    greedy: bool = True,
+    env_overrides: dict[str, Any] | None = None,
+) -> dict[str, float]:
+    """Greedy (or sampling) evaluation of the checkpoint at ``path`` on ``episodes`` fresh
+    episodes of run seed ``seed``, in the run's env (``env_overrides``: None = the run's own,
+    :func:`run_env_overrides`); raises CheckpointError for what is not a checkpoint."""
+    actor, all_stats = episode_stats(path, episodes, seed, n_envs, greedy, env_overrides)
+    info = actor.env_info
     names = info.get("need_names") or [f"need{k}" for k in range(actor.n_needs)]
     out = all_stats.summary(actor.n_agents, names)
     n = len(all_stats.won)

@@ -59,6 +59,12 @@ class Diagnostics:
             return "n/a"
         return (count - last[1]) / (now - last[0])
 
+    def rejections(self, count: int) -> tuple[float | str, bool]:
+        """(``rejected_per_s``, whether input was rejected since the previous report) of the
+        node's rejection counter ``count``: the deployment nodes WARN while it moves."""
+        rate = self.rate("rejected", count)
+        return rate, isinstance(rate, float) and rate > 0
+
     def build(self):
         """The ``DiagnosticArray`` of the current report (one status)."""
         array_t, status_t, kv_t = self.msgs

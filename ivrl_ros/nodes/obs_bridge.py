@@ -164,16 +164,17 @@ class ObsBridge:
         """``/diagnostics``: steps published, steps held back (per reason) and messages
         rejected (per topic); WARN while input is being rejected."""
         total = sum(self.rejected.values())
+        rate, rejecting = self.diagnostics.rejections(total)
         values = {
             "episode": self.episode,
             "step": self.step,
             "steps_published": self.published,
             **{f"held_{why}": k for why, k in sorted(self.held.items())},
             "rejected": total,
-            "rejected_per_s": self.diagnostics.rate("rejected", total),
+            "rejected_per_s": rate,
             **{f"rejected {t}": k for t, k in sorted(self.rejected.items())},
         }
-        if isinstance(values["rejected_per_s"], float) and values["rejected_per_s"] > 0:
+        if rejecting:
             return WARN, f"rejecting input ({total} messages so far)", values
         return OK, f"episode {self.episode} step {self.step}" if self.active else "idle", values
 

@@ -153,7 +153,7 @@ class StandinBases:
     def report(self) -> tuple[int, str, dict]:
         """``/diagnostics``: the bases' navigation goals and the messages rejected; WARN while
         input is being rejected."""
-        rate = self.diagnostics.rate("rejected", self.rejected)
+        rate, rejecting = self.diagnostics.rejections(self.rejected)
         values = {
             "robots": len(self.bases),
             "navigating": sum(g is not None for g in self.goal_of.values()),
@@ -161,7 +161,7 @@ class StandinBases:
             "rejected": self.rejected,
             "rejected_per_s": rate,
         }
-        if isinstance(rate, float) and rate > 0:
+        if rejecting:
             return WARN, f"rejecting input ({self.rejected} messages so far)", values
         return OK, f"{len(self.bases)} bases", values
 

@@ -127,7 +127,7 @@ class StandinReferee:
     def report(self) -> tuple[int, str, dict]:
         """``/diagnostics``: the referee's phase, episodes scored and odometry rejected; WARN
         while input is being rejected."""
-        rate = self.diagnostics.rate("rejected", self.rejected)
+        rate, rejecting = self.diagnostics.rejections(self.rejected)
         values = {
             "phase": self.phase,
             "episode": self.episode,
@@ -136,7 +136,7 @@ class StandinReferee:
             "rejected": self.rejected,
             "rejected_per_s": rate,
         }
-        if isinstance(rate, float) and rate > 0:
+        if rejecting:
             return WARN, f"rejecting odometry ({self.rejected} messages so far)", values
         return OK, f"{self.phase}: episode {self.episode}", values
 

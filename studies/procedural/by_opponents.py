@@ -11,15 +11,12 @@ rate and {opponents: (win rate, episodes)}.
 from __future__ import annotations
 
 import argparse
-import math
 
 import numpy as np
 import torch
 
 import sim
 from ivrl_ros.learning import evaluate as ev
-from ivrl_ros.learning.acting import Actor
-from ivrl_ros.learning.episodes import EpisodeStats
 
 
 def split(won: np.ndarray, count: np.ndarray) -> dict[int, tuple[float, int]]:
@@ -29,23 +26,9 @@ def split(won: np.ndarray, count: np.ndarray) -> dict[int, tuple[float, int]]:
     }
 
 
-def of_run(path: str, episodes: int, seed: int, n_envs: int = 25) -> tuple[str, float, dict]:
-    actor = Actor.from_checkpoint(path)
-    info = actor.env_info
-    factory = ev.EnvFactory(info["scenario"], ev.run_env_overrides(path))
-    arenas = ev.InprocArenas(factory, n_envs, seed)
-    runner = ev.EpisodeRunner(arenas, actor, info)
-    actor.seed(seed)
-    rounds = math.ceil(episodes / n_envs)
-    stats = [
-        runner.run(
-            greedy=True, seeds=[sim.episode_seed(seed, r * n_envs + e) for e in range(n_envs)]
-        )[1]
-        for r in range(rounds)
-    ]
-    arenas.close()
-    s = EpisodeStats.concat(stats, limit=episodes)
-    return info["scenario"], float(s.won.mean()), split(s.won, s.n_enemies)
+def of_run(path: str, episodes: int, seed: int) -> tuple[str, float, dict]:
+    actor, s = ev.episode_stats(path, episodes, seed)
+    return actor.env_info["scenario"], float(s.won.mean()), split(s.won, s.n_enemies)
 
 
 def of_heuristic(scenario: str, episodes: int, seed: int) -> tuple[float, dict]:
