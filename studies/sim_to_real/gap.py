@@ -20,6 +20,8 @@ import argparse
 import csv
 import json
 import os
+import signal
+import sys
 import time
 from pathlib import Path
 
@@ -129,6 +131,8 @@ def main() -> None:
     ap.add_argument("--work", type=Path, default=Path("runs/sim_to_real"))
     ap.add_argument("--out", type=Path, default=OUT, help="the rows' CSV")
     a = ap.parse_args()
+    # a kill stops the nodes too (the finally blocks run), not only this process
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     have = done_rows(a.out)
     for run in a.runs:
         summary = json.loads((run / "summary.json").read_text())
