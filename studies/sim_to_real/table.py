@@ -1,0 +1,76 @@
+"""The sim-to-real gap table from ``gap.csv`` alone (the rows ``gap.py`` writes).
+
+    python studies/sim_to_real/table.py            (prints the markdown tables)
+
+One row per checkpoint, one column per setting (greedy win rate over the episodes played), then
+the mean over the checkpoints of each training variant (plain or ``_robust``) and its difference
+from ``arena_lockstep``, the issue's measure: through the bridge with noise and latency within
+10 points of the arena. Settings not yet measured show as ``-``.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections import defaultdict
+from pathlib import Path
+from statistics import mean
+
+HERE = Path(__file__).resolve().parent
+SETTINGS = ("arena_lockstep", "arena_free", "bridge_clean", "bridge_noisy")
+GOAL = 0.10  # the largest gap to the arena the issue accepts
+
+
+def load(path: Path) -> dict[str, dict[str, dict]]:
+    """{run: {setting: row}} of the gap table."""
+    out: dict[str, dict[str, dict]] = defaultdict(dict)
+    if path.exists():
+        with open(path, newline="") as f:
+            for r in csv.DictReader(f):
+                out[r["run"]][r["setting"]] = r
+    return out
+
+
+def variant(run: str) -> str:
+    return "domain-randomised" if run.endswith("_robust") else "plain"
+
+
+def table(rows: dict[str, dict[str, dict]]) -> list[str]:
+    """Markdown lines: per checkpoint, then per variant the mean and the gap to the arena."""
+    head = "| checkpoint | " + " | ".join(f"`{s}`" for s in SETTINGS) + " |"
+    lines = [head, "|" + " --- |" * (len(SETTINGS) + 1)]
+    by_variant: dict[str, list[str]] = defaultdict(list)
+    for run in sorted(rows, key=lambda r: (variant(r) != "plain", r)):
+        by_variant[variant(run)].append(run)
+        cells = []
+        for s in SETTINGS:
+            r = rows[run].get(s)
+            cells.append(f"{float(r['win_rate']):.2f} ({r['episodes']})" if r else "-")
+        lines.append(f"| {run} | " + " | ".join(cells) + " |")
+    win = lambda run, s: float(rows[run][s]["win_rate"])
+    for v, runs in by_variant.items():
+        cells = []
+        for s in SETTINGS:
+            have = [r for r in runs if s in rows[r]]
+            if not have:
+                cells.append("-")
+                continue
+            paired = [
+                win(r, s) - win(r, "arena_lockstep") for r in have if "arena_lockstep" in rows[r]
+            ]
+            gap = f", {mean(paired):+.2f}" if paired and s != "arena_lockstep" else ""
+            cells.append(f"**{mean(win(r, s) for r in have):.2f}**{gap} ({len(have)})")
+        lines.append(f"| mean, {v} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def main() -> None:
+    rows = load(HERE / "gap.csv")
+    print("\n".join(table(rows)))
+    print(
+        "\nwin rate (episodes); mean rows: the mean over the checkpoints measured (count), then "
+        f"its mean difference from `arena_lockstep` on the same checkpoints; the goal: `bridge_noisy` within {GOAL:.2f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
