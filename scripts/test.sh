@@ -17,4 +17,4 @@ fi
 # shellcheck disable=SC1091
 . "$repo/install/setup.bash"
 cd "$repo"
-exec python -m pytest -p no:cacheprovider -ra "$@"
+exec python -m pytest -p no:cacheprovider -ra --durations=15 "$@"
