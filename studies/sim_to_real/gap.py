@@ -6,7 +6,7 @@ rows already there are skipped, so an interrupted campaign resumes.
 
     . install/setup.bash
     PYTHONPATH=. python studies/sim_to_real/gap.py runs/sweeps/procedural/ivdac_mix_procedural_mission_s0 \
-        [more runs] [--episodes 100] [--settings arena_lockstep,arena_free,bridge_clean,bridge_noisy]
+        [more runs] [--episodes 100] [--settings arena_lockstep,arena_free,bridge_agile,bridge_clean,bridge_noisy]
 
 Every setting runs ONNX agents (``ivrl_export`` of the run's final checkpoint), as on a robot.
 Free-running settings run robot time ``--time-scale`` times the wall clock: the bridge and the
@@ -39,10 +39,13 @@ FIELDS = [
 ]  # fmt: skip
 #: what the stand-in bases vary per setting (standin_base parameters; robot time)
 NOISY = {"latency": 0.1, "pos_noise": 0.05, "heading_noise": 0.05}
+#: a diagnostic: bases close to the arena's motion (near-instant turns and speed changes)
+AGILE = {"max_accel": 100.0, "max_turn_rate": 30.0, "uav_tau": 0.02}
 BRIDGED = ("cooperative_mission", "procedural_mission")  # what obs_bridge observes
 SETTINGS = {
     "arena_lockstep": ("arena", {"mode": "lockstep"}),
     "arena_free": ("arena", {"mode": "free"}),
+    "bridge_agile": ("bridge", AGILE),
     "bridge_clean": ("bridge", {}),
     "bridge_noisy": ("bridge", NOISY),
 }

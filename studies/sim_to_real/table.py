@@ -16,7 +16,7 @@ from pathlib import Path
 from statistics import mean
 
 HERE = Path(__file__).resolve().parent
-SETTINGS = ("arena_lockstep", "arena_free", "bridge_clean", "bridge_noisy")
+SETTINGS = ("arena_lockstep", "arena_free", "bridge_agile", "bridge_clean", "bridge_noisy")
 GOAL = 0.10  # the largest gap to the arena the issue accepts
 
 
