@@ -8,6 +8,11 @@ vary, as a scenario option (the ``robustness`` block of a scenario config, or
   true positions.
 - ``action_repeat`` (probability): a robot's previous action is applied instead of its new one
   (command latency, a lost or late message), where that action is still available.
+- ``base_motion``: robots move as the stand-in bases do (``sim.standin.motion.track``: a UGV
+  turns at most 3 rad/s and drives along its heading, a UAV lags its setpoint by 0.25 s, both
+  accelerate at most 4 m/s^2) instead of at their commanded velocity; the arena's physics then
+  moves them at the velocity that gives (walls and obstacles stay pymunk's). Headings start
+  uniform. ``motion_jitter`` scales each robot's limits by U[1 - j, 1 + j] per episode.
 
 The mission scenarios have it (what ``obs_bridge`` observes). The draws come from a generator of
 their own, seeded at each episode's start from the episode's, so an episode stays a function of
@@ -17,7 +22,15 @@ options 0 nothing is drawn and nothing changes.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from sim.standin.motion import BaseParams, track
+
+#: s per integration step of the bases in the arena: within ~0.04 m a step of the stand-in's
+#: own 0.02 s (a UGV's turn round, a UAV's lag) at 2/5 of its cost
+ARENA_SUBSTEP = 0.05
 
 
 def begin_episode(env, rb) -> None:
@@ -25,6 +38,46 @@ def begin_episode(env, rb) -> None:
     draw the first observation's noise."""
     env._dr_rng = np.random.default_rng(int(env.rng.integers(2**62)))
     draw_obs_noise(env, rb)
+    if rb.base_motion:
+        begin_motion(env, rb)
+
+
+def begin_motion(env, rb) -> None:
+    """This episode's bases: the limits (jittered per robot) and a state at rest, heading drawn."""
+    A, kinds = env.n_agents, env.agent_kinds
+    j = env._dr_rng.uniform(1.0 - rb.motion_jitter, 1.0 + rb.motion_jitter, size=(A, 3))
+    heading = env._dr_rng.uniform(-math.pi, math.pi, size=A).tolist()
+    d = BaseParams("ugv", 1.0, 1.0)
+    env._bases = [
+        BaseParams(
+            kinds[i],
+            float(env.units.speed[i]),
+            float(env.units.radius[i]),
+            max_accel=d.max_accel * j[i, 0],
+            max_turn_rate=d.max_turn_rate * j[i, 1],
+            tau=d.tau * j[i, 2],
+        )
+        for i in range(A)
+    ]
+    env._motion = [(0.0, 0.0, 0.0, h) for h in heading]
+
+
+def base_velocities(env, vel: list) -> list:
+    """The velocity each robot's base achieves over the step toward its commanded one (its mean
+    over the step, what the physics then moves it at); the bases' states advance."""
+    dt = float(env.dt)
+    n = max(1, math.ceil(dt / ARENA_SUBSTEP - 1e-9))
+    h = dt / n
+    out = []
+    for i, (p, target) in enumerate(zip(env._bases, vel)):
+        vx, vy, v, heading = env._motion[i]
+        sx = sy = 0.0
+        for _ in range(n):
+            vx, vy, v, _, heading = track(p, (vx, vy, v, heading), target, h)
+            sx, sy = sx + vx, sy + vy
+        env._motion[i] = (vx, vy, v, heading)
+        out.append((sx / n, sy / n))
+    return out
 
 
 def applied_actions(env, actions: np.ndarray, rb) -> np.ndarray:

@@ -88,8 +88,52 @@ def test_action_repeat_applies_the_previous_action_at_its_rate():
     assert abs(repeated / chances - p) < 0.07, (repeated, chances)
 
 
-def test_an_episode_is_a_function_of_its_seed_and_a_vecenv_matches_make_env():
-    over = _dr(obs_pos_noise=0.05, action_repeat=0.2)
+def test_base_motion_moves_the_robots_as_the_standin_bases_do():
+    """From rest a base cannot reach its commanded velocity within one step (acceleration, and
+    a UGV's turn toward it), so the first steps are shorter than the arena's own; a reversal
+    costs a UGV more than a step; with base_motion off the same actions move the full way."""
+    moved = {}
+    for motion in (False, True):
+        env = sim.make_env("procedural_mission", seed=2, **_dr(base_motion=motion))
+        env.reset(seed=sim.episode_seed(2, 0))
+        ugv = int(np.flatnonzero(env._is_ugv)[0])
+        avail = env.get_avail_actions()
+        east, west = 2 + 2, 2 + 3  # the compass moves (sim.actions): north, south, east, west
+        assert avail[ugv, east] and avail[ugv, west]
+        a = np.ones(env.n_agents, dtype=int)  # the others: stop
+        path = [env.pos[ugv].copy()]
+        for move in (east, east, west):
+            a[ugv] = move
+            env.step(a)
+            path.append(env.pos[ugv].copy())
+        moved[motion] = np.diff(np.array(path)[:, 0])  # east per step, m
+    full = float(sim.make_env("procedural_mission").units.speed[ugv]) * 0.5
+    assert np.allclose(moved[False], [full, full, -full], atol=1e-6), moved[False]
+    first, second, back = moved[True]
+    assert 0 <= first < 0.9 * full and first < second <= full + 1e-6, moved[True]
+    assert back > -0.5 * full, moved[True]  # a UGV turns round before it drives back
+
+
+def test_motion_jitter_varies_the_bases_per_episode_and_robot():
+    env = sim.make_env("procedural_mission", seed=3, **_dr(base_motion=True, motion_jitter=0.3))
+    rates = []
+    for e in range(3):
+        env.reset(seed=sim.episode_seed(3, e))
+        rates.append([b.max_turn_rate for b in env._bases])
+    rates = np.array(rates)
+    assert np.all((rates >= 3.0 * 0.7) & (rates <= 3.0 * 1.3))
+    assert len(np.unique(rates)) == rates.size  # a draw per episode and robot
+
+
+@pytest.mark.parametrize(
+    "over",
+    [
+        _dr(obs_pos_noise=0.05, action_repeat=0.2),
+        _dr(obs_pos_noise=0.05, base_motion=True, motion_jitter=0.2),
+    ],
+    ids=["noise_repeat", "base_motion"],
+)
+def test_an_episode_is_a_function_of_its_seed_and_a_vecenv_matches_make_env(over):
     a, b = _play("procedural_mission", 100, **over), _play("procedural_mission", 100, **over)
     assert all(np.array_equal(x[0], y[0]) and np.array_equal(x[4], y[4]) for x, y in zip(a, b))
     venv = sim.VecEnv("procedural_mission", 2, seed=9, **over)
@@ -114,6 +158,8 @@ def test_an_episode_is_a_function_of_its_seed_and_a_vecenv_matches_make_env():
         ("procedural_mission", _dr(obs_pos_noise=-0.1), "obs_pos_noise must be >= 0"),
         ("procedural_mission", _dr(action_repeat=1.5), "action_repeat in [0, 1]"),
         ("procedural_mission", _dr(pos_noise=0.1), "pos_noise"),
+        ("procedural_mission", _dr(motion_jitter=0.2), "motion_jitter needs base_motion"),
+        ("procedural_mission", _dr(base_motion=True, motion_jitter=1.0), "motion_jitter must"),
         ("procedural_melee", _dr(obs_pos_noise=0.1), "only the mission scenarios"),
     ],
 )

@@ -91,7 +91,7 @@ class CooperativeMission(ArenaEnv):
         self._refresh()
         self._discover()
         rb = self.config.robustness
-        self._randomised = rb if rb and (rb.obs_pos_noise or rb.action_repeat) else None
+        self._randomised = rb if rb and rb.varies() else None
         if self._randomised:
             robustness.begin_episode(self, self._randomised)
 
@@ -148,6 +148,8 @@ class CooperativeMission(ArenaEnv):
         alive0 = self._alive.tolist()
         bat0 = self.battery.tolist()
         vel, alive1, bat1 = self._drive(self._headings(al), alive0)
+        if self._randomised and self._randomised.base_motion:
+            vel = robustness.base_velocities(self, vel)
         self.pos = self.arena.step(vel, self.dt)
         self.last_actions = a.copy()
         self._refresh()

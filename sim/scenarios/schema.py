@@ -192,6 +192,10 @@ class RobustnessConfig:
     """m: std of the noise on every robot's position in every observation, per axis and step"""
     action_repeat: float = 0.0
     """probability that a robot's previous action is applied instead of its new one"""
+    base_motion: bool = False
+    """robots move by the stand-in bases' motion models, not at their commanded velocity"""
+    motion_jitter: float = 0.0
+    """per episode and robot, the bases' limits scaled by U[1 - j, 1 + j] (needs base_motion)"""
 
     def __post_init__(self) -> None:
         if not (self.obs_pos_noise >= 0 and 0 <= self.action_repeat <= 1):
@@ -199,6 +203,16 @@ class RobustnessConfig:
                 f"robustness: obs_pos_noise must be >= 0 m and action_repeat in [0, 1], got "
                 f"{self.obs_pos_noise} and {self.action_repeat}"
             )
+        if not 0 <= self.motion_jitter < 1:
+            raise ConfigError(
+                f"robustness: motion_jitter must be in [0, 1), got {self.motion_jitter}"
+            )
+        if self.motion_jitter and not self.base_motion:
+            raise ConfigError("robustness: motion_jitter needs base_motion: true")
+
+    def varies(self) -> bool:
+        """Whether these options change anything (all off: nothing is drawn)."""
+        return bool(self.obs_pos_noise or self.action_repeat or self.base_motion)
 
 
 @dataclass

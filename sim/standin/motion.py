@@ -54,6 +54,38 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def track(
+    p: BaseParams,
+    state: tuple[float, float, float, float],
+    target: tuple[float, float],
+    h: float,
+) -> tuple[float, float, float, float, float]:
+    """``h`` s of a base's velocity dynamics toward a world-frame ``target`` velocity (m/s), from
+    ``state`` (vx, vy, forward speed, heading). Returns (vx, vy, forward speed, turn rate,
+    heading); a UAV's heading and forward speed are carried through unchanged. The stand-in
+    bases and the arena's ``robustness.base_motion`` both move by this."""
+    vx, vy, v, heading = state
+    tvx, tvy = target
+    dv = p.max_accel * h
+    if p.kind == "uav":
+        k = 1.0 - math.exp(-h / p.tau)
+        ax, ay = (tvx - vx) * k, (tvy - vy) * k
+        n = math.hypot(ax, ay)
+        if n > dv:
+            ax, ay = ax * dv / n, ay * dv / n
+        return vx + ax, vy + ay, v, 0.0, heading
+    speed = math.hypot(tvx, tvy)
+    if speed > 1e-9:
+        err = _wrap(math.atan2(tvy, tvx) - heading)
+        w = max(-p.max_turn_rate, min(p.max_turn_rate, err / max(h, 0.1)))
+        want = speed * max(0.0, math.cos(err))
+    else:
+        w, want = 0.0, 0.0
+    v += max(-dv, min(dv, want - v))
+    heading = _wrap(heading + w * h)
+    return v * math.cos(heading), v * math.sin(heading), v, w, heading
+
+
 class StandinBase:
     """One robot base: pose (x, y, heading), velocity, delayed commands, walls and obstacles."""
 
@@ -150,26 +182,9 @@ class StandinBase:
 
     def _substep(self, h: float) -> None:
         p = self.p
-        tvx, tvy = self._target_velocity()
-        dv = p.max_accel * h
-        if p.kind == "uav":
-            k = 1.0 - math.exp(-h / p.tau)
-            ax, ay = (tvx - self.vx) * k, (tvy - self.vy) * k
-            n = math.hypot(ax, ay)
-            if n > dv:
-                ax, ay = ax * dv / n, ay * dv / n
-            self.vx, self.vy = self.vx + ax, self.vy + ay
-        else:
-            speed = math.hypot(tvx, tvy)
-            if speed > 1e-9:
-                err = _wrap(math.atan2(tvy, tvx) - self.heading)
-                self.w = max(-p.max_turn_rate, min(p.max_turn_rate, err / max(h, 0.1)))
-                want = speed * max(0.0, math.cos(err))
-            else:
-                self.w, want = 0.0, 0.0
-            self.v += max(-dv, min(dv, want - self.v))
-            self.heading = _wrap(self.heading + self.w * h)
-            self.vx, self.vy = self.v * math.cos(self.heading), self.v * math.sin(self.heading)
+        self.vx, self.vy, self.v, self.w, self.heading = track(
+            p, (self.vx, self.vy, self.v, self.heading), self._target_velocity(), h
+        )
         nx, ny = self.x + self.vx * h, self.y + self.vy * h
         if self._free(nx, ny):
             self.x, self.y = nx, ny
