@@ -7,10 +7,12 @@ which keeps the pid, so the group id stays valid.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -21,6 +23,39 @@ from ivrl_ros.nodes.dds_profile import use_project_profile
 def unique_domain_id(seed: int | None = None) -> int:
     """A ROS_DOMAIN_ID in 1..100 derived from the pid, so parallel runs do not cross-talk."""
     return 1 + ((os.getpid() if seed is None else seed) % 100)
+
+
+_CLAIMED: dict[int, object] = {}  # domain id -> its open, locked claim file
+
+
+def claim_domain_id(start: int | None = None) -> int:
+    """A ROS_DOMAIN_ID in 1..100 that no other process on this machine holds: the first free
+    one from the pid-derived id on, claimed by an exclusive ``flock`` on a file per id in the
+    temp dir, held until :func:`release_domain_id` or this process exits (a crash releases it).
+    Parallel runs that only derive ids from their pids can draw the same one and cross-talk."""
+    base = os.getpid() if start is None else start
+    folder = Path(tempfile.gettempdir()) / "ivrl_ros_domains"
+    folder.mkdir(exist_ok=True)
+    for k in range(100):
+        domain = 1 + (base + k) % 100
+        if domain in _CLAIMED:
+            continue
+        f = open(folder / f"{domain}.lock", "w")  # held open: the lock is the claim
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.close()
+            continue
+        _CLAIMED[domain] = f
+        return domain
+    raise RuntimeError("every ROS domain id 1..100 is claimed by a process on this machine")
+
+
+def release_domain_id(domain: int) -> None:
+    """Give a :func:`claim_domain_id` claim back (nothing if this process does not hold it)."""
+    f = _CLAIMED.pop(domain, None)
+    if f is not None:
+        f.close()
 
 
 def ros_env(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict[str, str]:

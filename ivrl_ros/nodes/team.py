@@ -77,7 +77,7 @@ class Team:
             self.nodes.update({f"{label}{r}": ("agent", w, r) for r in self.names})
             self.nodes[f"{label}arena"] = ("arena", w, "")
         if a.domain_id is None:
-            a.domain_id = int(os.environ.get("ROS_DOMAIN_ID") or procs.unique_domain_id())
+            a.domain_id = int(os.environ.get("ROS_DOMAIN_ID") or procs.claim_domain_id())
         self.env = procs.ros_env(a.domain_id)
         os.environ.update(
             {k: self.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}

@@ -119,7 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--domain-id",
         type=int,
         default=None,
-        help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else derived from the pid)",
+        help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else one no other run on this machine holds)",
     )
     ap.add_argument(
         "--no-trainer",

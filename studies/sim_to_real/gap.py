@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import signal
 import sys
 import time
@@ -76,10 +75,14 @@ def arena_episodes(scenario: str, policy: Path, mode: str, a, work: Path) -> lis
     argv += ["--scenario", scenario, "--seed", str(a.seed), "--mode", mode]
     argv += ["--control-rate", str(a.time_scale / step), "--episodes", str(a.episodes)]
     argv += ["--duration", "0", "--no-gif", "--no-plot", "--run-dir", str(work / mode)]
-    team = Team(build_parser().parse_args(argv))
-    if team.main() != 0:
-        raise RuntimeError(f"team exited non-zero; logs in {work / mode}")
-    return team.episodes[: a.episodes]
+    domain = procs.claim_domain_id()
+    try:
+        team = Team(build_parser().parse_args([*argv, "--domain-id", str(domain)]))
+        if team.main() != 0:
+            raise RuntimeError(f"team exited non-zero; logs in {work / mode}")
+        return team.episodes[: a.episodes]
+    finally:
+        procs.release_domain_id(domain)
 
 
 def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> list[dict]:
@@ -90,7 +93,7 @@ def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> l
     info = env0.get_env_info()
     names, speeds = info["agent_names"], env0.units.speed[: env0.n_agents]
     procedural = bool(getattr(env0.config, "procedural", None))
-    domain = procs.unique_domain_id(os.getpid() + 91)
+    domain = procs.claim_domain_id()
     env = procs.ros_env(domain)
     nodes = procs.NodeGroup(env, work / "logs")
     probe = Probe("gap_monitor", domain_id=domain)
@@ -118,6 +121,7 @@ def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> l
     finally:
         nodes.stop_all()
         probe.close()
+        procs.release_domain_id(domain)
 
 
 def _p(values: list[str]) -> list[str]:
@@ -157,6 +161,8 @@ def main() -> None:
             else:
                 eps = bridge_episodes(scenario, policy, opts, a, work)
             n = len(eps)
+            if n < a.episodes:  # stopped early (a signal): a partial row would read as a result
+                raise SystemExit(f"gap: {run.name} {setting}: {n} of {a.episodes} episodes; no row")
             row = {
                 "run": run.name,
                 "algorithm": algo,
