@@ -30,8 +30,14 @@ def load(path: Path) -> dict[str, dict[str, dict]]:
     return out
 
 
+VARIANTS = {  # run-name suffix (robust.yaml's variants) -> what the training randomised
+    "_robust_motion": "randomised: perception, timing, motion",
+    "_robust": "randomised: perception, timing",
+}
+
+
 def variant(run: str) -> str:
-    return "domain-randomised" if run.endswith("_robust") else "plain"
+    return next((v for suffix, v in VARIANTS.items() if run.endswith(suffix)), "plain")
 
 
 def table(rows: dict[str, dict[str, dict]]) -> list[str]:
@@ -39,7 +45,8 @@ def table(rows: dict[str, dict[str, dict]]) -> list[str]:
     head = "| checkpoint | " + " | ".join(f"`{s}`" for s in SETTINGS) + " |"
     lines = [head, "|" + " --- |" * (len(SETTINGS) + 1)]
     by_variant: dict[str, list[str]] = defaultdict(list)
-    for run in sorted(rows, key=lambda r: (variant(r) != "plain", r)):
+    order = ["plain", *reversed(VARIANTS.values())]
+    for run in sorted(rows, key=lambda r: (order.index(variant(r)), r)):
         by_variant[variant(run)].append(run)
         cells = []
         for s in SETTINGS:
