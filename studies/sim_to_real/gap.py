@@ -47,7 +47,12 @@ SETTINGS = {
     "bridge_agile": ("bridge", AGILE),
     "bridge_clean": ("bridge", {}),
     "bridge_noisy": ("bridge", NOISY),
+    # one factor of AGILE at a time (a diagnostic of which limit costs the bridge its wins)
+    "bridge_fast_turns": ("bridge", {"max_turn_rate": AGILE["max_turn_rate"]}),
+    "bridge_fast_accel": ("bridge", {"max_accel": AGILE["max_accel"]}),
+    "bridge_no_uav_lag": ("bridge", {"uav_tau": AGILE["uav_tau"]}),
 }
+DEFAULT = ("arena_lockstep", "arena_free", "bridge_agile", "bridge_clean", "bridge_noisy")
 
 
 def done_rows(out: Path) -> set[tuple[str, str]]:
@@ -132,7 +137,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+", type=Path, help="run folders (their checkpoint.pt)")
     ap.add_argument("--episodes", type=int, default=100)
-    ap.add_argument("--settings", default=",".join(SETTINGS))
+    ap.add_argument("--settings", default=",".join(DEFAULT), help=f"of {', '.join(SETTINGS)}")
     ap.add_argument("--seed", type=int, default=777, help="run seed of the played episodes")
     ap.add_argument("--time-scale", type=float, default=4.0)
     ap.add_argument("--work", type=Path, default=Path("runs/sim_to_real"))
@@ -140,6 +145,9 @@ def main() -> None:
     a = ap.parse_args()
     # a kill stops the nodes too (the finally blocks run), not only this process
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    unknown = [x for x in a.settings.split(",") if x not in SETTINGS]
+    if unknown:
+        raise SystemExit(f"gap: unknown settings {unknown}; known: {', '.join(SETTINGS)}")
     have = done_rows(a.out)
     for run in a.runs:
         summary = json.loads((run / "summary.json").read_text())
