@@ -1,0 +1,64 @@
+"""The same checkpoints in the fast evaluator's arena with the stand-in bases' motion models and
+noise switched on (``sim.robustness``), so the bridge's loss can be set beside what the arena
+reproduces of it. One row per (run, world) in ``arena_worlds.csv`` beside this file (rows
+already there are skipped).
+
+    PYTHONPATH=. python studies/sim_to_real/arena_worlds.py RUN_DIR [RUN_DIR ...] [--episodes 200]
+
+Each world is greedy ``ivrl_eval`` (run seed 777, 200 episodes) with these env overrides in
+place of the run's own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+from ivrl_ros.learning.evaluate import evaluate
+
+HERE = Path(__file__).resolve().parent
+OUT = HERE / "arena_worlds.csv"
+FIELDS = ["run", "world", "episodes", "win_rate", "steps_mean", "eval_seed"]
+MOTION = {"base_motion": True}
+WORLDS = {
+    "clean": {},
+    "base_motion": {"robustness": MOTION},
+    "base_motion_noisy": {"robustness": {**MOTION, "obs_pos_noise": 0.05, "action_repeat": 0.2}},
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", type=Path, help="run folders (their checkpoint.pt)")
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=777)
+    a = ap.parse_args()
+    have = set()
+    if OUT.exists():
+        with open(OUT, newline="") as f:
+            have = {(r["run"], r["world"]) for r in csv.DictReader(f)}
+    for run in a.runs:
+        for world, overrides in WORLDS.items():
+            if (run.name, world) in have:
+                continue
+            m = evaluate(run, a.episodes, a.seed, env_overrides=overrides)
+            row = {
+                "run": run.name,
+                "world": world,
+                "episodes": m["episodes"],
+                "win_rate": round(m["win_rate"], 4),
+                "steps_mean": round(m["ep_len"], 2),
+                "eval_seed": a.seed,
+            }
+            new = not OUT.exists()
+            with open(OUT, "a", newline="") as f:
+                w = csv.DictWriter(f, FIELDS)
+                if new:
+                    w.writeheader()
+                w.writerow(row)
+            print(f"[arena_worlds] {run.name} {world}: win {row['win_rate']:.3f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
