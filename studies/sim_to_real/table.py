@@ -17,6 +17,7 @@ from statistics import mean
 
 HERE = Path(__file__).resolve().parent
 SETTINGS = ("arena_lockstep", "arena_free", "bridge_agile", "bridge_clean", "bridge_noisy")
+FACTORS = ("bridge_fast_turns", "bridge_fast_accel", "bridge_no_uav_lag")  # one agile limit each
 GOAL = 0.10  # the largest gap to the arena the issue accepts
 
 
@@ -70,13 +71,28 @@ def table(rows: dict[str, dict[str, dict]]) -> list[str]:
     return lines
 
 
+def factors(rows: dict[str, dict[str, dict]]) -> list[str]:
+    """Markdown lines: the runs with single-factor diagnostics, beside clean and agile."""
+    cols = ("bridge_clean", *FACTORS, "bridge_agile")
+    lines = ["| checkpoint | " + " | ".join(f"`{c}`" for c in cols) + " |"]
+    lines.append("|" + " --- |" * (len(cols) + 1))
+    for run in sorted(r for r in rows if any(f in rows[r] for f in FACTORS)):
+        cells = [f"{float(rows[run][c]['win_rate']):.2f}" if c in rows[run] else "-" for c in cols]
+        lines.append(f"| {run} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def main() -> None:
     rows = load(HERE / "gap.csv")
     print("\n".join(table(rows)))
     print(
         "\nwin rate (episodes); mean rows: the mean over the checkpoints measured (count), then "
-        f"its mean difference from `arena_lockstep` on the same checkpoints; the goal: `bridge_noisy` within {GOAL:.2f}"
+        "its mean difference from `arena_lockstep` on the same checkpoints; the goal: "
+        f"`bridge_noisy` within {GOAL:.2f}"
     )
+    if any(f in per for per in rows.values() for f in FACTORS):
+        print("\nOne agile limit at a time (win rate, 100 episodes each):\n")
+        print("\n".join(factors(rows)))
 
 
 if __name__ == "__main__":
