@@ -12,8 +12,9 @@ place of the run's own.
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
+
+from rows import append, done
 
 from ivrl_ros.learning.evaluate import evaluate
 
@@ -34,10 +35,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--seed", type=int, default=777)
     a = ap.parse_args()
-    have = set()
-    if OUT.exists():
-        with open(OUT, newline="") as f:
-            have = {(r["run"], r["world"]) for r in csv.DictReader(f)}
+    have = done(OUT, "run", "world")
     for run in a.runs:
         for world, overrides in WORLDS.items():
             if (run.name, world) in have:
@@ -51,12 +49,7 @@ def main() -> None:
                 "steps_mean": round(m["ep_len"], 2),
                 "eval_seed": a.seed,
             }
-            new = not OUT.exists()
-            with open(OUT, "a", newline="") as f:
-                w = csv.DictWriter(f, FIELDS)
-                if new:
-                    w.writeheader()
-                w.writerow(row)
+            append(OUT, FIELDS, row)
             print(f"[arena_worlds] {run.name} {world}: win {row['win_rate']:.3f}", flush=True)
 
 

@@ -17,12 +17,13 @@ the agents the same wall time per step.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import signal
 import sys
 import time
 from pathlib import Path
+
+from rows import DEFAULT_SETTINGS, FACTOR_SETTINGS, append, done
 
 import sim
 from ivrl_ros.learning.deploy.onnx_export import export_checkpoint
@@ -52,23 +53,7 @@ SETTINGS = {
     "bridge_fast_accel": ("bridge", {"max_accel": AGILE["max_accel"]}),
     "bridge_no_uav_lag": ("bridge", {"uav_tau": AGILE["uav_tau"]}),
 }
-DEFAULT = ("arena_lockstep", "arena_free", "bridge_agile", "bridge_clean", "bridge_noisy")
-
-
-def done_rows(out: Path) -> set[tuple[str, str]]:
-    if not out.exists():
-        return set()
-    with open(out, newline="") as f:
-        return {(r["run"], r["setting"]) for r in csv.DictReader(f)}
-
-
-def append_row(out: Path, row: dict) -> None:
-    new = not out.exists()
-    with open(out, "a", newline="") as f:
-        w = csv.DictWriter(f, FIELDS)
-        if new:
-            w.writeheader()
-        w.writerow(row)
+assert set(DEFAULT_SETTINGS + FACTOR_SETTINGS) == set(SETTINGS)  # the table lays them out
 
 
 def arena_episodes(scenario: str, policy: Path, mode: str, a, work: Path) -> list[dict]:
@@ -137,7 +122,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+", type=Path, help="run folders (their checkpoint.pt)")
     ap.add_argument("--episodes", type=int, default=100)
-    ap.add_argument("--settings", default=",".join(DEFAULT), help=f"of {', '.join(SETTINGS)}")
+    ap.add_argument(
+        "--settings", default=",".join(DEFAULT_SETTINGS), help=f"of {', '.join(SETTINGS)}"
+    )
     ap.add_argument("--seed", type=int, default=777, help="run seed of the played episodes")
     ap.add_argument("--time-scale", type=float, default=4.0)
     ap.add_argument("--work", type=Path, default=Path("runs/sim_to_real"))
@@ -148,7 +135,7 @@ def main() -> None:
     unknown = [x for x in a.settings.split(",") if x not in SETTINGS]
     if unknown:
         raise SystemExit(f"gap: unknown settings {unknown}; known: {', '.join(SETTINGS)}")
-    have = done_rows(a.out)
+    have = done(a.out, "run", "setting")
     for run in a.runs:
         summary = json.loads((run / "summary.json").read_text())
         scenario, algo = summary["scenario"], summary["algo"]
@@ -185,7 +172,7 @@ def main() -> None:
                 "time_scale": a.time_scale,
                 "wall_s": round(time.monotonic() - t0, 1),
             }
-            append_row(a.out, row)
+            append(a.out, FIELDS, row)
             print(f"[gap] {run.name} {setting}: win {row['win_rate']:.3f} over {n} episodes "
                   f"({row['wall_s']:.0f} s)", flush=True)  # fmt: skip
 

@@ -15,9 +15,10 @@ from collections import defaultdict
 from pathlib import Path
 from statistics import mean
 
+from rows import DEFAULT_SETTINGS, FACTOR_SETTINGS
+
 HERE = Path(__file__).resolve().parent
-SETTINGS = ("arena_lockstep", "arena_free", "bridge_agile", "bridge_clean", "bridge_noisy")
-FACTORS = ("bridge_fast_turns", "bridge_fast_accel", "bridge_no_uav_lag")  # one agile limit each
+SETTINGS, FACTORS = DEFAULT_SETTINGS, FACTOR_SETTINGS
 GOAL = 0.10  # the largest gap to the arena the issue accepts
 
 
