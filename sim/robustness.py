@@ -47,15 +47,14 @@ def begin_motion(env, rb) -> None:
     A, kinds = env.n_agents, env.agent_kinds
     j = env._dr_rng.uniform(1.0 - rb.motion_jitter, 1.0 + rb.motion_jitter, size=(A, 3))
     heading = env._dr_rng.uniform(-math.pi, math.pi, size=A).tolist()
-    d = BaseParams("ugv", 1.0, 1.0)
     env._bases = [
         BaseParams(
             kinds[i],
             float(env.units.speed[i]),
             float(env.units.radius[i]),
-            max_accel=d.max_accel * j[i, 0],
-            max_turn_rate=d.max_turn_rate * j[i, 1],
-            tau=d.tau * j[i, 2],
+            max_accel=BaseParams.max_accel * j[i, 0],  # the class attributes are the defaults
+            max_turn_rate=BaseParams.max_turn_rate * j[i, 1],
+            tau=BaseParams.tau * j[i, 2],
         )
         for i in range(A)
     ]

@@ -15,10 +15,10 @@ from collections import defaultdict
 from pathlib import Path
 from statistics import mean
 
-from rows import DEFAULT_SETTINGS, FACTOR_SETTINGS
+from rows import DEFAULT_SETTINGS as SETTINGS
+from rows import FACTOR_SETTINGS as FACTORS
 
 HERE = Path(__file__).resolve().parent
-SETTINGS, FACTORS = DEFAULT_SETTINGS, FACTOR_SETTINGS
 GOAL = 0.10  # the largest gap to the arena the issue accepts
 
 
