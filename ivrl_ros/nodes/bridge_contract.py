@@ -94,7 +94,10 @@ def decode_odom(msg, size: tuple[float, float], margin: float = 1.0) -> Pose2D:
         raise ContractError(
             f"odometry: position ({p.x:.2f}, {p.y:.2f}) outside the world 0..{w:g} x 0..{h:g} m"
         )
-    return Pose2D(stamp_seconds(msg.header.stamp), p.x, p.y, math.hypot(tw.x, tw.y))
+    speed = math.hypot(tw.x, tw.y)
+    if not math.isfinite(speed):  # finite components can still overflow (1e308, 1e308)
+        raise ContractError(f"odometry: speed of twist ({tw.x:g}, {tw.y:g}) is not finite")
+    return Pose2D(stamp_seconds(msg.header.stamp), p.x, p.y, speed)
 
 
 # -- battery ----------------------------------------------------------------------------------
