@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from test_ros_contract import _asm, _play
 
 from ivrl_ros.nodes import contract as tc
-from ivrl_ros.nodes.assembler import UnannouncedEpisode
+from ivrl_ros.nodes.assembler import MAX_AHEAD, UnannouncedEpisode
 
 TOPIC_ORDER = ("obs", "action", "needs", "utility", "state", "step")  # /arena/step drained last
 
@@ -173,8 +173,42 @@ def test_records_before_the_first_start_and_of_the_next_episode():
         _add(asm, k, i, r, 0.0)
     asm.announce(1, 0.0)
     assert [ep.episode for ep in asm.poll(0.0)[0]] == [1]
-    with pytest.raises(UnannouncedEpisode):
-        asm.add_obs(i, dataclasses.replace(r, episode=3), 0.0)  # two ahead: refused
+    beyond = 1 + 1 + MAX_AHEAD + 1  # past the current + 1 and the parking window: refused
+    with pytest.raises(UnannouncedEpisode, match="which the arena never started"):
+        asm.add_obs(i, dataclasses.replace(r, episode=beyond), 0.0)
+    assert beyond not in asm.open
+
+
+def test_records_that_overtake_their_starts_by_several_episodes_wait_for_them():
+    """A trainer busy with an update reads a backlog: records of episodes 2..7 before their
+    starts (DDS orders nothing across topics; a lost start is re-sent only at the writer's next
+    heartbeat). Before, every one was refused as forged and the six episodes were lost."""
+    info, eps = _episodes(8)
+    asm = _asm(info, idle_s=30.0)
+    asm.announce(0, 0.0)
+    for e in range(2, 8):
+        for k, i, r in eps[e]:
+            _add(asm, k, i, r, 1.0)  # parked, not refused
+    assert asm.rejected == {} and sorted(asm.open) == list(range(2, 8))
+    assert asm.poll(2.0) == ([], [])  # complete, but not emitted before their starts
+    for e in range(1, 7):
+        asm.announce(e, 3.0)
+    done, drops = asm.poll(3.0)  # 7 is the one after the current (6): admitted like any next
+    assert [ep.episode for ep in done] == [2, 3, 4, 5, 6, 7] and drops == []
+
+
+def test_parked_records_whose_start_never_comes_are_dropped_after_idle_s():
+    info, eps = _episodes(4)
+    asm = _asm(info, idle_s=30.0)
+    asm.announce(0, 0.0)
+    for k, i, r in eps[3]:
+        _add(asm, k, i, r, 1.0)
+    assert asm.poll(30.9) == ([], []) and 3 in asm.open  # still waiting
+    done, drops = asm.poll(31.1)
+    assert (
+        done == [] and [e for e, _ in drops] == [3] and "no start on /arena/episode" in drops[0][1]
+    )
+    assert asm.dropped == {"unannounced": 1} and asm.open == {}
 
 
 def test_a_restarted_arena_numbers_its_episodes_again():

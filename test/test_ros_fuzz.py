@@ -386,7 +386,8 @@ def _topic(kind, robot):
 @FUZZ
 @given(e=nasty_int, robot=st.integers(0, N - 1))
 def test_trainer_forged_episode_ids(trainer, e, robot):
-    """A well-formed record of any episode id the arena never started: refused, never opened."""
+    """A well-formed record of any episode id the arena never started: refused (parked, when
+    within assembler.MAX_AHEAD of the arena's episode), never emitted."""
     nodes, probe, _ = trainer
     obs = np.zeros(D, np.float32)
     if not 0 <= e < tc.FLOAT_INT_LIMIT:

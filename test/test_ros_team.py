@@ -110,7 +110,7 @@ def test_team_learns_and_restarts_a_killed_agent(tmp_path, probe_for):
     try:
         probe.wait_for(lambda: len(ends) >= 4 and version() >= 1, 150, "episodes and an update")
         errors = [f"{m.name}: {m.msg}" for m in probe.logs(level=Log.ERROR)]
-        assert errors == [], errors
+        assert errors == [], (errors, (run / "logs" / "trainer.log").read_text()[-4000:])
 
         # authenticated by default: a fresh key for this bring-up, given to every node; a blob
         # signed with another key at the highest version is refused (before: loaded, and

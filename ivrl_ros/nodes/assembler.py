@@ -16,14 +16,19 @@ returned to the caller for logging, when
   trainer busy with an update for several seconds overflows nothing);
 - ``fallback``: the arena applied its fallback action for a robot (not what the policy chose);
 - ``mismatch``: a robot's published action differs from what the arena applied;
-- ``stale``: an action came from a policy older than ``min_version`` (on-policy learning).
+- ``stale``: an action came from a policy older than ``min_version`` (on-policy learning);
+- ``unannounced``: its records were parked (below) and its start never came.
 A dead robot (only the no-op available) whose agent message is missing gets the no-op the arena
 applied and zero needs weights.
 
 Only episodes the arena announced are assembled (``announced_only``): an episode id enters once
 the arena's ``/arena/episode`` start for it arrived (:meth:`EpisodeAssembler.announce`), or as
 the episode right after the arena's current one (its first records may overtake the start
-event). A record of any other episode raises :class:`UnannouncedEpisode` (a ContractError the
+event). Records of the ``MAX_AHEAD`` episodes after that are *parked*: kept, but emitted only once
+their start arrives, and dropped (``unannounced``) if none arrived within ``idle_s``. DDS orders
+nothing across topics and repairs a lost sample of a reliable topic only at the writer's next
+heartbeat, so a trainer busy with an update can read several episodes of records before their
+starts. A record of any other episode raises :class:`UnannouncedEpisode` (a ContractError the
 trainer counts as bad input), so forged episode ids never open, displace or close an episode;
 steps beyond ``max_steps`` (the env's episode limit) are refused the same way. A start below the
 arena's current episode means the arena restarted its numbering: the episodes still open are
@@ -41,6 +46,7 @@ import numpy as np
 from ivrl_ros.nodes import contract as tc
 
 NOOP = 0
+MAX_AHEAD = 8  # episodes past the arena's current one + 1 whose records wait for their start
 
 
 class UnannouncedEpisode(tc.ContractError):
@@ -90,6 +96,7 @@ class _Partial:
     length: int | None = None  # T, known from the terminal step result
     ended_at: float | None = None  # time the terminal step result arrived
     last_seen: float = 0.0
+    parked_since: float | None = None  # opened before its start arrived (see MAX_AHEAD)
 
 
 class EpisodeAssembler:
@@ -164,14 +171,20 @@ class EpisodeAssembler:
         if p is None:
             if episode in self.closed:
                 return None
-            if self.announced_only and not (
-                episode in self.announced
-                or (self.current is not None and episode == self.current + 1)
-            ):
-                self._refuse(episode, what)
-            p = self.open[episode] = _Partial(self.n)
+            parked = False
+            if self.announced_only and not self._admitted(episode):
+                if self.current is None or not 0 < episode - self.current - 1 <= MAX_AHEAD:
+                    self._refuse(episode, what)
+                parked = True
+            p = self.open[episode] = _Partial(self.n, parked_since=now if parked else None)
         p.last_seen = now
         return p
+
+    def _admitted(self, episode: int) -> bool:
+        """Whether the arena started ``episode`` (or it is the one right after the current)."""
+        return episode in self.announced or (
+            self.current is not None and episode == self.current + 1
+        )
 
     def _refuse(self, episode: int, what: str) -> None:
         if self.current is None:
@@ -271,6 +284,21 @@ class EpisodeAssembler:
             drops.append(self._drop(e, "overflow", f"more than {self.max_open} episodes open"))
         for e in sorted(self.open):
             p = self.open[e]
+            if p.parked_since is not None:
+                if self._admitted(e):
+                    p.parked_since = None
+                elif now - p.parked_since > self.idle_s:
+                    drops.append(
+                        self._drop(
+                            e,
+                            "unannounced",
+                            f"records for {self.idle_s:g}s but no start on /arena/episode "
+                            f"(the arena is at episode {self.current})",
+                        )
+                    )
+                    continue
+                else:
+                    continue
             if p.length is None:
                 # never ended: given up only once nothing of it arrived for idle_s
                 if now - p.last_seen > self.idle_s:
