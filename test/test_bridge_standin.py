@@ -111,3 +111,27 @@ def test_goto_steers_round_an_obstacle_and_noise_is_seeded():
     assert 0.08 < a.std(axis=0).mean() < 0.12 and abs(a.mean() - 10.0) < 0.02
     with pytest.raises(ValueError, match="max_speed must be > 0"):
         BaseParams("ugv", 0.0, 0.5)
+
+
+@pytest.mark.parametrize("cmd_vel_first", [True, False])
+def test_a_goal_cancelled_with_a_move_drives_the_move_whichever_topic_comes_first(cmd_vel_first):
+    """A step that switches from "go to target" to a move publishes <robot>/action and cmd_vel
+    together; DDS orders nothing across topics. Before, a cmd_vel that came first was dropped
+    (a goal was active) and the base drove its setpoint from before the goal for a step."""
+    b = StandinBase(BaseParams("uav", 2.0, 0.4, cmd_timeout=5.0), (32.0, 32.0))
+    b.place(10.0, 10.0)
+    b.take_cmd_vel(0.0, -2.0)  # south, before the goal
+    b.advance(1.0)
+    b.take_goal((20.0, 10.0))  # the goto step: its zero cmd_vel is held, not applied
+    b.take_cmd_vel(0.0, 0.0)
+    b.advance(1.0)
+    assert b.navigating and b.vx > 1.0
+    if cmd_vel_first:
+        b.take_cmd_vel(0.0, 2.0)  # north
+        b.take_goal(None)
+    else:
+        b.take_goal(None)
+        b.take_cmd_vel(0.0, 2.0)
+    b.advance(0.5)
+    assert not b.navigating and b.setpoint == (0.0, 2.0) and b.goal is None
+    assert b.vy > 1.0  # heading north, not south as before the goal

@@ -100,7 +100,6 @@ class StandinBases:
             self.bases[r] = b
         self.targets: dict[int, tuple[float, float]] = {}  # known, unrescued targets
         self.n_targets = max(0, int(info["n_actions"]) - N_BASIC_ACTIONS)
-        self.goal_of: dict[str, int | None] = {r: None for r in self.robots}
         self.rejections = RejectionLog(self.log, node=self.node)
         self.rejected = 0
         w = tc.check_world(node.get_namespace())
@@ -156,7 +155,7 @@ class StandinBases:
         rate, rejecting = self.diagnostics.rejections(self.rejected)
         values = {
             "robots": len(self.bases),
-            "navigating": sum(g is not None for g in self.goal_of.values()),
+            "navigating": sum(b.navigating for b in self.bases.values()),
             "known_targets": len(self.targets),
             "rejected": self.rejected,
             "rejected_per_s": rate,
@@ -169,8 +168,7 @@ class StandinBases:
         v = (msg.linear.x, msg.linear.y)
         if not all(np.isfinite(v)):
             return self.reject(topic, tc.ContractError(f"cmd_vel: non-finite velocity {v}"))
-        if self.goal_of[robot] is None:
-            self.bases[robot].command_velocity(*v)
+        self.bases[robot].take_cmd_vel(*v)
 
     def on_action(self, robot: str, topic: str, msg) -> None:
         try:
@@ -178,19 +176,14 @@ class StandinBases:
         except tc.ContractError as e:
             return self.reject(topic, e)
         j = rec.action - self.n_basic
-        if 0 <= j < self.n_targets and j in self.targets:
-            self.goal_of[robot] = j
-            self.bases[robot].command_goto(*self.targets[j])
-        elif self.goal_of[robot] is not None:
-            self.goal_of[robot] = None  # a move or stop follows on cmd_vel
-            self.bases[robot].command_goto(None)
+        known = 0 <= j < self.n_targets and j in self.targets
+        self.bases[robot].take_goal(self.targets[j] if known else None)
 
     def on_initial_pose(self, robot: str, topic: str, msg) -> None:
         try:
             x, y, heading = bc.decode_initial_pose(msg, self.size)
         except tc.ContractError as e:
             return self.reject(topic, e)
-        self.goal_of[robot] = None
         self.bases[robot].place(x, y, heading)
 
     def on_world(self, msg) -> None:

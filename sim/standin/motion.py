@@ -108,6 +108,8 @@ class StandinBase:
         self.setpoint = (0.0, 0.0)
         self.goal: tuple[float, float] | None = None
         self.last_cmd = -math.inf
+        self.navigating = False  # following a goal given by take_goal (cmd_vel held meanwhile)
+        self.latest_cmd_vel = (0.0, 0.0)
 
     def set_obstacles(self, boxes: np.ndarray | None) -> None:
         """The obstacle boxes (B, 4) (xmin, ymin, xmax, ymax) a UGV stops at (a UAV flies over)."""
@@ -126,12 +128,31 @@ class StandinBase:
         goal = None if x is None else (float(x), float(y))
         self.pending.append((self.t + self.p.latency, "goto", goal))
 
+    def take_cmd_vel(self, vx: float, vy: float) -> None:
+        """A ``cmd_vel`` setpoint as a base with a navigation stack takes it: applied unless a
+        goal is being followed, and remembered either way, so a goal cancelled by
+        :meth:`take_goal` resumes the latest setpoint whichever of the two topics came first."""
+        self.latest_cmd_vel = (float(vx), float(vy))
+        if not self.navigating:
+            self.command_velocity(vx, vy)
+
+    def take_goal(self, goal: tuple[float, float] | None) -> None:
+        """Follow a navigation goal (x, y); None cancels one being followed (the latest
+        ``cmd_vel`` applies again)."""
+        if goal is not None:
+            self.navigating = True
+            self.command_goto(*goal)
+        elif self.navigating:
+            self.navigating = False
+            self.command_velocity(*self.latest_cmd_vel)
+
     def place(self, x: float, y: float, heading: float = 0.0) -> None:
         """Put the base at (x, y) at rest, every command forgotten (a new episode)."""
         self.x, self.y, self.heading = float(x), float(y), float(heading)
         self.vx = self.vy = self.v = self.w = 0.0
         self.pending.clear()
         self.setpoint, self.goal, self.last_cmd = (0.0, 0.0), None, -math.inf
+        self.navigating, self.latest_cmd_vel = False, (0.0, 0.0)
 
     # -- time --------------------------------------------------------------------------------
     def advance(self, dt: float) -> None:
