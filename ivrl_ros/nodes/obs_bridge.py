@@ -24,7 +24,7 @@ message with one rate-limited line naming the topic and the reason, and counted.
 
 from __future__ import annotations
 
-from collections import Counter
+from collections import Counter, deque
 
 import numpy as np
 
@@ -110,6 +110,9 @@ class ObsBridge:
         self.episode, self.step, self.active, self.since = -1, 0, False, 0.0
         self.dead: set[int] = set()  # robots whose battery ran flat in this episode
         self.published = 0
+        # the age (wall s) of the oldest odometry and of the world snapshot each step was built
+        # from, over the last 100 published steps: how stale the team's inputs are
+        self.ages: deque = deque(maxlen=100)
         sensor = qos.step_qos("free")
         g = lambda what, fn: guarded(self.log, f"obs_bridge: {what}", fn)
         self.pub_obs = {
@@ -169,6 +172,7 @@ class ObsBridge:
             "episode": self.episode,
             "step": self.step,
             "steps_published": self.published,
+            **self.input_ages(),
             **{f"held_{why}": k for why, k in sorted(self.held.items())},
             "rejected": total,
             "rejected_per_s": rate,
@@ -177,6 +181,17 @@ class ObsBridge:
         if rejecting:
             return WARN, f"rejecting input ({total} messages so far)", values
         return OK, f"episode {self.episode} step {self.step}" if self.active else "idle", values
+
+    def input_ages(self) -> dict:
+        """Mean and max age (wall s) of the inputs of the last 100 published steps (nan
+        before the first)."""
+        a = np.array(self.ages) if self.ages else np.full((1, 2), np.nan)
+        return {
+            "odom_age_mean_s": round(float(a[:, 0].mean()), 4),
+            "odom_age_max_s": round(float(a[:, 0].max()), 4),
+            "world_age_mean_s": round(float(a[:, 1].mean()), 4),
+            "world_age_max_s": round(float(a[:, 1].max()), 4),
+        }
 
     def _map(self, spec: str) -> np.ndarray | None:
         """The obstacle map of ``obstacles`` (None: from the world topic)."""
@@ -287,7 +302,8 @@ class ObsBridge:
         """One step: publish every robot's observation of the latest world state."""
         if not self.active or self.step >= self.limit:
             return
-        why = self.missing_input(self.now())
+        now = self.now()
+        why = self.missing_input(now)
         if why is not None:
             self.held[why] += 1
             self.log.warn(
@@ -301,6 +317,8 @@ class ObsBridge:
             self.pub_obs[i].publish(tc.encode_obs(self.episode, self.step, False, obs[i], avail[i]))
         self.step += 1
         self.published += 1
+        live = [o.stamp for i, o in enumerate(self.odom) if o is not None and i not in self.dead]
+        self.ages.append((now - min(live, default=now), now - self.entities.stamp))
 
     def destroy_node(self) -> None:
         self.node.destroy_node()

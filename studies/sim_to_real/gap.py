@@ -76,8 +76,12 @@ def arena_episodes(scenario: str, policy: Path, mode: str, a, work: Path) -> lis
 
 
 def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> list[dict]:
-    """Stand-in bases + referee + obs_bridge + one agent_node per robot, no arena."""
+    """Stand-in bases + referee + obs_bridge + one agent_node per robot, no arena. Prints how
+    old the bridge's inputs were (its /diagnostics) at the end."""
+    from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import String
+
+    from ivrl_ros.nodes.diagnostics import DIAGNOSTICS, values_of
 
     env0 = sim.make_env(scenario)
     info = env0.get_env_info()
@@ -88,6 +92,7 @@ def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> l
     nodes = procs.NodeGroup(env, work / "logs")
     probe = Probe("gap_monitor", domain_id=domain)
     events = probe.listen(tc.ARENA_EPISODE, String, qos.EVENTS_QOS)
+    diags = probe.listen(DIAGNOSTICS, DiagnosticArray, 10)
     ros, scale = "--ros-args", ["-p", f"time_scale:={a.time_scale}", "-p", f"scenario:={scenario}"]
     try:
         for r, v in zip(names, speeds):
@@ -107,6 +112,9 @@ def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> l
             if e.get("event") == "end"
         ]
         probe.wait_for(lambda: len(ends()) >= a.episodes, 60 + 60 * a.episodes, "the episodes")
+        ages = next((v for m in reversed(diags) if (v := values_of(m, "/obs_bridge"))), {})
+        ages = {k: v for k, v in ages.items() if "_age_" in k}
+        print(f"[gap] obs_bridge input ages (wall s, last 100 steps): {ages}", flush=True)
         return ends()[: a.episodes]
     finally:
         nodes.stop_all()
