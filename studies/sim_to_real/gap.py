@@ -23,7 +23,8 @@ import sys
 import time
 from pathlib import Path
 
-from rows import DEFAULT_SETTINGS, FACTOR_SETTINGS, append, done
+import numpy as np
+from rows import DEFAULT_SETTINGS, FACTOR_SETTINGS, SYNCED_SETTINGS, append, done
 
 import sim
 from ivrl_ros.learning.deploy.onnx_export import export_checkpoint
@@ -52,8 +53,11 @@ SETTINGS = {
     "bridge_fast_turns": ("bridge", {"max_turn_rate": AGILE["max_turn_rate"]}),
     "bridge_fast_accel": ("bridge", {"max_accel": AGILE["max_accel"]}),
     "bridge_no_uav_lag": ("bridge", {"uav_tau": AGILE["uav_tau"]}),
+    # the bridge steps right after each referee snapshot (obs_bridge step_on:=world)
+    "bridge_clean_synced": ("bridge", {"step_on": "world"}),
+    "bridge_noisy_synced": ("bridge", {**NOISY, "step_on": "world"}),
 }
-assert set(DEFAULT_SETTINGS + FACTOR_SETTINGS) == set(SETTINGS)  # the table lays them out
+assert set(DEFAULT_SETTINGS + FACTOR_SETTINGS + SYNCED_SETTINGS) == set(SETTINGS)  # the table's
 
 
 def arena_episodes(scenario: str, policy: Path, mode: str, a, work: Path) -> list[dict]:
@@ -79,8 +83,11 @@ def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> l
     """Stand-in bases + referee + obs_bridge + one agent_node per robot, no arena. Prints how
     old the bridge's inputs were (its /diagnostics) at the end."""
     from diagnostic_msgs.msg import DiagnosticArray
-    from std_msgs.msg import String
+    from geometry_msgs.msg import Twist
+    from std_msgs.msg import Float32MultiArray, String
+    from visualization_msgs.msg import MarkerArray
 
+    from ivrl_ros.nodes import bridge_contract as bc
     from ivrl_ros.nodes.diagnostics import DIAGNOSTICS, values_of
 
     env0 = sim.make_env(scenario)
@@ -93,16 +100,24 @@ def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> l
     probe = Probe("gap_monitor", domain_id=domain)
     events = probe.listen(tc.ARENA_EPISODE, String, qos.EVENTS_QOS)
     diags = probe.listen(DIAGNOSTICS, DiagnosticArray, 10)
+    timed = (
+        (bc.WORLD_ENTITIES, MarkerArray, qos.VIZ_QOS),
+        (tc.robot_topic(names[0], tc.OBS), Float32MultiArray, qos.step_qos("free")),
+        (tc.robot_topic(names[0], tc.CMD_VEL), Twist, qos.VIZ_QOS),
+    )
+    for topic, mtype, profile in timed:
+        probe.listen(topic, mtype, profile)
     ros, scale = "--ros-args", ["-p", f"time_scale:={a.time_scale}", "-p", f"scenario:={scenario}"]
     try:
         for r, v in zip(names, speeds):
             p = ["backend:=onnx", f"checkpoint:={policy}", "mode:=free", "greedy:=true"]
             p += [f"max_speed:={float(v)}", "seed:=5"]
             nodes.start(f"agent_{r}", "agent_node", ros, "-r", f"__ns:=/{r}", *_p(p))
-        noise = [f"{k}:={v}" for k, v in base.items()]
+        noise = [f"{k}:={v}" for k, v in base.items() if k != "step_on"]
         nodes.start("standin_base", "standin_base", ros, *scale, *_p(noise))
-        obstacles = "world" if procedural else "scenario"
-        nodes.start("obs_bridge", "obs_bridge", ros, *scale, *_p([f"obstacles:={obstacles}"]))
+        bridge = [f"obstacles:={'world' if procedural else 'scenario'}"]
+        bridge.append(f"step_on:={base.get('step_on', 'timer')}")
+        nodes.start("obs_bridge", "obs_bridge", ros, *scale, *_p(bridge))
         ref = [f"episodes:={a.episodes}", f"seed:={a.seed}", f"episode_readers:={len(names) + 2}"]
         ref.append(f"publish_obstacles:={'true' if procedural else 'false'}")
         nodes.start("standin_referee", "standin_referee", ros, *scale, *_p(ref))
@@ -115,11 +130,35 @@ def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> l
         ages = next((v for m in reversed(diags) if (v := values_of(m, "/obs_bridge"))), {})
         ages = {k: v for k, v in ages.items() if "_age_" in k}
         print(f"[gap] obs_bridge input ages (wall s, last 100 steps): {ages}", flush=True)
+        print(
+            f"[gap] step timing of {names[0]} (wall s, median [90th pct]): "
+            f"{step_timing(*(probe.stamps[t] for t, _, _ in timed))}",
+            flush=True,
+        )
         return ends()[: a.episodes]
     finally:
         nodes.stop_all()
         probe.close()
         procs.release_domain_id(domain)
+
+
+def step_timing(world: list[float], obs: list[float], cmd: list[float]) -> dict:
+    """From the arrival times (one process's clock) of the referee's world snapshots, one
+    robot's observations and its cmd_vel: per observation, how long after the latest snapshot
+    it came (the bridge's phase), how long its command took (the agent), and how much of the
+    referee's step was left when the command came (the time it drives before being scored)."""
+    world, cmd = np.array(world), np.array(cmd)
+    rows = []
+    for t in obs:
+        w, c = world[world <= t], cmd[cmd >= t]
+        later = world[world > t]
+        if len(w) and len(c) and len(later):
+            rows.append((t - w[-1], c[0] - t, later[0] - c[0]))
+    if not rows:
+        return {}
+    a = np.array(rows)
+    q = lambda k: f"{np.median(a[:, k]):.4f} [{np.percentile(a[:, k], 90):.4f}]"
+    return {"bridge_after_world": q(0), "agent": q(1), "left_of_step": q(2), "n": len(a)}
 
 
 def _p(values: list[str]) -> list[str]:

@@ -178,6 +178,19 @@ def run_episode(e: int, actor: Actor, ref: MissionReferee, obs: MissionObserver,
                 command(b, goal, i, acts[i], speeds[i], targets, a)
         for b in bases:
             b.held = None  # a new step: goal velocities are computed afresh
+        if a.tick_phase < 1.0:  # the referee ticks part-way through the step (the rig's phase)
+            k = max(1, round(ref.dt / ODOM_CHUNK))
+            for c in range(k):
+                for b in bases:
+                    b.advance(ref.dt / k)
+                if c + 1 == max(1, round(a.tick_phase * k)):
+                    clock.read()
+                    r = ref.tick(clock.pos, clock.speed)
+                    seen = [seen[-1], ref.perceived()]
+                    if r.done:
+                        return r.won, ref.rescued_count, ref.t
+            clock.read()
+            continue
         if a.odom_period:
             clock.step()
         elif a.one_advance:
@@ -207,6 +220,7 @@ def label(a: argparse.Namespace) -> str:
     name = PRESETS.get((a.accel, a.turn, a.tau), f"a{a.accel:g}_t{a.turn:g}_u{a.tau:g}")
     name += f"+latency{a.latency:g}" if a.latency else ""
     name += f"+odom{a.odom_period:g}s" if a.odom_period else ""
+    name += f"+tick_phase{a.tick_phase:g}" if a.tick_phase < 1.0 else ""
     for flag in TOGGLES:
         if getattr(a, flag):
             name += "+" + flag
@@ -237,6 +251,13 @@ def main() -> None:
         type=float,
         default=0.0,
         help="robot s between standin_base's odometry ticks (0: exact poses every step)",
+    )
+    ap.add_argument(
+        "--tick-phase",
+        type=float,
+        default=1.0,
+        help="fraction of a step from the commands to the referee's tick (1: the arena's order; "
+        "the rig's timers give any phase)",
     )
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--seed", type=int, default=777)

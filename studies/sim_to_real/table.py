@@ -15,8 +15,10 @@ from collections import defaultdict
 from pathlib import Path
 from statistics import mean
 
-from rows import DEFAULT_SETTINGS as SETTINGS
+from rows import DEFAULT_SETTINGS, SYNCED_SETTINGS
 from rows import FACTOR_SETTINGS as FACTORS
+
+SETTINGS = DEFAULT_SETTINGS + SYNCED_SETTINGS
 
 HERE = Path(__file__).resolve().parent
 GOAL = 0.10  # the largest gap to the arena the issue accepts
@@ -89,7 +91,7 @@ def main() -> None:
     print(
         "\nwin rate (episodes); mean rows: the mean over the checkpoints measured (count), then "
         "its mean difference from `arena_lockstep` on the same checkpoints; the goal: "
-        f"`bridge_noisy` within {GOAL:.2f}"
+        f"`bridge_noisy` (or `bridge_noisy_synced`) within {GOAL:.2f}"
     )
     if any(f in per for per in rows.values() for f in FACTORS):
         print("\nOne agile limit at a time (win rate, 100 episodes each):\n")
