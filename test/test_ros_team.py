@@ -332,7 +332,8 @@ def test_team_checks_its_arguments_before_starting_anything(tmp_path, args, line
     "limits, why",
     [
         (("--max-restarts", "1", "--duration", "200"), "exited with code 1 again; 1 restarts"),
-        (("--max-restarts", "100", "--duration", "90"), "crash-looping: its last"),
+        # a trainer fails ~6 s after each start here (16 restarts in 90 s): 30 s sees >= 2
+        (("--max-restarts", "100", "--duration", "30"), "crash-looping: its last"),
     ],
     ids=["restart_budget", "duration_ends_first"],
 )
