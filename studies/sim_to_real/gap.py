@@ -130,6 +130,10 @@ def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> l
         ages = next((v for m in reversed(diags) if (v := values_of(m, "/obs_bridge"))), {})
         ages = {k: v for k, v in ages.items() if "_age_" in k}
         print(f"[gap] obs_bridge input ages (wall s, last 100 steps): {ages}", flush=True)
+        agent = f"/{names[0]}/agent"
+        acted = next((v for m in reversed(diags) if (v := values_of(m, agent))), {})
+        keys = ("observations", "actions", "obs_rejected", "obs_stale", "watchdog_trips")
+        print(f"[gap] {agent}: { ({k: acted.get(k) for k in keys}) }", flush=True)
         print(
             f"[gap] step timing of {names[0]} (wall s, median [90th pct]): "
             f"{step_timing(*(probe.stamps[t] for t, _, _ in timed))}",
