@@ -32,11 +32,10 @@ from ivrl_ros.nodes.probe import Probe
 pytestmark = [pytest.mark.timeout(420), pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
 SPEED = {"ugv": 2.0, "uav": 4.0}  # the missions' top speeds: agent_node's cmd_vel magnitude
-#: scenario, episodes, the bridge's obstacle map, the referee publishes the obstacles, what
-#: starts the bridge's steps
+#: scenario, episodes, the bridge's obstacle map, the referee publishes the obstacles
 CASES = [
-    ("cooperative_mission", 2, "scenario", "false", "timer"),
-    ("procedural_mission", 1, "world", "true", "world"),
+    ("cooperative_mission", 2, "scenario", "false"),
+    ("procedural_mission", 1, "world", "true"),
 ]
 SCALE = "4.0"  # robot time runs 4x the wall clock: an 80-step episode takes 10 s
 
@@ -61,7 +60,7 @@ def _train_tiny(tmp: Path, scenario: str) -> Path:
 
 @pytest.fixture(scope="module", params=CASES, ids=[c[0] for c in CASES])
 def team(request, tmp_path_factory):
-    scenario, episodes, obstacles, publish_obstacles, step_on = request.param
+    scenario, episodes, obstacles, publish_obstacles = request.param
     info = sim.make_env(scenario).get_env_info()
     names, kinds = info["agent_names"], info["agent_kinds"]
     tmp = tmp_path_factory.mktemp("bridge_episode")
@@ -111,8 +110,7 @@ def team(request, tmp_path_factory):
         "-p",
         "pos_noise:=0.02",
     )
-    bridge = ["-p", f"obstacles:={obstacles}", "-p", f"step_on:={step_on}"]
-    nodes.start("obs_bridge", "obs_bridge", ros, *scale, *bridge)
+    nodes.start("obs_bridge", "obs_bridge", ros, *scale, "-p", f"obstacles:={obstacles}")
     nodes.start(
         "standin_referee",
         "standin_referee",
@@ -133,14 +131,14 @@ def team(request, tmp_path_factory):
             300,
             f"{episodes} episodes scored by the referee",
         )
-        yield nodes, probe, events, info, episodes, publish_obstacles == "true", (scenario, step_on)
+        yield nodes, probe, events, info, episodes, publish_obstacles == "true"
     finally:
         nodes.stop_all()
         probe.close()
 
 
 def test_the_team_plays_whole_episodes_through_the_bridge_and_the_referee_scores_them(team):
-    nodes, probe, events, info, episodes, with_map, (scenario, step_on) = team
+    nodes, probe, events, info, episodes, with_map = team
     names = info["agent_names"]
     evs = [tc.decode_json(m, "ev") for m in events]
     starts = [e for e in evs if e["event"] == "start"]
@@ -202,10 +200,6 @@ def test_the_team_plays_whole_episodes_through_the_bridge_and_the_referee_scores
         assert reports, name
         doc = {k for k in documented_keys(table) if "<" not in k}
         assert doc <= set(reports[-1]), (name, doc - set(reports[-1]))
-    if step_on == "world":  # every step built right after the referee's snapshot of that step
-        bridge = [v for m in probe.received[DIAGNOSTICS] if (v := values_of(m, "/obs_bridge"))]
-        period = sim.make_env(scenario).dt / float(SCALE)
-        assert float(bridge[-1]["world_age_mean_s"]) < 0.25 * period, bridge[-1]
     referee_done = lambda: any(
         (v := values_of(m, "/standin_referee")) and v["phase"] == "finished"
         for m in probe.received[DIAGNOSTICS]

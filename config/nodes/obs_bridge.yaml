@@ -9,5 +9,4 @@
     time_scale: 1.0                 # robot seconds per wall-clock second (stand-in tests run faster)
     max_age: 1.0                    # wall-clock seconds after which an input is stale
     max_future: 0.5                 # wall-clock seconds a stamp may be ahead of this node's clock
-    step_on: timer                  # what starts a step: 'timer' (every step_seconds) or 'world' (each fresh /world/entities snapshot, at most one per half step; the timer only after 1.5 steps without one)
     obstacles: scenario             # obstacle map: 'scenario' (its config), 'world' (obstacle markers on /world/entities), 'none', or boxes 'xmin ymin xmax ymax; ...' (m)

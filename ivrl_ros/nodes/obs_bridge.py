@@ -7,13 +7,10 @@ Subscribes each robot's ``<robot>/odom`` (``nav_msgs/Odometry``) and ``<robot>/b
 (``visualization_msgs/MarkerArray``: known targets with their status, the station, optionally the
 obstacles) and the episode events ``/arena/episode``; takes the obstacle map from its
 ``obstacles`` parameter (a params file) or the world topic. On a timer (one step every
-``step_seconds`` of robot time, free-running), or with ``step_on:=world`` right after each world
-snapshot (for a world source that updates once a step, as ``standin_referee`` does: on the
-timer's own phase what the team knows of the targets lags its positions by up to a step, which
-cost the stand-in deployment ~0.06 of its wins, studies/sim_to_real), it builds the world state
-and publishes each robot's ``<robot>/obs`` ([episode, step, final, obs, avail], sensor-data
-QoS, as ``arena_node mode:=free``) with the scenario's own observation code
-(``sim.bridge_world``), so ``agent_node mode:=free`` runs unchanged.
+``step_seconds`` of robot time, free-running) it builds the world state and publishes each
+robot's ``<robot>/obs`` ([episode, step, final, obs, avail], sensor-data QoS, as ``arena_node
+mode:=free``) with the scenario's own observation code (``sim.bridge_world``), so ``agent_node
+mode:=free`` runs unchanged.
 
 One node for the team: each observation holds every teammate's position and battery, so every
 robot's observation needs every robot's topics anyway, and one process computes them from one
@@ -37,7 +34,6 @@ from ivrl_ros.nodes import qos
 from ivrl_ros.nodes.cli import Param, RejectionLog, declare, guarded, main_for
 from ivrl_ros.nodes.diagnostics import OK, WARN, Diagnostics
 
-STEP_ON = ("timer", "world")  # what starts a step (see the module docstring)
 PARAMS = (
     Param("scenario", "cooperative_mission", "mission scenario whose observations to build"),
     Param("robots", "", "robots whose obs to publish, space-separated (empty: every robot)"),
@@ -45,13 +41,6 @@ PARAMS = (
     Param("time_scale", 1.0, "robot seconds per wall-clock second (stand-in tests run faster)"),
     Param("max_age", 1.0, "wall-clock seconds after which an input is stale"),
     Param("max_future", 0.5, "wall-clock seconds a stamp may be ahead of this node's clock"),
-    Param(
-        "step_on",
-        "timer",
-        "what starts a step: 'timer' (every step_seconds) or 'world' (each fresh /world/entities "
-        "snapshot, at most one per half step; the timer only after 1.5 steps without one)",
-        STEP_ON,
-    ),
     Param(
         "obstacles",
         "scenario",
@@ -167,13 +156,11 @@ class ObsBridge:
         )
         dt = float(p["step_seconds"]) or float(env.dt)
         self.period = dt / float(p["time_scale"])
-        self.on_world_steps = p["step_on"] == "world"
-        self.last_step = -float("inf")  # wall time of the last published step
-        self.timer = node.create_timer(self.period, g("step timer", self.on_timer))
+        self.timer = node.create_timer(self.period, g("step timer", self.tick))
         self.diagnostics = Diagnostics(node, "obs_bridge", self.report)
         self.log.info(
             f"obs_bridge: {p['scenario']}, observations of {', '.join(wanted)} every "
-            f"{self.period:.3f} s (wall) on {p['step_on']}, obstacles from {p['obstacles']!r}"
+            f"{self.period:.3f} s (wall), obstacles from {p['obstacles']!r}"
         )
 
     def report(self) -> tuple[int, str, dict]:
@@ -249,8 +236,6 @@ class ObsBridge:
         except tc.ContractError as e:
             return self.reject(self.world_topic, e)
         self.entities = ent
-        if self.on_world_steps and self.now() - self.last_step >= 0.5 * self.period:
-            self.tick()  # a step right after the snapshot: what the team knows is current
 
     def on_episode(self, msg) -> None:
         """The referee's (or arena's) episode events: a start opens (episode, step 0)."""
@@ -313,12 +298,6 @@ class ObsBridge:
             boxes=boxes,
         )
 
-    def on_timer(self) -> None:
-        """The step timer: every step with ``step_on`` 'timer'; with 'world' only when no
-        snapshot started a step for 1.5 steps (a world source that is late or silent)."""
-        if not self.on_world_steps or self.now() - self.last_step >= 1.5 * self.period:
-            self.tick()
-
     def tick(self) -> None:
         """One step: publish every robot's observation of the latest world state."""
         if not self.active or self.step >= self.limit:
@@ -338,7 +317,6 @@ class ObsBridge:
             self.pub_obs[i].publish(tc.encode_obs(self.episode, self.step, False, obs[i], avail[i]))
         self.step += 1
         self.published += 1
-        self.last_step = now
         live = [o.stamp for i, o in enumerate(self.odom) if o is not None and i not in self.dead]
         self.ages.append((now - min(live, default=now), now - self.entities.stamp))
 

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from rows import DEFAULT_SETTINGS, FACTOR_SETTINGS, SYNCED_SETTINGS, append, done
+from rows import DEFAULT_SETTINGS, FACTOR_SETTINGS, append, done
 
 import sim
 from ivrl_ros.learning.deploy.onnx_export import export_checkpoint
@@ -53,11 +53,9 @@ SETTINGS = {
     "bridge_fast_turns": ("bridge", {"max_turn_rate": AGILE["max_turn_rate"]}),
     "bridge_fast_accel": ("bridge", {"max_accel": AGILE["max_accel"]}),
     "bridge_no_uav_lag": ("bridge", {"uav_tau": AGILE["uav_tau"]}),
-    # the bridge steps right after each referee snapshot (obs_bridge step_on:=world)
-    "bridge_clean_synced": ("bridge", {"step_on": "world"}),
-    "bridge_noisy_synced": ("bridge", {**NOISY, "step_on": "world"}),
 }
-assert set(DEFAULT_SETTINGS + FACTOR_SETTINGS + SYNCED_SETTINGS) == set(SETTINGS)  # the table's
+assert set(DEFAULT_SETTINGS + FACTOR_SETTINGS) == set(SETTINGS)  # the table lays them out
+# (its SYNCED_SETTINGS columns were measured at tag step-on-world, with obs_bridge's step_on)
 
 
 def arena_episodes(scenario: str, policy: Path, mode: str, a, work: Path) -> list[dict]:
@@ -113,10 +111,9 @@ def bridge_episodes(scenario: str, policy: Path, base: dict, a, work: Path) -> l
             p = ["backend:=onnx", f"checkpoint:={policy}", "mode:=free", "greedy:=true"]
             p += [f"max_speed:={float(v)}", "seed:=5"]
             nodes.start(f"agent_{r}", "agent_node", ros, "-r", f"__ns:=/{r}", *_p(p))
-        noise = [f"{k}:={v}" for k, v in base.items() if k != "step_on"]
+        noise = [f"{k}:={v}" for k, v in base.items()]
         nodes.start("standin_base", "standin_base", ros, *scale, *_p(noise))
         bridge = [f"obstacles:={'world' if procedural else 'scenario'}"]
-        bridge.append(f"step_on:={base.get('step_on', 'timer')}")
         nodes.start("obs_bridge", "obs_bridge", ros, *scale, *_p(bridge))
         ref = [f"episodes:={a.episodes}", f"seed:={a.seed}", f"episode_readers:={len(names) + 2}"]
         ref.append(f"publish_obstacles:={'true' if procedural else 'false'}")

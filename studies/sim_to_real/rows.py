@@ -11,9 +11,10 @@ DEFAULT_SETTINGS = ("arena_lockstep", "arena_free", "bridge_agile", "bridge_clea
 """what ``gap.py`` plays unless told otherwise, in the table's column order"""
 FACTOR_SETTINGS = ("bridge_fast_turns", "bridge_fast_accel", "bridge_no_uav_lag")
 """the diagnostics: one limit of ``bridge_agile``'s bases at a time"""
-SYNCED_SETTINGS = ("bridge_clean_synced", "bridge_noisy_synced")
-"""``bridge_clean`` / ``bridge_noisy`` with ``obs_bridge step_on:=world`` (a step right after each
-referee snapshot), the table's last columns"""
+SYNCED_SETTINGS = ("bridge_noisy_synced",)
+"""``bridge_noisy`` with the bridge stepping right after each referee snapshot
+(``obs_bridge step_on:=world``, measured at tag ``step-on-world``; removed from the node since, as
+it changed nothing), the table's last columns"""
 
 
 def done(out: Path, *keys: str) -> set[tuple[str, ...]]:
