@@ -284,10 +284,8 @@ class EpisodeAssembler:
             drops.append(self._drop(e, "overflow", f"more than {self.max_open} episodes open"))
         for e in sorted(self.open):
             p = self.open[e]
-            if p.parked_since is not None:
-                if self._admitted(e):
-                    p.parked_since = None
-                elif now - p.parked_since > self.idle_s:
+            if p.parked_since is not None and not self._admitted(e):
+                if now - p.parked_since > self.idle_s:  # still no start: give it up
                     drops.append(
                         self._drop(
                             e,
@@ -296,9 +294,8 @@ class EpisodeAssembler:
                             f"(the arena is at episode {self.current})",
                         )
                     )
-                    continue
-                else:
-                    continue
+                continue
+            p.parked_since = None  # started (or never parked)
             if p.length is None:
                 # never ended: given up only once nothing of it arrived for idle_s
                 if now - p.last_seen > self.idle_s:

@@ -90,26 +90,75 @@ def make_bases(ref: MissionReferee, a: argparse.Namespace) -> list[LoopBase]:
     return out
 
 
-def command(b: LoopBase, goal: list, i: int, act: int, speed: float, targets: dict, a) -> None:
-    """``agent_node``'s action + ``cmd_vel`` for robot i, as ``standin_base`` takes them."""
+def command(b: LoopBase, act: int, speed: float, targets: dict, a) -> None:
+    """``agent_node``'s action + ``cmd_vel`` for one robot, as ``standin_base`` takes them
+    (``StandinBase.take_goal`` / ``take_cmd_vel``); ``cmd_first``: the routing before its fix,
+    the ``cmd_vel`` first and dropped while a goal is followed."""
     d = sim.move_direction(act)
     v = (0.0, 0.0) if d is None else (d[0] * speed, d[1] * speed)
+    j = act - N_BASIC_ACTIONS
+    goal = targets[j] if 0 <= j and j in targets else None
+    if not a.cmd_first:
+        b.take_goal(goal)
+        b.take_cmd_vel(*v)
+        return
+    if not b.navigating:
+        b.command_velocity(*v)
+    if goal is not None:
+        b.navigating = True
+        b.command_goto(*goal)
+    elif b.navigating:
+        b.navigating = False
+        b.command_goto(None)
 
-    def on_action() -> None:
-        j = act - N_BASIC_ACTIONS
-        if 0 <= j and j in targets:
-            goal[i] = j
-            b.command_goto(*targets[j])
-        elif goal[i] is not None:
-            goal[i] = None
-            b.command_goto(None)
 
-    def on_cmd() -> None:
-        if goal[i] is None:
-            b.command_velocity(*v)
+class Scoring:
+    """The referee as the replica's bridge sees it: its tick from the odometry (speeds, or the
+    commanded motion with ``drain_commanded``) and its world after the last tick (the one before
+    with ``stale_world``)."""
 
-    for cb in (on_cmd, on_action) if a.cmd_first else (on_action, on_cmd):
-        cb()
+    def __init__(self, ref: MissionReferee, clock: Odometry, a) -> None:
+        self.ref, self.clock, self.a = ref, clock, a
+        self.seen = [ref.perceived()]
+        self.commanded: np.ndarray | None = None  # this step's commanded motion (1 / 0)
+        self.last = None  # the last TickResult
+
+    def world(self) -> WorldState:
+        """The referee's world the observations are built from."""
+        return self.seen[-2] if self.a.stale_world and len(self.seen) > 1 else self.seen[-1]
+
+    def tick(self) -> bool:
+        """One referee tick now; True once the episode is over."""
+        spd = self.commanded if self.a.drain_commanded else self.clock.speed
+        self.last = self.ref.tick(self.clock.pos, spd)
+        self.seen = [self.seen[-1], self.ref.perceived()]
+        return self.last.done
+
+
+def play_step(bases: list, clock: Odometry, dt: float, a, tick) -> bool:
+    """Advance the bases one env step as the toggles say and call ``tick()`` (the referee's
+    tick; True: the episode ended) at its phase: after the step, or ``tick_phase`` into it."""
+    if a.odom_period:
+        clock.step()
+        return tick()
+    if a.one_advance:
+        for b in bases:
+            b.advance(dt)
+        clock.read()
+        return tick()
+    k = max(1, round(dt / ODOM_CHUNK))
+    at = max(1, round(a.tick_phase * k))
+    done = False
+    for c in range(k):
+        for b in bases:
+            b.advance(dt / k)
+        if c + 1 == at:
+            clock.read()
+            done = tick()
+            if done:
+                return True
+    clock.read()
+    return done
 
 
 class Odometry:
@@ -149,17 +198,17 @@ def run_episode(e: int, actor: Actor, ref: MissionReferee, obs: MissionObserver,
         b.set_obstacles(w0.boxes)
         b.place(*p, float(rng.uniform(-math.pi, math.pi)) if a.random_heading else 0.0)
     n = ref.n_agents
-    goal: list = [None] * n
     speeds = ref.env.units.speed[:n].tolist()
     h = actor.initial_hidden(n)
     ids = torch.arange(n)
     clock = Odometry(bases, a.odom_period, ref.dt)
-    seen = [ref.perceived()]  # the referee's world after each tick (stale_world: the one before)
+    score = Scoring(ref, clock, a)
     while True:
-        w = seen[-2] if a.stale_world and len(seen) > 1 else seen[-1]
-        pos = clock.pos
+        w = score.world()
         alive = w.battery > 0.0  # obs_bridge: a robot is alive while its battery is not empty
-        ws = WorldState(pos, w.battery, alive, w.targets, w.known, w.rescued, w.station, w.boxes)
+        ws = WorldState(
+            clock.pos, w.battery, alive, w.targets, w.known, w.rescued, w.station, w.boxes
+        )
         o, av = obs.observe(ws)
         with torch.no_grad():
             act, _, h2 = actor.act_torch(
@@ -167,52 +216,21 @@ def run_episode(e: int, actor: Actor, ref: MissionReferee, obs: MissionObserver,
             )
         h = h2 if h.shape[1] else h
         acts = act.numpy().astype(int).tolist()
+        dirs = obs.env._headings(acts)
         if a.arena_commands:  # the arena's commanded velocities (its own go-to and steering)
-            dirs = obs.env._headings(acts)
             for b, (dx, dy), s in zip(bases, dirs, speeds):
                 b.command_velocity(dx * s, dy * s)
         else:
             pend = np.flatnonzero(w.known & ~w.rescued)
             targets = {int(j): tuple(w.targets[j]) for j in pend}
             for i, b in enumerate(bases):
-                command(b, goal, i, acts[i], speeds[i], targets, a)
+                command(b, acts[i], speeds[i], targets, a)
         for b in bases:
             b.held = None  # a new step: goal velocities are computed afresh
-        if a.tick_phase < 1.0:  # the referee ticks part-way through the step (the rig's phase)
-            k = max(1, round(ref.dt / ODOM_CHUNK))
-            for c in range(k):
-                for b in bases:
-                    b.advance(ref.dt / k)
-                if c + 1 == max(1, round(a.tick_phase * k)):
-                    clock.read()
-                    r = ref.tick(clock.pos, clock.speed)
-                    seen = [seen[-1], ref.perceived()]
-                    if r.done:
-                        return r.won, ref.rescued_count, ref.t
-            clock.read()
-            continue
-        if a.odom_period:
-            clock.step()
-        elif a.one_advance:
-            for b in bases:
-                b.advance(ref.dt)
-            clock.read()
-        else:
-            k = max(1, round(ref.dt / ODOM_CHUNK))
-            for _ in range(k):
-                for b in bases:
-                    b.advance(ref.dt / k)
-            clock.read()
-        pos = clock.pos
-        if a.drain_commanded:  # the arena's rule: moving = a nonzero commanded direction
-            dirs = obs.env._headings(acts)
-            spd = np.array([1.0 if abs(dx) + abs(dy) > 0 else 0.0 for dx, dy in dirs])
-        else:
-            spd = clock.speed
-        r = ref.tick(pos, spd)
-        seen = [seen[-1], ref.perceived()]
-        if r.done:
-            return r.won, ref.rescued_count, ref.t
+        # the arena's drain rule: moving = a nonzero commanded direction
+        score.commanded = np.array([1.0 if abs(dx) + abs(dy) > 0 else 0.0 for dx, dy in dirs])
+        if play_step(bases, clock, ref.dt, a, score.tick):
+            return score.last.won, ref.rescued_count, ref.t
 
 
 def label(a: argparse.Namespace) -> str:
