@@ -135,6 +135,34 @@ def test_lockstep_steps_advance_with_every_agent(rig):
     assert {"team", "enemies"} <= ns
 
 
+def test_a_late_reader_that_asks_for_history_gets_the_episode_events_it_missed(rig):
+    """/arena/episode is written transient_local (EVENTS_HISTORY_QOS): a reader matched after
+    the first events (the team's report, on a loaded machine) still gets them; an EVENTS_QOS
+    reader (trainer, agents) is not handed old episodes' events."""
+    nodes, probe, team, steps = rig
+    seen = [m.data for m in probe.received[tc.ARENA_EPISODE]]
+    assert seen and '"start"' in seen[0]  # episode 0's start, published before `late` existed
+    late = Probe("late_reader", domain_id=probe.context.get_domain_id())
+    try:
+        history = late.listen(tc.ARENA_EPISODE, String, qos.EVENTS_HISTORY_QOS)
+        live = late.node.create_subscription(
+            String, tc.ARENA_EPISODE, lambda m: fresh.append(m.data), qos.EVENTS_QOS
+        )
+        fresh: list[str] = []
+
+        def got_history() -> bool:
+            for _ in range(20):  # serve `late`'s callbacks while `probe` keeps the team answering
+                late.executor.spin_once(timeout_sec=0.0)
+            return len(history) >= len(seen)
+
+        probe.wait_for(got_history, 30, "the episode events published before the late reader")
+        assert [m.data for m in history[: len(seen)]] == seen
+        assert not set(fresh) & set(seen)
+        late.node.destroy_subscription(live)
+    finally:
+        late.close()
+
+
 def test_silent_agent_times_out_falls_back_logged_counted_and_arena_keeps_going(rig):
     nodes, probe, team, steps = rig
     team.silent.add("ugv_1")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -13,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Log
+from rclpy.qos import DurabilityPolicy
 from std_msgs.msg import Float32MultiArray, String, UInt8MultiArray
 
 import sim
@@ -34,6 +36,12 @@ def _alive(pid: int) -> bool:
         return True
     except ProcessLookupError:
         return False
+
+
+def _team_policy_version(out: Path) -> int:
+    """The policy version the team's last progress line reports (0 before the first)."""
+    found = re.findall(r"policy_version=(\d+)", out.read_text(errors="replace"))
+    return int(found[-1]) if found else 0
 
 
 def _start_team(run: Path, domain: int, *args: str):
@@ -248,6 +256,13 @@ def test_two_arenas_feed_one_trainer(tmp_path, probe_for):
             200,
             "3 updates that learned from both arenas",
         )
+        # the team hears them on its own reader, maybe later than ours (its progress line says)
+        probe.wait_for(
+            lambda: _team_policy_version(out) >= 3, 60, "the team's report to hear 3 updates"
+        )
+        # the team's report reads them as a late joiner may: the writer keeps its history
+        offered = probe.node.get_publishers_info_by_topic(tc.TRAINER_METRICS)
+        assert [i.qos_profile.durability for i in offered] == [DurabilityPolicy.TRANSIENT_LOCAL]
         os.kill(team.pid, signal.SIGINT)
         assert team.wait(60) == 0, out.read_text()
     finally:
@@ -259,7 +274,7 @@ def test_two_arenas_feed_one_trainer(tmp_path, probe_for):
     by_arena = {w: sorted(int(r[0]) for r in rows[1:] if r[arena] == w) for w in worlds}
     assert all(eps and eps[0] == 0 for eps in by_arena.values()), by_arena  # own numbering
     metrics = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
-    assert len(metrics) >= 3 and metrics[-1]["policy_version"] >= 3
+    assert len(metrics) >= 3 and metrics[-1]["policy_version"] >= 3, out.read_text()[-3000:]
     assert all(sum(m["episodes_by_arena"].values()) == 4 for m in metrics)  # a batch each
 
 

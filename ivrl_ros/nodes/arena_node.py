@@ -124,7 +124,9 @@ class ArenaNode:
         ]
         self.pub_state = node.create_publisher(Float32MultiArray, at(tc.ARENA_STATE), step_qos)
         self.pub_step = node.create_publisher(Float32MultiArray, at(tc.ARENA_STEP), step_qos)
-        self.pub_episode = node.create_publisher(String, at(tc.ARENA_EPISODE), qos.EVENTS_QOS)
+        self.pub_episode = node.create_publisher(
+            String, at(tc.ARENA_EPISODE), qos.EVENTS_HISTORY_QOS
+        )
         self.pub_info = node.create_publisher(String, at(tc.ARENA_INFO), qos.LATCHED_QOS)
         self.viz = ArenaViz(node, self.env, w, step_qos, int(p["viz_every"]))
         self.subs = [

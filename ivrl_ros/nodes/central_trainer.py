@@ -208,7 +208,9 @@ class CentralTrainer:
         self.pub_onnx = self.node.create_publisher(
             UInt8MultiArray, tc.TRAINER_POLICY_ONNX, qos.LATCHED_QOS
         )
-        self.pub_metrics = self.node.create_publisher(String, tc.TRAINER_METRICS, qos.EVENTS_QOS)
+        self.pub_metrics = self.node.create_publisher(
+            String, tc.TRAINER_METRICS, qos.EVENTS_HISTORY_QOS
+        )
 
     def stop_training(self, reason: str) -> None:
         """Log ``reason`` as an error and stop: no more updates, the node exits with an error."""

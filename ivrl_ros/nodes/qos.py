@@ -26,12 +26,22 @@ LATCHED_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
-#: episode events and metrics: reliable, generous depth (bursty, must not be lost)
+#: episode events and metrics, read: reliable, generous depth (bursty, must not be lost); volatile,
+#: so a restarted trainer or agent is not handed old episodes' events
 EVENTS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
+)
+#: episode events and metrics, written (and read by the team's report): the writer keeps its last
+#: 100 for readers that ask (transient_local), so a reader that discovery matched late (seconds
+#: on a loaded machine, after the trainer's first updates) still gets them; EVENTS_QOS readers match
+EVENTS_HISTORY_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 #: odometry, markers, clock: reliable publishers match both reliable (RViz) and best-effort subs
 VIZ_QOS = QoSProfile(

@@ -99,7 +99,7 @@ class StandinReferee:
             MarkerArray, tc.world_topic(w, bc.WORLD_ENTITIES), qos.VIZ_QOS
         )
         self.pub_episode = node.create_publisher(
-            String, tc.world_topic(w, tc.ARENA_EPISODE), qos.EVENTS_QOS
+            String, tc.world_topic(w, tc.ARENA_EPISODE), qos.EVENTS_HISTORY_QOS
         )
         self.subs = [
             node.create_subscription(

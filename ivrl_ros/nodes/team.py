@@ -321,10 +321,10 @@ class Team:
             probe.listen(
                 tc.world_topic(w, tc.ARENA_EPISODE),
                 String,
-                qos.EVENTS_QOS,
+                qos.EVENTS_HISTORY_QOS,  # the events published before discovery matched us too
                 lambda m, w=w: self.on_episode(m, w),
             )
-        probe.listen(tc.TRAINER_METRICS, String, qos.EVENTS_QOS, self.on_metrics)
+        probe.listen(tc.TRAINER_METRICS, String, qos.EVENTS_HISTORY_QOS, self.on_metrics)
         if self.a.record:
             self.start_recorder(probe)
         self.t0 = time.monotonic()
