@@ -135,3 +135,29 @@ def test_a_goal_cancelled_with_a_move_drives_the_move_whichever_topic_comes_firs
     b.advance(0.5)
     assert not b.navigating and b.setpoint == (0.0, 2.0) and b.goal is None
     assert b.vy > 1.0  # heading north, not south as before the goal
+
+
+def test_a_go_to_that_comes_before_its_target_waits_for_the_world_instead_of_stopping():
+    """The action answers an observation built from a world snapshot the base may not have yet
+    (a target discovered this step). Before, the base cancelled the goal and the robot stopped
+    for a step; now it keeps its course, then follows the goal once the snapshot comes."""
+    b = StandinBase(BaseParams("uav", 2.0, 0.4, cmd_timeout=5.0), (32.0, 32.0))
+    b.place(10.0, 10.0)
+    b.take_target(0, {0: (20.0, 10.0)})  # heading east for target 0
+    b.advance(1.0)
+    assert b.navigating and b.vx > 1.0
+    b.take_target(1, {0: (20.0, 10.0)})  # target 1: not in the base's world yet
+    b.take_cmd_vel(0.0, 0.0)  # the go-to's zero cmd_vel, held while navigating
+    b.advance(0.1)
+    assert b.navigating and b.goal == (20.0, 10.0) and b.vx > 1.0 and b.awaited == 1
+    b.update_targets({0: (20.0, 10.0)})  # a snapshot still without it: keep waiting
+    assert b.awaiting == 1
+    b.update_targets({0: (20.0, 10.0), 1: (10.0, 20.0)})  # the snapshot with it
+    b.advance(1.0)
+    assert b.awaiting is None and b.goal == (10.0, 20.0) and b.vy > 1.0
+    b.take_target(2, {})  # awaited, then superseded by a move before its target came
+    b.take_target(None, {})
+    b.take_cmd_vel(-2.0, 0.0)
+    b.update_targets({2: (30.0, 30.0)})
+    b.advance(0.5)
+    assert not b.navigating and b.goal is None and b.vx < -0.5

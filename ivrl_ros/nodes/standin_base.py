@@ -157,6 +157,7 @@ class StandinBases:
             "robots": len(self.bases),
             "navigating": sum(b.navigating for b in self.bases.values()),
             "known_targets": len(self.targets),
+            "goals_awaited": sum(b.awaited for b in self.bases.values()),
             "rejected": self.rejected,
             "rejected_per_s": rate,
         }
@@ -176,8 +177,7 @@ class StandinBases:
         except tc.ContractError as e:
             return self.reject(topic, e)
         j = rec.action - self.n_basic
-        known = 0 <= j < self.n_targets and j in self.targets
-        self.bases[robot].take_goal(self.targets[j] if known else None)
+        self.bases[robot].take_target(j if 0 <= j < self.n_targets else None, self.targets)
 
     def on_initial_pose(self, robot: str, topic: str, msg) -> None:
         try:
@@ -193,6 +193,8 @@ class StandinBases:
             return self.reject(bc.WORLD_ENTITIES, e)
         pend = np.flatnonzero(ent.known & ~ent.rescued)
         self.targets = {int(j): tuple(ent.targets[j]) for j in pend}
+        for b in self.bases.values():
+            b.update_targets(self.targets)
         if ent.boxes is not None and not np.array_equal(ent.boxes, self.boxes):
             self.boxes = ent.boxes  # this episode's map (standin_referee publish_obstacles)
             for b in self.bases.values():

@@ -110,6 +110,8 @@ class StandinBase:
         self.last_cmd = -math.inf
         self.navigating = False  # following a goal given by take_goal (cmd_vel held meanwhile)
         self.latest_cmd_vel = (0.0, 0.0)
+        self.awaiting: int | None = None  # a go-to target not in the base's world yet
+        self.awaited = 0  # go-to actions that came before their target (count)
 
     def set_obstacles(self, boxes: np.ndarray | None) -> None:
         """The obstacle boxes (B, 4) (xmin, ymin, xmax, ymax) a UGV stops at (a UAV flies over)."""
@@ -146,13 +148,34 @@ class StandinBase:
             self.navigating = False
             self.command_velocity(*self.latest_cmd_vel)
 
+    def take_target(self, j: int | None, targets: dict[int, tuple[float, float]]) -> None:
+        """An action as the base resolves it in the world it has heard: go to target ``j``
+        (None: any other action, which cancels a goal). A target it has not heard of yet is
+        awaited, not cancelled: the world snapshot the action's observation was built from can
+        reach the base after the action (DDS orders nothing across topics), and cancelling
+        stopped the robot for a step; :meth:`update_targets` brings it, another action drops it."""
+        self.awaiting = None
+        if j is None:
+            self.take_goal(None)
+        elif j in targets:
+            self.take_goal(targets[j])
+        else:
+            self.awaiting = j
+            self.awaited += 1
+
+    def update_targets(self, targets: dict[int, tuple[float, float]]) -> None:
+        """A newer world: a go-to awaiting its target follows it now."""
+        if self.awaiting is not None and self.awaiting in targets:
+            j, self.awaiting = self.awaiting, None
+            self.take_goal(targets[j])
+
     def place(self, x: float, y: float, heading: float = 0.0) -> None:
         """Put the base at (x, y) at rest, every command forgotten (a new episode)."""
         self.x, self.y, self.heading = float(x), float(y), float(heading)
         self.vx = self.vy = self.v = self.w = 0.0
         self.pending.clear()
         self.setpoint, self.goal, self.last_cmd = (0.0, 0.0), None, -math.inf
-        self.navigating, self.latest_cmd_vel = False, (0.0, 0.0)
+        self.navigating, self.latest_cmd_vel, self.awaiting = False, (0.0, 0.0), None
 
     # -- time --------------------------------------------------------------------------------
     def advance(self, dt: float) -> None:

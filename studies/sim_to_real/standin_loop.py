@@ -221,8 +221,9 @@ def run_episode(e: int, actor: Actor, ref: MissionReferee, obs: MissionObserver,
             for b, (dx, dy), s in zip(bases, dirs, speeds):
                 b.command_velocity(dx * s, dy * s)
         else:
-            pend = np.flatnonzero(w.known & ~w.rescued)
-            targets = {int(j): tuple(w.targets[j]) for j in pend}
+            wb = score.seen[0] if a.base_world_stale else w  # the world the bases resolve goals in
+            pend = np.flatnonzero(wb.known & ~wb.rescued)
+            targets = {int(j): tuple(wb.targets[j]) for j in pend}
             for i, b in enumerate(bases):
                 command(b, acts[i], speeds[i], targets, a)
         for b in bases:
@@ -254,6 +255,8 @@ TOGGLES = {
     "random_heading": "start headings uniform (as the arena's base_motion), not 0",
     "arena_commands": "every robot gets the arena's commanded velocity (its go-to and steering)",
     "stale_world": "the referee's world (targets, batteries) one tick old in the observations",
+    "base_world_stale": "the bases resolve go-to targets in the world one tick old (a target "
+    "discovered this tick is unknown to them: its go-to cancels the goal, the robot stops)",
 }
 
 
