@@ -145,10 +145,10 @@ def test_a_late_reader_that_asks_for_history_gets_the_episode_events_it_missed(r
     late = Probe("late_reader", domain_id=probe.context.get_domain_id())
     try:
         history = late.listen(tc.ARENA_EPISODE, String, qos.EVENTS_HISTORY_QOS)
+        fresh: list[str] = []
         live = late.node.create_subscription(
             String, tc.ARENA_EPISODE, lambda m: fresh.append(m.data), qos.EVENTS_QOS
         )
-        fresh: list[str] = []
 
         def got_history() -> bool:
             for _ in range(20):  # serve `late`'s callbacks while `probe` keeps the team answering

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from standin_loop import TOGGLES, run_episode
+from standin_loop import PRESETS, build_parser, run_episode
 
 from ivrl_ros.learning.acting import Actor
 from sim.bridge_world import MissionObserver
@@ -43,12 +43,9 @@ def rig_episodes(rig: Path, n: int) -> list[tuple[bool, int, int]]:
 
 def replica_episodes(run: Path, n: int, seed: int, agile: bool) -> list[tuple[bool, int, int]]:
     """(won, rescued, steps) of episodes 0..n-1 through ``standin_loop``'s replica."""
-    accel, turn, tau = (100.0, 30.0, 0.02) if agile else (4.0, 3.0, 0.25)
-    a = argparse.Namespace(
-        accel=accel, turn=turn, tau=tau, latency=0.0, odom_period=0.0, tick_phase=1.0
-    )
-    for flag in TOGGLES:
-        setattr(a, flag, False)
+    limits = {name: lim for lim, name in PRESETS.items()}["agile" if agile else "default"]
+    flags = [f"--{k}={v:g}" for k, v in zip(("accel", "turn", "tau"), limits)]
+    a = build_parser().parse_args([str(run), *flags])  # standin_loop's defaults otherwise
     actor = Actor.from_checkpoint(run / "checkpoint.pt")
     actor.seed(seed)
     scenario = actor.env_info["scenario"]

@@ -260,7 +260,8 @@ TOGGLES = {
 }
 
 
-def main() -> None:
+def build_parser() -> argparse.ArgumentParser:
+    """The replica's options (the bases' limits, the timing and the toggles)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+", type=Path, help="run folders (their checkpoint.pt)")
     ap.add_argument("--accel", type=float, default=4.0, help="max_accel, m/s^2")
@@ -285,7 +286,11 @@ def main() -> None:
     ap.add_argument("--no-write", action="store_true", help="print only, no csv row")
     for flag, text in TOGGLES.items():
         ap.add_argument("--" + flag.replace("_", "-"), action="store_true", help=text)
-    a = ap.parse_args()
+    return ap
+
+
+def main() -> None:
+    a = build_parser().parse_args()
     torch.set_num_threads(1)
     for run in a.runs:
         actor = Actor.from_checkpoint(run / "checkpoint.pt" if run.is_dir() else run)
