@@ -13,6 +13,11 @@ vary, as a scenario option (the ``robustness`` block of a scenario config, or
   accelerate at most 4 m/s^2) instead of at their commanded velocity; the arena's physics then
   moves them at the velocity that gives (walls and obstacles stay pymunk's). Headings start
   uniform. ``motion_jitter`` scales each robot's limits by U[1 - j, 1 + j] per episode.
+- ``standin_bases``: the robots are ``standin_base``'s own bases (``sim.standin.motion
+  .StandinBase``, in place of pymunk's bodies): ``cmd_vel`` as ``agent_node`` publishes it, a
+  go-to action as a navigation goal the base follows itself (re-steered every 0.02 s, slowing
+  at the end), a stop at a wall or obstacle, headings starting at 0 (``initialpose``); the
+  deployment's motion with no ROS in the loop. ``motion_jitter`` applies to it too.
 
 The mission scenarios have it (what ``obs_bridge`` observes). The draws come from a generator of
 their own, seeded at each episode's start from the episode's, so an episode stays a function of
@@ -26,7 +31,8 @@ import math
 
 import numpy as np
 
-from sim.standin.motion import BaseParams, track
+from sim.actions import N_BASIC_ACTIONS, move_direction
+from sim.standin.motion import BaseParams, StandinBase, track
 
 #: s per integration step of the bases in the arena: within ~0.04 m a step of the stand-in's
 #: own 0.02 s (a UGV's turn round, a UAV's lag) at 2/5 of its cost
@@ -38,7 +44,7 @@ def begin_episode(env, rb) -> None:
     draw the first observation's noise."""
     env._dr_rng = np.random.default_rng(int(env.rng.integers(2**62)))
     draw_obs_noise(env, rb)
-    if rb.base_motion:
+    if rb.base_motion or rb.standin_bases:
         begin_motion(env, rb)
 
 
@@ -59,6 +65,28 @@ def begin_motion(env, rb) -> None:
         for i in range(A)
     ]
     env._motion = [(0.0, 0.0, 0.0, h) for h in heading]
+    if rb.standin_bases:
+        size, boxes = (env.arena.width, env.arena.height), env.arena.boxes
+        env._standin = [StandinBase(p, size, boxes) for p in env._bases]
+        for b, (x, y) in zip(env._standin, env.pos.tolist()):
+            b.place(x, y, 0.0)
+
+
+def standin_step(env, actions: list, alive: list) -> np.ndarray:
+    """One step of ``standin_bases``: each live robot's action as ``agent_node`` and
+    ``standin_base`` turn it into commands (a move's ``cmd_vel`` at the robot's top speed, a
+    go-to's goal; anything else cancels a goal and sets zero), every base advanced ``dt``; the
+    new positions (A, 2), written into the arena's bodies too."""
+    targets, speed = env.targets.tolist(), env._speed_list
+    for i, (b, a) in enumerate(zip(env._standin, actions)):
+        j = a - N_BASIC_ACTIONS if alive[i] else -1
+        b.take_goal(tuple(targets[j]) if j >= 0 else None)
+        d = move_direction(a) if alive[i] else None
+        b.take_cmd_vel(*((0.0, 0.0) if d is None else (d[0] * speed[i], d[1] * speed[i])))
+        b.advance(env.dt)
+    pos = np.array([(b.x, b.y) for b in env._standin])
+    env.arena.set_positions(pos)
+    return pos
 
 
 def base_velocities(env, vel: list) -> list:

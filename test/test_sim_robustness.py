@@ -114,6 +114,51 @@ def test_base_motion_moves_the_robots_as_the_standin_bases_do():
     assert back > -0.5 * full, moved[True]  # a UGV turns round before it drives back
 
 
+def test_standin_bases_move_the_robots_as_standin_base_does():
+    """With standin_bases every robot is a StandinBase: the positions after each step are those
+    of bases built, placed and commanded independently here as standin_base and agent_node do
+    (a move's cmd_vel at the robot's top speed, a go-to's goal, anything else zero); a robot's
+    first move falls short of the arena's full step (a base accelerates from rest)."""
+    from sim.actions import N_BASIC_ACTIONS
+    from sim.standin.motion import BaseParams, StandinBase
+
+    name = "procedural_mission"
+    env = sim.make_env(name, seed=4, **_dr(standin_bases=True))
+    policy = sim.heuristic_policy(name)
+    env.reset(seed=sim.episode_seed(4, 0))
+    kinds, size = env.agent_kinds, (env.arena.width, env.arena.height)
+    bases = []
+    for i, (x, y) in enumerate(env.pos.tolist()):
+        p = BaseParams(kinds[i], float(env.units.speed[i]), float(env.units.radius[i]))
+        bases.append(StandinBase(p, size, env.arena.boxes))
+        bases[-1].place(x, y, 0.0)
+    went_to, first_moves = 0, 0
+    for t in range(40):
+        a = np.asarray(policy(env))
+        alive = env._alive.tolist()
+        for i, b in enumerate(bases):
+            j = int(a[i]) - N_BASIC_ACTIONS
+            b.take_goal(tuple(env.targets[j]) if alive[i] and j >= 0 else None)
+            d = sim.move_direction(int(a[i])) if alive[i] else None
+            s = float(env.units.speed[i])
+            b.take_cmd_vel(*((0.0, 0.0) if d is None else (d[0] * s, d[1] * s)))
+            went_to += j >= 0
+        rest = [b.v == 0 and b.vx == 0 and b.vy == 0 for b in bases]
+        pos0 = env.pos.copy()
+        _, done, _ = env.step(a)
+        for i in range(env.n_agents):
+            if rest[i] and sim.move_direction(int(a[i])) is not None:
+                full = float(env.units.speed[i]) * env.dt
+                assert 0 < np.hypot(*(env.pos[i] - pos0[i])) < 0.9 * full, (t, i)
+                first_moves += 1
+        for b in bases:
+            b.advance(env.dt)
+        assert np.array_equal(env.pos, [(b.x, b.y) for b in bases]), t
+        if done:
+            break
+    assert went_to > 0 and first_moves > 0, (went_to, first_moves)
+
+
 def test_motion_jitter_varies_the_bases_per_episode_and_robot():
     env = sim.make_env("procedural_mission", seed=3, **_dr(base_motion=True, motion_jitter=0.3))
     rates = []
@@ -130,8 +175,9 @@ def test_motion_jitter_varies_the_bases_per_episode_and_robot():
     [
         _dr(obs_pos_noise=0.05, action_repeat=0.2),
         _dr(obs_pos_noise=0.05, base_motion=True, motion_jitter=0.2),
+        _dr(standin_bases=True, motion_jitter=0.2),
     ],
-    ids=["noise_repeat", "base_motion"],
+    ids=["noise_repeat", "base_motion", "standin_bases"],
 )
 def test_an_episode_is_a_function_of_its_seed_and_a_vecenv_matches_make_env(over):
     a, b = _play("procedural_mission", 100, **over), _play("procedural_mission", 100, **over)
@@ -159,6 +205,7 @@ def test_an_episode_is_a_function_of_its_seed_and_a_vecenv_matches_make_env(over
         ("procedural_mission", _dr(action_repeat=1.5), "action_repeat in [0, 1]"),
         ("procedural_mission", _dr(pos_noise=0.1), "pos_noise"),
         ("procedural_mission", _dr(motion_jitter=0.2), "motion_jitter needs base_motion"),
+        ("procedural_mission", _dr(base_motion=True, standin_bases=True), "choose one"),
         ("procedural_mission", _dr(base_motion=True, motion_jitter=1.0), "motion_jitter must"),
         ("procedural_melee", _dr(obs_pos_noise=0.1), "only the mission scenarios"),
     ],

@@ -148,9 +148,13 @@ class CooperativeMission(ArenaEnv):
         alive0 = self._alive.tolist()
         bat0 = self.battery.tolist()
         vel, alive1, bat1 = self._drive(self._headings(al), alive0)
-        if self._randomised and self._randomised.base_motion:
-            vel = robustness.base_velocities(self, vel)
-        self.pos = self.arena.step(vel, self.dt)
+        rb = self._randomised
+        if rb and rb.standin_bases:
+            self.pos = robustness.standin_step(self, al, alive1)
+        else:
+            if rb and rb.base_motion:
+                vel = robustness.base_velocities(self, vel)
+            self.pos = self.arena.step(vel, self.dt)
         self.last_actions = a.copy()
         self._refresh()
         if self._randomised:

@@ -195,7 +195,9 @@ class RobustnessConfig:
     base_motion: bool = False
     """robots move by the stand-in bases' motion models, not at their commanded velocity"""
     motion_jitter: float = 0.0
-    """per episode and robot, the bases' limits scaled by U[1 - j, 1 + j] (needs base_motion)"""
+    """per episode and robot, the bases' limits scaled by U[1 - j, 1 + j] (needs a motion model)"""
+    standin_bases: bool = False
+    """robots are standin_base's bases (its motion, goal following and stops), not pymunk's"""
 
     def __post_init__(self) -> None:
         if not (self.obs_pos_noise >= 0 and 0 <= self.action_repeat <= 1):
@@ -207,12 +209,18 @@ class RobustnessConfig:
             raise ConfigError(
                 f"robustness: motion_jitter must be in [0, 1), got {self.motion_jitter}"
             )
-        if self.motion_jitter and not self.base_motion:
-            raise ConfigError("robustness: motion_jitter needs base_motion: true")
+        if self.base_motion and self.standin_bases:
+            raise ConfigError("robustness: base_motion and standin_bases: choose one")
+        if self.motion_jitter and not (self.base_motion or self.standin_bases):
+            raise ConfigError(
+                "robustness: motion_jitter needs base_motion: true or standin_bases: true"
+            )
 
     def varies(self) -> bool:
         """Whether these options change anything (all off: nothing is drawn)."""
-        return bool(self.obs_pos_noise or self.action_repeat or self.base_motion)
+        return bool(
+            self.obs_pos_noise or self.action_repeat or self.base_motion or self.standin_bases
+        )
 
 
 @dataclass

@@ -26,6 +26,8 @@ WORLDS = {
     "clean": {},
     "base_motion": {"robustness": MOTION},
     "base_motion_noisy": {"robustness": {**MOTION, "obs_pos_noise": 0.05, "action_repeat": 0.2}},
+    # standin_base's own bases in the arena: its motion, goal following and stops
+    "standin_bases": {"robustness": {"standin_bases": True}},
 }
 
 

@@ -13,6 +13,8 @@ variants:
   robust: [env_overrides.robustness.obs_pos_noise=0.05, env_overrides.robustness.action_repeat=0.2]
   # ... and the bases' motion models (base_motion), their limits jittered +-20% per robot
   robust_motion: [env_overrides.robustness.obs_pos_noise=0.05, env_overrides.robustness.action_repeat=0.2, env_overrides.robustness.base_motion=true, env_overrides.robustness.motion_jitter=0.2]
+  # ... trained on standin_base's own bases (its motion, goal following and stops), nothing else
+  standin: [env_overrides.robustness.standin_bases=true]
 overrides:
   - vec_mode=batched
   - batch_episodes=32
