@@ -55,7 +55,7 @@ SETTINGS = {
     "bridge_no_uav_lag": ("bridge", {"uav_tau": AGILE["uav_tau"]}),
 }
 assert set(DEFAULT_SETTINGS + FACTOR_SETTINGS) == set(SETTINGS)  # the table lays them out
-# (its SYNCED_SETTINGS columns were measured at tag step-on-world, with obs_bridge's step_on)
+# (its SYNCED_SETTINGS columns were measured at tag step-on-world (commit 3c8f346), with obs_bridge's step_on)
 
 
 def arena_episodes(scenario: str, policy: Path, mode: str, a, work: Path) -> list[dict]:

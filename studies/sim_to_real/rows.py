@@ -13,7 +13,7 @@ FACTOR_SETTINGS = ("bridge_fast_turns", "bridge_fast_accel", "bridge_no_uav_lag"
 """the diagnostics: one limit of ``bridge_agile``'s bases at a time"""
 SYNCED_SETTINGS = ("bridge_noisy_synced",)
 """``bridge_noisy`` with the bridge stepping right after each referee snapshot
-(``obs_bridge step_on:=world``, measured at tag ``step-on-world``; removed from the node since, as
+(``obs_bridge step_on:=world``, measured at tag ``step-on-world``, commit 3c8f346; removed from the node since, as
 it changed nothing), the table's last columns"""
 
 

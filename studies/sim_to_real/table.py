@@ -3,7 +3,7 @@
     python studies/sim_to_real/table.py            (prints the markdown tables)
 
 One row per checkpoint, one column per setting (greedy win rate over the episodes played), then
-the mean over the checkpoints of each training variant (plain or ``_robust``) and its difference
+the mean over the checkpoints of each training variant (plain, ``_robust``, ...) and its difference
 from ``arena_lockstep``, the issue's measure: through the bridge with noise and latency within
 10 points of the arena. Settings not yet measured show as ``-``.
 """
@@ -34,9 +34,12 @@ def load(path: Path) -> dict[str, dict[str, dict]]:
     return out
 
 
-VARIANTS = {  # run-name suffix (robust.yaml's variants) -> what the training randomised
+VARIANTS = {  # run-name suffix (robust.yaml's variants, finetune.py's) -> how it was trained
     "_robust_motion": "randomised: perception, timing, motion",
     "_robust": "randomised: perception, timing",
+    "_standin_ft": "+300k on the stand-in bases",
+    "_standin": "trained on the stand-in bases",
+    "_more": "+300k in the arena (the control)",
 }
 
 
