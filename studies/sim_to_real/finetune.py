@@ -6,7 +6,8 @@ steps (the learner's clocks go on where they were), the variant's overrides in p
     PYTHONPATH=. python studies/sim_to_real/finetune.py RUN_DIR [RUN_DIR ...] --variant standin_ft
 
 Variants: ``standin_ft`` trains on ``standin_base``'s own bases (``robustness.standin_bases``);
-``more`` is its control, the same extra steps in the run's own world. A copy that exists is
+``more`` is its control, the same extra steps in the run's own world; ``long`` trains on there
+(``--steps 1400000``: 2M env steps in all, where the curves flatten). A copy that exists is
 resumed (an interrupted fine-tune goes on); one that has its budget is skipped.
 """
 
@@ -25,6 +26,7 @@ from ivrl_ros.learning.train import main as ivrl_train
 VARIANTS = {
     "standin_ft": ["env_overrides.robustness.standin_bases=true"],
     "more": [],
+    "long": [],  # the arena again, with --steps 1400000: 2M env steps in all
 }
 
 

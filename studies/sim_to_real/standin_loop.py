@@ -30,7 +30,7 @@ import sim
 from ivrl_ros.learning.acting import Actor
 from sim.actions import N_BASIC_ACTIONS
 from sim.bridge_world import MissionObserver, WorldState, config_boxes
-from sim.standin.motion import BaseParams, StandinBase
+from sim.standin.motion import BaseParams, StandinBase, track
 from sim.standin.referee import MissionReferee
 
 HERE = Path(__file__).resolve().parent
@@ -46,7 +46,21 @@ class LoopBase(StandinBase):
 
     slowdown = True
     per_step = False
+    keep_speed = False  # a wall or obstacle leaves the base's own speed as it was
     held: tuple[float, float] | None = None  # the goal velocity of this step (per_step)
+
+    def _substep(self, h: float) -> None:
+        if not self.keep_speed:
+            return super()._substep(h)
+        st = track(self.p, (self.vx, self.vy, self.v, self.heading), self._target_velocity(), h)
+        self.vx, self.vy, self.v, self.w, self.heading = st
+        nx, ny = self.x + self.vx * h, self.y + self.vy * h
+        if self._free(nx, ny):
+            self.x, self.y = nx, ny
+        elif self._free(nx, self.y):  # slide along it at the speed the base still holds
+            self.x = nx
+        elif self._free(self.x, ny):
+            self.y = ny
 
     def _target_velocity(self) -> tuple[float, float]:
         if self.per_step and self.goal is not None:
@@ -85,7 +99,7 @@ def make_bases(ref: MissionReferee, a: argparse.Namespace) -> list[LoopBase]:
             latency=a.latency,
         )
         b = LoopBase(bp, size, boxes, seed=i)
-        b.slowdown, b.per_step = not a.no_slowdown, a.goal_per_step
+        b.slowdown, b.per_step, b.keep_speed = not a.no_slowdown, a.goal_per_step, a.keep_speed
         out.append(b)
     return out
 
@@ -255,6 +269,8 @@ TOGGLES = {
     "random_heading": "start headings uniform (as the arena's base_motion), not 0",
     "arena_commands": "every robot gets the arena's commanded velocity (its go-to and steering)",
     "stale_world": "the referee's world (targets, batteries) one tick old in the observations",
+    "keep_speed": "a wall or obstacle stops the base's motion, not its own speed (pymunk's "
+    "contacts in the arena: it slides on along the free axis at the speed it holds)",
     "base_world_stale": "the bases resolve go-to targets in the world one tick old (a target "
     "discovered this tick is unknown to them: its go-to cancels the goal, the robot stops)",
 }
