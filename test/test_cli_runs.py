@@ -155,6 +155,16 @@ def test_evaluate_runs_the_env_the_run_trained_on(tmp_path):
     assert out.returncode == 0, out.stderr
     res = json.loads(out.stdout)
     assert res["ep_len"] <= 7 and res["env_overrides"] == over
+    # another world on top of the run's own: --set env_overrides.*
+    limit3 = ("--set", "env_overrides.episode_limit=3")
+    out = run("ivrl_eval", str(path), "--episodes", "2", *limit3, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    assert res["ep_len"] <= 3 and res["env_overrides"] == {"episode_limit": 3}
+    out = run("ivrl_eval", str(path), "--set", "total_env_steps=3", cwd=tmp_path)
+    assert_one_line_error(out, "changes only the world", "env_overrides.robustness")
+    out = run("ivrl_eval", str(path), "--set", "env_overrides.robustnes.x=1", cwd=tmp_path)
+    assert_one_line_error(out, "robustnes")
 
 
 STRICT_ENV = '''

@@ -23,7 +23,7 @@ import torch
 import yaml
 
 import sim
-from sim.config import ConfigError
+from sim.config import ConfigError, apply_overrides
 
 from . import checkpoint as ckpt
 from .acting import Actor
@@ -103,6 +103,19 @@ def evaluate(
     return out
 
 
+def eval_env_overrides(path: str | Path, sets: list[str]) -> dict[str, Any]:
+    """The run's env overrides with ``env_overrides.KEY=VALUE`` items applied on top
+    (ConfigError for an item outside ``env_overrides``)."""
+    bad = [x for x in sets if not x.startswith("env_overrides.")]
+    if bad:
+        raise ConfigError(
+            f"--set {bad[0]}: ivrl_eval changes only the world it evaluates in "
+            "(hint: --set env_overrides.robustness.standin_bases=true)"
+        )
+    data = {"env_overrides": dict(run_env_overrides(path) or {})}
+    return apply_overrides(data, sets)["env_overrides"]
+
+
 def main(argv=None) -> int:
     """``ivrl_eval``: the result as JSON on stdout; 2 with one line on stderr for a bad path."""
     p = argparse.ArgumentParser(
@@ -117,11 +130,21 @@ def main(argv=None) -> int:
     p.add_argument(
         "--write", action="store_true", help="also write final_eval.json into the run folder"
     )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="env_overrides.KEY=VALUE",
+        help="evaluate in another world than the run's: an env override on top of the run's own "
+        "(e.g. env_overrides.robustness.standin_bases=true); repeatable",
+    )
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     try:
-        res = evaluate(a.path, a.episodes, a.seed)
-        if overrides := run_env_overrides(a.path):
+        overrides = eval_env_overrides(a.path, a.overrides)
+        res = evaluate(a.path, a.episodes, a.seed, env_overrides=overrides)
+        if overrides:
             res["env_overrides"] = overrides  # the env it ran in was not the scenario's default
         if a.write:
             d = Path(a.path)
