@@ -6,7 +6,8 @@ already there are skipped).
     PYTHONPATH=. python studies/sim_to_real/arena_worlds.py RUN_DIR [RUN_DIR ...] [--episodes 200]
 
 Each world is greedy ``ivrl_eval`` (run seed 777, 200 episodes) with these env overrides in
-place of the run's own.
+place of the run's own; the run name ``heuristic`` plays the scripted team on
+``procedural_mission`` instead (the same episodes).
 """
 
 from __future__ import annotations
@@ -14,11 +15,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
 from rows import append, done
 
+import sim
 from ivrl_ros.learning.evaluate import evaluate
 
 HERE = Path(__file__).resolve().parent
+HEURISTIC = "heuristic"  # a run name that plays the scripted team instead of a checkpoint
 OUT = HERE / "arena_worlds.csv"
 FIELDS = ["run", "world", "episodes", "win_rate", "steps_mean", "eval_seed"]
 MOTION = {"base_motion": True}
@@ -31,9 +35,26 @@ WORLDS = {
 }
 
 
+def heuristic(scenario: str, episodes: int, seed: int, overrides: dict) -> dict:
+    """The scripted team (``sim.heuristic_policy``) on the same episodes: win rate and length."""
+    env = sim.make_env(scenario, seed=seed, **overrides)
+    policy = sim.heuristic_policy(scenario)
+    won, steps = 0, 0
+    for e in range(episodes):
+        env.reset(seed=sim.episode_seed(seed, e))
+        done = False
+        while not done:
+            _, done, info = env.step(np.asarray(policy(env)))
+            steps += 1
+        won += bool(info.get("battle_won"))
+    return {"episodes": episodes, "win_rate": won / episodes, "ep_len": steps / episodes}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="+", type=Path, help="run folders (their checkpoint.pt)")
+    ap.add_argument(
+        "runs", nargs="+", type=Path, help=f"run folders (their checkpoint.pt), or {HEURISTIC}"
+    )
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--seed", type=int, default=777)
     a = ap.parse_args()
@@ -42,7 +63,10 @@ def main() -> None:
         for world, overrides in WORLDS.items():
             if (run.name, world) in have:
                 continue
-            m = evaluate(run, a.episodes, a.seed, env_overrides=overrides)
+            if run.name == HEURISTIC:
+                m = heuristic("procedural_mission", a.episodes, a.seed, overrides)
+            else:
+                m = evaluate(run, a.episodes, a.seed, env_overrides=overrides)
             row = {
                 "run": run.name,
                 "world": world,
