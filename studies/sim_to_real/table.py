@@ -40,6 +40,7 @@ VARIANTS = {  # run-name suffix (robust.yaml's variants, finetune.py's) -> how i
     "_standin_ft": "+300k on the stand-in bases",
     "_standin": "trained on the stand-in bases",
     "_more": "+300k in the arena (the control)",
+    "_long": "2M in the arena",
 }
 
 
