@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from sim.actions import N_BASIC_ACTIONS, move_direction
+from sim.actions import N_BASIC_ACTIONS
 from sim.standin.motion import BaseParams, StandinBase, track
 
 #: s per integration step of the bases in the arena: within ~0.04 m a step of the stand-in's
@@ -77,12 +77,11 @@ def standin_step(env, actions: list, alive: list) -> np.ndarray:
     ``standin_base`` turn it into commands (a move's ``cmd_vel`` at the robot's top speed, a
     go-to's goal; anything else cancels a goal and sets zero), every base advanced ``dt``; the
     new positions (A, 2), written into the arena's bodies too."""
-    targets, speed = env.targets.tolist(), env._speed_list
-    for i, (b, a) in enumerate(zip(env._standin, actions)):
-        j = a - N_BASIC_ACTIONS if alive[i] else -1
-        b.take_goal(tuple(targets[j]) if j >= 0 else None)
-        d = move_direction(a) if alive[i] else None
-        b.take_cmd_vel(*((0.0, 0.0) if d is None else (d[0] * speed[i], d[1] * speed[i])))
+    targets = env.targets.tolist()
+    for b, a, ok, speed in zip(env._standin, actions, alive, env._speed_list):
+        a = a if ok else 0  # the dead: the no-op (no goal, zero cmd_vel)
+        j = a - N_BASIC_ACTIONS
+        b.take_action(a, speed, tuple(targets[j]) if j >= 0 else None)
         b.advance(env.dt)
     pos = np.array([(b.x, b.y) for b in env._standin])
     env.arena.set_positions(pos)

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.actions import move_direction
+
 _STEER = (0.0, math.pi / 4, -math.pi / 4, math.pi / 2, -math.pi / 2)
 MAX_SUBSTEP = 0.02  # s of robot time per integration step
 
@@ -147,6 +149,14 @@ class StandinBase:
         elif self.navigating:
             self.navigating = False
             self.command_velocity(*self.latest_cmd_vel)
+
+    def take_action(self, action: int, speed: float, goal: tuple[float, float] | None) -> None:
+        """An agent's action as ``agent_node`` publishes it and this base takes it: ``goal`` (a
+        go-to's target; None for any other action, which cancels a goal) first, then the
+        ``cmd_vel`` of a move at ``speed`` m/s (zero for any other action)."""
+        self.take_goal(goal)
+        d = move_direction(action)
+        self.take_cmd_vel(*((0.0, 0.0) if d is None else (d[0] * speed, d[1] * speed)))
 
     def take_target(self, j: int | None, targets: dict[int, tuple[float, float]]) -> None:
         """An action as the base resolves it in the world it has heard: go to target ``j``

@@ -106,16 +106,14 @@ def make_bases(ref: MissionReferee, a: argparse.Namespace) -> list[LoopBase]:
 
 def command(b: LoopBase, act: int, speed: float, targets: dict, a) -> None:
     """``agent_node``'s action + ``cmd_vel`` for one robot, as ``standin_base`` takes them
-    (``StandinBase.take_goal`` / ``take_cmd_vel``); ``cmd_first``: the routing before its fix,
+    (``StandinBase.take_action``); ``cmd_first``: the routing before its fix,
     the ``cmd_vel`` first and dropped while a goal is followed."""
-    d = sim.move_direction(act)
-    v = (0.0, 0.0) if d is None else (d[0] * speed, d[1] * speed)
     j = act - N_BASIC_ACTIONS
     goal = targets[j] if 0 <= j and j in targets else None
     if not a.cmd_first:
-        b.take_goal(goal)
-        b.take_cmd_vel(*v)
-        return
+        return b.take_action(act, speed, goal)
+    d = sim.move_direction(act)
+    v = (0.0, 0.0) if d is None else (d[0] * speed, d[1] * speed)
     if not b.navigating:
         b.command_velocity(*v)
     if goal is not None:
